@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.25)
+project(Marion
+    VERSION 0.1.0
+    DESCRIPTION "Headless remote rendering of illustrated cell biology"
+    LANGUAGES CXX)
+
+# Options: each one changes what is built, never how a target's own flags read.
+option(MARION_STRICT "Build with warnings as errors (per target)" OFF)
+option(MARION_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(MARION_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
+set(MARION_SANITIZE "" CACHE STRING "Sanitizers for Marion's targets: '', 'address', 'thread'")
+set_property(CACHE MARION_SANITIZE PROPERTY STRINGS "" address thread)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(MarionDependencies)
+include(MarionTargets)
+
+# Where the GLSL sources live when running from the build tree; installed
+# builds and containers override it with --shader-dir or MARION_SHADER_DIR.
+set(MARION_SOURCE_SHADER_DIR "${CMAKE_CURRENT_SOURCE_DIR}/shaders")
+
+add_subdirectory(balancer)
+add_subdirectory(pipeline)
+add_subdirectory(server)
+
+if(MARION_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+endif()
+if(MARION_BUILD_BENCH)
+    add_subdirectory(bench)
+endif()
+
+include(GNUInstallDirs)
+install(DIRECTORY shaders/ DESTINATION ${CMAKE_INSTALL_DATADIR}/marion/shaders)

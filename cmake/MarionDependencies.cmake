@@ -1,0 +1,26 @@
+# Every dependency comes from a Debian 12 package (deploy/install-deps.sh installs
+# them); nothing is downloaded at configure or build time.
+
+# OpenGL and EGL through glvnd: libOpenGL.so.0 exports every GL 4.5 core entry
+# point as a per-thread dispatch stub, so no function loader is needed (see
+# docs/ARCHITECTURE.md, "Why no libepoxy").
+set(OpenGL_GL_PREFERENCE GLVND)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+
+find_package(glm REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(spdlog 1.10 REQUIRED)
+find_package(TIFF REQUIRED)
+find_package(PNG REQUIRED)
+find_package(Threads REQUIRED)
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TurboJPEG REQUIRED IMPORTED_TARGET libturbojpeg>=2.0)
+
+if(MARION_BUILD_TESTS)
+    find_package(GTest REQUIRED)
+endif()
+if(MARION_BUILD_BENCH)
+    find_package(benchmark REQUIRED)
+endif()

@@ -1,0 +1,30 @@
+# Per-target build settings. Warnings and sanitizers are attached to Marion's
+# own targets only, never to CMAKE_CXX_FLAGS, so system headers and other
+# projects embedding us are left alone.
+
+function(marion_target_settings target)
+    if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+        target_compile_options(${target} PRIVATE
+            -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion
+            -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Woverloaded-virtual
+            -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+        if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+            target_compile_options(${target} PRIVATE
+                -Wduplicated-cond -Wduplicated-branches -Wlogical-op)
+        endif()
+        if(MARION_STRICT)
+            target_compile_options(${target} PRIVATE -Werror)
+        endif()
+    endif()
+
+    if(MARION_SANITIZE STREQUAL "address")
+        target_compile_options(${target} PRIVATE
+            -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+        target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+    elseif(MARION_SANITIZE STREQUAL "thread")
+        target_compile_options(${target} PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+        target_link_options(${target} PRIVATE -fsanitize=thread)
+    elseif(NOT MARION_SANITIZE STREQUAL "")
+        message(FATAL_ERROR "MARION_SANITIZE must be '', 'address' or 'thread', not '${MARION_SANITIZE}'")
+    endif()
+endfunction()

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Installs everything Marion needs to build, run and test, from Debian 12
+# packages. Idempotent: when every package is present it only checks.
+set -euo pipefail
+
+packages=(
+    # build tools
+    cmake ninja-build pkg-config g++ clang clang-format
+    # OpenGL and EGL through glvnd; Mesa's llvmpipe is the software device
+    libegl-dev libgl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
+    # libraries
+    libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev
+    nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev
+    # tests and benchmarks (the sanitizer runtimes come with clang)
+    libgtest-dev libgmock-dev libbenchmark-dev
+)
+
+missing=()
+for package in "${packages[@]}"; do
+    if ! dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed"; then
+        missing+=("$package")
+    fi
+done
+if ((${#missing[@]} == 0)); then
+    echo "install-deps: all ${#packages[@]} packages are installed"
+    exit 0
+fi
+
+sudo=()
+if [[ $(id -u) -ne 0 ]]; then
+    if ! command -v sudo >/dev/null; then
+        echo "install-deps: root (or sudo) is needed to install: ${missing[*]}" >&2
+        exit 1
+    fi
+    sudo=(sudo)
+fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+"${sudo[@]}" apt-get update -q
+"${sudo[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
