@@ -1,0 +1,25 @@
+#pragma once
+// Whole-file reads and atomic writes with errors that name the path and the
+// operating system's reason.
+
+#include <marion/core/Export.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace marion {
+
+// The file's bytes; throws IoError when it cannot be opened or read.
+[[nodiscard]] MARION_EXPORT std::vector<std::uint8_t>
+readFileBytes(const std::filesystem::path& path);
+// The file's text; throws IoError when it cannot be opened or read.
+[[nodiscard]] MARION_EXPORT std::string readFileText(const std::filesystem::path& path);
+// Writes `bytes` to a temporary file beside `path` and renames it over `path`,
+// so readers never see a partial file; throws IoError naming the path.
+MARION_EXPORT void writeFileAtomically(const std::filesystem::path& path,
+                                       std::span<const std::uint8_t> bytes);
+
+} // namespace marion

@@ -1,0 +1,30 @@
+#include <marion/core/Assert.h>
+#include <marion/core/Error.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <utility>
+
+namespace marion {
+
+ShaderError::ShaderError(const std::string& message, std::string file, int line)
+    : Error(message)
+    , mFile(std::move(file))
+    , mLine(line) {}
+
+ResourceNotFound::ResourceNotFound(std::string kind, std::string id)
+    : Error("no " + kind + " with ID \"" + id + "\" in this context's resources")
+    , mKind(std::move(kind))
+    , mId(std::move(id)) {}
+
+namespace detail {
+void contractViolation(const char* condition, const char* message, const char* file,
+                       int line) noexcept {
+    // stderr directly: the logger may be what is broken.
+    std::fprintf(stderr, "%s:%d: contract violated: %s (%s)\n", file, line, message, condition);
+    std::fflush(stderr);
+    std::abort();
+}
+} // namespace detail
+
+} // namespace marion

@@ -1,0 +1,75 @@
+#include <marion/core/Error.h>
+#include <marion/core/FileIo.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <system_error>
+
+namespace marion {
+namespace {
+
+std::string osReason() {
+    return std::strerror(errno);
+}
+
+template <class Container> Container readWhole(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) {
+        throw IoError("cannot read " + path.string() + ": it is a directory");
+    }
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
+    if (!in) {
+        throw IoError("cannot open " + path.string() + ": " + osReason());
+    }
+    const std::streamoff size = in.tellg();
+    if (size < 0) {
+        throw IoError("cannot read " + path.string() + ": its size is unknown");
+    }
+    Container bytes(static_cast<std::size_t>(size), {});
+    in.seekg(0);
+    in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
+    if (in.gcount() != static_cast<std::streamsize>(size)) {
+        throw IoError("cannot read " + path.string() + ": " + osReason());
+    }
+    return bytes;
+}
+
+} // namespace
+
+std::vector<std::uint8_t> readFileBytes(const std::filesystem::path& path) {
+    return readWhole<std::vector<std::uint8_t>>(path);
+}
+
+std::string readFileText(const std::filesystem::path& path) {
+    return readWhole<std::string>(path);
+}
+
+void writeFileAtomically(const std::filesystem::path& path, std::span<const std::uint8_t> bytes) {
+    std::filesystem::path temporary = path;
+    temporary += ".partial";
+    {
+        std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+        if (!out) {
+            throw IoError("cannot write " + path.string() + ": " + osReason());
+        }
+        out.write(reinterpret_cast<const char*>(bytes.data()),
+                  static_cast<std::streamsize>(bytes.size()));
+        out.flush();
+        if (!out) {
+            const std::string reason = osReason();
+            std::error_code ignored;
+            std::filesystem::remove(temporary, ignored);
+            throw IoError("cannot write " + path.string() + ": " + reason);
+        }
+    }
+    std::error_code ec;
+    std::filesystem::rename(temporary, path, ec);
+    if (ec) {
+        std::error_code ignored;
+        std::filesystem::remove(temporary, ignored);
+        throw IoError("cannot write " + path.string() + ": " + ec.message());
+    }
+}
+
+} // namespace marion
