@@ -1,0 +1,40 @@
+#pragma once
+// A perspective camera as the protocol sends it: eye, target, up and a
+// vertical field of view.
+
+#include <marion/core/Export.h>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+namespace marion {
+
+struct Camera {
+    glm::vec3 eye{0.0f, 0.0f, 3.0f};
+    glm::vec3 target{0.0f};
+    glm::vec3 up{0.0f, 1.0f, 0.0f};
+    float fovDeg = 40.0f;
+
+    // World to eye space.
+    [[nodiscard]] MARION_EXPORT glm::mat4 view() const;
+    // Eye to clip space for `aspect` (width / height), depth range
+    // [nearPlane, farPlane] mapped to GL's [-1, 1].
+    [[nodiscard]] MARION_EXPORT glm::mat4 projection(float aspect, float nearPlane,
+                                                     float farPlane) const;
+    // Throws ConfigError when eye and target coincide, up is parallel to the
+    // view direction or zero, fov is outside (1, 179) degrees, or a
+    // coordinate is not finite.
+    MARION_EXPORT void validate() const;
+};
+
+// Near and far planes that hold a bounding sphere (centre, radius) seen from
+// `camera`, with the near plane kept at a sane fraction of the far one so
+// depth precision does not collapse when the eye is inside the sphere.
+struct DepthRange {
+    float nearPlane;
+    float farPlane;
+};
+[[nodiscard]] MARION_EXPORT DepthRange fitDepthRange(const Camera& camera, const glm::vec3& centre,
+                                                     float radius) noexcept;
+
+} // namespace marion

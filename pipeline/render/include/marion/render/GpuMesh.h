@@ -1,0 +1,34 @@
+#pragma once
+// The GPU copy of a Mesh in one context: interleaved position + normal
+// vertices, 32-bit indices and a vertex array that binds them.
+
+#include <marion/core/GlObject.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/data/Mesh.h>
+
+#include <cstddef>
+
+namespace marion {
+
+class MARION_EXPORT GpuMesh final : public GpuResource {
+public:
+    // Uploads `mesh` (validated first; normals required) into immutable
+    // buffers in the current context. Throws DataError for a broken mesh.
+    explicit GpuMesh(const Mesh& mesh);
+
+    // Draws every triangle with the vertex array bound; attribute 0 is the
+    // position, 1 the normal.
+    void draw() const;
+
+    [[nodiscard]] std::size_t indexCount() const noexcept { return mIndexCount; }
+    [[nodiscard]] const Bounds& bounds() const noexcept { return mBounds; }
+
+private:
+    gl::Buffer mVertices{gl::NoCreate};
+    gl::Buffer mIndices{gl::NoCreate};
+    gl::VertexArray mVertexArray{gl::NoCreate};
+    std::size_t mIndexCount = 0;
+    Bounds mBounds;
+};
+
+} // namespace marion
