@@ -1,0 +1,87 @@
+# Test tiers, selected with ctest labels:
+#   unit    CPU only (FooTest)
+#   gl      needs an EGL context (FooGLTest)
+#   golden  compares rendered images with reviewed baselines
+#   server  runs the server programs
+#   browser drives the web client in headless Chromium (with the web client)
+include(GoogleTest)
+
+add_library(marion_test_support STATIC support/GoldenImage.cpp support/TestSupport.cpp)
+target_include_directories(marion_test_support PUBLIC support)
+target_link_libraries(marion_test_support PUBLIC marion::pipeline GTest::gtest)
+target_compile_definitions(marion_test_support PUBLIC
+    MARION_TEST_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
+    MARION_GOLDEN_BASELINE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden/baselines"
+    MARION_GOLDEN_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/golden-output")
+marion_target_settings(marion_test_support)
+
+# marion_test(NAME LABELS <labels> SOURCES <files> [LIBRARIES <targets>])
+function(marion_test name)
+    cmake_parse_arguments(ARG "" "" "LABELS;SOURCES;LIBRARIES" ${ARGN})
+    add_executable(${name} ${ARG_SOURCES})
+    target_link_libraries(${name} PRIVATE marion_test_support GTest::gtest_main ${ARG_LIBRARIES})
+    marion_target_settings(${name})
+    gtest_discover_tests(${name}
+        DISCOVERY_MODE PRE_TEST
+        TEST_LIST ${name}_TESTS
+        PROPERTIES ENVIRONMENT "MARION_LOG_LEVEL=warn")
+    # Labels are set after discovery: a list passed through PROPERTIES above
+    # loses its semicolons in GoogleTestAddTests.
+    set(label_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
+    file(WRITE "${label_file}"
+        "set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${ARG_LABELS}\")\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
+endfunction()
+
+marion_test(marion-unit-tests LABELS unit
+    SOURCES
+        unit/CameraTest.cpp
+        unit/DeviceSelectionTest.cpp
+        unit/GlObjectTest.cpp
+        unit/GoldenImageTest.cpp
+        unit/ImageCodecTest.cpp
+        unit/LeastQueueDispatcherTest.cpp
+        unit/MeshTest.cpp
+        unit/ShaderSourceTest.cpp
+    LIBRARIES marion::balancer)
+
+marion_test(marion-gl-tests LABELS gl
+    SOURCES
+        gl/ContextGLTest.cpp
+        gl/DeviceGLTest.cpp
+        gl/GlObjectGLTest.cpp
+        gl/PixelReadbackGLTest.cpp
+        gl/ResourceManagerGLTest.cpp
+        gl/ShaderProgramGLTest.cpp
+        gl/SphereSceneGLTest.cpp)
+
+marion_test(marion-golden-tests LABELS "gl;golden"
+    SOURCES golden/SphereGoldenGLTest.cpp)
+
+marion_test(marion-render-cli-tests LABELS gl
+    SOURCES cli/RenderCliGLTest.cpp)
+target_compile_definitions(marion-render-cli-tests PRIVATE
+    MARION_RENDER_EXE="$<TARGET_FILE:marion-render>"
+    MARION_DATA_EXE="$<TARGET_FILE:marion-data>")
+
+marion_test(marion-server-cli-tests LABELS server
+    SOURCES cli/ServerCliTest.cpp)
+target_compile_definitions(marion-server-cli-tests PRIVATE
+    MARION_SERVER_EXE="$<TARGET_FILE:marion-server>")
+
+# Formatting is part of the suite: .clang-format is checked, not suggested.
+# clang-format 14 (Debian 12) does not know InsertBraces yet; it warns about
+# the key and formats everything else (braces are checked by clang-tidy).
+find_program(MARION_CLANG_FORMAT NAMES clang-format clang-format-14)
+if(MARION_CLANG_FORMAT)
+    file(GLOB_RECURSE marion_format_files CONFIGURE_DEPENDS
+        ${PROJECT_SOURCE_DIR}/pipeline/*.h ${PROJECT_SOURCE_DIR}/pipeline/*.cpp
+        ${PROJECT_SOURCE_DIR}/balancer/*.h ${PROJECT_SOURCE_DIR}/balancer/*.cpp
+        ${PROJECT_SOURCE_DIR}/server/*.h ${PROJECT_SOURCE_DIR}/server/*.cpp
+        ${PROJECT_SOURCE_DIR}/bench/*.h ${PROJECT_SOURCE_DIR}/bench/*.cpp
+        ${PROJECT_SOURCE_DIR}/tests/*.h ${PROJECT_SOURCE_DIR}/tests/*.cpp)
+    add_test(NAME format.clang-format
+        COMMAND ${MARION_CLANG_FORMAT} --Wno-error=unknown --dry-run -Werror ${marion_format_files}
+        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(format.clang-format PROPERTIES LABELS unit)
+endif()

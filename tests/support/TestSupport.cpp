@@ -1,0 +1,85 @@
+#include "TestSupport.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cstdio>
+#include <fstream>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace marion::test {
+
+ScratchDir::ScratchDir() {
+    static std::atomic<int> counter{0};
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    std::string name = "marion-";
+    if (info != nullptr) {
+        name += std::string(info->test_suite_name()) + "." + info->name();
+    }
+    name += "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+    for (char& c : name) {
+        if (c == '/') {
+            c = '_';
+        }
+    }
+    mPath = std::filesystem::path(::testing::TempDir()) / name;
+    std::filesystem::remove_all(mPath);
+    std::filesystem::create_directories(mPath);
+}
+
+ScratchDir::~ScratchDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(mPath, ignored);
+}
+
+std::filesystem::path ScratchDir::write(const std::string& relative,
+                                        const std::string& text) const {
+    const std::filesystem::path file = mPath / relative;
+    std::filesystem::create_directories(file.parent_path());
+    std::ofstream(file, std::ios::binary) << text;
+    return file;
+}
+
+ProcessResult runProcess(const std::vector<std::string>& arguments) {
+    // popen runs a shell: quote every argument for it.
+    std::string command;
+    for (const std::string& argument : arguments) {
+        std::string quoted = "'";
+        for (const char c : argument) {
+            quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+        }
+        command += quoted + "' ";
+    }
+    command += "2>&1";
+    ProcessResult result;
+    FILE* pipe = ::popen(command.c_str(), "r");
+    if (pipe == nullptr) {
+        result.output = "popen failed";
+        return result;
+    }
+    std::array<char, 4096> buffer{};
+    std::size_t read = 0;
+    while ((read = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) {
+        result.output.append(buffer.data(), read);
+    }
+    const int status = ::pclose(pipe);
+    result.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return result;
+}
+
+double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1) {
+    double sum = 0.0;
+    long count = 0;
+    for (int y = y0; y < y1; ++y) {
+        for (int x = x0; x < x1; ++x) {
+            const std::uint8_t* p = image.pixel(x, y);
+            sum += (p[0] + p[1] + p[2]) / 3.0;
+            ++count;
+        }
+    }
+    return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
+
+} // namespace marion::test

@@ -1,0 +1,42 @@
+#pragma once
+// Small helpers shared by the test suites: scratch folders and running the
+// project's programs.
+
+#include <marion/core/Image.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace marion::test {
+
+// A fresh folder under the test temp dir, removed with everything in it.
+class ScratchDir {
+public:
+    ScratchDir();
+    ~ScratchDir();
+    ScratchDir(const ScratchDir&) = delete;
+    ScratchDir& operator=(const ScratchDir&) = delete;
+    ScratchDir(ScratchDir&&) = delete;
+    ScratchDir& operator=(ScratchDir&&) = delete;
+
+    [[nodiscard]] const std::filesystem::path& path() const noexcept { return mPath; }
+    // Writes `text` to `relative` inside the folder (creating sub-folders).
+    std::filesystem::path write(const std::string& relative, const std::string& text) const;
+
+private:
+    std::filesystem::path mPath;
+};
+
+struct ProcessResult {
+    int exitCode = -1;  // -1 when killed by a signal
+    std::string output; // stdout and stderr together
+};
+
+// Runs `arguments` (the first is the program) and waits for it.
+[[nodiscard]] ProcessResult runProcess(const std::vector<std::string>& arguments);
+
+// Mean of (R+G+B)/3 over the rectangle [x0,x1) x [y0,y1), y from the top.
+[[nodiscard]] double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1);
+
+} // namespace marion::test
