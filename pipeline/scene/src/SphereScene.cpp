@@ -71,8 +71,9 @@ int SphereScene::subdivisionsFor(const FrameRequest& request) const {
     }
     // Radius of the sphere's outline on screen: the tangent of its angular
     // radius over the tangent of half the vertical field of view.
-    const double angular = std::asin(double{SPHERE_RADIUS} / double{distance});
-    const double halfFov = glm::radians(double{request.camera.fovDeg}) * 0.5;
+    const double angular =
+        std::asin(static_cast<double>(SPHERE_RADIUS) / static_cast<double>(distance));
+    const double halfFov = glm::radians(static_cast<double>(request.camera.fovDeg)) * 0.5;
     const double radiusPx = std::tan(angular) / std::tan(halfFov) * request.size.height * 0.5;
     return icosphereSubdivisionsFor(MAX_SILHOUETTE_ERROR_PX / radiusPx);
 }
