@@ -30,20 +30,6 @@ marion::ShaderLibrary shaders() {
     return marion::ShaderLibrary(MARION_BENCH_SHADER_DIR);
 }
 
-double psnr(const marion::ImageView& a, const marion::ImageView& b) {
-    double squared = 0.0;
-    for (int y = 0; y < a.height; ++y) {
-        for (int x = 0; x < a.width; ++x) {
-            for (int c = 0; c < 3; ++c) {
-                const double d = double(a.pixel(x, y)[c]) - double(b.pixel(x, y)[c]);
-                squared += d * d;
-            }
-        }
-    }
-    const double mse = squared / (3.0 * a.width * a.height);
-    return mse == 0.0 ? 99.0 : 10.0 * std::log10(255.0 * 255.0 / mse);
-}
-
 void BM_SphereFrame(benchmark::State& state) {
     const int subdivisions = static_cast<int>(state.range(0));
     const marion::Extent size{640, 360};
@@ -108,7 +94,8 @@ void BM_JpegEncode(benchmark::State& state) {
         benchmark::DoNotOptimize(jpeg.data());
     }
     state.counters["kbytes"] = static_cast<double>(jpeg.size()) / 1024.0;
-    state.counters["psnr_db"] = psnr(frame.view(), marion::decodeJpeg(jpeg).view());
+    state.counters["psnr_db"] =
+        marion::peakSignalToNoise(frame.view(), marion::decodeJpeg(jpeg).view());
     state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * 1280 * 720 * 4);
 }
 BENCHMARK(BM_JpegEncode)
@@ -116,18 +103,26 @@ BENCHMARK(BM_JpegEncode)
     ->ArgNames({"quality", "accurate_dct"})
     ->Unit(benchmark::kMillisecond);
 
-void BM_ReadbackPbo(benchmark::State& state) {
+// An RGBA8 target of the benchmark's (width, height) arguments.
+marion::RenderTarget readbackTarget(const benchmark::State& state) {
     const marion::Extent size{static_cast<int>(state.range(0)), static_cast<int>(state.range(1))};
-    const marion::RenderTarget target({{marion::TextureFormat::RGBA8}, std::nullopt, 1.0f}, size,
-                                      "bench/readback");
+    return {{{marion::TextureFormat::RGBA8}, std::nullopt, 1.0f}, size, "bench/readback"};
+}
+
+void countPixelBytes(benchmark::State& state, marion::Extent size) {
+    state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * size.width *
+                            size.height * 4);
+}
+
+void BM_ReadbackPbo(benchmark::State& state) {
+    const marion::RenderTarget target = readbackTarget(state);
     marion::PixelReadback readback(2);
     for (auto _ : state) {
         const auto ticket = readback.start(target);
         benchmark::DoNotOptimize(readback.wait(ticket).data);
         readback.release(ticket);
     }
-    state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * size.width *
-                            size.height * 4);
+    countPixelBytes(state, target.size());
 }
 BENCHMARK(BM_ReadbackPbo)
     ->Args({640, 360})
@@ -136,9 +131,8 @@ BENCHMARK(BM_ReadbackPbo)
     ->UseRealTime();
 
 void BM_ReadbackClient(benchmark::State& state) {
-    const marion::Extent size{static_cast<int>(state.range(0)), static_cast<int>(state.range(1))};
-    const marion::RenderTarget target({{marion::TextureFormat::RGBA8}, std::nullopt, 1.0f}, size,
-                                      "bench/readback");
+    const marion::RenderTarget target = readbackTarget(state);
+    const marion::Extent size = target.size();
     std::vector<std::uint8_t> pixels(static_cast<std::size_t>(size.width) *
                                      static_cast<std::size_t>(size.height) * 4);
     glBindFramebuffer(GL_READ_FRAMEBUFFER, target.framebuffer().id());
@@ -148,8 +142,7 @@ void BM_ReadbackClient(benchmark::State& state) {
         benchmark::DoNotOptimize(pixels.data());
     }
     glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
-    state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * size.width *
-                            size.height * 4);
+    countPixelBytes(state, target.size());
 }
 BENCHMARK(BM_ReadbackClient)
     ->Args({640, 360})

@@ -38,21 +38,6 @@ Image testPicture(int width, int height) {
     return image;
 }
 
-double psnr(const ImageView& a, const ImageView& b) {
-    double squared = 0.0;
-    for (int y = 0; y < a.height; ++y) {
-        for (int x = 0; x < a.width; ++x) {
-            for (int c = 0; c < 3; ++c) {
-                const double d = double(a.pixel(x, y)[c]) - double(b.pixel(x, y)[c]);
-                squared += d * d;
-            }
-        }
-    }
-    const double mse = squared / (3.0 * a.width * a.height);
-    return mse == 0.0 ? std::numeric_limits<double>::infinity()
-                      : 10.0 * std::log10(255.0 * 255.0 / mse);
-}
-
 TEST(ImageCodecTest, JpegRoundTripStaysWithinTolerance) {
     // Stated tolerance: at quality 90 with 4:2:0 chroma, a smooth rendering
     // decodes at PSNR >= 40 dB; at quality 60, >= 34 dB.
@@ -63,7 +48,8 @@ TEST(ImageCodecTest, JpegRoundTripStaysWithinTolerance) {
         const Image decoded = decodeJpeg(jpeg);
         ASSERT_EQ(decoded.width(), 320);
         ASSERT_EQ(decoded.height(), 180);
-        EXPECT_GE(psnr(picture.view(), decoded.view()), minimum) << "quality " << quality;
+        EXPECT_GE(peakSignalToNoise(picture.view(), decoded.view()), minimum)
+            << "quality " << quality;
     }
 }
 
@@ -73,8 +59,8 @@ TEST(ImageCodecTest, HigherQualityCostsBytesAndGainsAccuracy) {
     const auto low = encoder.encode(picture.view(), {.quality = 40});
     const auto high = encoder.encode(picture.view(), {.quality = 95});
     EXPECT_LT(low.size(), high.size());
-    EXPECT_LT(psnr(picture.view(), decodeJpeg(low).view()),
-              psnr(picture.view(), decodeJpeg(high).view()));
+    EXPECT_LT(peakSignalToNoise(picture.view(), decodeJpeg(low).view()),
+              peakSignalToNoise(picture.view(), decodeJpeg(high).view()));
 }
 
 TEST(ImageCodecTest, BottomUpViewEncodesTheSamePicture) {

@@ -1,7 +1,9 @@
+#include <marion/core/Assert.h>
 #include <marion/core/Error.h>
 #include <marion/core/Image.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <string>
@@ -33,6 +35,26 @@ Image Image::copyOf(const ImageView& view) {
         std::memcpy(image.row(y), view.row(y), rowBytes);
     }
     return image;
+}
+
+double peakSignalToNoise(const ImageView& a, const ImageView& b) noexcept {
+    MARION_ASSERT(a.width == b.width && a.height == b.height && a.format == b.format,
+                  "peakSignalToNoise(): images differ in size or format");
+    const int channels = std::min(bytesPerPixel(a.format), 3);
+    double squared = 0.0;
+    for (int y = 0; y < a.height; ++y) {
+        const std::uint8_t* rowA = a.row(y);
+        const std::uint8_t* rowB = b.row(y);
+        for (int x = 0; x < a.width; ++x) {
+            for (int c = 0; c < channels; ++c) {
+                const int offset = x * bytesPerPixel(a.format) + c;
+                const double d = static_cast<double>(int{rowA[offset]} - int{rowB[offset]});
+                squared += d * d;
+            }
+        }
+    }
+    const double mse = squared / (static_cast<double>(channels) * a.width * a.height);
+    return mse == 0.0 ? 99.0 : 10.0 * std::log10(255.0 * 255.0 / mse);
 }
 
 ImageView Image::view() const noexcept {

@@ -38,22 +38,22 @@ const char* stageName(ShaderStage stage) {
     return "?";
 }
 
-std::string shaderLog(GLuint shader) {
+// The info log of a shader or program, through its glGet*iv / glGet*InfoLog pair.
+template <auto GetParameter, auto GetLog> std::string infoLog(GLuint object) {
     GLint length = 0;
-    glGetShaderiv(shader, GL_INFO_LOG_LENGTH, &length);
+    GetParameter(object, GL_INFO_LOG_LENGTH, &length);
     std::string log(static_cast<std::size_t>(std::max(length, 1)), '\0');
-    glGetShaderInfoLog(shader, length, nullptr, log.data());
+    GetLog(object, length, nullptr, log.data());
     log.resize(std::strlen(log.c_str()));
     return log;
 }
 
+std::string shaderLog(GLuint shader) {
+    return infoLog<glGetShaderiv, glGetShaderInfoLog>(shader);
+}
+
 std::string programLog(GLuint program) {
-    GLint length = 0;
-    glGetProgramiv(program, GL_INFO_LOG_LENGTH, &length);
-    std::string log(static_cast<std::size_t>(std::max(length, 1)), '\0');
-    glGetProgramInfoLog(program, length, nullptr, log.data());
-    log.resize(std::strlen(log.c_str()));
-    return log;
+    return infoLog<glGetProgramiv, glGetProgramInfoLog>(program);
 }
 
 } // namespace

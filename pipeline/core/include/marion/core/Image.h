@@ -53,6 +53,12 @@ struct ImageView {
     }
 };
 
+// Peak signal-to-noise ratio of the colour channels of `b` against `a`, in
+// dB (99 for identical images): the error measure of the quality studies.
+// Aborts when sizes or formats differ.
+[[nodiscard]] MARION_EXPORT double peakSignalToNoise(const ImageView& a,
+                                                     const ImageView& b) noexcept;
+
 // An owned, tightly packed, top-down image.
 class MARION_EXPORT Image {
 public:
