@@ -15,8 +15,13 @@ find_package(TIFF REQUIRED)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 
+# OME-XML metadata inside OME-TIFF files (namespaces, attributes).
+find_package(pugixml 1.11 REQUIRED)
+
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TurboJPEG REQUIRED IMPORTED_TARGET libturbojpeg>=2.0)
+# Content hashes and checksums of the processed-data cache (XXH3, ~10 GB/s).
+pkg_check_modules(XXHash REQUIRED IMPORTED_TARGET libxxhash>=0.8)
 
 if(MARION_BUILD_TESTS)
     find_package(GTest REQUIRED)

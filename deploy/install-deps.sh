@@ -10,9 +10,11 @@ packages=(
     libegl-dev libgl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
     # libraries
     libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev
-    nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev
+    nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
     # tests and benchmarks (the sanitizer runtimes come with clang)
     libgtest-dev libgmock-dev libbenchmark-dev
+    # the manifest's JSON Schema is cross-checked with Debian's python3
+    python3 python3-jsonschema
 )
 
 missing=()

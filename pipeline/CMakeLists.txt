@@ -17,37 +17,20 @@ generate_export_header(marion_pipeline
     EXPORT_MACRO_NAME MARION_EXPORT
     EXPORT_FILE_NAME ${CMAKE_CURRENT_BINARY_DIR}/include/marion/core/Export.h)
 
-target_sources(marion_pipeline PRIVATE
-    # core: EGL devices and contexts, GL objects, resources, shaders, images
-    core/src/Context.cpp
-    core/src/Device.cpp
-    core/src/Egl.cpp
-    core/src/Error.cpp
-    core/src/FileIo.cpp
-    core/src/GlObject.cpp
-    core/src/Image.cpp
-    core/src/ImageCodec.cpp
-    core/src/Logging.cpp
-    core/src/PixelReadback.cpp
-    core/src/RenderTarget.cpp
-    core/src/ResourceManager.cpp
-    core/src/ShaderProgram.cpp
-    core/src/ShaderSource.cpp
-    # data: meshes (volumes and fibres follow)
-    data/src/Mesh.cpp
-    # render: per-layer renderers
-    render/src/Camera.cpp
-    render/src/GpuMesh.cpp
-    render/src/MeshRenderer.cpp
-    # scene: what a frame shows
-    scene/src/SphereScene.cpp)
+# Every stage folder follows the same layout, so its sources are found by glob
+# (CONFIGURE_DEPENDS re-runs the glob when files are added or removed).
+set(MARION_PIPELINE_STAGES core data processing render scene)
+foreach(stage IN LISTS MARION_PIPELINE_STAGES)
+    file(GLOB stage_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/src/*.cpp)
+    target_sources(marion_pipeline PRIVATE ${stage_sources})
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/include)
+        target_include_directories(marion_pipeline PUBLIC
+            $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/${stage}/include>)
+    endif()
+endforeach()
 
 target_include_directories(marion_pipeline
     PUBLIC
-        $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/core/include>
-        $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/data/include>
-        $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/render/include>
-        $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/scene/include>
         $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
     PRIVATE
         ${CMAKE_CURRENT_SOURCE_DIR}/core/src)
@@ -60,6 +43,10 @@ target_link_libraries(marion_pipeline
         OpenGL::EGL
         PkgConfig::TurboJPEG
         PNG::PNG
+        TIFF::TIFF
+        PkgConfig::XXHash
+        pugixml::pugixml
+        nlohmann_json::nlohmann_json
         spdlog::spdlog
         Threads::Threads)
 

@@ -12,7 +12,9 @@ target_link_libraries(marion_test_support PUBLIC marion::pipeline GTest::gtest)
 target_compile_definitions(marion_test_support PUBLIC
     MARION_TEST_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
     MARION_GOLDEN_BASELINE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden/baselines"
-    MARION_GOLDEN_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/golden-output")
+    MARION_GOLDEN_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/golden-output"
+    MARION_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion_test_support)
 
 # marion_test(NAME LABELS <labels> SOURCES <files> [LIBRARIES <targets>])
@@ -33,27 +35,11 @@ function(marion_test name)
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
 endfunction()
 
-marion_test(marion-unit-tests LABELS unit
-    SOURCES
-        unit/CameraTest.cpp
-        unit/DeviceSelectionTest.cpp
-        unit/GlObjectTest.cpp
-        unit/GoldenImageTest.cpp
-        unit/ImageCodecTest.cpp
-        unit/LeastQueueDispatcherTest.cpp
-        unit/MeshTest.cpp
-        unit/ShaderSourceTest.cpp
-    LIBRARIES marion::balancer)
-
-marion_test(marion-gl-tests LABELS gl
-    SOURCES
-        gl/ContextGLTest.cpp
-        gl/DeviceGLTest.cpp
-        gl/GlObjectGLTest.cpp
-        gl/PixelReadbackGLTest.cpp
-        gl/ResourceManagerGLTest.cpp
-        gl/ShaderProgramGLTest.cpp
-        gl/SphereSceneGLTest.cpp)
+# Suites pick their sources by folder, so adding a test file needs no edit here.
+file(GLOB marion_unit_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.cpp)
+marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer)
+marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources})
 
 marion_test(marion-golden-tests LABELS "gl;golden"
     SOURCES golden/SphereGoldenGLTest.cpp)

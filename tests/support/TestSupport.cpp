@@ -69,6 +69,16 @@ ProcessResult runProcess(const std::vector<std::string>& arguments) {
     return result;
 }
 
+std::filesystem::path sharedData(const std::string& relative) {
+    const std::filesystem::path path = std::filesystem::path(MARION_SHARED_DATA_DIR) / relative;
+    std::error_code ec;
+    return std::filesystem::exists(path, ec) ? path : std::filesystem::path();
+}
+
+std::filesystem::path testData(const std::string& relative) {
+    return std::filesystem::path(MARION_TEST_DATA_DIR) / relative;
+}
+
 double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1) {
     double sum = 0.0;
     long count = 0;

@@ -36,6 +36,21 @@ struct ProcessResult {
 // Runs `arguments` (the first is the program) and waits for it.
 [[nodiscard]] ProcessResult runProcess(const std::vector<std::string>& arguments);
 
+// The file or folder `relative` under ../shared/data (real cell data beside
+// the project, never committed), or an empty path when it is absent.
+[[nodiscard]] std::filesystem::path sharedData(const std::string& relative);
+
+// The committed test fixture `relative` under tests/data.
+[[nodiscard]] std::filesystem::path testData(const std::string& relative);
+
+// Skips the current test, saying which shared data file is missing.
+#define MARION_REQUIRE_SHARED_DATA(variable, relative)                                             \
+    const std::filesystem::path variable = ::marion::test::sharedData(relative);                   \
+    if (variable.empty()) {                                                                        \
+        GTEST_SKIP() << "shared data " << (relative) << " is absent (../shared/data beside the "   \
+                     << "project); skipping";                                                      \
+    }
+
 // Mean of (R+G+B)/3 over the rectangle [x0,x1) x [y0,y1), y from the top.
 [[nodiscard]] double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1);
 

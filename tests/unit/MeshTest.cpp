@@ -78,7 +78,7 @@ TEST(MeshTest, ValidateNamesTheBrokenInvariant) {
         EXPECT_NE(std::string(error.what()).find("index 4"), std::string::npos) << error.what();
     }
     mesh = makeIcosphere(0);
-    mesh.normals.pop_back();
+    mesh.normals.resize(mesh.normals.size() - 1);
     EXPECT_THROW(mesh.validate(), DataError);
     mesh = makeIcosphere(0);
     mesh.positions[3].y = std::numeric_limits<float>::infinity();

@@ -17,6 +17,12 @@ ResourceNotFound::ResourceNotFound(std::string kind, std::string id)
     , mKind(std::move(kind))
     , mId(std::move(id)) {}
 
+DataFileError::DataFileError(std::string file, std::string where, std::string why)
+    : DataError(file + ": " + where + ": " + why)
+    , mFile(std::move(file))
+    , mWhere(std::move(where))
+    , mWhy(std::move(why)) {}
+
 namespace detail {
 void contractViolation(const char* condition, const char* message, const char* file,
                        int line) noexcept {

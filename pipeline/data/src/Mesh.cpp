@@ -16,14 +16,20 @@ float Bounds::radius() const noexcept {
 }
 
 Bounds Mesh::bounds() const noexcept {
-    if (positions.empty()) {
+    return boundsOf(positions);
+}
+
+Bounds boundsOf(const PagedArray<glm::vec3>& points) noexcept {
+    if (points.empty()) {
         return {};
     }
-    Bounds box{positions.front(), positions.front()};
-    for (const glm::vec3& p : positions) {
-        box.min = glm::min(box.min, p);
-        box.max = glm::max(box.max, p);
-    }
+    Bounds box{points[0], points[0]};
+    points.forEachBlock([&box](std::span<const glm::vec3> block, std::size_t) {
+        for (const glm::vec3& p : block) {
+            box.min = glm::min(box.min, p);
+            box.max = glm::max(box.max, p);
+        }
+    });
     return box;
 }
 
@@ -95,12 +101,11 @@ Mesh makeIcosphere(int subdivisions, float radius) {
         faces = std::move(next);
     }
     Mesh mesh;
-    mesh.normals = unit;
-    mesh.positions.reserve(unit.size());
+    mesh.normals.assign(unit);
     for (const glm::vec3& v : unit) {
         mesh.positions.push_back(v * radius);
     }
-    mesh.indices = std::move(faces);
+    mesh.indices.assign(faces);
     return mesh;
 }
 

@@ -2,10 +2,26 @@
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuMesh.h>
 
+#include <algorithm>
 #include <cstddef>
-#include <vector>
+#include <string>
 
 namespace marion {
+namespace {
+
+// Allocates immutable storage of `bytes` for `buffer` and maps it for one write.
+void* mapForWriting(GLuint buffer, std::size_t bytes) {
+    const auto size = static_cast<GLsizeiptr>(bytes);
+    glNamedBufferStorage(buffer, size, nullptr, GL_MAP_WRITE_BIT);
+    void* mapped =
+        glMapNamedBufferRange(buffer, 0, size, GL_MAP_WRITE_BIT | GL_MAP_INVALIDATE_BUFFER_BIT);
+    if (mapped == nullptr) {
+        throw GlError("cannot map " + std::to_string(bytes) + " bytes of mesh storage");
+    }
+    return mapped;
+}
+
+} // namespace
 
 GpuMesh::GpuMesh(const Mesh& mesh)
     : mIndexCount(mesh.indices.size())
@@ -21,17 +37,26 @@ GpuMesh::GpuMesh(const Mesh& mesh)
         glm::vec3 position;
         glm::vec3 normal;
     };
-    std::vector<Vertex> vertices(mesh.positions.size());
-    for (std::size_t i = 0; i < vertices.size(); ++i) {
-        vertices[i] = {mesh.positions[i], mesh.normals[i]};
-    }
+    // The mesh is paged: write it into mapped immutable storage block by
+    // block instead of gathering one contiguous copy first.
     mVertices = gl::Buffer{};
-    glNamedBufferStorage(mVertices.id(), static_cast<GLsizeiptr>(vertices.size() * sizeof(Vertex)),
-                         vertices.data(), 0);
+    const std::size_t vertexCount = mesh.positions.size();
+    auto* vertices =
+        static_cast<Vertex*>(mapForWriting(mVertices.id(), vertexCount * sizeof(Vertex)));
+    mesh.positions.forEachBlock([&](std::span<const glm::vec3> block, std::size_t first) {
+        for (std::size_t i = 0; i < block.size(); ++i) {
+            vertices[first + i] = {block[i], mesh.normals[first + i]};
+        }
+    });
+    glUnmapNamedBuffer(mVertices.id());
+
     mIndices = gl::Buffer{};
-    glNamedBufferStorage(mIndices.id(),
-                         static_cast<GLsizeiptr>(mesh.indices.size() * sizeof(std::uint32_t)),
-                         mesh.indices.data(), 0);
+    auto* indices = static_cast<std::uint32_t*>(
+        mapForWriting(mIndices.id(), mesh.indices.size() * sizeof(std::uint32_t)));
+    mesh.indices.forEachBlock([indices](std::span<const std::uint32_t> block, std::size_t first) {
+        std::copy(block.begin(), block.end(), indices + first);
+    });
+    glUnmapNamedBuffer(mIndices.id());
 
     mVertexArray = gl::VertexArray{};
     const GLuint vao = mVertexArray.id();

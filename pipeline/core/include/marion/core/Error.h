@@ -71,6 +71,22 @@ public:
     using Error::Error;
 };
 
+// A data file (volume, mesh, centre-lines, manifest) is malformed. what()
+// reads "FILE: WHERE: WHY", where WHERE says where it broke ("line 12",
+// "byte 4096", "page 3", "header").
+class MARION_EXPORT DataFileError : public DataError {
+public:
+    DataFileError(std::string file, std::string where, std::string why);
+    [[nodiscard]] const std::string& file() const noexcept { return mFile; }
+    [[nodiscard]] const std::string& where() const noexcept { return mWhere; }
+    [[nodiscard]] const std::string& why() const noexcept { return mWhy; }
+
+private:
+    std::string mFile;
+    std::string mWhere;
+    std::string mWhy;
+};
+
 // A file could not be read or written; the message names the path and the
 // operating system's reason.
 class MARION_EXPORT IoError : public Error {

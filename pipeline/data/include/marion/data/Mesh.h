@@ -1,14 +1,15 @@
 #pragma once
 // A triangle surface mesh: positions, per-vertex normals and indices, three
-// per triangle, counter-clockwise when seen from outside.
+// per triangle, counter-clockwise when seen from outside. Positions are in
+// micrometres for cell data. Stored in paged memory.
 
 #include <marion/core/Export.h>
+#include <marion/data/PagedArray.h>
 
 #include <glm/vec3.hpp>
 
 #include <cstddef>
 #include <cstdint>
-#include <vector>
 
 namespace marion {
 
@@ -20,10 +21,13 @@ struct Bounds {
     [[nodiscard]] MARION_EXPORT float radius() const noexcept;
 };
 
+// Axis-aligned bounds of `points`; zero bounds when empty.
+[[nodiscard]] MARION_EXPORT Bounds boundsOf(const PagedArray<glm::vec3>& points) noexcept;
+
 struct Mesh {
-    std::vector<glm::vec3> positions;
-    std::vector<glm::vec3> normals; // empty, or one per position
-    std::vector<std::uint32_t> indices;
+    PagedArray<glm::vec3> positions;
+    PagedArray<glm::vec3> normals; // empty, or one per position
+    PagedArray<std::uint32_t> indices;
 
     [[nodiscard]] std::size_t vertexCount() const noexcept { return positions.size(); }
     [[nodiscard]] std::size_t triangleCount() const noexcept { return indices.size() / 3; }
