@@ -1,5 +1,18 @@
 # Google Benchmark programs: performance is measured here, never asserted in tests.
+
+# The first frame: tessellation, JPEG and read-back costs (needs an EGL context).
 add_executable(marion-frame-bench FrameBench.cpp)
 target_link_libraries(marion-frame-bench PRIVATE marion::pipeline benchmark::benchmark)
 target_compile_definitions(marion-frame-bench PRIVATE MARION_BENCH_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}")
 marion_target_settings(marion-frame-bench)
+
+# CPU processing of cell data (Gaussian, iso-surfaces, skeletons, ...): every
+# bench/processing/*.cpp joins one program.
+file(GLOB marion_processing_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/processing/*.cpp)
+if(marion_processing_bench_sources)
+    add_executable(marion-processing-bench ${marion_processing_bench_sources})
+    target_link_libraries(marion-processing-bench PRIVATE marion::pipeline benchmark::benchmark_main)
+    target_compile_definitions(marion-processing-bench PRIVATE
+        MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+    marion_target_settings(marion-processing-bench)
+endif()
