@@ -152,6 +152,18 @@ public:
             done += count;
         }
     }
+    // Overwrites elements [first, first + in.size()) with `in`.
+    void copyFrom(std::size_t first, std::span<const T> in) noexcept {
+        MARION_ASSERT(first + in.size() <= mSize, "PagedArray::copyFrom(): range out of bounds");
+        std::size_t done = 0;
+        while (done < in.size()) {
+            const std::size_t at = first + done;
+            const std::size_t count = std::min(elementsPerBlock() - (at & mMask), in.size() - done);
+            std::copy_n(in.data() + done, count, &(*this)[at]);
+            done += count;
+        }
+    }
+
     // A contiguous copy, for code that must hand one pointer to a library.
     [[nodiscard]] std::vector<T> toVector() const {
         std::vector<T> out(mSize);
