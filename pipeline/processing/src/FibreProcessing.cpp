@@ -74,7 +74,8 @@ FibreSet resampleFibres(const FibreSet& fibres, float spacingUm) {
                          radii.empty() ? std::span<const float>() : std::span<const float>(&r, 1));
             continue;
         }
-        const auto steps = static_cast<std::size_t>(std::max(1.0, std::ceil(length / static_cast<double>(spacingUm))));
+        const auto steps = static_cast<std::size_t>(
+            std::max(1.0, std::ceil(length / static_cast<double>(spacingUm))));
         std::vector<glm::vec3> sampled;
         std::vector<float> sampledRadii;
         sampled.reserve(steps + 1);

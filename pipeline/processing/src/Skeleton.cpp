@@ -381,7 +381,8 @@ FibreSet traceSkeleton(const Volume& skeleton, const SkeletonTraceOptions& optio
             }
             const bool fromFree = incident[static_cast<std::size_t>(b.from)] == 1;
             const bool toFree = incident[static_cast<std::size_t>(b.to)] == 1;
-            if (fromFree != toFree && polylineLength(b.points) < static_cast<double>(options.minSpurLengthUm)) {
+            if (fromFree != toFree &&
+                polylineLength(b.points) < static_cast<double>(options.minSpurLengthUm)) {
                 b.removed = true;
             }
         }
