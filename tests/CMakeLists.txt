@@ -71,3 +71,13 @@ if(MARION_CLANG_FORMAT)
         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
     set_tests_properties(format.clang-format PROPERTIES LABELS unit)
 endif()
+
+# The manifest's JSON Schema agrees with the fixtures that ManifestTest feeds
+# the C++ parser (Debian's python3 with python3-jsonschema).
+find_program(MARION_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(MARION_SYSTEM_PYTHON)
+    add_test(NAME schema.manifest
+        COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema/check_manifest_schema.py
+                ${PROJECT_SOURCE_DIR})
+    set_tests_properties(schema.manifest PROPERTIES LABELS unit)
+endif()
