@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -35,8 +36,9 @@ struct LayerSource {
     int channel = 0;                             // volume and slices sources
     SourceUnits units = SourceUnits::Micrometre; // mesh and fibres sources
     // SourceKind::Memory: a volume made in the process (the built-in cell),
-    // identified for the cache by `memoryKey`.
-    std::shared_ptr<const Volume> memory;
+    // produced on first use by `generate` (so a warm cache never makes it)
+    // and identified for the cache by `memoryKey`.
+    std::function<std::shared_ptr<const Volume>()> generate;
     std::string memoryKey;
 };
 
