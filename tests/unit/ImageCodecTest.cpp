@@ -145,7 +145,10 @@ TEST(ImageCodecTest, FilesByExtension) {
     } catch (const ImageError& error) {
         EXPECT_NE(std::string(error.what()).find("fake.png"), std::string::npos);
     }
-    EXPECT_FALSE(std::filesystem::exists(scratch.path() / "a.PNG.partial"));
+    for (const auto& entry : std::filesystem::directory_iterator(scratch.path())) {
+        EXPECT_EQ(entry.path().string().find(".partial"), std::string::npos)
+            << "no temporary file is left behind: " << entry.path();
+    }
 }
 
 } // namespace

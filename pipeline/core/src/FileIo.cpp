@@ -1,10 +1,12 @@
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
 #include <system_error>
+#include <unistd.h>
 
 namespace marion {
 namespace {
@@ -46,8 +48,11 @@ std::string readFileText(const std::filesystem::path& path) {
 }
 
 void writeFileAtomically(const std::filesystem::path& path, std::span<const std::uint8_t> bytes) {
+    // Unique per process and call, so concurrent writers of one path never
+    // share a temporary file; the last rename wins, whole.
+    static std::atomic<unsigned> counter{0};
     std::filesystem::path temporary = path;
-    temporary += ".partial";
+    temporary += ".partial-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
     {
         std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
         if (!out) {
