@@ -23,11 +23,33 @@ std::vector<float> kernel(double sigmaVoxels, double truncate, int length) {
     return weights;
 }
 
-// Convolves `count` interleaved lines of `length` samples: sample i of line l
-// is at data[l + i * count] (count == 1 is one contiguous line; count == width
-// filters every column of a slice at once, which vectorises over the lines).
-void convolveLines(const float* data, float* out, int length, std::size_t count,
-                   const std::vector<float>& weights) {
+// One contiguous line. The loop over positions is innermost, so it
+// vectorises; positions whose kernel reaches past an end take the border path.
+void convolveRow(const float* data, float* out, int length, const std::vector<float>& weights,
+                 const std::vector<float>& norm) {
+    const int radius = static_cast<int>(weights.size()) - 1;
+    const auto n = static_cast<std::size_t>(length);
+    for (std::size_t i = 0; i < n; ++i) {
+        out[i] = weights[0] * data[i];
+    }
+    for (int k = 1; k <= radius; ++k) {
+        const float w = weights[static_cast<std::size_t>(k)];
+        const auto kk = static_cast<std::size_t>(k);
+        for (std::size_t i = 0; i < n; ++i) {
+            if (i >= kk && i + kk < n) {
+                out[i] += w * (data[i - kk] + data[i + kk]);
+            } else {
+                out[i] += w * ((i >= kk ? data[i - kk] : 0.0f) + (i + kk < n ? data[i + kk] : 0.0f));
+            }
+        }
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+        out[i] *= norm[i];
+    }
+}
+
+// 1 / (sum of the weights that fall inside a line of `length`) per position.
+std::vector<float> borderNorm(int length, const std::vector<float>& weights) {
     const int radius = static_cast<int>(weights.size()) - 1;
     std::vector<float> norm(static_cast<std::size_t>(length));
     for (int i = 0; i < length; ++i) {
@@ -39,6 +61,16 @@ void convolveLines(const float* data, float* out, int length, std::size_t count,
         }
         norm[static_cast<std::size_t>(i)] = static_cast<float>(1.0 / sum);
     }
+    return norm;
+}
+
+// Convolves `count` interleaved lines of `length` samples: sample i of line l
+// is at data[l + i * count] (count == 1 is one contiguous line; count == width
+// filters every column of a slice at once, which vectorises over the lines).
+void convolveLines(const float* data, float* out, int length, std::size_t count,
+                   const std::vector<float>& weights) {
+    const int radius = static_cast<int>(weights.size()) - 1;
+    const std::vector<float> norm = borderNorm(length, weights);
     for (int i = 0; i < length; ++i) {
         float* target = out + static_cast<std::size_t>(i) * count;
         const float w0 = weights[0];
@@ -108,6 +140,7 @@ Volume gaussianBlur(const Volume& volume, glm::vec3 sigmaUm, const GaussianOptio
     const std::vector<float> wx = weightsFor(0);
     const std::vector<float> wy = weightsFor(1);
     if (wx.size() > 1 || wy.size() > 1) {
+        const std::vector<float> normX = wx.size() > 1 ? borderNorm(dims.x, wx) : std::vector<float>();
         detail::parallelFor(nz, [&](std::size_t z0, std::size_t z1) {
             std::vector<float> a(slice);
             std::vector<float> b(slice);
@@ -115,7 +148,7 @@ Volume gaussianBlur(const Volume& volume, glm::vec3 sigmaUm, const GaussianOptio
                 voxels.copyTo(z * slice, a);
                 if (wx.size() > 1) {
                     for (std::size_t y = 0; y < ny; ++y) {
-                        convolveLines(a.data() + y * nx, b.data() + y * nx, dims.x, 1, wx);
+                        convolveRow(a.data() + y * nx, b.data() + y * nx, dims.x, wx, normX);
                     }
                     std::swap(a, b);
                 }
