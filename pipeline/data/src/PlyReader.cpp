@@ -126,17 +126,27 @@ PlyHeader readHeader(Cursor& in) {
             if (!list && words.size() != 3) {
                 in.fail(at, R"(expected "property TYPE NAME" or "property list COUNT TYPE NAME")");
             }
-            const auto countType = list ? plyScalar(words[2]) : std::optional<Scalar>{};
+            // The count type defaults to uint8 for plain properties; parsed
+            // without std::optional, which GCC 12 at -O2 flags as
+            // maybe-uninitialized.
             const auto type = plyScalar(words[list ? 3 : 1]);
-            if (!type || (list && !countType)) {
+            Scalar countType = Scalar::UInt8;
+            if (list) {
+                const auto parsed = plyScalar(words[2]);
+                if (!parsed) {
+                    in.fail(at, "unknown property type in " + excerpt(line));
+                }
+                countType = *parsed;
+            }
+            if (!type) {
                 in.fail(at, "unknown property type in " + excerpt(line));
             }
-            if (list && !isIntegerScalar(*countType)) {
+            if (list && !isIntegerScalar(countType)) {
                 in.fail(at, "a list count must have an integer type");
             }
             property.name = std::string(words.back());
             property.type = *type;
-            property.countType = countType.value_or(Scalar::UInt8);
+            property.countType = countType;
             property.list = list;
             header.elements.back().properties.push_back(std::move(property));
         } else {

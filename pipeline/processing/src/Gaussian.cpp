@@ -39,7 +39,8 @@ void convolveRow(const float* data, float* out, int length, const std::vector<fl
             if (i >= kk && i + kk < n) {
                 out[i] += w * (data[i - kk] + data[i + kk]);
             } else {
-                out[i] += w * ((i >= kk ? data[i - kk] : 0.0f) + (i + kk < n ? data[i + kk] : 0.0f));
+                out[i] +=
+                    w * ((i >= kk ? data[i - kk] : 0.0f) + (i + kk < n ? data[i + kk] : 0.0f));
             }
         }
     }
@@ -140,7 +141,8 @@ Volume gaussianBlur(const Volume& volume, glm::vec3 sigmaUm, const GaussianOptio
     const std::vector<float> wx = weightsFor(0);
     const std::vector<float> wy = weightsFor(1);
     if (wx.size() > 1 || wy.size() > 1) {
-        const std::vector<float> normX = wx.size() > 1 ? borderNorm(dims.x, wx) : std::vector<float>();
+        const std::vector<float> normX =
+            wx.size() > 1 ? borderNorm(dims.x, wx) : std::vector<float>();
         detail::parallelFor(nz, [&](std::size_t z0, std::size_t z1) {
             std::vector<float> a(slice);
             std::vector<float> b(slice);
