@@ -188,14 +188,21 @@ std::optional<glm::vec3> voxelSize(std::optional<double> x, std::optional<double
     const double sizeX = x ? *x : *y;
     const double sizeY = y ? *y : *x;
     if (!z) {
-        spdlog::info("{}: no z step in the metadata; taking it equal to x ({} um)", file, sizeX);
+        spdlog::info("{}: no z step in the metadata; taking it equal to x ({:.6g} um)", file,
+                     sizeX);
     }
     const double sizeZ = z ? *z : sizeX;
-    if (!finitePositive(sizeX) || !finitePositive(sizeY) || !finitePositive(sizeZ)) {
+    const glm::vec3 size(static_cast<float>(sizeX), static_cast<float>(sizeY),
+                         static_cast<float>(sizeZ));
+    // Normal positive floats only: a size that underflows to 0 is no size.
+    const auto usable = [](float v) {
+        return std::isnormal(v) && v > 0.0f;
+    };
+    if (!usable(size.x) || !usable(size.y) || !usable(size.z)) {
+        spdlog::warn("{}: the metadata's voxel size is not usable; voxel size unknown", file);
         return std::nullopt;
     }
-    return glm::vec3(static_cast<float>(sizeX), static_cast<float>(sizeY),
-                     static_cast<float>(sizeZ));
+    return size;
 }
 
 // A page layout and the map from (channel page, z) to pages: enough to plan
@@ -288,8 +295,9 @@ int imageJCount(const std::map<std::string, std::string, std::less<>>& fields, s
 
 // Micrometres per ImageJ unit; nullopt for "pixel" and names ImageJ users invent.
 std::optional<double> imageJMicrometres(std::string_view unit) {
+    // µm as UTF-8, as Latin-1, and as the escape tifffile writes.
     if (unit == "micron" || unit == "microns" || unit == "um" || unit == "\xC2\xB5m" ||
-        unit == "\\u00B5m") {
+        unit == "\xB5m" || unit == "\\u00B5m") {
         return 1.0;
     }
     if (unit == "nm") {
@@ -502,7 +510,9 @@ int TiffFile::pageCount() {
     const tdir_t count = TIFFNumberOfDirectories(mTiff);
     if (!mMessages.empty()) {
         fail(pageWhere(static_cast<int>(count)),
-             "the chain of pages breaks after " + std::to_string(count) + " pages");
+             "cannot be reached: the chain of page directories breaks after " +
+                 std::to_string(count) + (count == 1 ? " page" : " pages") +
+                 " (a truncated file?)");
     }
     if (count == 0 || count > static_cast<tdir_t>(std::numeric_limits<int>::max())) {
         fail("header", "has no readable page");
