@@ -478,33 +478,90 @@ TEST(VolumeFileTest, TruncatedFileIsADataFileError) {
     EXPECT_NE(dataFileError([&] { (void)inspectVolume(path); }).file(), "");
 }
 
-TEST(VolumeFileTest, CorruptStripNamesItsPageAndKeepsLibtiffOffStderr) {
+TEST(VolumeFileTest, CorruptStripOrTileNamesItsPageAndKeepsLibtiffOffStderr) {
+    const ScratchDir scratch;
+    for (const bool tiled : {false, true}) {
+        TiffSpec spec;
+        spec.width = 64;
+        spec.height = 64;
+        spec.pages = 3;
+        spec.rowsPerStrip = 64;
+        spec.tiled = tiled;
+        spec.tileWidth = 64;
+        spec.tileHeight = 64;
+        spec.compression = COMPRESSION_ADOBE_DEFLATE;
+        spec.value = [](int x, int y, int page, int) {
+            return (x * y + page) % 251;
+        };
+        const auto path = scratch.path() / (tiled ? "tiles.tif" : "strips.tif");
+        writeTiff(path, spec);
+        std::vector<std::uint8_t> bytes = test::fileBytes(path);
+        const std::uint64_t at = test::strileOffset(path, 1, 0);
+        for (std::uint64_t i = at + 2; i < at + 40; ++i) {
+            bytes[i] = static_cast<std::uint8_t>(0xA5 ^ i);
+        }
+        test::writeBytes(path, bytes);
+        ::testing::internal::CaptureStderr();
+        const DataFileError error = dataFileError([&] { (void)readVolumeChannel(path); });
+        const std::string printed = ::testing::internal::GetCapturedStderr();
+        EXPECT_EQ(error.file(), path.string());
+        EXPECT_EQ(error.where(), "page 1");
+        EXPECT_TRUE(contains(error.why(), tiled ? "tile 0" : "strip 0")) << error.what();
+        EXPECT_TRUE(contains(error.why(), "libtiff:")) << error.what();
+        EXPECT_EQ(printed, "");
+    }
+}
+
+TEST(VolumeFileTest, StripRunningPastTheEndOfTheFile) {
+    // Page 1's only strip is moved to 10 bytes before the end of the file
+    // (its directory stays readable), as in a file cut short after its IFDs.
     const ScratchDir scratch;
     TiffSpec spec;
-    spec.width = 64;
-    spec.height = 64;
+    spec.width = 32;
+    spec.height = 16;
     spec.pages = 3;
-    spec.rowsPerStrip = 64;
-    spec.compression = COMPRESSION_ADOBE_DEFLATE;
-    spec.value = [](int x, int y, int page, int) {
-        return (x * y + page) % 251;
-    };
-    const auto path = scratch.path() / "corrupt.tif";
+    spec.rowsPerStrip = 16;
+    const auto path = scratch.path() / "short-strip.tif";
     writeTiff(path, spec);
     std::vector<std::uint8_t> bytes = test::fileBytes(path);
-    const std::uint64_t at = test::strileOffset(path, 1, 0);
-    for (std::uint64_t i = at + 2; i < at + 40; ++i) {
-        bytes[i] = static_cast<std::uint8_t>(0xA5 ^ i);
+    const std::size_t ifd = test::directoryOffset(path, 1);
+    const std::size_t entries = bytes[ifd] | (std::size_t{bytes[ifd + 1]} << 8);
+    bool patched = false;
+    for (std::size_t e = 0; e < entries; ++e) {
+        std::uint8_t* entry = &bytes[ifd + 2 + 12 * e];
+        if ((entry[0] | (entry[1] << 8)) == TIFFTAG_STRIPOFFSETS) {
+            const auto offset = static_cast<std::uint32_t>(bytes.size() - 10);
+            for (int b = 0; b < 4; ++b) {
+                entry[8 + b] = static_cast<std::uint8_t>(offset >> (8 * b));
+            }
+            patched = true;
+        }
     }
+    ASSERT_TRUE(patched);
     test::writeBytes(path, bytes);
-    ::testing::internal::CaptureStderr();
+    EXPECT_EQ(inspectVolume(path).dims, glm::ivec3(32, 16, 3)); // headers are intact
     const DataFileError error = dataFileError([&] { (void)readVolumeChannel(path); });
-    const std::string printed = ::testing::internal::GetCapturedStderr();
     EXPECT_EQ(error.file(), path.string());
     EXPECT_EQ(error.where(), "page 1");
     EXPECT_TRUE(contains(error.why(), "strip 0")) << error.what();
-    EXPECT_TRUE(contains(error.why(), "libtiff:")) << error.what();
-    EXPECT_EQ(printed, "");
+}
+
+TEST(VolumeFileTest, OmeRgbPagesNameEachSample) {
+    const ScratchDir scratch;
+    TiffSpec spec;
+    spec.pages = 2;
+    spec.samples = 3;
+    spec.description = omeXml(
+        R"(DimensionOrder="XYCZT" Type="uint8" SizeX="8" SizeY="6" SizeZ="2" SizeC="3" SizeT="1")",
+        R"(<Channel ID="Channel:0:0" SamplesPerPixel="3" Name="brightfield"/><TiffData/>)");
+    writeTiff(scratch.path() / "rgb.ome.tif", spec);
+    const VolumeFileInfo info = inspectVolume(scratch.path() / "rgb.ome.tif");
+    EXPECT_EQ(info.channels, 3);
+    EXPECT_EQ(info.dims, glm::ivec3(8, 6, 2));
+    EXPECT_EQ(info.channelNames, std::vector<std::string>(3, "brightfield"));
+    ASSERT_NO_FATAL_FAILURE(
+        expectVoxels(readVolumeChannel(scratch.path() / "rgb.ome.tif", 2), spec, 2));
+    EXPECT_TRUE(readVolumeChannels(scratch.path() / "rgb.ome.tif", {}).empty());
 }
 
 TEST(VolumeFileTest, OmeXmlClaimingMorePlanesThanPages) {

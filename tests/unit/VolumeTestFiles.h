@@ -211,6 +211,18 @@ inline std::uint64_t strileOffset(const std::filesystem::path& path, int page, i
     return offset;
 }
 
+// Offset in the file of page `page`'s directory (IFD).
+inline std::uint64_t directoryOffset(const std::filesystem::path& path, int page) {
+    TIFF* tiff = MARION_LOADED(TIFFOpen)(path.c_str(), "r");
+    if (tiff == nullptr) {
+        throw std::runtime_error("libtiff cannot open " + path.string());
+    }
+    MARION_LOADED(TIFFSetDirectory)(tiff, static_cast<tdir_t>(page));
+    const std::uint64_t offset = MARION_LOADED(TIFFCurrentDirOffset)(tiff);
+    MARION_LOADED(TIFFClose)(tiff);
+    return offset;
+}
+
 inline std::vector<std::uint8_t> fileBytes(const std::filesystem::path& path) {
     std::ifstream in(path, std::ios::binary);
     return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
