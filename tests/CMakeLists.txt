@@ -8,7 +8,9 @@ include(GoogleTest)
 
 add_library(marion_test_support STATIC support/GoldenImage.cpp support/TestSupport.cpp)
 target_include_directories(marion_test_support PUBLIC support)
-target_link_libraries(marion_test_support PUBLIC marion::pipeline GTest::gtest)
+# libtiff and libpng are private to the pipeline; the tests write their own
+# TIFF and PNG inputs with them.
+target_link_libraries(marion_test_support PUBLIC marion::pipeline GTest::gtest TIFF::TIFF PNG::PNG)
 target_compile_definitions(marion_test_support PUBLIC
     MARION_TEST_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
     MARION_GOLDEN_BASELINE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden/baselines"

@@ -733,9 +733,9 @@ TEST(VolumeFileTest, HeaderClaimingHugeDimensionsIsRejectedBeforeAllocating) {
     for (const Case& test : cases) {
         const std::uint32_t side = test.side;
         const auto path = scratch.path() / ("huge" + std::to_string(side) + ".tif");
-        TIFF* tiff = MARION_LOADED(TIFFOpen)(path.c_str(), "w");
+        TIFF* tiff = TIFFOpen(path.c_str(), "w");
         ASSERT_NE(tiff, nullptr);
-        const auto set = test::loadedFunction<decltype(::TIFFSetField)>("TIFFSetField");
+        const auto set = &::TIFFSetField;
         set(tiff, TIFFTAG_IMAGEWIDTH, side);
         set(tiff, TIFFTAG_IMAGELENGTH, side);
         set(tiff, TIFFTAG_BITSPERSAMPLE, 16);
@@ -744,8 +744,8 @@ TEST(VolumeFileTest, HeaderClaimingHugeDimensionsIsRejectedBeforeAllocating) {
         set(tiff, TIFFTAG_COMPRESSION, COMPRESSION_ADOBE_DEFLATE);
         set(tiff, TIFFTAG_ROWSPERSTRIP, side);
         std::array<std::uint8_t, 16> junk{};
-        ASSERT_EQ(MARION_LOADED(TIFFWriteRawStrip)(tiff, 0, junk.data(), junk.size()), 16);
-        MARION_LOADED(TIFFClose)(tiff);
+        ASSERT_EQ(TIFFWriteRawStrip(tiff, 0, junk.data(), junk.size()), 16);
+        TIFFClose(tiff);
         ASSERT_LT(std::filesystem::file_size(path),
                   20000u); // BitsPerSample has one entry per sample
         const DataFileError error = dataFileError([&] { (void)readVolumeChannel(path); });

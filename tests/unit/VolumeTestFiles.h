@@ -2,12 +2,6 @@
 // Writers of the TIFF and PNG inputs of the volume loader tests, made at run
 // time with the real libtiff and libpng, so every layout, codec and byte order
 // is what those libraries write.
-//
-// marion-unit-tests does not link libtiff or libpng: they are private
-// dependencies of marion::pipeline. They are loaded with it, though, so their
-// functions are looked up by name in the process (dlsym) and called through
-// pointers typed from their own headers. Linking TIFF::TIFF and PNG::PNG into
-// the tests would let these calls be direct.
 
 #include <gtest/gtest.h>
 #include <png.h>
@@ -17,7 +11,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <dlfcn.h>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -28,20 +21,6 @@
 #include <vector>
 
 namespace marion::test {
-
-// The function `name` of a library loaded in this process, typed as F.
-template <class F> F* loadedFunction(const char* name) {
-    void* symbol = ::dlsym(RTLD_DEFAULT, name);
-    if (symbol == nullptr) {
-        throw std::runtime_error(std::string("symbol ") + name + " is not loaded in the process");
-    }
-    F* function = nullptr;
-    static_assert(sizeof(function) == sizeof(symbol));
-    std::memcpy(&function, &symbol, sizeof(function));
-    return function;
-}
-
-#define MARION_LOADED(name) (*::marion::test::loadedFunction<decltype(::name)>(#name))
 
 struct TiffSpec {
     int width = 8;
@@ -94,9 +73,9 @@ inline void writeTiff(const std::filesystem::path& path, const TiffSpec& spec) {
     std::string mode = "w";
     mode += spec.bigTiff ? "8" : "";
     mode += spec.bigEndian ? "b" : "l";
-    TIFF* tiff = MARION_LOADED(TIFFOpen)(path.c_str(), mode.c_str());
+    TIFF* tiff = TIFFOpen(path.c_str(), mode.c_str());
     ASSERT_NE(tiff, nullptr) << "libtiff cannot create " << path;
-    const auto set = loadedFunction<decltype(::TIFFSetField)>("TIFFSetField");
+    const auto set = &::TIFFSetField;
     for (int page = 0; page < spec.pages; ++page) {
         const int width = spec.pageWidth ? spec.pageWidth(page) : spec.width;
         const int height = spec.height;
@@ -165,8 +144,8 @@ inline void writeTiff(const std::filesystem::path& path, const TiffSpec& spec) {
                         }
                         const auto index =
                             static_cast<std::uint32_t>((plane * down + ty) * across + tx);
-                        ASSERT_GT(MARION_LOADED(TIFFWriteEncodedTile)(
-                                      tiff, index, tile.data(), static_cast<tmsize_t>(tile.size())),
+                        ASSERT_GT(TIFFWriteEncodedTile(tiff, index, tile.data(),
+                                                       static_cast<tmsize_t>(tile.size())),
                                   0);
                     }
                 }
@@ -187,39 +166,38 @@ inline void writeTiff(const std::filesystem::path& path, const TiffSpec& spec) {
                         }
                     }
                     const auto index = static_cast<std::uint32_t>(plane * strips + s);
-                    ASSERT_GE(MARION_LOADED(TIFFWriteEncodedStrip)(
-                                  tiff, index, strip.data(), static_cast<tmsize_t>(strip.size())),
+                    ASSERT_GE(TIFFWriteEncodedStrip(tiff, index, strip.data(),
+                                                    static_cast<tmsize_t>(strip.size())),
                               0);
                 }
             }
         }
-        ASSERT_EQ(MARION_LOADED(TIFFWriteDirectory)(tiff), 1);
+        ASSERT_EQ(TIFFWriteDirectory(tiff), 1);
     }
-    MARION_LOADED(TIFFClose)(tiff);
+    TIFFClose(tiff);
 }
 
 // Offset in the file of strip (or tile) `strile` of page `page`.
 inline std::uint64_t strileOffset(const std::filesystem::path& path, int page, int strile) {
-    TIFF* tiff = MARION_LOADED(TIFFOpen)(path.c_str(), "r");
+    TIFF* tiff = TIFFOpen(path.c_str(), "r");
     if (tiff == nullptr) {
         throw std::runtime_error("libtiff cannot open " + path.string());
     }
-    MARION_LOADED(TIFFSetDirectory)(tiff, static_cast<tdir_t>(page));
-    const std::uint64_t offset =
-        MARION_LOADED(TIFFGetStrileOffset)(tiff, static_cast<std::uint32_t>(strile));
-    MARION_LOADED(TIFFClose)(tiff);
+    TIFFSetDirectory(tiff, static_cast<tdir_t>(page));
+    const std::uint64_t offset = TIFFGetStrileOffset(tiff, static_cast<std::uint32_t>(strile));
+    TIFFClose(tiff);
     return offset;
 }
 
 // Offset in the file of page `page`'s directory (IFD).
 inline std::uint64_t directoryOffset(const std::filesystem::path& path, int page) {
-    TIFF* tiff = MARION_LOADED(TIFFOpen)(path.c_str(), "r");
+    TIFF* tiff = TIFFOpen(path.c_str(), "r");
     if (tiff == nullptr) {
         throw std::runtime_error("libtiff cannot open " + path.string());
     }
-    MARION_LOADED(TIFFSetDirectory)(tiff, static_cast<tdir_t>(page));
-    const std::uint64_t offset = MARION_LOADED(TIFFCurrentDirOffset)(tiff);
-    MARION_LOADED(TIFFClose)(tiff);
+    TIFFSetDirectory(tiff, static_cast<tdir_t>(page));
+    const std::uint64_t offset = TIFFCurrentDirOffset(tiff);
+    TIFFClose(tiff);
     return offset;
 }
 
@@ -245,8 +223,7 @@ inline void writePng(const std::filesystem::path& path, int width, int height, s
     image.height = static_cast<png_uint_32>(height);
     image.format = format;
     image.colormap_entries = colormapEntries;
-    const int ok =
-        MARION_LOADED(png_image_write_to_file)(&image, path.c_str(), 0, pixels, 0, colormap);
+    const int ok = png_image_write_to_file(&image, path.c_str(), 0, pixels, 0, colormap);
     ASSERT_NE(ok, 0) << "libpng cannot write " << path << ": " << image.message;
 }
 
