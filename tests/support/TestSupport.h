@@ -22,6 +22,8 @@ public:
 
     [[nodiscard]] const std::filesystem::path& path() const noexcept { return mPath; }
     // Writes `text` to `relative` inside the folder (creating sub-folders).
+    // Returns the file's path; callers often only want it written.
+    // NOLINTNEXTLINE(modernize-use-nodiscard)
     std::filesystem::path write(const std::string& relative, const std::string& text) const;
 
 private:
@@ -44,6 +46,8 @@ struct ProcessResult {
 [[nodiscard]] std::filesystem::path testData(const std::string& relative);
 
 // Skips the current test, saying which shared data file is missing.
+// `variable` names the declared path, so it cannot be parenthesised.
+// NOLINTNEXTLINE(bugprone-macro-parentheses)
 #define MARION_REQUIRE_SHARED_DATA(variable, relative)                                             \
     const std::filesystem::path variable = ::marion::test::sharedData(relative);                   \
     if (variable.empty()) {                                                                        \

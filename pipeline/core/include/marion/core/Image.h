@@ -42,11 +42,11 @@ struct ImageView {
     // Row `y` of the picture, counted from its top.
     [[nodiscard]] const std::uint8_t* row(int y) const noexcept {
         const int stored = rowOrder == RowOrder::TopDown ? y : height - 1 - y;
-        return data + stored * stride;
+        return data + std::ptrdiff_t{stored} * stride;
     }
     // Pixel (x, y) of the picture, y from the top.
     [[nodiscard]] const std::uint8_t* pixel(int x, int y) const noexcept {
-        return row(y) + x * bytesPerPixel(format);
+        return row(y) + std::ptrdiff_t{x} * bytesPerPixel(format);
     }
     [[nodiscard]] bool empty() const noexcept {
         return data == nullptr || width <= 0 || height <= 0;
@@ -71,7 +71,7 @@ public:
     [[nodiscard]] ImageView view() const noexcept;
     [[nodiscard]] std::uint8_t* row(int y) noexcept { return mPixels.data() + y * stride(); }
     [[nodiscard]] std::uint8_t* pixel(int x, int y) noexcept {
-        return row(y) + x * bytesPerPixel(mFormat);
+        return row(y) + std::ptrdiff_t{x} * bytesPerPixel(mFormat);
     }
     [[nodiscard]] std::span<std::uint8_t> bytes() noexcept { return mPixels; }
     [[nodiscard]] std::span<const std::uint8_t> bytes() const noexcept { return mPixels; }
