@@ -93,8 +93,12 @@ public:
         while (mBlocks.size() < needed) {
             mBlocks.push_back(std::make_unique_for_overwrite<T[]>(elementsPerBlock()));
         }
-        for (std::size_t i = mSize; i < count; ++i) {
-            (*this)[i] = value;
+        // Fill block by block: a per-element loop through operator[] runs at
+        // a fraction of memory bandwidth on 60-Mvoxel volumes.
+        for (std::size_t at = mSize; at < count;) {
+            const std::size_t run = std::min(elementsPerBlock() - (at & mMask), count - at);
+            std::fill_n(&(*this)[at], run, value);
+            at += run;
         }
         mBlocks.resize(needed);
         mSize = count;
