@@ -1,0 +1,163 @@
+#include "MeshAdjacency.h"
+
+#include <marion/processing/MeshMeasures.h>
+
+#include <glm/geometric.hpp>
+#include <glm/vec3.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace marion {
+namespace {
+
+// Unit vector along `v`, or zero when `v` is zero. Scaling by the largest
+// component first keeps tiny (sub-normal squared) lengths from dividing by 0.
+glm::dvec3 safeNormalize(glm::dvec3 v) noexcept {
+    const double scale = std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)});
+    if (!(scale > 0.0) || !std::isfinite(scale)) {
+        return glm::dvec3(0.0);
+    }
+    v /= scale;
+    return v / glm::length(v);
+}
+
+glm::dvec3 centroidOf(const Mesh& mesh) {
+    glm::dvec3 sum(0.0);
+    mesh.positions.forEachBlock([&sum](std::span<const glm::vec3> block, std::size_t) {
+        for (const glm::vec3& p : block) {
+            sum += glm::dvec3(p);
+        }
+    });
+    return mesh.positions.empty() ? sum : sum / static_cast<double>(mesh.positions.size());
+}
+
+} // namespace
+
+MeshMeasures measureMesh(const Mesh& mesh) {
+    detail::checkMeshInput(mesh, "measureMesh");
+    MeshMeasures measures;
+    // Relative to the box centre, the volume's signed tetrahedra stay small
+    // and do not cancel in rounding for meshes far from the origin.
+    const glm::dvec3 reference(mesh.bounds().centre());
+    double area = 0.0;
+    double volume = 0.0;
+    for (std::size_t f = 0; f < mesh.triangleCount(); ++f) {
+        const std::uint32_t ia = mesh.indices[3 * f];
+        const std::uint32_t ib = mesh.indices[3 * f + 1];
+        const std::uint32_t ic = mesh.indices[3 * f + 2];
+        const glm::dvec3 a = glm::dvec3(mesh.positions[ia]) - reference;
+        const glm::dvec3 b = glm::dvec3(mesh.positions[ib]) - reference;
+        const glm::dvec3 c = glm::dvec3(mesh.positions[ic]) - reference;
+        const double twiceArea = glm::length(glm::cross(b - a, c - a));
+        area += 0.5 * twiceArea;
+        volume += glm::dot(a, glm::cross(b, c)) / 6.0;
+        const double longest =
+            std::max({glm::dot(b - a, b - a), glm::dot(c - b, c - b), glm::dot(a - c, a - c)});
+        // A triangle whose height is below 1e-12 of its longest side is a
+        // sliver at the limit of float positions: count it as degenerate.
+        if (ia == ib || ib == ic || ic == ia || twiceArea <= 1e-12 * longest) {
+            ++measures.degenerateTriangles;
+        }
+    }
+    measures.areaUm2 = area;
+    measures.volumeUm3 = volume;
+
+    const detail::VertexFaces faces = detail::buildVertexFaces(mesh);
+    const detail::VertexNeighbours neighbours = detail::buildVertexNeighbours(mesh, faces);
+    for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
+        for (std::size_t n = neighbours.begin(v); n < neighbours.end(v); ++n) {
+            if (neighbours.vertices[n] <= v) {
+                continue; // each edge once, from its lower vertex
+            }
+            if (neighbours.faceCounts[n] == 1) {
+                ++measures.boundaryEdges;
+            } else if (neighbours.faceCounts[n] > 2) {
+                ++measures.nonManifoldEdges;
+            }
+        }
+    }
+    measures.watertight = measures.boundaryEdges == 0 && measures.nonManifoldEdges == 0;
+    return measures;
+}
+
+void computeVertexNormals(Mesh& mesh) {
+    detail::checkMeshInput(mesh, "computeVertexNormals");
+    const std::size_t vertexCount = mesh.vertexCount();
+    // The cross product's length is twice the area, so summing it weights by area.
+    std::vector<glm::dvec3> normals(vertexCount, glm::dvec3(0.0));
+    for (std::size_t f = 0; f < mesh.triangleCount(); ++f) {
+        const std::uint32_t ia = mesh.indices[3 * f];
+        const std::uint32_t ib = mesh.indices[3 * f + 1];
+        const std::uint32_t ic = mesh.indices[3 * f + 2];
+        const glm::dvec3 a(mesh.positions[ia]);
+        const glm::dvec3 n =
+            glm::cross(glm::dvec3(mesh.positions[ib]) - a, glm::dvec3(mesh.positions[ic]) - a);
+        normals[ia] += n;
+        normals[ib] += n;
+        normals[ic] += n;
+    }
+    std::vector<std::uint8_t> resolved(vertexCount, 0);
+    std::size_t unresolved = 0;
+    for (std::size_t v = 0; v < vertexCount; ++v) {
+        normals[v] = safeNormalize(normals[v]);
+        resolved[v] = normals[v] != glm::dvec3(0.0) ? 1 : 0;
+        unresolved += resolved[v] == 0 ? std::size_t{1} : std::size_t{0};
+    }
+
+    if (unresolved > 0) {
+        // Spread normals into areas without area (coincident vertices of an
+        // iso-surface at a voxel value) from their neighbours, a ring per pass.
+        const detail::VertexFaces faces = detail::buildVertexFaces(mesh);
+        const detail::VertexNeighbours neighbours = detail::buildVertexNeighbours(mesh, faces);
+        std::vector<std::uint32_t> pending;
+        for (std::size_t v = 0; v < vertexCount; ++v) {
+            if (resolved[v] == 0) {
+                pending.push_back(static_cast<std::uint32_t>(v));
+            }
+        }
+        std::vector<std::pair<std::uint32_t, glm::dvec3>> found;
+        while (!pending.empty()) {
+            found.clear();
+            std::vector<std::uint32_t> still;
+            for (const std::uint32_t v : pending) {
+                glm::dvec3 sum(0.0);
+                for (std::size_t n = neighbours.begin(v); n < neighbours.end(v); ++n) {
+                    const std::uint32_t w = neighbours.vertices[n];
+                    if (resolved[w] != 0) {
+                        sum += normals[w];
+                    }
+                }
+                const glm::dvec3 unit = safeNormalize(sum);
+                if (unit != glm::dvec3(0.0)) {
+                    found.emplace_back(v, unit);
+                } else {
+                    still.push_back(v);
+                }
+            }
+            if (found.empty()) {
+                break;
+            }
+            for (const auto& [v, unit] : found) {
+                normals[v] = unit;
+                resolved[v] = 1;
+            }
+            pending = std::move(still);
+        }
+        if (!pending.empty()) {
+            const glm::dvec3 centroid = centroidOf(mesh);
+            for (const std::uint32_t v : pending) {
+                const glm::dvec3 outward = safeNormalize(glm::dvec3(mesh.positions[v]) - centroid);
+                normals[v] = outward != glm::dvec3(0.0) ? outward : glm::dvec3(0.0, 0.0, 1.0);
+            }
+        }
+    }
+
+    mesh.normals.resize(vertexCount);
+    for (std::size_t v = 0; v < vertexCount; ++v) {
+        mesh.normals[v] = glm::vec3(normals[v]);
+    }
+}
+
+} // namespace marion
