@@ -12,9 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <map>
 #include <numeric>
-#include <set>
 #include <utility>
 #include <vector>
 
@@ -33,8 +31,10 @@ struct Topology {
 
 inline Topology topologyOf(const Mesh& mesh) {
     Topology topology;
-    std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
-    std::set<std::pair<std::uint32_t, std::uint32_t>> undirected;
+    // Directed edges as (from << 32 | to), sorted: a closed consistent
+    // surface has each exactly once, and its reverse once.
+    std::vector<std::uint64_t> directed;
+    directed.reserve(mesh.indices.size());
     std::vector<std::uint32_t> parent(mesh.vertexCount());
     std::iota(parent.begin(), parent.end(), 0u);
     const auto find = [&parent](std::uint32_t v) {
@@ -46,17 +46,33 @@ inline Topology topologyOf(const Mesh& mesh) {
     };
     std::vector<bool> used(mesh.vertexCount(), false);
     for (std::size_t f = 0; f < mesh.triangleCount(); ++f) {
-        for (int e = 0; e < 3; ++e) {
-            const std::uint32_t a = mesh.indices[3 * f + static_cast<std::size_t>(e)];
-            const std::uint32_t b = mesh.indices[3 * f + static_cast<std::size_t>((e + 1) % 3)];
-            ++directed[{a, b}];
-            undirected.insert({std::min(a, b), std::max(a, b)});
+        for (std::size_t e = 0; e < 3; ++e) {
+            const std::uint32_t a = mesh.indices[3 * f + e];
+            const std::uint32_t b = mesh.indices[3 * f + (e + 1) % 3];
+            directed.push_back(std::uint64_t{a} << 32 | b);
             used[a] = true;
             parent[find(a)] = find(b);
         }
     }
+    std::sort(directed.begin(), directed.end());
+    std::vector<std::uint64_t> undirected;
+    undirected.reserve(directed.size());
+    topology.closedAndConsistent = true;
+    for (std::size_t i = 0; i < directed.size(); ++i) {
+        const auto from = static_cast<std::uint32_t>(directed[i] >> 32);
+        const auto to = static_cast<std::uint32_t>(directed[i]);
+        if (i + 1 < directed.size() && directed[i + 1] == directed[i]) {
+            topology.closedAndConsistent = false;
+        }
+        if (!std::binary_search(directed.begin(), directed.end(), std::uint64_t{to} << 32 | from)) {
+            topology.closedAndConsistent = false;
+        }
+        undirected.push_back(std::uint64_t{std::min(from, to)} << 32 | std::max(from, to));
+    }
+    std::sort(undirected.begin(), undirected.end());
+    topology.edges = static_cast<std::size_t>(std::unique(undirected.begin(), undirected.end()) -
+                                              undirected.begin());
     topology.faces = mesh.triangleCount();
-    topology.edges = undirected.size();
     for (std::uint32_t v = 0; v < mesh.vertexCount(); ++v) {
         if (used[v]) {
             ++topology.vertices;
@@ -66,13 +82,6 @@ inline Topology topologyOf(const Mesh& mesh) {
     topology.euler = static_cast<long long>(topology.vertices) -
                      static_cast<long long>(topology.edges) +
                      static_cast<long long>(topology.faces);
-    topology.closedAndConsistent = true;
-    for (const auto& [edge, count] : directed) {
-        const auto reverse = directed.find({edge.second, edge.first});
-        if (count != 1 || reverse == directed.end() || reverse->second != 1) {
-            topology.closedAndConsistent = false;
-        }
-    }
     return topology;
 }
 
@@ -130,7 +139,7 @@ Volume sampledVolume(glm::ivec3 dims, glm::vec3 voxelSize, glm::vec3 origin, Fie
 inline Volume gaussianBlurred(const Volume& input, float sigmaUm) {
     Volume out = input;
     const glm::ivec3 dims = input.dims();
-    auto& voxels = out.voxels<float>();
+    std::vector<float> voxels = input.voxels<float>().toVector();
     for (int axis = 0; axis < 3; ++axis) {
         const double sigma = static_cast<double>(sigmaUm / input.voxelSizeUm()[axis]);
         const int radius = static_cast<int>(std::ceil(3.5 * sigma));
@@ -168,6 +177,7 @@ inline Volume gaussianBlurred(const Volume& input, float sigmaUm) {
             }
         }
     }
+    out.voxels<float>().assign(voxels);
     return out;
 }
 

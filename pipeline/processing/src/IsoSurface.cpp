@@ -28,6 +28,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <span>
 #include <string>
 #include <type_traits>
@@ -169,8 +170,10 @@ public:
             slice->inside.resize(points);
             slice->rowAny.resize(mHeight);
         }
-        mPlaneLower.resize(3 * points, NO_VERTEX);
-        mPlaneUpper.resize(3 * points, NO_VERTEX);
+        // Not initialised: a slot is written before it is read, and pages far
+        // from the surface are never touched.
+        mPlaneLower = std::make_unique_for_overwrite<std::uint32_t[]>(3 * points);
+        mPlaneUpper = std::make_unique_for_overwrite<std::uint32_t[]>(3 * points);
         for (auto& row : mCross) {
             row.resize(4 * mWidth, NO_VERTEX);
         }
@@ -320,15 +323,13 @@ private:
         if ((dir & CORNER_Z) != 0) {
             return mCross[py & 1][4 * px + static_cast<std::size_t>(dir - CORNER_Z)];
         }
-        const std::vector<std::uint32_t>& plane =
-            (origin & CORNER_Z) != 0 ? mPlaneUpper : mPlaneLower;
+        const std::uint32_t* plane =
+            (origin & CORNER_Z) != 0 ? mPlaneUpper.get() : mPlaneLower.get();
         return plane[3 * (py * mWidth + px) + static_cast<std::size_t>(dir - 1)];
     }
 
     void emitTriangle(std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-        mMesh.indices.push_back(a);
-        mMesh.indices.push_back(b);
-        mMesh.indices.push_back(c);
+        mTriangles.insert(mTriangles.end(), {a, b, c});
     }
 
     [[nodiscard]] float distanceSquared(std::uint32_t a, std::uint32_t b) const {
@@ -377,6 +378,8 @@ private:
                 }
             }
         }
+        mMesh.indices.append(mTriangles);
+        mTriangles.clear();
     }
 
     const Volume& mVolume;
@@ -391,8 +394,9 @@ private:
     int mUpperZ = 0; // lattice z of mUpper
     Slice mLower;
     Slice mUpper;
-    std::vector<std::uint32_t> mPlaneLower; // 3 per point: +x, +y, +xy
-    std::vector<std::uint32_t> mPlaneUpper;
+    std::unique_ptr<std::uint32_t[]> mPlaneLower; // 3 per point: +x, +y, +xy
+    std::unique_ptr<std::uint32_t[]> mPlaneUpper;
+    std::vector<std::uint32_t> mTriangles; // a cube row's, appended to the mesh in one go
     std::array<std::vector<std::uint32_t>, 2> mCross; // 4 per point of two rows
     std::vector<T> mRow;
     Mesh mMesh;

@@ -85,78 +85,98 @@ MeshMeasures measureMesh(const Mesh& mesh) {
 void computeVertexNormals(Mesh& mesh) {
     detail::checkMeshInput(mesh, "computeVertexNormals");
     const std::size_t vertexCount = mesh.vertexCount();
-    // The cross product's length is twice the area, so summing it weights by area.
-    std::vector<glm::dvec3> normals(vertexCount, glm::dvec3(0.0));
-    for (std::size_t f = 0; f < mesh.triangleCount(); ++f) {
+    const std::size_t faceCount = mesh.triangleCount();
+    // The cross product's length is twice the area, so summing it weights by
+    // area. Single precision suffices for micrometre meshes; should huge
+    // coordinates overflow it, the sums are redone in double.
+    mesh.normals.clear();
+    mesh.normals.resize(vertexCount, glm::vec3(0.0f));
+    for (std::size_t f = 0; f < faceCount; ++f) {
         const std::uint32_t ia = mesh.indices[3 * f];
         const std::uint32_t ib = mesh.indices[3 * f + 1];
         const std::uint32_t ic = mesh.indices[3 * f + 2];
-        const glm::dvec3 a(mesh.positions[ia]);
-        const glm::dvec3 n =
-            glm::cross(glm::dvec3(mesh.positions[ib]) - a, glm::dvec3(mesh.positions[ic]) - a);
-        normals[ia] += n;
-        normals[ib] += n;
-        normals[ic] += n;
+        const glm::vec3 a = mesh.positions[ia];
+        const glm::vec3 n = glm::cross(mesh.positions[ib] - a, mesh.positions[ic] - a);
+        mesh.normals[ia] += n;
+        mesh.normals[ib] += n;
+        mesh.normals[ic] += n;
     }
-    std::vector<std::uint8_t> resolved(vertexCount, 0);
-    std::size_t unresolved = 0;
-    for (std::size_t v = 0; v < vertexCount; ++v) {
-        normals[v] = safeNormalize(normals[v]);
-        resolved[v] = normals[v] != glm::dvec3(0.0) ? 1 : 0;
-        unresolved += resolved[v] == 0 ? std::size_t{1} : std::size_t{0};
-    }
-
-    if (unresolved > 0) {
-        // Spread normals into areas without area (coincident vertices of an
-        // iso-surface at a voxel value) from their neighbours, a ring per pass.
-        const detail::VertexFaces faces = detail::buildVertexFaces(mesh);
-        const detail::VertexNeighbours neighbours = detail::buildVertexNeighbours(mesh, faces);
-        std::vector<std::uint32_t> pending;
+    bool overflow = false;
+    mesh.normals.forEachBlock([&overflow](std::span<const glm::vec3> block, std::size_t) {
+        for (const glm::vec3& n : block) {
+            overflow =
+                overflow || !std::isfinite(n.x) || !std::isfinite(n.y) || !std::isfinite(n.z);
+        }
+    });
+    if (overflow) {
+        std::vector<glm::dvec3> sums(vertexCount, glm::dvec3(0.0));
+        for (std::size_t f = 0; f < faceCount; ++f) {
+            const std::uint32_t ia = mesh.indices[3 * f];
+            const std::uint32_t ib = mesh.indices[3 * f + 1];
+            const std::uint32_t ic = mesh.indices[3 * f + 2];
+            const glm::dvec3 a(mesh.positions[ia]);
+            const glm::dvec3 n =
+                glm::cross(glm::dvec3(mesh.positions[ib]) - a, glm::dvec3(mesh.positions[ic]) - a);
+            sums[ia] += n;
+            sums[ib] += n;
+            sums[ic] += n;
+        }
         for (std::size_t v = 0; v < vertexCount; ++v) {
-            if (resolved[v] == 0) {
-                pending.push_back(static_cast<std::uint32_t>(v));
-            }
+            mesh.normals[v] = glm::vec3(safeNormalize(sums[v]));
         }
-        std::vector<std::pair<std::uint32_t, glm::dvec3>> found;
-        while (!pending.empty()) {
-            found.clear();
-            std::vector<std::uint32_t> still;
-            for (const std::uint32_t v : pending) {
-                glm::dvec3 sum(0.0);
-                for (std::size_t n = neighbours.begin(v); n < neighbours.end(v); ++n) {
-                    const std::uint32_t w = neighbours.vertices[n];
-                    if (resolved[w] != 0) {
-                        sum += normals[w];
-                    }
-                }
-                const glm::dvec3 unit = safeNormalize(sum);
-                if (unit != glm::dvec3(0.0)) {
-                    found.emplace_back(v, unit);
-                } else {
-                    still.push_back(v);
-                }
+    } else {
+        mesh.normals.forEachBlock([](std::span<glm::vec3> block, std::size_t) {
+            for (glm::vec3& n : block) {
+                n = glm::vec3(safeNormalize(glm::dvec3(n)));
             }
-            if (found.empty()) {
-                break;
-            }
-            for (const auto& [v, unit] : found) {
-                normals[v] = unit;
-                resolved[v] = 1;
-            }
-            pending = std::move(still);
-        }
-        if (!pending.empty()) {
-            const glm::dvec3 centroid = centroidOf(mesh);
-            for (const std::uint32_t v : pending) {
-                const glm::dvec3 outward = safeNormalize(glm::dvec3(mesh.positions[v]) - centroid);
-                normals[v] = outward != glm::dvec3(0.0) ? outward : glm::dvec3(0.0, 0.0, 1.0);
-            }
-        }
+        });
     }
 
-    mesh.normals.resize(vertexCount);
+    std::vector<std::uint32_t> pending;
     for (std::size_t v = 0; v < vertexCount; ++v) {
-        mesh.normals[v] = glm::vec3(normals[v]);
+        if (mesh.normals[v] == glm::vec3(0.0f)) {
+            pending.push_back(static_cast<std::uint32_t>(v));
+        }
+    }
+    if (pending.empty()) {
+        return;
+    }
+    // Spread normals into areas without area (coincident vertices of an
+    // iso-surface at a voxel value) from their neighbours, a ring per pass.
+    const detail::VertexFaces faces = detail::buildVertexFaces(mesh);
+    const detail::VertexNeighbours neighbours = detail::buildVertexNeighbours(mesh, faces);
+    std::vector<std::pair<std::uint32_t, glm::vec3>> found;
+    std::vector<std::uint32_t> still;
+    while (!pending.empty()) {
+        found.clear();
+        still.clear();
+        for (const std::uint32_t v : pending) {
+            glm::dvec3 sum(0.0);
+            for (std::size_t n = neighbours.begin(v); n < neighbours.end(v); ++n) {
+                sum += glm::dvec3(mesh.normals[neighbours.vertices[n]]);
+            }
+            const glm::dvec3 unit = safeNormalize(sum);
+            if (unit != glm::dvec3(0.0)) {
+                found.emplace_back(v, glm::vec3(unit));
+            } else {
+                still.push_back(v);
+            }
+        }
+        if (found.empty()) {
+            break;
+        }
+        for (const auto& [v, unit] : found) {
+            mesh.normals[v] = unit;
+        }
+        pending.swap(still);
+    }
+    if (!pending.empty()) {
+        const glm::dvec3 centroid = centroidOf(mesh);
+        for (const std::uint32_t v : pending) {
+            const glm::dvec3 outward = safeNormalize(glm::dvec3(mesh.positions[v]) - centroid);
+            mesh.normals[v] =
+                glm::vec3(outward != glm::dvec3(0.0) ? outward : glm::dvec3(0.0, 0.0, 1.0));
+        }
     }
 }
 
