@@ -36,7 +36,7 @@ void expectClosedSurface(const Mesh& mesh, std::size_t components, long long eul
 }
 
 Volume maskOf(glm::ivec3 dims, VoxelType type, glm::vec3 voxelSize) {
-    return Volume(dims, type, voxelSize);
+    return {dims, type, voxelSize};
 }
 
 void setVoxel(Volume& volume, int x, int y, int z, double value) {
@@ -83,7 +83,8 @@ TEST(IsoSurfaceTest, OneVoxelMaskIsASmallClosedSurfaceAroundIt) {
     EXPECT_EQ(mesh.vertexCount(), 14u);
     EXPECT_EQ(mesh.triangleCount(), 24u);
     const MeshMeasures measures = measureMesh(mesh);
-    const double voxelVolume = double{voxel.x} * double{voxel.y} * double{voxel.z};
+    const double voxelVolume =
+        static_cast<double>(voxel.x) * static_cast<double>(voxel.y) * static_cast<double>(voxel.z);
     EXPECT_NEAR(measures.volumeUm3, 0.5 * voxelVolume, 1e-6 * voxelVolume);
     EXPECT_EQ(measures.degenerateTriangles, 0u);
     const glm::vec3 centre = volume.originUm() + glm::vec3(2, 1, 3) * voxel;
@@ -104,7 +105,8 @@ TEST(IsoSurfaceTest, IsoValueEqualToVoxelValuesPutsVerticesOnVoxelCentres) {
     const glm::vec3 voxel(0.25f, 0.25f, 0.5f);
     const Volume volume =
         test::sampledVolume({20, 20, 14}, voxel, glm::vec3(0.0f), [](glm::vec3 p) {
-            const double r = glm::length((p - glm::vec3(2.4f, 2.3f, 3.2f)) / glm::vec3(1, 1, 2));
+            const auto r = static_cast<double>(
+                glm::length((p - glm::vec3(2.4f, 2.3f, 3.2f)) / glm::vec3(1, 1, 2)));
             return r < 1.0 ? 1.0 : (r < 1.6 ? 0.5 : 0.0);
         });
     for (const float iso : {1.0f, 0.5f}) {
@@ -293,7 +295,8 @@ TEST(IsoSurfaceTest, TorusHasEulerCharacteristicZero) {
     const glm::vec3 voxel(0.05f, 0.05f, 0.1f);
     const Volume volume =
         test::sampledVolume({120, 120, 80}, voxel, glm::vec3(-3.0f, -3.0f, -4.0f), [](glm::vec3 p) {
-            const double ring = std::hypot(double{p.x}, double{p.y}) - 2.0;
+            const double ring =
+                std::hypot(static_cast<double>(p.x), static_cast<double>(p.y)) - 2.0;
             return 0.6 - std::hypot(ring, static_cast<double>(p.z));
         });
     ASSERT_GT(volume.voxels<float>().blockCount(), 1u);
@@ -309,8 +312,8 @@ TEST(IsoSurfaceTest, TorusHasEulerCharacteristicZero) {
 TEST(IsoSurfaceTest, TwoSeparateBallsAreTwoComponents) {
     const Volume volume =
         test::sampledVolume({40, 20, 20}, glm::vec3(0.1f), glm::vec3(0.0f), [](glm::vec3 p) {
-            const double a = glm::length(p - glm::vec3(1.0f, 1.0f, 1.0f));
-            const double b = glm::length(p - glm::vec3(2.9f, 1.0f, 1.0f));
+            const auto a = static_cast<double>(glm::length(p - glm::vec3(1.0f, 1.0f, 1.0f)));
+            const auto b = static_cast<double>(glm::length(p - glm::vec3(2.9f, 1.0f, 1.0f)));
             return 0.8 - std::min(a, b);
         });
     const Mesh mesh = extractIsoSurface(volume, 0.0f);

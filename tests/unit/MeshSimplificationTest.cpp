@@ -76,8 +76,9 @@ TEST(MeshSimplificationTest, MeshAlreadyBelowTheTargetIsReturnedUnchanged) {
 TEST(MeshSimplificationTest, TorusKeepsItsGenus) {
     const Volume volume = test::sampledVolume(
         {70, 70, 20}, glm::vec3(0.1f), glm::vec3(-3.5f, -3.5f, -1.0f), [](glm::vec3 p) {
-            const double ring = std::hypot(double{p.x}, double{p.y}) - 2.2;
-            return 0.6 - std::hypot(ring, double{p.z});
+            const double ring =
+                std::hypot(static_cast<double>(p.x), static_cast<double>(p.y)) - 2.2;
+            return 0.6 - std::hypot(ring, static_cast<double>(p.z));
         });
     const Mesh torus = extractIsoSurface(volume, 0.0f);
     ASSERT_EQ(test::topologyOf(torus).euler, 0);
@@ -93,8 +94,8 @@ TEST(MeshSimplificationTest, TorusKeepsItsGenus) {
 TEST(MeshSimplificationTest, TwoBallsStayTwoClosedComponents) {
     const Volume volume =
         test::sampledVolume({40, 20, 20}, glm::vec3(0.1f), glm::vec3(0.0f), [](glm::vec3 p) {
-            const double a = glm::length(p - glm::vec3(1.0f, 1.0f, 1.0f));
-            const double b = glm::length(p - glm::vec3(2.9f, 1.0f, 1.0f));
+            const auto a = static_cast<double>(glm::length(p - glm::vec3(1.0f, 1.0f, 1.0f)));
+            const auto b = static_cast<double>(glm::length(p - glm::vec3(2.9f, 1.0f, 1.0f)));
             return 0.8 - std::min(a, b);
         });
     const Mesh simple = simplifyMesh(extractIsoSurface(volume, 0.0f), 300);

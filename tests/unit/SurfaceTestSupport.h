@@ -147,7 +147,8 @@ inline Volume gaussianBlurred(const Volume& input, float sigmaUm) {
         double sum = 0.0;
         for (int i = -radius; i <= radius; ++i) {
             const double w = std::exp(-0.5 * i * i / (sigma * sigma));
-            kernel[static_cast<std::size_t>(i + radius)] = w;
+            const int tap = i + radius;
+            kernel[static_cast<std::size_t>(tap)] = w;
             sum += w;
         }
         for (double& w : kernel) {
@@ -161,14 +162,16 @@ inline Volume gaussianBlurred(const Volume& input, float sigmaUm) {
         for (p[a2] = 0; p[a2] < dims[a2]; ++p[a2]) {
             for (p[a1] = 0; p[a1] < dims[a1]; ++p[a1]) {
                 for (p[axis] = 0; p[axis] < length; ++p[axis]) {
-                    line[static_cast<std::size_t>(p[axis])] = voxels[out.index(p.x, p.y, p.z)];
+                    line[static_cast<std::size_t>(p[axis])] =
+                        static_cast<double>(voxels[out.index(p.x, p.y, p.z)]);
                 }
                 for (p[axis] = 0; p[axis] < length; ++p[axis]) {
                     double value = 0.0;
                     for (int i = -radius; i <= radius; ++i) {
                         const int q = p[axis] + i;
+                        const int tap = i + radius;
                         if (q >= 0 && q < length) {
-                            value += kernel[static_cast<std::size_t>(i + radius)] *
+                            value += kernel[static_cast<std::size_t>(tap)] *
                                      line[static_cast<std::size_t>(q)];
                         }
                     }

@@ -215,7 +215,7 @@ private:
             std::uint8_t* inside = slice.inside.data() + row * mWidth + 1;
             std::uint8_t any = 0;
             for (std::size_t x = 0; x < mRow.size(); ++x) {
-                const float v = static_cast<float>(mRow[x]);
+                const auto v = static_cast<float>(mRow[x]);
                 values[x] = v;
                 inside[x] = v >= mIso ? 1 : 0;
                 any |= inside[x];
@@ -413,7 +413,7 @@ Scan scanValues(const Volume& volume) {
         Scan scan;
         voxels.forEachBlock([&](std::span<const T> block, std::size_t first) {
             for (std::size_t i = 0; i < block.size(); ++i) {
-                const double v = static_cast<double>(block[i]);
+                const auto v = static_cast<double>(block[i]);
                 if constexpr (std::is_floating_point_v<T>) {
                     if (!std::isfinite(v)) {
                         const std::size_t at = first + i;
@@ -446,7 +446,7 @@ Mesh extractIsoSurface(const Volume& volume, float isoValue) {
         throw DataError("extractIsoSurface(): " + describe(volume) + " has a non-finite origin");
     }
     const Scan scan = scanValues(volume);
-    const double iso = isoValue;
+    const auto iso = static_cast<double>(isoValue);
     if (scan.min == scan.max || scan.max < iso) {
         return {};
     }

@@ -50,7 +50,7 @@ void taubinSmooth(Mesh& mesh, int iterations, float lambda, float mu) {
             for (std::size_t n = neighbours.begin(v); n < neighbours.end(v); ++n) {
                 sum += positions[neighbours.vertices[n]];
             }
-            const float count = static_cast<float>(neighbours.end(v) - neighbours.begin(v));
+            const auto count = static_cast<float>(neighbours.end(v) - neighbours.begin(v));
             next[v] = positions[v] + factor * (sum / count - positions[v]);
         }
         positions.swap(next);
