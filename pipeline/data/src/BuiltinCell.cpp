@@ -502,7 +502,7 @@ BuiltinCell makeBuiltinCell(const BuiltinCellOptions& options) {
     layer("nucleus", LayerKind::Surface, NUCLEUS);
     // The paper's density: about 65 000 centre-line vertices for the
     // mitochondria after up-sampling.
-    layer("mitochondria", LayerKind::Fibres, MITOCHONDRIA)->recipe.upsampleUm = 0.012f;
+    layer("mitochondria", LayerKind::Fibres, MITOCHONDRIA)->recipe.upsampleUm = 0.0135f;
     layer("microtubules", LayerKind::Fibres, MICROTUBULES);
     layer("dna", LayerKind::Volume, DNA);
 

@@ -206,8 +206,9 @@ void parseRecipe(const Reader& reader, const json& value, const std::string& whe
     case LayerKind::Surface:
         if (fromVolume) {
             reader.allowOnly(value, where,
-                             {"threshold", "smoothing_um", "iso_value", "min_component_um3",
-                              "keep_largest", "surface_smoothing_iterations", "target_triangles"});
+                             {"threshold", "smoothing_um", "iso_value", "resample_um",
+                              "min_component_um3", "keep_largest", "surface_smoothing_iterations",
+                              "target_triangles"});
         } else {
             reader.allowOnly(value, where, {"surface_smoothing_iterations", "target_triangles"});
         }
@@ -243,6 +244,12 @@ void parseRecipe(const Reader& reader, const json& value, const std::string& whe
     }
     if (const auto it = value.find("iso_value"); it != value.end()) {
         recipe.isoValue = static_cast<float>(reader.number(*it, key("iso_value"), 0.0, 1.0));
+    }
+    if (const auto it = value.find("resample_um"); it != value.end()) {
+        recipe.resampleUm = static_cast<float>(reader.number(*it, key("resample_um"), 0.0, 100.0));
+        if (recipe.resampleUm > 0.0f && recipe.resampleUm < 0.005f) {
+            reader.fail(key("resample_um"), "must be 0 (keep the voxels) or at least 0.005 µm");
+        }
     }
     if (const auto it = value.find("min_component_um3"); it != value.end()) {
         recipe.minComponentUm3 =
@@ -312,9 +319,12 @@ Recipe defaultRecipe(LayerKind kind, SourceKind source) noexcept {
     switch (kind) {
     case LayerKind::Surface:
         if (fromVolume) {
-            // A quarter micrometre rounds voxel steps off a mask without
-            // losing the shape of a 10-20 µm cell or nucleus.
-            recipe.smoothingUm = glm::vec3(0.25f);
+            // 0.3 µm rounds voxel steps off a mask without losing the shape
+            // of a 10-20 µm cell or nucleus, and is above half the 0.29 µm
+            // z step of confocal stacks, below which terraces survive.
+            // The iso-surface runs on 0.15 µm voxels: about 1.7 per sigma.
+            recipe.smoothingUm = glm::vec3(0.3f);
+            recipe.resampleUm = 0.15f;
             recipe.minComponentUm3 = 1.0f;
             recipe.keepLargest = true;
             recipe.surfaceSmoothingIterations = 10;
@@ -412,6 +422,7 @@ std::string canonicalRecipe(const LayerSpec& layer) {
         {"threshold", r.threshold ? json(*r.threshold) : json("otsu")},
         {"smoothing_um", {r.smoothingUm.x, r.smoothingUm.y, r.smoothingUm.z}},
         {"iso_value", r.isoValue},
+        {"resample_um", r.resampleUm},
         {"min_component_um3", r.minComponentUm3},
         {"keep_largest", r.keepLargest},
         {"surface_smoothing_iterations", r.surfaceSmoothingIterations},

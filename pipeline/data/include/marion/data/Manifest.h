@@ -48,6 +48,7 @@ struct Recipe {
     std::optional<double> threshold;    // empty: Otsu's threshold
     glm::vec3 smoothingUm{0.0f};        // Gaussian sigma before iso-surface / skeleton
     float isoValue = 0.5f;              // on the smoothed 0/1 mask
+    float resampleUm = 0.0f;            // isotropic grid for the iso-surface; 0 keeps the voxels
     float minComponentUm3 = 0.0f;       // mask components below this are noise
     bool keepLargest = false;           // keep only the largest component
     int surfaceSmoothingIterations = 0; // Taubin iterations
