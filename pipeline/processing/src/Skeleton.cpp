@@ -90,27 +90,36 @@ glm::ivec3 delta(int n) {
     return {n % 3 - 1, (n / 3) % 3 - 1, n / 9 - 1};
 }
 
-// Adjacency inside the 3x3x3 neighbourhood, without the centre: which
-// positions are 26-adjacent, and which are 6-adjacent within the 18-neighbourhood.
+// Adjacency inside the 3x3x3 neighbourhood, without the centre, as bit
+// masks: adjacent26[p] has bit q set when positions p and q are 26-adjacent;
+// adjacent6[p] likewise for face adjacency. Bit sets make the component
+// counts below a few dozen mask operations instead of a search over lists:
+// the simple-point test is the inner loop of thinning.
 struct NeighbourhoodTables {
-    std::array<std::vector<int>, 27> adjacent26;
-    std::array<std::vector<int>, 27> adjacent6;
-    std::array<bool, 27> in18{};
+    std::array<std::uint32_t, 27> adjacent26{};
+    std::array<std::uint32_t, 27> adjacent6{};
+    std::uint32_t within18 = 0;       // the 18-neighbourhood without the centre
+    std::uint32_t faceNeighbours = 0; // the six face neighbours of the centre
     NeighbourhoodTables() {
         for (int a = 0; a < 27; ++a) {
             const glm::ivec3 da = delta(a);
             const int manhattan = std::abs(da.x) + std::abs(da.y) + std::abs(da.z);
-            in18[static_cast<std::size_t>(a)] = a != CENTRE && manhattan <= 2;
+            if (a != CENTRE && manhattan <= 2) {
+                within18 |= 1u << a;
+            }
+            if (manhattan == 1) {
+                faceNeighbours |= 1u << a;
+            }
             for (int b = 0; b < 27; ++b) {
                 if (a == b || a == CENTRE || b == CENTRE) {
                     continue;
                 }
                 const glm::ivec3 d = glm::abs(delta(a) - delta(b));
                 if (d.x <= 1 && d.y <= 1 && d.z <= 1) {
-                    adjacent26[static_cast<std::size_t>(a)].push_back(b);
+                    adjacent26[static_cast<std::size_t>(a)] |= 1u << b;
                 }
                 if (d.x + d.y + d.z == 1) {
-                    adjacent6[static_cast<std::size_t>(a)].push_back(b);
+                    adjacent6[static_cast<std::size_t>(a)] |= 1u << b;
                 }
             }
         }
@@ -124,24 +133,21 @@ const NeighbourhoodTables& tables() {
 
 // Number of components among the positions in `members` (a bit set), using
 // `adjacency`, counting only components that contain a position in `seeds`.
+// Each component is grown a whole frontier at a time.
 int countComponents(std::uint32_t members, std::uint32_t seeds,
-                    const std::array<std::vector<int>, 27>& adjacency) {
+                    const std::array<std::uint32_t, 27>& adjacency) {
     int components = 0;
     std::uint32_t unvisited = members;
-    std::array<int, 27> stack{};
     while ((unvisited & seeds) != 0) {
-        const int start = std::countr_zero(unvisited & seeds);
-        unvisited &= ~(1u << start);
-        int top = 0;
-        stack[static_cast<std::size_t>(top++)] = start;
-        while (top > 0) {
-            const int p = stack[static_cast<std::size_t>(--top)];
-            for (const int q : adjacency[static_cast<std::size_t>(p)]) {
-                if ((unvisited >> q) & 1u) {
-                    unvisited &= ~(1u << q);
-                    stack[static_cast<std::size_t>(top++)] = q;
-                }
+        std::uint32_t frontier = 1u << std::countr_zero(unvisited & seeds);
+        unvisited &= ~frontier;
+        while (frontier != 0) {
+            std::uint32_t reached = 0;
+            for (std::uint32_t f = frontier; f != 0; f &= f - 1) {
+                reached |= adjacency[static_cast<std::size_t>(std::countr_zero(f))];
             }
+            frontier = reached & unvisited;
+            unvisited &= ~frontier;
         }
         ++components;
     }
@@ -152,28 +158,21 @@ int countComponents(std::uint32_t members, std::uint32_t seeds,
 // topology: T26 = 1 and T6 = 1.
 bool isSimple(std::uint32_t bits) {
     const NeighbourhoodTables& t = tables();
-    constexpr std::uint32_t ALL = (1u << 27) - 1;
-    const std::uint32_t object = bits & ~(1u << CENTRE) & ALL;
+    const std::uint32_t object = bits & ~(1u << CENTRE) & ((1u << 27) - 1);
     if (countComponents(object, object, t.adjacent26) != 1) {
         return false;
     }
-    std::uint32_t within18 = 0;
-    std::uint32_t faceNeighbours = 0;
-    for (int n = 0; n < 27; ++n) {
-        if (t.in18[static_cast<std::size_t>(n)]) {
-            within18 |= 1u << n;
-        }
-        const glm::ivec3 d = delta(n);
-        if (std::abs(d.x) + std::abs(d.y) + std::abs(d.z) == 1) {
-            faceNeighbours |= 1u << n;
-        }
-    }
-    const std::uint32_t background = ~bits & within18;
-    return countComponents(background, background & faceNeighbours, t.adjacent6) == 1;
+    const std::uint32_t background = ~bits & t.within18;
+    return countComponents(background, background & t.faceNeighbours, t.adjacent6) == 1;
 }
 
+// Set bits by the SWAR method: without -mpopcnt (Marion targets plain
+// x86-64), std::popcount is a library call, and this is the inner loop.
 int objectNeighbours(std::uint32_t bits) {
-    return std::popcount(bits & ~(1u << CENTRE));
+    std::uint32_t v = bits & ~(1u << CENTRE);
+    v = v - ((v >> 1) & 0x55555555u);
+    v = (v & 0x33333333u) + ((v >> 2) & 0x33333333u);
+    return static_cast<int>((((v + (v >> 4)) & 0x0F0F0F0Fu) * 0x01010101u) >> 24);
 }
 
 // The six face neighbours, as neighbourhood positions: -x, +x, -y, +y, -z, +z.
