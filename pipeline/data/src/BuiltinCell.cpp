@@ -69,7 +69,7 @@ struct Blob {
                      double roughness) {
         Blob blob{centre, radii, {}};
         for (int k = 0; k < waveCount; ++k) {
-            blob.waves.push_back({random.direction() * random.uniform(1.0, 3.0),
+            blob.waves.push_back({random.direction() * random.uniform(1.5, 4.5),
                                   roughness * random.uniform(0.3, 1.0) / waveCount * 2.0,
                                   random.uniform(0.0, 2.0 * M_PI)});
         }
@@ -168,6 +168,17 @@ struct CellModel {
     std::vector<std::array<double, 5>> chromatin; // x, y, z, radius, weight
     glm::dvec3 boxMin{0.0};
     glm::dvec3 boxMax{0.0};
+
+    // The cell's signed distance: the membrane blob smoothly united with the
+    // nucleus grown by 1.2 µm, so the nucleus always lies inside the cell
+    // (polynomial smooth minimum, Quilez 2013, blending over 1 µm).
+    [[nodiscard]] double cellDistance(glm::dvec3 p, double band = 1.0e30) const {
+        const double a = membrane.distance(p, band);
+        const double b = nucleus.distance(p, band) - 1.2;
+        constexpr double k = 1.0;
+        const double h = std::clamp(0.5 + 0.5 * (b - a) / k, 0.0, 1.0);
+        return b + (a - b) * h - k * h * (1.0 - h);
+    }
 };
 
 constexpr double STEP = 0.1; // µm between centre-line points as drawn
@@ -181,7 +192,7 @@ Polyline walk(Random& random, glm::dvec3 start, glm::dvec3 direction, double wan
         d = glm::normalize(d +
                            turn * glm::dvec3(random.normal(), random.normal(), random.normal()));
         const glm::dvec3 next = p + STEP * d;
-        if (cell.membrane.distance(next) > -0.5 || cell.nucleus.distance(next) < 0.35 ||
+        if (cell.cellDistance(next) > -0.5 || cell.nucleus.distance(next) < 0.35 ||
             taken.near(next, 0.35, owner)) {
             break;
         }
@@ -195,10 +206,10 @@ CellModel buildModel(const BuiltinCellOptions& options) {
     Random random(options.seed);
     CellModel cell;
     const double s = options.sizeScale;
-    cell.membrane = Blob::make(random, {0.0, 0.0, 0.0}, glm::dvec3(10.5, 9.5, 5.5) * s, 6, 0.16);
+    cell.membrane = Blob::make(random, {0.0, 0.0, 0.0}, glm::dvec3(10.5, 9.5, 5.5) * s, 10, 0.5);
     cell.membrane.floorFraction = 0.75;
     cell.nucleus =
-        Blob::make(random, glm::dvec3(1.6, -0.9, 0.2) * s, glm::dvec3(5.2, 4.6, 3.2) * s, 4, 0.06);
+        Blob::make(random, glm::dvec3(1.6, -0.9, 0.2) * s, glm::dvec3(5.2, 4.6, 3.2) * s, 6, 0.1);
     // Apical and to one side of the nucleus, as in epithelial-like hiPSCs.
     const glm::dvec3 side = glm::normalize(glm::dvec3(-0.6, 0.45, 0.8));
     cell.centrosome =
@@ -222,7 +233,7 @@ CellModel buildModel(const BuiltinCellOptions& options) {
         const glm::dvec3 start{random.uniform(cell.boxMin.x, cell.boxMax.x),
                                random.uniform(cell.boxMin.y, cell.boxMax.y),
                                random.uniform(cell.boxMin.z, cell.boxMax.z)};
-        if (cell.membrane.distance(start) > -0.7 || cell.nucleus.distance(start) < 0.5 ||
+        if (cell.cellDistance(start) > -0.7 || cell.nucleus.distance(start) < 0.5 ||
             taken.near(start, 0.6, -1)) {
             continue;
         }
@@ -287,19 +298,19 @@ CellModel buildModel(const BuiltinCellOptions& options) {
             if (alongCortex > cortexLength) {
                 break;
             }
-            if (cell.membrane.distance(next) > -0.25) {
+            if (cell.cellDistance(next) > -0.25) {
                 alongCortex = std::max(alongCortex, STEP);
                 const double h = 0.05;
                 const glm::dvec3 normal =
-                    glm::normalize(glm::dvec3(cell.membrane.distance(p + glm::dvec3(h, 0, 0)) -
-                                                  cell.membrane.distance(p - glm::dvec3(h, 0, 0)),
-                                              cell.membrane.distance(p + glm::dvec3(0, h, 0)) -
-                                                  cell.membrane.distance(p - glm::dvec3(0, h, 0)),
-                                              cell.membrane.distance(p + glm::dvec3(0, 0, h)) -
-                                                  cell.membrane.distance(p - glm::dvec3(0, 0, h))));
+                    glm::normalize(glm::dvec3(cell.cellDistance(p + glm::dvec3(h, 0, 0)) -
+                                                  cell.cellDistance(p - glm::dvec3(h, 0, 0)),
+                                              cell.cellDistance(p + glm::dvec3(0, h, 0)) -
+                                                  cell.cellDistance(p - glm::dvec3(0, h, 0)),
+                                              cell.cellDistance(p + glm::dvec3(0, 0, h)) -
+                                                  cell.cellDistance(p - glm::dvec3(0, 0, h))));
                 d = glm::normalize(d - std::max(0.0, glm::dot(d, normal)) * normal - 0.2 * normal);
                 next = p + STEP * d;
-                if (cell.membrane.distance(next) > -0.2) {
+                if (cell.cellDistance(next) > -0.2) {
                     break;
                 }
             }
@@ -399,7 +410,7 @@ Rendered render(const CellModel& cell, const BuiltinCellOptions& options) {
                             (static_cast<std::size_t>(y) + static_cast<std::size_t>(dims.y) * z);
                     // 0.8 µm (10 edge widths) from the surface the profile is flat to
                     // 1e-4 of its height, so the waves need not be evaluated there.
-                    const double inCell = smoothStep(cell.membrane.distance(p, 0.8), 0.08);
+                    const double inCell = smoothStep(cell.cellDistance(p, 0.8), 0.08);
                     const double inNucleus = smoothStep(cell.nucleus.distance(p, 0.8), 0.08);
                     field[MEMBRANE][i] =
                         static_cast<float>(130.0 * inCell * (1.0 - 0.35 * inNucleus));

@@ -54,4 +54,12 @@ DepthRange fitDepthRange(const Camera& camera, const glm::vec3& centre, float ra
     return {nearPlane, farPlane};
 }
 
+FrameView makeFrameView(const Camera& camera, float aspect, const glm::vec3& centre, float radius) {
+    FrameView frame;
+    frame.depth = fitDepthRange(camera, centre, radius);
+    frame.view = camera.view();
+    frame.projection = camera.projection(aspect, frame.depth.nearPlane, frame.depth.farPlane);
+    return frame;
+}
+
 } // namespace marion

@@ -23,15 +23,11 @@ const ProgramDesc SHADED{"surface/shaded.vert", "surface/shaded.frag", "", {}};
 MeshRenderer::MeshRenderer(ResourceManager& resources)
     : mResources(resources) {}
 
-void MeshRenderer::draw(const GpuMesh& mesh, const Camera& camera, const SurfaceMaterial& material,
-                        const RenderTarget& target) {
+void MeshRenderer::draw(const GpuMesh& mesh, const FrameView& frame,
+                        const SurfaceMaterial& material, const RenderTarget& target) {
     const gl::Program& program = mResources.program("surface/shaded", SHADED);
-    const Extent size = target.size();
-    const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
-    const Bounds& bounds = mesh.bounds();
-    const DepthRange range = fitDepthRange(camera, bounds.centre(), bounds.radius());
-    const glm::mat4 modelView = camera.view();
-    const glm::mat4 mvp = camera.projection(aspect, range.nearPlane, range.farPlane) * modelView;
+    const glm::mat4 modelView = frame.view; // meshes are in world (cell) coordinates
+    const glm::mat4 mvp = frame.projection * modelView;
 
     const GLuint id = program.id();
     glProgramUniformMatrix4fv(id, MODEL_VIEW_PROJECTION, 1, GL_FALSE, glm::value_ptr(mvp));

@@ -57,7 +57,10 @@ const RenderTarget& SphereScene::render(const FrameRequest& request) {
     glClearNamedFramebufferfv(target.framebuffer().id(), GL_COLOR, 0, BACKGROUND);
     const float farDepth = 1.0f;
     glClearNamedFramebufferfv(target.framebuffer().id(), GL_DEPTH, 0, &farDepth);
-    mRenderer.draw(mesh, request.camera, SurfaceMaterial{}, target);
+    const float aspect =
+        static_cast<float>(request.size.width) / static_cast<float>(request.size.height);
+    const FrameView frame = makeFrameView(request.camera, aspect, glm::vec3(0.0f), SPHERE_RADIUS);
+    mRenderer.draw(mesh, frame, SurfaceMaterial{}, target);
     return target;
 }
 

@@ -37,4 +37,18 @@ struct DepthRange {
 [[nodiscard]] MARION_EXPORT DepthRange fitDepthRange(const Camera& camera, const glm::vec3& centre,
                                                      float radius) noexcept;
 
+// The view and projection of one frame, shared by every pass that draws into
+// it: one depth range for the whole scene, so depths of different layers
+// compare.
+struct FrameView {
+    glm::mat4 view{1.0f};
+    glm::mat4 projection{1.0f};
+    DepthRange depth{0.1f, 10.0f};
+};
+
+// The frame view of `camera` at `aspect` (width / height) with the depth
+// range fitted to the scene's bounding sphere (centre, radius).
+[[nodiscard]] MARION_EXPORT FrameView makeFrameView(const Camera& camera, float aspect,
+                                                    const glm::vec3& centre, float radius);
+
 } // namespace marion

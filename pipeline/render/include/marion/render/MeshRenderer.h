@@ -25,9 +25,9 @@ public:
     // Uses (and creates on first use) the program "surface/shaded" in `resources`.
     explicit MeshRenderer(ResourceManager& resources);
 
-    // Draws `mesh` into `target` (bound by the caller or not: it binds it)
-    // with depth testing; does not clear.
-    void draw(const GpuMesh& mesh, const Camera& camera, const SurfaceMaterial& material,
+    // Draws `mesh` into `target` (it binds it) with depth testing, seen
+    // through `frame`; does not clear.
+    void draw(const GpuMesh& mesh, const FrameView& frame, const SurfaceMaterial& material,
               const RenderTarget& target);
 
 private:
