@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <thread>
 
 namespace marion {
@@ -250,6 +251,32 @@ TEST_F(CellProcessingTest, LiveCellWatcherPicksUpChangesInTheBackground) {
     }
     EXPECT_EQ(live.current()->version, 2u);
     EXPECT_EQ(live.current()->find("tubes")->fibres->fibreCount(), 1u);
+}
+
+} // namespace
+} // namespace marion
+
+namespace marion {
+namespace {
+
+TEST(BuiltinCellProcessingTest, MitochondriaAreAtThePapersScale) {
+    // Mindek et al. render about 65 000 mitochondria centre-line vertices
+    // after up-sampling; the full-size built-in cell is tuned to that load.
+    const auto cell = processCell(makeBuiltinCell().manifest);
+    const FibreSet& mitochondria = *cell->find("mitochondria")->fibres;
+    EXPECT_GT(mitochondria.vertexCount(), 55'000u);
+    EXPECT_LT(mitochondria.vertexCount(), 75'000u);
+    const auto ids = [&] {
+        std::set<std::uint32_t> unique;
+        for (const FibreRange& fibre : mitochondria.fibres()) {
+            unique.insert(fibre.id);
+        }
+        return unique.size();
+    }();
+    EXPECT_GT(ids, 200u) << "a few hundred separate organelles";
+    EXPECT_LT(ids, 800u);
+    const Bounds box = cell->find("membrane")->mesh->bounds();
+    EXPECT_NEAR(box.max.x - box.min.x, 20.0f, 4.0f) << "about 20 µm across";
 }
 
 } // namespace

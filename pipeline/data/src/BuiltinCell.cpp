@@ -193,7 +193,7 @@ Polyline walk(Random& random, glm::dvec3 start, glm::dvec3 direction, double wan
                            turn * glm::dvec3(random.normal(), random.normal(), random.normal()));
         const glm::dvec3 next = p + STEP * d;
         if (cell.cellDistance(next) > -0.5 || cell.nucleus.distance(next) < 0.35 ||
-            taken.near(next, 0.35, owner)) {
+            taken.near(next, 0.55, owner)) {
             break;
         }
         line.push_back(next);
@@ -224,7 +224,8 @@ CellModel buildModel(const BuiltinCellOptions& options) {
 
     Occupancy taken(0.5);
     // Mitochondria: persistent random walks of 1.5-6 µm, a quarter of them
-    // branching once, kept 0.35 µm apart so they stay separate organelles.
+    // branching once, kept 0.55 µm apart (axis to axis; two profiles then stay below the threshold
+    // between them) so they stay separate organelles.
     const int wantedMitochondria =
         std::max(1, static_cast<int>(std::lround(options.mitochondria * s * s * s)));
     for (int attempt = 0;
@@ -429,7 +430,7 @@ Rendered render(const CellModel& cell, const BuiltinCellOptions& options) {
             }
         }
     });
-    drawTubes(field[MITOCHONDRIA], dims, origin, voxel, cell.mitochondria, 0.13, 190.0);
+    drawTubes(field[MITOCHONDRIA], dims, origin, voxel, cell.mitochondria, 0.11, 190.0);
     drawTubes(field[MICROTUBULES], dims, origin, voxel, cell.microtubules, 0.09, 150.0);
 
     // Confocal-like noise: an offset, read noise and shot noise that grows
@@ -513,7 +514,7 @@ BuiltinCell makeBuiltinCell(const BuiltinCellOptions& options) {
     layer("nucleus", LayerKind::Surface, NUCLEUS);
     // The paper's density: about 65 000 centre-line vertices for the
     // mitochondria after up-sampling.
-    layer("mitochondria", LayerKind::Fibres, MITOCHONDRIA)->recipe.upsampleUm = 0.0135f;
+    layer("mitochondria", LayerKind::Fibres, MITOCHONDRIA)->recipe.upsampleUm = 0.011f;
     layer("microtubules", LayerKind::Fibres, MICROTUBULES);
     layer("dna", LayerKind::Volume, DNA);
 
