@@ -12,9 +12,10 @@
 namespace marion {
 
 struct GaussianOptions {
-    // Kernel half-width in sigmas. 3 keeps 99.7 % of the weight; bench/
-    // measures what 4 costs and gains.
-    double truncate = 3.0;
+    // Kernel half-width in sigmas. bench/ (BM_Gaussian): 4 instead of 3 costs
+    // 5-14 % more time and cuts the worst error 30-100x (27 -> 0.5 of
+    // 65535), so 4 it is.
+    double truncate = 4.0;
 };
 
 // A Float32 copy of `volume` convolved with a Gaussian of `sigmaUm` per axis.
