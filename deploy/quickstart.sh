@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The README's two Quick start commands. Each does every step it needs on a
 # fresh Debian 12 machine: install the packages, configure, build, then
-#   run   render Marion's built-in scene on the default device and print where
-#         to look at it (the WebSocket server takes over this job when it lands)
+#   run   process the built-in cell (meshes, centre-lines, summary.json into
+#         build/release/builtin-cell), render the first frame on the default
+#         device and print where to look at it (the WebSocket server takes
+#         over this job when it lands)
 #   test  run the whole test suite: the g++ release build with every ctest
 #         label, then the clang++ AddressSanitizer + UBSan build with the same
 set -euo pipefail
@@ -25,6 +27,8 @@ case "${1:-}" in
 run)
     deploy/install-deps.sh
     build release
+    # The built-in cell through the whole data stage (cached after the first run).
+    build/release/pipeline/tools/marion-data --builtin --out "$root/build/release/builtin-cell"
     out="$root/build/release/first-frame.jpg"
     build/release/pipeline/tools/marion-render --width 1280 --height 720 --out "$out"
     echo "Marion rendered its first frame; open file://$out"
