@@ -48,8 +48,8 @@ TEST(GaussianTest, ImpulseResponseHasThePhysicalSigmaOnEveryAxis) {
             for (int y = 0; y < dims.y; ++y) {
                 for (int x = 0; x < dims.x; ++x) {
                     const glm::ivec3 c{x - 40, y - 40, z - 10};
-                    const double d = c[axis] * double{voxel[axis]};
-                    const double w = blurred.valueAt(x, y, z);
+                    const double d = c[axis] * static_cast<double>(voxel[axis]);
+                    const auto w = static_cast<double>(blurred.valueAt(x, y, z));
                     second += w * d * d;
                     mass += w;
                 }

@@ -205,7 +205,7 @@ Polyline walk(Random& random, glm::dvec3 start, glm::dvec3 direction, double wan
 CellModel buildModel(const BuiltinCellOptions& options) {
     Random random(options.seed);
     CellModel cell;
-    const double s = options.sizeScale;
+    const auto s = static_cast<double>(options.sizeScale);
     cell.membrane = Blob::make(random, {0.0, 0.0, 0.0}, glm::dvec3(10.5, 9.5, 5.5) * s, 10, 0.5);
     cell.membrane.floorFraction = 0.75;
     cell.nucleus =
@@ -388,7 +388,7 @@ void drawTubes(std::vector<float>& field, glm::ivec3 dims, glm::dvec3 origin, do
 }
 
 Rendered render(const CellModel& cell, const BuiltinCellOptions& options) {
-    const double voxel = options.voxelSizeUm;
+    const auto voxel = static_cast<double>(options.voxelSizeUm);
     const glm::ivec3 dims = glm::ivec3(glm::ceil((cell.boxMax - cell.boxMin) / voxel)) + 1;
     const glm::dvec3 origin = cell.boxMin;
     const std::size_t count = static_cast<std::size_t>(dims.x) * static_cast<std::size_t>(dims.y) *
@@ -451,7 +451,7 @@ Rendered render(const CellModel& cell, const BuiltinCellOptions& options) {
                 Random noise(options.seed ^ (0x5851F42D4C957F2Dull * (z + 1)) ^
                              (static_cast<std::uint64_t>(c) << 56));
                 for (std::size_t i = z * slice; i < (z + 1) * slice; ++i) {
-                    const double signal = field[static_cast<std::size_t>(c)][i];
+                    const auto signal = static_cast<double>(field[static_cast<std::size_t>(c)][i]);
                     const double sigma = std::sqrt(9.0 + 0.6 * signal);
                     voxels[i] = static_cast<std::uint8_t>(std::clamp(
                         std::lround(12.0 + signal + sigma * noise.roughNormal()), 0L, 255L));

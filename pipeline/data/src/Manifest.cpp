@@ -33,7 +33,8 @@ public:
 
     void allowOnly(const json& object, const std::string& where,
                    std::initializer_list<const char*> keys) const {
-        for (const auto& [key, value] : object.items()) {
+        for (const auto& item : object.items()) {
+            const std::string& key = item.key();
             if (std::none_of(keys.begin(), keys.end(), [&](const char* k) { return key == k; })) {
                 std::string allowed;
                 for (const char* k : keys) {

@@ -111,7 +111,7 @@ FibreSet smoothFibres(const FibreSet& fibres, float sigmaUm) {
     if (sigmaUm == 0.0f) {
         return fibres;
     }
-    const double sigma = sigmaUm;
+    const auto sigma = static_cast<double>(sigmaUm);
     const double window = 3.0 * sigma;
     FibreSet out;
     for (std::size_t f = 0; f < fibres.fibreCount(); ++f) {
@@ -138,7 +138,7 @@ FibreSet smoothFibres(const FibreSet& fibres, float sigmaUm) {
         std::vector<Sample> extended;
         extended.reserve(3 * n);
         const auto radius = [&](std::size_t i) {
-            return radii.empty() ? 0.0 : double{radii[i]};
+            return radii.empty() ? 0.0 : static_cast<double>(radii[i]);
         };
         for (std::size_t i = 1; i < n && !closed && s[i] <= window; ++i) { // before the start
             extended.push_back({-s[i], 2.0 * glm::dvec3(points.front()) - glm::dvec3(points[i]),
