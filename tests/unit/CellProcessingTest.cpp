@@ -136,6 +136,17 @@ TEST_F(CellProcessingTest, TheCacheServesUnchangedLayersAndRebuildsChangedOnes) 
     EXPECT_TRUE(report.layers[0].fromCache);
     EXPECT_FALSE(report.layers[1].fromCache) << "the changed file is processed again";
     EXPECT_TRUE(report.layers[2].fromCache);
+
+    // A corrupt entry is detected, rebuilt, and served from the cache again.
+    const auto entry = cache.entryPath(second->layers[0].key);
+    std::vector<std::uint8_t> bytes = readFileBytes(entry);
+    bytes[bytes.size() - 5] ^= 0x10;
+    writeFileAtomically(entry, bytes);
+    const auto rebuilt = processCell(manifest, &cache, &report);
+    EXPECT_FALSE(report.layers[0].fromCache);
+    EXPECT_EQ(rebuilt->layers[0].mesh->triangleCount(), first->layers[0].mesh->triangleCount());
+    (void)processCell(manifest, &cache, &report);
+    EXPECT_TRUE(report.layers[0].fromCache) << "the rebuilt entry is stored";
 }
 
 TEST_F(CellProcessingTest, ARecipeChangeChangesTheKey) {
