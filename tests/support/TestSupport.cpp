@@ -79,6 +79,38 @@ std::filesystem::path testData(const std::string& relative) {
     return std::filesystem::path(MARION_TEST_DATA_DIR) / relative;
 }
 
+std::string mutateBytes(const std::string& bytes, std::uint64_t& state) {
+    const auto next = [&state] {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        return state;
+    };
+    static constexpr char INTERESTING[] = {'0',  '9', '-', '+', '.',  'e',    ' ',    '\n',
+                                           '\r', '/', '#', 'n', '\0', '\x7f', '\xff', '\x80'};
+    std::string out = bytes;
+    const std::uint64_t edits = 1 + next() % 4;
+    for (std::uint64_t e = 0; e < edits && !out.empty(); ++e) {
+        const std::size_t at = next() % out.size();
+        const char c = next() % 2 == 0 ? INTERESTING[next() % sizeof(INTERESTING)]
+                                       : static_cast<char>(next() & 0xff);
+        switch (next() % 5) {
+        case 0:
+            out.insert(at, 1, c);
+            break;
+        case 1:
+            out.erase(at, 1);
+            break;
+        case 2:
+            out.resize(at);
+            break;
+        default:
+            out[at] = c;
+        }
+    }
+    return out;
+}
+
 double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1) {
     double sum = 0.0;
     long count = 0;

@@ -4,6 +4,7 @@
 
 #include <marion/core/Image.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -54,6 +55,11 @@ struct ProcessResult {
         GTEST_SKIP() << "shared data " << (relative) << " is absent (../shared/data beside the "   \
                      << "project); skipping";                                                      \
     }
+
+// `bytes` with a few bytes changed, inserted, removed, or the end cut off:
+// a deterministic stand-in for a fuzzer (xorshift; `state` is the seed and
+// advances with every call).
+[[nodiscard]] std::string mutateBytes(const std::string& bytes, std::uint64_t& state);
 
 // Mean of (R+G+B)/3 over the rectangle [x0,x1) x [y0,y1), y from the top.
 [[nodiscard]] double meanLuminance(const ImageView& image, int x0, int y0, int x1, int y1);

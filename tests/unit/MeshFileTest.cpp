@@ -69,40 +69,6 @@ private:
     std::string mData;
 };
 
-// `bytes` with a few bytes changed, inserted, removed, or the end cut off:
-// a deterministic stand-in for a fuzzer (xorshift, seeded per case).
-std::string mutate(const std::string& bytes, std::uint64_t& state) {
-    const auto next = [&state] {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        return state;
-    };
-    static constexpr char INTERESTING[] = {'0',  '9', '-', '+', '.',  'e',    ' ',    '\n',
-                                           '\r', '/', '#', 'n', '\0', '\x7f', '\xff', '\x80'};
-    std::string out = bytes;
-    const std::uint64_t edits = 1 + next() % 4;
-    for (std::uint64_t e = 0; e < edits && !out.empty(); ++e) {
-        const std::size_t at = next() % out.size();
-        const char c = next() % 2 == 0 ? INTERESTING[next() % sizeof(INTERESTING)]
-                                       : static_cast<char>(next() & 0xff);
-        switch (next() % 5) {
-        case 0:
-            out.insert(at, 1, c);
-            break;
-        case 1:
-            out.erase(at, 1);
-            break;
-        case 2:
-            out.resize(at);
-            break;
-        default:
-            out[at] = c;
-        }
-    }
-    return out;
-}
-
 // ---------------------------------------------------------------- OBJ
 
 TEST(MeshFileTest, ObjNegativeIndicesAndNormalsGiveOneVertexPerPositionNormalPair) {
@@ -684,7 +650,7 @@ TEST(MeshFileTest, MutatedFilesLoadOrFailWithDataFileError) {
     for (const auto& seed : seeds) {
         std::uint64_t state = 0x9e3779b97f4a7c15ull ^ std::hash<std::string>{}(seed.name);
         for (int trial = 0; trial < 250; ++trial) {
-            const auto file = dir.write(seed.name, mutate(seed.bytes, state));
+            const auto file = dir.write(seed.name, test::mutateBytes(seed.bytes, state));
             try {
                 const Mesh mesh = readMesh(file);
                 mesh.validate(); // whatever loads is a valid mesh
