@@ -19,7 +19,7 @@ generate_export_header(marion_pipeline
 
 # Every stage folder follows the same layout, so its sources are found by glob
 # (CONFIGURE_DEPENDS re-runs the glob when files are added or removed).
-set(MARION_PIPELINE_STAGES core data processing render scene)
+set(MARION_PIPELINE_STAGES core data processing render composite scene)
 foreach(stage IN LISTS MARION_PIPELINE_STAGES)
     file(GLOB stage_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/src/*.cpp)
     target_sources(marion_pipeline PRIVATE ${stage_sources})
