@@ -1,0 +1,151 @@
+#include <marion/composite/GlFrameGraphBackend.h>
+#include <marion/core/Assert.h>
+#include <marion/core/Error.h>
+#include <marion/core/OpenGL.h>
+
+#include <algorithm>
+#include <string>
+
+namespace marion {
+namespace {
+
+GLenum internalFormat(TextureFormat format) {
+    switch (format) {
+    case TextureFormat::RGBA8: return GL_RGBA8;
+    case TextureFormat::SRGB8_ALPHA8: return GL_SRGB8_ALPHA8;
+    case TextureFormat::RGBA16F: return GL_RGBA16F;
+    case TextureFormat::RGBA32F: return GL_RGBA32F;
+    case TextureFormat::RG16F: return GL_RG16F;
+    case TextureFormat::R32F: return GL_R32F;
+    case TextureFormat::R32UI: return GL_R32UI;
+    case TextureFormat::Depth24: return GL_DEPTH_COMPONENT24;
+    case TextureFormat::Depth32F: return GL_DEPTH_COMPONENT32F;
+    }
+    return GL_NONE;
+}
+
+} // namespace
+
+GlFrameGraphBackend::GlFrameGraphBackend(bool timing) : mTiming(timing) {}
+
+GlFrameGraphBackend::~GlFrameGraphBackend() = default;
+
+std::uint32_t GlFrameGraphBackend::acquire(const FrameTextureDesc& desc) {
+    for (PooledTexture& pooled : mPool) {
+        if (!pooled.inUse && pooled.desc == desc) {
+            pooled.inUse = true;
+            pooled.lastFrame = mFrame;
+            return pooled.texture.id();
+        }
+    }
+    GLint maxSize = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxSize);
+    if (desc.size.width > maxSize || desc.size.height > maxSize) {
+        throw GlError("frame texture of " + std::to_string(desc.size.width) + "x" +
+                      std::to_string(desc.size.height) + " exceeds this device's limit of " +
+                      std::to_string(maxSize));
+    }
+    PooledTexture made;
+    made.texture = gl::Texture{GL_TEXTURE_2D};
+    made.desc = desc;
+    const GLuint id = made.texture.id();
+    glTextureStorage2D(id, 1, internalFormat(desc.format), desc.size.width, desc.size.height);
+    const bool exact = isDepthFormat(desc.format) || desc.format == TextureFormat::R32UI;
+    glTextureParameteri(id, GL_TEXTURE_MIN_FILTER, exact ? GL_NEAREST : GL_LINEAR);
+    glTextureParameteri(id, GL_TEXTURE_MAG_FILTER, exact ? GL_NEAREST : GL_LINEAR);
+    glTextureParameteri(id, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTextureParameteri(id, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    made.inUse = true;
+    made.lastFrame = mFrame;
+    ++mMade;
+    mPool.push_back(std::move(made));
+    return id;
+}
+
+void GlFrameGraphBackend::release(std::uint32_t texture, const FrameTextureDesc& desc) {
+    for (PooledTexture& pooled : mPool) {
+        if (pooled.texture.id() == texture) {
+            MARION_ASSERT(pooled.inUse && pooled.desc == desc,
+                          "GlFrameGraphBackend::release(): texture not acquired with this description");
+            pooled.inUse = false;
+            return;
+        }
+    }
+    MARION_ASSERT(false, "GlFrameGraphBackend::release(): not a pooled texture");
+}
+
+void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
+                                      Extent size) {
+    std::vector<std::uint32_t> key(colour.begin(), colour.end());
+    key.push_back(depth);
+    auto it = mFramebuffers.find(key);
+    if (it == mFramebuffers.end()) {
+        gl::Framebuffer framebuffer;
+        std::vector<GLenum> drawBuffers;
+        for (std::size_t i = 0; i < colour.size(); ++i) {
+            glNamedFramebufferTexture(framebuffer.id(), GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i),
+                                      colour[i], 0);
+            drawBuffers.push_back(GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i));
+        }
+        if (depth != 0) {
+            glNamedFramebufferTexture(framebuffer.id(), GL_DEPTH_ATTACHMENT, depth, 0);
+        }
+        if (drawBuffers.empty()) {
+            glNamedFramebufferDrawBuffer(framebuffer.id(), GL_NONE);
+        } else {
+            glNamedFramebufferDrawBuffers(framebuffer.id(), static_cast<GLsizei>(drawBuffers.size()),
+                                          drawBuffers.data());
+        }
+        const GLenum status = glCheckNamedFramebufferStatus(framebuffer.id(), GL_DRAW_FRAMEBUFFER);
+        if (status != GL_FRAMEBUFFER_COMPLETE) {
+            throw GlError("a frame-graph pass's targets form an incomplete framebuffer (status 0x" +
+                          std::to_string(status) + ")");
+        }
+        it = mFramebuffers.emplace(std::move(key), std::move(framebuffer)).first;
+    }
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, it->second.id());
+    glViewport(0, 0, size.width, size.height);
+}
+
+void GlFrameGraphBackend::beginPass(std::size_t ordinal) {
+    if (!mTiming) {
+        return;
+    }
+    while (mQueries.size() <= ordinal) {
+        mQueries.emplace_back(GL_TIME_ELAPSED);
+    }
+    glBeginQuery(GL_TIME_ELAPSED, mQueries[ordinal].id());
+}
+
+void GlFrameGraphBackend::endPass(std::size_t) {
+    if (mTiming) {
+        glEndQuery(GL_TIME_ELAPSED);
+    }
+}
+
+double GlFrameGraphBackend::passMilliseconds(std::size_t ordinal) {
+    if (!mTiming || ordinal >= mQueries.size()) {
+        return -1.0;
+    }
+    GLuint64 nanoseconds = 0;
+    glGetQueryObjectui64v(mQueries[ordinal].id(), GL_QUERY_RESULT, &nanoseconds);
+    return static_cast<double>(nanoseconds) * 1e-6;
+}
+
+void GlFrameGraphBackend::endFrame(int keepFrames) {
+    const auto stale = [this, keepFrames](const PooledTexture& pooled) {
+        return !pooled.inUse && pooled.lastFrame + static_cast<std::uint64_t>(keepFrames) < mFrame;
+    };
+    if (std::any_of(mPool.begin(), mPool.end(), stale)) {
+        // Framebuffers may name the textures about to go.
+        mFramebuffers.clear();
+        std::erase_if(mPool, stale);
+    }
+    ++mFrame;
+}
+
+GlFrameGraphBackend::Stats GlFrameGraphBackend::stats() const noexcept {
+    return {mMade, mPool.size(), mFramebuffers.size()};
+}
+
+} // namespace marion
