@@ -59,6 +59,36 @@ FrameView makeFrameView(const Camera& camera, float aspect, const glm::vec3& cen
     frame.depth = fitDepthRange(camera, centre, radius);
     frame.view = camera.view();
     frame.projection = camera.projection(aspect, frame.depth.nearPlane, frame.depth.farPlane);
+    frame.eye = camera.eye;
+    return frame;
+}
+
+glm::mat4 reversedZPerspective(float fovYRadians, float aspect, float nearPlane, float farPlane) {
+    const float f = 1.0f / std::tan(fovYRadians * 0.5f);
+    glm::mat4 m(0.0f);
+    m[0][0] = f / aspect;
+    m[1][1] = f;
+    // z_ndc = (n f / (f - n) - z_eye n / (f - n) ... ) / -z_eye: 1 at the near
+    // plane, 0 at the far one.
+    m[2][2] = nearPlane / (farPlane - nearPlane);
+    m[2][3] = -1.0f;
+    m[3][2] = farPlane * nearPlane / (farPlane - nearPlane);
+    return m;
+}
+
+FrameView makeReversedZFrameView(const Camera& camera, float aspect, const glm::vec3& centre,
+                                 float radius) {
+    return makeReversedZFrameView(camera, aspect, fitDepthRange(camera, centre, radius));
+}
+
+FrameView makeReversedZFrameView(const Camera& camera, float aspect, DepthRange range) {
+    FrameView frame;
+    frame.depth = range;
+    frame.view = camera.view();
+    frame.projection = reversedZPerspective(glm::radians(camera.fovDeg), aspect,
+                                            frame.depth.nearPlane, frame.depth.farPlane);
+    frame.eye = camera.eye;
+    frame.reversedZ = true;
     return frame;
 }
 

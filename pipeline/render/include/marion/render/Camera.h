@@ -44,11 +44,28 @@ struct FrameView {
     glm::mat4 view{1.0f};
     glm::mat4 projection{1.0f};
     DepthRange depth{0.1f, 10.0f};
+    glm::vec3 eye{0.0f};    // camera position, world (µm)
+    bool reversedZ = false; // projection maps near to depth 1 and far to 0 (clip z in [0, 1])
 };
 
 // The frame view of `camera` at `aspect` (width / height) with the depth
 // range fitted to the scene's bounding sphere (centre, radius).
 [[nodiscard]] MARION_EXPORT FrameView makeFrameView(const Camera& camera, float aspect,
                                                     const glm::vec3& centre, float radius);
+
+// The same with a reversed-Z projection for glClipControl(GL_LOWER_LEFT,
+// GL_ZERO_TO_ONE) and a floating-point depth buffer cleared to 0 and tested
+// with GL_GREATER: depth precision is then nearly uniform in log depth, so a
+// near plane of 1e-4 and a far one of 1e6 still resolve (Reed 2015).
+[[nodiscard]] MARION_EXPORT FrameView makeReversedZFrameView(const Camera& camera, float aspect,
+                                                             const glm::vec3& centre, float radius);
+
+// The same with an explicit depth range.
+[[nodiscard]] MARION_EXPORT FrameView makeReversedZFrameView(const Camera& camera, float aspect,
+                                                             DepthRange range);
+
+// A reversed-Z, zero-to-one perspective projection (see makeReversedZFrameView).
+[[nodiscard]] MARION_EXPORT glm::mat4 reversedZPerspective(float fovYRadians, float aspect,
+                                                           float nearPlane, float farPlane);
 
 } // namespace marion

@@ -1,0 +1,22 @@
+#include <marion/core/OpenGL.h>
+#include <marion/render/LayerPasses.h>
+
+#include <memory>
+
+namespace marion {
+namespace {
+// The core profile needs a vertex array bound even when it has no attributes.
+struct EmptyVertexArray final : GpuResource {
+    gl::VertexArray array;
+};
+} // namespace
+
+void drawFullscreenTriangle(ResourceManager& resources) {
+    const auto& empty = resources.dataset<EmptyVertexArray>(
+        "fullscreen/vertex-array", [] { return std::make_unique<EmptyVertexArray>(); });
+    glBindVertexArray(empty.array.id());
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glBindVertexArray(0);
+}
+
+} // namespace marion
