@@ -6,7 +6,8 @@
 #   browser drives the web client in headless Chromium (with the web client)
 include(GoogleTest)
 
-add_library(marion_test_support STATIC support/GoldenImage.cpp support/TestSupport.cpp)
+add_library(marion_test_support STATIC
+    support/GoldenImage.cpp support/LayerTestHarness.cpp support/TestSupport.cpp)
 target_include_directories(marion_test_support PUBLIC support)
 # libtiff and libpng are private to the pipeline; the tests write their own
 # TIFF and PNG inputs with them.
@@ -43,8 +44,8 @@ file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.c
 marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer)
 marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources})
 
-marion_test(marion-golden-tests LABELS "gl;golden"
-    SOURCES golden/SphereGoldenGLTest.cpp)
+file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/golden/*.cpp)
+marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources})
 
 marion_test(marion-render-cli-tests LABELS gl
     SOURCES cli/RenderCliGLTest.cpp)

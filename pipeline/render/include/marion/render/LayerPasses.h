@@ -6,8 +6,8 @@
 // compositor sorts those per pixel (§5.3). Styles are plain values derived
 // from the scene's parameters, so renderers know nothing of the schema.
 
-#include <marion/composite/FrameGraph.h>
 #include <marion/core/Export.h>
+#include <marion/core/FrameGraph.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/render/Camera.h>
 
@@ -22,8 +22,8 @@ inline constexpr float EMPTY_DEPTH = 1.0e30f;
 
 // One frame as every layer renderer sees it.
 struct LayerFrame {
-    FrameView view;           // reversed-Z, clip z in [0, 1]
-    Extent size;              // of every layer texture
+    FrameView view;             // reversed-Z, clip z in [0, 1]
+    Extent size;                // of every layer texture
     ResourceManager& resources; // this context's programs and GPU datasets
 };
 
@@ -38,8 +38,8 @@ struct SurfaceStyle {
     float fresnel = 0.0f;               // rim exponent: 0 flat, larger = clearer middle
     float contourWidthPx = 1.5f;        // 0: no contour pass
     glm::vec3 contourColour{0.05f, 0.04f, 0.04f};
-    float tone = 0.0f;                  // 0..1 warm/cool illustration tone
-    float haloWidthPx = 0.0f;           // 0: no halo
+    float tone = 0.0f;        // 0..1 warm/cool illustration tone
+    float haloWidthPx = 0.0f; // 0: no halo
     glm::vec3 haloColour{1.0f, 1.0f, 1.0f};
 };
 
@@ -53,14 +53,10 @@ struct FibreStyle {
 struct VolumeStyle {
     glm::vec3 colour{0.7f, 0.45f, 0.9f};
     float opacity = 1.0f;
-    float window = 1.0f;        // of the normalised intensity range, (0, 1]
-    float level = 0.5f;         // centre of the window, [0, 1]
-    float stepUm = 0.1f;        // ray-marching step
+    float window = 1.0f;           // of the normalised intensity range, (0, 1]
+    float level = 0.5f;            // centre of the window, [0, 1]
+    float stepUm = 0.1f;           // ray-marching step
     float surfaceThreshold = 0.5f; // accumulated opacity where the layer's depth is taken
 };
-
-// Draws one full-screen triangle (no vertex attributes; the vertex shader
-// shaders/include/fullscreen.vert makes the positions from gl_VertexID).
-MARION_EXPORT void drawFullscreenTriangle(ResourceManager& resources);
 
 } // namespace marion

@@ -1,5 +1,5 @@
-#include <marion/composite/FrameGraph.h>
 #include <marion/core/Assert.h>
+#include <marion/core/FrameGraph.h>
 
 #include <algorithm>
 #include <sstream>

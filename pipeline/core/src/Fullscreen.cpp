@@ -1,5 +1,5 @@
+#include <marion/core/Fullscreen.h>
 #include <marion/core/OpenGL.h>
-#include <marion/render/LayerPasses.h>
 
 #include <memory>
 

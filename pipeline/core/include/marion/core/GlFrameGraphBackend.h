@@ -5,8 +5,8 @@
 // next frame), framebuffers cached per attachment set, and a GL_TIME_ELAPSED
 // query around every executed pass.
 
-#include <marion/composite/FrameGraph.h>
 #include <marion/core/Export.h>
+#include <marion/core/FrameGraph.h>
 #include <marion/core/GlObject.h>
 
 #include <cstdint>
@@ -23,7 +23,8 @@ public:
 
     std::uint32_t acquire(const FrameTextureDesc& desc) override;
     void release(std::uint32_t texture, const FrameTextureDesc& desc) override;
-    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth, Extent size) override;
+    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
+                     Extent size) override;
     void beginPass(std::size_t ordinal) override;
     void endPass(std::size_t ordinal) override;
     [[nodiscard]] double passMilliseconds(std::size_t ordinal) override;
@@ -33,9 +34,9 @@ public:
     void endFrame(int keepFrames = 2);
 
     struct Stats {
-        std::size_t texturesMade = 0;  // over the backend's life
+        std::size_t texturesMade = 0;   // over the backend's life
         std::size_t texturesPooled = 0; // now, free and in use
-        std::size_t framebuffers = 0;  // cached now
+        std::size_t framebuffers = 0;   // cached now
     };
     [[nodiscard]] Stats stats() const noexcept;
 

@@ -1,6 +1,6 @@
-#include <marion/composite/GlFrameGraphBackend.h>
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
+#include <marion/core/GlFrameGraphBackend.h>
 #include <marion/core/OpenGL.h>
 
 #include <algorithm>
@@ -11,22 +11,32 @@ namespace {
 
 GLenum internalFormat(TextureFormat format) {
     switch (format) {
-    case TextureFormat::RGBA8: return GL_RGBA8;
-    case TextureFormat::SRGB8_ALPHA8: return GL_SRGB8_ALPHA8;
-    case TextureFormat::RGBA16F: return GL_RGBA16F;
-    case TextureFormat::RGBA32F: return GL_RGBA32F;
-    case TextureFormat::RG16F: return GL_RG16F;
-    case TextureFormat::R32F: return GL_R32F;
-    case TextureFormat::R32UI: return GL_R32UI;
-    case TextureFormat::Depth24: return GL_DEPTH_COMPONENT24;
-    case TextureFormat::Depth32F: return GL_DEPTH_COMPONENT32F;
+    case TextureFormat::RGBA8:
+        return GL_RGBA8;
+    case TextureFormat::SRGB8_ALPHA8:
+        return GL_SRGB8_ALPHA8;
+    case TextureFormat::RGBA16F:
+        return GL_RGBA16F;
+    case TextureFormat::RGBA32F:
+        return GL_RGBA32F;
+    case TextureFormat::RG16F:
+        return GL_RG16F;
+    case TextureFormat::R32F:
+        return GL_R32F;
+    case TextureFormat::R32UI:
+        return GL_R32UI;
+    case TextureFormat::Depth24:
+        return GL_DEPTH_COMPONENT24;
+    case TextureFormat::Depth32F:
+        return GL_DEPTH_COMPONENT32F;
     }
     return GL_NONE;
 }
 
 } // namespace
 
-GlFrameGraphBackend::GlFrameGraphBackend(bool timing) : mTiming(timing) {}
+GlFrameGraphBackend::GlFrameGraphBackend(bool timing)
+    : mTiming(timing) {}
 
 GlFrameGraphBackend::~GlFrameGraphBackend() = default;
 
@@ -65,8 +75,9 @@ std::uint32_t GlFrameGraphBackend::acquire(const FrameTextureDesc& desc) {
 void GlFrameGraphBackend::release(std::uint32_t texture, const FrameTextureDesc& desc) {
     for (PooledTexture& pooled : mPool) {
         if (pooled.texture.id() == texture) {
-            MARION_ASSERT(pooled.inUse && pooled.desc == desc,
-                          "GlFrameGraphBackend::release(): texture not acquired with this description");
+            MARION_ASSERT(
+                pooled.inUse && pooled.desc == desc,
+                "GlFrameGraphBackend::release(): texture not acquired with this description");
             pooled.inUse = false;
             return;
         }
@@ -83,8 +94,8 @@ void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std
         gl::Framebuffer framebuffer;
         std::vector<GLenum> drawBuffers;
         for (std::size_t i = 0; i < colour.size(); ++i) {
-            glNamedFramebufferTexture(framebuffer.id(), GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i),
-                                      colour[i], 0);
+            glNamedFramebufferTexture(framebuffer.id(),
+                                      GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i), colour[i], 0);
             drawBuffers.push_back(GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i));
         }
         if (depth != 0) {
@@ -93,8 +104,8 @@ void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std
         if (drawBuffers.empty()) {
             glNamedFramebufferDrawBuffer(framebuffer.id(), GL_NONE);
         } else {
-            glNamedFramebufferDrawBuffers(framebuffer.id(), static_cast<GLsizei>(drawBuffers.size()),
-                                          drawBuffers.data());
+            glNamedFramebufferDrawBuffers(
+                framebuffer.id(), static_cast<GLsizei>(drawBuffers.size()), drawBuffers.data());
         }
         const GLenum status = glCheckNamedFramebufferStatus(framebuffer.id(), GL_DRAW_FRAMEBUFFER);
         if (status != GL_FRAMEBUFFER_COMPLETE) {
