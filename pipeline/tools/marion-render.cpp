@@ -1,12 +1,18 @@
 // marion-render: renders frames headless and writes them as images; figures
-// for papers and offline animations come from here.
+// for papers and offline animations come from here. Without a manifest it
+// renders the built-in cell.
 
 #include <marion/core/Context.h>
 #include <marion/core/Error.h>
+#include <marion/core/FileIo.h>
 #include <marion/core/ImageCodec.h>
 #include <marion/core/Logging.h>
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
+#include <marion/data/BuiltinCell.h>
+#include <marion/data/ProcessedCache.h>
+#include <marion/processing/CellProcessing.h>
+#include <marion/scene/CellScene.h>
 #include <marion/scene/SphereScene.h>
 
 #include <boost/program_options.hpp>
@@ -18,6 +24,7 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace po = boost::program_options;
 
@@ -30,9 +37,46 @@ struct Options {
     int quality = 90;
     std::optional<int> device;
     std::filesystem::path shaderDir;
-    int subdivisions = marion::SphereScene::AUTO_SUBDIVISIONS;
     std::string logLevel;
+    bool sphere = false;
+    int subdivisions = marion::SphereScene::AUTO_SUBDIVISIONS;
+    std::filesystem::path manifest; // empty: the built-in cell
+    std::filesystem::path cacheDir; // empty: no cache
+    std::vector<std::string> settings;
+    std::optional<glm::vec3> eye;
+    std::optional<glm::vec3> target;
+    std::optional<glm::vec3> up;
+    float fovDeg = 40.0f;
+    std::filesystem::path report;
 };
+
+glm::vec3 parseVector(const std::string& option, const std::string& text) {
+    glm::vec3 v(0.0f);
+    std::string_view rest(text);
+    for (int i = 0; i < 3; ++i) {
+        const std::size_t comma = rest.find(',');
+        const std::string_view item = rest.substr(0, comma);
+        const char* end = item.data() + item.size();
+        const auto [ptr, ec] = std::from_chars(item.data(), end, v[i]);
+        if (ec != std::errc{} || ptr != end || (i < 2) == (comma == std::string_view::npos)) {
+            throw po::error("--" + option + " must be three numbers X,Y,Z, not '" + text + "'");
+        }
+        rest = comma == std::string_view::npos ? std::string_view() : rest.substr(comma + 1);
+    }
+    return v;
+}
+
+void writeText(const std::filesystem::path& path, const std::string& text) {
+    marion::writeFileAtomically(path,
+                                {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+}
+
+void writeFrame(const Options& options, const marion::RenderTarget& frame) {
+    marion::PixelReadback readback(1);
+    const auto ticket = readback.start(frame);
+    marion::writeImageFile(options.out, readback.wait(ticket), {.quality = options.quality});
+    readback.release(ticket);
+}
 
 int run(const Options& options) {
     marion::configureLogging(options.logLevel);
@@ -45,15 +89,49 @@ int run(const Options& options) {
     spdlog::info("rendering on device {}: {}", context.device().index, context.device().renderer);
     marion::ResourceManager resources(marion::ShaderLibrary(
         options.shaderDir.empty() ? marion::ShaderLibrary::defaultRoot() : options.shaderDir));
-    marion::SphereScene scene(resources, options.subdivisions);
 
-    const marion::RenderTarget& frame =
-        scene.render({{options.width, options.height}, marion::SphereScene::defaultCamera()});
-    marion::PixelReadback readback(1);
-    const auto ticket = readback.start(frame);
-    const marion::ImageView pixels = readback.wait(ticket);
-    marion::writeImageFile(options.out, pixels, {.quality = options.quality});
-    readback.release(ticket);
+    if (options.sphere) {
+        marion::SphereScene scene(resources, options.subdivisions);
+        writeFrame(options, scene.render({{options.width, options.height},
+                                          marion::SphereScene::defaultCamera()}));
+    } else {
+        std::unique_ptr<marion::ProcessedCache> cache;
+        if (!options.cacheDir.empty()) {
+            cache = std::make_unique<marion::ProcessedCache>(options.cacheDir);
+        }
+        const marion::Manifest manifest = options.manifest.empty()
+                                              ? marion::makeBuiltinCell().manifest
+                                              : marion::readManifest(options.manifest);
+        std::shared_ptr<const marion::CellData> cell = marion::processCell(manifest, cache.get());
+        marion::CellScene scene(resources, cell);
+        marion::ParameterSet parameters = scene.defaults();
+        for (const std::string& setting : options.settings) {
+            const std::size_t equals = setting.find('=');
+            if (equals == std::string::npos) {
+                throw marion::ConfigError("--set needs NAME=VALUE, not \"" + setting + "\"");
+            }
+            parameters.setFromString(setting.substr(0, equals), setting.substr(equals + 1));
+        }
+        const float aspect =
+            static_cast<float>(options.width) / static_cast<float>(std::max(options.height, 1));
+        marion::Camera camera = scene.framingCamera(options.fovDeg, aspect);
+        if (options.eye) {
+            camera.eye = *options.eye;
+        }
+        if (options.target) {
+            camera.target = *options.target;
+        }
+        if (options.up) {
+            camera.up = *options.up;
+        }
+        marion::FrameReport report;
+        const marion::RenderTarget& frame =
+            scene.render({{options.width, options.height}, camera}, parameters, &report);
+        writeFrame(options, frame);
+        if (!options.report.empty()) {
+            writeText(options.report, report.toJson());
+        }
+    }
     std::cout << "wrote " << options.out.string() << " (" << options.width << "x" << options.height
               << ")\n";
     return 0;
@@ -63,12 +141,22 @@ int run(const Options& options) {
 
 int main(int argc, char** argv) {
     Options options;
-    po::options_description description("marion-render: render a frame headless into an image\n\n"
-                                        "Options");
+    po::options_description description(
+        "marion-render: render a frame headless into an image\n\n"
+        "  marion-render --out cell.jpg                       the built-in cell, framed\n"
+        "  marion-render --manifest cell.json --set mitochondria.visible=false --out cell.png\n"
+        "  marion-render --sphere --out sphere.jpg            the first-frame sphere\n\n"
+        "Options");
     int device = -1;
     std::string out;
     std::string shaderDir;
     std::string subdivisions = "auto";
+    std::string manifest;
+    std::string cacheDir;
+    std::string eye;
+    std::string target;
+    std::string up;
+    std::string report;
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
@@ -76,11 +164,22 @@ int main(int argc, char** argv) {
         ("width", po::value(&options.width)->default_value(options.width), "frame width in pixels")
         ("height", po::value(&options.height)->default_value(options.height), "frame height in pixels")
         ("quality", po::value(&options.quality)->default_value(options.quality), "JPEG quality, 1..100")
+        ("manifest", po::value(&manifest), "the cell's manifest (docs/manifest.md); default: the built-in cell")
+        ("set", po::value(&options.settings)->composing(),
+         "NAME=VALUE for a render parameter, e.g. mitochondria.visible=false or effects.fog=0.3 (repeatable)")
+        ("camera-eye", po::value(&eye), "camera position X,Y,Z in µm; default: framing the cell")
+        ("camera-target", po::value(&target), "point looked at X,Y,Z in µm; default: the cell's centre")
+        ("camera-up", po::value(&up), "up direction X,Y,Z; default 0,0,1")
+        ("fov", po::value(&options.fovDeg)->default_value(options.fovDeg), "vertical field of view in degrees")
+        ("report", po::value(&report), "write the executed passes with GPU times as JSON")
+        ("cache-dir", po::value(&cacheDir), "processed-data cache; default $MARION_CACHE_DIR or ~/.cache/marion")
+        ("no-cache", "process the cell without reading or writing the cache")
+        ("sphere", "render the first-frame sphere instead of a cell")
+        ("subdivisions", po::value(&subdivisions)->default_value(subdivisions),
+         "sphere tessellation level 0..8, or auto: as fine as the frame size needs")
         ("device", po::value(&device),
          "EGL device index (see marion-server --list-devices); default: first GPU, else software")
         ("shader-dir", po::value(&shaderDir), "GLSL folder; default $MARION_SHADER_DIR or the built-in one")
-        ("subdivisions", po::value(&subdivisions)->default_value(subdivisions),
-         "sphere tessellation level 0..8, or auto: as fine as the frame size needs")
         ("log-level", po::value(&options.logLevel),
          "trace, debug, info, warn, error or off (default $MARION_LOG_LEVEL or info)");
     // clang-format on
@@ -96,6 +195,23 @@ int main(int argc, char** argv) {
             options.device = device;
         }
         options.out = out;
+        options.shaderDir = shaderDir;
+        options.sphere = values.count("sphere") != 0;
+        options.manifest = manifest;
+        options.report = report;
+        if (values.count("no-cache") == 0) {
+            options.cacheDir = cacheDir.empty() ? marion::ProcessedCache::defaultDirectory()
+                                                : std::filesystem::path(cacheDir);
+        }
+        if (!eye.empty()) {
+            options.eye = parseVector("camera-eye", eye);
+        }
+        if (!target.empty()) {
+            options.target = parseVector("camera-target", target);
+        }
+        if (!up.empty()) {
+            options.up = parseVector("camera-up", up);
+        }
         if (subdivisions != "auto") {
             const char* end = subdivisions.data() + subdivisions.size();
             const auto parsed = std::from_chars(subdivisions.data(), end, options.subdivisions);
@@ -104,7 +220,6 @@ int main(int argc, char** argv) {
                                 subdivisions + "'");
             }
         }
-        options.shaderDir = shaderDir;
     } catch (const po::error& error) {
         std::cerr << "marion-render: " << error.what() << "\n(see marion-render --help)\n";
         return 2;

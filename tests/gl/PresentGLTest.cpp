@@ -48,9 +48,16 @@ TEST_F(PresentGLTest, PremultipliedColourGoesOverTheBackgroundAsSrgb) {
     EXPECT_FLOAT_EQ(render.depthAt(2, 3), EMPTY_DEPTH);
     EXPECT_TRUE(render.ran("present"));
     EXPECT_EQ(render.passes.size(), 4u);
+    // Timed, or -1 where the driver's timer is unusable (llvmpipe's first
+    // query in a context); never garbage.
+    int timed = 0;
     for (const auto& pass : render.passes) {
-        EXPECT_GE(pass.gpuMs, 0.0) << pass.info.name << " is timed";
+        EXPECT_TRUE(pass.gpuMs >= 0.0 || pass.gpuMs == -1.0)
+            << pass.info.name << ": " << pass.gpuMs;
+        EXPECT_LT(pass.gpuMs, 60000.0);
+        timed += pass.gpuMs >= 0.0 ? 1 : 0;
     }
+    EXPECT_GE(timed, 3);
 }
 
 } // namespace

@@ -140,7 +140,10 @@ double GlFrameGraphBackend::passMilliseconds(std::size_t ordinal) {
     }
     GLuint64 nanoseconds = 0;
     glGetQueryObjectui64v(mQueries[ordinal].id(), GL_QUERY_RESULT, &nanoseconds);
-    return static_cast<double>(nanoseconds) * 1e-6;
+    const double milliseconds = static_cast<double>(nanoseconds) * 1e-6;
+    // No pass takes a minute: a larger value is a driver's broken timer
+    // (llvmpipe reports the first query of a context as the time since boot).
+    return milliseconds < 60'000.0 ? milliseconds : -1.0;
 }
 
 void GlFrameGraphBackend::endFrame(int keepFrames) {

@@ -65,7 +65,8 @@ public:
     virtual void beginPass(std::size_t ordinal) = 0;
     virtual void endPass(std::size_t ordinal) = 0;
     // GPU milliseconds of executed pass `ordinal`, or a negative number when
-    // the backend does not time. May wait for the GPU.
+    // the backend does not time or the driver's timer is unusable. May wait
+    // for the GPU.
     [[nodiscard]] virtual double passMilliseconds(std::size_t ordinal) = 0;
 };
 

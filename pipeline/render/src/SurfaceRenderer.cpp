@@ -1,0 +1,115 @@
+#include <marion/core/Fullscreen.h>
+#include <marion/core/OpenGL.h>
+#include <marion/render/GpuMesh.h>
+#include <marion/render/SurfaceRenderer.h>
+
+#include <glm/gtc/type_ptr.hpp>
+
+#include <memory>
+
+namespace marion {
+namespace {
+
+const ProgramDesc SURFACE{"surface/illustrated.vert", "surface/illustrated.frag", "", {}};
+const ProgramDesc CONTOUR{"common/fullscreen.vert", "surface/contour.frag", "", {}};
+
+// Uniform locations of shaders/surface/illustrated.* and contour.frag.
+enum SurfaceUniform : GLint {
+    MVP = 0,
+    MODEL_VIEW = 1,
+    COLOUR = 2,
+    OPACITY = 3,
+    FRESNEL = 4,
+    TONE = 5,
+};
+enum ContourUniform : GLint {
+    CONTOUR_WIDTH = 0,
+    CONTOUR_COLOUR = 1,
+    CONTOUR_OPACITY = 2,
+    HALO_WIDTH = 3,
+    HALO_COLOUR = 4,
+};
+
+} // namespace
+
+LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame,
+                                       const std::string& layer, const std::string& key,
+                                       const Mesh& mesh, const SurfaceStyle& style) {
+    ResourceManager& resources = frame.resources;
+    const GpuMesh* gpu = nullptr;
+    if (mesh.triangleCount() > 0) {
+        gpu = &resources.dataset<GpuMesh>("mesh/" + key,
+                                          [&mesh] { return std::make_unique<GpuMesh>(mesh); });
+    }
+    LayerOutput surface;
+    FrameResource depthBuffer;
+    const FrameView view = frame.view;
+    graph.addPass({layer + ".surface", layer, ""}, [&](FrameGraph::Builder& builder) {
+        surface.colour = builder.create(layer + ".colour", {frame.size, TextureFormat::RGBA16F});
+        surface.depth = builder.create(layer + ".depth", {frame.size, TextureFormat::R32F});
+        depthBuffer = builder.create(layer + ".z", {frame.size, TextureFormat::Depth32F});
+        return [&resources, gpu, view, style, out = surface,
+                z = depthBuffer](const FrameGraph::Resources& r) {
+            r.bindTargets({out.colour, out.depth}, z);
+            const float transparent[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+            const float empty[4] = {EMPTY_DEPTH, 0.0f, 0.0f, 0.0f};
+            const float far = 0.0f; // reversed Z
+            glDepthMask(GL_TRUE);
+            glClearBufferfv(GL_COLOR, 0, transparent);
+            glClearBufferfv(GL_COLOR, 1, empty);
+            glClearBufferfv(GL_DEPTH, 0, &far);
+            if (gpu == nullptr) {
+                return;
+            }
+            const gl::Program& program = resources.program("surface/illustrated", SURFACE);
+            const GLuint id = program.id();
+            const glm::mat4 mvp = view.projection * view.view;
+            glProgramUniformMatrix4fv(id, MVP, 1, GL_FALSE, glm::value_ptr(mvp));
+            glProgramUniformMatrix4fv(id, MODEL_VIEW, 1, GL_FALSE, glm::value_ptr(view.view));
+            glProgramUniform3fv(id, COLOUR, 1, glm::value_ptr(style.colour));
+            glProgramUniform1f(id, OPACITY, style.opacity);
+            glProgramUniform1f(id, FRESNEL, style.fresnel);
+            glProgramUniform1f(id, TONE, style.tone);
+            // Nearest surface wins, front- or back-facing, so a camera inside
+            // a closed membrane still sees it; no blending within a layer.
+            glEnable(GL_DEPTH_TEST);
+            glDepthFunc(GL_GREATER);
+            glDisable(GL_CULL_FACE);
+            glDisable(GL_BLEND);
+            glUseProgram(id);
+            gpu->draw();
+            glUseProgram(0);
+        };
+    });
+    if (style.contourWidthPx <= 0.0f && style.haloWidthPx <= 0.0f) {
+        return surface;
+    }
+    LayerOutput outlined;
+    graph.addPass({layer + ".contour", layer, ""}, [&](FrameGraph::Builder& builder) {
+        builder.read(surface.colour);
+        builder.read(surface.depth);
+        outlined.colour = builder.create(layer + ".outlined", {frame.size, TextureFormat::RGBA16F});
+        outlined.depth =
+            builder.create(layer + ".outlined-depth", {frame.size, TextureFormat::R32F});
+        return [&resources, style, in = surface, out = outlined](const FrameGraph::Resources& r) {
+            const gl::Program& program = resources.program("surface/contour", CONTOUR);
+            const GLuint id = program.id();
+            glProgramUniform1f(id, CONTOUR_WIDTH, style.contourWidthPx);
+            glProgramUniform3fv(id, CONTOUR_COLOUR, 1, glm::value_ptr(style.contourColour));
+            glProgramUniform1f(id, CONTOUR_OPACITY, style.opacity);
+            glProgramUniform1f(id, HALO_WIDTH, style.haloWidthPx);
+            glProgramUniform3fv(id, HALO_COLOUR, 1, glm::value_ptr(style.haloColour));
+            r.bindTargets({out.colour, out.depth});
+            glDisable(GL_DEPTH_TEST);
+            glDisable(GL_BLEND);
+            glBindTextureUnit(0, r.texture(in.colour));
+            glBindTextureUnit(1, r.texture(in.depth));
+            glUseProgram(id);
+            drawFullscreenTriangle(resources);
+            glUseProgram(0);
+        };
+    });
+    return outlined;
+}
+
+} // namespace marion

@@ -1,0 +1,85 @@
+#pragma once
+// The render scene of a cell (paper §3.3-3.4, §5.2-5.3): every frame is
+// built as a frame graph from the request's parameters — a layer renderer per
+// visible layer, the order-independent compositor, the screen-space effects
+// that are on, the present pass — and only what the frame needs runs.
+
+#include <marion/core/Export.h>
+#include <marion/core/FrameGraph.h>
+#include <marion/core/GlFrameGraphBackend.h>
+#include <marion/core/RenderTarget.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/data/CellData.h>
+#include <marion/render/Camera.h>
+#include <marion/scene/Parameters.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace marion {
+
+// The parameters of a cell's layers and effects (docs/parameters.md lists
+// them): per surface layer visible, opacity, colour, fresnel, contour_width,
+// contour_colour, tone, halo_width, halo_colour; per fibre layer visible,
+// opacity, colour, sphere_radius_um, blur_radius; per volume layer visible,
+// opacity, colour, window, level, step_um, surface_threshold; and effects.*.
+[[nodiscard]] MARION_EXPORT std::shared_ptr<const ParameterSchema>
+makeCellSchema(const CellData& cell);
+
+struct CellFrameRequest {
+    Extent size{640, 360};
+    Camera camera;
+};
+
+struct FrameReport {
+    struct Pass {
+        std::string name;
+        std::string layer;  // empty: none
+        std::string effect; // empty: none
+        double gpuMs = 0.0;
+    };
+    std::vector<Pass> passes; // in execution order
+    std::vector<std::string> culled;
+    double totalGpuMs = 0.0;
+    std::string graphviz;
+
+    // {"passes": [{"name", "layer", "effect", "gpu_ms"}], "total_ms": ...}
+    // with null for a missing layer or effect.
+    [[nodiscard]] MARION_EXPORT std::string toJson() const;
+};
+
+class MARION_EXPORT CellScene {
+public:
+    // At most this many layers can be visible in one frame.
+    static constexpr std::size_t MAX_VISIBLE_LAYERS = 8;
+
+    // A scene over `cell` in the context current on this thread.
+    CellScene(ResourceManager& resources, std::shared_ptr<const CellData> cell);
+
+    [[nodiscard]] const std::shared_ptr<const ParameterSchema>& schema() const noexcept {
+        return mSchema;
+    }
+    // Every parameter at its default.
+    [[nodiscard]] ParameterSet defaults() const { return ParameterSet(mSchema); }
+    [[nodiscard]] const CellData& cell() const noexcept { return *mCell; }
+
+    // Renders one frame into the render target "cell/output" (RGBA8, sRGB
+    // values) and returns it. Throws ConfigError, before any GL call, for a
+    // size outside 1..8192, an invalid camera, parameters of another schema,
+    // or more than MAX_VISIBLE_LAYERS visible layers.
+    const RenderTarget& render(const CellFrameRequest& request, const ParameterSet& parameters,
+                               FrameReport* report = nullptr);
+
+    // A camera that frames the cell's bounds from the front and above, with
+    // vertical field of view `fovDeg`, for an image of `aspect`.
+    [[nodiscard]] Camera framingCamera(float fovDeg = 40.0f, float aspect = 16.0f / 9.0f) const;
+
+private:
+    ResourceManager& mResources;
+    std::shared_ptr<const CellData> mCell;
+    std::shared_ptr<const ParameterSchema> mSchema;
+    GlFrameGraphBackend mBackend;
+};
+
+} // namespace marion

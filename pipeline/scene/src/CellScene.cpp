@@ -1,0 +1,276 @@
+#include <marion/composite/LayerCompositor.h>
+#include <marion/composite/Present.h>
+#include <marion/core/Error.h>
+#include <marion/core/ReversedZ.h>
+#include <marion/render/LayerPasses.h>
+#include <marion/render/SurfaceRenderer.h>
+#include <marion/scene/CellScene.h>
+
+#include <glm/geometric.hpp>
+#include <glm/trigonometric.hpp>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cmath>
+
+namespace marion {
+namespace {
+
+constexpr int MAX_EXTENT = 8192;
+
+// sRGB colours of the layers Marion knows by name; others take the palette.
+struct Look {
+    const char* name;
+    glm::vec3 colour;
+};
+constexpr std::array<Look, 5> LOOKS{{
+    {"membrane", {0.93f, 0.62f, 0.52f}},
+    {"nucleus", {0.36f, 0.52f, 0.86f}},
+    {"mitochondria", {0.45f, 0.78f, 0.35f}},
+    {"microtubules", {0.85f, 0.85f, 0.80f}},
+    {"dna", {0.70f, 0.50f, 0.95f}},
+}};
+constexpr std::array<glm::vec3, 6> PALETTE{{
+    {0.95f, 0.75f, 0.30f},
+    {0.40f, 0.80f, 0.85f},
+    {0.90f, 0.45f, 0.60f},
+    {0.55f, 0.65f, 0.35f},
+    {0.65f, 0.55f, 0.85f},
+    {0.85f, 0.60f, 0.40f},
+}};
+
+glm::vec3 defaultColour(const std::string& name, std::size_t index) {
+    for (const Look& look : LOOKS) {
+        if (name == look.name) {
+            return look.colour;
+        }
+    }
+    return PALETTE[index % PALETTE.size()];
+}
+
+glm::vec3 srgbToLinear(glm::vec3 c) {
+    glm::vec3 out;
+    for (int i = 0; i < 3; ++i) {
+        out[i] = c[i] <= 0.04045f ? c[i] / 12.92f : std::pow((c[i] + 0.055f) / 1.055f, 2.4f);
+    }
+    return out;
+}
+
+void addCommon(ParameterSchema& schema, const std::string& layer, bool visible, double opacity,
+               glm::vec3 colour) {
+    schema.add({layer + ".visible", ParameterType::Bool, 0, 1, visible, layer, "show the layer"});
+    schema.add({layer + ".opacity", ParameterType::Number, 0, 1, opacity, layer,
+                "opacity; 0 hides the layer like visible = false"});
+    schema.add({layer + ".colour", ParameterType::Colour, 0, 1, colour, layer, "colour (sRGB)"});
+}
+
+} // namespace
+
+std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
+    auto schema = std::make_shared<ParameterSchema>();
+    for (std::size_t i = 0; i < cell.layers.size(); ++i) {
+        const CellLayer& layer = cell.layers[i];
+        const std::string& n = layer.name;
+        const glm::vec3 colour = defaultColour(n, i);
+        switch (layer.kind) {
+        case LayerKind::Surface: {
+            const bool membrane = n == "membrane";
+            addCommon(*schema, n, true, membrane ? 0.7 : 0.95, colour);
+            schema->add({n + ".fresnel", ParameterType::Number, 0, 8, membrane ? 3.0 : 0.0, n,
+                         "Fresnel exponent: larger makes the middle clearer; 0 is flat"});
+            schema->add({n + ".contour_width", ParameterType::Number, 0, 8, 1.5, n,
+                         "contour line width in pixels; 0 draws none"});
+            // On the dark default background the enclosing membrane is outlined
+            // in a light line, the inner layers in a dark one.
+            schema->add({n + ".contour_colour", ParameterType::Colour, 0, 1,
+                         membrane ? glm::vec3(0.98f, 0.86f, 0.80f) : glm::vec3(0.05f, 0.06f, 0.14f),
+                         n, "contour colour (sRGB)"});
+            schema->add({n + ".tone", ParameterType::Number, 0, 1, n == "nucleus" ? 0.6 : 0.0, n,
+                         "warm/cool illustration tone instead of plain lighting"});
+            schema->add({n + ".halo_width", ParameterType::Number, 0, 16, 0.0, n,
+                         "halo around the silhouette in pixels; 0 draws none"});
+            schema->add({n + ".halo_colour", ParameterType::Colour, 0, 1, glm::vec3(1.0f), n,
+                         "halo colour (sRGB)"});
+            break;
+        }
+        case LayerKind::Fibres: {
+            addCommon(*schema, n, true, 1.0, colour);
+            schema->add({n + ".sphere_radius_um", ParameterType::Number, 0, 2,
+                         n == "microtubules" ? 0.06 : 0.15, n,
+                         "radius of the metaball sphere at every centre-line vertex (µm)"});
+            schema->add({n + ".blur_radius", ParameterType::Number, 0, 32,
+                         n == "microtubules" ? 3.0 : 6.0, n,
+                         "radius of the trilateral normal blur in pixels; 0 skips it"});
+            break;
+        }
+        case LayerKind::Volume: {
+            addCommon(*schema, n, false, 1.0, colour);
+            schema->add({n + ".window", ParameterType::Number, 0.001, 1, 0.6, n,
+                         "width of the intensity window (of the data range)"});
+            schema->add({n + ".level", ParameterType::Number, 0, 1, 0.5, n,
+                         "centre of the intensity window (of the data range)"});
+            schema->add({n + ".step_um", ParameterType::Number, 0.005, 5, 0.1, n,
+                         "ray-marching step (µm)"});
+            schema->add({n + ".surface_threshold", ParameterType::Number, 0.01, 1, 0.5, n,
+                         "accumulated opacity at which the volume is sorted like a surface"});
+            break;
+        }
+        }
+    }
+    schema->add({"effects.ambient_occlusion", ParameterType::Number, 0, 1, 0.0, "effects",
+                 "strength of screen-space ambient occlusion; 0 is off"});
+    schema->add({"effects.ao_samples", ParameterType::Integer, 1, 64, 16.0, "effects",
+                 "occlusion samples per pixel"});
+    schema->add({"effects.ao_radius_um", ParameterType::Number, 0.01, 20, 1.0, "effects",
+                 "occlusion radius (µm)"});
+    schema->add({"effects.depth_of_field", ParameterType::Number, 0, 1, 0.0, "effects",
+                 "strength of the depth-of-field blur; 0 is off"});
+    schema->add({"effects.dof_samples", ParameterType::Integer, 1, 64, 16.0, "effects",
+                 "depth-of-field samples"});
+    schema->add({"effects.dof_focus_um", ParameterType::Number, 0, 1e6, 0.0, "effects",
+                 "focus distance (µm); 0 focuses on the camera target"});
+    schema->add(
+        {"effects.fog", ParameterType::Number, 0, 1, 0.0, "effects", "fog density; 0 is off"});
+    schema->add({"effects.background", ParameterType::Colour, 0, 1,
+                 glm::vec3(0.105f, 0.118f, 0.149f), "effects", "background and fog colour (sRGB)"});
+    return schema;
+}
+
+std::string FrameReport::toJson() const {
+    nlohmann::json list = nlohmann::json::array();
+    for (const Pass& pass : passes) {
+        list.push_back(
+            {{"name", pass.name},
+             {"layer", pass.layer.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.layer)},
+             {"effect",
+              pass.effect.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.effect)},
+             {"gpu_ms", pass.gpuMs}});
+    }
+    return nlohmann::json({{"passes", list}, {"total_ms", totalGpuMs}}).dump(2);
+}
+
+CellScene::CellScene(ResourceManager& resources, std::shared_ptr<const CellData> cell)
+    : mResources(resources)
+    , mCell(std::move(cell))
+    , mSchema(makeCellSchema(*mCell)) {}
+
+Camera CellScene::framingCamera(float fovDeg, float aspect) const {
+    // Frame the geometry (surfaces and fibres); a raw volume's box holds
+    // margins around the cell and would push the camera back.
+    CellData geometry;
+    for (const CellLayer& layer : mCell->layers) {
+        if (layer.kind != LayerKind::Volume) {
+            geometry.layers.push_back(layer);
+        }
+    }
+    const Bounds bounds = geometry.layers.empty() ? mCell->bounds() : geometry.bounds();
+    // Back off along the viewing direction until every corner of the box
+    // projects inside 90 % of the frame.
+    const glm::vec3 toEye = glm::normalize(glm::vec3(0.35f, -0.85f, 0.4f));
+    const glm::vec3 up(0.0f, 0.0f, 1.0f);
+    const glm::vec3 right = glm::normalize(glm::cross(up, toEye));
+    const glm::vec3 trueUp = glm::cross(toEye, right);
+    const float tanVertical = std::tan(glm::radians(fovDeg) * 0.5f) * 0.9f;
+    const float tanHorizontal = tanVertical * aspect;
+    float distance = 1e-3f;
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::vec3 c((corner & 1) != 0 ? bounds.max.x : bounds.min.x,
+                          (corner & 2) != 0 ? bounds.max.y : bounds.min.y,
+                          (corner & 4) != 0 ? bounds.max.z : bounds.min.z);
+        const glm::vec3 local = c - bounds.centre();
+        const float towards = glm::dot(local, toEye);
+        distance = std::max({distance, towards + std::abs(glm::dot(local, right)) / tanHorizontal,
+                             towards + std::abs(glm::dot(local, trueUp)) / tanVertical});
+    }
+    Camera camera;
+    camera.target = bounds.centre();
+    camera.eye = camera.target + toEye * distance;
+    camera.up = up;
+    camera.fovDeg = fovDeg;
+    return camera;
+}
+
+const RenderTarget& CellScene::render(const CellFrameRequest& request,
+                                      const ParameterSet& parameters, FrameReport* report) {
+    // Everything a request can get wrong is checked before any GL call.
+    const Extent size = request.size;
+    if (size.width < 1 || size.height < 1 || size.width > MAX_EXTENT || size.height > MAX_EXTENT) {
+        throw ConfigError("frame size " + std::to_string(size.width) + "x" +
+                          std::to_string(size.height) + " is outside 1x1.." +
+                          std::to_string(MAX_EXTENT) + "x" + std::to_string(MAX_EXTENT));
+    }
+    request.camera.validate();
+    if (&parameters.schema() != mSchema.get()) {
+        throw ConfigError("the parameters were made for another scene's schema");
+    }
+    std::vector<const CellLayer*> visible;
+    for (const CellLayer& layer : mCell->layers) {
+        if (parameters.flag(layer.name + ".visible") &&
+            parameters.number(layer.name + ".opacity") > 0.0) {
+            visible.push_back(&layer);
+        }
+    }
+    if (visible.size() > MAX_VISIBLE_LAYERS) {
+        throw ConfigError(std::to_string(visible.size()) + " layers are visible; at most " +
+                          std::to_string(MAX_VISIBLE_LAYERS) + " can be at once");
+    }
+
+    mResources.setOutputSize(size);
+    const RenderTarget& output =
+        mResources.renderTarget("cell/output", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
+    const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
+    const Bounds bounds = mCell->bounds();
+    const LayerFrame frame{makeReversedZFrameView(request.camera, aspect, bounds.centre(),
+                                                  std::max(bounds.radius(), 1e-3f)),
+                           size, mResources};
+
+    FrameGraph graph;
+    std::vector<LayerOutput> layers;
+    for (const CellLayer* layer : visible) {
+        const std::string& n = layer->name;
+        switch (layer->kind) {
+        case LayerKind::Surface: {
+            SurfaceStyle style;
+            style.colour = srgbToLinear(parameters.colour(n + ".colour"));
+            style.opacity = static_cast<float>(parameters.number(n + ".opacity"));
+            style.fresnel = static_cast<float>(parameters.number(n + ".fresnel"));
+            style.contourWidthPx = static_cast<float>(parameters.number(n + ".contour_width"));
+            style.contourColour = srgbToLinear(parameters.colour(n + ".contour_colour"));
+            style.tone = static_cast<float>(parameters.number(n + ".tone"));
+            style.haloWidthPx = static_cast<float>(parameters.number(n + ".halo_width"));
+            style.haloColour = srgbToLinear(parameters.colour(n + ".halo_colour"));
+            layers.push_back(
+                SurfaceRenderer::addPasses(graph, frame, n, layer->key, *layer->mesh, style));
+            break;
+        }
+        case LayerKind::Fibres:
+        case LayerKind::Volume:
+            break; // renderers join with their stages
+        }
+    }
+    const LayerOutput composite = LayerCompositor::addPass(graph, mResources, size, layers);
+    const FrameResource target =
+        graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id());
+    addPresentPass(graph, mResources, composite.colour, target,
+                   parameters.colour("effects.background"));
+
+    graph.compile();
+    {
+        const ReversedZScope reversed;
+        graph.execute(mBackend);
+    }
+    mBackend.endFrame();
+    if (report != nullptr) {
+        *report = {};
+        for (const FrameGraph::ExecutedPass& pass : graph.executedPasses(mBackend)) {
+            report->passes.push_back(
+                {pass.info.name, pass.info.layer, pass.info.effect, pass.gpuMs});
+            report->totalGpuMs += std::max(0.0, pass.gpuMs);
+        }
+        report->culled = graph.culledPasses();
+        report->graphviz = graph.graphviz();
+    }
+    return output;
+}
+
+} // namespace marion
