@@ -1,9 +1,12 @@
 // marion-render and marion-data as a user runs them.
 #include "TestSupport.h"
 
+#include <marion/core/FileIo.h>
 #include <marion/core/ImageCodec.h>
 
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace marion {
 namespace {
@@ -11,8 +14,8 @@ namespace {
 TEST(RenderCliGLTest, WritesAnUprightJpegOfTheAskedSize) {
     test::ScratchDir scratch;
     const auto out = scratch.path() / "sphere.jpg";
-    const auto result = test::runProcess(
-        {MARION_RENDER_EXE, "--width", "640", "--height", "360", "--out", out.string()});
+    const auto result = test::runProcess({MARION_RENDER_EXE, "--sphere", "--width", "640",
+                                          "--height", "360", "--out", out.string()});
     ASSERT_EQ(result.exitCode, 0) << result.output;
     const Image image = readImageFile(out);
     EXPECT_EQ(image.width(), 640);
@@ -50,13 +53,67 @@ TEST(RenderCliGLTest, BadArgumentsSayWhatAndWhy) {
         {{"--shader-dir", "/nonexistent", "--out", jpg}, 1, "/nonexistent"},
     };
     for (const auto& c : cases) {
-        std::vector<std::string> command{MARION_RENDER_EXE};
+        std::vector<std::string> command{MARION_RENDER_EXE, "--sphere"};
         command.insert(command.end(), c.arguments.begin(), c.arguments.end());
         const auto result = test::runProcess(command);
         EXPECT_EQ(result.exitCode, c.exitCode) << result.output;
         EXPECT_NE(result.output.find(c.says), std::string::npos) << result.output;
     }
     EXPECT_FALSE(std::filesystem::exists(jpg));
+}
+
+// A tiny cell: one ball surface from PNG slices and two fibres.
+std::filesystem::path tinyCell(const test::ScratchDir& scratch) {
+    const auto folder = scratch.path() / "ball";
+    std::filesystem::create_directories(folder);
+    for (int z = 0; z < 24; ++z) {
+        Image slice(24, 24, PixelFormat::Gray8);
+        for (int y = 0; y < 24; ++y) {
+            for (int x = 0; x < 24; ++x) {
+                slice.pixel(x, y)[0] = std::hypot(x - 12.0, y - 12.0, z - 12.0) < 8.0 ? 255 : 0;
+            }
+        }
+        writeImageFile(folder / ("z" + std::to_string(z) + ".png"), slice.view());
+    }
+    (void)scratch.write("tubes.txt", "0 0 0\n1 1 1\n\n1 0 0\n2 0 0\n");
+    return scratch.write("cell.json",
+                         R"({"name": "tiny", "voxel_size_um": [0.1, 0.1, 0.1], "layers": [
+        {"name": "ball", "kind": "surface", "source": {"slices": "ball"}},
+        {"name": "tubes", "kind": "fibres", "source": {"fibres": "tubes.txt"}}]})");
+}
+
+TEST(RenderCliGLTest, RendersAManifestWithSettingsAndAReport) {
+    test::ScratchDir scratch;
+    const auto manifest = tinyCell(scratch);
+    const auto out = scratch.path() / "cell.png";
+    const auto report = scratch.path() / "report.json";
+    const auto result =
+        test::runProcess({MARION_RENDER_EXE, "--manifest", manifest.string(), "--no-cache",
+                          "--width", "96", "--height", "64", "--set", "ball.opacity=0.8", "--set",
+                          "effects.fog=0", "--report", report.string(), "--out", out.string()});
+    ASSERT_EQ(result.exitCode, 0) << result.output;
+    EXPECT_EQ(readImageFile(out).width(), 96);
+    const std::string json = readFileText(report);
+    EXPECT_NE(json.find("\"ball.surface\""), std::string::npos) << json;
+    EXPECT_NE(json.find("\"total_ms\""), std::string::npos) << json;
+    EXPECT_NE(json.find("\"gpu_ms\""), std::string::npos) << json;
+
+    const auto bad =
+        test::runProcess({MARION_RENDER_EXE, "--manifest", manifest.string(), "--no-cache", "--set",
+                          "ball.opacity=3", "--out", out.string()});
+    EXPECT_EQ(bad.exitCode, 1);
+    EXPECT_NE(bad.output.find("ball.opacity"), std::string::npos) << bad.output;
+    const auto unknown =
+        test::runProcess({MARION_RENDER_EXE, "--manifest", manifest.string(), "--no-cache", "--set",
+                          "bal.opacity=0.5", "--out", out.string()});
+    EXPECT_EQ(unknown.exitCode, 1);
+    EXPECT_NE(unknown.output.find("did you mean \"ball.opacity\""), std::string::npos)
+        << unknown.output;
+    const auto camera =
+        test::runProcess({MARION_RENDER_EXE, "--manifest", manifest.string(), "--no-cache",
+                          "--camera-eye", "1,2", "--out", out.string()});
+    EXPECT_EQ(camera.exitCode, 2);
+    EXPECT_NE(camera.output.find("camera-eye"), std::string::npos) << camera.output;
 }
 
 TEST(RenderCliGLTest, DataToolDescribesTheSphere) {
