@@ -63,7 +63,6 @@ private:
 };
 
 const FrameTextureDesc COLOUR{{64, 32}, TextureFormat::RGBA16F};
-const FrameTextureDesc DEPTH{{64, 32}, TextureFormat::R32F};
 
 // Adds a pass that reads `inputs` and creates one output; records that it ran.
 FrameResource addStep(FrameGraph& graph, const std::string& name, std::vector<FrameResource> inputs,
