@@ -7,7 +7,10 @@ function(marion_target_settings target)
         target_compile_options(${target} PRIVATE
             -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion
             -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Woverloaded-virtual
-            -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+            -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough
+            # Aggregates with default member initialisers are meant to be
+            # initialised partially ({size, camera}); -Wextra objects.
+            -Wno-missing-field-initializers)
         if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
             target_compile_options(${target} PRIVATE
                 -Wduplicated-cond -Wduplicated-branches -Wlogical-op)

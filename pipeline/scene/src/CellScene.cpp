@@ -200,6 +200,14 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
                           std::to_string(MAX_EXTENT) + "x" + std::to_string(MAX_EXTENT));
     }
     request.camera.validate();
+    if (request.depthRange) {
+        const DepthRange r = *request.depthRange;
+        if (!std::isfinite(r.nearPlane) || !std::isfinite(r.farPlane) || !(r.nearPlane > 0.0f) ||
+            !(r.farPlane > r.nearPlane)) {
+            throw ConfigError("depth range must satisfy 0 < near < far, not near " +
+                              std::to_string(r.nearPlane) + ", far " + std::to_string(r.farPlane));
+        }
+    }
     if (&parameters.schema() != mSchema.get()) {
         throw ConfigError("the parameters were made for another scene's schema");
     }
@@ -220,9 +228,11 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
         mResources.renderTarget("cell/output", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
     const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
     const Bounds bounds = mCell->bounds();
-    const LayerFrame frame{makeReversedZFrameView(request.camera, aspect, bounds.centre(),
-                                                  std::max(bounds.radius(), 1e-3f)),
-                           size, mResources};
+    const FrameView view = request.depthRange
+                               ? makeReversedZFrameView(request.camera, aspect, *request.depthRange)
+                               : makeReversedZFrameView(request.camera, aspect, bounds.centre(),
+                                                        std::max(bounds.radius(), 1e-3f));
+    const LayerFrame frame{view, size, mResources};
 
     FrameGraph graph;
     std::vector<LayerOutput> layers;

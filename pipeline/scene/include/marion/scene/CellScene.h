@@ -14,6 +14,7 @@
 #include <marion/scene/Parameters.h>
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,8 @@ makeCellSchema(const CellData& cell);
 struct CellFrameRequest {
     Extent size{640, 360};
     Camera camera;
+    // Near and far planes; by default fitted to the cell's bounds.
+    std::optional<DepthRange> depthRange;
 };
 
 struct FrameReport {
@@ -66,7 +69,8 @@ public:
 
     // Renders one frame into the render target "cell/output" (RGBA8, sRGB
     // values) and returns it. Throws ConfigError, before any GL call, for a
-    // size outside 1..8192, an invalid camera, parameters of another schema,
+    // size outside 1..8192, an invalid camera, a depth range that is not
+    // 0 < near < far (finite), parameters of another schema,
     // or more than MAX_VISIBLE_LAYERS visible layers.
     const RenderTarget& render(const CellFrameRequest& request, const ParameterSet& parameters,
                                FrameReport* report = nullptr);

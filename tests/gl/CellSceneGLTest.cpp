@@ -1,0 +1,269 @@
+// Properties of the cell scene that cannot hold by accident.
+#include "GlTest.h"
+
+#include <marion/core/Error.h>
+#include <marion/core/PixelReadback.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/data/Mesh.h>
+#include <marion/scene/CellScene.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstring>
+#include <limits>
+
+namespace marion {
+namespace {
+
+std::shared_ptr<const Mesh> ball(glm::vec3 centre, float radius) {
+    Mesh mesh = makeIcosphere(4, radius);
+    mesh.positions.forEachBlock([centre](std::span<glm::vec3> block, std::size_t) {
+        for (glm::vec3& p : block) {
+            p += centre;
+        }
+    });
+    return std::make_shared<const Mesh>(std::move(mesh));
+}
+
+CellLayer surface(const std::string& name, std::shared_ptr<const Mesh> mesh) {
+    CellLayer layer;
+    layer.name = name;
+    layer.kind = LayerKind::Surface;
+    layer.mesh = std::move(mesh);
+    layer.key = name + "-v1";
+    return layer;
+}
+
+// A membrane ball (radius 5) holding a nucleus ball (radius 2) off-centre.
+std::shared_ptr<const CellData> cell() {
+    auto data = std::make_shared<CellData>();
+    data->name = "test";
+    data->layers.push_back(surface("membrane", ball(glm::vec3(0.0f), 5.0f)));
+    data->layers.push_back(surface("nucleus", ball({1.0f, 0.0f, 0.5f}, 2.0f)));
+    return data;
+}
+
+class CellSceneGLTest : public test::GLTest {
+protected:
+    ResourceManager resources{projectShaders()};
+
+    Image render(CellScene& scene, const ParameterSet& parameters, Extent size = {96, 64},
+                 FrameReport* report = nullptr, std::optional<Camera> camera = std::nullopt) {
+        const Camera c =
+            camera.value_or(scene.framingCamera(40.0f, float(size.width) / float(size.height)));
+        return readColour(scene.render({size, c}, parameters, report));
+    }
+    static std::size_t differing(const Image& a, const Image& b) {
+        std::size_t count = 0;
+        for (int y = 0; y < a.height(); ++y) {
+            for (int x = 0; x < a.width(); ++x) {
+                count += std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0 ? 1u : 0u;
+            }
+        }
+        return count;
+    }
+};
+
+TEST_F(CellSceneGLTest, TheSameRequestTwiceGivesIdenticalPixels) {
+    CellScene scene(resources, cell());
+    const ParameterSet parameters = scene.defaults();
+    const Image a = render(scene, parameters);
+    const Image b = render(scene, parameters);
+    EXPECT_EQ(differing(a, b), 0u);
+}
+
+TEST_F(CellSceneGLTest, HidingALayerChangesExactlyItsPixels) {
+    CellScene scene(resources, cell());
+    ParameterSet all = scene.defaults();
+    ParameterSet noNucleus = scene.defaults();
+    noNucleus.set("nucleus.visible", false);
+    ParameterSet onlyNucleus = scene.defaults();
+    onlyNucleus.set("membrane.visible", false);
+    const Image a = render(scene, all);
+    const Image b = render(scene, noNucleus);
+    const Image nucleus = render(scene, onlyNucleus);
+    const Image background = [&] {
+        ParameterSet none = scene.defaults();
+        none.set("membrane.visible", false);
+        none.set("nucleus.visible", false);
+        return render(scene, none);
+    }();
+    std::size_t changed = 0;
+    for (int y = 0; y < a.height(); ++y) {
+        for (int x = 0; x < a.width(); ++x) {
+            const bool covered =
+                std::memcmp(nucleus.view().pixel(x, y), background.view().pixel(x, y), 4) != 0;
+            const bool differs = std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0;
+            ASSERT_FALSE(differs && !covered)
+                << "pixel " << x << "," << y << " changed outside the nucleus";
+            changed += differs ? 1u : 0u;
+        }
+    }
+    EXPECT_GT(changed, 50u) << "hiding the nucleus changed its pixels";
+}
+
+TEST_F(CellSceneGLTest, MembraneOpacityZeroEqualsMembraneHidden) {
+    CellScene scene(resources, cell());
+    ParameterSet transparent = scene.defaults();
+    transparent.set("membrane.opacity", 0.0);
+    ParameterSet hidden = scene.defaults();
+    hidden.set("membrane.visible", false);
+    FrameReport report;
+    EXPECT_EQ(differing(render(scene, transparent, {96, 64}, &report), render(scene, hidden)), 0u);
+    for (const auto& pass : report.passes) {
+        EXPECT_NE(pass.layer, "membrane") << "opacity 0 runs no pass of the layer";
+    }
+}
+
+TEST_F(CellSceneGLTest, ANearObjectOccludesAFarOneWhateverTheLayerOrder) {
+    for (const bool nearFirst : {true, false}) {
+        auto data = std::make_shared<CellData>();
+        CellLayer nearBall = surface("near", ball({0.0f, 0.0f, 4.0f}, 1.0f));
+        CellLayer farBall = surface("far", ball({0.0f, 0.0f, -4.0f}, 3.0f));
+        data->layers = nearFirst ? std::vector<CellLayer>{nearBall, farBall}
+                                 : std::vector<CellLayer>{farBall, nearBall};
+        CellScene scene(resources, data);
+        ParameterSet parameters = scene.defaults();
+        for (const char* n : {"near", "far"}) {
+            parameters.set(std::string(n) + ".opacity", 1.0);
+            parameters.set(std::string(n) + ".fresnel", 0.0);
+            parameters.set(std::string(n) + ".contour_width", 0.0);
+        }
+        parameters.set("near.colour", glm::vec3(1.0f, 0.0f, 0.0f));
+        parameters.set("far.colour", glm::vec3(0.0f, 0.0f, 1.0f));
+        Camera camera;
+        camera.eye = {0.0f, 0.0f, 20.0f};
+        camera.target = glm::vec3(0.0f);
+        camera.up = {0.0f, 1.0f, 0.0f};
+        const Image image = render(scene, parameters, {64, 64}, nullptr, camera);
+        const std::uint8_t* centre = image.view().pixel(32, 32);
+        EXPECT_GT(centre[0], 100) << "near (red) in front, near first: " << nearFirst;
+        EXPECT_LT(centre[2], 40) << "far (blue) hidden, near first: " << nearFirst;
+        const std::uint8_t* side =
+            image.view().pixel(32, 24); // 8 px up: past the near ball, on the far
+        EXPECT_GT(side[2], 60) << "the far ball shows where the near one does not cover it";
+    }
+}
+
+TEST_F(CellSceneGLTest, OnlyTheNucleusVisibleRunsOnlyItsPasses) {
+    CellScene scene(resources, cell());
+    ParameterSet parameters = scene.defaults();
+    parameters.set("membrane.visible", false);
+    FrameReport report;
+    (void)render(scene, parameters, {64, 48}, &report);
+    std::vector<std::string> names;
+    for (const auto& pass : report.passes) {
+        names.push_back(pass.name);
+        EXPECT_TRUE(pass.effect.empty()) << pass.name;
+        EXPECT_TRUE(pass.layer.empty() || pass.layer == "nucleus") << pass.name;
+    }
+    EXPECT_EQ(names, (std::vector<std::string>{"nucleus.surface", "nucleus.contour", "composite",
+                                               "present"}));
+    EXPECT_NE(report.toJson().find("\"layer\": null"), std::string::npos);
+}
+
+TEST_F(CellSceneGLTest, AllLayersHiddenGivesTheBackgroundOnly) {
+    CellScene scene(resources, cell());
+    ParameterSet parameters = scene.defaults();
+    parameters.set("membrane.visible", false);
+    parameters.set("nucleus.visible", false);
+    parameters.set("effects.background", glm::vec3(0.2f, 0.4f, 0.6f));
+    const Image image = render(scene, parameters);
+    for (int y = 0; y < image.height(); ++y) {
+        for (int x = 0; x < image.width(); ++x) {
+            const std::uint8_t* p = image.view().pixel(x, y);
+            ASSERT_NEAR(p[0], 51, 1);
+            ASSERT_NEAR(p[1], 102, 1);
+            ASSERT_NEAR(p[2], 153, 1);
+        }
+    }
+}
+
+TEST_F(CellSceneGLTest, CameraInsideTheCellRendersFinitely) {
+    CellScene scene(resources, cell());
+    Camera inside;
+    inside.eye = {-2.0f, 0.0f, 0.0f};
+    inside.target = {1.0f, 0.0f, 0.5f};
+    inside.up = {0.0f, 0.0f, 1.0f};
+    const Image image = render(scene, scene.defaults(), {64, 64}, nullptr, inside);
+    const std::uint8_t* centre = image.view().pixel(32, 32);
+    EXPECT_GT(centre[2], 80) << "the nucleus ahead is seen from inside the membrane";
+}
+
+TEST_F(CellSceneGLTest, ExtremeAspectRatiosRender) {
+    CellScene scene(resources, cell());
+    for (const Extent size : {Extent{1, 4096}, Extent{4096, 1}}) {
+        const Image image = render(scene, scene.defaults(), size);
+        EXPECT_EQ(image.width(), size.width);
+        EXPECT_EQ(image.height(), size.height);
+    }
+}
+
+TEST_F(CellSceneGLTest, ReversedZResolvesDepthsFromNearTenThousandthToFarMillion) {
+    // Two balls 0.5 µm apart seen from 1000 µm with near 1e-4 and far 1e6: a
+    // 24-bit standard depth buffer cannot tell them apart at this ratio.
+    auto data = std::make_shared<CellData>();
+    data->layers.push_back(surface("back", ball({0.0f, 0.0f, -0.5f}, 10.0f)));
+    data->layers.push_back(surface("front", ball({0.0f, 0.0f, 0.0f}, 10.0f)));
+    CellScene scene(resources, data);
+    Camera camera;
+    camera.eye = {0.0f, 0.0f, 1000.0f};
+    camera.target = glm::vec3(0.0f);
+    camera.up = {0.0f, 1.0f, 0.0f};
+    camera.fovDeg = 2.0f;
+    ParameterSet parameters = scene.defaults();
+    for (const char* n : {"back", "front"}) {
+        parameters.set(std::string(n) + ".opacity", 1.0);
+        parameters.set(std::string(n) + ".contour_width", 0.0);
+    }
+    parameters.set("front.colour", glm::vec3(1.0f, 0.0f, 0.0f));
+    parameters.set("back.colour", glm::vec3(0.0f, 0.0f, 1.0f));
+    const FrameView view = makeReversedZFrameView(camera, 1.0f, DepthRange{1e-4f, 1e6f});
+    EXPECT_TRUE(view.reversedZ);
+    const glm::vec4 a = view.projection * view.view * glm::vec4(0.0f, 0.0f, 10.0f, 1.0f);
+    const glm::vec4 b = view.projection * view.view * glm::vec4(0.0f, 0.0f, 9.5f, 1.0f);
+    EXPECT_GT(a.z / a.w, b.z / b.w) << "nearer is larger in reversed Z";
+    EXPECT_GT(a.z / a.w - b.z / b.w,
+              1e-12f * 0.0f + 4.0f * std::numeric_limits<float>::epsilon() * (a.z / a.w));
+    const Image image =
+        readColour(scene.render({{32, 32}, camera, DepthRange{1e-4f, 1e6f}}, parameters));
+    EXPECT_GT(image.view().pixel(16, 16)[0], 100) << "the front ball wins";
+    EXPECT_LT(image.view().pixel(16, 16)[2], 60);
+}
+
+TEST_F(CellSceneGLTest, BadRequestsAreRefusedBeforeAnyGlWork) {
+    CellScene scene(resources, cell());
+    const auto countsBefore = resources.counts();
+    Camera same;
+    same.eye = same.target = glm::vec3(1.0f);
+    EXPECT_THROW((void)scene.render({{64, 64}, same}, scene.defaults()), ConfigError);
+    Camera parallel;
+    parallel.up = parallel.target - parallel.eye;
+    EXPECT_THROW((void)scene.render({{64, 64}, parallel}, scene.defaults()), ConfigError);
+    EXPECT_THROW((void)scene.render({{0, 64}, scene.framingCamera()}, scene.defaults()),
+                 ConfigError);
+    CellScene other(resources, cell());
+    EXPECT_THROW((void)scene.render({{64, 64}, scene.framingCamera()}, other.defaults()),
+                 ConfigError);
+    const auto countsAfter = resources.counts();
+    EXPECT_EQ(countsAfter.renderTargets, countsBefore.renderTargets);
+    EXPECT_EQ(countsAfter.programs, countsBefore.programs);
+    EXPECT_EQ(countsAfter.datasets, countsBefore.datasets) << "nothing was uploaded";
+}
+
+TEST_F(CellSceneGLTest, TheSchemaIsDerivedFromTheLayers) {
+    CellScene scene(resources, cell());
+    const ParameterSchema& schema = *scene.schema();
+    ASSERT_NE(schema.find("membrane.fresnel"), nullptr);
+    ASSERT_NE(schema.find("nucleus.tone"), nullptr);
+    ASSERT_NE(schema.find("effects.fog"), nullptr);
+    EXPECT_EQ(schema.find("mitochondria.visible"), nullptr) << "no such layer in this cell";
+    EXPECT_EQ(schema.find("membrane.opacity")->group, "membrane");
+    const std::string json = schema.toJson();
+    EXPECT_NE(json.find("\"name\":\"nucleus.contour_width\""), std::string::npos)
+        << json.substr(0, 300);
+}
+
+} // namespace
+} // namespace marion
