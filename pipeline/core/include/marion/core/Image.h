@@ -59,6 +59,13 @@ struct ImageView {
 [[nodiscard]] MARION_EXPORT double peakSignalToNoise(const ImageView& a,
                                                      const ImageView& b) noexcept;
 
+// Mean structural similarity of `b` against `a` (Wang et al. 2004: luma,
+// 11x11 Gaussian window with sigma 1.5, K1 = 0.01, K2 = 0.03), in [-1, 1],
+// 1 for identical images; PSNR's perceptual companion in the quality
+// studies. Images under 11 pixels a side use the whole image as the window.
+// Aborts when sizes or formats differ.
+[[nodiscard]] MARION_EXPORT double structuralSimilarity(const ImageView& a, const ImageView& b);
+
 // An owned, tightly packed, top-down image.
 class MARION_EXPORT Image {
 public:
