@@ -16,3 +16,12 @@ if(marion_processing_bench_sources)
         MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
     marion_target_settings(marion-processing-bench)
 endif()
+
+# The illustrative cell frame at 1280x720: per layer, composite, effects, and
+# the metaball fibre layer from 16k to 1M vertices.
+add_executable(marion-cell-bench cell/CellBench.cpp)
+target_link_libraries(marion-cell-bench PRIVATE marion::pipeline benchmark::benchmark)
+target_compile_definitions(marion-cell-bench PRIVATE
+    MARION_BENCH_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-cell-bench)
