@@ -25,3 +25,10 @@ target_compile_definitions(marion-cell-bench PRIVATE
     MARION_BENCH_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-cell-bench)
+
+# The quality study: error (PSNR, SSIM) against frame time per quality knob.
+add_executable(marion-quality-study quality/QualityStudy.cpp)
+target_link_libraries(marion-quality-study PRIVATE marion::pipeline)
+target_compile_definitions(marion-quality-study PRIVATE
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-quality-study)

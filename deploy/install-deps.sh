@@ -16,6 +16,14 @@ packages=(
     # the manifest's JSON Schema is cross-checked with Debian's python3
     python3 python3-jsonschema
 )
+# `install-deps.sh --bench` adds what the benchmark studies use: the quality
+# study's plots and the VTK reference renderer (X11 only, hence Xvfb).
+if [[ ${1:-} == --bench ]]; then
+    packages+=(python3-matplotlib python3-numpy python3-vtk9 xvfb)
+elif [[ $# -gt 0 ]]; then
+    echo "install-deps: unknown argument '$1' (use --bench or nothing)" >&2
+    exit 2
+fi
 
 missing=()
 for package in "${packages[@]}"; do
