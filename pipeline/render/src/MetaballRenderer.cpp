@@ -1,0 +1,204 @@
+#include <marion/core/Assert.h>
+#include <marion/core/Fullscreen.h>
+#include <marion/core/OpenGL.h>
+#include <marion/render/GpuFibres.h>
+#include <marion/render/MetaballRenderer.h>
+
+#include <glm/gtc/type_ptr.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+namespace marion {
+namespace {
+
+const ProgramDesc IMPOSTORS{"fibres/impostor.vert", "fibres/impostor.frag", "", {}};
+const ProgramDesc BLUR{"common/fullscreen.vert", "fibres/blur.frag", "", {}};
+const ProgramDesc SHADING{"common/fullscreen.vert", "fibres/shading.frag", "", {}};
+
+// Uniform locations fixed by layout(location) in shaders/fibres/.
+enum ImpostorUniform : GLint {
+    IMPOSTOR_VIEW = 0,
+    IMPOSTOR_PROJECTION = 1,
+    IMPOSTOR_VIEWPORT = 2,
+    IMPOSTOR_NEAR = 3,
+    IMPOSTOR_FAR = 4,
+    IMPOSTOR_STYLE_RADIUS = 5,
+    IMPOSTOR_HAS_RADII = 6,
+};
+enum BlurUniform : GLint {
+    BLUR_DIRECTION = 0,
+    BLUR_TAPS = 1,
+    BLUR_SIGMA_PX = 2,
+    BLUR_DEPTH_TOLERANCE = 3,
+};
+enum ShadingUniform : GLint {
+    SHADING_COLOUR = 0,
+    SHADING_OPACITY = 1,
+    SHADING_VIEWPORT = 2,
+    SHADING_PROJECTION = 3,
+};
+
+// The blur's depth sigma as a fraction of the sphere radius: across one tube
+// the visible surface spans about one radius in depth, while two parts of a
+// fibre that pass behind each other are at least two radii apart (they would
+// otherwise be one surface), where exp(-0.5 (2 / 0.5)^2) ~ 3e-4 leaves them
+// apart.
+constexpr float DEPTH_TOLERANCE = 0.5f;
+// Taps each side at most: the kernel costs 2 x taps fetches of three
+// textures per pixel and pass, and wider blurs melt a tube into a flat band.
+constexpr int MAX_BLUR_TAPS = 32;
+// Hits nearer than the near plane times this are clipped, so the impostor
+// quads, placed at least that far, are never clipped by the near plane.
+constexpr float NEAR_MARGIN = 1.0f + 1.0e-4f;
+
+// A style radius beyond any cell (1 m) only overflows the ray casting.
+constexpr float MAX_RADIUS_UM = 1.0e6f;
+
+// `value` when finite and within [low, high], the nearest bound when not,
+// `low` for NaN: styles come from requests.
+float sanitised(float value, float low, float high) {
+    if (std::isnan(value)) {
+        return low;
+    }
+    return std::clamp(value, low, high);
+}
+
+} // namespace
+
+LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame,
+                                        const std::string& layer, const std::string& key,
+                                        const FibreSet& fibres, const FibreStyle& style) {
+    MARION_ASSERT(frame.view.reversedZ,
+                  "MetaballRenderer::addPasses(): the frame view must use reversed Z");
+    ResourceManager& resources = frame.resources;
+    const GpuFibres* gpu = &resources.dataset<GpuFibres>(
+        "fibres/" + key, [&fibres] { return std::make_unique<GpuFibres>(fibres); });
+
+    const Extent size = frame.size;
+    const FrameView view = frame.view;
+    const float styleRadius = sanitised(style.sphereRadiusUm, 0.0f, MAX_RADIUS_UM);
+    const float opacity = sanitised(style.opacity, 0.0f, 1.0f);
+    const auto blurRadius = sanitised(style.blurRadiusPx, 0.0f, static_cast<float>(MAX_BLUR_TAPS));
+    const glm::vec3 colour{sanitised(style.colour.r, 0.0f, 1.0f),
+                           sanitised(style.colour.g, 0.0f, 1.0f),
+                           sanitised(style.colour.b, 0.0f, 1.0f)};
+
+    struct Targets {
+        FrameResource normal; // RGBA16F: eye-space normal, sphere radius (µm) in w
+        FrameResource depth;  // R32F linear depth, µm
+        FrameResource fibre;  // R32UI fibre id + 1, 0 where empty
+    };
+    Targets targets;
+    graph.addPass({layer + ".impostors", layer, ""}, [&](FrameGraph::Builder& builder) {
+        targets.normal = builder.create(layer + ".normal", {size, TextureFormat::RGBA16F});
+        targets.depth = builder.create(layer + ".depth", {size, TextureFormat::R32F});
+        targets.fibre = builder.create(layer + ".fibre", {size, TextureFormat::R32UI});
+        const FrameResource zBuffer =
+            builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
+        return [&resources, gpu, view, size, styleRadius, t = targets,
+                zBuffer](const FrameGraph::Resources& r) {
+            const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
+            r.bindTargets({t.normal, t.depth, t.fibre}, zBuffer);
+            glDisable(GL_SCISSOR_TEST);
+            glDisable(GL_BLEND);
+            glDisable(GL_CULL_FACE);
+            glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+            glDepthMask(GL_TRUE);
+            const GLfloat zeroes[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+            const GLfloat empty[4] = {EMPTY_DEPTH, 0.0f, 0.0f, 0.0f};
+            const GLuint noFibre[4] = {0u, 0u, 0u, 0u};
+            const GLfloat farthest = 0.0f; // reversed Z
+            glClearBufferfv(GL_COLOR, 0, zeroes);
+            glClearBufferfv(GL_COLOR, 1, empty);
+            glClearBufferuiv(GL_COLOR, 2, noFibre);
+            glClearBufferfv(GL_DEPTH, 0, &farthest);
+            // Nearest surface wins: the union of the spheres.
+            glEnable(GL_DEPTH_TEST);
+            glDepthFunc(GL_GREATER);
+
+            const GLuint id = program.id();
+            glProgramUniformMatrix4fv(id, IMPOSTOR_VIEW, 1, GL_FALSE, glm::value_ptr(view.view));
+            glProgramUniformMatrix4fv(id, IMPOSTOR_PROJECTION, 1, GL_FALSE,
+                                      glm::value_ptr(view.projection));
+            glProgramUniform2f(id, IMPOSTOR_VIEWPORT, static_cast<float>(size.width),
+                               static_cast<float>(size.height));
+            glProgramUniform1f(id, IMPOSTOR_NEAR, view.depth.nearPlane * NEAR_MARGIN);
+            glProgramUniform1f(id, IMPOSTOR_FAR, view.depth.farPlane);
+            glProgramUniform1f(id, IMPOSTOR_STYLE_RADIUS, styleRadius);
+            glProgramUniform1i(id, IMPOSTOR_HAS_RADII, gpu->hasRadii() ? 1 : 0);
+            glUseProgram(id);
+            gpu->drawImpostors();
+            glUseProgram(0);
+        };
+    });
+
+    // The paper's approximation of a 2D trilateral filter: a horizontal then
+    // a vertical 1D pass, each weighting by distance, depth and fibre id.
+    FrameResource normal = targets.normal;
+    if (blurRadius > 0.0f) {
+        const int taps = std::max(1, static_cast<int>(std::ceil(blurRadius)));
+        const float sigma = std::max(0.5f * blurRadius, 0.25f);
+        for (const bool horizontal : {true, false}) {
+            const std::string name = layer + (horizontal ? ".blur.horizontal" : ".blur.vertical");
+            FrameResource blurred;
+            graph.addPass({name, layer, ""}, [&](FrameGraph::Builder& builder) {
+                builder.read(normal);
+                builder.read(targets.depth);
+                builder.read(targets.fibre);
+                blurred = builder.create(name, {size, TextureFormat::RGBA16F});
+                return [&resources, in = normal, t = targets, out = blurred, horizontal, taps,
+                        sigma](const FrameGraph::Resources& r) {
+                    const gl::Program& program = resources.program("fibres/blur", BLUR);
+                    r.bindTargets({out});
+                    glDisable(GL_DEPTH_TEST);
+                    glDisable(GL_BLEND);
+                    glDisable(GL_CULL_FACE);
+                    const GLuint id = program.id();
+                    glProgramUniform2i(id, BLUR_DIRECTION, horizontal ? 1 : 0, horizontal ? 0 : 1);
+                    glProgramUniform1i(id, BLUR_TAPS, taps);
+                    glProgramUniform1f(id, BLUR_SIGMA_PX, sigma);
+                    glProgramUniform1f(id, BLUR_DEPTH_TOLERANCE, DEPTH_TOLERANCE);
+                    glBindTextureUnit(0, r.texture(in));
+                    glBindTextureUnit(1, r.texture(t.depth));
+                    glBindTextureUnit(2, r.texture(t.fibre));
+                    glUseProgram(id);
+                    drawFullscreenTriangle(resources);
+                    glUseProgram(0);
+                };
+            });
+            normal = blurred;
+        }
+    }
+
+    FrameResource shaded;
+    graph.addPass({layer + ".shading", layer, ""}, [&](FrameGraph::Builder& builder) {
+        builder.read(normal);
+        builder.read(targets.fibre);
+        shaded = builder.create(layer + ".colour", {size, TextureFormat::RGBA16F});
+        return [&resources, n = normal, fibre = targets.fibre, out = shaded, view, size, colour,
+                opacity](const FrameGraph::Resources& r) {
+            const gl::Program& program = resources.program("fibres/shading", SHADING);
+            r.bindTargets({out});
+            glDisable(GL_DEPTH_TEST);
+            glDisable(GL_BLEND);
+            glDisable(GL_CULL_FACE);
+            const GLuint id = program.id();
+            const glm::mat4& p = view.projection;
+            glProgramUniform3fv(id, SHADING_COLOUR, 1, glm::value_ptr(colour));
+            glProgramUniform1f(id, SHADING_OPACITY, opacity);
+            glProgramUniform2f(id, SHADING_VIEWPORT, static_cast<float>(size.width),
+                               static_cast<float>(size.height));
+            glProgramUniform4f(id, SHADING_PROJECTION, p[0][0], p[1][1], p[2][0], p[2][1]);
+            glBindTextureUnit(0, r.texture(n));
+            glBindTextureUnit(1, r.texture(fibre));
+            glUseProgram(id);
+            drawFullscreenTriangle(resources);
+            glUseProgram(0);
+        };
+    });
+    return {shaded, targets.depth};
+}
+
+} // namespace marion

@@ -1,0 +1,68 @@
+#version 450 core
+// Deferred illustrative shading of a fibre layer (paper §5.2, Fig. 8-9):
+// from the (blurred) normals and the fibre ids, in linear colour,
+// premultiplied by the layer's opacity where a fibre covers the pixel.
+
+#include "include/lighting.glsl"
+#include "fibres/ray.glsl"
+
+layout(binding = 0) uniform sampler2D uNormal; // eye space
+layout(binding = 1) uniform usampler2D uFibre; // id + 1, 0 empty
+
+layout(location = 0) uniform vec3 uColour; // linear
+layout(location = 1) uniform float uOpacity;
+layout(location = 2) uniform vec2 uViewport;
+layout(location = 3) uniform vec4 uProjection; // see fibres/ray.glsl
+
+layout(location = 0) out vec4 outColour;
+
+const float AMBIENT = 0.18;
+const float WRAP = 0.35;       // wrapped diffuse: the shadow side keeps its form
+const float RIM = 0.45;        // silhouette lift, towards a paler colour
+const float HIGHLIGHT = 0.18;  // soft, broad highlight of the key light
+const float HUE_SPREAD = 0.35; // radians, over all fibres
+
+// A hash of `x` in [0, 1) (lowbias32 by C. Wellons): neighbouring ids get
+// unrelated values.
+float hash01(uint x) {
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return float(x >> 8) / 16777216.0;
+}
+
+// `c` with its hue turned by `angle` about the grey axis in YIQ: luma (Y)
+// is kept, so fibres differ a little in hue but not in brightness.
+vec3 turnHue(vec3 c, float angle) {
+    const mat3 TO_YIQ = mat3(0.299, 0.596, 0.211, 0.587, -0.274, -0.523, 0.114, -0.322, 0.312);
+    const mat3 TO_RGB = mat3(1.0, 1.0, 1.0, 0.956, -0.272, -1.106, 0.621, -0.647, 1.703);
+    vec3 yiq = TO_YIQ * c;
+    float cs = cos(angle);
+    float sn = sin(angle);
+    yiq.yz = vec2(cs * yiq.y - sn * yiq.z, sn * yiq.y + cs * yiq.z);
+    return TO_RGB * yiq;
+}
+
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    uint fibre = texelFetch(uFibre, p, 0).r;
+    if (fibre == 0u) {
+        outColour = vec4(0.0);
+        return;
+    }
+    vec3 v = -normalize(eyeRay(gl_FragCoord.xy, uViewport, uProjection)); // towards the eye
+    vec3 n = texelFetch(uNormal, p, 0).xyz;
+    float len = length(n);
+    n = len > 1.0e-6 ? n / len : v;
+
+    vec3 albedo = max(turnHue(uColour, (hash01(fibre) - 0.5) * HUE_SPREAD), vec3(0.0));
+    float key = clamp((dot(n, KEY_LIGHT) + WRAP) / (1.0 + WRAP), 0.0, 1.0);
+    float fill = max(dot(n, FILL_LIGHT), 0.0) * FILL_STRENGTH;
+    float rim = pow(1.0 - clamp(dot(n, v), 0.0, 1.0), 3.0) * RIM;
+    float highlight = pow(max(dot(n, normalize(KEY_LIGHT + v)), 0.0), 24.0) * HIGHLIGHT;
+    vec3 linear = albedo * (AMBIENT + 0.8 * key + fill) + mix(albedo, vec3(1.0), 0.5) * rim +
+                  vec3(highlight);
+    outColour = vec4(linear * uOpacity, uOpacity);
+}
