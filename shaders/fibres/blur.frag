@@ -2,19 +2,29 @@
 // One direction of the trilateral normal blur (paper §5.2: a separable
 // approximation of a 2D trilateral filter). A neighbour's normal counts with
 // a spatial Gaussian x a Gaussian of its depth difference, whose sigma is a
-// fraction of the sphere radius x whether it shows the same fibre. So the
-// spheres of one fibre melt into a tube, while separate fibres, and parts of
-// one fibre that pass far behind each other, keep their edges. Empty pixels
+// fraction of the sphere radius x whether it shows the same fibre x whether
+// it lies near along the fibre. So the spheres of one fibre melt into a
+// tube, while separate fibres, and parts of one fibre that pass behind or
+// beside each other (a loop, a U-turn), keep their edges. Empty pixels
 // contribute nothing and stay empty.
 
 layout(binding = 0) uniform sampler2D uNormal; // xyz eye-space normal, w sphere radius (µm)
 layout(binding = 1) uniform sampler2D uDepth;  // linear depth, µm
 layout(binding = 2) uniform usampler2D uFibre; // id + 1, 0 empty
+layout(binding = 3) uniform sampler2D uArc;    // µm along the fibre
 
 layout(location = 0) uniform ivec2 uDirection; // (1, 0) or (0, 1)
 layout(location = 1) uniform int uTaps;        // each side
 layout(location = 2) uniform float uSigmaPx;
 layout(location = 3) uniform float uDepthTolerance; // depth sigma / sphere radius
+layout(location = 4) uniform float uPixelSlope; // µm across one pixel per µm of depth
+
+// Two surface points a lateral distance l and a depth difference dz apart
+// lie on spheres whose centres are at most l + |dz| + 2r apart (triangle
+// inequality); along one bending fibre the arc between those centres is a
+// little longer than that chord. Arcs beyond this slack times the bound mean
+// parts of the fibre that only meet on screen.
+const float ARC_SLACK = 1.5;
 
 layout(location = 0) out vec4 outNormal;
 
@@ -27,7 +37,9 @@ void main() {
         return;
     }
     float depth = texelFetch(uDepth, p, 0).r;
-    float sigmaDepth = max(centre.w * uDepthTolerance, 1.0e-20);
+    float arc = texelFetch(uArc, p, 0).r;
+    float radius = max(centre.w, 1.0e-12);
+    float sigmaDepth = max(centre.w * uDepthTolerance, 1.0e-12); // squares stay normal floats
     float spatial = -0.5 / (uSigmaPx * uSigmaPx);
     float ranged = -0.5 / (sigmaDepth * sigmaDepth);
     ivec2 size = textureSize(uFibre, 0);
@@ -42,7 +54,9 @@ void main() {
                 continue;
             }
             float dz = texelFetch(uDepth, q, 0).r - depth;
-            float weight = spatialWeight * exp(ranged * dz * dz);
+            float reach = ARC_SLACK * (float(i) * uPixelSlope * depth + abs(dz) + 2.0 * radius);
+            float excess = max(abs(texelFetch(uArc, q, 0).r - arc) - reach, 0.0) / radius;
+            float weight = spatialWeight * exp(ranged * dz * dz - 0.5 * excess * excess);
             sum += weight * texelFetch(uNormal, q, 0).xyz;
         }
     }

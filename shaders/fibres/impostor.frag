@@ -1,7 +1,7 @@
 #version 450 core
 // Ray-casts the sphere of one impostor quad and writes the nearest surface:
 // eye-space normal (with the sphere radius in w, for the blur's depth
-// tolerance), linear depth and fibre id. Overlapping spheres form their
+// tolerance), linear depth, fibre id and arc length along the fibre. Overlapping spheres form their
 // union through the reversed-Z depth test (GL_GREATER).
 
 #include "fibres/ray.glsl"
@@ -19,10 +19,12 @@ layout(location = 4) uniform float uFar;
 flat in vec3 vCentre;
 flat in float vRadius;
 flat in uint vFibre;
+flat in float vArc;
 
 layout(location = 0) out vec4 outNormal;
 layout(location = 1) out float outDepth;
 layout(location = 2) out uint outFibre;
+layout(location = 3) out float outArc;
 
 void main() {
     vec4 projection =
@@ -54,4 +56,5 @@ void main() {
     outNormal = vec4(n, vRadius);
     outDepth = depth;
     outFibre = vFibre;
+    outArc = vArc;
 }

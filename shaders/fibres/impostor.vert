@@ -9,6 +9,7 @@
 layout(location = 0) in vec3 inCentre; // µm, world
 layout(location = 1) in float inRadius;
 layout(location = 2) in uint inFibre; // id + 1
+layout(location = 3) in float inArc;  // µm along the polyline
 
 layout(location = 0) uniform mat4 uView;
 layout(location = 1) uniform mat4 uProjection; // reversed Z
@@ -21,6 +22,7 @@ layout(location = 6) uniform int uHasRadii; // else every sphere has uStyleRadiu
 flat out vec3 vCentre; // eye space
 flat out float vRadius;
 flat out uint vFibre;
+flat out float vArc;
 
 // The slopes (lateral offset per unit of depth) of the two tangents from the
 // eye to the circle of radius `r` around (lateral, depth), depth > r. A plane
@@ -42,6 +44,7 @@ void main() {
     vCentre = c;
     vRadius = r;
     vFibre = inFibre;
+    vArc = inArc;
 
     // No radius, wholly nearer than the near plane (or behind the eye), or
     // wholly beyond the far plane: a degenerate quad outside the clip volume.

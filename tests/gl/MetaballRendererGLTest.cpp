@@ -316,8 +316,11 @@ TEST_F(MetaballRendererGLTest, FibreLoopingBehindItselfDoesNotMelt) {
 // the blur's reach: when the right tube is another fibre, or the same fibre
 // 1 µm farther away (scaled so it projects to the same pixels), the left
 // tube's pixels, those by the gap included, are exactly those of the left
-// tube drawn alone. The control, the same fibre at the same depth, does
-// change them, so the gap is within reach and the comparison can fail.
+// tube drawn alone; so they are, away from the bend, when the right tube is
+// the return arm of a U-turn of the same fibre at the same depth (far along
+// the fibre). The control, a second polyline of the same id at the same
+// depth (equal arc lengths), does change them, so the gap is within reach
+// and the comparison can fail.
 TEST_F(MetaballRendererGLTest, BlurDoesNotCrossAGapToAnotherFibreOrDepth) {
     ResourceManager resources(projectShaders());
     const Extent size{128, 128};
@@ -347,16 +350,32 @@ TEST_F(MetaballRendererGLTest, BlurDoesNotCrossAGapToAnotherFibreOrDepth) {
     addTube(fartherPart, 1, centreX, -1.0f);
     FibreSet samePart = alone;
     addTube(samePart, 1, centreX, 0.0f);
+    FibreSet uTurn;
+    {
+        std::vector<glm::vec3> points;
+        for (int i = 0; i <= 48; ++i) { // up the left arm
+            points.emplace_back(-centreX, -1.2f + 0.05f * static_cast<float>(i), 0.0f);
+        }
+        for (int i = 1; i < 8; ++i) { // over the top, a half circle
+            const float a = glm::pi<float>() * (1.0f - static_cast<float>(i) / 8.0f);
+            points.emplace_back(centreX * std::cos(a), 1.2f + centreX * std::sin(a), 0.0f);
+        }
+        for (int i = 48; i >= 0; --i) { // down the right arm
+            points.emplace_back(centreX, -1.2f + 0.05f * static_cast<float>(i), 0.0f);
+        }
+        const std::vector<float> radii(points.size(), radius);
+        uTurn.addFibre(1, points, radii);
+    }
 
     FibreStyle style;
     style.blurRadiusPx = 8.0f;
     const auto reference = renderFibres(resources, size, view, alone, style, "alone");
     // The largest channel difference from the reference over the left
     // tube's pixels, and the number of those pixels next to the gap.
-    const auto leftDelta = [&](const test::LayerRender& render, int& gapPixels) {
+    const auto leftDelta = [&](const test::LayerRender& render, int& gapPixels, int firstRow = 0) {
         int delta = 0;
         gapPixels = 0;
-        for (int y = 0; y < size.height; ++y) {
+        for (int y = firstRow; y < size.height; ++y) {
             for (int x = 0; x < size.width / 2; ++x) {
                 if (reference.depthAt(x, y) == EMPTY_DEPTH) {
                     EXPECT_TRUE(x < size.width / 2 - 2 || render.depthAt(x, y) == EMPTY_DEPTH)
@@ -381,6 +400,14 @@ TEST_F(MetaballRendererGLTest, BlurDoesNotCrossAGapToAnotherFibreOrDepth) {
     EXPECT_EQ(
         leftDelta(renderFibres(resources, size, view, fartherPart, style, "farther"), gapPixels), 0)
         << "the same fibre 1 µm farther across the gap";
+    // Rows below world y = 0.5 µm: 0.7 µm of blur-free arc from the bend.
+    const int belowBend =
+        static_cast<int>((1.0f - 0.5f / (eyeDepth * std::tan(glm::radians(10.0f)))) * 64.0f) + 1;
+    EXPECT_LE(leftDelta(renderFibres(resources, size, view, uTurn, style, "u-turn"), gapPixels,
+                        belowBend),
+              1)
+        << "the return arm of a U-turn across the gap";
+    EXPECT_GT(gapPixels, 40);
     const int control =
         leftDelta(renderFibres(resources, size, view, samePart, style, "same"), gapPixels);
     RecordProperty("controlDelta", std::to_string(control));
@@ -565,7 +592,7 @@ std::vector<T> readBuffer(const gl::Buffer& buffer, std::size_t first, std::size
     return out;
 }
 
-TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOne) {
+TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOneAndArcLengths) {
     // Enough points to span two 4 MiB pages of centres (2^18 vec3 each).
     FibreSet set;
     const std::size_t perPage = set.points().elementsPerBlock();
@@ -589,10 +616,15 @@ TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOne) {
     const auto centres = readBuffer<glm::vec3>(gpu.centres(), from, 40);
     const auto gpuRadii = readBuffer<float>(gpu.radii(), from, 40);
     const auto ids = readBuffer<std::uint32_t>(gpu.fibreIds(), from, 40);
+    const auto arcs = readBuffer<float>(gpu.arcLengths(), from, 40);
     for (std::size_t i = 0; i < 40; ++i) {
         EXPECT_EQ(centres[i], points[from + i]) << from + i;
         EXPECT_EQ(gpuRadii[i], radii[from + i]) << from + i;
         EXPECT_EQ(ids[i], from + i < split ? 8u : UINT32_MAX) << "the last id saturates";
+        // Consecutive points are (1, -1, 0.5) apart, 1.5 µm; each polyline
+        // starts again at 0.
+        const std::size_t along = from + i < split ? from + i : from + i - split;
+        EXPECT_FLOAT_EQ(arcs[i], static_cast<float>(1.5 * static_cast<double>(along))) << from + i;
     }
     const auto last = readBuffer<glm::vec3>(gpu.centres(), total - 1, 1);
     EXPECT_EQ(last[0], points.back());

@@ -2,6 +2,8 @@
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuFibres.h>
 
+#include <glm/geometric.hpp>
+
 #include <algorithm>
 #include <cstdint>
 #include <limits>
@@ -64,6 +66,24 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     }
     glUnmapNamedBuffer(mFibreIds.id());
 
+    // Arc length along each polyline, so that the normal blur can tell a
+    // fibre's neighbouring parts from parts that only meet on screen. Summed
+    // in double: a float sum drifts over long fibres.
+    const PagedArray<glm::vec3>& points = fibres.points();
+    mArcLengths = gl::Buffer{};
+    auto* arcs = static_cast<float*>(mapForWriting(mArcLengths.id(), mVertexCount * sizeof(float)));
+    for (const FibreRange& range : fibres.fibres()) {
+        double arc = 0.0;
+        for (std::uint32_t i = 0; i < range.count; ++i) {
+            const std::size_t at = std::size_t{range.first} + i;
+            if (i > 0) {
+                arc += glm::distance(glm::dvec3(points[at]), glm::dvec3(points[at - 1]));
+            }
+            arcs[at] = static_cast<float>(arc);
+        }
+    }
+    glUnmapNamedBuffer(mArcLengths.id());
+
     mVertexArray = gl::VertexArray{};
     const GLuint vao = mVertexArray.id();
     glVertexArrayVertexBuffer(vao, 0, mCentres.id(), 0, sizeof(glm::vec3));
@@ -83,6 +103,11 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     glEnableVertexArrayAttrib(vao, 2);
     glVertexArrayAttribIFormat(vao, 2, 1, GL_UNSIGNED_INT, 0);
     glVertexArrayAttribBinding(vao, 2, 2);
+    glVertexArrayVertexBuffer(vao, 3, mArcLengths.id(), 0, sizeof(float));
+    glVertexArrayBindingDivisor(vao, 3, 1);
+    glEnableVertexArrayAttrib(vao, 3);
+    glVertexArrayAttribFormat(vao, 3, 1, GL_FLOAT, GL_FALSE, 0);
+    glVertexArrayAttribBinding(vao, 3, 3);
 }
 
 void GpuFibres::drawImpostors() const {

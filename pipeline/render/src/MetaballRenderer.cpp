@@ -32,6 +32,7 @@ enum BlurUniform : GLint {
     BLUR_TAPS = 1,
     BLUR_SIGMA_PX = 2,
     BLUR_DEPTH_TOLERANCE = 3,
+    BLUR_PIXEL_SLOPE = 4,
 };
 enum ShadingUniform : GLint {
     SHADING_COLOUR = 0,
@@ -89,18 +90,20 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         FrameResource normal; // RGBA16F: eye-space normal, sphere radius (µm) in w
         FrameResource depth;  // R32F linear depth, µm
         FrameResource fibre;  // R32UI fibre id + 1, 0 where empty
+        FrameResource arc;    // R32F arc length along the fibre, µm
     };
     Targets targets;
     graph.addPass({layer + ".impostors", layer, ""}, [&](FrameGraph::Builder& builder) {
         targets.normal = builder.create(layer + ".normal", {size, TextureFormat::RGBA16F});
         targets.depth = builder.create(layer + ".depth", {size, TextureFormat::R32F});
         targets.fibre = builder.create(layer + ".fibre", {size, TextureFormat::R32UI});
+        targets.arc = builder.create(layer + ".arc", {size, TextureFormat::R32F});
         const FrameResource zBuffer =
             builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
         return [&resources, gpu, view, size, styleRadius, t = targets,
                 zBuffer](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
-            r.bindTargets({t.normal, t.depth, t.fibre}, zBuffer);
+            r.bindTargets({t.normal, t.depth, t.fibre, t.arc}, zBuffer);
             glDisable(GL_SCISSOR_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
@@ -113,6 +116,7 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
             glClearBufferfv(GL_COLOR, 0, zeroes);
             glClearBufferfv(GL_COLOR, 1, empty);
             glClearBufferuiv(GL_COLOR, 2, noFibre);
+            glClearBufferfv(GL_COLOR, 3, zeroes);
             glClearBufferfv(GL_DEPTH, 0, &farthest);
             // Nearest surface wins: the union of the spheres.
             glEnable(GL_DEPTH_TEST);
@@ -147,9 +151,14 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 builder.read(normal);
                 builder.read(targets.depth);
                 builder.read(targets.fibre);
+                builder.read(targets.arc);
                 blurred = builder.create(name, {size, TextureFormat::RGBA16F});
+                // Lateral µm per pixel per µm of depth along the pass's axis.
+                const float pixelSlope =
+                    horizontal ? 2.0f / (view.projection[0][0] * static_cast<float>(size.width))
+                               : 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
                 return [&resources, in = normal, t = targets, out = blurred, horizontal, taps,
-                        sigma](const FrameGraph::Resources& r) {
+                        sigma, pixelSlope](const FrameGraph::Resources& r) {
                     const gl::Program& program = resources.program("fibres/blur", BLUR);
                     r.bindTargets({out});
                     glDisable(GL_DEPTH_TEST);
@@ -160,9 +169,11 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                     glProgramUniform1i(id, BLUR_TAPS, taps);
                     glProgramUniform1f(id, BLUR_SIGMA_PX, sigma);
                     glProgramUniform1f(id, BLUR_DEPTH_TOLERANCE, DEPTH_TOLERANCE);
+                    glProgramUniform1f(id, BLUR_PIXEL_SLOPE, pixelSlope);
                     glBindTextureUnit(0, r.texture(in));
                     glBindTextureUnit(1, r.texture(t.depth));
                     glBindTextureUnit(2, r.texture(t.fibre));
+                    glBindTextureUnit(3, r.texture(t.arc));
                     glUseProgram(id);
                     drawFullscreenTriangle(resources);
                     glUseProgram(0);

@@ -1,7 +1,7 @@
 #pragma once
 // The GPU copy of a FibreSet in one context (paper §5.2): one entry per
-// centre-line vertex in three immutable buffers (centre, radius, fibre id)
-// and a vertex array that feeds them to the metaball impostors as
+// centre-line vertex in four immutable buffers (centre, radius, fibre id,
+// arc length) and a vertex array that feeds them to the metaball impostors as
 // per-instance attributes.
 
 #include <marion/core/GlObject.h>
@@ -21,7 +21,8 @@ public:
 
     // Draws one 4-vertex triangle strip instance per vertex, with the vertex
     // array bound: attribute 0 is the centre (vec3, µm), 1 the radius (float;
-    // enabled only when hasRadii()), 2 the fibre id + 1 (uint; 0 means empty).
+    // enabled only when hasRadii()), 2 the fibre id + 1 (uint; 0 means empty),
+    // 3 the arc length (float, µm along the polyline from its first point).
     // Does nothing for an empty set.
     void drawImpostors() const;
 
@@ -32,11 +33,13 @@ public:
     [[nodiscard]] const gl::Buffer& centres() const noexcept { return mCentres; }
     [[nodiscard]] const gl::Buffer& radii() const noexcept { return mRadii; }
     [[nodiscard]] const gl::Buffer& fibreIds() const noexcept { return mFibreIds; }
+    [[nodiscard]] const gl::Buffer& arcLengths() const noexcept { return mArcLengths; }
 
 private:
     gl::Buffer mCentres{gl::NoCreate};
     gl::Buffer mRadii{gl::NoCreate};
     gl::Buffer mFibreIds{gl::NoCreate};
+    gl::Buffer mArcLengths{gl::NoCreate};
     gl::VertexArray mVertexArray{gl::NoCreate};
     std::size_t mVertexCount = 0;
     bool mHasRadii = false;

@@ -1,11 +1,12 @@
 #pragma once
 // Fibre layers (mitochondria, microtubules) as screen-space metaballs (paper
 // §5.2, Fig. 8-9): a sphere impostor per centre-line vertex, ray-cast into
-// normal, linear-depth and fibre-id targets, so overlapping spheres form their
-// union; a separable trilateral blur of the normals (spatial Gaussian x depth
-// similarity x same fibre) melts the spheres of one fibre into a smooth tube
-// without melting separate fibres, or one fibre's parts that lie far apart in
-// depth, into each other; then deferred illustrative shading.
+// normal, linear-depth, fibre-id and arc-length targets, so overlapping
+// spheres form their union; a separable trilateral blur of the normals
+// (spatial Gaussian x depth similarity x same fibre, and nearness along the
+// fibre) melts the spheres of one fibre into a smooth tube without melting
+// separate fibres, or one fibre's parts that lie far apart in depth or along
+// the fibre, into each other; then deferred illustrative shading.
 
 #include <marion/core/Export.h>
 #include <marion/core/FrameGraph.h>
