@@ -1,0 +1,59 @@
+#pragma once
+// Screen-space effects on the composited layers (paper §3.4): ambient
+// occlusion, depth of field and fog. Each reads the composite (premultiplied
+// linear RGBA16F colour, not yet over the background, and R32F linear depth in
+// µm with EMPTY_DEPTH where no layer covers the pixel) and returns a new
+// colour of the same size. An effect that is off is simply not added.
+//
+// Recommended order: ambient occlusion, fog, depth of field. AO shades the
+// surfaces; fog belongs to the scene's radiance between a surface and the
+// lens; the lens blurs last, so a defocused edge is not given back a sharp
+// fog silhouette by a depth that is itself not blurred.
+
+#include <marion/core/Export.h>
+#include <marion/core/FrameGraph.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/render/Camera.h>
+
+#include <glm/vec3.hpp>
+
+namespace marion {
+
+struct EffectFrame {
+    FrameView view; // reversed-Z projection (clip z in [0, 1]), eye, depth range
+    Extent size;    // of the composite
+    ResourceManager& resources;
+    glm::vec3 focusUm; // world point depth of field focuses on by default (the camera target)
+};
+
+// Adds "effects.ambient_occlusion" (obscurance from the depth alone, `samples`
+// taps in 1..64 within `radiusUm` of view space) and
+// "effects.ambient_occlusion.blur" (a depth-aware blur of that term, which
+// darkens rgb by up to `strength` in (0, 1]); background pixels are copied.
+// Returns the new colour. Aborts on arguments outside those ranges.
+[[nodiscard]] MARION_EXPORT FrameResource addAmbientOcclusion(FrameGraph& graph,
+                                                              const EffectFrame& frame,
+                                                              FrameResource colour,
+                                                              FrameResource depth, float strength,
+                                                              int samples, float radiusUm);
+
+// Adds "effects.depth_of_field": a gather of `samples` (1..64) taps on a
+// golden-angle spiral, each weighted by whether its own circle of confusion
+// (thin lens, scaled by `strength` in (0, 1]) reaches the pixel. Focuses at
+// view-axis depth `focusUm`, or at the depth of frame.focusUm when
+// `focusUm` <= 0. Returns the new colour. Aborts on arguments outside those ranges.
+[[nodiscard]] MARION_EXPORT FrameResource addDepthOfField(FrameGraph& graph,
+                                                          const EffectFrame& frame,
+                                                          FrameResource colour, FrameResource depth,
+                                                          float strength, int samples,
+                                                          float focusUm);
+
+// Adds "effects.fog": exponential fog over the scene's depth range with
+// `density` in (0, 1], towards `fogColourLinear` (rgb' = rgb (1 - f) +
+// fog alpha f, so background pixels stay). Returns the new colour. Aborts on
+// a density outside that range.
+[[nodiscard]] MARION_EXPORT FrameResource addFog(FrameGraph& graph, const EffectFrame& frame,
+                                                 FrameResource colour, FrameResource depth,
+                                                 float density, glm::vec3 fogColourLinear);
+
+} // namespace marion

@@ -1,0 +1,75 @@
+#version 450 core
+// The obscurance averaged over the 4x4 tile its rotation pattern repeats in,
+// each tap weighted by how far its depth lies off the pixel's own surface
+// (the depth the pixel's screen-space gradient predicts there), so AO neither
+// leaks across a depth step nor stops blurring on a steep slope; then rgb is
+// darkened by up to uStrength. Background pixels are copied.
+
+#include "view_depth.glsl"
+
+layout(binding = 0) uniform sampler2D uColour;     // RGBA16F premultiplied linear
+layout(binding = 1) uniform sampler2D uDepth;      // R32F linear µm
+layout(binding = 2) uniform sampler2D uObscurance; // R32F
+layout(location = 0) uniform float uStrength;      // (0, 1]
+layout(location = 1) uniform float uRadius;        // µm
+
+layout(location = 0) out vec4 outColour;
+
+// The flatter of the forward and backward depth differences along `axis`
+// (0 when neither neighbour is covered).
+float depthGradient(ivec2 pixel, ivec2 size, float depth, ivec2 axis) {
+    float best = 0.0;
+    float bestMagnitude = 3.0e38;
+    for (int side = -1; side <= 1; side += 2) {
+        ivec2 q = pixel + side * axis;
+        if (!insideFrame(q, size)) {
+            continue;
+        }
+        float neighbour = texelFetch(uDepth, q, 0).r;
+        if (isEmptyDepth(neighbour)) {
+            continue;
+        }
+        float difference = (neighbour - depth) * float(side);
+        if (abs(difference) < bestMagnitude) {
+            bestMagnitude = abs(difference);
+            best = difference;
+        }
+    }
+    return best;
+}
+
+void main() {
+    ivec2 size = textureSize(uDepth, 0);
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 colour = texelFetch(uColour, pixel, 0);
+    float depth = texelFetch(uDepth, pixel, 0).r;
+    outColour = colour;
+    if (isEmptyDepth(depth)) {
+        return;
+    }
+    vec2 gradient = vec2(depthGradient(pixel, size, depth, ivec2(1, 0)),
+                         depthGradient(pixel, size, depth, ivec2(0, 1)));
+    // Off the surface by a tenth of the AO radius counts as another surface;
+    // the relative floor keeps float rounding at large depths from splitting one.
+    float sigma = max(0.1 * uRadius, 1.0e-5 * depth);
+    float sum = 0.0;
+    float weights = 0.0;
+    for (int y = -2; y <= 1; ++y) {
+        for (int x = -2; x <= 1; ++x) {
+            ivec2 q = pixel + ivec2(x, y);
+            if (!insideFrame(q, size)) {
+                continue;
+            }
+            float tapDepth = texelFetch(uDepth, q, 0).r;
+            if (isEmptyDepth(tapDepth)) {
+                continue;
+            }
+            float t = (tapDepth - depth - dot(gradient, vec2(x, y))) / sigma;
+            float weight = exp(-t * t);
+            sum += weight * texelFetch(uObscurance, q, 0).r;
+            weights += weight;
+        }
+    }
+    float obscurance = weights > 0.0 ? sum / weights : 0.0;
+    outColour = vec4(colour.rgb * (1.0 - uStrength * obscurance), colour.a);
+}
