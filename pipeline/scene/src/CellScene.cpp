@@ -1,9 +1,12 @@
 #include <marion/composite/LayerCompositor.h>
 #include <marion/composite/Present.h>
+#include <marion/composite/ScreenSpaceEffects.h>
 #include <marion/core/Error.h>
 #include <marion/core/ReversedZ.h>
 #include <marion/render/LayerPasses.h>
+#include <marion/render/MetaballRenderer.h>
 #include <marion/render/SurfaceRenderer.h>
+#include <marion/render/VolumeRenderer.h>
 #include <marion/scene/CellScene.h>
 
 #include <glm/geometric.hpp>
@@ -62,6 +65,31 @@ void addCommon(ParameterSchema& schema, const std::string& layer, bool visible, 
     schema.add({layer + ".opacity", ParameterType::Number, 0, 1, opacity, layer,
                 "opacity; 0 hides the layer like visible = false"});
     schema.add({layer + ".colour", ParameterType::Colour, 0, 1, colour, layer, "colour (sRGB)"});
+}
+
+// The screen-space effects on the composite, in the order AO, fog, depth of
+// field (ScreenSpaceEffects.h); an effect at strength 0 adds no pass.
+FrameResource addEffects(FrameGraph& graph, const EffectFrame& frame, const LayerOutput& composite,
+                         const ParameterSet& parameters) {
+    FrameResource colour = composite.colour;
+    const auto strength = [&](const char* name) {
+        return static_cast<float>(parameters.number(name));
+    };
+    if (const float ao = strength("effects.ambient_occlusion"); ao > 0.0f) {
+        colour = addAmbientOcclusion(graph, frame, colour, composite.depth, ao,
+                                     parameters.integer("effects.ao_samples"),
+                                     strength("effects.ao_radius_um"));
+    }
+    if (const float fog = strength("effects.fog"); fog > 0.0f) {
+        colour = addFog(graph, frame, colour, composite.depth, fog,
+                        srgbToLinear(parameters.colour("effects.background")));
+    }
+    if (const float dof = strength("effects.depth_of_field"); dof > 0.0f) {
+        colour = addDepthOfField(graph, frame, colour, composite.depth, dof,
+                                 parameters.integer("effects.dof_samples"),
+                                 strength("effects.dof_focus_um"));
+    }
+    return colour;
 }
 
 } // namespace
@@ -253,16 +281,39 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
                 SurfaceRenderer::addPasses(graph, frame, n, layer->key, *layer->mesh, style));
             break;
         }
-        case LayerKind::Fibres:
-        case LayerKind::Volume:
-            break; // renderers join with their stages
+        case LayerKind::Fibres: {
+            FibreStyle style;
+            style.colour = srgbToLinear(parameters.colour(n + ".colour"));
+            style.opacity = static_cast<float>(parameters.number(n + ".opacity"));
+            style.sphereRadiusUm = static_cast<float>(parameters.number(n + ".sphere_radius_um"));
+            style.blurRadiusPx = static_cast<float>(parameters.number(n + ".blur_radius"));
+            if (style.sphereRadiusUm > 0.0f) {
+                layers.push_back(MetaballRenderer::addPasses(graph, frame, n, layer->key,
+                                                             *layer->fibres, style));
+            }
+            break;
+        }
+        case LayerKind::Volume: {
+            VolumeStyle style;
+            style.colour = srgbToLinear(parameters.colour(n + ".colour"));
+            style.opacity = static_cast<float>(parameters.number(n + ".opacity"));
+            style.window = static_cast<float>(parameters.number(n + ".window"));
+            style.level = static_cast<float>(parameters.number(n + ".level"));
+            style.stepUm = static_cast<float>(parameters.number(n + ".step_um"));
+            style.surfaceThreshold =
+                static_cast<float>(parameters.number(n + ".surface_threshold"));
+            layers.push_back(
+                VolumeRenderer::addPasses(graph, frame, n, layer->key, *layer->volume, style));
+            break;
+        }
         }
     }
     const LayerOutput composite = LayerCompositor::addPass(graph, mResources, size, layers);
+    const FrameResource colour =
+        addEffects(graph, {view, size, mResources, request.camera.target}, composite, parameters);
     const FrameResource target =
         graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id());
-    addPresentPass(graph, mResources, composite.colour, target,
-                   parameters.colour("effects.background"));
+    addPresentPass(graph, mResources, colour, target, parameters.colour("effects.background"));
 
     graph.compile();
     {

@@ -63,7 +63,7 @@ void applyQuality(const QualitySettings& settings, const CellData& cell, Paramet
     }
     parameters.set("effects.ao_samples", static_cast<double>(settings.aoSamples));
     parameters.set("effects.dof_samples", static_cast<double>(settings.dofSamples));
-    const double scale = settings.resolutionScale;
+    const double scale = static_cast<double>(settings.resolutionScale);
     for (const CellLayer& layer : cell.layers) {
         const std::string prefix = layer.name + ".";
         switch (layer.kind) {

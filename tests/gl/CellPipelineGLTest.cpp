@@ -1,0 +1,206 @@
+// The whole pipeline of a cell frame (surfaces, metaball fibres, a ray-cast
+// volume, compositing and the screen-space effects): which passes a frame
+// runs, and properties of its pixels that cannot hold by accident.
+#include "GlTest.h"
+#include "SyntheticCell.h"
+
+#include <marion/core/PixelReadback.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/data/Mesh.h>
+#include <marion/scene/CellScene.h>
+
+#include <glm/trigonometric.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <set>
+#include <string>
+
+namespace marion {
+namespace {
+
+class CellPipelineGLTest : public test::GLTest {
+protected:
+    ResourceManager resources{projectShaders()};
+
+    Image render(CellScene& scene, const ParameterSet& parameters, Extent size = {128, 96},
+                 FrameReport* report = nullptr) {
+        const Camera c = scene.framingCamera(40.0f, float(size.width) / float(size.height));
+        return readColour(scene.render({size, c}, parameters, report));
+    }
+    static std::size_t differing(const Image& a, const Image& b) {
+        std::size_t count = 0;
+        for (int y = 0; y < a.height(); ++y) {
+            for (int x = 0; x < a.width(); ++x) {
+                count += std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0 ? 1u : 0u;
+            }
+        }
+        return count;
+    }
+    static std::set<std::string> passNames(const FrameReport& report) {
+        std::set<std::string> names;
+        for (const FrameReport::Pass& pass : report.passes) {
+            names.insert(pass.name);
+        }
+        return names;
+    }
+    static ParameterSet everything(const CellScene& scene) {
+        ParameterSet p = scene.defaults();
+        p.set("dna.visible", true);
+        p.set("effects.ambient_occlusion", 0.6);
+        p.set("effects.fog", 0.3);
+        p.set("effects.depth_of_field", 0.5);
+        return p;
+    }
+};
+
+TEST_F(CellPipelineGLTest, OnlyTheNucleusWithEffectsOffRunsNoFibreVolumeOrEffectPass) {
+    CellScene scene(resources, test::makeTestCell());
+    ParameterSet parameters = everything(scene);
+    for (const char* layer : {"membrane", "mitochondria", "dna"}) {
+        parameters.set(std::string(layer) + ".visible", false);
+    }
+    for (const char* effect : {"ambient_occlusion", "fog", "depth_of_field"}) {
+        parameters.set(std::string("effects.") + effect, 0.0);
+    }
+    FrameReport report;
+    (void)render(scene, parameters, {128, 96}, &report);
+    ASSERT_FALSE(report.passes.empty());
+    bool nucleus = false;
+    for (const FrameReport::Pass& pass : report.passes) {
+        EXPECT_TRUE(pass.layer.empty() || pass.layer == "nucleus") << pass.name;
+        EXPECT_TRUE(pass.effect.empty()) << pass.name;
+        EXPECT_EQ(pass.name.find("effects."), std::string::npos) << pass.name;
+        nucleus = nucleus || pass.layer == "nucleus";
+    }
+    EXPECT_TRUE(nucleus);
+}
+
+TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
+    CellScene scene(resources, test::makeTestCell());
+    FrameReport report;
+    (void)render(scene, everything(scene), {128, 96}, &report);
+    const std::set<std::string> names = passNames(report);
+    for (const char* expected :
+         {"membrane.surface", "nucleus.surface", "mitochondria.impostors",
+          "mitochondria.blur.horizontal", "mitochondria.blur.vertical", "mitochondria.shading",
+          "dna.raycast", "composite", "effects.ambient_occlusion", "effects.fog",
+          "effects.depth_of_field", "present"}) {
+        EXPECT_TRUE(names.count(expected) == 1) << expected << " did not run";
+    }
+    std::set<std::string> effects;
+    for (const FrameReport::Pass& pass : report.passes) {
+        if (!pass.effect.empty()) {
+            effects.insert(pass.effect);
+            EXPECT_TRUE(pass.layer.empty()) << pass.name;
+        }
+    }
+    EXPECT_EQ(effects, (std::set<std::string>{"ambient_occlusion", "fog", "depth_of_field"}));
+}
+
+TEST_F(CellPipelineGLTest, BlurRadiusZeroSkipsTheBlurPasses) {
+    CellScene scene(resources, test::makeTestCell());
+    ParameterSet parameters = scene.defaults();
+    parameters.set("mitochondria.blur_radius", 0.0);
+    FrameReport report;
+    (void)render(scene, parameters, {128, 96}, &report);
+    const std::set<std::string> names = passNames(report);
+    EXPECT_EQ(names.count("mitochondria.impostors"), 1u);
+    EXPECT_EQ(names.count("mitochondria.blur.horizontal"), 0u);
+    EXPECT_EQ(names.count("mitochondria.blur.vertical"), 0u);
+}
+
+TEST_F(CellPipelineGLTest, ZeroRadiusSpheresEqualHiddenFibres) {
+    CellScene scene(resources, test::makeTestCell());
+    ParameterSet zero = scene.defaults();
+    zero.set("mitochondria.sphere_radius_um", 0.0);
+    ParameterSet hidden = scene.defaults();
+    hidden.set("mitochondria.visible", false);
+    FrameReport report;
+    const Image a = render(scene, zero, {128, 96}, &report);
+    EXPECT_EQ(differing(a, render(scene, hidden)), 0u);
+    for (const FrameReport::Pass& pass : report.passes) {
+        EXPECT_NE(pass.layer, "mitochondria") << pass.name;
+    }
+}
+
+TEST_F(CellPipelineGLTest, HidingTheFibresChangesOnlyPixelsTheyCover) {
+    CellScene scene(resources, test::makeTestCell());
+    ParameterSet all = scene.defaults();
+    ParameterSet noFibres = scene.defaults();
+    noFibres.set("mitochondria.visible", false);
+    ParameterSet onlyFibres = scene.defaults();
+    onlyFibres.set("membrane.visible", false);
+    onlyFibres.set("nucleus.visible", false);
+    ParameterSet none = onlyFibres;
+    none.set("mitochondria.visible", false);
+    const Image a = render(scene, all);
+    const Image b = render(scene, noFibres);
+    const Image fibresAlone = render(scene, onlyFibres);
+    const Image background = render(scene, none);
+    std::size_t changed = 0;
+    for (int y = 0; y < a.height(); ++y) {
+        for (int x = 0; x < a.width(); ++x) {
+            const bool covered =
+                std::memcmp(fibresAlone.view().pixel(x, y), background.view().pixel(x, y), 4) != 0;
+            const bool differs = std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0;
+            ASSERT_FALSE(differs && !covered)
+                << "pixel " << x << "," << y << " changed outside the fibres";
+            changed += differs ? 1u : 0u;
+        }
+    }
+    EXPECT_GT(changed, 100u);
+}
+
+TEST_F(CellPipelineGLTest, VolumeOpacityZeroEqualsHiddenAndShowingItChangesPixels) {
+    CellScene scene(resources, test::makeTestCell());
+    ParameterSet hidden = scene.defaults();
+    hidden.set("nucleus.visible", false);
+    ParameterSet transparent = hidden;
+    transparent.set("dna.visible", true);
+    transparent.set("dna.opacity", 0.0);
+    ParameterSet shown = hidden;
+    shown.set("dna.visible", true);
+    const Image h = render(scene, hidden);
+    EXPECT_EQ(differing(h, render(scene, transparent)), 0u);
+    EXPECT_GT(differing(h, render(scene, shown)), 100u);
+}
+
+TEST_F(CellPipelineGLTest, FibresOfOneVertexRender) {
+    const auto onlyFibres = [](const CellScene& s) {
+        ParameterSet p = s.defaults();
+        p.set("membrane.visible", false);
+        p.set("nucleus.visible", false);
+        return p;
+    };
+    CellScene scene(resources, test::makeTestCell(3));
+    CellScene rings(resources, test::makeTestCell(0));
+    // The three single-vertex fibres add pixels to the rings' picture.
+    const Image withSingles = render(scene, onlyFibres(scene), {256, 192});
+    const Image ringsOnly = render(rings, onlyFibres(rings), {256, 192});
+    EXPECT_GT(differing(withSingles, ringsOnly), 10u);
+}
+
+TEST_F(CellPipelineGLTest, EverythingOnIsDeterministicAtExtremeAspectsAndInside) {
+    CellScene scene(resources, test::makeTestCell());
+    const ParameterSet parameters = everything(scene);
+    const Image a = render(scene, parameters);
+    EXPECT_EQ(differing(a, render(scene, parameters)), 0u);
+    for (const Extent size : {Extent{1, 4096}, Extent{4096, 1}}) {
+        const Image tall = render(scene, parameters, size);
+        EXPECT_EQ(differing(tall, render(scene, parameters, size)), 0u)
+            << size.width << "x" << size.height;
+    }
+    // From inside the nucleus, everything on: renders, and the same twice.
+    Camera inside;
+    inside.eye = {1.0f, 0.0f, 0.5f};
+    inside.target = {4.0f, 0.0f, 0.5f};
+    const Image in1 = readColour(scene.render({{96, 64}, inside}, parameters));
+    const Image in2 = readColour(scene.render({{96, 64}, inside}, parameters));
+    EXPECT_EQ(differing(in1, in2), 0u);
+}
+
+} // namespace
+} // namespace marion
