@@ -172,7 +172,8 @@ std::string FrameReport::toJson() const {
              {"layer", pass.layer.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.layer)},
              {"effect",
               pass.effect.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.effect)},
-             {"gpu_ms", pass.gpuMs}});
+             // A timer the driver could not read is null, never a guess.
+             {"gpu_ms", pass.gpuMs >= 0.0 ? nlohmann::json(pass.gpuMs) : nlohmann::json(nullptr)}});
     }
     return nlohmann::json({{"passes", list}, {"total_ms", totalGpuMs}}).dump(2);
 }

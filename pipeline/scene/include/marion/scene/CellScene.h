@@ -48,7 +48,8 @@ struct FrameReport {
     std::string graphviz;
 
     // {"passes": [{"name", "layer", "effect", "gpu_ms"}], "total_ms": ...}
-    // with null for a missing layer or effect.
+    // with null for a missing layer or effect and for a GPU time the driver
+    // could not measure (gpuMs < 0).
     [[nodiscard]] MARION_EXPORT std::string toJson() const;
 };
 
