@@ -360,7 +360,7 @@ double contrast(const EffectRun& run, int fromX = 96) {
     int count = 0;
     for (int y = 96; y < 160; ++y) {
         for (int x = fromX; x < fromX + 64; ++x) {
-            const double r = run.at(x, y).r;
+            const auto r = static_cast<double>(run.at(x, y).r);
             sum += r;
             squares += r * r;
             ++count;
