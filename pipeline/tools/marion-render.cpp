@@ -48,6 +48,7 @@ struct Options {
     std::optional<glm::vec3> up;
     float fovDeg = 40.0f;
     std::filesystem::path report;
+    bool listParameters = false;
 };
 
 glm::vec3 parseVector(const std::string& option, const std::string& text) {
@@ -78,8 +79,25 @@ void writeFrame(const Options& options, const marion::RenderTarget& frame) {
     readback.release(ticket);
 }
 
+// The render parameters of the manifest's layers as JSON (no processing and
+// no GL: the schema depends only on the layers' names and kinds).
+int listParameters(const Options& options) {
+    const marion::Manifest manifest = options.manifest.empty()
+                                          ? marion::makeBuiltinCell().manifest
+                                          : marion::readManifest(options.manifest);
+    marion::CellData layers;
+    for (const marion::LayerSpec& spec : manifest.layers) {
+        layers.layers.push_back({spec.name, spec.kind, {}, {}, {}, {}});
+    }
+    std::cout << marion::makeCellSchema(layers)->toJson() << "\n";
+    return 0;
+}
+
 int run(const Options& options) {
     marion::configureLogging(options.logLevel);
+    if (options.listParameters) {
+        return listParameters(options);
+    }
     // Checked before any GL work, so a typo costs no context creation.
     if (options.quality < 1 || options.quality > 100) {
         throw marion::ConfigError("--quality must be 1..100, not " +
@@ -160,7 +178,8 @@ int main(int argc, char** argv) {
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
-        ("out,o", po::value(&out)->required(), "output image; .jpg, .jpeg or .png")
+        ("out,o", po::value(&out), "output image; .jpg, .jpeg or .png (required unless --list-parameters)")
+        ("list-parameters", "print the cell's render parameters (name, type, range, default, group, description) as JSON and exit")
         ("width", po::value(&options.width)->default_value(options.width), "frame width in pixels")
         ("height", po::value(&options.height)->default_value(options.height), "frame height in pixels")
         ("quality", po::value(&options.quality)->default_value(options.quality), "JPEG quality, 1..100")
@@ -199,6 +218,10 @@ int main(int argc, char** argv) {
         options.sphere = values.count("sphere") != 0;
         options.manifest = manifest;
         options.report = report;
+        options.listParameters = values.count("list-parameters") != 0;
+        if (out.empty() && !options.listParameters) {
+            throw po::error("the option '--out' is required");
+        }
         if (values.count("no-cache") == 0) {
             options.cacheDir = cacheDir.empty() ? marion::ProcessedCache::defaultDirectory()
                                                 : std::filesystem::path(cacheDir);

@@ -116,6 +116,20 @@ TEST(RenderCliGLTest, RendersAManifestWithSettingsAndAReport) {
     EXPECT_NE(camera.output.find("camera-eye"), std::string::npos) << camera.output;
 }
 
+TEST(RenderCliGLTest, ListsTheParametersOfTheManifestsLayers) {
+    test::ScratchDir scratch;
+    const auto manifest = tinyCell(scratch);
+    const auto result =
+        test::runProcess({MARION_RENDER_EXE, "--manifest", manifest.string(), "--list-parameters"});
+    ASSERT_EQ(result.exitCode, 0) << result.output;
+    for (const char* name : {"\"ball.visible\"", "\"ball.fresnel\"", "\"tubes.blur_radius\"",
+                             "\"effects.fog\"", "\"effects.ambient_occlusion\""}) {
+        EXPECT_NE(result.output.find(name), std::string::npos) << name;
+    }
+    EXPECT_EQ(result.output.find("mitochondria"), std::string::npos)
+        << "the parameters come from this manifest's layers, not the built-in cell's";
+}
+
 TEST(RenderCliGLTest, DataToolDescribesTheSphere) {
     const auto result = test::runProcess({MARION_DATA_EXE, "--sphere", "--subdivisions", "2"});
     ASSERT_EQ(result.exitCode, 0) << result.output;
