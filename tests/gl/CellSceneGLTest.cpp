@@ -224,8 +224,7 @@ TEST_F(CellSceneGLTest, ReversedZResolvesDepthsFromNearTenThousandthToFarMillion
     const glm::vec4 a = view.projection * view.view * glm::vec4(0.0f, 0.0f, 10.0f, 1.0f);
     const glm::vec4 b = view.projection * view.view * glm::vec4(0.0f, 0.0f, 9.5f, 1.0f);
     EXPECT_GT(a.z / a.w, b.z / b.w) << "nearer is larger in reversed Z";
-    EXPECT_GT(a.z / a.w - b.z / b.w,
-              4.0f * std::numeric_limits<float>::epsilon() * (a.z / a.w));
+    EXPECT_GT(a.z / a.w - b.z / b.w, 4.0f * std::numeric_limits<float>::epsilon() * (a.z / a.w));
     const Image image =
         readColour(scene.render({{32, 32}, camera, DepthRange{1e-4f, 1e6f}}, parameters));
     EXPECT_GT(image.view().pixel(16, 16)[0], 100) << "the front ball wins";

@@ -193,23 +193,47 @@ Camera CellScene::framingCamera(float fovDeg, float aspect) const {
         }
     }
     const Bounds bounds = geometry.layers.empty() ? mCell->bounds() : geometry.bounds();
-    // Back off along the viewing direction until every corner of the box
-    // projects inside 90 % of the frame.
+    // Back off along the viewing direction until every point of the geometry
+    // (mesh vertices, centre-line points; the box corners when there are
+    // none) projects inside 90 % of the frame. The box alone would leave a
+    // round cell small: its corners lie sqrt(3) radii out.
     const glm::vec3 toEye = glm::normalize(glm::vec3(0.35f, -0.85f, 0.4f));
     const glm::vec3 up(0.0f, 0.0f, 1.0f);
     const glm::vec3 right = glm::normalize(glm::cross(up, toEye));
     const glm::vec3 trueUp = glm::cross(toEye, right);
     const float tanVertical = std::tan(glm::radians(fovDeg) * 0.5f) * 0.9f;
     const float tanHorizontal = tanVertical * aspect;
+    const glm::vec3 centre = bounds.centre();
     float distance = 1e-3f;
-    for (int corner = 0; corner < 8; ++corner) {
-        const glm::vec3 c((corner & 1) != 0 ? bounds.max.x : bounds.min.x,
-                          (corner & 2) != 0 ? bounds.max.y : bounds.min.y,
-                          (corner & 4) != 0 ? bounds.max.z : bounds.min.z);
-        const glm::vec3 local = c - bounds.centre();
+    const auto fit = [&](glm::vec3 p) {
+        const glm::vec3 local = p - centre;
         const float towards = glm::dot(local, toEye);
         distance = std::max({distance, towards + std::abs(glm::dot(local, right)) / tanHorizontal,
                              towards + std::abs(glm::dot(local, trueUp)) / tanVertical});
+    };
+    const auto fitAll = [&](const PagedArray<glm::vec3>& points) {
+        points.forEachBlock([&](std::span<const glm::vec3> block, std::size_t) {
+            for (const glm::vec3& p : block) {
+                fit(p);
+            }
+        });
+    };
+    bool any = false;
+    for (const CellLayer& layer : geometry.layers) {
+        if (layer.mesh && layer.mesh->positions.size() > 0) {
+            fitAll(layer.mesh->positions);
+            any = true;
+        } else if (layer.fibres && layer.fibres->vertexCount() > 0) {
+            fitAll(layer.fibres->points());
+            any = true;
+        }
+    }
+    if (!any) {
+        for (int corner = 0; corner < 8; ++corner) {
+            fit({(corner & 1) != 0 ? bounds.max.x : bounds.min.x,
+                 (corner & 2) != 0 ? bounds.max.y : bounds.min.y,
+                 (corner & 4) != 0 ? bounds.max.z : bounds.min.z});
+        }
     }
     Camera camera;
     camera.target = bounds.centre();
