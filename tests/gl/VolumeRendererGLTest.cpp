@@ -597,7 +597,7 @@ TEST_F(VolumeRendererGLTest, BrightClusterShowsWhereItProjectsWithAnisotropicVox
     double weight = 0.0;
     for (int y = 0; y < size.height; ++y) {
         for (int x = 0; x < size.width; ++x) {
-            const double alpha = render.colourAt(x, y).a;
+            const auto alpha = static_cast<double>(render.colourAt(x, y).a);
             centroid += alpha * glm::dvec2(x + 0.5, y + 0.5);
             weight += alpha;
         }
