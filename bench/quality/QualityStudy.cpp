@@ -9,7 +9,7 @@
 // bench/quality/plot_quality.py draws error against time per knob.
 //
 //   marion-quality-study --out DIR [--cell builtin|cell06|MANIFEST]
-//                        [--width 1280 --height 720] [--repeats 5]
+//                        [--width 1280 --height 720] [--repeats 5] [--views 3]
 
 #include <marion/core/Context.h>
 #include <marion/core/Error.h>
@@ -48,6 +48,7 @@ struct Options {
     std::string cell = "cell06";
     marion::Extent size{1280, 720};
     int repeats = 5;
+    int views = 3;
 };
 
 // What one frame of the study is rendered with.
@@ -105,11 +106,13 @@ public:
         , mCell(std::move(cell))
         , mResources(marion::ShaderLibrary(marion::ShaderLibrary::defaultRoot()))
         , mScene(mResources, mCell) {
-        // Three fixed viewpoints around the cell's framing camera.
+        // Fixed viewpoints around the cell's framing camera, evenly spaced.
         const float aspect =
             static_cast<float>(options.size.width) / static_cast<float>(options.size.height);
         const marion::Camera framing = mScene.framingCamera(40.0f, aspect);
-        for (const float degrees : {0.0f, 120.0f, 240.0f}) {
+        for (int view = 0; view < options.views; ++view) {
+            const float degrees =
+                360.0f * static_cast<float>(view) / static_cast<float>(options.views);
             marion::Camera camera = framing;
             const glm::vec3 offset = framing.eye - framing.target;
             const float c = std::cos(glm::radians(degrees));
@@ -246,17 +249,20 @@ Options parseOptions(int argc, char** argv) {
             options.size.height = std::stoi(value());
         } else if (arg == "--repeats") {
             options.repeats = std::stoi(value());
+        } else if (arg == "--views") {
+            options.views = std::stoi(value());
         } else {
             throw marion::ConfigError("unknown option " + arg +
                                       "; use --out DIR [--cell builtin|cell06|MANIFEST] "
-                                      "[--width W --height H] [--repeats N]");
+                                      "[--width W --height H] [--repeats N] [--views N]");
         }
     }
     if (options.out.empty()) {
         throw marion::ConfigError("--out DIR is required");
     }
-    if (options.repeats < 1 || options.size.width < 16 || options.size.height < 16) {
-        throw marion::ConfigError("--repeats must be >= 1 and the size at least 16x16");
+    if (options.repeats < 1 || options.views < 1 || options.size.width < 16 ||
+        options.size.height < 16) {
+        throw marion::ConfigError("--repeats and --views must be >= 1, the size at least 16x16");
     }
     return options;
 }
@@ -277,23 +283,24 @@ int run(const Options& options) {
             volumes.push_back(layer.name);
         }
     }
-    // Reference: every effect on, 64 samples, the finest step studied, the
-    // default blur, full resolution, no JPEG. Volumes are shown so the step
-    // matters.
-    const std::vector<double> steps{0.025, 0.05, 0.1, 0.2, 0.4, 0.8};
-    Setting reference;
-    reference.parameters = {{"effects.ambient_occlusion", "0.6"},
-                            {"effects.ao_samples", "64"},
-                            {"effects.depth_of_field", "0.5"},
-                            {"effects.dof_samples", "64"},
-                            {"effects.fog", "0.3"}};
+    // Every knob is measured against its own maximum-quality reference: the
+    // base frame (every effect on at 64 samples, the default look, full
+    // resolution, no JPEG) with that knob at its most accurate. Volumes are
+    // shown only for the volume-step knob: the ray cast dominates a frame on
+    // a software rasteriser and would hide every other knob's cost.
+    const std::vector<double> steps{0.05, 0.1, 0.2, 0.4, 0.8};
+    Setting base;
+    base.parameters = {{"effects.ambient_occlusion", "0.6"},
+                       {"effects.ao_samples", "64"},
+                       {"effects.depth_of_field", "0.5"},
+                       {"effects.dof_samples", "64"},
+                       {"effects.fog", "0.3"}};
+    Setting withVolumes = base;
     for (const std::string& v : volumes) {
-        reference.parameters.emplace_back(v + ".visible", "true");
-        reference.parameters.emplace_back(v + ".opacity", "0.6");
-        reference.parameters.emplace_back(v + ".step_um", std::to_string(steps.front()));
+        withVolumes.parameters.emplace_back(v + ".visible", "true");
+        withVolumes.parameters.emplace_back(v + ".step_um", std::to_string(steps.front()));
     }
-    study.renderReference(reference);
-
+    Setting reference = base;
     std::filesystem::create_directories(options.out);
     const std::filesystem::path csvPath = options.out / "quality.csv";
     std::ofstream csv(csvPath);
@@ -325,12 +332,15 @@ int run(const Options& options) {
         return s;
     };
 
+    study.renderReference(base);
     for (const float scale : {1.0f, 0.75f, 0.5f, 0.35f, 0.25f}) {
         Setting s = reference;
         s.resolutionScale = scale;
         row("resolution", std::to_string(scale).substr(0, 4), s);
     }
     if (!volumes.empty()) {
+        reference = withVolumes;
+        study.renderReference(reference);
         for (const double step : steps) {
             std::vector<std::pair<std::string, std::string>> changes;
             for (const std::string& v : volumes) {
@@ -338,6 +348,8 @@ int run(const Options& options) {
             }
             row("volume_step_um", std::to_string(step).substr(0, 5), with(changes));
         }
+        reference = base;
+        study.renderReference(reference);
     }
     for (const int samples : {64, 32, 16, 8, 4}) {
         row("ao_samples", std::to_string(samples),
@@ -369,9 +381,6 @@ int run(const Options& options) {
         std::vector<std::pair<std::string, std::string>> changes{
             {"effects.ao_samples", std::to_string(q.aoSamples)},
             {"effects.dof_samples", std::to_string(q.dofSamples)}};
-        for (const std::string& v : volumes) {
-            changes.emplace_back(v + ".step_um", std::to_string(q.volumeStepUm));
-        }
         Setting s = with(changes);
         s.resolutionScale = q.resolutionScale;
         s.jpegQuality = q.jpegQuality;
