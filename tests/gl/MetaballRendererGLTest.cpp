@@ -63,9 +63,9 @@ struct Sphere {
 // The CPU reference: the ray through pixel (x, y) (row 0 at the top) against
 // every sphere, in double precision.
 struct RayCast {
-    bool inside = false;     // well inside some sphere's silhouette (< 98 % of its radius)
-    bool outside = true;     // well outside every silhouette (> 102 %)
-    double depth = INFINITY; // nearest hit, eye depth in µm
+    bool inside = false; // well inside some sphere's silhouette (< 98 % of its radius)
+    bool outside = true; // well outside every silhouette (> 102 %)
+    double depth = std::numeric_limits<double>::infinity(); // nearest hit, eye depth in µm
 };
 
 RayCast rayCast(const std::vector<Sphere>& spheres, const FrameView& view, Extent size, int x,
@@ -80,7 +80,7 @@ RayCast rayCast(const std::vector<Sphere>& spheres, const FrameView& view, Exten
         const glm::dvec3 c(view.view * glm::vec4(sphere.centre, 1.0f));
         const double b = glm::dot(c, d);
         const double offset = glm::length(c - b * d);
-        const double r = sphere.radius;
+        const auto r = static_cast<double>(sphere.radius);
         if (offset < 0.98 * r) {
             result.inside = true;
         }
