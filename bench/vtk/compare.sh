@@ -23,26 +23,44 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
 build=${3:-$root/build/release}
 data=$build/pipeline/tools/marion-data
+render=$build/pipeline/tools/marion-render
 bench=$build/bench/marion-cell-bench
-[[ -x $data && -x $bench ]] || die "build $build first (cmake --preset release && cmake --build --preset release)"
+[[ -x $data && -x $render && -x $bench ]] || die "build $build first (cmake --preset release && cmake --build --preset release)"
 mkdir -p "$out"
 
 case $cell in
-builtin) source_args=(--builtin) ;;
+builtin)
+    source_args=(--builtin)
+    render_args=()
+    ;;
 cell06)
     manifest=$root/../shared/data/allen-hipsc-cell06/cell06.manifest.json
     [[ -f $manifest ]] || die "$manifest is absent (../shared/data)"
     source_args=(--manifest "$manifest")
+    render_args=(--manifest "$manifest")
     ;;
 *) die "cell must be builtin or cell06, not '$cell'" ;;
 esac
 
 echo "compare: exporting $cell with marion-data" >&2
 "$data" "${source_args[@]}" --out "$out/$cell" >/dev/null
+# Marion's framing camera, so VTK renders the very same view.
+"$render" "${render_args[@]}" --width 1280 --height 720 --out "$out/marion-$cell.png" \
+    --report "$out/marion-$cell-report.json" >/dev/null 2>&1 ||
+    die "marion-render could not render $cell"
+read -r eye target up fov < <(/usr/bin/python3 - "$out/marion-$cell-report.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))["camera"]
+v = lambda x: ",".join(f"{a:.6g}" for a in x)
+print(v(c["eye"]), v(c["target"]), v(c["up"]), c["fov_deg"])
+PY
+)
 echo "compare: VTK" >&2
-"$here/run_vtk_reference.sh" "$out/$cell" "$out" --frames 30
+# VTK times a turntable of 30 frames starting at Marion's view.
+"$here/run_vtk_reference.sh" "$out/$cell" "$out" --eye "$eye" --target "$target" --up "$up" \
+    --fov "$fov" --frames 30
 echo "compare: Marion" >&2
-"$bench" --benchmark_filter="BM_CellFrame/$cell/(composite|illustrative)\$" \
+"$bench" --benchmark_filter="BM_CellFrame/$cell/(composite|illustrative)/" \
     --benchmark_min_time=3 --benchmark_format=json --benchmark_out="$out/marion-$cell.json" \
     --benchmark_out_format=json >/dev/null
 

@@ -16,6 +16,7 @@
 #include <marion/scene/SphereScene.h>
 
 #include <boost/program_options.hpp>
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <charconv>
@@ -147,7 +148,14 @@ int run(const Options& options) {
             scene.render({{options.width, options.height}, camera}, parameters, &report);
         writeFrame(options, frame);
         if (!options.report.empty()) {
-            writeText(options.report, report.toJson());
+            // The camera too, so another renderer can be given the same view
+            // (bench/vtk/compare.sh).
+            nlohmann::json json = nlohmann::json::parse(report.toJson());
+            json["camera"] = {{"eye", {camera.eye.x, camera.eye.y, camera.eye.z}},
+                              {"target", {camera.target.x, camera.target.y, camera.target.z}},
+                              {"up", {camera.up.x, camera.up.y, camera.up.z}},
+                              {"fov_deg", camera.fovDeg}};
+            writeText(options.report, json.dump(2));
         }
     }
     std::cout << "wrote " << options.out.string() << " (" << options.width << "x" << options.height
