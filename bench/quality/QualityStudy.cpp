@@ -10,6 +10,7 @@
 //
 //   marion-quality-study --out DIR [--cell builtin|cell06|MANIFEST]
 //                        [--width 1280 --height 720] [--repeats 5] [--views 3]
+//                        [--only KNOB]
 
 #include <marion/core/Context.h>
 #include <marion/core/Error.h>
@@ -49,6 +50,7 @@ struct Options {
     marion::Extent size{1280, 720};
     int repeats = 5;
     int views = 3;
+    std::string only; // measure only this knob ("preset", "jpeg_quality", ...)
 };
 
 // What one frame of the study is rendered with.
@@ -251,10 +253,13 @@ Options parseOptions(int argc, char** argv) {
             options.repeats = std::stoi(value());
         } else if (arg == "--views") {
             options.views = std::stoi(value());
+        } else if (arg == "--only") {
+            options.only = value();
         } else {
-            throw marion::ConfigError("unknown option " + arg +
-                                      "; use --out DIR [--cell builtin|cell06|MANIFEST] "
-                                      "[--width W --height H] [--repeats N] [--views N]");
+            throw marion::ConfigError(
+                "unknown option " + arg +
+                "; use --out DIR [--cell builtin|cell06|MANIFEST] "
+                "[--width W --height H] [--repeats N] [--views N] [--only KNOB]");
         }
     }
     if (options.out.empty()) {
@@ -309,6 +314,9 @@ int run(const Options& options) {
     }
     csv << "knob,value,frame_ms,psnr_db,ssim,bytes\n";
     const auto row = [&](const std::string& knob, const std::string& value, const Setting& s) {
+        if (!options.only.empty() && knob != options.only) {
+            return;
+        }
         const Measurement m = study.measure(s);
         char line[256];
         std::snprintf(line, sizeof line, "%s,%s,%.3f,%.3f,%.5f,%.0f\n", knob.c_str(), value.c_str(),

@@ -24,13 +24,13 @@ QualitySettings qualitySettings(QualityPreset preset) noexcept {
     // From the Pareto fronts of bench/README.md ("Quality study").
     switch (preset) {
     case QualityPreset::Low:
-        return {0.5f, 8, 8, 0.4f, 70};
+        return {0.5f, 4, 8, 0.4f, 75};
     case QualityPreset::Medium:
-        return {0.75f, 16, 16, 0.2f, 80};
+        return {0.75f, 8, 16, 0.2f, 85};
     case QualityPreset::High:
         break;
     }
-    return {1.0f, 32, 32, 0.1f, 90};
+    return {1.0f, 16, 32, 0.1f, 90};
 }
 
 QualityPreset parseQualityPreset(std::string_view name) {
