@@ -57,8 +57,8 @@ PY
 )
 echo "compare: VTK" >&2
 # VTK times a turntable of 30 frames starting at Marion's view.
-"$here/run_vtk_reference.sh" "$out/$cell" "$out" --eye "$eye" --target "$target" --up "$up" \
-    --fov "$fov" --frames 30
+"$here/run_vtk_reference.sh" "$out/$cell" "$out" --eye="$eye" --target="$target" --up="$up" \
+    --fov="$fov" --frames 30
 echo "compare: Marion" >&2
 "$bench" --benchmark_filter="BM_CellFrame/$cell/(composite|illustrative)/" \
     --benchmark_min_time=3 --benchmark_format=json --benchmark_out="$out/marion-$cell.json" \
