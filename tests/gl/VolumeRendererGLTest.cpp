@@ -142,11 +142,26 @@ TEST_F(GpuVolumeGLTest, AVolumeAboveTheTextureLimitIsAClearGlError) {
     Volume tooDeep({1, 1, limit + 1}, VoxelType::UInt8);
     tooDeep.setName("deep");
     EXPECT_THROW(GpuVolume{tooDeep}, GlError);
+}
+
+TEST_F(GpuVolumeGLTest, TheRendererShowsAVolumeAboveTheLimitResampledToFit) {
+    GLint limit = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &limit);
+    ASSERT_GT(limit, 1);
+    Volume tooDeep({1, 1, limit + 1}, VoxelType::UInt8, {1.0f, 1.0f, 0.5f});
+    tooDeep.setName("deep");
+    tooDeep.voxels<std::uint8_t>()[static_cast<std::size_t>(limit)] = 200;
     ResourceManager resources(projectShaders());
     FrameGraph graph;
     const LayerFrame frame{FrameView{}, {8, 8}, resources};
-    EXPECT_THROW((void)VolumeRenderer::addPasses(graph, frame, "dna", "deep", tooDeep, {}),
-                 GlError);
+    EXPECT_NO_THROW((void)VolumeRenderer::addPasses(graph, frame, "dna", "deep", tooDeep, {}));
+    const auto& gpu = resources.dataset<GpuVolume>("volume/deep");
+    EXPECT_LE(gpu.dims().z, limit);
+    EXPECT_GE(gpu.dims().z, limit - 1);
+    EXPECT_EQ(gpu.dims().x, 1);
+    // The extent is kept: the box still spans the stack's depth.
+    EXPECT_NEAR(gpu.boxMaxUm().z - gpu.boxMinUm().z, 0.5f * static_cast<float>(limit + 1),
+                0.5f * 2.0f + 1e-3f);
 }
 
 // --- the ray cast -----------------------------------------------------------

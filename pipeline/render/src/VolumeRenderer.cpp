@@ -1,5 +1,6 @@
 #include <marion/core/Fullscreen.h>
 #include <marion/core/OpenGL.h>
+#include <marion/processing/Resample.h>
 #include <marion/render/GpuVolume.h>
 #include <marion/render/VolumeRenderer.h>
 
@@ -8,6 +9,7 @@
 #include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
 #include <glm/matrix.hpp>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +19,33 @@
 
 namespace marion {
 namespace {
+
+// The GPU copy of `volume` as this device can hold it: one 3D texture has at
+// most GL_MAX_3D_TEXTURE_SIZE voxels a side, so a larger stack is re-sampled
+// (trilinear, for display only; the CPU data stays whole) to the largest grid
+// that fits, with a warning, instead of failing every frame.
+std::unique_ptr<GpuVolume> uploadFitting(const Volume& volume) {
+    GLint limit = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &limit);
+    const glm::ivec3 dims = volume.dims();
+    if (limit < 2 || (dims.x <= limit && dims.y <= limit && dims.z <= limit)) {
+        return std::make_unique<GpuVolume>(volume);
+    }
+    glm::vec3 voxel = volume.voxelSizeUm();
+    for (int axis = 0; axis < 3; ++axis) {
+        if (dims[axis] > limit) {
+            // resampleVolume places floor(extent / size) + 1 centres: limit.
+            voxel[axis] *=
+                static_cast<float>(dims[axis] - 1) / static_cast<float>(limit - 1) * (1.0f + 1e-5f);
+        }
+    }
+    const Volume fitted = resampleVolume(volume, voxel);
+    spdlog::warn("volume \"{}\" of {}x{}x{} voxels exceeds this device's 3D texture limit of {} "
+                 "per side; showing it re-sampled to {}x{}x{}",
+                 volume.name(), dims.x, dims.y, dims.z, limit, fitted.dims().x, fitted.dims().y,
+                 fitted.dims().z);
+    return std::make_unique<GpuVolume>(fitted);
+}
 
 // Uniform locations fixed by layout(location) in shaders/volume/raycast.frag
 // (a mat4 takes four locations, a mat3 three).
@@ -145,8 +174,8 @@ LayerOutput VolumeRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame
                                       const std::string& layer, const std::string& key,
                                       const Volume& volume, const VolumeStyle& style) {
     const std::string datasetId = "volume/" + key;
-    const GpuVolume& gpu = frame.resources.dataset<GpuVolume>(
-        datasetId, [&volume] { return std::make_unique<GpuVolume>(volume); });
+    const GpuVolume& gpu =
+        frame.resources.dataset<GpuVolume>(datasetId, [&volume] { return uploadFitting(volume); });
     const Raycast ray = makeRaycast(frame, gpu, style);
 
     LayerOutput output;

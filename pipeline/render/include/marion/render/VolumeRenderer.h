@@ -28,8 +28,9 @@ public:
     // from origin to origin + (dims - 1) * voxelSize, plus half a voxel) seen
     // through frame.view. The GPU copy is made now, once per context, under
     // dataset ID "volume/" + key (a new version of the data needs a new key).
-    // Returns the layer's colour and depth. Throws GlError when the volume
-    // does not fit a 3D texture.
+    // A volume with more voxels a side than the device's 3D textures allow
+    // is uploaded re-sampled to fit (a warning says so). Returns the layer's
+    // colour and depth. Throws GlError when the GPU is out of memory.
     [[nodiscard]] static LayerOutput addPasses(FrameGraph& graph, const LayerFrame& frame,
                                                const std::string& layer, const std::string& key,
                                                const Volume& volume, const VolumeStyle& style);
