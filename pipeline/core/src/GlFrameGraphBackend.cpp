@@ -1,3 +1,5 @@
+#include "GlTextures.h"
+
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
 #include <marion/core/GlFrameGraphBackend.h>
@@ -7,33 +9,6 @@
 #include <string>
 
 namespace marion {
-namespace {
-
-GLenum internalFormat(TextureFormat format) {
-    switch (format) {
-    case TextureFormat::RGBA8:
-        return GL_RGBA8;
-    case TextureFormat::SRGB8_ALPHA8:
-        return GL_SRGB8_ALPHA8;
-    case TextureFormat::RGBA16F:
-        return GL_RGBA16F;
-    case TextureFormat::RGBA32F:
-        return GL_RGBA32F;
-    case TextureFormat::RG16F:
-        return GL_RG16F;
-    case TextureFormat::R32F:
-        return GL_R32F;
-    case TextureFormat::R32UI:
-        return GL_R32UI;
-    case TextureFormat::Depth24:
-        return GL_DEPTH_COMPONENT24;
-    case TextureFormat::Depth32F:
-        return GL_DEPTH_COMPONENT32F;
-    }
-    return GL_NONE;
-}
-
-} // namespace
 
 GlFrameGraphBackend::GlFrameGraphBackend(bool timing)
     : mTiming(timing) {}
@@ -56,15 +31,9 @@ std::uint32_t GlFrameGraphBackend::acquire(const FrameTextureDesc& desc) {
                       std::to_string(maxSize));
     }
     PooledTexture made;
-    made.texture = gl::Texture{GL_TEXTURE_2D};
+    made.texture = detail::makeTexture2D(desc.format, desc.size);
     made.desc = desc;
     const GLuint id = made.texture.id();
-    glTextureStorage2D(id, 1, internalFormat(desc.format), desc.size.width, desc.size.height);
-    const bool exact = isDepthFormat(desc.format) || desc.format == TextureFormat::R32UI;
-    glTextureParameteri(id, GL_TEXTURE_MIN_FILTER, exact ? GL_NEAREST : GL_LINEAR);
-    glTextureParameteri(id, GL_TEXTURE_MAG_FILTER, exact ? GL_NEAREST : GL_LINEAR);
-    glTextureParameteri(id, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTextureParameteri(id, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     made.inUse = true;
     made.lastFrame = mFrame;
     ++mMade;
@@ -109,8 +78,9 @@ void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std
         }
         const GLenum status = glCheckNamedFramebufferStatus(framebuffer.id(), GL_DRAW_FRAMEBUFFER);
         if (status != GL_FRAMEBUFFER_COMPLETE) {
-            throw GlError("a frame-graph pass's targets form an incomplete framebuffer (status 0x" +
-                          std::to_string(status) + ")");
+            throw GlError(std::string("a frame-graph pass's targets form an incomplete "
+                                      "framebuffer: ") +
+                          detail::framebufferStatusName(status));
         }
         it = mFramebuffers.emplace(std::move(key), std::move(framebuffer)).first;
     }

@@ -1,3 +1,5 @@
+#include "GlTextures.h"
+
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
 #include <marion/core/OpenGL.h>
@@ -9,63 +11,6 @@
 #include <vector>
 
 namespace marion {
-namespace {
-
-GLenum internalFormat(TextureFormat format) {
-    switch (format) {
-    case TextureFormat::RGBA8:
-        return GL_RGBA8;
-    case TextureFormat::SRGB8_ALPHA8:
-        return GL_SRGB8_ALPHA8;
-    case TextureFormat::RGBA16F:
-        return GL_RGBA16F;
-    case TextureFormat::RGBA32F:
-        return GL_RGBA32F;
-    case TextureFormat::RG16F:
-        return GL_RG16F;
-    case TextureFormat::R32F:
-        return GL_R32F;
-    case TextureFormat::R32UI:
-        return GL_R32UI;
-    case TextureFormat::Depth24:
-        return GL_DEPTH_COMPONENT24;
-    case TextureFormat::Depth32F:
-        return GL_DEPTH_COMPONENT32F;
-    }
-    return GL_NONE;
-}
-
-const char* statusName(GLenum status) {
-    switch (status) {
-    case GL_FRAMEBUFFER_UNDEFINED:
-        return "GL_FRAMEBUFFER_UNDEFINED";
-    case GL_FRAMEBUFFER_INCOMPLETE_ATTACHMENT:
-        return "GL_FRAMEBUFFER_INCOMPLETE_ATTACHMENT";
-    case GL_FRAMEBUFFER_INCOMPLETE_MISSING_ATTACHMENT:
-        return "GL_FRAMEBUFFER_INCOMPLETE_MISSING_ATTACHMENT";
-    case GL_FRAMEBUFFER_UNSUPPORTED:
-        return "GL_FRAMEBUFFER_UNSUPPORTED";
-    case GL_FRAMEBUFFER_INCOMPLETE_MULTISAMPLE:
-        return "GL_FRAMEBUFFER_INCOMPLETE_MULTISAMPLE";
-    default:
-        return "an unknown status";
-    }
-}
-
-gl::Texture makeAttachment(TextureFormat format, Extent size, const std::string& label) {
-    gl::Texture texture{GL_TEXTURE_2D};
-    glTextureStorage2D(texture.id(), 1, internalFormat(format), size.width, size.height);
-    const bool integer = format == TextureFormat::R32UI;
-    const GLint filter = (isDepthFormat(format) || integer) ? GL_NEAREST : GL_LINEAR;
-    glTextureParameteri(texture.id(), GL_TEXTURE_MIN_FILTER, filter);
-    glTextureParameteri(texture.id(), GL_TEXTURE_MAG_FILTER, filter);
-    glTextureParameteri(texture.id(), GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTextureParameteri(texture.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    glObjectLabel(GL_TEXTURE, texture.id(), static_cast<GLsizei>(label.size()), label.c_str());
-    return texture;
-}
-
-} // namespace
 
 Extent RenderTargetDesc::sizeFor(Extent output) const noexcept {
     const auto scaled = [this](int length) {
@@ -107,12 +52,12 @@ RenderTarget::RenderTarget(const RenderTargetDesc& desc, Extent size, std::strin
         MARION_ASSERT(!isDepthFormat(desc.colour[i]),
                       "RenderTarget::RenderTarget(): colour attachment with a depth format");
         mColour.push_back(
-            makeAttachment(desc.colour[i], size, name + ".colour" + std::to_string(i)));
+            detail::makeTexture2D(desc.colour[i], size, name + ".colour" + std::to_string(i)));
         glNamedFramebufferTexture(mFramebuffer.id(), GL_COLOR_ATTACHMENT0 + static_cast<GLenum>(i),
                                   mColour.back().id(), 0);
     }
     if (desc.depth) {
-        mDepth = makeAttachment(*desc.depth, size, name + ".depth");
+        mDepth = detail::makeTexture2D(*desc.depth, size, name + ".depth");
         glNamedFramebufferTexture(mFramebuffer.id(), GL_DEPTH_ATTACHMENT, mDepth.id(), 0);
     }
     std::vector<GLenum> drawBuffers;
@@ -129,7 +74,7 @@ RenderTarget::RenderTarget(const RenderTargetDesc& desc, Extent size, std::strin
     const GLenum status = glCheckNamedFramebufferStatus(mFramebuffer.id(), GL_DRAW_FRAMEBUFFER);
     if (status != GL_FRAMEBUFFER_COMPLETE) {
         throw GlError("render target " + name + " is incomplete: the driver reports " +
-                      statusName(status));
+                      detail::framebufferStatusName(status));
     }
 }
 
