@@ -2,6 +2,7 @@
 // volume, compositing and the screen-space effects): which passes a frame
 // runs, and properties of its pixels that cannot hold by accident.
 #include "GlTest.h"
+#include "PixelCompare.h"
 #include "SyntheticCell.h"
 
 #include <marion/core/PixelReadback.h>
@@ -29,15 +30,6 @@ protected:
                  FrameReport* report = nullptr) {
         const Camera c = scene.framingCamera(40.0f, float(size.width) / float(size.height));
         return readColour(scene.render({size, c}, parameters, report));
-    }
-    static std::size_t differing(const Image& a, const Image& b) {
-        std::size_t count = 0;
-        for (int y = 0; y < a.height(); ++y) {
-            for (int x = 0; x < a.width(); ++x) {
-                count += std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0 ? 1u : 0u;
-            }
-        }
-        return count;
     }
     static std::set<std::string> passNames(const FrameReport& report) {
         std::set<std::string> names;
@@ -120,7 +112,7 @@ TEST_F(CellPipelineGLTest, ZeroRadiusSpheresEqualHiddenFibres) {
     hidden.set("mitochondria.visible", false);
     FrameReport report;
     const Image a = render(scene, zero, {128, 96}, &report);
-    EXPECT_EQ(differing(a, render(scene, hidden)), 0u);
+    EXPECT_EQ(test::differingPixels(a, render(scene, hidden)), 0u);
     for (const FrameReport::Pass& pass : report.passes) {
         EXPECT_NE(pass.layer, "mitochondria") << pass.name;
     }
@@ -140,17 +132,11 @@ TEST_F(CellPipelineGLTest, HidingTheFibresChangesOnlyPixelsTheyCover) {
     const Image b = render(scene, noFibres);
     const Image fibresAlone = render(scene, onlyFibres);
     const Image background = render(scene, none);
-    std::size_t changed = 0;
-    for (int y = 0; y < a.height(); ++y) {
-        for (int x = 0; x < a.width(); ++x) {
-            const bool covered =
-                std::memcmp(fibresAlone.view().pixel(x, y), background.view().pixel(x, y), 4) != 0;
-            const bool differs = std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0;
-            ASSERT_FALSE(differs && !covered)
-                << "pixel " << x << "," << y << " changed outside the fibres";
-            changed += differs ? 1u : 0u;
-        }
-    }
+    const test::PixelChanges changes = test::changesByCoverage(a, b, fibresAlone, background);
+    EXPECT_FALSE(changes.firstOutsideX.has_value())
+        << "pixel " << changes.firstOutsideX.value_or(-1) << ","
+        << changes.firstOutsideY.value_or(-1) << " changed outside the fibres";
+    const std::size_t changed = changes.inside;
     EXPECT_GT(changed, 100u);
 }
 
@@ -164,8 +150,8 @@ TEST_F(CellPipelineGLTest, VolumeOpacityZeroEqualsHiddenAndShowingItChangesPixel
     ParameterSet shown = hidden;
     shown.set("dna.visible", true);
     const Image h = render(scene, hidden);
-    EXPECT_EQ(differing(h, render(scene, transparent)), 0u);
-    EXPECT_GT(differing(h, render(scene, shown)), 100u);
+    EXPECT_EQ(test::differingPixels(h, render(scene, transparent)), 0u);
+    EXPECT_GT(test::differingPixels(h, render(scene, shown)), 100u);
 }
 
 TEST_F(CellPipelineGLTest, FibresOfOneVertexRender) {
@@ -180,17 +166,17 @@ TEST_F(CellPipelineGLTest, FibresOfOneVertexRender) {
     // The three single-vertex fibres add pixels to the rings' picture.
     const Image withSingles = render(scene, onlyFibres(scene), {256, 192});
     const Image ringsOnly = render(rings, onlyFibres(rings), {256, 192});
-    EXPECT_GT(differing(withSingles, ringsOnly), 10u);
+    EXPECT_GT(test::differingPixels(withSingles, ringsOnly), 10u);
 }
 
 TEST_F(CellPipelineGLTest, EverythingOnIsDeterministicAtExtremeAspectsAndInside) {
     CellScene scene(resources, test::makeTestCell());
     const ParameterSet parameters = everything(scene);
     const Image a = render(scene, parameters);
-    EXPECT_EQ(differing(a, render(scene, parameters)), 0u);
+    EXPECT_EQ(test::differingPixels(a, render(scene, parameters)), 0u);
     for (const Extent size : {Extent{1, 4096}, Extent{4096, 1}}) {
         const Image tall = render(scene, parameters, size);
-        EXPECT_EQ(differing(tall, render(scene, parameters, size)), 0u)
+        EXPECT_EQ(test::differingPixels(tall, render(scene, parameters, size)), 0u)
             << size.width << "x" << size.height;
     }
     // From inside the nucleus, everything on: renders, and the same twice.
@@ -199,7 +185,7 @@ TEST_F(CellPipelineGLTest, EverythingOnIsDeterministicAtExtremeAspectsAndInside)
     inside.target = {4.0f, 0.0f, 0.5f};
     const Image in1 = readColour(scene.render({{96, 64}, inside}, parameters));
     const Image in2 = readColour(scene.render({{96, 64}, inside}, parameters));
-    EXPECT_EQ(differing(in1, in2), 0u);
+    EXPECT_EQ(test::differingPixels(in1, in2), 0u);
 }
 
 } // namespace

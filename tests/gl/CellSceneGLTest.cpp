@@ -1,5 +1,7 @@
 // Properties of the cell scene that cannot hold by accident.
 #include "GlTest.h"
+#include "PixelCompare.h"
+#include "SyntheticCell.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/PixelReadback.h>
@@ -16,15 +18,7 @@
 namespace marion {
 namespace {
 
-std::shared_ptr<const Mesh> ball(glm::vec3 centre, float radius) {
-    Mesh mesh = makeIcosphere(4, radius);
-    mesh.positions.forEachBlock([centre](std::span<glm::vec3> block, std::size_t) {
-        for (glm::vec3& p : block) {
-            p += centre;
-        }
-    });
-    return std::make_shared<const Mesh>(std::move(mesh));
-}
+using test::ball;
 
 CellLayer surface(const std::string& name, std::shared_ptr<const Mesh> mesh) {
     CellLayer layer;
@@ -54,15 +48,6 @@ protected:
             camera.value_or(scene.framingCamera(40.0f, float(size.width) / float(size.height)));
         return readColour(scene.render({size, c}, parameters, report));
     }
-    static std::size_t differing(const Image& a, const Image& b) {
-        std::size_t count = 0;
-        for (int y = 0; y < a.height(); ++y) {
-            for (int x = 0; x < a.width(); ++x) {
-                count += std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0 ? 1u : 0u;
-            }
-        }
-        return count;
-    }
 };
 
 TEST_F(CellSceneGLTest, TheSameRequestTwiceGivesIdenticalPixels) {
@@ -70,7 +55,7 @@ TEST_F(CellSceneGLTest, TheSameRequestTwiceGivesIdenticalPixels) {
     const ParameterSet parameters = scene.defaults();
     const Image a = render(scene, parameters);
     const Image b = render(scene, parameters);
-    EXPECT_EQ(differing(a, b), 0u);
+    EXPECT_EQ(test::differingPixels(a, b), 0u);
 }
 
 TEST_F(CellSceneGLTest, HidingALayerChangesExactlyItsPixels) {
@@ -89,17 +74,11 @@ TEST_F(CellSceneGLTest, HidingALayerChangesExactlyItsPixels) {
         none.set("nucleus.visible", false);
         return render(scene, none);
     }();
-    std::size_t changed = 0;
-    for (int y = 0; y < a.height(); ++y) {
-        for (int x = 0; x < a.width(); ++x) {
-            const bool covered =
-                std::memcmp(nucleus.view().pixel(x, y), background.view().pixel(x, y), 4) != 0;
-            const bool differs = std::memcmp(a.view().pixel(x, y), b.view().pixel(x, y), 4) != 0;
-            ASSERT_FALSE(differs && !covered)
-                << "pixel " << x << "," << y << " changed outside the nucleus";
-            changed += differs ? 1u : 0u;
-        }
-    }
+    const test::PixelChanges changes = test::changesByCoverage(a, b, nucleus, background);
+    EXPECT_FALSE(changes.firstOutsideX.has_value())
+        << "pixel " << changes.firstOutsideX.value_or(-1) << ","
+        << changes.firstOutsideY.value_or(-1) << " changed outside the nucleus";
+    const std::size_t changed = changes.inside;
     EXPECT_GT(changed, 50u) << "hiding the nucleus changed its pixels";
 }
 
@@ -110,7 +89,9 @@ TEST_F(CellSceneGLTest, MembraneOpacityZeroEqualsMembraneHidden) {
     ParameterSet hidden = scene.defaults();
     hidden.set("membrane.visible", false);
     FrameReport report;
-    EXPECT_EQ(differing(render(scene, transparent, {96, 64}, &report), render(scene, hidden)), 0u);
+    EXPECT_EQ(
+        test::differingPixels(render(scene, transparent, {96, 64}, &report), render(scene, hidden)),
+        0u);
     for (const auto& pass : report.passes) {
         EXPECT_NE(pass.layer, "membrane") << "opacity 0 runs no pass of the layer";
     }
