@@ -128,12 +128,14 @@ public:
     // The maximum-quality reference of every viewpoint.
     void renderReference(const Setting& reference) {
         mReference.clear();
+        const Prepared prepared = prepare(reference);
         for (const marion::Camera& camera : mCameras) {
-            mReference.push_back(render(reference, camera, nullptr));
+            mReference.push_back(render(prepared, camera, nullptr));
         }
     }
 
-    Measurement measure(const Setting& setting) {
+    Measurement measure(const Setting& raw) {
+        const Prepared setting = prepare(raw);
         Measurement m;
         std::vector<double> times;
         for (std::size_t v = 0; v < mCameras.size(); ++v) {
@@ -167,8 +169,15 @@ private:
     // Renders one frame, reads it back, encodes it when asked and returns it
     // decoded and scaled to the study's size (skipped when `keep` is false:
     // the timing loop measures what a server does per frame, no more).
-    marion::Image render(const Setting& setting, const marion::Camera& camera, double* bytes,
-                         bool keep = true) {
+    // A setting as the scene takes it: parameters (pixel sizes scaled with
+    // the resolution) and the frame size. Made once per setting, outside
+    // the timed renders.
+    struct Prepared {
+        marion::ParameterSet parameters;
+        marion::Extent size;
+        int jpegQuality = 0;
+    };
+    Prepared prepare(const Setting& setting) const {
         marion::ParameterSet parameters = mScene.defaults();
         for (const auto& [name, value] : setting.parameters) {
             parameters.setFromString(name, value);
@@ -184,7 +193,13 @@ private:
                                                      setting.resolutionScale))),
             std::max(1, static_cast<int>(std::lround(static_cast<float>(mOptions.size.height) *
                                                      setting.resolutionScale)))};
-        const marion::RenderTarget& frame = mScene.render({size, camera}, parameters);
+        return {std::move(parameters), size, setting.jpegQuality};
+    }
+
+    marion::Image render(const Prepared& setting, const marion::Camera& camera, double* bytes,
+                         bool keep = true) {
+        const marion::RenderTarget& frame =
+            mScene.render({setting.size, camera}, setting.parameters);
         const auto ticket = mReadback.start(frame);
         const marion::ImageView pixels = mReadback.wait(ticket);
         marion::Image result;
