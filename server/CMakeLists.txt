@@ -1,11 +1,34 @@
-# marion-server — the remote-rendering server (paper §5.4.2). Today it lists
-# the rendering devices; the WebSocket server lands with the server issue.
+# marion-server — the remote-rendering server (paper §5.4.2): HTTP and
+# WebSocket (Boost.Beast) on one port, render workers with one EGL context
+# each, JPEG delivery. docs/protocol.md is its contract.
 
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
+add_library(marion_server STATIC
+    src/HttpRoutes.cpp
+    src/HttpSession.cpp
+    src/Metrics.cpp
+    src/Protocol.cpp
+    src/RenderServer.cpp
+    src/RenderService.cpp
+    src/RenderWorker.cpp
+    src/StaticFiles.cpp
+    src/WebSocketSession.cpp)
+add_library(marion::server ALIAS marion_server)
+target_include_directories(marion_server
+    PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    # The unit tests reach the internal modules (protocol, metrics, files).
+    INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
+target_link_libraries(marion_server
+    PUBLIC marion::pipeline marion::balancer Boost::headers Threads::Threads
+    PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
+marion_target_settings(marion_server)
+
 add_executable(marion-server src/main.cpp)
 target_link_libraries(marion-server PRIVATE
-    marion::pipeline marion::balancer Boost::program_options Boost::headers spdlog::spdlog)
+    marion::server Boost::program_options spdlog::spdlog)
+target_compile_definitions(marion-server PRIVATE
+    MARION_DEFAULT_WEB_ROOT="${PROJECT_SOURCE_DIR}/web-client")
 marion_target_settings(marion-server)
 
 include(GNUInstallDirs)

@@ -1,32 +1,88 @@
-// marion-server: the remote-rendering server. This build lists the
-// rendering devices the workers can run on (--list-devices); serving frames
-// over WebSocket is the next stage of the server.
+// marion-server: the remote-rendering server (paper §5.4.2). HTTP and
+// WebSocket on one port (docs/protocol.md), a render worker per EGL context.
 
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
 #include <marion/core/Logging.h>
+#include <marion/data/ProcessedCache.h>
+#include <marion/server/RenderServer.h>
 
 #include <boost/program_options.hpp>
 
+#include <cstdlib>
 #include <iostream>
+#include <sstream>
 #include <string>
 
 namespace po = boost::program_options;
 
+namespace {
+
+std::vector<std::string> splitList(const std::string& text) {
+    std::vector<std::string> items;
+    std::stringstream stream(text);
+    std::string item;
+    while (std::getline(stream, item, ',')) {
+        if (!item.empty()) {
+            items.push_back(item);
+        }
+    }
+    return items;
+}
+
+} // namespace
+
 int main(int argc, char** argv) {
+    marion::server::ServerConfig config;
     std::string logLevel;
-    po::options_description description("marion-server: remote rendering of illustrated cells\n\n"
-                                        "Options");
+    std::string manifest;
+    std::string webRoot = MARION_DEFAULT_WEB_ROOT;
+    std::string shaderDir;
+    std::string cacheDir;
+    std::string origins;
+    int port = config.port;
+    long idleSeconds = config.idleTimeout.count();
+    long drainSeconds = config.drainTimeout.count();
+    po::options_description description(
+        "marion-server: remote rendering of illustrated cells over WebSocket\n\n"
+        "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
+        "  marion-server --manifest cell.json --host 0.0.0.0 --gpus all\n\n"
+        "Operator actions (POST /api/drain, /api/reload) need MARION_OPERATOR_TOKEN set.\n\n"
+        "Options");
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
         ("list-devices", "print the rendering devices, one per line, and exit")
+        ("host", po::value(&config.host)->default_value(config.host), "address to listen on")
+        ("port", po::value(&port)->default_value(port), "port; 0 picks a free one")
+        ("gpus", po::value(&config.gpus)->default_value(config.gpus), "devices: all, or indices such as 0,2 (see --list-devices)")
+        ("workers", po::value(&config.workers)->default_value(config.workers), "render workers (one EGL context each), spread round-robin over the devices; 0: one per device")
+        ("io-threads", po::value(&config.ioThreads)->default_value(config.ioThreads), "network threads")
+        ("manifest", po::value(&manifest), "the cell's manifest (docs/manifest.md); default: the built-in cell")
+        ("web-root", po::value(&webRoot)->default_value(webRoot), "folder of the web client's files served at /")
+        ("shader-dir", po::value(&shaderDir), "GLSL folder (default: MARION_SHADER_DIR or the built-in path)")
+        ("cache-dir", po::value(&cacheDir), "processed-data cache folder (default: MARION_CACHE_DIR or ~/.cache/marion)")
+        ("no-cache", "process the data without the cache")
+        ("jpeg-quality", po::value(&config.jpegQuality)->default_value(config.jpegQuality), "JPEG quality when a request names none, 1..100")
+        ("max-width", po::value(&config.maxWidth)->default_value(config.maxWidth), "largest frame width a client may ask for")
+        ("max-height", po::value(&config.maxHeight)->default_value(config.maxHeight), "largest frame height a client may ask for")
+        ("max-message-bytes", po::value(&config.maxMessageBytes)->default_value(config.maxMessageBytes), "largest client message; larger ones close the connection with 1009")
+        ("max-render-rate", po::value(&config.maxRenderRate)->default_value(config.maxRenderRate), "renders per second per connection")
+        ("max-connections", po::value(&config.maxConnections)->default_value(config.maxConnections), "open WebSockets at most; more are closed with 1013")
+        ("idle-timeout", po::value(&idleSeconds)->default_value(idleSeconds), "seconds without a client message before its connection is closed")
+        ("max-pending-bytes", po::value(&config.maxPendingBytes)->default_value(config.maxPendingBytes), "unsent bytes per connection before it is closed with 1008 (a client that does not read)")
+        ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
+        ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
+        ("allowed-origins", po::value(&origins), "comma-separated Origins allowed to open a WebSocket (default: any)")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;
     try {
         po::store(po::parse_command_line(argc, argv, description), values);
         po::notify(values);
+        if (port < 0 || port > 65535) {
+            throw po::error("--port must be 0..65535, not " + std::to_string(port));
+        }
     } catch (const po::error& error) {
         std::cerr << "marion-server: " << error.what() << "\n(see marion-server --help)\n";
         return 2;
@@ -43,11 +99,28 @@ int main(int argc, char** argv) {
             }
             return 0;
         }
+        config.port = static_cast<std::uint16_t>(port);
+        config.idleTimeout = std::chrono::seconds(idleSeconds);
+        config.drainTimeout = std::chrono::seconds(drainSeconds);
+        config.manifest = manifest;
+        config.webRoot = webRoot;
+        config.shaders = shaderDir;
+        config.allowedOrigins = splitList(origins);
+        if (values.count("no-cache") == 0) {
+            config.cache = cacheDir.empty() ? marion::ProcessedCache::defaultDirectory()
+                                            : std::filesystem::path(cacheDir);
+        }
+        if (const char* token = std::getenv("MARION_OPERATOR_TOKEN")) {
+            config.operatorToken = token;
+        }
+        marion::server::RenderServer server(config);
+        return server.run(
+            [](const std::string& url) { std::cout << "listening on " << url << std::endl; });
     } catch (const marion::Error& error) {
         std::cerr << "marion-server: " << error.what() << "\n";
         return 1;
+    } catch (const std::exception& error) {
+        std::cerr << "marion-server: " << error.what() << "\n";
+        return 1;
     }
-    std::cerr << "marion-server: this build can only --list-devices; the WebSocket server is "
-                 "not part of it yet (render a frame with marion-render)\n";
-    return 2;
 }

@@ -1,0 +1,66 @@
+#pragma once
+// marion-server's core (paper §5.4.2): HTTP and WebSocket on one port, the
+// render workers behind it, and a graceful stop. docs/protocol.md is the
+// contract with clients.
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace marion::server {
+
+struct ServerConfig {
+    std::string host = "127.0.0.1";
+    std::uint16_t port = 8080;      // 0 picks a free one
+    std::string gpus = "all";       // "all" or device indices "0,2"
+    int workers = 0;                // 0: one per selected device
+    int ioThreads = 2;              // network threads
+    std::filesystem::path manifest; // empty: the built-in cell
+    std::filesystem::path webRoot;  // the web client's files
+    std::filesystem::path shaders;  // GLSL root
+    std::filesystem::path cache;    // processed-data cache; empty: none
+    int jpegQuality = 85;
+    int maxWidth = 4096;
+    int maxHeight = 4096;
+    std::size_t maxMessageBytes = 64 * 1024;
+    double maxRenderRate = 30.0; // renders per second per connection (burst: one second's worth)
+    std::size_t maxConnections = 256;
+    std::chrono::seconds idleTimeout{300};
+    std::size_t maxPendingBytes = 32 * 1024 * 1024; // unsent bytes per connection
+    std::size_t maxQueuePerWorker = 64;
+    std::chrono::seconds drainTimeout{30};
+    std::vector<std::string> allowedOrigins; // empty: any
+    std::string operatorToken;               // empty: operator actions disabled
+
+    // Throws ConfigError naming the first setting out of range.
+    void validate() const;
+};
+
+class RenderServer {
+public:
+    explicit RenderServer(ServerConfig config);
+    ~RenderServer();
+    RenderServer(const RenderServer&) = delete;
+    RenderServer& operator=(const RenderServer&) = delete;
+
+    // Binds, calls `onListening` with "http://HOST:PORT", loads the data and
+    // starts the workers in the background, and serves until SIGTERM or
+    // SIGINT (or requestStop()). Returns the process exit code: 0 after a
+    // graceful stop, 1 when the data could not be loaded or no worker could
+    // start. Throws Error when the port cannot be bound.
+    int run(const std::function<void(const std::string&)>& onListening);
+
+    // Begins the graceful stop from any thread.
+    void requestStop();
+
+private:
+    struct State;
+    std::shared_ptr<State> mState;
+};
+
+} // namespace marion::server

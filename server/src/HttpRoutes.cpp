@@ -1,0 +1,219 @@
+#include "HttpRoutes.h"
+
+#include <marion/core/FileIo.h>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <sstream>
+
+namespace marion::server {
+
+namespace http = boost::beast::http;
+using nlohmann::json;
+
+namespace {
+
+// Static files above this are not served from memory.
+constexpr std::uintmax_t MAX_STATIC_FILE_BYTES = 64u * 1024u * 1024u;
+
+HttpResponse response(const HttpRequest& request, http::status status, std::string body,
+                      const char* type) {
+    HttpResponse res{status, request.version()};
+    res.set(http::field::server, "marion");
+    res.set(http::field::content_type, type);
+    res.set(http::field::cache_control, "no-store");
+    res.keep_alive(request.keep_alive());
+    if (request.method() == http::verb::head) {
+        res.content_length(body.size());
+    } else {
+        res.body() = std::move(body);
+        res.prepare_payload();
+    }
+    return res;
+}
+
+HttpResponse jsonResponse(const HttpRequest& request, const json& body,
+                          http::status status = http::status::ok) {
+    return response(request, status,
+                    body.dump(-1, ' ', false, json::error_handler_t::replace) + "\n",
+                    "application/json");
+}
+
+std::string_view pathOf(std::string_view target) {
+    return target.substr(0, target.find_first_of("?#"));
+}
+
+// Operator actions: 403 when no token is configured, 401 for a wrong one.
+std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpRequest& request) {
+    if (state.config.operatorToken.empty()) {
+        return textResponse(request, http::status::forbidden,
+                            "operator actions are disabled: no MARION_OPERATOR_TOKEN is set\n");
+    }
+    const auto header = request.find(http::field::authorization);
+    const std::string expected = "Bearer " + state.config.operatorToken;
+    const std::string_view given =
+        header == request.end() ? std::string_view() : toStd(header->value());
+    // Compared in constant time, so the token cannot be guessed by timing.
+    bool same = given.size() == expected.size();
+    unsigned char difference = 0;
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+        difference |= static_cast<unsigned char>((i < given.size() ? given[i] : 0) ^ expected[i]);
+    }
+    same = same && difference == 0;
+    if (!same) {
+        HttpResponse res =
+            textResponse(request, http::status::unauthorized,
+                         header == request.end() ? "operator actions need an Authorization: "
+                                                   "Bearer header\n"
+                                                 : "the operator token is wrong\n");
+        res.set(http::field::www_authenticate, "Bearer");
+        return res;
+    }
+    return std::nullopt;
+}
+
+json statusJson(const ServerState& state) {
+    const auto dataset = state.dataset();
+    const auto service = state.service();
+    json workers = json::array();
+    if (service) {
+        for (const WorkerStatus& worker : service->status()) {
+            workers.push_back({{"worker", worker.worker},
+                               {"device_index", worker.deviceIndex},
+                               {"device", worker.device},
+                               {"ready", worker.ready},
+                               {"error", worker.error.empty() ? json(nullptr) : json(worker.error)},
+                               {"load", worker.load},
+                               {"frames", worker.frames},
+                               {"errors", worker.errors},
+                               {"warmup_ms", worker.warmupMs}});
+        }
+    }
+    const std::string lastError = state.lastError();
+    return {{"protocol", PROTOCOL_VERSION},
+            {"dataset", dataset ? json{{"name", dataset->name}, {"version", dataset->version}}
+                                : json(nullptr)},
+            {"ready", state.notReadyReason().empty()},
+            {"draining", state.draining.load()},
+            {"reloading", state.reloading.load()},
+            {"connections", state.sessionCount()},
+            {"workers", std::move(workers)},
+            {"last_error", lastError.empty() ? json(nullptr) : json(lastError)}};
+}
+
+HttpResponse staticFile(ServerState& state, const HttpRequest& request) {
+    const StaticFile file = state.staticFiles.resolve(toStd(request.target()));
+    if (file.status != 200) {
+        return textResponse(request, static_cast<http::status>(file.status), file.reason + "\n");
+    }
+    std::error_code error;
+    const std::uintmax_t size = std::filesystem::file_size(file.path, error);
+    if (error || size > MAX_STATIC_FILE_BYTES) {
+        return textResponse(request, http::status::not_found, "no such file\n");
+    }
+    std::ifstream in(file.path, std::ios::binary);
+    std::string body(static_cast<std::size_t>(size), '\0');
+    if (!in.read(body.data(), static_cast<std::streamsize>(size))) {
+        return textResponse(request, http::status::internal_server_error,
+                            "the file could not be read\n");
+    }
+    HttpResponse res = response(request, http::status::ok, std::move(body), file.mimeType.c_str());
+    res.set(http::field::cache_control, "no-cache");
+    res.set("X-Content-Type-Options", "nosniff");
+    return res;
+}
+
+} // namespace
+
+HttpResponse textResponse(const HttpRequest& request, http::status status, std::string body) {
+    return response(request, status, std::move(body), "text/plain; charset=utf-8");
+}
+
+HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
+    try {
+        const std::string_view path = pathOf(toStd(request.target()));
+        const http::verb method = request.method();
+        const bool get = method == http::verb::get || method == http::verb::head;
+        if (path == "/api/drain" || path == "/api/reload") {
+            if (method != http::verb::post) {
+                HttpResponse res = textResponse(request, http::status::method_not_allowed,
+                                                std::string(path) + " takes POST\n");
+                res.set(http::field::allow, "POST");
+                return res;
+            }
+            if (auto refusal = refuseOperator(state, request)) {
+                return std::move(*refusal);
+            }
+            if (path == "/api/drain") {
+                spdlog::info("operator: drain");
+                state.drain();
+                return jsonResponse(request, {{"draining", true}});
+            }
+            const std::string why = state.reload();
+            if (!why.empty()) {
+                return jsonResponse(request, {{"reloading", false}, {"error", why}},
+                                    http::status::conflict);
+            }
+            spdlog::info("operator: reload");
+            return jsonResponse(request, {{"reloading", true}}, http::status::accepted);
+        }
+        if (!get) {
+            HttpResponse res = textResponse(request, http::status::method_not_allowed,
+                                            "this path takes GET or HEAD\n");
+            res.set(http::field::allow, "GET, HEAD");
+            return res;
+        }
+        if (path == "/healthz") {
+            return textResponse(request, http::status::ok, "ok\n");
+        }
+        if (path == "/readyz") {
+            const std::string reason = state.notReadyReason();
+            return reason.empty()
+                       ? textResponse(request, http::status::ok, "ready\n")
+                       : textResponse(request, http::status::service_unavailable, reason + "\n");
+        }
+        if (path == "/metrics") {
+            std::vector<WorkerSample> workers;
+            if (const auto service = state.service()) {
+                for (const WorkerStatus& worker : service->status()) {
+                    workers.push_back({worker.worker, worker.frames, worker.load});
+                }
+            }
+            return response(request, http::status::ok, state.metrics.prometheusText(workers),
+                            "text/plain; version=0.0.4; charset=utf-8");
+        }
+        if (path == "/api/schema") {
+            const auto dataset = state.dataset();
+            return response(request, http::status::ok,
+                            (dataset ? dataset->schemaJson : std::string("{}")) + "\n",
+                            "application/json");
+        }
+        if (path == "/api/status") {
+            return jsonResponse(request, statusJson(state));
+        }
+        if (path == "/api/costs") {
+            json workers = json::array();
+            if (const auto service = state.service()) {
+                for (const WorkerStatus& worker : service->status()) {
+                    workers.push_back({{"worker", worker.worker},
+                                       {"device", worker.device},
+                                       {"load", worker.load}});
+                }
+            }
+            return jsonResponse(request, {{"policy", "least_queue"}, {"workers", workers}});
+        }
+        if (path == "/ws") {
+            return textResponse(request, http::status::bad_request,
+                                "/ws is the WebSocket endpoint: send an Upgrade request\n");
+        }
+        return staticFile(state, request);
+    } catch (const std::exception& error) {
+        spdlog::error("HTTP {} failed: {}", std::string(request.target()), error.what());
+        return textResponse(request, http::status::internal_server_error,
+                            std::string("internal error: ") + error.what() + "\n");
+    }
+}
+
+} // namespace marion::server

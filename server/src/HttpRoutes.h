@@ -1,0 +1,26 @@
+#pragma once
+// The plain HTTP side of the server: health, readiness, metrics, the JSON
+// API, operator actions and the web client's static files.
+
+#include "ServerState.h"
+
+#include <boost/beast/http.hpp>
+
+namespace marion::server {
+
+using HttpRequest = boost::beast::http::request<boost::beast::http::string_body>;
+using HttpResponse = boost::beast::http::response<boost::beast::http::string_body>;
+
+// Beast's string_view (Boost's in 1.74) as the standard one.
+[[nodiscard]] inline std::string_view toStd(boost::beast::string_view text) noexcept {
+    return {text.data(), text.size()};
+}
+
+// The answer to `request` (never throws: failures become 500 with a reason).
+[[nodiscard]] HttpResponse handleHttp(ServerState& state, const HttpRequest& request);
+
+// A small text response, e.g. for refusals before routing.
+[[nodiscard]] HttpResponse textResponse(const HttpRequest& request,
+                                        boost::beast::http::status status, std::string body);
+
+} // namespace marion::server

@@ -1,0 +1,118 @@
+#include "HttpRoutes.h"
+#include "HttpSession.h"
+#include "WebSocketSession.h"
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/beast/websocket.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+
+namespace marion::server {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace net = boost::asio;
+
+namespace {
+constexpr auto REQUEST_TIMEOUT = std::chrono::seconds(30);
+constexpr std::uint32_t MAX_HEADER_BYTES = 16 * 1024;
+constexpr std::uint64_t MAX_BODY_BYTES = 64 * 1024;
+} // namespace
+
+HttpSession::HttpSession(net::ip::tcp::socket&& socket, ServerState& state)
+    : mStream(std::move(socket))
+    , mState(state) {}
+
+void HttpSession::start() {
+    net::dispatch(mStream.get_executor(),
+                  beast::bind_front_handler(&HttpSession::read, shared_from_this()));
+}
+
+void HttpSession::read() {
+    mParser.emplace();
+    mParser->header_limit(MAX_HEADER_BYTES);
+    mParser->body_limit(MAX_BODY_BYTES);
+    mStream.expires_after(REQUEST_TIMEOUT);
+    http::async_read(mStream, mBuffer, *mParser,
+                     beast::bind_front_handler(&HttpSession::onRead, shared_from_this()));
+}
+
+void HttpSession::onRead(beast::error_code error, std::size_t) {
+    if (error == http::error::end_of_stream || error == beast::error::timeout ||
+        error == net::error::operation_aborted || error == net::error::connection_reset) {
+        close();
+        return;
+    }
+    if (error) {
+        // A malformed or oversized request: say why, then close.
+        http::request<http::string_body> request;
+        request.version(11);
+        request.keep_alive(false);
+        const bool tooLarge =
+            error == http::error::header_limit || error == http::error::body_limit;
+        auto response = textResponse(
+            request, tooLarge ? http::status::payload_too_large : http::status::bad_request,
+            "bad HTTP request: " + error.message() + "\n");
+        response.keep_alive(false);
+        send(std::move(response));
+        return;
+    }
+    http::request<http::string_body> request = mParser->release();
+    if (beast::websocket::is_upgrade(request)) {
+        upgrade(std::move(request));
+        return;
+    }
+    send(handleHttp(mState, request));
+}
+
+void HttpSession::upgrade(http::request<http::string_body> request) {
+    const std::string_view target = toStd(request.target());
+    const std::string_view path = target.substr(0, target.find_first_of("?#"));
+    if (path != "/ws") {
+        auto response =
+            textResponse(request, http::status::not_found,
+                         "WebSocket connections go to /ws, not " + std::string(path) + "\n");
+        response.keep_alive(false);
+        send(std::move(response));
+        return;
+    }
+    const auto& allowed = mState.config.allowedOrigins;
+    if (!allowed.empty()) {
+        const auto header = request.find(http::field::origin);
+        const std::string origin =
+            header == request.end() ? std::string() : std::string(header->value());
+        if (std::find(allowed.begin(), allowed.end(), origin) == allowed.end()) {
+            auto response =
+                textResponse(request, http::status::forbidden,
+                             (origin.empty() ? std::string("the upgrade has no Origin header")
+                                             : "origin \"" + origin + "\" is not allowed") +
+                                 " (--allowed-origins)\n");
+            response.keep_alive(false);
+            send(std::move(response));
+            return;
+        }
+    }
+    std::make_shared<WebSocketSession>(mStream.release_socket(), mState)->start(std::move(request));
+}
+
+void HttpSession::send(http::response<http::string_body> response) {
+    mResponse = std::make_shared<http::response<http::string_body>>(std::move(response));
+    http::async_write(mStream, *mResponse,
+                      [self = shared_from_this()](beast::error_code error, std::size_t) {
+                          const bool keepAlive = self->mResponse->keep_alive();
+                          self->mResponse.reset();
+                          if (error || !keepAlive || self->mState.draining.load()) {
+                              self->close();
+                              return;
+                          }
+                          self->read();
+                      });
+}
+
+void HttpSession::close() {
+    beast::error_code ignored;
+    mStream.socket().shutdown(net::ip::tcp::socket::shutdown_send, ignored);
+}
+
+} // namespace marion::server

@@ -1,0 +1,128 @@
+#include "Metrics.h"
+
+#include <cmath>
+#include <cstdio>
+
+namespace marion::server {
+
+namespace {
+
+void header(std::string& out, const char* name, const char* type, const char* help) {
+    out += "# HELP ";
+    out += name;
+    out += ' ';
+    out += help;
+    out += "\n# TYPE ";
+    out += name;
+    out += ' ';
+    out += type;
+    out += '\n';
+}
+
+void sample(std::string& out, const char* name, const std::string& labels, double value) {
+    char number[64];
+    std::snprintf(number, sizeof number, "%.17g", value);
+    out += name;
+    out += labels;
+    out += ' ';
+    out += number;
+    out += '\n';
+}
+
+void sample(std::string& out, const char* name, const std::string& labels, std::uint64_t value) {
+    out += name;
+    out += labels;
+    out += ' ';
+    out += std::to_string(value);
+    out += '\n';
+}
+
+} // namespace
+
+Histogram::Histogram() = default;
+
+void Histogram::observe(double seconds) noexcept {
+    if (!(seconds >= 0.0)) {
+        seconds = 0.0;
+    }
+    std::size_t bucket = 0;
+    while (bucket < BOUNDS.size() && seconds > BOUNDS[bucket]) {
+        ++bucket;
+    }
+    mBuckets[bucket].fetch_add(1, std::memory_order_relaxed);
+    mCount.fetch_add(1, std::memory_order_relaxed);
+    mSumMicros.fetch_add(static_cast<std::uint64_t>(std::llround(seconds * 1.0e6)),
+                         std::memory_order_relaxed);
+}
+
+void Histogram::write(std::string& out, const char* name, const char* help) const {
+    header(out, name, "histogram", help);
+    const std::string bucket = std::string(name) + "_bucket";
+    std::uint64_t cumulative = 0;
+    for (std::size_t i = 0; i <= BOUNDS.size(); ++i) {
+        cumulative += mBuckets[i].load(std::memory_order_relaxed);
+        char le[32];
+        if (i < BOUNDS.size()) {
+            std::snprintf(le, sizeof le, "%g", BOUNDS[i]);
+        } else {
+            std::snprintf(le, sizeof le, "+Inf");
+        }
+        sample(out, bucket.c_str(), std::string("{le=\"") + le + "\"}", cumulative);
+    }
+    // The count is the +Inf bucket's, so the two agree even while other
+    // threads observe.
+    sample(out, (std::string(name) + "_sum").c_str(), "",
+           static_cast<double>(mSumMicros.load(std::memory_order_relaxed)) * 1.0e-6);
+    sample(out, (std::string(name) + "_count").c_str(), "", cumulative);
+}
+
+void Metrics::countError(ErrorCode code) noexcept {
+    mErrors[static_cast<std::size_t>(code)].fetch_add(1, std::memory_order_relaxed);
+}
+
+std::uint64_t Metrics::errors(ErrorCode code) const noexcept {
+    return mErrors[static_cast<std::size_t>(code)].load(std::memory_order_relaxed);
+}
+
+std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers) const {
+    std::string out;
+    out.reserve(4096);
+    header(out, "marion_frames_total", "counter", "Frames rendered and sent, by worker.");
+    for (const WorkerSample& worker : workers) {
+        sample(out, "marion_frames_total", "{worker=\"" + std::to_string(worker.worker) + "\"}",
+               worker.frames);
+    }
+    header(out, "marion_errors_total", "counter", "Error answers sent to clients, by code.");
+    for (std::size_t i = 0; i < ERROR_CODE_COUNT; ++i) {
+        sample(out, "marion_errors_total",
+               std::string("{code=\"") + errorCodeName(static_cast<ErrorCode>(i)) + "\"}",
+               mErrors[i].load(std::memory_order_relaxed));
+    }
+    header(out, "marion_dropped_total", "counter",
+           "Renders replaced by a newer one from the same connection while queued.");
+    sample(out, "marion_dropped_total", "", dropped.load(std::memory_order_relaxed));
+    renderSeconds.write(out, "marion_render_seconds",
+                        "GL time of a frame on its worker, read-back included.");
+    encodeSeconds.write(out, "marion_encode_seconds", "JPEG encoding time of a frame.");
+    queueSeconds.write(out, "marion_queue_seconds",
+                       "Time from reading a render request to a worker taking it.");
+    header(out, "marion_frame_bytes_total", "counter", "JPEG bytes sent.");
+    sample(out, "marion_frame_bytes_total", "", frameBytes.load(std::memory_order_relaxed));
+    header(out, "marion_frame_host_copies_total", "counter",
+           "Full-frame pixel copies on the host between GPU and socket (0 on the normal path).");
+    sample(out, "marion_frame_host_copies_total", "",
+           frameHostCopies.load(std::memory_order_relaxed));
+    header(out, "marion_worker_load", "gauge", "Renders queued or in flight, by worker.");
+    for (const WorkerSample& worker : workers) {
+        sample(out, "marion_worker_load", "{worker=\"" + std::to_string(worker.worker) + "\"}",
+               static_cast<std::uint64_t>(worker.load));
+    }
+    header(out, "marion_connections", "gauge", "Open WebSocket connections.");
+    sample(out, "marion_connections", "",
+           static_cast<double>(connections.load(std::memory_order_relaxed)));
+    header(out, "marion_connections_total", "counter", "WebSocket connections accepted.");
+    sample(out, "marion_connections_total", "", connectionsTotal.load(std::memory_order_relaxed));
+    return out;
+}
+
+} // namespace marion::server

@@ -1,0 +1,60 @@
+#pragma once
+// The server's counters and histograms, written in the Prometheus text
+// format 0.0.4 for GET /metrics. Lock-free to update from any thread.
+
+#include "Protocol.h"
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace marion::server {
+
+// A latency histogram with fixed bucket bounds in seconds.
+class Histogram {
+public:
+    Histogram();
+    void observe(double seconds) noexcept;
+    // "# HELP", "# TYPE" and the _bucket/_sum/_count lines of `name`.
+    void write(std::string& out, const char* name, const char* help) const;
+
+private:
+    static constexpr std::array<double, 14> BOUNDS{0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1,
+                                                   0.2,   0.5,   1.0,   2.0,  5.0,  10.0, 30.0};
+    std::array<std::atomic<std::uint64_t>, BOUNDS.size() + 1> mBuckets{};
+    std::atomic<std::uint64_t> mCount{0};
+    std::atomic<std::uint64_t> mSumMicros{0};
+};
+
+struct WorkerSample {
+    int worker = 0;
+    std::uint64_t frames = 0;
+    std::size_t load = 0;
+};
+
+class Metrics {
+public:
+    void countError(ErrorCode code) noexcept;
+    std::atomic<std::uint64_t> dropped{0};
+    std::atomic<std::uint64_t> frameBytes{0};
+    // Full-frame pixel copies on the host between the GPU and the socket;
+    // the normal path has none (the encoder reads the mapped PBO).
+    std::atomic<std::uint64_t> frameHostCopies{0};
+    std::atomic<std::uint64_t> connectionsTotal{0};
+    std::atomic<std::int64_t> connections{0};
+    Histogram renderSeconds;
+    Histogram encodeSeconds;
+    Histogram queueSeconds;
+
+    [[nodiscard]] std::uint64_t errors(ErrorCode code) const noexcept;
+
+    // Everything, with the per-worker figures sampled by the caller.
+    [[nodiscard]] std::string prometheusText(const std::vector<WorkerSample>& workers) const;
+
+private:
+    std::array<std::atomic<std::uint64_t>, ERROR_CODE_COUNT> mErrors{};
+};
+
+} // namespace marion::server

@@ -1,0 +1,387 @@
+#include "Protocol.h"
+
+#include <marion/core/Error.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <limits>
+
+namespace marion::server {
+
+using nlohmann::json;
+
+namespace {
+
+// Deeper nesting than any valid message needs; refused while parsing so a
+// hostile "[[[[...]]]]" costs nothing.
+constexpr int MAX_JSON_DEPTH = 32;
+// Ids are echoed back to JavaScript clients: integers a double holds exactly.
+constexpr std::uint64_t MAX_ID = (std::uint64_t{1} << 53) - 1;
+
+struct TooDeep {};
+
+// What went wrong while reading one field: carries its code.
+struct FieldError {
+    ErrorCode code;
+    std::string message;
+};
+
+const char* jsonTypeName(const json& value) {
+    if (value.is_number()) {
+        return "a number";
+    }
+    if (value.is_boolean()) {
+        return "a boolean";
+    }
+    if (value.is_string()) {
+        return "a string";
+    }
+    if (value.is_array()) {
+        return "an array";
+    }
+    if (value.is_object()) {
+        return "an object";
+    }
+    return "null";
+}
+
+// At most `limit` characters of `text` for quoting in a message.
+std::string quote(std::string_view text, std::size_t limit = 64) {
+    if (text.size() <= limit) {
+        return std::string(text);
+    }
+    return std::string(text.substr(0, limit)) + "...";
+}
+
+std::string shortDump(const json& value) {
+    return quote(value.dump(-1, ' ', false, json::error_handler_t::replace));
+}
+
+// An integral JSON number as int64, or a FieldError.
+std::int64_t integral(const json& value, const std::string& field) {
+    if (!value.is_number()) {
+        throw FieldError{ErrorCode::BadType,
+                         field + " must be an integer, not " + jsonTypeName(value)};
+    }
+    if (value.is_number_unsigned()) {
+        const auto v = value.get<std::uint64_t>();
+        return v > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())
+                   ? std::numeric_limits<std::int64_t>::max()
+                   : static_cast<std::int64_t>(v);
+    }
+    if (value.is_number_integer()) {
+        return value.get<std::int64_t>();
+    }
+    const double v = value.get<double>();
+    if (!std::isfinite(v) || std::floor(v) != v || std::fabs(v) > 9.0e15) {
+        throw FieldError{ErrorCode::OutOfRange,
+                         field + " must be an integer, not " + shortDump(value)};
+    }
+    return static_cast<std::int64_t>(v);
+}
+
+double number(const json& value, const std::string& field) {
+    if (!value.is_number()) {
+        throw FieldError{ErrorCode::BadType,
+                         field + " must be a number, not " + jsonTypeName(value)};
+    }
+    const double v = value.get<double>();
+    if (!std::isfinite(v)) {
+        throw FieldError{ErrorCode::OutOfRange, field + " must be finite"};
+    }
+    return v;
+}
+
+glm::vec3 vec3(const json& value, const std::string& field) {
+    if (!value.is_array() || value.size() != 3) {
+        throw FieldError{value.is_array() ? ErrorCode::OutOfRange : ErrorCode::BadType,
+                         field + " must be an array of 3 numbers, not " + shortDump(value)};
+    }
+    glm::vec3 v;
+    for (int i = 0; i < 3; ++i) {
+        const double c =
+            number(value[static_cast<std::size_t>(i)], field + "[" + std::to_string(i) + "]");
+        if (std::fabs(c) > 1.0e30) {
+            throw FieldError{ErrorCode::OutOfRange,
+                             field + "[" + std::to_string(i) + "] is out of range"};
+        }
+        v[i] = static_cast<float>(c);
+    }
+    return v;
+}
+
+int size(const json& message, const char* name, int cap) {
+    const std::string field = std::string("render.") + name;
+    const auto it = message.find(name);
+    if (it == message.end()) {
+        throw FieldError{ErrorCode::MissingField, field + " is required"};
+    }
+    const std::int64_t v = integral(*it, field);
+    if (v < 1) {
+        throw FieldError{ErrorCode::OutOfRange, field + " must be 1.." + std::to_string(cap) +
+                                                    ", not " + std::to_string(v)};
+    }
+    if (v > cap) {
+        throw FieldError{ErrorCode::TooLarge, field + " " + std::to_string(v) +
+                                                  " is above this server's cap of " +
+                                                  std::to_string(cap)};
+    }
+    return static_cast<int>(v);
+}
+
+Camera camera(const json& value) {
+    if (!value.is_object()) {
+        throw FieldError{ErrorCode::BadType, std::string("render.camera must be an object, not ") +
+                                                 jsonTypeName(value)};
+    }
+    Camera camera;
+    camera.up = {0.0f, 0.0f, 1.0f};
+    for (const char* required : {"eye", "target"}) {
+        if (!value.contains(required)) {
+            throw FieldError{ErrorCode::MissingField,
+                             std::string("render.camera.") + required + " is required"};
+        }
+    }
+    camera.eye = vec3(value["eye"], "render.camera.eye");
+    camera.target = vec3(value["target"], "render.camera.target");
+    if (const auto up = value.find("up"); up != value.end()) {
+        camera.up = vec3(*up, "render.camera.up");
+    }
+    if (const auto fov = value.find("fov_deg"); fov != value.end()) {
+        camera.fovDeg = static_cast<float>(number(*fov, "render.camera.fov_deg"));
+    }
+    try {
+        camera.validate();
+    } catch (const ConfigError& error) {
+        throw FieldError{ErrorCode::OutOfRange, std::string("render.camera: ") + error.what()};
+    }
+    return camera;
+}
+
+ParameterValue parameterValue(const ParameterSpec& spec, const json& value) {
+    const std::string field = "render.params[\"" + spec.name + "\"]";
+    const std::string expected = std::string(" must be ") + parameterTypeName(spec.type);
+    switch (spec.type) {
+    case ParameterType::Bool:
+        if (!value.is_boolean()) {
+            throw FieldError{ErrorCode::BadType, field + expected + ", not " + jsonTypeName(value)};
+        }
+        return value.get<bool>();
+    case ParameterType::Integer:
+        return static_cast<double>(integral(value, field));
+    case ParameterType::Number:
+        return number(value, field);
+    case ParameterType::Colour:
+        // "#rrggbb" strings are parsed by the caller through the schema.
+        return vec3(value, field);
+    }
+    return 0.0;
+}
+
+std::vector<std::pair<std::string, ParameterValue>>
+parameters(const json& value, const std::shared_ptr<const ParameterSchema>& schema) {
+    if (!value.is_object()) {
+        throw FieldError{ErrorCode::BadType, std::string("render.params must be an object, not ") +
+                                                 jsonTypeName(value)};
+    }
+    std::vector<std::pair<std::string, ParameterValue>> result;
+    ParameterSet scratch(schema); // checks ranges with the schema's own messages
+    for (const auto& [name, raw] : value.items()) {
+        const ParameterSpec* spec = schema->find(name);
+        if (spec == nullptr) {
+            try {
+                scratch.set(name, false);
+            } catch (const ConfigError& error) {
+                throw FieldError{ErrorCode::UnknownParameter, error.what()};
+            }
+            throw FieldError{ErrorCode::UnknownParameter,
+                             "unknown parameter \"" + quote(name) + "\""};
+        }
+        try {
+            if (spec->type == ParameterType::Colour && raw.is_string()) {
+                scratch.setFromString(name, raw.get<std::string>());
+                result.emplace_back(name, scratch.colour(name));
+                continue;
+            }
+            ParameterValue v = parameterValue(*spec, raw);
+            scratch.set(name, v);
+            result.emplace_back(name, std::move(v));
+        } catch (const ConfigError& error) {
+            throw FieldError{ErrorCode::OutOfRange, error.what()};
+        }
+    }
+    return result;
+}
+
+RenderMessage render(const json& message, const std::shared_ptr<const ParameterSchema>& schema,
+                     const ProtocolLimits& limits) {
+    RenderMessage render;
+    render.width = size(message, "width", limits.maxWidth);
+    render.height = size(message, "height", limits.maxHeight);
+    if (const auto it = message.find("quality"); it != message.end()) {
+        const std::int64_t quality = integral(*it, "render.quality");
+        if (quality < 1 || quality > 100) {
+            throw FieldError{ErrorCode::OutOfRange,
+                             "render.quality must be 1..100, not " + std::to_string(quality)};
+        }
+        render.quality = static_cast<int>(quality);
+    }
+    if (const auto it = message.find("preset"); it != message.end()) {
+        if (!it->is_string()) {
+            throw FieldError{ErrorCode::BadType,
+                             std::string("render.preset must be a string, not ") +
+                                 jsonTypeName(*it)};
+        }
+        try {
+            render.preset = parseQualityPreset(it->get<std::string>());
+        } catch (const ConfigError& error) {
+            throw FieldError{ErrorCode::OutOfRange, std::string("render.preset: ") + error.what()};
+        }
+    }
+    if (const auto it = message.find("camera"); it != message.end()) {
+        render.camera = camera(*it);
+    }
+    if (const auto it = message.find("params"); it != message.end()) {
+        render.params = parameters(*it, schema);
+    }
+    return render;
+}
+
+} // namespace
+
+const char* errorCodeName(ErrorCode code) noexcept {
+    switch (code) {
+    case ErrorCode::BadJson:
+        return "bad_json";
+    case ErrorCode::BadType:
+        return "bad_type";
+    case ErrorCode::MissingField:
+        return "missing_field";
+    case ErrorCode::OutOfRange:
+        return "out_of_range";
+    case ErrorCode::TooLarge:
+        return "too_large";
+    case ErrorCode::UnknownParameter:
+        return "unknown_parameter";
+    case ErrorCode::RateLimited:
+        return "rate_limited";
+    case ErrorCode::Overloaded:
+        return "overloaded";
+    case ErrorCode::NotReady:
+        return "not_ready";
+    case ErrorCode::ShuttingDown:
+        return "shutting_down";
+    case ErrorCode::Internal:
+        return "internal";
+    }
+    return "internal";
+}
+
+ClientMessage parseClientMessage(std::string_view text,
+                                 const std::shared_ptr<const ParameterSchema>& schema,
+                                 const ProtocolLimits& limits) {
+    json message;
+    try {
+        message = json::parse(text, [](int depth, json::parse_event_t, json&) {
+            if (depth > MAX_JSON_DEPTH) {
+                throw TooDeep{};
+            }
+            return true;
+        });
+    } catch (const TooDeep&) {
+        return ProtocolError{std::nullopt, ErrorCode::BadJson,
+                             "the message nests deeper than " + std::to_string(MAX_JSON_DEPTH) +
+                                 " levels"};
+    } catch (const json::exception& error) {
+        // parse_error (including NaN and Infinity, which JSON has not) and
+        // out_of_range (a number that overflows a double).
+        return ProtocolError{std::nullopt, ErrorCode::BadJson,
+                             std::string("the message is not valid JSON: ") + error.what()};
+    }
+    if (!message.is_object()) {
+        return ProtocolError{std::nullopt, ErrorCode::BadType,
+                             std::string("a message must be a JSON object, not ") +
+                                 jsonTypeName(message)};
+    }
+    const auto type = message.find("type");
+    if (type == message.end()) {
+        return ProtocolError{std::nullopt, ErrorCode::MissingField,
+                             "the message has no \"type\" (\"hello\" or \"render\")"};
+    }
+    if (!type->is_string()) {
+        return ProtocolError{std::nullopt, ErrorCode::BadType,
+                             std::string("\"type\" must be a string, not ") + jsonTypeName(*type)};
+    }
+    const std::string& name = type->get_ref<const std::string&>();
+    if (name == "hello") {
+        return HelloMessage{};
+    }
+    if (name != "render") {
+        return ProtocolError{std::nullopt, ErrorCode::BadType,
+                             "unknown message type \"" + quote(name) +
+                                 "\" (known: \"hello\", \"render\")"};
+    }
+
+    std::optional<std::uint64_t> id;
+    try {
+        const auto it = message.find("id");
+        if (it == message.end()) {
+            throw FieldError{ErrorCode::MissingField, "render.id is required"};
+        }
+        const std::int64_t v = integral(*it, "render.id");
+        if (v < 0 || static_cast<std::uint64_t>(v) > MAX_ID) {
+            throw FieldError{ErrorCode::OutOfRange,
+                             "render.id must be 0..2^53-1, not " + shortDump(*it)};
+        }
+        id = static_cast<std::uint64_t>(v);
+        RenderMessage result = render(message, schema, limits);
+        result.id = *id;
+        return result;
+    } catch (const FieldError& error) {
+        return ProtocolError{id, error.code, error.message};
+    }
+}
+
+std::string errorJson(const ProtocolError& error) {
+    json message = {{"type", "error"},
+                    {"id", nullptr},
+                    {"code", errorCodeName(error.code)},
+                    {"message", error.message}};
+    if (error.id) {
+        message["id"] = *error.id;
+    }
+    return message.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy) {
+    return json{{"type", "dropped"}, {"id", id}, {"replaced_by", replacedBy}}.dump();
+}
+
+std::string frameJson(const FrameInfo& frame) {
+    // Times rounded to microseconds: enough for any client, short on the wire.
+    const auto ms = [](double v) {
+        return std::round(v * 1000.0) / 1000.0;
+    };
+    return json{{"type", "frame"},
+                {"id", frame.id},
+                {"width", frame.width},
+                {"height", frame.height},
+                {"worker", frame.worker},
+                {"device", frame.device},
+                {"queue_ms", ms(frame.queueMs)},
+                {"render_ms", ms(frame.renderMs)},
+                {"encode_ms", ms(frame.encodeMs)},
+                {"bytes", frame.bytes}}
+        .dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+std::string cameraJson(const Camera& camera) {
+    return json{{"eye", {camera.eye.x, camera.eye.y, camera.eye.z}},
+                {"target", {camera.target.x, camera.target.y, camera.target.z}},
+                {"up", {camera.up.x, camera.up.y, camera.up.z}},
+                {"fov_deg", camera.fovDeg}}
+        .dump();
+}
+
+} // namespace marion::server

@@ -1,0 +1,96 @@
+#pragma once
+// Protocol version 1 (docs/protocol.md): client messages parsed and checked
+// into typed messages, server messages written as JSON text. Every way a
+// message can be wrong maps to one error code and a message that says what
+// and why; nothing here touches the network or GL.
+
+#include <marion/render/Camera.h>
+#include <marion/scene/Parameters.h>
+#include <marion/scene/QualityPreset.h>
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <variant>
+#include <vector>
+
+namespace marion::server {
+
+inline constexpr int PROTOCOL_VERSION = 1;
+
+enum class ErrorCode : std::uint8_t {
+    BadJson,
+    BadType,
+    MissingField,
+    OutOfRange,
+    TooLarge,
+    UnknownParameter,
+    RateLimited,
+    Overloaded,
+    NotReady,
+    ShuttingDown,
+    Internal,
+};
+inline constexpr std::size_t ERROR_CODE_COUNT = 11;
+
+// The snake_case name clients see, e.g. "bad_json".
+[[nodiscard]] const char* errorCodeName(ErrorCode code) noexcept;
+
+struct ProtocolError {
+    std::optional<std::uint64_t> id; // the render's id when it could be read
+    ErrorCode code = ErrorCode::Internal;
+    std::string message;
+};
+
+struct ProtocolLimits {
+    int maxWidth = 4096;
+    int maxHeight = 4096;
+};
+
+struct HelloMessage {};
+
+struct RenderMessage {
+    std::uint64_t id = 0;
+    int width = 0;
+    int height = 0;
+    std::optional<int> quality;
+    std::optional<QualityPreset> preset;
+    std::optional<Camera> camera;
+    // Checked against the schema: every name declared, every value of its
+    // type and in its range.
+    std::vector<std::pair<std::string, ParameterValue>> params;
+};
+
+using ClientMessage = std::variant<HelloMessage, RenderMessage, ProtocolError>;
+
+// Parses one text message. Never throws for bad input: a ProtocolError says
+// what was wrong.
+[[nodiscard]] ClientMessage parseClientMessage(std::string_view text,
+                                               const std::shared_ptr<const ParameterSchema>& schema,
+                                               const ProtocolLimits& limits);
+
+// {"type":"error","id":...,"code":...,"message":...}
+[[nodiscard]] std::string errorJson(const ProtocolError& error);
+// {"type":"dropped","id":...,"replaced_by":...}
+[[nodiscard]] std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy);
+
+struct FrameInfo {
+    std::uint64_t id = 0;
+    int width = 0;
+    int height = 0;
+    int worker = 0;
+    std::string device;
+    double queueMs = 0.0;
+    double renderMs = 0.0;
+    double encodeMs = 0.0;
+    std::size_t bytes = 0;
+};
+// {"type":"frame",...}; the JPEG of `bytes` bytes follows as a binary message.
+[[nodiscard]] std::string frameJson(const FrameInfo& frame);
+
+// The camera as JSON {"eye","target","up","fov_deg"}.
+[[nodiscard]] std::string cameraJson(const Camera& camera);
+
+} // namespace marion::server

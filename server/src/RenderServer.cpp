@@ -1,0 +1,482 @@
+#include "HttpSession.h"
+#include "ServerState.h"
+#include "WebSocketSession.h"
+
+#include <marion/core/Device.h>
+#include <marion/core/Error.h>
+#include <marion/data/BuiltinCell.h>
+#include <marion/data/Manifest.h>
+#include <marion/processing/CellProcessing.h>
+#include <marion/scene/CellScene.h>
+#include <marion/scene/QualityPreset.h>
+#include <marion/server/RenderServer.h>
+
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <thread>
+
+namespace marion::server {
+
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+using nlohmann::json;
+
+// ---- ServerConfig ----------------------------------------------------------
+
+void ServerConfig::validate() const {
+    const auto require = [](bool ok, const std::string& message) {
+        if (!ok) {
+            throw ConfigError(message);
+        }
+    };
+    require(workers >= 0 && workers <= 256,
+            "--workers must be 0..256 (0: one per device), not " + std::to_string(workers));
+    require(ioThreads >= 1 && ioThreads <= 64,
+            "--io-threads must be 1..64, not " + std::to_string(ioThreads));
+    require(jpegQuality >= 1 && jpegQuality <= 100,
+            "--jpeg-quality must be 1..100, not " + std::to_string(jpegQuality));
+    require(maxWidth >= 16 && maxWidth <= 16384,
+            "--max-width must be 16..16384, not " + std::to_string(maxWidth));
+    require(maxHeight >= 16 && maxHeight <= 16384,
+            "--max-height must be 16..16384, not " + std::to_string(maxHeight));
+    require(maxMessageBytes >= 1024 && maxMessageBytes <= 16u * 1024u * 1024u,
+            "--max-message-bytes must be 1024..16777216, not " + std::to_string(maxMessageBytes));
+    require(maxRenderRate > 0.0 && maxRenderRate <= 10000.0,
+            "--max-render-rate must be in (0, 10000], not " + std::to_string(maxRenderRate));
+    require(maxConnections >= 1, "--max-connections must be at least 1");
+    require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
+    require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
+    require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
+    for (const std::string& origin : allowedOrigins) {
+        require(origin.find("://") != std::string::npos,
+                "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
+                    origin + "\"");
+    }
+}
+
+// ---- ServerState -----------------------------------------------------------
+
+ServerState::ServerState(ServerConfig c)
+    : config(std::move(c))
+    , staticFiles(config.webRoot)
+    , limits{config.maxWidth, config.maxHeight} {}
+
+std::shared_ptr<RenderService> ServerState::service() const {
+    const std::lock_guard lock(mMutex);
+    return mService;
+}
+
+void ServerState::setService(std::shared_ptr<RenderService> service) {
+    const std::lock_guard lock(mMutex);
+    mService = std::move(service);
+}
+
+std::shared_ptr<const Dataset> ServerState::dataset() const {
+    const std::lock_guard lock(mMutex);
+    return mDataset;
+}
+
+void ServerState::setDataset(std::shared_ptr<const Dataset> dataset) {
+    const std::lock_guard lock(mMutex);
+    mDataset = std::move(dataset);
+}
+
+std::string ServerState::welcomeJson() const {
+    const auto set = dataset();
+    json presets = json::array();
+    for (const QualityPreset preset :
+         {QualityPreset::Low, QualityPreset::Medium, QualityPreset::High}) {
+        const QualitySettings s = qualitySettings(preset);
+        presets.push_back({{"name", qualityPresetName(preset)},
+                           {"resolution_scale", s.resolutionScale},
+                           {"ao_samples", s.aoSamples},
+                           {"dof_samples", s.dofSamples},
+                           {"volume_step_um", s.volumeStepUm},
+                           {"jpeg_quality", s.jpegQuality}});
+    }
+    json welcome = {{"type", "welcome"},
+                    {"protocol", PROTOCOL_VERSION},
+                    {"dataset", {{"name", set->name}, {"version", set->version}}},
+                    {"layers", json::parse(set->layersJson)},
+                    {"schema", json::parse(set->schemaJson)},
+                    {"presets", presets},
+                    {"limits",
+                     {{"max_width", config.maxWidth},
+                      {"max_height", config.maxHeight},
+                      {"max_message_bytes", config.maxMessageBytes},
+                      {"max_renders_per_second", config.maxRenderRate},
+                      {"idle_timeout_s", config.idleTimeout.count()}}}};
+    if (const auto running = service()) {
+        for (const WorkerStatus& worker : running->status()) {
+            if (worker.framing) {
+                welcome["camera"] = json::parse(cameraJson(*worker.framing));
+                break;
+            }
+        }
+    }
+    return welcome.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+std::string ServerState::notReadyReason() const {
+    if (draining.load()) {
+        return "draining: the server takes no more renders";
+    }
+    const auto running = service();
+    if (!running) {
+        return "loading and processing the dataset";
+    }
+    if (!running->ready()) {
+        return running->failed() ? "no render worker could start (see /api/status)"
+                                 : "the render workers are starting";
+    }
+    return {};
+}
+
+void ServerState::addSession(WebSocketSession* key,
+                             const std::shared_ptr<WebSocketSession>& session) {
+    const std::lock_guard lock(mMutex);
+    mSessions[key] = session;
+}
+
+void ServerState::removeSession(WebSocketSession* key) {
+    const std::lock_guard lock(mMutex);
+    mSessions.erase(key);
+}
+
+std::size_t ServerState::sessionCount() const {
+    const std::lock_guard lock(mMutex);
+    return mSessions.size();
+}
+
+std::vector<std::shared_ptr<WebSocketSession>> ServerState::sessions() const {
+    const std::lock_guard lock(mMutex);
+    std::vector<std::shared_ptr<WebSocketSession>> result;
+    for (const auto& [key, weak] : mSessions) {
+        if (auto session = weak.lock()) {
+            result.push_back(std::move(session));
+        }
+    }
+    return result;
+}
+
+void ServerState::setLastError(std::string error) {
+    const std::lock_guard lock(mMutex);
+    mLastError = std::move(error);
+}
+
+std::string ServerState::lastError() const {
+    const std::lock_guard lock(mMutex);
+    return mLastError;
+}
+
+// ---- RenderServer ----------------------------------------------------------
+
+namespace {
+
+Manifest readDatasetManifest(const ServerConfig& config) {
+    return config.manifest.empty() ? makeBuiltinCell().manifest : readManifest(config.manifest);
+}
+
+std::shared_ptr<const Dataset> describeDataset(const CellData& cell, std::uint64_t version) {
+    auto dataset = std::make_shared<Dataset>();
+    dataset->name = cell.name;
+    dataset->version = version;
+    dataset->schema = makeCellSchema(cell);
+    dataset->schemaJson = dataset->schema->toJson();
+    json layers = json::array();
+    for (const CellLayer& layer : cell.layers) {
+        layers.push_back({{"name", layer.name}, {"kind", layerKindName(layer.kind)}});
+    }
+    dataset->layersJson = layers.dump();
+    return dataset;
+}
+
+// The layers of a manifest as an empty CellData: enough for the schema,
+// which depends only on names and kinds.
+CellData layersOf(const Manifest& manifest) {
+    CellData cell;
+    cell.name = manifest.name;
+    for (const LayerSpec& spec : manifest.layers) {
+        cell.layers.push_back({spec.name, spec.kind, {}, {}, {}, {}});
+    }
+    return cell;
+}
+
+void accept(ServerState& state) {
+    state.acceptor->async_accept(
+        net::make_strand(state.io), [&state](boost::beast::error_code error, tcp::socket socket) {
+            if (!state.acceptor->is_open()) {
+                return; // stopping
+            }
+            if (error) {
+                if (error != net::error::operation_aborted) {
+                    spdlog::warn("accept failed: {}", error.message());
+                }
+            } else {
+                std::make_shared<HttpSession>(std::move(socket), state)->start();
+            }
+            accept(state);
+        });
+}
+
+} // namespace
+
+struct RenderServer::State : ServerState {
+    using ServerState::ServerState;
+    std::thread loader;
+    std::unique_ptr<net::steady_timer> shutdownTimer;
+    std::atomic<bool> stopping{false};
+    std::uint64_t nextVersion = 2;
+    std::mutex reloadMutex;
+    std::thread reloader;
+
+    std::shared_ptr<const CellData> process(Manifest manifest, std::uint64_t version) {
+        std::unique_ptr<ProcessedCache> cache;
+        if (!config.cache.empty()) {
+            cache = std::make_unique<ProcessedCache>(config.cache);
+        }
+        std::unique_ptr<CellData> cell = processCell(manifest, cache.get());
+        cell->version = version;
+        return std::shared_ptr<const CellData>(std::move(cell));
+    }
+};
+
+RenderServer::RenderServer(ServerConfig config) {
+    config.validate();
+    mState = std::make_shared<State>(std::move(config));
+}
+
+RenderServer::~RenderServer() {
+    if (mState->loader.joinable()) {
+        mState->loader.join();
+    }
+    if (mState->reloader.joinable()) {
+        mState->reloader.join();
+    }
+}
+
+void RenderServer::requestStop() {
+    State& state = *mState;
+    net::post(state.io, [&state] {
+        if (state.stopping.exchange(true)) {
+            return;
+        }
+        spdlog::info("stopping: no new connections or renders; finishing queued work");
+        state.draining.store(true);
+        net::post(state.acceptor->get_executor(), [&state] {
+            boost::beast::error_code ignored;
+            state.acceptor->close(ignored);
+        });
+        if (const auto service = state.service()) {
+            service->drain();
+        }
+        // Phase 1: wait until the workers are idle (or the drain timeout),
+        // then stop them; phase 2: close every WebSocket with 1001 once its
+        // answers are written, and stop when all are closed (or 5 s later).
+        const auto deadline = std::chrono::steady_clock::now() + state.config.drainTimeout;
+        state.shutdownTimer = std::make_unique<net::steady_timer>(state.io);
+        auto phase = std::make_shared<int>(1);
+        auto closeDeadline = std::make_shared<std::chrono::steady_clock::time_point>();
+        auto tick = std::make_shared<std::function<void()>>();
+        // The function holds itself weakly; a pending timer wait holds it
+        // strongly, so it lives exactly as long as it is scheduled.
+        const std::weak_ptr<std::function<void()>> weakTick = tick;
+        const auto again = [&state, weakTick] {
+            state.shutdownTimer->expires_after(std::chrono::milliseconds(20));
+            state.shutdownTimer->async_wait([self = weakTick.lock()](boost::beast::error_code e) {
+                if (!e && self) {
+                    (*self)();
+                }
+            });
+        };
+        *tick = [&state, deadline, phase, closeDeadline, again] {
+            const auto now = std::chrono::steady_clock::now();
+            if (*phase == 1) {
+                const auto service = state.service();
+                const bool loading =
+                    !service && state.loader.joinable() && state.exitCode == 0 && now < deadline;
+                if (loading || (service && !service->idle() && now < deadline)) {
+                    again();
+                    return;
+                }
+                if (service) {
+                    service->stop(); // answers what is still waiting with shutting_down
+                }
+                for (const auto& session : state.sessions()) {
+                    session->shutdown();
+                }
+                *phase = 2;
+                *closeDeadline = now + std::chrono::seconds(6);
+            }
+            if (state.sessionCount() > 0 && now < *closeDeadline) {
+                again();
+                return;
+            }
+            state.io.stop();
+        };
+        (*tick)();
+    });
+}
+
+int RenderServer::run(const std::function<void(const std::string&)>& onListening) {
+    State& state = *mState;
+    const ServerConfig& config = state.config;
+
+    // Everything a typo can break is checked before the port is taken.
+    const std::vector<DeviceInfo> devices = enumerateDevices(false);
+    const std::vector<int> selected = parseDeviceSelection(config.gpus, devices);
+    const int workerCount = config.workers > 0 ? config.workers : static_cast<int>(selected.size());
+    RenderServiceConfig serviceConfig;
+    for (int i = 0; i < workerCount; ++i) {
+        serviceConfig.devices.push_back(selected[static_cast<std::size_t>(i) % selected.size()]);
+    }
+    serviceConfig.shaders = config.shaders.empty() ? ShaderLibrary::defaultRoot() : config.shaders;
+    serviceConfig.defaultQuality = config.jpegQuality;
+    serviceConfig.maxLoadPerWorker = config.maxQueuePerWorker;
+    Manifest manifest = readDatasetManifest(config);
+    {
+        const CellData layers = layersOf(manifest);
+        state.setDataset(describeDataset(layers, 1));
+    }
+
+    boost::beast::error_code error;
+    const auto address = net::ip::make_address(config.host, error);
+    if (error) {
+        throw ConfigError("--host \"" + config.host +
+                          "\" is not an IP address: " + error.message());
+    }
+    // On its own strand: closed from the stop sequence, used by accept().
+    state.acceptor = std::make_unique<tcp::acceptor>(net::make_strand(state.io));
+    const tcp::endpoint endpoint(address, config.port);
+    state.acceptor->open(endpoint.protocol(), error);
+    if (!error) {
+        state.acceptor->set_option(net::socket_base::reuse_address(true), error);
+    }
+    if (!error) {
+        state.acceptor->bind(endpoint, error);
+    }
+    if (!error) {
+        state.acceptor->listen(net::socket_base::max_listen_connections, error);
+    }
+    if (error) {
+        throw Error("cannot listen on " + config.host + ":" + std::to_string(config.port) + ": " +
+                    error.message());
+    }
+    const tcp::endpoint bound = state.acceptor->local_endpoint();
+    const std::string host = bound.address().is_v6() ? "[" + bound.address().to_string() + "]"
+                                                     : bound.address().to_string();
+    state.url = "http://" + host + ":" + std::to_string(bound.port());
+
+    net::signal_set signals(state.io, SIGINT, SIGTERM);
+    signals.async_wait([this](boost::beast::error_code e, int signal) {
+        if (!e) {
+            spdlog::info("signal {}: stopping gracefully", signal);
+            requestStop();
+        }
+    });
+
+    state.drain = [&state] {
+        state.draining.store(true);
+        if (const auto service = state.service()) {
+            service->drain();
+        }
+    };
+    state.reload = [&state]() -> std::string {
+        const std::lock_guard lock(state.reloadMutex);
+        if (state.draining.load()) {
+            return "the server is draining";
+        }
+        if (!state.service()) {
+            return "the dataset is still loading";
+        }
+        if (state.reloading.exchange(true)) {
+            return "a reload is already running";
+        }
+        if (state.reloader.joinable()) {
+            state.reloader.join();
+        }
+        const std::uint64_t version = state.nextVersion++;
+        state.reloader = std::thread([&state, version] {
+            try {
+                std::shared_ptr<const CellData> cell =
+                    state.process(readDatasetManifest(state.config), version);
+                state.setDataset(describeDataset(*cell, version));
+                if (const auto service = state.service()) {
+                    service->reload(cell);
+                }
+                spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
+            } catch (const std::exception& e) {
+                spdlog::error("reload failed, keeping the current dataset: {}", e.what());
+                state.setLastError(std::string("reload failed: ") + e.what());
+            }
+            state.reloading.store(false);
+        });
+        return {};
+    };
+
+    accept(state);
+    onListening(state.url);
+
+    // The data load in the background, so /healthz and /readyz answer at once.
+    state.loader = std::thread([this, &state, manifest = std::move(manifest),
+                                serviceConfig = std::move(serviceConfig)]() mutable {
+        try {
+            const auto start = std::chrono::steady_clock::now();
+            std::shared_ptr<const CellData> cell = state.process(std::move(manifest), 1);
+            spdlog::info(
+                "dataset \"{}\" processed in {:.1f} s", cell->name,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+            state.setDataset(describeDataset(*cell, 1));
+            auto service =
+                std::make_shared<RenderService>(std::move(serviceConfig), cell, state.metrics);
+            state.setService(service);
+            while (!service->ready() && !service->failed()) {
+                std::this_thread::sleep_for(std::chrono::milliseconds(10));
+            }
+            if (service->failed()) {
+                std::string why;
+                for (const WorkerStatus& worker : service->status()) {
+                    why += "\n  worker " + std::to_string(worker.worker) + ": " + worker.error;
+                }
+                spdlog::error("no render worker could start:{}", why);
+                state.setLastError("no render worker could start:" + why);
+                state.exitCode.store(1);
+                requestStop();
+                return;
+            }
+            spdlog::info("ready: {} worker(s)", service->workerCount());
+        } catch (const std::exception& e) {
+            spdlog::error("the dataset could not be loaded: {}", e.what());
+            state.setLastError(std::string("the dataset could not be loaded: ") + e.what());
+            state.exitCode.store(1);
+            requestStop();
+        }
+    });
+
+    std::vector<std::thread> threads;
+    for (int i = 1; i < config.ioThreads; ++i) {
+        threads.emplace_back([&state] { state.io.run(); });
+    }
+    state.io.run();
+    for (std::thread& thread : threads) {
+        thread.join();
+    }
+    if (state.loader.joinable()) {
+        state.loader.join();
+    }
+    if (state.reloader.joinable()) {
+        state.reloader.join();
+    }
+    if (const auto service = state.service()) {
+        service->stop();
+    }
+    state.setService(nullptr);
+    spdlog::info("stopped");
+    return state.exitCode.load();
+}
+
+} // namespace marion::server

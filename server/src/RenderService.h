@@ -1,0 +1,131 @@
+#pragma once
+// The render workers and the queues in front of them (paper §5.4.2): one
+// worker thread per EGL context, spread round-robin over the devices, each
+// with its own GPU copy of the shared, read-only CellData. A request is
+// queued on the worker the dispatcher picks; each connection has at most one
+// render waiting (a newer one replaces it), so a client dragging the camera
+// gets the newest view, not a backlog.
+
+#include "Protocol.h"
+
+#include <marion/data/CellData.h>
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace marion::balancer {
+class LeastQueueDispatcher;
+}
+
+namespace marion::server {
+
+class Metrics;
+class RenderWorker;
+
+// Where a worker's answers go (a WebSocket session). Called from worker
+// threads; implementations hand the messages to their own executor.
+class FrameSink {
+public:
+    virtual ~FrameSink() = default;
+    // A "frame" text message and the JPEG that must follow it at once.
+    virtual void sendFrame(std::string header, std::vector<std::uint8_t> jpeg) = 0;
+    // An "error" (or other text) answer.
+    virtual void sendText(std::string message) = 0;
+};
+
+struct RenderJob {
+    RenderMessage message;
+    std::chrono::steady_clock::time_point received;
+};
+
+// One connection's place in the queues: at most one render waiting.
+class RenderMailbox {
+public:
+    explicit RenderMailbox(std::weak_ptr<FrameSink> sink)
+        : mSink(std::move(sink)) {}
+
+private:
+    friend class RenderService;
+    friend class RenderWorker;
+    std::mutex mMutex;
+    std::optional<RenderJob> mWaiting;
+    bool mQueued = false; // the mailbox sits in a worker's queue
+    std::weak_ptr<FrameSink> mSink;
+};
+
+struct RenderServiceConfig {
+    std::vector<int> devices;      // EGL device index per worker
+    std::filesystem::path shaders; // GLSL root
+    int defaultQuality = 85;       // JPEG quality when a request names none
+    std::size_t maxLoadPerWorker = 64;
+};
+
+struct WorkerStatus {
+    int worker = 0;
+    int deviceIndex = 0;
+    std::string device; // GL_RENDERER, once the context exists
+    bool ready = false;
+    std::string error; // why the worker could not start, or empty
+    std::size_t load = 0;
+    std::uint64_t frames = 0;
+    std::uint64_t errors = 0;
+    double warmupMs = 0.0;
+    std::optional<Camera> framing; // the 16:9 framing camera, once ready
+};
+
+struct SubmitResult {
+    bool accepted = false;
+    std::optional<std::uint64_t> replaced; // the id answered "dropped"
+    std::optional<ProtocolError> error;    // when not accepted
+};
+
+class RenderService {
+public:
+    // Starts the workers; each creates its context, uploads the cell and
+    // renders a warm-up frame on its own thread. Returns at once.
+    RenderService(RenderServiceConfig config, std::shared_ptr<const CellData> cell,
+                  Metrics& metrics);
+    // Stops the workers (see stop()).
+    ~RenderService();
+    RenderService(const RenderService&) = delete;
+    RenderService& operator=(const RenderService&) = delete;
+
+    // Queues `job` for the connection of `mailbox`, replacing its waiting one.
+    SubmitResult submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job);
+
+    // Every worker has rendered its warm-up frame.
+    [[nodiscard]] bool ready() const;
+    // Every worker failed to start.
+    [[nodiscard]] bool failed() const;
+    // Renders neither queued nor in flight.
+    [[nodiscard]] bool idle() const;
+    // Refuses new renders with shutting_down from now on; queued ones finish.
+    void drain();
+    [[nodiscard]] bool draining() const;
+    // Answers every render still waiting with shutting_down and joins the
+    // workers (after the frames they are rendering are delivered).
+    void stop();
+
+    // Workers swap to `cell` between frames.
+    void reload(std::shared_ptr<const CellData> cell);
+
+    [[nodiscard]] std::vector<WorkerStatus> status() const;
+    [[nodiscard]] std::size_t workerCount() const noexcept { return mWorkers.size(); }
+
+private:
+    RenderServiceConfig mConfig;
+    Metrics& mMetrics;
+    std::unique_ptr<balancer::LeastQueueDispatcher> mDispatcher;
+    std::vector<std::unique_ptr<RenderWorker>> mWorkers;
+    mutable std::mutex mMutex;
+    bool mDraining = false;
+    bool mStopped = false;
+};
+
+} // namespace marion::server

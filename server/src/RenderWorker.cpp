@@ -1,0 +1,417 @@
+#include "Metrics.h"
+#include "RenderWorker.h"
+
+#include <marion/core/Context.h>
+#include <marion/core/Error.h>
+#include <marion/core/ImageCodec.h>
+#include <marion/core/OpenGL.h>
+#include <marion/core/RenderTarget.h>
+#include <marion/core/ResourceManager.h>
+#include <marion/scene/CellScene.h>
+#include <marion/scene/QualityPreset.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+namespace marion::server {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double millisecondsSince(Clock::time_point start, Clock::time_point end = Clock::now()) {
+    return std::chrono::duration<double, std::milli>(end - start).count();
+}
+
+// Read-back ring: one slot being encoded, one being filled, one spare.
+constexpr std::size_t READBACK_SLOTS = 3;
+
+} // namespace
+
+struct RenderWorker::EncodeJob {
+    PixelReadback::Ticket ticket;
+    ImageView pixels;
+    std::weak_ptr<FrameSink> sink;
+    FrameInfo frame;
+    int quality = 85;
+};
+
+// Everything that lives in the worker's context, destroyed on its thread in
+// reverse order of creation.
+struct RenderWorker::GlState {
+    Context context;
+    std::unique_ptr<ResourceManager> resources;
+    std::unique_ptr<CellScene> scene;
+    PixelReadback readback{READBACK_SLOTS};
+    std::unique_ptr<RenderTarget> scaled; // a preset's frame scaled up to the requested size
+    std::map<int, Camera> framing;        // framing camera per aspect (x1000)
+
+    explicit GlState(int device)
+        : context(ContextOptions{.device = device, .debug = {}}) {}
+
+    void load(const std::filesystem::path& shaders, std::shared_ptr<const CellData> cell) {
+        scene.reset();
+        resources = std::make_unique<ResourceManager>(ShaderLibrary(shaders));
+        scene = std::make_unique<CellScene>(*resources, std::move(cell));
+        framing.clear();
+    }
+
+    const Camera& framingCamera(Extent size) {
+        const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
+        const int key = static_cast<int>(std::lround(aspect * 1000.0f));
+        auto it = framing.find(key);
+        if (it == framing.end()) {
+            if (framing.size() > 64) {
+                framing.clear();
+            }
+            it = framing.emplace(key, scene->framingCamera(40.0f, aspect)).first;
+        }
+        return it->second;
+    }
+};
+
+RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& config,
+                           std::shared_ptr<const CellData> cell, Metrics& metrics,
+                           std::function<void(int)> onDone)
+    : mIndex(index)
+    , mDevice(device)
+    , mConfig(config)
+    , mMetrics(metrics)
+    , mOnDone(std::move(onDone))
+    , mCell(std::move(cell)) {
+    mEncoderThread = std::thread([this] { encoderMain(); });
+    mGlThread = std::thread([this] { glMain(); });
+}
+
+RenderWorker::~RenderWorker() {
+    stop();
+}
+
+void RenderWorker::push(std::shared_ptr<RenderMailbox> mailbox) {
+    {
+        const std::lock_guard lock(mMutex);
+        mQueue.push_back(std::move(mailbox));
+    }
+    mWake.notify_one();
+}
+
+void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
+    {
+        const std::lock_guard lock(mMutex);
+        mPendingCell = std::move(cell);
+    }
+    mWake.notify_one();
+}
+
+void RenderWorker::stop() {
+    {
+        const std::lock_guard lock(mMutex);
+        mStopping = true;
+    }
+    mWake.notify_one();
+    if (mGlThread.joinable()) {
+        mGlThread.join();
+    }
+    if (mEncoderThread.joinable()) {
+        // Normally joined by the GL thread; only when it never started.
+        {
+            const std::lock_guard lock(mEncodeMutex);
+            mEncoderStopping = true;
+        }
+        mEncodeWake.notify_one();
+        mEncoderThread.join();
+    }
+}
+
+WorkerStatus RenderWorker::status() const {
+    WorkerStatus status;
+    status.worker = mIndex;
+    status.deviceIndex = mDevice;
+    status.ready = mReady.load();
+    status.frames = mFrames.load();
+    status.errors = mErrors.load();
+    const std::lock_guard lock(mMutex);
+    status.device = mDeviceName;
+    status.error = mError;
+    status.warmupMs = mWarmupMs;
+    status.framing = mFraming;
+    return status;
+}
+
+void RenderWorker::fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error) {
+    mErrors.fetch_add(1);
+    mMetrics.countError(error.code);
+    if (sink) {
+        sink->sendText(errorJson(error));
+    }
+}
+
+void RenderWorker::glMain() {
+    std::unique_ptr<GlState> gl;
+    try {
+        const auto start = Clock::now();
+        gl = std::make_unique<GlState>(mDevice);
+        gl->load(mConfig.shaders, mCell);
+        {
+            const std::lock_guard lock(mMutex);
+            mDeviceName = gl->context.device().renderer;
+        }
+        // A first frame compiles every shader and uploads the data, so the
+        // first client does not wait for that.
+        const Extent warmup{64, 36};
+        const RenderTarget& frame =
+            gl->scene->render({warmup, gl->framingCamera(warmup)}, gl->scene->defaults());
+        const PixelReadback::Ticket ticket = gl->readback.start(frame);
+        (void)gl->readback.wait(ticket);
+        gl->readback.release(ticket);
+        {
+            const std::lock_guard lock(mMutex);
+            mWarmupMs = millisecondsSince(start);
+            mFraming = gl->framingCamera({1600, 900});
+        }
+        spdlog::info("worker {} on device {} ({}): ready after {:.0f} ms", mIndex, mDevice,
+                     gl->context.device().renderer, millisecondsSince(start));
+        mReady.store(true);
+    } catch (const std::exception& error) {
+        spdlog::error("worker {} on device {} could not start: {}", mIndex, mDevice, error.what());
+        {
+            const std::lock_guard lock(mMutex);
+            mError = error.what();
+        }
+        mFailed.store(true);
+        gl.reset();
+    }
+
+    for (;;) {
+        std::shared_ptr<RenderMailbox> mailbox;
+        std::shared_ptr<const CellData> cell;
+        {
+            std::unique_lock lock(mMutex);
+            mWake.wait(lock, [&] { return mStopping || !mQueue.empty() || mPendingCell; });
+            if (gl) {
+                for (const PixelReadback::Ticket ticket : mReleased) {
+                    gl->readback.release(ticket);
+                }
+            }
+            mReleased.clear();
+            cell = std::move(mPendingCell);
+            mPendingCell.reset();
+            if (mStopping) {
+                break;
+            }
+            if (!mQueue.empty()) {
+                mailbox = std::move(mQueue.front());
+                mQueue.pop_front();
+            }
+        }
+        if (cell && gl) {
+            try {
+                gl->load(mConfig.shaders, cell);
+                spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, cell->name,
+                             cell->version);
+            } catch (const std::exception& error) {
+                spdlog::error("worker {}: could not load the reloaded cell: {}", mIndex,
+                              error.what());
+            }
+        }
+        if (!mailbox) {
+            continue;
+        }
+        std::optional<RenderJob> job;
+        std::shared_ptr<FrameSink> sink;
+        {
+            const std::lock_guard lock(mailbox->mMutex);
+            job = std::move(mailbox->mWaiting);
+            mailbox->mWaiting.reset();
+            mailbox->mQueued = false;
+            sink = mailbox->mSink.lock();
+        }
+        if (!job || !sink) {
+            // Nobody to answer: the client has gone.
+            mOnDone(mIndex);
+            continue;
+        }
+        if (!gl) {
+            fail(sink, {job->message.id, ErrorCode::Internal,
+                        "worker " + std::to_string(mIndex) + " could not start: " + mError});
+            mOnDone(mIndex);
+            continue;
+        }
+        renderOne(*gl, std::move(*job), sink);
+    }
+
+    // Whatever is still queued gets an answer.
+    std::deque<std::shared_ptr<RenderMailbox>> rest;
+    {
+        const std::lock_guard lock(mMutex);
+        rest.swap(mQueue);
+    }
+    for (const std::shared_ptr<RenderMailbox>& mailbox : rest) {
+        std::optional<RenderJob> job;
+        std::shared_ptr<FrameSink> sink;
+        {
+            const std::lock_guard lock(mailbox->mMutex);
+            job = std::move(mailbox->mWaiting);
+            mailbox->mWaiting.reset();
+            mailbox->mQueued = false;
+            sink = mailbox->mSink.lock();
+        }
+        if (job) {
+            fail(sink, {job->message.id, ErrorCode::ShuttingDown,
+                        "the server is shutting down; the render was not started"});
+        }
+        mOnDone(mIndex);
+    }
+
+    // The encoder finishes the frames it holds, then the read-back ring and
+    // every GL object go with the context, on this thread.
+    {
+        const std::lock_guard lock(mEncodeMutex);
+        mEncoderStopping = true;
+    }
+    mEncodeWake.notify_one();
+    mEncoderThread.join();
+    if (gl) {
+        const std::lock_guard lock(mMutex);
+        for (const PixelReadback::Ticket ticket : mReleased) {
+            gl->readback.release(ticket);
+        }
+        mReleased.clear();
+    }
+    gl.reset();
+}
+
+void RenderWorker::renderOne(GlState& gl, RenderJob job, const std::shared_ptr<FrameSink>& sink) {
+    const auto start = Clock::now();
+    const RenderMessage& message = job.message;
+    FrameInfo frame;
+    frame.id = message.id;
+    frame.width = message.width;
+    frame.height = message.height;
+    frame.worker = mIndex;
+    frame.device = gl.context.device().renderer;
+    frame.queueMs = millisecondsSince(job.received, start);
+    mMetrics.queueSeconds.observe(frame.queueMs * 1e-3);
+    int quality = message.quality.value_or(mConfig.defaultQuality);
+    try {
+        ParameterSet parameters = gl.scene->defaults();
+        for (const auto& [name, value] : message.params) {
+            parameters.set(name, value);
+        }
+        const Extent size{message.width, message.height};
+        Extent renderSize = size;
+        if (message.preset) {
+            const QualitySettings settings = qualitySettings(*message.preset);
+            applyQuality(settings, gl.scene->cell(), parameters);
+            renderSize = {std::max(1, static_cast<int>(std::lround(static_cast<float>(size.width) *
+                                                                   settings.resolutionScale))),
+                          std::max(1, static_cast<int>(std::lround(static_cast<float>(size.height) *
+                                                                   settings.resolutionScale)))};
+            if (!message.quality) {
+                quality = settings.jpegQuality;
+            }
+        }
+        Camera camera = message.camera ? *message.camera : gl.framingCamera(size);
+        const RenderTarget* output = &gl.scene->render({renderSize, camera}, parameters);
+        if (renderSize != size) {
+            // Scaled up on the GPU: the client gets exactly the size it asked for.
+            if (!gl.scaled || gl.scaled->size() != size) {
+                gl.scaled.reset();
+                gl.scaled = std::make_unique<RenderTarget>(
+                    RenderTargetDesc{{TextureFormat::RGBA8}, std::nullopt, 1.0f}, size,
+                    "server/scaled");
+            }
+            glBlitNamedFramebuffer(output->framebuffer().id(), gl.scaled->framebuffer().id(), 0, 0,
+                                   renderSize.width, renderSize.height, 0, 0, size.width,
+                                   size.height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+            output = gl.scaled.get();
+        }
+        // A slot comes free when the encoder is done with it.
+        {
+            std::unique_lock lock(mMutex);
+            for (;;) {
+                for (const PixelReadback::Ticket ticket : mReleased) {
+                    gl.readback.release(ticket);
+                }
+                mReleased.clear();
+                if (gl.readback.hasFreeSlot()) {
+                    break;
+                }
+                mWake.wait(lock, [&] { return !mReleased.empty(); });
+            }
+        }
+        const PixelReadback::Ticket ticket = gl.readback.start(*output);
+        auto encode = std::make_unique<EncodeJob>();
+        encode->pixels = gl.readback.wait(ticket);
+        encode->ticket = ticket;
+        frame.renderMs = millisecondsSince(start);
+        mMetrics.renderSeconds.observe(frame.renderMs * 1e-3);
+        encode->sink = sink;
+        encode->frame = std::move(frame);
+        encode->quality = quality;
+        {
+            const std::lock_guard lock(mEncodeMutex);
+            mEncodeQueue.push_back(std::move(encode));
+        }
+        mEncodeWake.notify_one();
+    } catch (const ConfigError& error) {
+        fail(sink, {message.id, ErrorCode::OutOfRange, error.what()});
+        mOnDone(mIndex);
+    } catch (const std::exception& error) {
+        spdlog::error("worker {}: render {} failed: {}", mIndex, message.id, error.what());
+        fail(sink,
+             {message.id, ErrorCode::Internal, std::string("render failed: ") + error.what()});
+        mOnDone(mIndex);
+    }
+}
+
+void RenderWorker::encoderMain() {
+    JpegEncoder encoder;
+    for (;;) {
+        std::unique_ptr<EncodeJob> job;
+        {
+            std::unique_lock lock(mEncodeMutex);
+            mEncodeWake.wait(lock, [&] { return mEncoderStopping || !mEncodeQueue.empty(); });
+            if (mEncodeQueue.empty()) {
+                return; // stopping, and nothing left
+            }
+            job = std::move(mEncodeQueue.front());
+            mEncodeQueue.pop_front();
+        }
+        std::shared_ptr<FrameSink> sink = job->sink.lock();
+        std::vector<std::uint8_t> jpeg;
+        std::optional<ProtocolError> error;
+        if (sink) {
+            const auto start = Clock::now();
+            try {
+                // Straight from the mapped pixel-buffer object, bottom-up rows
+                // read upright by the encoder: no copy of the frame.
+                encoder.encode(job->pixels, {.quality = job->quality}, jpeg);
+            } catch (const std::exception& e) {
+                error = ProtocolError{job->frame.id, ErrorCode::Internal,
+                                      std::string("JPEG encoding failed: ") + e.what()};
+            }
+            job->frame.encodeMs = millisecondsSince(start);
+        }
+        {
+            const std::lock_guard lock(mMutex);
+            mReleased.push_back(job->ticket);
+        }
+        mWake.notify_one();
+        if (error) {
+            fail(sink, *error);
+        } else if (sink) {
+            mMetrics.encodeSeconds.observe(job->frame.encodeMs * 1e-3);
+            mMetrics.frameBytes.fetch_add(jpeg.size());
+            job->frame.bytes = jpeg.size();
+            mFrames.fetch_add(1);
+            sink->sendFrame(frameJson(job->frame), std::move(jpeg));
+        }
+        mOnDone(mIndex);
+    }
+}
+
+} // namespace marion::server

@@ -1,0 +1,86 @@
+#pragma once
+// What every connection of one server shares: the configuration, the
+// metrics, the render service once the data are loaded, the dataset's
+// schema and the open WebSocket sessions.
+
+#include "Metrics.h"
+#include "Protocol.h"
+#include "RenderService.h"
+#include "StaticFiles.h"
+
+#include <marion/server/RenderServer.h>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <unordered_map>
+
+namespace marion::server {
+
+class WebSocketSession;
+
+// The dataset as clients see it; replaced as a whole on reload.
+struct Dataset {
+    std::string name;
+    std::uint64_t version = 1;
+    std::shared_ptr<const ParameterSchema> schema;
+    std::string schemaJson;
+    std::string layersJson; // [{"name","kind"}...]
+};
+
+struct ServerState {
+    ServerConfig config;
+    Metrics metrics;
+    StaticFiles staticFiles;
+    ProtocolLimits limits;
+    boost::asio::io_context io;
+    std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor;
+
+    explicit ServerState(ServerConfig c);
+
+    // The render service, once the data are loaded (null before).
+    [[nodiscard]] std::shared_ptr<RenderService> service() const;
+    void setService(std::shared_ptr<RenderService> service);
+
+    [[nodiscard]] std::shared_ptr<const Dataset> dataset() const;
+    void setDataset(std::shared_ptr<const Dataset> dataset);
+
+    // The welcome message for the current dataset (rebuilt when it or the
+    // workers' readiness changes).
+    [[nodiscard]] std::string welcomeJson() const;
+
+    // /readyz: empty when ready, else why not.
+    [[nodiscard]] std::string notReadyReason() const;
+
+    void addSession(WebSocketSession* key, const std::shared_ptr<WebSocketSession>& session);
+    void removeSession(WebSocketSession* key);
+    [[nodiscard]] std::size_t sessionCount() const;
+    [[nodiscard]] std::vector<std::shared_ptr<WebSocketSession>> sessions() const;
+
+    void setLastError(std::string error);
+    [[nodiscard]] std::string lastError() const;
+
+    std::atomic<bool> draining{false};
+    std::atomic<bool> reloading{false};
+    std::atomic<int> exitCode{0};
+    std::string url;
+    // Operator actions, set by the server: drain stops taking renders;
+    // reload starts loading the dataset again and says why it cannot.
+    std::function<void()> drain;
+    std::function<std::string()> reload;
+
+private:
+    mutable std::mutex mMutex;
+    std::shared_ptr<RenderService> mService;
+    std::shared_ptr<const Dataset> mDataset;
+    std::unordered_map<WebSocketSession*, std::weak_ptr<WebSocketSession>> mSessions;
+    std::string mLastError;
+};
+
+} // namespace marion::server

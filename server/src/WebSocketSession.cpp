@@ -1,0 +1,291 @@
+#include "WebSocketSession.h"
+
+#include <boost/asio/bind_executor.hpp>
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/post.hpp>
+#include <spdlog/spdlog.h>
+
+namespace marion::server {
+
+namespace beast = boost::beast;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+
+namespace {
+// How long a close handshake may take before the socket is simply shut.
+constexpr auto CLOSE_GRACE = std::chrono::seconds(5);
+} // namespace
+
+WebSocketSession::WebSocketSession(net::ip::tcp::socket&& socket, ServerState& state)
+    : mSocket(std::move(socket))
+    , mState(state)
+    , mIdleTimer(mSocket.get_executor())
+    , mCloseTimer(mSocket.get_executor()) {}
+
+WebSocketSession::~WebSocketSession() = default;
+
+void WebSocketSession::start(beast::http::request<beast::http::string_body> request) {
+    mMailbox = std::make_shared<RenderMailbox>(std::weak_ptr<FrameSink>(shared_from_this()));
+    beast::get_lowest_layer(mSocket).expires_never();
+    websocket::stream_base::timeout timeouts{};
+    timeouts.handshake_timeout = std::chrono::seconds(30);
+    timeouts.idle_timeout = websocket::stream_base::none(); // our own idle timer says why
+    timeouts.keep_alive_pings = false;
+    mSocket.set_option(timeouts);
+    mSocket.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(beast::http::field::server, "marion"); }));
+    mSocket.read_message_max(mState.config.maxMessageBytes);
+    mSocket.auto_fragment(false);
+    mRateTokens = mState.config.maxRenderRate;
+    mRateTime = std::chrono::steady_clock::now();
+    mSocket.async_accept(
+        request, beast::bind_front_handler(&WebSocketSession::onAccept, shared_from_this()));
+}
+
+void WebSocketSession::onAccept(beast::error_code error) {
+    if (error) {
+        spdlog::debug("WebSocket handshake failed: {}", error.message());
+        return;
+    }
+    if (mState.draining.load()) {
+        closeWith(websocket::close_code::going_away, "the server is shutting down");
+        return;
+    }
+    if (mState.sessionCount() >= mState.config.maxConnections) {
+        closeWith(websocket::close_code::try_again_later,
+                  "connection limit reached (" + std::to_string(mState.config.maxConnections) +
+                      " open); try again later");
+        return;
+    }
+    mState.addSession(this, shared_from_this());
+    mRegistered = true;
+    mState.metrics.connectionsTotal.fetch_add(1);
+    mState.metrics.connections.fetch_add(1);
+    armIdleTimer();
+    read();
+}
+
+void WebSocketSession::armIdleTimer() {
+    mIdleTimer.expires_after(mState.config.idleTimeout);
+    mIdleTimer.async_wait([self = shared_from_this()](beast::error_code error) {
+        if (error || self->mClosing) {
+            return; // re-armed or closing
+        }
+        self->closeWith(websocket::close_code::normal,
+                        "idle: nothing received for " +
+                            std::to_string(self->mState.config.idleTimeout.count()) + " s");
+    });
+}
+
+void WebSocketSession::read() {
+    mSocket.async_read(mBuffer,
+                       beast::bind_front_handler(&WebSocketSession::onRead, shared_from_this()));
+}
+
+void WebSocketSession::onRead(beast::error_code error, std::size_t) {
+    if (error) {
+        // Closed by the client, by us (then the close frame was exchanged),
+        // too big (Beast has sent 1009) or a broken connection.
+        if (error == websocket::error::message_too_big) {
+            spdlog::debug("WebSocket message over {} bytes: closed with 1009",
+                          mState.config.maxMessageBytes);
+        }
+        finish();
+        return;
+    }
+    if (!mClosing) {
+        armIdleTimer();
+    }
+    if (!mSocket.got_text()) {
+        mState.metrics.countError(ErrorCode::BadType);
+        reply(errorJson({std::nullopt, ErrorCode::BadType,
+                         "binary messages are not part of the protocol; send JSON text"}));
+    } else {
+        const auto data = mBuffer.cdata();
+        handleText(std::string_view(static_cast<const char*>(data.data()), data.size()));
+    }
+    mBuffer.consume(mBuffer.size());
+    read();
+}
+
+void WebSocketSession::handleText(std::string_view text) {
+    const std::shared_ptr<const Dataset> dataset = mState.dataset();
+    ClientMessage message = parseClientMessage(text, dataset->schema, mState.limits);
+    if (auto* error = std::get_if<ProtocolError>(&message)) {
+        mState.metrics.countError(error->code);
+        reply(errorJson(*error));
+    } else if (std::holds_alternative<HelloMessage>(message)) {
+        reply(mState.welcomeJson());
+    } else {
+        handleRender(std::move(std::get<RenderMessage>(message)));
+    }
+}
+
+bool WebSocketSession::takeRateToken() {
+    const auto now = std::chrono::steady_clock::now();
+    const double rate = mState.config.maxRenderRate;
+    mRateTokens =
+        std::min(rate, mRateTokens + std::chrono::duration<double>(now - mRateTime).count() * rate);
+    mRateTime = now;
+    if (mRateTokens < 1.0) {
+        return false;
+    }
+    mRateTokens -= 1.0;
+    return true;
+}
+
+void WebSocketSession::handleRender(RenderMessage message) {
+    const std::uint64_t id = message.id;
+    std::optional<ProtocolError> error;
+    if (!takeRateToken()) {
+        error = ProtocolError{id, ErrorCode::RateLimited,
+                              "more than " +
+                                  std::to_string(static_cast<int>(mState.config.maxRenderRate)) +
+                                  " renders per second on this connection"};
+    } else if (mState.draining.load()) {
+        error = ProtocolError{id, ErrorCode::ShuttingDown,
+                              "the server is shutting down and takes no more renders"};
+    } else if (const auto service = mState.service()) {
+        SubmitResult result =
+            service->submit(mMailbox, {std::move(message), std::chrono::steady_clock::now()});
+        if (result.replaced) {
+            reply(droppedJson(*result.replaced, id));
+        }
+        error = std::move(result.error);
+    } else {
+        error = ProtocolError{id, ErrorCode::NotReady,
+                              "the server is still loading its data; try again when /readyz "
+                              "answers 200"};
+    }
+    if (error) {
+        mState.metrics.countError(error->code);
+        reply(errorJson(*error));
+    }
+}
+
+void WebSocketSession::sendFrame(std::string header, std::vector<std::uint8_t> jpeg) {
+    net::post(mSocket.get_executor(), [self = shared_from_this(), header = std::move(header),
+                                       jpeg = std::move(jpeg)]() mutable {
+        // Both in one step on the strand: nothing can come between them.
+        self->enqueue({false, std::move(header), {}});
+        self->enqueue({true, {}, std::move(jpeg)});
+    });
+}
+
+void WebSocketSession::sendText(std::string message) {
+    net::post(mSocket.get_executor(),
+              [self = shared_from_this(), message = std::move(message)]() mutable {
+                  self->enqueue({false, std::move(message), {}});
+              });
+}
+
+void WebSocketSession::reply(std::string text) {
+    enqueue({false, std::move(text), {}});
+}
+
+void WebSocketSession::enqueue(Outgoing message) {
+    if (mClosing || mFinished) {
+        return;
+    }
+    if (mOutgoingBytes + message.size() > mState.config.maxPendingBytes) {
+        spdlog::info("closing a WebSocket that does not read its frames ({} bytes unsent)",
+                     mOutgoingBytes);
+        closeWith(websocket::close_code::policy_error,
+                  "the client does not read: more than " +
+                      std::to_string(mState.config.maxPendingBytes) + " bytes wait to be sent");
+        return;
+    }
+    mOutgoingBytes += message.size();
+    mOutgoing.push_back(std::move(message));
+    if (!mWriting) {
+        writeNext();
+    }
+}
+
+void WebSocketSession::writeNext() {
+    if (mOutgoing.empty()) {
+        mWriting = false;
+        if (mCloseAfterWrites) {
+            const websocket::close_reason reason = *mCloseAfterWrites;
+            mCloseAfterWrites.reset();
+            closeWith(static_cast<websocket::close_code>(reason.code),
+                      std::string(reason.reason.c_str()));
+        }
+        return;
+    }
+    mWriting = true;
+    const Outgoing& next = mOutgoing.front();
+    mSocket.binary(next.binary);
+    const net::const_buffer buffer = next.binary ? net::buffer(next.bytes) : net::buffer(next.text);
+    mSocket.async_write(buffer,
+                        beast::bind_front_handler(&WebSocketSession::onWrite, shared_from_this()));
+}
+
+void WebSocketSession::onWrite(beast::error_code error, std::size_t) {
+    if (error) {
+        mWriting = false;
+        finish();
+        return;
+    }
+    mOutgoingBytes -= mOutgoing.front().size();
+    mOutgoing.pop_front();
+    writeNext();
+}
+
+void WebSocketSession::shutdown() {
+    net::post(mSocket.get_executor(), [self = shared_from_this()] {
+        if (self->mClosing) {
+            return;
+        }
+        if (self->mWriting) {
+            self->mCloseAfterWrites =
+                websocket::close_reason(websocket::close_code::going_away, "server shutting down");
+        } else {
+            self->closeWith(websocket::close_code::going_away, "server shutting down");
+        }
+    });
+}
+
+void WebSocketSession::closeWith(websocket::close_code code, std::string reason) {
+    if (mClosing) {
+        return;
+    }
+    mClosing = true;
+    mIdleTimer.cancel();
+    // Close reasons are at most 123 bytes.
+    if (reason.size() > 123) {
+        reason.resize(123);
+    }
+    // A client that does not read never completes the handshake: the socket
+    // is shut after a grace period.
+    mCloseTimer.expires_after(CLOSE_GRACE);
+    mCloseTimer.async_wait([self = shared_from_this()](beast::error_code error) {
+        if (!error) {
+            beast::error_code ignored;
+            beast::get_lowest_layer(self->mSocket)
+                .socket()
+                .shutdown(net::ip::tcp::socket::shutdown_both, ignored);
+            beast::get_lowest_layer(self->mSocket).close();
+        }
+    });
+    mSocket.async_close(websocket::close_reason(code, reason),
+                        [self = shared_from_this()](beast::error_code) {
+                            self->mCloseTimer.cancel();
+                            self->finish();
+                        });
+}
+
+void WebSocketSession::finish() {
+    if (mFinished) {
+        return;
+    }
+    mFinished = true;
+    mIdleTimer.cancel();
+    // The queue stays: a write in progress still reads its front.
+    if (mRegistered) {
+        mState.metrics.connections.fetch_sub(1);
+        mState.removeSession(this);
+    }
+}
+
+} // namespace marion::server

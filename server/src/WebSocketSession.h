@@ -1,0 +1,76 @@
+#pragma once
+// One client's WebSocket: reads its messages, answers hello, checks and
+// queues renders through its mailbox, and writes answers in order (a frame's
+// header and its JPEG back to back). All state lives on the connection's
+// strand; workers hand answers over by posting to it.
+
+#include "RenderService.h"
+#include "ServerState.h"
+
+#include <boost/asio/steady_timer.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+
+#include <deque>
+#include <memory>
+#include <optional>
+
+namespace marion::server {
+
+class WebSocketSession : public FrameSink, public std::enable_shared_from_this<WebSocketSession> {
+public:
+    WebSocketSession(boost::asio::ip::tcp::socket&& socket, ServerState& state);
+    ~WebSocketSession() override;
+
+    // Completes the upgrade of `request` and starts reading.
+    void start(boost::beast::http::request<boost::beast::http::string_body> request);
+
+    // FrameSink, from any thread.
+    void sendFrame(std::string header, std::vector<std::uint8_t> jpeg) override;
+    void sendText(std::string message) override;
+
+    // Graceful stop: once every answer queued so far is written, close with
+    // 1001. From any thread.
+    void shutdown();
+
+private:
+    struct Outgoing {
+        bool binary = false;
+        std::string text;
+        std::vector<std::uint8_t> bytes;
+        [[nodiscard]] std::size_t size() const { return binary ? bytes.size() : text.size(); }
+    };
+
+    void onAccept(boost::beast::error_code error);
+    void read();
+    void onRead(boost::beast::error_code error, std::size_t bytes);
+    void handleText(std::string_view text);
+    void handleRender(RenderMessage message);
+    bool takeRateToken();
+    void reply(std::string text); // on the strand
+    void enqueue(Outgoing message);
+    void writeNext();
+    void onWrite(boost::beast::error_code error, std::size_t bytes);
+    void closeWith(boost::beast::websocket::close_code code, std::string reason);
+    void armIdleTimer();
+    void finish();
+
+    boost::beast::websocket::stream<boost::beast::tcp_stream> mSocket;
+    ServerState& mState;
+    boost::beast::flat_buffer mBuffer;
+    boost::asio::steady_timer mIdleTimer;
+    boost::asio::steady_timer mCloseTimer;
+    std::shared_ptr<RenderMailbox> mMailbox;
+    std::deque<Outgoing> mOutgoing;
+    std::size_t mOutgoingBytes = 0;
+    bool mWriting = false;
+    bool mClosing = false;  // a close was started or is due
+    bool mFinished = false; // unregistered
+    bool mRegistered = false;
+    std::optional<boost::beast::websocket::close_reason> mCloseAfterWrites;
+    double mRateTokens = 0.0;
+    std::chrono::steady_clock::time_point mRateTime;
+};
+
+} // namespace marion::server
