@@ -74,9 +74,16 @@ std::int64_t integral(const json& value, const std::string& field) {
         return value.get<std::int64_t>();
     }
     const double v = value.get<double>();
-    if (!std::isfinite(v) || std::floor(v) != v || std::fabs(v) > 9.0e15) {
+    if (!std::isfinite(v) || std::floor(v) != v) {
         throw FieldError{ErrorCode::OutOfRange,
                          field + " must be an integer, not " + shortDump(value)};
+    }
+    // Integral but huge (1e300): saturated, so the range check names it.
+    if (v >= 9.0e18) {
+        return std::numeric_limits<std::int64_t>::max();
+    }
+    if (v <= -9.0e18) {
+        return std::numeric_limits<std::int64_t>::min();
     }
     return static_cast<std::int64_t>(v);
 }

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace marion {
 namespace {
@@ -34,6 +37,28 @@ TEST(ServerCliTest, BadLogLevelIsRefused) {
         test::runProcess({MARION_SERVER_EXE, "--list-devices", "--log-level", "loud"});
     EXPECT_EQ(result.exitCode, 1);
     EXPECT_NE(result.output.find("loud"), std::string::npos) << result.output;
+}
+
+TEST(ServerCliTest, BadSettingsAreRefusedBeforeThePortIsTaken) {
+    const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+        {{"--jpeg-quality", "0"}, "--jpeg-quality must be 1..100"},
+        {{"--max-width", "5"}, "--max-width"},
+        {{"--workers", "-1"}, "--workers"},
+        {{"--host", "not an address"}, "not an IP address"},
+        {{"--gpus", "99"}, "99"},
+        {{"--manifest", "/no/such/cell.json"}, "/no/such/cell.json"},
+        {{"--allowed-origins", "cells.example.org"}, "--allowed-origins"},
+        {{"--port", "70000"}, "--port"},
+    };
+    for (const auto& [arguments, expected] : cases) {
+        std::vector<std::string> command{MARION_SERVER_EXE, "--port", "0", "--log-level", "off"};
+        command.insert(command.end(), arguments.begin(), arguments.end());
+        const auto result = test::runProcess(command);
+        EXPECT_NE(result.exitCode, 0) << arguments.front();
+        EXPECT_NE(result.output.find(expected), std::string::npos)
+            << arguments.front() << ": " << result.output;
+        EXPECT_EQ(result.output.find("listening on"), std::string::npos) << result.output;
+    }
 }
 
 } // namespace

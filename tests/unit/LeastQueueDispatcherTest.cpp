@@ -51,5 +51,28 @@ TEST(LeastQueueDispatcherTest, CompletingAnIdleWorkerIsABug) {
     EXPECT_DEATH(dispatcher.complete(0), "had no requests");
 }
 
+TEST(LeastQueueDispatcherTest, AssignBelowRefusesWhenEveryWorkerIsFull) {
+    LeastQueueDispatcher dispatcher(2);
+    EXPECT_EQ(dispatcher.assignBelow(1), 0u);
+    EXPECT_EQ(dispatcher.assignBelow(1), 1u);
+    EXPECT_FALSE(dispatcher.assignBelow(1));
+    EXPECT_EQ(dispatcher.load(0), 1u); // a refusal counts nothing
+    dispatcher.complete(1);
+    EXPECT_EQ(dispatcher.assignBelow(1), 1u);
+}
+
+TEST(LeastQueueDispatcherTest, ExcludedWorkersAreSkippedUnlessAllAre) {
+    LeastQueueDispatcher dispatcher(3);
+    dispatcher.exclude(0);
+    EXPECT_EQ(dispatcher.assign(), 1u);
+    EXPECT_EQ(dispatcher.assign(), 2u);
+    EXPECT_EQ(dispatcher.assign(), 1u);
+    dispatcher.exclude(1);
+    dispatcher.exclude(2);
+    // With none left the choice falls back to all of them: the server
+    // answers through a failed worker's error instead of hanging.
+    EXPECT_EQ(dispatcher.assign(), 0u);
+}
+
 } // namespace
 } // namespace marion::balancer
