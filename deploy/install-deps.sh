@@ -13,13 +13,14 @@ packages=(
     nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
     # tests and benchmarks (the sanitizer runtimes come with clang)
     libgtest-dev libgmock-dev libbenchmark-dev
-    # the manifest's JSON Schema is cross-checked with Debian's python3
-    python3 python3-jsonschema
+    # Debian's python3 cross-checks the manifest's JSON Schema and drives the
+    # server tests (a real WebSocket client; JPEGs decoded with Pillow)
+    python3 python3-jsonschema python3-websockets python3-pil
 )
 # `install-deps.sh --bench` adds what the benchmark studies use: the quality
 # study's plots and the VTK reference renderer (X11 only, hence Xvfb).
 if [[ ${1:-} == --bench ]]; then
-    packages+=(python3-matplotlib python3-numpy python3-vtk9 xvfb)
+    packages+=(python3-matplotlib python3-numpy python3-vtk9 xvfb libjpeg-turbo-progs)
 elif [[ $# -gt 0 ]]; then
     echo "install-deps: unknown argument '$1' (use --bench or nothing)" >&2
     exit 2

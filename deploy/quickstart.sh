@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # The README's two Quick start commands. Each does every step it needs on a
 # fresh Debian 12 machine: install the packages, configure, build, then
-#   run   process the built-in cell (meshes, centre-lines, summary.json into
-#         build/release/builtin-cell), render the first frame on the default
-#         device and print where to look at it (the WebSocket server takes
-#         over this job when it lands)
+#   run   build, then serve the built-in cell with marion-server on
+#         MARION_HOST:MARION_PORT (default 127.0.0.1:8080) until Ctrl-C or
+#         SIGTERM; extra arguments go to marion-server (--help lists them)
 #   test  run the whole test suite: the g++ release build with every ctest
 #         label, then the clang++ AddressSanitizer + UBSan build with the same
 set -euo pipefail
@@ -14,7 +13,7 @@ cd "$root"
 jobs=$(nproc)
 
 usage() {
-    echo "usage: deploy/quickstart.sh run|test" >&2
+    echo "usage: deploy/quickstart.sh run [marion-server options]|test" >&2
     exit 2
 }
 
@@ -25,13 +24,12 @@ build() {
 
 case "${1:-}" in
 run)
+    shift
     deploy/install-deps.sh
     build release
-    # The built-in cell through the whole data stage (cached after the first run).
-    build/release/pipeline/tools/marion-data --builtin --out "$root/build/release/builtin-cell"
-    out="$root/build/release/first-frame.jpg"
-    build/release/pipeline/tools/marion-render --width 1280 --height 720 --out "$out"
-    echo "Marion rendered its first frame; open file://$out"
+    echo "quickstart: starting marion-server (Ctrl-C stops it gracefully)"
+    exec build/release/server/marion-server --host "${MARION_HOST:-127.0.0.1}" \
+        --port "${MARION_PORT:-8080}" "$@"
     ;;
 test)
     deploy/install-deps.sh
