@@ -1,20 +1,10 @@
+#include "Require.h"
+
 #include <marion/balancer/LeastQueueDispatcher.h>
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
 
 namespace marion::balancer {
-namespace {
-// The balancer has no dependency on the pipeline, so it carries its own
-// contract check rather than pipeline's MARION_ASSERT.
-void require(bool condition, const char* message) {
-    if (!condition) {
-        std::fprintf(stderr, "contract violated: %s\n", message);
-        std::abort();
-    }
-}
-} // namespace
 
 LeastQueueDispatcher::LeastQueueDispatcher(std::size_t workers)
     : mLoads(workers, 0)

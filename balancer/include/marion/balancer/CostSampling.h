@@ -1,0 +1,55 @@
+#pragma once
+// Start-up sampling of the cost table (paper §5.4.2): every permutation of
+// layer visibilities rendered from V viewpoints, R times each, at a
+// reference resolution on every worker (devices may differ), plus the
+// all-visible mask at a second size for the resolution law. With many
+// layers, a bounded subset is timed and an additive model fitted.
+
+#include <marion/balancer/CostTable.h>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace marion::balancer {
+
+struct SampleRequest {
+    std::size_t worker = 0;
+    std::uint64_t mask = 0;
+    int viewpoint = 0; // 0..viewpoints-1, the sampler's own choice of views
+    int width = 0;
+    int height = 0;
+};
+
+// Renders one request on its worker and returns its duration in ms; a
+// negative or non-finite result is a failed sample and is left out. Called
+// concurrently for different workers, sequentially for one worker.
+using Sampler = std::function<double(const SampleRequest&)>;
+
+struct SamplingPlan {
+    std::vector<std::string> layers; // from the scene's schema, in order
+    std::size_t workers = 1;
+    int viewpoints = 3;
+    int repetitions = 3;
+    int width = 320; // reference resolution
+    int height = 180;
+    int secondWidth = 640; // a second size, for the resolution exponent
+    int secondHeight = 360;
+};
+
+struct SamplingReport {
+    double seconds = 0.0;
+    std::size_t renders = 0;
+    std::size_t failed = 0;
+    CostModel model = CostModel::Full;
+};
+
+// Times the plan through `sampler`, one thread per worker.
+[[nodiscard]] CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler,
+                                    SamplingReport* report = nullptr);
+
+// The masks sampled for `layerCount` layers: all 2^k when the full table
+// fits, else none, each single layer and all (the additive model's support).
+[[nodiscard]] std::vector<std::uint64_t> sampledMasks(std::size_t layerCount);
+
+} // namespace marion::balancer

@@ -1,0 +1,232 @@
+#include "Require.h"
+
+#include <marion/balancer/CostTable.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+namespace marion::balancer {
+
+using nlohmann::json;
+
+CostStats robustStats(std::vector<double> samplesMs) {
+    std::erase_if(samplesMs, [](double v) { return !std::isfinite(v) || v < 0.0; });
+    CostStats stats;
+    stats.samples = samplesMs.size();
+    if (samplesMs.empty()) {
+        return stats;
+    }
+    std::sort(samplesMs.begin(), samplesMs.end());
+    const std::size_t n = samplesMs.size();
+    const std::size_t trim = n / 4;
+    double sum = 0.0;
+    for (std::size_t i = trim; i < n - trim; ++i) {
+        sum += samplesMs[i];
+    }
+    stats.meanMs = sum / static_cast<double>(n - 2 * trim);
+    const auto median = [](std::vector<double>& v) {
+        const std::size_t m = v.size() / 2;
+        return v.size() % 2 == 1 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+    };
+    std::vector<double> sorted = samplesMs;
+    const double centre = median(sorted);
+    std::vector<double> deviations;
+    deviations.reserve(n);
+    for (const double v : samplesMs) {
+        deviations.push_back(std::abs(v - centre));
+    }
+    std::sort(deviations.begin(), deviations.end());
+    stats.spreadMs = 1.4826 * median(deviations);
+    return stats;
+}
+
+CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels)
+    : mLayers(std::move(layers))
+    , mWorkers(workers)
+    , mReferencePixels(referencePixels) {
+    require(mLayers.size() <= MAX_LAYERS, "CostTable: more than 63 layers");
+    require(workers >= 1, "CostTable: no workers");
+    require(referencePixels >= 1.0 && std::isfinite(referencePixels),
+            "CostTable: reference pixels must be at least 1");
+    mModel = maskCount() <= FULL_TABLE_LIMIT ? CostModel::Full : CostModel::Additive;
+    for (Worker& worker : mWorkers) {
+        if (mModel == CostModel::Full) {
+            worker.entries.resize(static_cast<std::size_t>(maskCount()));
+        }
+        worker.layerMs.assign(mLayers.size(), 0.0);
+    }
+}
+
+std::uint64_t CostTable::maskCount() const noexcept {
+    return std::uint64_t{1} << mLayers.size();
+}
+
+void CostTable::setEntry(std::size_t worker, std::uint64_t mask, CostStats stats) {
+    require(worker < mWorkers.size(), "CostTable::setEntry(): no such worker");
+    require(mModel == CostModel::Full && mask < maskCount(),
+            "CostTable::setEntry(): the table holds no such mask");
+    mWorkers[worker].entries[static_cast<std::size_t>(mask)] = stats;
+}
+
+void CostTable::setAdditive(std::size_t worker, double baseMs, std::vector<double> layerMs) {
+    require(worker < mWorkers.size(), "CostTable::setAdditive(): no such worker");
+    require(layerMs.size() == mLayers.size(), "CostTable::setAdditive(): one cost per layer");
+    mWorkers[worker].baseMs = baseMs;
+    mWorkers[worker].layerMs = std::move(layerMs);
+}
+
+void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
+    require(worker < mWorkers.size(), "CostTable::setResolutionExponent(): no such worker");
+    // Outside [0, 2] a fit is noise, not a frame-time law.
+    mWorkers[worker].exponent = std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
+}
+
+std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask) const {
+    require(worker < mWorkers.size(), "CostTable::entry(): no such worker");
+    if (mask >= maskCount()) {
+        return std::nullopt;
+    }
+    const Worker& w = mWorkers[worker];
+    if (mModel == CostModel::Full) {
+        return w.entries[static_cast<std::size_t>(mask)];
+    }
+    return CostStats{referenceMs(w, mask), 0.0, 0};
+}
+
+double CostTable::resolutionExponent(std::size_t worker) const {
+    require(worker < mWorkers.size(), "CostTable::resolutionExponent(): no such worker");
+    return mWorkers[worker].exponent;
+}
+
+double CostTable::referenceMs(const Worker& worker, std::uint64_t mask) const {
+    if (mModel == CostModel::Full) {
+        return worker.entries[static_cast<std::size_t>(mask & (maskCount() - 1))].meanMs;
+    }
+    double ms = worker.baseMs;
+    for (std::size_t i = 0; i < mLayers.size(); ++i) {
+        if ((mask >> i) & 1u) {
+            ms += worker.layerMs[i];
+        }
+    }
+    return std::max(0.0, ms);
+}
+
+double CostTable::estimateMs(std::size_t worker, const RequestShape& request) const {
+    require(worker < mWorkers.size(), "CostTable::estimateMs(): no such worker");
+    const Worker& w = mWorkers[worker];
+    const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
+    const double scale = std::pow(pixels / mReferencePixels, w.exponent);
+    const double ms = referenceMs(w, request.mask) * scale;
+    return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
+}
+
+void CostTable::refine(std::size_t worker, const RequestShape& request, double measuredMs,
+                       double alpha) {
+    require(worker < mWorkers.size(), "CostTable::refine(): no such worker");
+    if (!std::isfinite(measuredMs) || measuredMs < 0.0 || !(alpha > 0.0 && alpha <= 1.0)) {
+        return;
+    }
+    Worker& w = mWorkers[worker];
+    const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
+    const double scale = std::pow(pixels / mReferencePixels, w.exponent);
+    const double atReference = measuredMs / std::max(scale, 1e-12);
+    if (!std::isfinite(atReference)) {
+        return;
+    }
+    if (mModel == CostModel::Full) {
+        CostStats& stats = w.entries[static_cast<std::size_t>(request.mask & (maskCount() - 1))];
+        stats.meanMs =
+            stats.samples == 0 ? atReference : (1.0 - alpha) * stats.meanMs + alpha * atReference;
+        ++stats.samples;
+        return;
+    }
+    // Additive: the error is shared out over the base and the visible layers.
+    const double error = atReference - referenceMs(w, request.mask);
+    const auto visible = static_cast<double>(std::popcount(request.mask) + 1);
+    w.baseMs += alpha * error / visible;
+    for (std::size_t i = 0; i < mLayers.size(); ++i) {
+        if ((request.mask >> i) & 1u) {
+            w.layerMs[i] += alpha * error / visible;
+        }
+    }
+}
+
+std::string CostTable::toJson() const {
+    json workers = json::array();
+    for (const Worker& w : mWorkers) {
+        json entries = json::array();
+        const std::uint64_t count = mModel == CostModel::Full ? maskCount() : 0;
+        for (std::uint64_t mask = 0; mask < count; ++mask) {
+            const CostStats& stats = w.entries[static_cast<std::size_t>(mask)];
+            json visible = json::array();
+            for (std::size_t i = 0; i < mLayers.size(); ++i) {
+                if ((mask >> i) & 1u) {
+                    visible.push_back(mLayers[i]);
+                }
+            }
+            entries.push_back({{"mask", mask},
+                               {"visible", std::move(visible)},
+                               {"mean_ms", stats.meanMs},
+                               {"spread_ms", stats.spreadMs},
+                               {"samples", stats.samples}});
+        }
+        workers.push_back({{"resolution_exponent", w.exponent},
+                           {"base_ms", w.baseMs},
+                           {"layer_ms", w.layerMs},
+                           {"entries", std::move(entries)}});
+    }
+    return json{{"model", mModel == CostModel::Full ? "full" : "additive"},
+                {"reference_pixels", mReferencePixels},
+                {"layers", mLayers},
+                {"workers", std::move(workers)}}
+        .dump();
+}
+
+std::optional<CostTable> CostTable::fromJson(const std::string& text) {
+    try {
+        const json j = json::parse(text);
+        const auto layers = j.at("layers").get<std::vector<std::string>>();
+        const auto& workers = j.at("workers");
+        const double reference = j.at("reference_pixels").get<double>();
+        if (layers.size() > MAX_LAYERS || !workers.is_array() || workers.empty() ||
+            !(reference >= 1.0)) {
+            return std::nullopt;
+        }
+        CostTable table(layers, workers.size(), reference);
+        if ((table.mModel == CostModel::Full ? "full" : "additive") != j.at("model")) {
+            return std::nullopt;
+        }
+        for (std::size_t i = 0; i < workers.size(); ++i) {
+            const json& w = workers[i];
+            table.setResolutionExponent(i, w.at("resolution_exponent").get<double>());
+            auto layerMs = w.at("layer_ms").get<std::vector<double>>();
+            if (layerMs.size() != layers.size()) {
+                return std::nullopt;
+            }
+            table.setAdditive(i, w.at("base_ms").get<double>(), std::move(layerMs));
+            if (table.mModel == CostModel::Full) {
+                const json& entries = w.at("entries");
+                if (entries.size() != table.maskCount()) {
+                    return std::nullopt;
+                }
+                for (const json& e : entries) {
+                    const auto mask = e.at("mask").get<std::uint64_t>();
+                    if (mask >= table.maskCount()) {
+                        return std::nullopt;
+                    }
+                    table.setEntry(i, mask,
+                                   {e.at("mean_ms").get<double>(), e.at("spread_ms").get<double>(),
+                                    e.at("samples").get<std::size_t>()});
+                }
+            }
+        }
+        return table;
+    } catch (const json::exception&) {
+        return std::nullopt;
+    }
+}
+
+} // namespace marion::balancer

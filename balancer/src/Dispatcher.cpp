@@ -1,0 +1,187 @@
+#include "Require.h"
+
+#include <marion/balancer/Dispatcher.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace marion::balancer {
+
+const char* policyName(Policy policy) noexcept {
+    switch (policy) {
+    case Policy::Cost:
+        return "cost";
+    case Policy::LeastQueue:
+        return "least-queue";
+    case Policy::RoundRobin:
+        return "round-robin";
+    }
+    return "cost";
+}
+
+std::optional<Policy> parsePolicy(std::string_view name) noexcept {
+    for (const Policy policy : {Policy::Cost, Policy::LeastQueue, Policy::RoundRobin}) {
+        if (name == policyName(policy)) {
+            return policy;
+        }
+    }
+    return std::nullopt;
+}
+
+Dispatcher::Dispatcher(Policy policy, std::size_t workers, Clock clock)
+    : mPolicy(policy)
+    , mClock(std::move(clock))
+    , mWorkers(workers) {
+    require(workers >= 1, "Dispatcher: no workers");
+    if (!mClock) {
+        mClock = [] {
+            return std::chrono::duration<double, std::milli>(
+                       std::chrono::steady_clock::now().time_since_epoch())
+                .count();
+        };
+    }
+}
+
+void Dispatcher::setTable(std::shared_ptr<CostTable> table) {
+    require(!table || table->workerCount() == mWorkers.size(),
+            "Dispatcher::setTable(): the table has another number of workers");
+    const std::lock_guard lock(mMutex);
+    mTable = std::move(table);
+}
+
+std::shared_ptr<const CostTable> Dispatcher::table() const {
+    const std::lock_guard lock(mMutex);
+    return mTable;
+}
+
+double Dispatcher::estimateLocked(std::size_t worker, const RequestShape& request) const {
+    return mTable ? mTable->estimateMs(worker, request) : 0.0;
+}
+
+double Dispatcher::loadLocked(std::size_t worker, double now) const {
+    if (mPolicy != Policy::Cost || !mTable) {
+        return static_cast<double>(mWorkers[worker].open);
+    }
+    double load = 0.0;
+    for (const auto& [serial, open] : mOpen) {
+        if (open.worker != worker) {
+            continue;
+        }
+        if (open.running) {
+            // A clock that jumps back gives the whole estimate, one that
+            // jumps ahead nothing: never negative, never more.
+            const double elapsed = now - open.startedMs;
+            load += std::clamp(open.estimateMs - elapsed, 0.0, open.estimateMs);
+        } else {
+            load += open.estimateMs;
+        }
+    }
+    return load;
+}
+
+std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request,
+                                                     std::size_t maxQueued) {
+    const std::lock_guard lock(mMutex);
+    const bool allExcluded =
+        std::all_of(mWorkers.begin(), mWorkers.end(), [](const Worker& w) { return w.excluded; });
+    const auto eligible = [&](std::size_t i) {
+        return (allExcluded || !mWorkers[i].excluded) && mWorkers[i].open < maxQueued;
+    };
+    std::optional<std::size_t> chosen;
+    if (mPolicy == Policy::RoundRobin) {
+        for (std::size_t step = 0; step < mWorkers.size() && !chosen; ++step) {
+            const std::size_t i = (mNextRoundRobin + step) % mWorkers.size();
+            if (eligible(i)) {
+                chosen = i;
+                mNextRoundRobin = i + 1;
+            }
+        }
+    } else {
+        const double now = mClock();
+        double best = 0.0;
+        for (std::size_t i = 0; i < mWorkers.size(); ++i) {
+            if (!eligible(i)) {
+                continue;
+            }
+            // With the cost policy, the load once this request is added:
+            // devices of different speeds estimate it differently.
+            double load = loadLocked(i, now);
+            if (mPolicy == Policy::Cost && mTable) {
+                load += estimateLocked(i, request);
+            }
+            if (!chosen || load < best) {
+                chosen = i;
+                best = load;
+            }
+        }
+    }
+    if (!chosen) {
+        return std::nullopt;
+    }
+    const Ticket ticket{mNextSerial++, *chosen, estimateLocked(*chosen, request)};
+    mOpen[ticket.serial] = {ticket.worker, ticket.estimateMs, false, 0.0};
+    ++mWorkers[ticket.worker].open;
+    return ticket;
+}
+
+Dispatcher::Ticket Dispatcher::replace(const Ticket& ticket, const RequestShape& request) {
+    const std::lock_guard lock(mMutex);
+    const auto it = mOpen.find(ticket.serial);
+    require(it != mOpen.end(), "Dispatcher::replace(): unknown ticket");
+    it->second.estimateMs = estimateLocked(ticket.worker, request);
+    return {ticket.serial, ticket.worker, it->second.estimateMs};
+}
+
+void Dispatcher::started(const Ticket& ticket) {
+    const std::lock_guard lock(mMutex);
+    const auto it = mOpen.find(ticket.serial);
+    require(it != mOpen.end(), "Dispatcher::started(): unknown ticket");
+    it->second.running = true;
+    it->second.startedMs = mClock();
+}
+
+void Dispatcher::completed(const Ticket& ticket, const RequestShape& request, double measuredMs) {
+    const std::lock_guard lock(mMutex);
+    const auto it = mOpen.find(ticket.serial);
+    require(it != mOpen.end(), "Dispatcher::completed(): unknown or finished ticket");
+    require(mWorkers[it->second.worker].open > 0, "Dispatcher::completed(): worker had none");
+    --mWorkers[it->second.worker].open;
+    mOpen.erase(it);
+    if (mPolicy == Policy::Cost && mTable && measuredMs >= 0.0) {
+        mTable->refine(ticket.worker, request, measuredMs);
+    }
+}
+
+std::vector<Dispatcher::Ticket> Dispatcher::exclude(std::size_t worker) {
+    const std::lock_guard lock(mMutex);
+    require(worker < mWorkers.size(), "Dispatcher::exclude(): no such worker");
+    mWorkers[worker].excluded = true;
+    std::vector<Ticket> orphans;
+    for (auto it = mOpen.begin(); it != mOpen.end();) {
+        if (it->second.worker == worker) {
+            orphans.push_back({it->first, worker, it->second.estimateMs});
+            it = mOpen.erase(it);
+        } else {
+            ++it;
+        }
+    }
+    mWorkers[worker].open = 0;
+    std::sort(orphans.begin(), orphans.end(),
+              [](const Ticket& a, const Ticket& b) { return a.serial < b.serial; });
+    return orphans;
+}
+
+double Dispatcher::load(std::size_t worker) const {
+    const std::lock_guard lock(mMutex);
+    require(worker < mWorkers.size(), "Dispatcher::load(): no such worker");
+    return loadLocked(worker, mClock());
+}
+
+std::size_t Dispatcher::queued(std::size_t worker) const {
+    const std::lock_guard lock(mMutex);
+    require(worker < mWorkers.size(), "Dispatcher::queued(): no such worker");
+    return mWorkers[worker].open;
+}
+
+} // namespace marion::balancer

@@ -1,0 +1,160 @@
+// The cost table and its start-up sampling (balancer/CostTable.h,
+// CostSampling.h) against fake samplers whose durations are known.
+#include <marion/balancer/CostSampling.h>
+#include <marion/balancer/CostTable.h>
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <mutex>
+#include <set>
+#include <string>
+
+namespace marion::balancer {
+namespace {
+
+std::vector<std::string> layers(std::size_t count) {
+    std::vector<std::string> names;
+    for (std::size_t i = 0; i < count; ++i) {
+        names.push_back("layer" + std::to_string(i));
+    }
+    return names;
+}
+
+// A fake frame time: 2 ms fixed, per layer i (i + 1) x 3 ms, x device speed,
+// growing as pixels^0.8.
+double fakeMs(const SampleRequest& r, double speed = 1.0) {
+    double ms = 2.0;
+    for (int i = 0; i < 63; ++i) {
+        if ((r.mask >> i) & 1u) {
+            ms += 3.0 * (i + 1);
+        }
+    }
+    const double pixels = static_cast<double>(r.width) * r.height;
+    return ms * speed * std::pow(pixels / (320.0 * 180.0), 0.8);
+}
+
+TEST(CostTableTest, RobustStatsIgnoreOneWildSample) {
+    const CostStats stats = robustStats({10, 11, 9, 10, 10, 10, 11, 9, 5000});
+    EXPECT_NEAR(stats.meanMs, 10.0, 0.5);
+    EXPECT_LT(stats.spreadMs, 2.0);
+    EXPECT_EQ(stats.samples, 9u);
+    const CostStats bad =
+        robustStats({-1.0, static_cast<double>(NAN), static_cast<double>(INFINITY)});
+    EXPECT_EQ(bad.samples, 0u);
+    EXPECT_EQ(bad.meanMs, 0.0);
+    EXPECT_EQ(robustStats({4.0}).meanMs, 4.0);
+}
+
+TEST(CostTableTest, SamplingFillsEveryMaskWithTheFakeDurations) {
+    SamplingPlan plan{layers(3), 2, 2, 3, 320, 180, 640, 360};
+    std::mutex mutex;
+    std::set<std::uint64_t> seen;
+    SamplingReport report;
+    const CostTable table = sampleCosts(
+        plan,
+        [&](const SampleRequest& r) {
+            const std::lock_guard lock(mutex);
+            seen.insert(r.mask);
+            return fakeMs(r, r.worker == 0 ? 1.0 : 2.0);
+        },
+        &report);
+    EXPECT_EQ(table.model(), CostModel::Full);
+    EXPECT_EQ(report.model, CostModel::Full);
+    EXPECT_EQ(seen.size(), 8u);
+    // 8 masks + the large size, V x R each, per worker.
+    EXPECT_EQ(report.renders, 2u * (8 + 1) * 2 * 3);
+    EXPECT_EQ(report.failed, 0u);
+    for (std::uint64_t mask = 0; mask < 8; ++mask) {
+        const SampleRequest r{0, mask, 0, 320, 180};
+        EXPECT_NEAR(table.entry(0, mask)->meanMs, fakeMs(r), 1e-9) << mask;
+        EXPECT_NEAR(table.entry(1, mask)->meanMs, 2.0 * fakeMs(r), 1e-9) << mask;
+        EXPECT_EQ(table.entry(0, mask)->samples, 6u);
+    }
+    EXPECT_NEAR(table.resolutionExponent(0), 0.8, 1e-9);
+    // Estimates follow the learned law at other sizes, not a linear one.
+    const RequestShape big{7, 1280.0 * 720.0};
+    EXPECT_NEAR(table.estimateMs(0, big), fakeMs({0, 7, 0, 1280, 720}), 1e-6);
+}
+
+TEST(CostTableTest, ManyLayersUseAnAdditiveModelOnABoundedSubset) {
+    const std::size_t k = 12; // 4096 masks: above the full-table limit
+    SamplingPlan plan{layers(k), 1, 1, 1, 320, 180, 640, 360};
+    SamplingReport report;
+    const CostTable table = sampleCosts(
+        plan, [](const SampleRequest& r) { return fakeMs(r); }, &report);
+    EXPECT_EQ(table.model(), CostModel::Additive);
+    EXPECT_EQ(report.renders, k + 2 + 1); // none, each single, all; all at the second size
+    // The fake is additive, so every mask is estimated exactly.
+    for (const std::uint64_t mask : {0ull, 1ull, 0b101ull, 0xfffull, 0x800ull}) {
+        EXPECT_NEAR(table.estimateMs(0, {mask, 320.0 * 180.0}), fakeMs({0, mask, 0, 320, 180}),
+                    1e-6)
+            << mask;
+    }
+}
+
+TEST(CostTableTest, HardCasesStayFinite) {
+    // k = 0: one mask.
+    const CostTable none =
+        sampleCosts({{}, 1, 1, 2, 320, 180, 640, 360}, [](const SampleRequest&) { return 5.0; });
+    EXPECT_EQ(none.maskCount(), 1u);
+    EXPECT_EQ(none.entry(0, 0)->meanMs, 5.0);
+    // All durations zero: estimates are 0, the exponent a sane default.
+    const CostTable zero = sampleCosts({layers(2), 1, 1, 1, 320, 180, 640, 360},
+                                       [](const SampleRequest&) { return 0.0; });
+    EXPECT_EQ(zero.estimateMs(0, {3, 1e6}), 0.0);
+    EXPECT_TRUE(std::isfinite(zero.resolutionExponent(0)));
+    // A sampler that fails every time.
+    SamplingReport report;
+    const CostTable failing = sampleCosts(
+        {layers(1), 1, 1, 1, 320, 180, 640, 360}, [](const SampleRequest&) { return -1.0; },
+        &report);
+    EXPECT_EQ(report.failed, report.renders);
+    EXPECT_EQ(failing.entry(0, 1)->samples, 0u);
+    // Absurd request shapes.
+    CostTable table(layers(2), 1, 320.0 * 180.0);
+    table.setEntry(0, 3, {10.0, 1.0, 3});
+    for (const double pixels :
+         {0.0, -5.0, static_cast<double>(NAN), static_cast<double>(INFINITY), 1e300}) {
+        const double ms = table.estimateMs(0, {3, pixels});
+        EXPECT_TRUE(std::isfinite(ms)) << pixels;
+        EXPECT_GE(ms, 0.0) << pixels;
+    }
+    EXPECT_FALSE(table.entry(0, 4)); // a mask with layers the table does not have
+}
+
+TEST(CostTableTest, OnlineRefinementConvergesToTheNewDuration) {
+    CostTable table(layers(2), 1, 100.0);
+    table.setEntry(0, 1, {10.0, 0.5, 9});
+    table.setResolutionExponent(0, 1.0);
+    for (int i = 0; i < 100; ++i) {
+        table.refine(0, {1, 200.0}, 60.0); // 30 ms at the reference size
+    }
+    EXPECT_NEAR(table.entry(0, 1)->meanMs, 30.0, 0.01);
+    table.refine(0, {1, 100.0}, static_cast<double>(NAN));
+    table.refine(0, {1, 100.0}, -3.0);
+    EXPECT_NEAR(table.entry(0, 1)->meanMs, 30.0, 0.01);
+    EXPECT_EQ(table.entry(0, 2)->meanMs, 0.0); // other masks untouched
+}
+
+TEST(CostTableTest, JsonRoundTripsAndRejectsOtherText) {
+    CostTable table(layers(2), 2, 57600.0);
+    table.setEntry(1, 2, {12.5, 0.25, 9});
+    table.setResolutionExponent(1, 0.7);
+    const std::optional<CostTable> back = CostTable::fromJson(table.toJson());
+    ASSERT_TRUE(back);
+    EXPECT_EQ(back->layers(), table.layers());
+    EXPECT_EQ(back->entry(1, 2)->meanMs, 12.5);
+    EXPECT_EQ(back->entry(1, 2)->samples, 9u);
+    EXPECT_DOUBLE_EQ(back->resolutionExponent(1), 0.7);
+    EXPECT_EQ(back->toJson(), table.toJson());
+    for (const char* text :
+         {"", "{}", "[1]",
+          R"({"layers":["a"],"workers":[],"reference_pixels":1,"model":"full"})"}) {
+        EXPECT_FALSE(CostTable::fromJson(text)) << text;
+    }
+}
+
+} // namespace
+} // namespace marion::balancer
