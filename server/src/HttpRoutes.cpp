@@ -194,15 +194,13 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
             return jsonResponse(request, statusJson(state));
         }
         if (path == "/api/costs") {
-            json workers = json::array();
             if (const auto service = state.service()) {
-                for (const WorkerStatus& worker : service->status()) {
-                    workers.push_back({{"worker", worker.worker},
-                                       {"device", worker.device},
-                                       {"load", worker.load}});
-                }
+                return response(request, http::status::ok, service->costsJson() + "\n",
+                                "application/json");
             }
-            return jsonResponse(request, {{"policy", "least_queue"}, {"workers", workers}});
+            return jsonResponse(
+                request,
+                {{"policy", state.config.balancer}, {"ready", false}, {"workers", json::array()}});
         }
         if (path == "/ws") {
             return textResponse(request, http::status::bad_request,

@@ -2,6 +2,7 @@
 #include "ServerState.h"
 #include "WebSocketSession.h"
 
+#include <marion/balancer/Dispatcher.h>
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
 #include <marion/data/BuiltinCell.h>
@@ -51,6 +52,12 @@ void ServerConfig::validate() const {
     require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
     require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
     require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
+    require(balancer::parsePolicy(balancer).has_value(),
+            "--balancer must be cost, least-queue or round-robin, not \"" + balancer + "\"");
+    require(sampleViews >= 1 && sampleViews <= 64,
+            "--sample-views must be 1..64, not " + std::to_string(sampleViews));
+    require(sampleRepeats >= 1 && sampleRepeats <= 64,
+            "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
     for (const std::string& origin : allowedOrigins) {
         require(origin.find("://") != std::string::npos,
                 "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
@@ -129,11 +136,7 @@ std::string ServerState::notReadyReason() const {
     if (!running) {
         return "loading and processing the dataset";
     }
-    if (!running->ready()) {
-        return running->failed() ? "no render worker could start (see /api/status)"
-                                 : "the render workers are starting";
-    }
-    return {};
+    return running->notReadyReason();
 }
 
 void ServerState::addSession(WebSocketSession* key,
@@ -337,6 +340,12 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.shaders = config.shaders.empty() ? ShaderLibrary::defaultRoot() : config.shaders;
     serviceConfig.defaultQuality = config.jpegQuality;
     serviceConfig.maxLoadPerWorker = config.maxQueuePerWorker;
+    serviceConfig.policy = *balancer::parsePolicy(config.balancer);
+    serviceConfig.sampleViewpoints = config.sampleViews;
+    serviceConfig.sampleRepetitions = config.sampleRepeats;
+    if (!config.cache.empty()) {
+        serviceConfig.costCache = config.cache / "costs";
+    }
     Manifest manifest = readDatasetManifest(config);
     {
         const CellData layers = layersOf(manifest);

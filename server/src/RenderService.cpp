@@ -2,27 +2,175 @@
 #include "RenderService.h"
 #include "RenderWorker.h"
 
-#include <marion/balancer/LeastQueueDispatcher.h>
+#include <marion/core/ContentHash.h>
+#include <marion/core/FileIo.h>
+#include <marion/scene/CellScene.h>
+#include <marion/scene/QualityPreset.h>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cstdio>
 
 namespace marion::server {
+
+using nlohmann::json;
+
+namespace {
+
+// Bumped when what the table measures changes (sampling, renderer).
+constexpr const char* COST_TABLE_VERSION = "marion-costs/1";
+
+} // namespace
 
 RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const CellData> cell,
                              Metrics& metrics)
     : mConfig(std::move(config))
     , mMetrics(metrics)
-    , mDispatcher(std::make_unique<balancer::LeastQueueDispatcher>(
-          std::max<std::size_t>(1, mConfig.devices.size()))) {
+    , mCell(cell)
+    , mSchema(makeCellSchema(*cell))
+    , mDispatcher(std::make_unique<balancer::Dispatcher>(
+          mConfig.policy, std::max<std::size_t>(1, mConfig.devices.size()))) {
+    for (const CellLayer& layer : cell->layers) {
+        mLayers.push_back(layer.name);
+    }
+    if (mLayers.size() > balancer::CostTable::MAX_LAYERS) {
+        mLayers.resize(balancer::CostTable::MAX_LAYERS);
+    }
+    RenderWorker::Hooks hooks;
+    hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
+        mDispatcher->started(ticket);
+    };
+    hooks.done = [this](const balancer::Dispatcher::Ticket& ticket,
+                        const balancer::RequestShape& shape, double ms) {
+        mDispatcher->completed(ticket, shape, ms);
+    };
     for (std::size_t i = 0; i < mConfig.devices.size(); ++i) {
-        mWorkers.push_back(std::make_unique<RenderWorker>(
-            static_cast<int>(i), mConfig.devices[i], mConfig, cell, mMetrics,
-            [this](int worker) { mDispatcher->complete(static_cast<std::size_t>(worker)); }));
+        mWorkers.push_back(std::make_unique<RenderWorker>(static_cast<int>(i), mConfig.devices[i],
+                                                          mConfig, cell, mMetrics, hooks));
+    }
+    if (mConfig.policy == balancer::Policy::Cost) {
+        mSamplingThread = std::thread([this] { buildCostTable(); });
+    } else {
+        mCostsReady.store(true);
     }
 }
 
 RenderService::~RenderService() {
     stop();
+}
+
+balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) const {
+    balancer::RequestShape shape;
+    const auto value = [&](const std::string& name) -> ParameterValue {
+        for (const auto& [key, v] : message.params) {
+            if (key == name) {
+                return v;
+            }
+        }
+        const ParameterSpec* spec = mSchema->find(name);
+        return spec != nullptr ? spec->defaultValue : ParameterValue(true);
+    };
+    for (std::size_t i = 0; i < mLayers.size(); ++i) {
+        const ParameterValue visible = value(mLayers[i] + ".visible");
+        const ParameterValue opacity = value(mLayers[i] + ".opacity");
+        const bool shown =
+            (!std::holds_alternative<bool>(visible) || std::get<bool>(visible)) &&
+            (!std::holds_alternative<double>(opacity) || std::get<double>(opacity) > 0.0);
+        if (shown) {
+            shape.mask |= std::uint64_t{1} << i;
+        }
+    }
+    double scale = 1.0;
+    if (message.preset) {
+        scale = qualitySettings(*message.preset).resolutionScale;
+    }
+    shape.pixels = static_cast<double>(message.width) * message.height * scale * scale;
+    return shape;
+}
+
+void RenderService::buildCostTable() {
+    while (!std::all_of(mWorkers.begin(), mWorkers.end(),
+                        [](const auto& w) { return w->ready() || w->failed(); })) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    balancer::SamplingPlan plan;
+    plan.layers = mLayers;
+    plan.workers = mWorkers.size();
+    plan.viewpoints = mConfig.sampleViewpoints;
+    plan.repetitions = mConfig.sampleRepetitions;
+    plan.width = mConfig.sampleWidth;
+    plan.height = mConfig.sampleHeight;
+    plan.secondWidth = 2 * mConfig.sampleWidth;
+    plan.secondHeight = 2 * mConfig.sampleHeight;
+    // The table persists per device, dataset version and what it measures.
+    std::string identity =
+        std::string(COST_TABLE_VERSION) + "|" + mCell->name + "|" + std::to_string(mCell->version);
+    for (const CellLayer& layer : mCell->layers) {
+        identity += "|" + layer.name + ":" + layer.key;
+    }
+    for (const auto& worker : mWorkers) {
+        identity += "|" + worker->status().device;
+    }
+    identity += "|" + std::to_string(plan.viewpoints) + "x" + std::to_string(plan.repetitions) +
+                "|" + std::to_string(plan.width) + "x" + std::to_string(plan.height);
+    char name[32];
+    std::snprintf(name, sizeof name, "%016llx.json",
+                  static_cast<unsigned long long>(checksum64(
+                      {reinterpret_cast<const std::uint8_t*>(identity.data()), identity.size()})));
+    const std::filesystem::path file =
+        mConfig.costCache.empty() ? std::filesystem::path() : mConfig.costCache / name;
+    if (!file.empty() && std::filesystem::exists(file)) {
+        try {
+            std::optional<balancer::CostTable> table =
+                balancer::CostTable::fromJson(readFileText(file));
+            if (table && table->workerCount() == mWorkers.size() && table->layers() == mLayers) {
+                mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
+                mCostsFromCache = true;
+                mCostsReady.store(true);
+                spdlog::info("cost table read from {}", file.string());
+                return;
+            }
+            spdlog::warn("cost table {} does not fit this server; sampling again", file.string());
+        } catch (const std::exception& error) {
+            spdlog::warn("cost table {} unreadable ({}); sampling again", file.string(),
+                         error.what());
+        }
+    }
+    spdlog::info("sampling the cost table: {} visibility masks x {} views x {} repetitions on "
+                 "{} worker(s)",
+                 balancer::sampledMasks(mLayers.size()).size(), plan.viewpoints, plan.repetitions,
+                 plan.workers);
+    balancer::SamplingReport report;
+    balancer::CostTable table = balancer::sampleCosts(
+        plan,
+        [this, &plan](const balancer::SampleRequest& request) {
+            if (draining()) {
+                return -1.0;
+            }
+            return mWorkers[request.worker]->sample(request.mask, request.viewpoint,
+                                                    plan.viewpoints, request.width, request.height);
+        },
+        &report);
+    {
+        const std::lock_guard lock(mMutex);
+        mSampling = report;
+    }
+    spdlog::info("cost table sampled in {:.1f} s: {} renders, {} failed, {} model", report.seconds,
+                 report.renders, report.failed,
+                 report.model == balancer::CostModel::Full ? "full" : "additive");
+    if (!file.empty() && report.failed == 0) {
+        try {
+            const std::string text = table.toJson();
+            writeFileAtomically(file,
+                                {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+        } catch (const std::exception& error) {
+            spdlog::warn("cost table not saved: {}", error.what());
+        }
+    }
+    mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(table)));
+    mCostsReady.store(true);
 }
 
 SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job) {
@@ -35,24 +183,27 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
     if (!ready()) {
         return {false, std::nullopt,
                 ProtocolError{id, ErrorCode::NotReady,
-                              "the render workers are still starting; try again when "
-                              "/readyz answers 200"}};
+                              notReadyReason() + "; try again when /readyz answers 200"}};
     }
     // Workers that failed to start take no work while another can.
     for (std::size_t i = 0; i < mWorkers.size(); ++i) {
-        if (mWorkers[i]->failed()) {
-            mDispatcher->exclude(i);
+        if (mWorkers[i]->failed() && mDispatcher->queued(i) == 0) {
+            (void)mDispatcher->exclude(i);
         }
     }
+    const balancer::RequestShape shape = shapeOf(job.message);
     const std::lock_guard lock(mailbox->mMutex);
     if (mailbox->mWaiting) {
         const std::uint64_t replaced = mailbox->mWaiting->message.id;
         mailbox->mWaiting = std::move(job);
+        mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
+        mailbox->mShape = shape;
         mMetrics.dropped.fetch_add(1);
         return {true, replaced, std::nullopt};
     }
-    const std::optional<std::size_t> worker = mDispatcher->assignBelow(mConfig.maxLoadPerWorker);
-    if (!worker) {
+    const std::optional<balancer::Dispatcher::Ticket> ticket =
+        mDispatcher->assign(shape, mConfig.maxLoadPerWorker);
+    if (!ticket) {
         return {false, std::nullopt,
                 ProtocolError{id, ErrorCode::Overloaded,
                               "every worker has " + std::to_string(mConfig.maxLoadPerWorker) +
@@ -60,20 +211,31 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
     }
     mailbox->mWaiting = std::move(job);
     mailbox->mQueued = true;
-    mWorkers[*worker]->push(mailbox);
+    mailbox->mTicket = *ticket;
+    mailbox->mShape = shape;
+    mWorkers[ticket->worker]->push(mailbox);
     return {true, std::nullopt, std::nullopt};
 }
 
 bool RenderService::ready() const {
-    // Ready when every worker has started, and at least one of them could.
+    return notReadyReason().empty();
+}
+
+std::string RenderService::notReadyReason() const {
     bool any = false;
     for (const auto& worker : mWorkers) {
         if (!worker->ready() && !worker->failed()) {
-            return false;
+            return "the render workers are starting";
         }
         any = any || worker->ready();
     }
-    return any;
+    if (!any) {
+        return "no render worker could start (see /api/status)";
+    }
+    if (!mCostsReady.load()) {
+        return "the balancer is timing the visibility permutations (the cost table)";
+    }
+    return {};
 }
 
 bool RenderService::failed() const {
@@ -83,7 +245,7 @@ bool RenderService::failed() const {
 
 bool RenderService::idle() const {
     for (std::size_t i = 0; i < mWorkers.size(); ++i) {
-        if (mDispatcher->load(i) != 0) {
+        if (mDispatcher->queued(i) != 0) {
             return false;
         }
     }
@@ -109,6 +271,10 @@ void RenderService::stop() {
         }
         mStopped = true;
     }
+    // Sampling ends at its next sample (the sampler sees the drain).
+    if (mSamplingThread.joinable()) {
+        mSamplingThread.join();
+    }
     for (const auto& worker : mWorkers) {
         worker->stop();
     }
@@ -124,10 +290,42 @@ std::vector<WorkerStatus> RenderService::status() const {
     std::vector<WorkerStatus> result;
     for (std::size_t i = 0; i < mWorkers.size(); ++i) {
         WorkerStatus status = mWorkers[i]->status();
-        status.load = mDispatcher->load(i);
+        status.load = mDispatcher->queued(i);
         result.push_back(std::move(status));
     }
     return result;
+}
+
+std::string RenderService::costsJson() const {
+    json out = {{"policy", balancer::policyName(mConfig.policy)}, {"ready", mCostsReady.load()}};
+    const std::shared_ptr<const balancer::CostTable> table = mDispatcher->table();
+    if (table) {
+        const json parsed = json::parse(table->toJson());
+        out["model"] = parsed["model"];
+        out["reference_pixels"] = parsed["reference_pixels"];
+        out["layers"] = parsed["layers"];
+        const std::lock_guard lock(mMutex);
+        out["sampling"] = {{"seconds", mSampling.seconds},
+                           {"renders", mSampling.renders},
+                           {"failed", mSampling.failed},
+                           {"from_cache", mCostsFromCache}};
+    }
+    json workers = json::array();
+    for (std::size_t i = 0; i < mWorkers.size(); ++i) {
+        const WorkerStatus status = mWorkers[i]->status();
+        json worker = {{"id", i},
+                       {"device", status.device},
+                       {"queued", mDispatcher->queued(i)},
+                       {"load", mDispatcher->load(i)}};
+        if (table) {
+            const json parsed = json::parse(table->toJson());
+            worker["resolution_exponent"] = parsed["workers"][i]["resolution_exponent"];
+            worker["entries"] = parsed["workers"][i]["entries"];
+        }
+        workers.push_back(std::move(worker));
+    }
+    out["workers"] = std::move(workers);
+    return out.dump();
 }
 
 } // namespace marion::server

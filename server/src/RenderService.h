@@ -8,8 +8,11 @@
 
 #include "Protocol.h"
 
+#include <marion/balancer/CostSampling.h>
+#include <marion/balancer/Dispatcher.h>
 #include <marion/data/CellData.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
@@ -17,11 +20,8 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
-
-namespace marion::balancer {
-class LeastQueueDispatcher;
-}
 
 namespace marion::server {
 
@@ -55,7 +55,9 @@ private:
     friend class RenderWorker;
     std::mutex mMutex;
     std::optional<RenderJob> mWaiting;
-    bool mQueued = false; // the mailbox sits in a worker's queue
+    bool mQueued = false;                 // the mailbox sits in a worker's queue
+    balancer::Dispatcher::Ticket mTicket; // of the waiting render, while queued
+    balancer::RequestShape mShape;
     std::weak_ptr<FrameSink> mSink;
 };
 
@@ -64,6 +66,16 @@ struct RenderServiceConfig {
     std::filesystem::path shaders; // GLSL root
     int defaultQuality = 85;       // JPEG quality when a request names none
     std::size_t maxLoadPerWorker = 64;
+    balancer::Policy policy = balancer::Policy::Cost;
+    // Start-up sampling of the cost table (cost policy only).
+    int sampleViewpoints = 2;
+    int sampleRepetitions = 2;
+    // The reference size of the table; the all-visible mask is timed at
+    // twice it too, for the resolution law.
+    int sampleWidth = 160;
+    int sampleHeight = 90;
+    // Where the cost table persists; empty: it does not.
+    std::filesystem::path costCache;
 };
 
 struct WorkerStatus {
@@ -99,8 +111,11 @@ public:
     // Queues `job` for the connection of `mailbox`, replacing its waiting one.
     SubmitResult submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job);
 
-    // Every worker has rendered its warm-up frame.
+    // Every worker has rendered its warm-up frame and, with the cost
+    // policy, the cost table is built (sampled or read back).
     [[nodiscard]] bool ready() const;
+    // Why not ready, for /readyz; empty when ready.
+    [[nodiscard]] std::string notReadyReason() const;
     // Every worker failed to start.
     [[nodiscard]] bool failed() const;
     // Renders neither queued nor in flight.
@@ -118,14 +133,30 @@ public:
     [[nodiscard]] std::vector<WorkerStatus> status() const;
     [[nodiscard]] std::size_t workerCount() const noexcept { return mWorkers.size(); }
 
+    // GET /api/costs: the policy, the sampling report and the table.
+    [[nodiscard]] std::string costsJson() const;
+
+    // What the balancer knows of a render: the layers it shows (visible with
+    // opacity above 0) and the pixels it renders.
+    [[nodiscard]] balancer::RequestShape shapeOf(const RenderMessage& message) const;
+
 private:
+    void buildCostTable();
+
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
-    std::unique_ptr<balancer::LeastQueueDispatcher> mDispatcher;
+    std::shared_ptr<const CellData> mCell;
+    std::shared_ptr<const ParameterSchema> mSchema;
+    std::vector<std::string> mLayers;
+    std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
     mutable std::mutex mMutex;
     bool mDraining = false;
     bool mStopped = false;
+    std::atomic<bool> mCostsReady{false};
+    balancer::SamplingReport mSampling;
+    bool mCostsFromCache = false;
+    std::thread mSamplingThread;
 };
 
 } // namespace marion::server

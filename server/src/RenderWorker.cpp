@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <map>
 
 namespace marion::server {
@@ -33,10 +34,20 @@ constexpr std::size_t READBACK_SLOTS = 3;
 
 struct RenderWorker::EncodeJob {
     PixelReadback::Ticket ticket;
+    balancer::Dispatcher::Ticket dispatch;
+    balancer::RequestShape shape;
     ImageView pixels;
     std::weak_ptr<FrameSink> sink;
     FrameInfo frame;
     int quality = 85;
+};
+
+struct RenderWorker::SampleJob {
+    std::uint64_t mask = 0;
+    int viewpoint = 0;
+    int viewpoints = 1;
+    Extent size;
+    std::promise<double> result;
 };
 
 // Everything that lives in the worker's context, destroyed on its thread in
@@ -74,13 +85,12 @@ struct RenderWorker::GlState {
 };
 
 RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& config,
-                           std::shared_ptr<const CellData> cell, Metrics& metrics,
-                           std::function<void(int)> onDone)
+                           std::shared_ptr<const CellData> cell, Metrics& metrics, Hooks hooks)
     : mIndex(index)
     , mDevice(device)
     , mConfig(config)
     , mMetrics(metrics)
-    , mOnDone(std::move(onDone))
+    , mHooks(std::move(hooks))
     , mCell(std::move(cell)) {
     mEncoderThread = std::thread([this] { encoderMain(); });
     mGlThread = std::thread([this] { glMain(); });
@@ -187,10 +197,13 @@ void RenderWorker::glMain() {
 
     for (;;) {
         std::shared_ptr<RenderMailbox> mailbox;
+        SampleJob* sample = nullptr;
         std::shared_ptr<const CellData> cell;
         {
             std::unique_lock lock(mMutex);
-            mWake.wait(lock, [&] { return mStopping || !mQueue.empty() || mPendingCell; });
+            mWake.wait(lock, [&] {
+                return mStopping || !mQueue.empty() || !mSamples.empty() || mPendingCell;
+            });
             if (gl) {
                 for (const PixelReadback::Ticket ticket : mReleased) {
                     gl->readback.release(ticket);
@@ -202,7 +215,10 @@ void RenderWorker::glMain() {
             if (mStopping) {
                 break;
             }
-            if (!mQueue.empty()) {
+            if (!mSamples.empty()) {
+                sample = mSamples.front();
+                mSamples.pop_front();
+            } else if (!mQueue.empty()) {
                 mailbox = std::move(mQueue.front());
                 mQueue.pop_front();
             }
@@ -217,30 +233,41 @@ void RenderWorker::glMain() {
                               error.what());
             }
         }
+        if (sample != nullptr) {
+            runSample(gl.get(), *sample);
+            continue;
+        }
         if (!mailbox) {
             continue;
         }
-        std::optional<RenderJob> job;
+        std::optional<Taken> taken;
         std::shared_ptr<FrameSink> sink;
+        balancer::Dispatcher::Ticket ticket;
+        balancer::RequestShape shape;
         {
             const std::lock_guard lock(mailbox->mMutex);
-            job = std::move(mailbox->mWaiting);
+            ticket = mailbox->mTicket;
+            shape = mailbox->mShape;
+            if (mailbox->mWaiting) {
+                taken = Taken{std::move(*mailbox->mWaiting), ticket, shape};
+            }
             mailbox->mWaiting.reset();
             mailbox->mQueued = false;
             sink = mailbox->mSink.lock();
         }
-        if (!job || !sink) {
+        if (!taken || !sink) {
             // Nobody to answer: the client has gone.
-            mOnDone(mIndex);
+            mHooks.done(ticket, shape, -1.0);
             continue;
         }
         if (!gl) {
-            fail(sink, {job->message.id, ErrorCode::Internal,
+            fail(sink, {taken->job.message.id, ErrorCode::Internal,
                         "worker " + std::to_string(mIndex) + " could not start: " + mError});
-            mOnDone(mIndex);
+            mHooks.done(ticket, shape, -1.0);
             continue;
         }
-        renderOne(*gl, std::move(*job), sink);
+        mHooks.started(ticket);
+        renderOne(*gl, std::move(*taken), sink);
     }
 
     // Whatever is still queued gets an answer.
@@ -252,8 +279,12 @@ void RenderWorker::glMain() {
     for (const std::shared_ptr<RenderMailbox>& mailbox : rest) {
         std::optional<RenderJob> job;
         std::shared_ptr<FrameSink> sink;
+        balancer::Dispatcher::Ticket ticket;
+        balancer::RequestShape shape;
         {
             const std::lock_guard lock(mailbox->mMutex);
+            ticket = mailbox->mTicket;
+            shape = mailbox->mShape;
             job = std::move(mailbox->mWaiting);
             mailbox->mWaiting.reset();
             mailbox->mQueued = false;
@@ -263,7 +294,15 @@ void RenderWorker::glMain() {
             fail(sink, {job->message.id, ErrorCode::ShuttingDown,
                         "the server is shutting down; the render was not started"});
         }
-        mOnDone(mIndex);
+        mHooks.done(ticket, shape, -1.0);
+    }
+    std::deque<SampleJob*> samples;
+    {
+        const std::lock_guard lock(mMutex);
+        samples.swap(mSamples);
+    }
+    for (SampleJob* job : samples) {
+        job->result.set_value(-1.0);
     }
 
     // The encoder finishes the frames it holds, then the read-back ring and
@@ -284,8 +323,9 @@ void RenderWorker::glMain() {
     gl.reset();
 }
 
-void RenderWorker::renderOne(GlState& gl, RenderJob job, const std::shared_ptr<FrameSink>& sink) {
+void RenderWorker::renderOne(GlState& gl, Taken taken, const std::shared_ptr<FrameSink>& sink) {
     const auto start = Clock::now();
+    RenderJob& job = taken.job;
     const RenderMessage& message = job.message;
     FrameInfo frame;
     frame.id = message.id;
@@ -350,6 +390,8 @@ void RenderWorker::renderOne(GlState& gl, RenderJob job, const std::shared_ptr<F
         frame.renderMs = millisecondsSince(start);
         mMetrics.renderSeconds.observe(frame.renderMs * 1e-3);
         encode->sink = sink;
+        encode->dispatch = taken.ticket;
+        encode->shape = taken.shape;
         encode->frame = std::move(frame);
         encode->quality = quality;
         {
@@ -359,12 +401,12 @@ void RenderWorker::renderOne(GlState& gl, RenderJob job, const std::shared_ptr<F
         mEncodeWake.notify_one();
     } catch (const ConfigError& error) {
         fail(sink, {message.id, ErrorCode::OutOfRange, error.what()});
-        mOnDone(mIndex);
+        mHooks.done(taken.ticket, taken.shape, -1.0);
     } catch (const std::exception& error) {
         spdlog::error("worker {}: render {} failed: {}", mIndex, message.id, error.what());
         fail(sink,
              {message.id, ErrorCode::Internal, std::string("render failed: ") + error.what()});
-        mOnDone(mIndex);
+        mHooks.done(taken.ticket, taken.shape, -1.0);
     }
 }
 
@@ -410,7 +452,78 @@ void RenderWorker::encoderMain() {
             mFrames.fetch_add(1);
             sink->sendFrame(frameJson(job->frame), std::move(jpeg));
         }
-        mOnDone(mIndex);
+        // The table learns GL time to pixels in memory, what it sampled.
+        mHooks.done(job->dispatch, job->shape, error ? -1.0 : job->frame.renderMs);
+    }
+}
+
+} // namespace marion::server
+
+namespace marion::server {
+
+double RenderWorker::sample(std::uint64_t mask, int viewpoint, int viewpoints, int width,
+                            int height) {
+    SampleJob job;
+    job.mask = mask;
+    job.viewpoint = viewpoint;
+    job.viewpoints = std::max(1, viewpoints);
+    job.size = {width, height};
+    std::future<double> result = job.result.get_future();
+    {
+        const std::lock_guard lock(mMutex);
+        if (mStopping) {
+            return -1.0;
+        }
+        mSamples.push_back(&job);
+    }
+    mWake.notify_one();
+    return result.get();
+}
+
+void RenderWorker::runSample(GlState* gl, SampleJob& job) {
+    if (gl == nullptr) {
+        job.result.set_value(-1.0);
+        return;
+    }
+    try {
+        ParameterSet parameters = gl->scene->defaults();
+        const auto& layers = gl->scene->cell().layers;
+        for (std::size_t i = 0; i < layers.size() && i < 63; ++i) {
+            parameters.set(layers[i].name + ".visible", ((job.mask >> i) & 1u) != 0);
+        }
+        // Viewpoints evenly around the framing camera's target, about z.
+        Camera camera = gl->framingCamera(job.size);
+        const float angle =
+            6.2831853f * static_cast<float>(job.viewpoint) / static_cast<float>(job.viewpoints);
+        const glm::vec3 offset = camera.eye - camera.target;
+        const float c = std::cos(angle);
+        const float s = std::sin(angle);
+        camera.eye = camera.target +
+                     glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
+        const auto start = Clock::now();
+        const RenderTarget& frame = gl->scene->render({job.size, camera}, parameters);
+        // A free read-back slot, as a frame would wait for one.
+        {
+            std::unique_lock lock(mMutex);
+            for (;;) {
+                for (const PixelReadback::Ticket ticket : mReleased) {
+                    gl->readback.release(ticket);
+                }
+                mReleased.clear();
+                if (gl->readback.hasFreeSlot()) {
+                    break;
+                }
+                mWake.wait(lock, [&] { return !mReleased.empty(); });
+            }
+        }
+        const PixelReadback::Ticket ticket = gl->readback.start(frame);
+        (void)gl->readback.wait(ticket);
+        const double ms = millisecondsSince(start);
+        gl->readback.release(ticket);
+        job.result.set_value(ms);
+    } catch (const std::exception& error) {
+        spdlog::warn("worker {}: cost sample failed: {}", mIndex, error.what());
+        job.result.set_value(-1.0);
     }
 }
 

@@ -21,16 +21,28 @@ namespace marion::server {
 
 class RenderWorker {
 public:
-    // `onDone` is called once per queued mailbox entry when its render has
-    // been answered (delivered, failed or skipped).
+    // What the worker tells the dispatcher: a render started; a queued
+    // entry was answered (delivered, failed or skipped), with its measured
+    // GL time in ms or -1.
+    struct Hooks {
+        std::function<void(const balancer::Dispatcher::Ticket&)> started;
+        std::function<void(const balancer::Dispatcher::Ticket&, const balancer::RequestShape&,
+                           double)>
+            done;
+    };
+
     RenderWorker(int index, int device, const RenderServiceConfig& config,
-                 std::shared_ptr<const CellData> cell, Metrics& metrics,
-                 std::function<void(int)> onDone);
+                 std::shared_ptr<const CellData> cell, Metrics& metrics, Hooks hooks);
     ~RenderWorker();
     RenderWorker(const RenderWorker&) = delete;
     RenderWorker& operator=(const RenderWorker&) = delete;
 
     void push(std::shared_ptr<RenderMailbox> mailbox);
+    // Renders the cell with the layers of `mask` (bit i: layer i) visible,
+    // from viewpoint `viewpoint` of `viewpoints` around the framing camera,
+    // at width x height, and returns the time to pixels in memory in ms
+    // (-1 when it failed or the worker stops). Blocks; not on this worker.
+    double sample(std::uint64_t mask, int viewpoint, int viewpoints, int width, int height);
     void reload(std::shared_ptr<const CellData> cell);
     // Finishes the frame in hand, answers the waiting ones with
     // shutting_down, and joins both threads.
@@ -47,20 +59,28 @@ private:
 
     void glMain();
     void encoderMain();
-    void renderOne(GlState& gl, RenderJob job, const std::shared_ptr<FrameSink>& sink);
+    struct Taken {
+        RenderJob job;
+        balancer::Dispatcher::Ticket ticket;
+        balancer::RequestShape shape;
+    };
+    struct SampleJob;
+    void renderOne(GlState& gl, Taken taken, const std::shared_ptr<FrameSink>& sink);
+    void runSample(GlState* gl, SampleJob& job);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
 
     const int mIndex;
     const int mDevice;
     const RenderServiceConfig& mConfig;
     Metrics& mMetrics;
-    std::function<void(int)> mOnDone;
+    Hooks mHooks;
 
     // The GL thread's inbox: mailboxes to serve, read-back slots the encoder
     // has finished with, a cell to swap to, and the stop flag.
     mutable std::mutex mMutex;
     std::condition_variable mWake;
     std::deque<std::shared_ptr<RenderMailbox>> mQueue;
+    std::deque<SampleJob*> mSamples;
     std::vector<PixelReadback::Ticket> mReleased;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const CellData> mPendingCell;

@@ -74,6 +74,9 @@ int main(int argc, char** argv) {
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
         ("allowed-origins", po::value(&origins), "comma-separated Origins allowed to open a WebSocket (default: any)")
+        ("balancer", po::value(&config.balancer)->default_value(config.balancer), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
+        ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
+        ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;

@@ -36,6 +36,9 @@ struct ServerConfig {
     std::chrono::seconds drainTimeout{30};
     std::vector<std::string> allowedOrigins; // empty: any
     std::string operatorToken;               // empty: operator actions disabled
+    std::string balancer = "cost";           // cost, least-queue or round-robin
+    int sampleViews = 2;                     // cost-table sampling: viewpoints
+    int sampleRepeats = 2;                   // and repetitions per mask
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;
