@@ -100,6 +100,7 @@ json statusJson(const ServerState& state) {
             {"reloading", state.reloading.load()},
             {"connections", state.sessionCount()},
             {"workers", std::move(workers)},
+            {"devices", json::parse(state.devicesJson)},
             {"last_error", lastError.empty() ? json(nullptr) : json(lastError)}};
 }
 

@@ -102,7 +102,7 @@ double number(const json& value, const std::string& field) {
 
 glm::vec3 vec3(const json& value, const std::string& field) {
     if (!value.is_array() || value.size() != 3) {
-        throw FieldError{value.is_array() ? ErrorCode::OutOfRange : ErrorCode::BadType,
+        throw FieldError{ErrorCode::BadType,
                          field + " must be an array of 3 numbers, not " + shortDump(value)};
     }
     glm::vec3 v;
@@ -291,7 +291,8 @@ ClientMessage parseClientMessage(std::string_view text,
     json message;
     try {
         message = json::parse(text, [](int depth, json::parse_event_t, json&) {
-            if (depth > MAX_JSON_DEPTH) {
+            // depth 0 is the message itself: 32 levels in all.
+            if (depth >= MAX_JSON_DEPTH) {
                 throw TooDeep{};
             }
             return true;

@@ -220,6 +220,10 @@ void accept(ServerState& state) {
                     spdlog::warn("accept failed: {}", error.message());
                 }
             } else {
+                // Small messages (a frame's header before its JPEG) go out at
+                // once instead of waiting for the client's ACK (Nagle).
+                boost::beast::error_code ignored;
+                socket.set_option(tcp::no_delay(true), ignored);
                 std::make_shared<HttpSession>(std::move(socket), state)->start();
             }
             accept(state);
@@ -332,6 +336,18 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     // Everything a typo can break is checked before the port is taken.
     const std::vector<DeviceInfo> devices = enumerateDevices(false);
     const std::vector<int> selected = parseDeviceSelection(config.gpus, devices);
+    {
+        json list = json::array();
+        for (const DeviceInfo& device : devices) {
+            list.push_back({{"index", device.index},
+                            {"egl_vendor", device.eglVendor},
+                            {"drm", device.drmPath.empty() ? json(nullptr) : json(device.drmPath)},
+                            {"software", device.software},
+                            {"selected", std::find(selected.begin(), selected.end(), device.index) !=
+                                              selected.end()}});
+        }
+        state.devicesJson = list.dump();
+    }
     const int workerCount = config.workers > 0 ? config.workers : static_cast<int>(selected.size());
     RenderServiceConfig serviceConfig;
     for (int i = 0; i < workerCount; ++i) {

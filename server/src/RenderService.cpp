@@ -163,6 +163,7 @@ void RenderService::buildCostTable() {
     if (!file.empty() && report.failed == 0) {
         try {
             const std::string text = table.toJson();
+            std::filesystem::create_directories(file.parent_path());
             writeFileAtomically(file,
                                 {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
         } catch (const std::exception& error) {

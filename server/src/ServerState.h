@@ -70,6 +70,7 @@ struct ServerState {
     std::atomic<bool> reloading{false};
     std::atomic<int> exitCode{0};
     std::string url;
+    std::string devicesJson = "[]"; // the EGL devices, for /api/status
     // Operator actions, set by the server: drain stops taking renders;
     // reload starts loading the dataset again and says why it cannot.
     std::function<void()> drain;

@@ -100,6 +100,13 @@ TEST(ProtocolTest, DeepNestingIsRefusedWhileParsing) {
     const ProtocolError e = error(deep);
     EXPECT_EQ(e.code, ErrorCode::BadJson);
     EXPECT_NE(e.message.find("nests deeper"), std::string::npos) << e.message;
+    // 32 levels, the message object included, are fine; 33 are not.
+    const auto nested = [](int arrays) {
+        return R"({"type":"hello","x":)" + std::string(static_cast<std::size_t>(arrays), '[') +
+               std::string(static_cast<std::size_t>(arrays), ']') + "}";
+    };
+    EXPECT_TRUE(std::holds_alternative<HelloMessage>(parse(nested(31))));
+    EXPECT_EQ(error(nested(32)).code, ErrorCode::BadJson);
 }
 
 TEST(ProtocolTest, MessagesThatAreNotObjectsOrOfUnknownTypeAreBadType) {
@@ -172,7 +179,7 @@ TEST(ProtocolTest, QualityAndPresetAreChecked) {
 TEST(ProtocolTest, DegenerateOrMalformedCamerasAreRefused) {
     const std::pair<const char*, ErrorCode> cases[] = {
         {R"("camera":7)", ErrorCode::BadType},
-        {R"("camera":{"eye":[0,0],"target":[0,0,0]})", ErrorCode::OutOfRange},
+        {R"("camera":{"eye":[0,0],"target":[0,0,0]})", ErrorCode::BadType},
         {R"("camera":{"eye":"here","target":[0,0,0]})", ErrorCode::BadType},
         {R"("camera":{"eye":[0,0,"1"],"target":[0,0,0]})", ErrorCode::BadType},
         {R"("camera":{"eye":[1,2,3],"target":[1,2,3]})", ErrorCode::OutOfRange},
