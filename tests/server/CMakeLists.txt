@@ -1,0 +1,27 @@
+# Server tests: Debian's python3 (python3-websockets, -pil, -jsonschema,
+# -numpy) drives marion-server over loopback, as a real client would (see
+# marion_server.py). Each module starts its own server(s) on a free port.
+find_program(MARION_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT MARION_SYSTEM_PYTHON)
+    message(WARNING "no /usr/bin/python3: the server tests are not registered")
+    return()
+endif()
+
+# The schemas of docs/protocol/ against the examples in docs/protocol.md;
+# needs no server.
+add_test(NAME schema.protocol
+    COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_protocol_schemas.py)
+set_tests_properties(schema.protocol PROPERTIES LABELS unit)
+
+foreach(module protocol http limits shutdown)
+    add_test(NAME server.${module}
+        COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
+                --server $<TARGET_FILE:marion-server>)
+    # One server test at a time: each renders on the CPU, and the timing
+    # checks (idle timeout, replacement) assume the cores are theirs.
+    set_tests_properties(server.${module} PROPERTIES
+        LABELS server
+        TIMEOUT 300
+        RESOURCE_LOCK marion_server_tests
+        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1")
+endforeach()

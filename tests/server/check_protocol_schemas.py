@@ -1,0 +1,95 @@
+#!/usr/bin/python3
+"""Checks docs/protocol/*.schema.json without a server: each is a valid draft
+2020-12 schema, every JSON example in docs/protocol.md validates against the
+schema of its type, and messages the protocol forbids are rejected, so that the
+server tests' schema checks cannot pass by accident.
+
+    /usr/bin/python3 tests/server/check_protocol_schemas.py
+"""
+import json
+import pathlib
+import re
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from marion_server import ROOT, schema_errors  # noqa: E402  (loads and checks the schemas)
+
+FRAME = {"type": "frame", "id": 7, "width": 640, "height": 360, "worker": 0, "device": "gpu",
+         "queue_ms": 0.4, "render_ms": 41.2, "encode_ms": 2.1, "bytes": 31337}
+RENDER = {"type": "render", "id": 7, "width": 640, "height": 360}
+
+
+def with_(message, **changes):
+    changed = dict(message, **changes)
+    return {k: v for k, v in changed.items() if v is not ...}
+
+
+INVALID = [
+    ("frame without bytes", "frame", with_(FRAME, bytes=...)),
+    ("frame with a string id", "frame", with_(FRAME, id="7")),
+    ("frame with id 2^53", "frame", with_(FRAME, id=2 ** 53)),
+    ("frame with a negative time", "frame", with_(FRAME, render_ms=-1)),
+    ("frame with a stray field", "frame", with_(FRAME, render_time=3)),
+    ("frame of width 0", "frame", with_(FRAME, width=0)),
+    ("dropped without replaced_by", "dropped", {"type": "dropped", "id": 6}),
+    ("error with an unknown code", "error",
+     {"type": "error", "id": 1, "code": "oops", "message": "m"}),
+    ("error without an id", "error", {"type": "error", "code": "bad_json", "message": "m"}),
+    ("error with an empty message", "error",
+     {"type": "error", "id": None, "code": "bad_json", "message": ""}),
+    ("render without height", "render", with_(RENDER, height=...)),
+    ("render with quality 0", "render", with_(RENDER, quality=0)),
+    ("render with a non-integral id", "render", with_(RENDER, id=1.5)),
+    ("render with an unknown preset", "render", with_(RENDER, preset="ultra")),
+    ("render with fov 179", "render",
+     with_(RENDER, camera={"eye": [0, 0, 1], "target": [0, 0, 0], "fov_deg": 179})),
+    ("render with an eye of 2 numbers", "render",
+     with_(RENDER, camera={"eye": [0, 1], "target": [0, 0, 0]})),
+    ("render with a camera without target", "render", with_(RENDER, camera={"eye": [0, 0, 1]})),
+    ("render with a bad colour", "render", with_(RENDER, params={"a.colour": "#12345"})),
+    ("render with params not an object", "render", with_(RENDER, params=[1])),
+    ("hello of another type", "hello", {"type": "helo"}),
+]
+
+VALID = [
+    ("render with unknown fields", "render", with_(RENDER, future={"x": 1})),
+    ("render with both colour forms", "render",
+     with_(RENDER, params={"a.colour": "#88aacc", "b.colour": [0, 0.5, 1], "c.visible": True})),
+    ("error with a null id", "error",
+     {"type": "error", "id": None, "code": "bad_json", "message": "not JSON"}),
+]
+
+
+def main():
+    failures = []
+    text = (ROOT / "docs/protocol.md").read_text()
+    examples = [json.loads(block) for block in re.findall(r"```json\n(.*?)```", text, re.S)]
+    if len(examples) < 6:
+        failures.append(f"only {len(examples)} JSON examples in docs/protocol.md")
+    seen = set()
+    for example in examples:
+        seen.add(example["type"])
+        errors = schema_errors(example)
+        print(f"docs/protocol.md {example['type']} example: {'valid' if not errors else errors}")
+        if errors:
+            failures.append(f"the {example['type']} example in docs/protocol.md: {errors}")
+    missing = {"hello", "welcome", "render", "frame", "dropped", "error"} - seen
+    if missing:
+        failures.append(f"docs/protocol.md has no example of {sorted(missing)}")
+    for name, kind, message in VALID:
+        errors = schema_errors(message, kind)
+        print(f"{name}: {'valid' if not errors else errors}")
+        if errors:
+            failures.append(f"{name}: rejected: {errors}")
+    for name, kind, message in INVALID:
+        errors = schema_errors(message, kind)
+        print(f"{name}: {'invalid' if errors else 'valid'}")
+        if not errors:
+            failures.append(f"{name}: accepted")
+    if failures:
+        print("\n".join(failures), file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,253 @@
+#!/usr/bin/python3
+"""marion-server's HTTP side (docs/protocol.md, "HTTP endpoints"): health and
+readiness, /metrics in the Prometheus text format, the JSON APIs, the static
+files and what must never be served, upgrades on other paths, and operator
+actions when no operator token is configured.
+
+    /usr/bin/python3 tests/server/test_http.py --server build/release/server/marion-server
+"""
+import asyncio
+import json
+
+import marion_server
+from marion_server import ServerTestCase, connection_refusal, parse_prometheus
+
+FORBIDDEN_STATUSES = (400, 403, 404)
+SECRET = b"secret-marker-d00d"
+PASSWD = b"root:"
+
+
+class Http(ServerTestCase):
+    # The default: no operator token in the environment (the harness removes it).
+    SERVER_ARGS = ()
+
+    async def test_healthz_and_readyz(self):
+        status, _, body = self.server.http("GET", "/healthz")
+        self.assertEqual((status, body.strip()), (200, b"ok"))
+        status, _, _ = self.server.http("GET", "/readyz")
+        self.assertEqual(status, 200)
+
+    async def test_unknown_path_is_404(self):
+        status, _, _ = self.server.http("GET", "/api/nothing-here")
+        self.assertEqual(status, 404)
+
+    async def test_api_schema_equals_the_welcome_schema(self):
+        client = await self.connect()
+        welcome = await client.hello()
+        self.assertEqual(self.server.get_json("/api/schema"), welcome["schema"])
+
+    async def test_api_status_has_the_documented_keys(self):
+        client = await self.connect()
+        welcome = await client.hello()
+        self.server.wait_until(lambda: self.server.get_json("/api/status")["workers"][0]["load"]
+                               == 0, 10, "no load")
+        before = self.server.get_json("/api/status")
+        await client.frame(self.next_id())
+        status = self.eventually(lambda: self.checked_status(before))
+        self.assertLessEqual({"protocol", "dataset", "draining", "ready", "connections", "workers",
+                              "devices", "last_error"}, set(status))
+        self.assertEqual(status["protocol"], 1)
+        self.assertEqual(status["dataset"], welcome["dataset"])
+        self.assertIs(status["draining"], False)
+        self.assertIs(status["ready"], True)
+        self.assertIsInstance(status["connections"], int)
+        self.assertGreaterEqual(status["connections"], 1)
+        self.assertIsInstance(status["devices"], list)
+        self.assertGreaterEqual(len(status["devices"]), 1)
+        self.assertEqual(len(status["workers"]), 1)  # --workers 1
+        worker = status["workers"][0]
+        self.assertLessEqual({"worker", "device", "ready", "load", "frames", "errors"}, set(worker))
+        self.assertEqual(worker["worker"], 0)
+        self.assertIs(worker["ready"], True)
+
+    def checked_status(self, before):
+        status = self.server.get_json("/api/status")
+        self.assertEqual(status["workers"][0]["frames"], before["workers"][0]["frames"] + 1)
+        return status
+
+    async def test_api_costs_has_the_documented_keys(self):
+        costs = self.server.get_json("/api/costs")
+        self.assertEqual(costs["policy"], "least_queue")
+        self.assertEqual(len(costs["workers"]), 1)
+        self.assertLessEqual({"worker", "device", "load"}, set(costs["workers"][0]))
+        self.assertIsInstance(costs["workers"][0]["device"], str)
+
+    async def test_metrics_parse_and_count_frames(self):
+        self.server.wait_idle()
+        families, headers = self.server.metrics()
+        self.assertTrue(headers.get("content-type", "").startswith("text/plain"),
+                        headers.get("content-type"))
+        expected = {
+            "marion_frames_total": ("counter", {"worker"}),
+            "marion_errors_total": ("counter", {"code"}),
+            "marion_dropped_total": ("counter", set()),
+            "marion_render_seconds": ("histogram", set()),
+            "marion_encode_seconds": ("histogram", set()),
+            "marion_queue_seconds": ("histogram", set()),
+            "marion_frame_bytes_total": ("counter", set()),
+            "marion_frame_host_copies_total": ("counter", set()),
+            "marion_worker_load": ("gauge", {"worker"}),
+            "marion_connections": ("gauge", set()),
+            "marion_connections_total": ("counter", set()),
+        }
+        for name, (kind, labels) in expected.items():
+            with self.subTest(metric=name):
+                self.assertIn(name, families, f"/metrics has no {name}")
+                self.assertEqual(families[name].type, kind, name)
+                for sample, sample_labels, _ in families[name].samples:
+                    self.assertEqual(set(sample_labels) - {"le"}, labels, sample)
+
+        client = await self.connect()
+        message, _, _ = await client.frame(self.next_id())
+        await client.send("not json")
+        error, _ = await client.recv_message()
+        self.assertEqual(error["code"], "bad_json")
+        worker = str(message["worker"])
+
+        def check():
+            after, _ = self.server.metrics()
+
+            def grew(name, sample=None, **labels):
+                self.assertIn(name, after, f"/metrics has no {name}")
+                sample = sample or name
+                old = sum(v for n, l, v in families[name].samples if n == sample and l == labels)
+                return after[name].value(sample, **labels) - old
+
+            self.assertEqual(grew("marion_frames_total", worker=worker), 1)
+            self.assertEqual(grew("marion_frame_bytes_total"), message["bytes"])
+            self.assertEqual(grew("marion_errors_total", code="bad_json"), 1)
+            self.assertEqual(grew("marion_connections_total"), 1)
+            for histogram in ("marion_render_seconds", "marion_encode_seconds",
+                              "marion_queue_seconds"):
+                self.assertEqual(grew(histogram, histogram + "_count"), 1, histogram)
+            self.assertEqual(after["marion_frame_host_copies_total"].total(), 0)
+            self.assertEqual(after["marion_connections"].total(), 1)
+            self.assertEqual(after["marion_worker_load"].value(worker=worker), 0)
+
+        self.eventually(check)
+
+    async def test_metrics_count_dropped_renders(self):
+        self.server.wait_idle()
+        families, _ = self.server.metrics()
+        client = await self.connect()
+        ids = [self.next_id() for _ in range(5)]
+        for id in ids:
+            await client.send_json({"type": "render", "id": id, "width": 640, "height": 360})
+        dropped = 0
+        for _ in ids:
+            message, _ = await client.recv_message(timeout=60)
+            dropped += message["type"] == "dropped"
+        self.assertGreaterEqual(dropped, 1)
+
+        def check():
+            after, _ = self.server.metrics()
+            self.assertEqual(after["marion_dropped_total"].value()
+                             - families["marion_dropped_total"].value(), dropped)
+
+        self.eventually(check)
+
+    # --- static files --------------------------------------------------------
+
+    async def test_root_serves_index_html(self):
+        status, headers, body = self.server.http("GET", "/")
+        self.assertEqual(status, 200)
+        self.assertTrue(headers.get("content-type", "").startswith("text/html"), headers)
+        self.assertEqual(body, (self.server.web_root / "index.html").read_bytes())
+        status, _, same = self.server.http("GET", "/index.html")
+        self.assertEqual((status, same), (200, body))
+
+    async def test_files_have_their_mime_types(self):
+        for path, types in (("/app.js", ("text/javascript", "application/javascript")),
+                            ("/style.css", ("text/css",))):
+            with self.subTest(path=path):
+                status, headers, body = self.server.http("GET", path)
+                self.assertEqual(status, 200)
+                self.assertIn(headers.get("content-type", "").split(";")[0].strip(), types)
+                self.assertEqual(body, (self.server.web_root / path[1:]).read_bytes())
+
+    async def test_a_missing_file_is_404(self):
+        status, _, _ = self.server.http("GET", "/missing.html")
+        self.assertEqual(status, 404)
+
+    async def test_nothing_outside_the_root_is_served(self):
+        paths = ["/../secret.txt", "/..%2fsecret.txt", "/%2e%2e/secret.txt", "/%2E%2E%2Fsecret.txt",
+                 "/sub/../../secret.txt", "/sub/%2e%2e/%2e%2e/secret.txt", "/..\\secret.txt",
+                 "/../../../../../../etc/passwd", "/%2e%2e/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+                 "//etc/passwd", "/%2fetc%2fpasswd", "/etc/passwd%00.html", "/.%2e/secret.txt",
+                 "/link.txt"]
+        for path in paths:
+            with self.subTest(path=path):
+                status, _, body = self.server.http("GET", path)
+                self.assertIn(status, FORBIDDEN_STATUSES, f"{path}: {status} {body[:80]!r}")
+                self.assertNotIn(SECRET, body)
+                self.assertNotIn(PASSWD, body)
+
+    async def test_a_directory_is_not_listed(self):
+        for path in ("/sub", "/sub/"):
+            with self.subTest(path=path):
+                status, _, body = self.server.http("GET", path)
+                self.assertNotEqual(status, 200, f"{path}: {body[:200]!r}")
+                self.assertNotIn(b"inner.txt", body)
+        status, _, body = self.server.http("GET", "/sub/inner.txt")
+        self.assertEqual((status, body), (200, b"inner-marker-77aa\n"))
+
+    async def test_upgrade_on_another_path_is_404(self):
+        base = f"ws://{self.server.host}:{self.server.port}"
+        for path in ("/", "/wss", "/ws/extra", "/api/status"):
+            with self.subTest(path=path):
+                self.assertEqual(await connection_refusal(base + path), 404)
+        self.assertIsNone(await connection_refusal(self.server.ws_url))
+
+    # --- operator actions without a token --------------------------------------
+
+    async def test_operator_actions_are_disabled_without_a_token(self):
+        for path in ("/api/drain", "/api/reload"):
+            for headers in ({}, {"Authorization": "Bearer anything"}):
+                with self.subTest(path=path, headers=headers):
+                    status, _, body = self.server.http("POST", path, headers=headers, body=b"")
+                    self.assertEqual(status, 403, body)
+                    self.assertIn(b"operator actions are disabled", body)
+        status, _, _ = self.server.http("GET", "/readyz")
+        self.assertEqual(status, 200, "a refused drain drained the server")
+        client = await self.connect()
+        await client.frame(self.next_id())
+
+
+class PrometheusParser(ServerTestCase):
+    """The strict parser itself, so that a passing /metrics test means something."""
+    SERVER_ARGS = None
+
+    @classmethod
+    def setUpClass(cls):
+        cls._owns_server = False
+
+    def test_accepts_a_valid_exposition(self):
+        text = ('# HELP a_total things\n# TYPE a_total counter\na_total{worker="0"} 3\n'
+                'a_total{worker="1"} 4\n# TYPE h histogram\nh_bucket{le="0.1"} 1\n'
+                'h_bucket{le="+Inf"} 2\nh_sum 0.3\nh_count 2\n# TYPE g gauge\ng -1.5e3\n')
+        families = parse_prometheus(text)
+        self.assertEqual(families["a_total"].total(), 7)
+        self.assertEqual(families["h"].value("h_count"), 2)
+
+    def test_refuses_what_the_format_forbids(self):
+        bad = {
+            "TYPE after samples": "a 1\n# TYPE a counter\n",
+            "samples apart": "# TYPE a gauge\na{x=\"1\"} 1\n# TYPE b gauge\nb 1\na{x=\"2\"} 1\n",
+            "buckets not cumulative": '# TYPE h histogram\nh_bucket{le="1"} 3\n'
+                                      'h_bucket{le="+Inf"} 2\nh_sum 1\nh_count 2\n',
+            "+Inf not _count": '# TYPE h histogram\nh_bucket{le="+Inf"} 2\nh_sum 1\nh_count 3\n',
+            "no +Inf": '# TYPE h histogram\nh_bucket{le="1"} 2\nh_sum 1\nh_count 2\n',
+            "bad value": "a one\n",
+            "unquoted label": "a{x=1} 1\n",
+            "duplicate": "a 1\na 2\n",
+            "negative counter": "# TYPE a_total counter\na_total -1\n",
+            "no final newline": "a 1",
+        }
+        for name, text in bad.items():
+            with self.subTest(case=name):
+                with self.assertRaises(ValueError):
+                    parse_prometheus(text)
+
+
+if __name__ == "__main__":
+    marion_server.main()

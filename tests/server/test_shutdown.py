@@ -1,0 +1,96 @@
+#!/usr/bin/python3
+"""Stopping marion-server (docs/protocol.md, "Closing" and operator actions):
+POST /api/drain with and without the operator token, renders refused with
+shutting_down while draining, and SIGTERM with clients connected and renders
+queued: every render answered, every WebSocket closed with 1001, exit code 0.
+Each class starts its own server, since both end it.
+
+    /usr/bin/python3 tests/server/test_shutdown.py --server build/release/server/marion-server
+"""
+import asyncio
+import signal
+
+import marion_server
+from marion_server import ServerTestCase, scaled
+
+TOKEN = "marion-test-token-3e1f"
+
+
+async def answers_until_closed(client, ids, timeout=60):
+    """Reads until the server closes; returns ({id: message}, close code, reason),
+    asserting that nothing but one answer per id in ids arrives."""
+    code, reason, messages = await client.wait_closed(timeout)
+    answers = {}
+    for message, _ in messages:
+        if message["id"] not in ids or message["id"] in answers:
+            raise AssertionError(f"unexpected {message} (ids {ids}, answered {answers})")
+        answers[message["id"]] = message
+    return answers, code, reason
+
+
+class Drain(ServerTestCase):
+    SERVER_ENV = {"MARION_OPERATOR_TOKEN": TOKEN}
+
+    async def test_drain_needs_the_token_then_refuses_renders_and_sigterm_closes_with_1001(self):
+        server = self.server
+        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {TOKEN}"},
+                        {"Authorization": f"Bearer {TOKEN}x"}, {"Authorization": TOKEN}):
+            with self.subTest(headers=headers):
+                status, _, body = server.http("POST", "/api/drain", headers=headers, body=b"")
+                self.assertEqual(status, 401, body)
+        status, _, body = server.http("POST", "/api/reload", headers={"Authorization": "Bearer x"},
+                                      body=b"")
+        self.assertEqual(status, 401, body)
+        self.assertEqual(server.http("GET", "/readyz")[0], 200, "a refused drain drained")
+
+        client = await self.connect()
+        await client.frame(self.next_id())
+        # A render in the queue when the drain starts is still answered.
+        queued = self.next_id()
+        await client.send_json({"type": "render", "id": queued, "width": 640, "height": 360})
+        status, _, body = server.http("POST", "/api/drain",
+                                      headers={"Authorization": f"Bearer {TOKEN}"}, body=b"")
+        self.assertTrue(200 <= status < 300, f"drain with the token: {status} {body!r}")
+        message, _ = await client.recv_message(timeout=60)
+        self.assertEqual(message["id"], queued)
+        self.assertTrue(message["type"] == "frame" or message.get("code") == "shutting_down",
+                        message)
+
+        self.assertEqual(server.http("GET", "/readyz")[0], 503, "/readyz while draining")
+        self.assertEqual(server.http("GET", "/healthz")[0], 200, "/healthz while draining")
+        self.assertIs(server.get_json("/api/status")["draining"], True)
+        refused = self.next_id()
+        message, _ = await client.render(refused)
+        self.assertEqual((message["type"], message.get("code")), ("error", "shutting_down"),
+                         message)
+
+        server.signal(signal.SIGTERM)
+        answers, code, reason = await answers_until_closed(client, [], timeout=30)
+        self.assertEqual(code, 1001, f"closed with {code} {reason!r}")
+        self.assertEqual(server.wait(), 0, server.output())
+
+
+class Sigterm(ServerTestCase):
+    async def test_sigterm_answers_every_queued_render_and_closes_every_connection_with_1001(self):
+        idle = await self.connect()
+        await idle.hello()
+        busy = await self.connect()
+        ids = [self.next_id() for _ in range(3)]
+        for id in ids:
+            await busy.send_json({"type": "render", "id": id, "width": 640, "height": 360})
+        await asyncio.sleep(0.1)  # let the server read them
+        self.server.signal(signal.SIGTERM)
+        (answers, code, reason), (_, idle_code, idle_reason) = await asyncio.gather(
+            answers_until_closed(busy, ids), answers_until_closed(idle, []))
+        self.assertEqual(sorted(answers), sorted(ids), f"unanswered: {set(ids) - set(answers)}")
+        for message in answers.values():
+            self.assertTrue(message["type"] in ("frame", "dropped")
+                            or message.get("code") == "shutting_down", message)
+        self.assertEqual(code, 1001, f"busy connection closed with {code} {reason!r}")
+        self.assertEqual(idle_code, 1001, f"idle connection closed with {idle_code} {idle_reason!r}")
+        exit_code = self.server.wait()
+        self.assertEqual(exit_code, 0, self.server.output())
+
+
+if __name__ == "__main__":
+    marion_server.main()
