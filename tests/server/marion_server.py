@@ -10,6 +10,7 @@ MARION_TEST_TIME_SCALE (default 1, or 4 when the binary is built with
 AddressSanitizer)."""
 import asyncio
 import base64
+import ctypes
 import http.client
 import io
 import json
@@ -142,6 +143,15 @@ def write_web_root(folder):
     return folder
 
 
+def die_with_parent():
+    """Runs in the child before exec: a test killed by ctest's timeout takes
+    its server with it (Linux's PR_SET_PDEATHSIG) instead of leaving it running."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 class MarionServer:
     """One marion-server process on a free loopback port.
 
@@ -188,7 +198,7 @@ class MarionServer:
     def start(self):
         self.process = subprocess.Popen(
             self.args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            env=self.env, text=True, errors="replace")
+            env=self.env, text=True, errors="replace", preexec_fn=die_with_parent)
         self._readers = [threading.Thread(target=self._read_stdout, daemon=True),
                          threading.Thread(target=self._read_stderr, daemon=True)]
         for thread in self._readers:

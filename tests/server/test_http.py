@@ -6,11 +6,8 @@ actions when no operator token is configured.
 
     /usr/bin/python3 tests/server/test_http.py --server build/release/server/marion-server
 """
-import asyncio
-import json
-
 import marion_server
-from marion_server import ServerTestCase, connection_refusal, parse_prometheus
+from marion_server import VALIDATORS, ServerTestCase, connection_refusal, parse_prometheus
 
 FORBIDDEN_STATUSES = (400, 403, 404)
 SECRET = b"secret-marker-d00d"
@@ -125,6 +122,13 @@ class Http(ServerTestCase):
             self.assertEqual(after["marion_worker_load"].value(worker=worker), 0)
 
         self.eventually(check)
+
+    async def test_metrics_name_only_documented_error_codes(self):
+        families, _ = self.server.metrics()
+        codes = {labels["code"] for _, labels, _ in families["marion_errors_total"].samples}
+        documented = set(VALIDATORS["error"].schema["properties"]["code"]["enum"])
+        self.assertLessEqual(codes, documented, "marion_errors_total counts codes that "
+                             "docs/protocol.md does not list (so a client may receive them)")
 
     async def test_metrics_count_dropped_renders(self):
         self.server.wait_idle()

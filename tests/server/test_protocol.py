@@ -444,26 +444,27 @@ class VanishingClients(Protocol):
 
 
 class SlowReaders(Protocol):
-    async def test_a_client_that_never_reads_does_not_stall_others_and_is_closed_with_1008(self):
+    async def test_a_client_that_never_reads_does_not_stall_others_and_is_dropped(self):
         host, port = self.server.host, self.server.port
         sock, pending = await asyncio.to_thread(raw_ws_connect, host, port)
         stop = asyncio.Event()
 
         def flood():
-            """Renders at 20 a second (under the rate limit) until told to
-            stop or until the server stops taking them."""
+            """Big renders (1920x1080 at quality 100, about 0.5 MB each,
+            rendered at the low preset's scale so they come fast) five a
+            second, until told to stop or until the server refuses them."""
             sent = 0
             sock.settimeout(scaled(2))
             while not stop.is_set():
-                payload = json.dumps({"type": "render", "id": 5_000_000 + sent, "width": 640,
-                                      "height": 360,
+                payload = json.dumps({"type": "render", "id": 5_000_000 + sent, "width": 1920,
+                                      "height": 1080, "quality": 100, "preset": "low",
                                       "camera": {"eye": [sent % 7, -30, 12], "target": [0, 0, 0]}})
                 try:
                     sock.sendall(raw_ws_frame(0x1, payload.encode()))
-                except (socket.timeout, OSError):
-                    return sent, "send failed"
+                except OSError as error:  # socket.timeout included
+                    return sent, f"send failed: {error!r}"
                 sent += 1
-                time.sleep(0.05)
+                time.sleep(0.2)
             return sent, "stopped"
 
         flooding = asyncio.create_task(asyncio.to_thread(flood))
@@ -471,23 +472,31 @@ class SlowReaders(Protocol):
             await asyncio.sleep(0.5)
             reader = await self.connect()
             slowest = 0.0
-            for _ in range(8):
+            for _ in range(6):
                 started = time.monotonic()
                 await reader.frame(self.next_id())
                 slowest = max(slowest, time.monotonic() - started)
-                await asyncio.sleep(0.3)
-            self.assertLess(slowest, scaled(5), f"a reading client waited {slowest:.1f} s")
-            # Give the server time to see the backlog pass --max-pending-bytes.
-            deadline = time.monotonic() + scaled(20)
-            while not flooding.done() and time.monotonic() < deadline:
                 await asyncio.sleep(0.2)
+            self.assertLess(slowest, scaled(5), f"a reading client waited {slowest:.1f} s")
+            await reader.close()
+            # More than --max-pending-bytes now waits for the flooding client:
+            # the server must let it go.
+            connections = lambda: self.server.get_json("/api/status")["connections"]
+            deadline = time.monotonic() + scaled(30)
+            while connections() > 0 and time.monotonic() < deadline:
+                await asyncio.sleep(0.2)
+            dropped = connections() == 0
         finally:
             stop.set()
             sent, why = await flooding
+        self.assertTrue(dropped, f"the server still holds a client that read nothing after "
+                        f"{sent} renders of 0.5 MB ({why})")
+        # Whether a close frame gets through the full buffers depends on the
+        # server's teardown; one that does must say 1008.
         code, reason, frames = await asyncio.to_thread(raw_ws_read_close, sock, pending, 30)
         sock.close()
-        self.assertEqual(code, 1008, f"after {sent} renders ({why}) and {frames} frames read: "
-                         f"closed with {code} {reason!r}")
+        self.assertIn(code, (1008, None), f"closed with {code} {reason!r} after {frames} frames")
+        self.server.wait_idle()
 
 
 if __name__ == "__main__":
