@@ -40,7 +40,7 @@ from PIL import Image
 
 # Options for a server this script starts: no per-connection rate limit and
 # a queue long enough for 64 clients, so that the limits do not shape the curve.
-SERVER_BENCH_ARGS = ["--max-render-rate", "100000", "--max-queue", "1024",
+SERVER_BENCH_ARGS = ["--max-render-rate", "10000", "--max-queue", "1024",
                      "--max-connections", "1024", "--idle-timeout", "3600"]
 
 
@@ -169,8 +169,11 @@ async def client_loop(ws, index, clients, point, welcome, quality, measure_from,
         message, _ = await receive_answer(ws)
         finished = time.monotonic()
         sent += 1
-        if started < measure_from or finished > end:
-            continue  # warm-up, or past the window
+        # A frame counts when it arrives inside the window, wherever it was
+        # sent: with latencies near the window's length, counting only the
+        # renders sent and answered inside it would undercount the rate.
+        if not measure_from <= finished <= end:
+            continue
         if message["type"] == "frame":
             point.latency_ms.append((finished - started) * 1000)
             point.queue_ms.append(message["queue_ms"])
@@ -276,7 +279,6 @@ async def run(args, url):
     await hello.send(json.dumps({"type": "hello"}))
     welcome = json.loads(await hello.recv())
     await hello.close()
-    device = None
     summaries = []
     for width, height in args.sizes:
         for clients in args.clients:

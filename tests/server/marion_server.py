@@ -112,6 +112,13 @@ def decode_jpeg(data, width=None, height=None):
     return numpy.asarray(image.convert("RGB"))
 
 
+def verbose(text):
+    """Prints a measured value even when its check passes (MARION_TEST_VERBOSE=1),
+    so that thresholds can be seen not to be too loose."""
+    if os.environ.get("MARION_TEST_VERBOSE"):
+        print(f"    {text}", file=sys.stderr)
+
+
 def pixel_difference(a, b, tolerance=5):
     """The fraction of pixels with a channel differing by more than tolerance."""
     if a.shape != b.shape:
@@ -166,7 +173,12 @@ class MarionServer:
         self.web_root = pathlib.Path(web_root) if web_root else write_web_root(
             pathlib.Path(self._tmp.name) / "web")
         self.args = [SERVER, "--port", "0", "--host", "127.0.0.1", "--workers", str(workers),
-                     "--log-level", "warn", "--web-root", str(self.web_root), *extra_args]
+                     "--log-level", "warn", "--web-root", str(self.web_root)]
+        if "--balancer" not in extra_args:
+            # The default cost balancer times a cost table at start-up (about
+            # a minute on llvmpipe); with one worker there is nothing to balance.
+            self.args += ["--balancer", "least-queue"]
+        self.args += list(extra_args)
         self.env = dict(os.environ)
         self.env.pop("MARION_OPERATOR_TOKEN", None)
         self.env.update(env or {})
@@ -227,7 +239,8 @@ class MarionServer:
                 if status == 200:
                     break
                 if status != 503:
-                    raise AssertionError(f"/readyz answered {status} while starting" + self.output())
+                    raise AssertionError(
+                        f"/readyz answered {status} while starting" + self.output())
             except OSError:
                 pass
             if self.process.poll() is not None:
@@ -697,7 +710,8 @@ def check_histogram(family):
             raise ValueError(f"histogram {family.name}{dict(key)}: no _count or _sum")
         counts = [count for _, count in buckets]
         if counts != sorted(counts):
-            raise ValueError(f"histogram {family.name}{dict(key)}: buckets not cumulative {buckets}")
+            raise ValueError(
+                f"histogram {family.name}{dict(key)}: buckets not cumulative {buckets}")
         if buckets[-1][1] != group["_count"]:
             raise ValueError(f"histogram {family.name}{dict(key)}: +Inf bucket "
                              f"{buckets[-1][1]} != _count {group['_count']}")

@@ -76,14 +76,20 @@ class Limits(ServerTestCase):
             self.assertIn(message["id"], ids, message)
             self.assertNotIn(message["id"], answers, f"second answer for {message['id']}")
             answers[message["id"]] = message
-        with self.assertRaises(asyncio.TimeoutError):
-            await client.recv(timeout=0.5)
+        # Nothing more may come: the next message answers a hello. (No pause
+        # to wait for strays: this server closes a silent connection in 2 s.)
+        await client.send_json({"type": "hello"})
+        message, _ = await client.recv_message()
+        self.assertEqual(message["type"], "welcome", f"after every id was answered: {message}")
         kinds = [m["type"] if m["type"] != "error" else m["code"] for m in answers.values()]
         self.assertLessEqual(set(kinds), {"frame", "dropped", "rate_limited"}, kinds)
         self.assertGreaterEqual(kinds.count("rate_limited"), 20 - MAX_RENDER_RATE - 1, kinds)
         self.assertGreaterEqual(kinds.count("frame"), 1, kinds)
-        # A second later the rate allows renders again.
-        await asyncio.sleep(1.1)
+        # A second later the rate allows renders again (hellos are not renders
+        # and keep the connection from going idle meanwhile).
+        for _ in range(3):
+            await asyncio.sleep(0.4)
+            await client.hello()
         await client.frame(self.next_id())
 
     async def test_an_idle_connection_is_closed_with_1000(self):

@@ -7,13 +7,13 @@ messages, the message size cap, clients that vanish or never read.
 """
 import asyncio
 import json
-import socket
 import time
 
 import websockets
 
 import marion_server
 from marion_server import Client, MarionServer, ServerTestCase, decode_jpeg, pixel_difference
+from marion_server import check_server_message, strict_json, verbose
 from marion_server import raw_ws_connect, raw_ws_frame, raw_ws_read_close, scaled
 
 MAX_ID = 2 ** 53 - 1
@@ -102,6 +102,28 @@ class Frames(Protocol):
                 self.assertEqual(message["worker"], 0)  # the only worker
                 self.assertTrue(jpeg.startswith(b"\xff\xd8") and jpeg.endswith(b"\xff\xd9"))
 
+    async def test_the_jpeg_follows_its_frame_at_once(self):
+        # A closed loop, as a client dragging the camera runs it. A gap of
+        # ~40 ms between the two messages is Nagle's algorithm waiting for
+        # the client's delayed ACK (no TCP_NODELAY on the server's socket).
+        client = await self.connect()
+        gaps = []
+        for _ in range(5):
+            await client.send_json({"type": "render", "id": self.next_id(), "width": 160,
+                                    "height": 90})
+            text = await client.recv()
+            arrived = time.monotonic()
+            jpeg = await client.recv()
+            gaps.append((time.monotonic() - arrived) * 1000)
+            self.assertIsInstance(text, str)
+            message = strict_json(text)
+            check_server_message(message)
+            self.assertEqual(message["type"], "frame", message)
+            self.assertIsInstance(jpeg, bytes)
+            self.assertEqual(len(jpeg), message["bytes"])
+        gaps.sort()
+        self.assertLess(gaps[2], scaled(20), f"ms between frame and JPEG: {gaps}")
+
     async def test_ids_at_both_ends_of_the_range_are_echoed(self):
         client = await self.connect()
         for id in (0, MAX_ID):
@@ -137,6 +159,7 @@ class Frames(Protocol):
                 flipped = not parameters[name]["default"]
                 _, pixels, _ = await client.frame(self.next_id(), **size, params={name: flipped})
                 changed = pixel_difference(base, pixels, tolerance=8)
+                verbose(f"{name} = {flipped}: {changed:.4%} of the pixels changed")
                 self.assertGreater(changed, 0.0005,
                                    f"{name} = {flipped} changed only {changed:.4%} of the pixels")
 
@@ -145,10 +168,14 @@ class Frames(Protocol):
         client = await self.connect()
         _, default, _ = await client.frame(self.next_id(), 320, 180)
         _, explicit, _ = await client.frame(self.next_id(), 320, 180, camera=camera)
-        self.assertLessEqual(pixel_difference(default, explicit), 0.001)
+        same = pixel_difference(default, explicit)
+        verbose(f"no camera against the welcome's: {same:.4%} of the pixels differ")
+        self.assertLessEqual(same, 0.001)
         moved = dict(camera, eye=[camera["eye"][0] + 8, camera["eye"][1], camera["eye"][2]])
         _, other, _ = await client.frame(self.next_id(), 320, 180, camera=moved)
-        self.assertGreater(pixel_difference(default, other), 0.01, "moving the eye changed nothing")
+        changed = pixel_difference(default, other)
+        verbose(f"eye moved by 8 µm: {changed:.4%} of the pixels changed")
+        self.assertGreater(changed, 0.01, "moving the eye changed nothing")
 
     async def test_camera_defaults_for_up_and_fov(self):
         camera = (await self.get_welcome())["camera"]
@@ -157,7 +184,9 @@ class Frames(Protocol):
         _, explicit, _ = await client.frame(self.next_id(), camera=full)
         _, defaulted, _ = await client.frame(
             self.next_id(), camera={"eye": camera["eye"], "target": camera["target"]})
-        self.assertLessEqual(pixel_difference(explicit, defaulted), 0.001)
+        same = pixel_difference(explicit, defaulted)
+        verbose(f"up and fov_deg left out against given: {same:.4%} of the pixels differ")
+        self.assertLessEqual(same, 0.001)
 
     async def test_quality_changes_the_size_of_the_jpeg(self):
         client = await self.connect()
@@ -179,9 +208,12 @@ class Frames(Protocol):
                                                params={colour: "#10e0a0"})
         _, channels, _ = await client.frame(
             self.next_id(), 320, 180, params={colour: [0x10 / 255, 0xE0 / 255, 0xA0 / 255]})
-        self.assertLessEqual(pixel_difference(hexadecimal, channels), 0.001)
-        self.assertGreater(pixel_difference(default, hexadecimal), 0.001,
-                           f"{colour} = #10e0a0 changed nothing")
+        same = pixel_difference(hexadecimal, channels)
+        changed = pixel_difference(default, hexadecimal)
+        verbose(f"{colour}: #10e0a0 against [r, g, b] {same:.4%}, "
+                f"against the default {changed:.4%}")
+        self.assertLessEqual(same, 0.001)
+        self.assertGreater(changed, 0.001, f"{colour} = #10e0a0 changed nothing")
 
     async def test_unknown_fields_are_ignored(self):
         client = await self.connect()

@@ -11,7 +11,7 @@ import asyncio
 import signal
 
 import marion_server
-from marion_server import ServerTestCase, scaled
+from marion_server import ServerTestCase
 
 TOKEN = "marion-test-token-3e1f"
 
@@ -87,7 +87,8 @@ class Sigterm(ServerTestCase):
             self.assertTrue(message["type"] in ("frame", "dropped")
                             or message.get("code") == "shutting_down", message)
         self.assertEqual(code, 1001, f"busy connection closed with {code} {reason!r}")
-        self.assertEqual(idle_code, 1001, f"idle connection closed with {idle_code} {idle_reason!r}")
+        self.assertEqual(idle_code, 1001,
+                         f"idle connection closed with {idle_code} {idle_reason!r}")
         exit_code = self.server.wait()
         self.assertEqual(exit_code, 0, self.server.output())
 
