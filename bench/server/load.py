@@ -86,7 +86,7 @@ def start_server(binary, extra):
         [binary, "--port", "0", "--host", "127.0.0.1", "--log-level", "warn",
          *SERVER_BENCH_ARGS, *extra],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300  # the cost balancer times its table first
     for line in process.stdout:
         match = re.search(r"listening on http://([^\s:/]+):(\d+)", line)
         if match:
@@ -97,7 +97,7 @@ def start_server(binary, extra):
         raise SystemExit(f"{binary} exited with {process.wait()} before listening")
     if not match:
         process.kill()
-        raise SystemExit(f"{binary} did not say 'listening on' within 120 s")
+        raise SystemExit(f"{binary} did not say 'listening on' within 300 s")
     host, port = match.group(1), int(match.group(2))
     # Keep reading stdout, so that the server never blocks on a full pipe.
     threading.Thread(target=lambda: [None for _ in process.stdout], daemon=True).start()
@@ -110,7 +110,7 @@ def start_server(binary, extra):
             pass
         time.sleep(0.2)
     process.kill()
-    raise SystemExit(f"{binary}: /readyz did not turn 200 within 120 s")
+    raise SystemExit(f"{binary}: /readyz did not turn 200 within 300 s")
 
 
 # --- clients ---------------------------------------------------------------------
