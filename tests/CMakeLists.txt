@@ -84,3 +84,6 @@ if(MARION_SYSTEM_PYTHON)
                 ${PROJECT_SOURCE_DIR})
     set_tests_properties(schema.manifest PROPERTIES LABELS unit)
 endif()
+
+# The server over loopback with a real WebSocket client (Python), label server.
+add_subdirectory(server)

@@ -64,9 +64,9 @@ class Http(ServerTestCase):
 
     async def test_api_costs_has_the_documented_keys(self):
         costs = self.server.get_json("/api/costs")
-        self.assertEqual(costs["policy"], "least_queue")
+        self.assertEqual(costs["policy"], "least-queue")
         self.assertEqual(len(costs["workers"]), 1)
-        self.assertLessEqual({"worker", "device", "load"}, set(costs["workers"][0]))
+        self.assertLessEqual({"id", "device", "queued", "load"}, set(costs["workers"][0]))
         self.assertIsInstance(costs["workers"][0]["device"], str)
 
     async def test_metrics_parse_and_count_frames(self):

@@ -1,0 +1,82 @@
+#!/usr/bin/python3
+"""The cost balancer inside the server (--balancer cost): the start-up cost
+table has an entry for every visibility mask, /readyz waits for it, frames
+refine it, and a restart with the same devices and data reads it back
+instead of sampling again.
+
+    /usr/bin/python3 tests/server/test_balancer.py --server build/release/server/marion-server
+"""
+import tempfile
+
+import marion_server
+from marion_server import MarionServer, ServerTestCase
+
+
+def sampled_args(cache):
+    return ("--balancer", "cost", "--sample-views", "1", "--sample-repeats", "1",
+            "--cache-dir", cache)
+
+
+class CostBalancer(ServerTestCase):
+    SERVER_ARGS = None  # started in setUpClass with a cache folder of its own
+
+    @classmethod
+    def setUpClass(cls):
+        cls._cache = tempfile.TemporaryDirectory(prefix="marion-costs-test-")
+        cls.SERVER_ARGS = sampled_args(cls._cache.name)
+        super().setUpClass()
+
+    @classmethod
+    def tearDownClass(cls):
+        super().tearDownClass()
+        cls._cache.cleanup()
+
+    async def test_the_table_has_every_visibility_mask(self):
+        costs = self.server.get_json("/api/costs")
+        self.assertEqual(costs["policy"], "cost")
+        self.assertIs(costs["ready"], True)
+        self.assertEqual(costs["model"], "full")
+        layers = costs["layers"]
+        self.assertGreaterEqual(len(layers), 1)
+        self.assertEqual(costs["sampling"]["failed"], 0)
+        self.assertIs(costs["sampling"]["from_cache"], False)
+        # 2^k masks, plus the all-visible one at the second size.
+        self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 1)
+        worker = costs["workers"][0]
+        entries = worker["entries"]
+        self.assertEqual([e["mask"] for e in entries], list(range(2 ** len(layers))))
+        for entry in entries:
+            expected = [name for i, name in enumerate(layers) if entry["mask"] >> i & 1]
+            self.assertEqual(entry["visible"], expected)
+            self.assertGreaterEqual(entry["samples"], 1)
+            self.assertGreaterEqual(entry["mean_ms"], 0.0)
+        # Showing everything costs more than showing nothing.
+        self.assertGreater(entries[-1]["mean_ms"], entries[0]["mean_ms"])
+        self.assertGreater(worker["resolution_exponent"], 0.0)
+
+    async def test_frames_refine_the_entry_of_their_mask(self):
+        def samples_of(mask):
+            return self.server.get_json("/api/costs")["workers"][0]["entries"][mask]["samples"]
+
+        layers = self.server.get_json("/api/costs")["layers"]
+        # Only the first layer visible: mask 1.
+        params = {f"{name}.visible": i == 0 for i, name in enumerate(layers)}
+        before = samples_of(1)
+        client = await self.connect()
+        for _ in range(3):
+            await client.frame(self.next_id(), params=params)
+        self.server.wait_until(lambda: samples_of(1) == before + 3, 10,
+                               "three frames to refine mask 1")
+
+    async def test_a_restart_reads_the_table_back(self):
+        second = MarionServer(sampled_args(self._cache.name)).start()
+        try:
+            costs = second.get_json("/api/costs")
+            self.assertIs(costs["sampling"]["from_cache"], True)
+            self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
+        finally:
+            second.assert_stops_cleanly()
+
+
+if __name__ == "__main__":
+    marion_server.main()
