@@ -343,8 +343,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                             {"egl_vendor", device.eglVendor},
                             {"drm", device.drmPath.empty() ? json(nullptr) : json(device.drmPath)},
                             {"software", device.software},
-                            {"selected", std::find(selected.begin(), selected.end(), device.index) !=
-                                              selected.end()}});
+                            {"selected", std::find(selected.begin(), selected.end(),
+                                                   device.index) != selected.end()}});
         }
         state.devicesJson = list.dump();
     }
