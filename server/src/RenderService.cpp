@@ -84,7 +84,7 @@ balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) cons
     }
     double scale = 1.0;
     if (message.preset) {
-        scale = qualitySettings(*message.preset).resolutionScale;
+        scale = static_cast<double>(qualitySettings(*message.preset).resolutionScale);
     }
     shape.pixels = static_cast<double>(message.width) * message.height * scale * scale;
     return shape;
