@@ -359,9 +359,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.policy = *balancer::parsePolicy(config.balancer);
     serviceConfig.sampleViewpoints = config.sampleViews;
     serviceConfig.sampleRepetitions = config.sampleRepeats;
-    if (!config.cache.empty()) {
-        serviceConfig.costCache = config.cache / "costs";
-    }
+    serviceConfig.costCache = config.costCache;
     Manifest manifest = readDatasetManifest(config);
     {
         const CellData layers = layersOf(manifest);

@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
     std::string webRoot = MARION_DEFAULT_WEB_ROOT;
     std::string shaderDir;
     std::string cacheDir;
+    std::string costCacheDir;
     std::string origins;
     int port = config.port;
     long idleSeconds = config.idleTimeout.count();
@@ -62,7 +63,8 @@ int main(int argc, char** argv) {
         ("web-root", po::value(&webRoot)->default_value(webRoot), "folder of the web client's files served at /")
         ("shader-dir", po::value(&shaderDir), "GLSL folder (default: MARION_SHADER_DIR or the built-in path)")
         ("cache-dir", po::value(&cacheDir), "processed-data cache folder (default: MARION_CACHE_DIR or ~/.cache/marion)")
-        ("no-cache", "process the data without the cache")
+        ("no-cache", "process the data without the cache (and keep no cost table)")
+        ("cost-cache-dir", po::value(&costCacheDir), "where cost tables persist (default: costs/ in the cache folder)")
         ("jpeg-quality", po::value(&config.jpegQuality)->default_value(config.jpegQuality), "JPEG quality when a request names none, 1..100")
         ("max-width", po::value(&config.maxWidth)->default_value(config.maxWidth), "largest frame width a client may ask for")
         ("max-height", po::value(&config.maxHeight)->default_value(config.maxHeight), "largest frame height a client may ask for")
@@ -112,6 +114,8 @@ int main(int argc, char** argv) {
         if (values.count("no-cache") == 0) {
             config.cache = cacheDir.empty() ? marion::ProcessedCache::defaultDirectory()
                                             : std::filesystem::path(cacheDir);
+            config.costCache =
+                costCacheDir.empty() ? config.cache / "costs" : std::filesystem::path(costCacheDir);
         }
         if (const char* token = std::getenv("MARION_OPERATOR_TOKEN")) {
             config.operatorToken = token;

@@ -13,8 +13,10 @@ from marion_server import MarionServer, ServerTestCase
 
 
 def sampled_args(cache):
+    # The data come from the usual processed-data cache; only the cost
+    # table gets a folder of its own.
     return ("--balancer", "cost", "--sample-views", "1", "--sample-repeats", "1",
-            "--cache-dir", cache)
+            "--cost-cache-dir", cache)
 
 
 class CostBalancer(ServerTestCase):

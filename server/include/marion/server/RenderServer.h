@@ -16,14 +16,15 @@ namespace marion::server {
 
 struct ServerConfig {
     std::string host = "127.0.0.1";
-    std::uint16_t port = 8080;      // 0 picks a free one
-    std::string gpus = "all";       // "all" or device indices "0,2"
-    int workers = 0;                // 0: one per selected device
-    int ioThreads = 2;              // network threads
-    std::filesystem::path manifest; // empty: the built-in cell
-    std::filesystem::path webRoot;  // the web client's files
-    std::filesystem::path shaders;  // GLSL root
-    std::filesystem::path cache;    // processed-data cache; empty: none
+    std::uint16_t port = 8080;       // 0 picks a free one
+    std::string gpus = "all";        // "all" or device indices "0,2"
+    int workers = 0;                 // 0: one per selected device
+    int ioThreads = 2;               // network threads
+    std::filesystem::path manifest;  // empty: the built-in cell
+    std::filesystem::path webRoot;   // the web client's files
+    std::filesystem::path shaders;   // GLSL root
+    std::filesystem::path cache;     // processed-data cache; empty: none
+    std::filesystem::path costCache; // cost tables; empty: not kept
     int jpegQuality = 85;
     int maxWidth = 4096;
     int maxHeight = 4096;
