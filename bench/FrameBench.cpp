@@ -2,6 +2,8 @@
 //   BM_SphereFrame      tessellation level vs render + read-back time, with the
 //                       geometric error of the silhouette in pixels
 //   BM_JpegEncode       JPEG quality and DCT accuracy vs encode time, size, PSNR
+//   BM_JpegEncodeEvery  one encode every N ms (a server at its frame rate)
+//                       against back-to-back encodes of the same frame
 //   BM_SphereFrameAuto  the automatic tessellation at four frame sizes
 //   BM_ReadbackPbo      read-back through the persistently mapped PBO ring
 //   BM_ReadbackClient   glReadPixels into client memory, the baseline
@@ -17,9 +19,11 @@
 
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -101,6 +105,37 @@ void BM_JpegEncode(benchmark::State& state) {
 BENCHMARK(BM_JpegEncode)
     ->ArgsProduct({{50, 70, 85, 95}, {0, 1}})
     ->ArgNames({"quality", "accurate_dct"})
+    ->Unit(benchmark::kMillisecond);
+
+// The same frame (640x360 or 1280x720) encoded back to back (interval 0) or once every
+// `interval` ms with the thread asleep in between, as the server's encoder
+// thread is between frames: caches, TLB and branch predictors go cold, and the
+// per-call cost rises over what a benchmark loop such as tjbench reports.
+void BM_JpegEncodeEvery(benchmark::State& state) {
+    const auto interval = std::chrono::milliseconds(state.range(0));
+    const marion::Extent size{static_cast<int>(state.range(1)),
+                              static_cast<int>(state.range(1) * 9 / 16)};
+    const marion::Image frame = renderedFrame(size);
+    marion::JpegEncoder encoder;
+    std::vector<std::uint8_t> jpeg;
+    for (auto _ : state) {
+        if (interval.count() > 0) {
+            state.PauseTiming();
+            std::this_thread::sleep_for(interval);
+            state.ResumeTiming();
+        }
+        encoder.encode(frame.view(), {85, marion::ChromaSubsampling::S420, true}, jpeg);
+        benchmark::DoNotOptimize(jpeg.data());
+    }
+    state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * size.width *
+                            size.height * 4);
+}
+BENCHMARK(BM_JpegEncodeEvery)
+    ->ArgsProduct({{0, 5, 50, 250}, {640, 1280}})
+    ->ArgNames({"interval_ms", "width"})
+    ->Iterations(40)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true)
     ->Unit(benchmark::kMillisecond);
 
 // An RGBA8 target of the benchmark's (width, height) arguments.

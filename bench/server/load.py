@@ -44,6 +44,10 @@ SERVER_BENCH_ARGS = ["--max-render-rate", "10000", "--max-queue", "1024",
                      "--max-connections", "1024", "--idle-timeout", "3600"]
 
 
+# Render parameters sent with every request (--params).
+PARAMS = {}
+
+
 def parse_size(text):
     match = re.fullmatch(r"(\d+)x(\d+)", text)
     if not match:
@@ -72,9 +76,21 @@ def parse_args():
     parser.add_argument("--tjbench", action="store_true",
                         help="compare the server's JPEG stage with tjbench at each size")
     parser.add_argument("--tjbench-path", default="tjbench")
+    parser.add_argument("--params", default="{}",
+                        help="render parameters for every request as JSON, e.g. "
+                             "'{\"mitochondria.visible\": false}'")
+    parser.add_argument("--render", default=None,
+                        help="marion-render, for tjbench's exact pixels (default: beside "
+                             "--server in the build tree)")
     args = parser.parse_args()
     args.clients = [int(c) for c in args.clients.split(",")]
     args.sizes = [parse_size(s) for s in args.sizes.split(",")]
+    global PARAMS
+    PARAMS = json.loads(args.params)
+    if args.render is None and args.server:
+        beside = os.path.join(os.path.dirname(os.path.abspath(args.server)), "..", "pipeline",
+                              "tools", "marion-render")
+        args.render = os.path.normpath(beside)
     return args
 
 
@@ -163,7 +179,7 @@ async def client_loop(ws, index, clients, point, welcome, quality, measure_from,
             return
         angle = 2 * math.pi * index / clients + 0.01 * sent
         request = {"type": "render", "id": sent, "width": point.width, "height": point.height,
-                   "quality": quality, "camera": orbit_camera(welcome, angle)}
+                   "quality": quality, "camera": orbit_camera(welcome, angle), "params": PARAMS}
         started = time.monotonic()
         await ws.send(json.dumps(request))
         message, _ = await receive_answer(ws)
@@ -241,25 +257,49 @@ def markdown(rows, columns, formats):
 # --- JPEG stage against tjbench ---------------------------------------------------
 
 
-async def one_frame(url, welcome, width, height, quality):
+async def framing_frames(url, width, height, quality, count=9):
+    """`count` frames of the framing view (no camera: the server's default,
+    the same view marion-render draws), one after the other; returns the last
+    JPEG and the median of the server's encode_ms."""
     ws = await connect(url)
     try:
-        await ws.send(json.dumps({"type": "render", "id": 1, "width": width, "height": height,
-                                  "quality": quality, "camera": orbit_camera(welcome, 0.3)}))
-        message, jpeg = await receive_answer(ws)
-        if message["type"] != "frame":
-            raise RuntimeError(f"no frame for the tjbench image: {message}")
-        return jpeg
+        encode, jpeg = [], None
+        for i in range(count):
+            await ws.send(json.dumps({"type": "render", "id": i, "width": width,
+                                      "height": height, "quality": quality, "params": PARAMS}))
+            message, jpeg = await receive_answer(ws)
+            if message["type"] != "frame":
+                raise RuntimeError(f"no frame for the tjbench comparison: {message}")
+            encode.append(message["encode_ms"])
+        return jpeg, median(encode)
     finally:
         await ws.close()
 
 
-def tjbench_mpixels(tjbench, jpeg, quality):
+def exact_pixels(render, width, height, folder):
+    """The framing view rendered losslessly by marion-render (PNG), or None
+    when there is no marion-render."""
+    if not render or not os.access(render, os.X_OK):
+        return None
+    png = os.path.join(folder, "frame.png")
+    settings = []
+    for name, value in PARAMS.items():
+        text = ("true" if value else "false") if isinstance(value, bool) else (
+            ",".join(map(str, value)) if isinstance(value, list) else str(value))
+        settings += ["--set", f"{name}={text}"]
+    subprocess.run([render, "--width", str(width), "--height", str(height), "--out", png,
+                    "--log-level", "off"] + settings, check=True, capture_output=True)
+    return Image.open(png)
+
+
+def tjbench_mpixels(tjbench, jpeg, quality, exact=None):
     """tjbench's compression throughput (Mpixels/s) on the frame's pixels, with
-    the server's encoder settings."""
+    the server's encoder settings: the exact rendered pixels when given, else
+    the decoded JPEG (smoother, so it flatters tjbench a little)."""
     with tempfile.TemporaryDirectory() as folder:
         image = os.path.join(folder, "frame.ppm")
-        Image.open(io.BytesIO(jpeg)).convert("RGB").save(image)
+        picture = exact if exact is not None else Image.open(io.BytesIO(jpeg))
+        picture.convert("RGB").save(image)
         output = subprocess.run(
             [tjbench, image, str(quality), "-subsamp", "420", "-rgbx", "-bottomup",
              "-accuratedct", "-benchtime", "2", "-warmup", "0.5", "-quiet", "-componly",
@@ -293,12 +333,15 @@ async def run(args, url):
     jpeg_rows = []
     if args.tjbench:
         for width, height in args.sizes:
-            own = [s for s in summaries if s["size"] == f"{width}x{height}"]
-            encode_ms = min(own, key=lambda s: s["clients"])["encode_ms_p50"]
-            jpeg = await one_frame(url, welcome, width, height, args.quality)
-            reference = tjbench_mpixels(args.tjbench_path, jpeg, args.quality)
+            # The same picture on both sides: the framing view, encoded by the
+            # server (median of 9) and, losslessly rendered, by tjbench.
+            jpeg, encode_ms = await framing_frames(url, width, height, args.quality)
+            with tempfile.TemporaryDirectory() as folder:
+                exact = exact_pixels(args.render, width, height, folder)
+                reference = tjbench_mpixels(args.tjbench_path, jpeg, args.quality, exact)
             server = width * height / 1e6 / (encode_ms / 1000)
             jpeg_rows.append({"size": f"{width}x{height}", "quality": args.quality,
+                              "tjbench_image": "exact" if exact is not None else "decoded JPEG",
                               "server_encode_ms": encode_ms, "server_mpixels_s": server,
                               "tjbench_mpixels_s": reference, "server_over_tjbench":
                               server / reference})
@@ -340,11 +383,11 @@ def main():
     if jpeg_rows:
         print()
         print(markdown(
-            [(r["size"], r["server_encode_ms"], r["server_mpixels_s"], r["tjbench_mpixels_s"],
-              r["server_over_tjbench"]) for r in jpeg_rows],
-            ["frame", "server encode (ms)", "server Mpixels/s", "tjbench Mpixels/s",
-             "server / tjbench"],
-            [None, ".2f", ".0f", ".0f", ".2f"]))
+            [(r["size"], r["tjbench_image"], r["server_encode_ms"], r["server_mpixels_s"],
+              r["tjbench_mpixels_s"], r["server_over_tjbench"]) for r in jpeg_rows],
+            ["frame", "tjbench image", "server encode (ms)", "server Mpixels/s",
+             "tjbench Mpixels/s", "server / tjbench"],
+            [None, None, ".2f", ".0f", ".0f", ".2f"]))
 
 
 if __name__ == "__main__":
