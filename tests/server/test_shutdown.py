@@ -93,5 +93,44 @@ class Sigterm(ServerTestCase):
         self.assertEqual(exit_code, 0, self.server.output())
 
 
+class Reload(ServerTestCase):
+    """POST /api/reload: the dataset is processed again in the background and
+    the workers swap to it between frames; the version goes up, renders go on
+    throughout, and a second reload while one runs is refused with 409."""
+    SERVER_ENV = {"MARION_OPERATOR_TOKEN": TOKEN}
+
+    async def test_reload_bumps_the_dataset_version_and_renders_go_on(self):
+        server = self.server
+        client = await self.connect()
+        before = (await client.hello())["dataset"]
+        await client.frame(self.next_id())
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        status, _, body = server.http("POST", "/api/reload", headers=auth, body=b"")
+        self.assertEqual(status, 202, body)
+        # Renders are served while the reload runs.
+        await client.frame(self.next_id())
+        server.wait_until(lambda: server.get_json("/api/status")["dataset"]["version"]
+                          == before["version"] + 1 and not server.get_json("/api/status")[
+                              "reloading"], marion_server.scaled(60), "the reload to finish")
+        after = (await client.hello())["dataset"]
+        self.assertEqual(after, {"name": before["name"], "version": before["version"] + 1})
+        self.assertIsNone(server.get_json("/api/status")["last_error"])
+        await client.frame(self.next_id())
+
+    async def test_a_reload_during_a_reload_is_refused(self):
+        server = self.server
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        server.wait_until(lambda: not server.get_json("/api/status")["reloading"],
+                          marion_server.scaled(60), "an earlier reload to finish")
+        first = server.http("POST", "/api/reload", headers=auth, body=b"")[0]
+        second, _, body = server.http("POST", "/api/reload", headers=auth, body=b"")
+        self.assertEqual(first, 202)
+        # The reload of the built-in cell takes far longer than one request
+        # (it reads the processed-data cache at the least).
+        self.assertEqual(second, 409, body)
+        server.wait_until(lambda: not server.get_json("/api/status")["reloading"],
+                          marion_server.scaled(60), "the reload to finish")
+
+
 if __name__ == "__main__":
     marion_server.main()
