@@ -95,6 +95,11 @@ void RenderService::buildCostTable() {
                         [](const auto& w) { return w->ready() || w->failed(); })) {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
+    std::shared_ptr<const CellData> cell;
+    {
+        const std::lock_guard lock(mMutex);
+        cell = mCell;
+    }
     balancer::SamplingPlan plan;
     plan.layers = mLayers;
     plan.workers = mWorkers.size();
@@ -106,8 +111,8 @@ void RenderService::buildCostTable() {
     plan.secondHeight = 2 * mConfig.sampleHeight;
     // The table persists per device, dataset version and what it measures.
     std::string identity =
-        std::string(COST_TABLE_VERSION) + "|" + mCell->name + "|" + std::to_string(mCell->version);
-    for (const CellLayer& layer : mCell->layers) {
+        std::string(COST_TABLE_VERSION) + "|" + cell->name + "|" + std::to_string(cell->version);
+    for (const CellLayer& layer : cell->layers) {
         identity += "|" + layer.name + ":" + layer.key;
     }
     for (const auto& worker : mWorkers) {
@@ -127,7 +132,11 @@ void RenderService::buildCostTable() {
                 balancer::CostTable::fromJson(readFileText(file));
             if (table && table->workerCount() == mWorkers.size() && table->layers() == mLayers) {
                 mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
-                mCostsFromCache = true;
+                {
+                    const std::lock_guard lock(mMutex);
+                    mCostsFromCache = true;
+                }
+                mTableGeneration.fetch_add(1);
                 mCostsReady.store(true);
                 spdlog::info("cost table read from {}", file.string());
                 return;
@@ -156,6 +165,7 @@ void RenderService::buildCostTable() {
     {
         const std::lock_guard lock(mMutex);
         mSampling = report;
+        mCostsFromCache = false;
     }
     spdlog::info("cost table sampled in {:.1f} s: {} renders, {} failed, {} model", report.seconds,
                  report.renders, report.failed,
@@ -171,6 +181,7 @@ void RenderService::buildCostTable() {
         }
     }
     mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(table)));
+    mTableGeneration.fetch_add(1);
     mCostsReady.store(true);
 }
 
@@ -273,8 +284,11 @@ void RenderService::stop() {
         mStopped = true;
     }
     // Sampling ends at its next sample (the sampler sees the drain).
-    if (mSamplingThread.joinable()) {
-        mSamplingThread.join();
+    {
+        const std::lock_guard sampling(mSamplingMutex);
+        if (mSamplingThread.joinable()) {
+            mSamplingThread.join();
+        }
     }
     for (const auto& worker : mWorkers) {
         worker->stop();
@@ -285,6 +299,32 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
     for (const auto& worker : mWorkers) {
         worker->reload(cell);
     }
+    if (mConfig.policy != balancer::Policy::Cost) {
+        return;
+    }
+    // The old table keeps serving while the new data are timed in the
+    // background (the workers take the samples between frames). A reload
+    // with other layers keeps the old table: the masks would not match.
+    std::vector<std::string> layers;
+    for (const CellLayer& layer : cell->layers) {
+        layers.push_back(layer.name);
+    }
+    if (layers != mLayers) {
+        spdlog::warn("the reloaded cell has other layers; the cost table is kept as it was");
+        return;
+    }
+    const std::lock_guard sampling(mSamplingMutex);
+    {
+        const std::lock_guard lock(mMutex);
+        if (mStopped) {
+            return;
+        }
+        mCell = std::move(cell);
+    }
+    if (mSamplingThread.joinable()) {
+        mSamplingThread.join();
+    }
+    mSamplingThread = std::thread([this] { buildCostTable(); });
 }
 
 std::vector<WorkerStatus> RenderService::status() const {
@@ -298,7 +338,9 @@ std::vector<WorkerStatus> RenderService::status() const {
 }
 
 std::string RenderService::costsJson() const {
-    json out = {{"policy", balancer::policyName(mConfig.policy)}, {"ready", mCostsReady.load()}};
+    json out = {{"policy", balancer::policyName(mConfig.policy)},
+                {"ready", mCostsReady.load()},
+                {"generation", mTableGeneration.load()}};
     const std::shared_ptr<const balancer::CostTable> table = mDispatcher->table();
     if (table) {
         const json parsed = json::parse(table->toJson());

@@ -154,8 +154,10 @@ private:
     bool mDraining = false;
     bool mStopped = false;
     std::atomic<bool> mCostsReady{false};
+    std::atomic<int> mTableGeneration{0}; // tables built or read so far
     balancer::SamplingReport mSampling;
     bool mCostsFromCache = false;
+    std::mutex mSamplingMutex; // guards mSamplingThread (reload against stop)
     std::thread mSamplingThread;
 };
 

@@ -19,8 +19,12 @@ def sampled_args(cache):
             "--cost-cache-dir", cache)
 
 
+TOKEN = "marion-balancer-test-token"
+
+
 class CostBalancer(ServerTestCase):
     SERVER_ARGS = None  # started in setUpClass with a cache folder of its own
+    SERVER_ENV = {"MARION_OPERATOR_TOKEN": TOKEN}
 
     @classmethod
     def setUpClass(cls):
@@ -69,6 +73,23 @@ class CostBalancer(ServerTestCase):
             await client.frame(self.next_id(), params=params)
         self.server.wait_until(lambda: samples_of(1) == before + 3, 10,
                                "three frames to refine mask 1")
+
+    async def test_a_reload_times_the_new_data_while_the_old_table_serves(self):
+        costs = self.server.get_json("/api/costs")
+        generation = costs["generation"]
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        status, _, body = self.server.http("POST", "/api/reload", headers=auth, body=b"")
+        self.assertEqual(status, 202, body)
+        client = await self.connect()
+        await client.frame(self.next_id())  # served by the old table meanwhile
+        self.server.wait_until(
+            lambda: self.server.get_json("/api/costs")["generation"] == generation + 1,
+            marion_server.scaled(120), "the reloaded data's cost table")
+        costs = self.server.get_json("/api/costs")
+        # A new dataset version: sampled again, not read back.
+        self.assertIs(costs["sampling"]["from_cache"], False)
+        self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
+        self.assertEqual(self.server.http("GET", "/readyz")[0], 200)
 
     async def test_a_restart_reads_the_table_back(self):
         second = MarionServer(sampled_args(self._cache.name)).start()
