@@ -21,7 +21,9 @@ CostStats robustStats(std::vector<double> samplesMs) {
     }
     std::sort(samplesMs.begin(), samplesMs.end());
     const std::size_t n = samplesMs.size();
-    const std::size_t trim = n / 4;
+    // A quarter off each end, and at least one from three samples on (the
+    // median of three), so a single wild sample never decides.
+    const std::size_t trim = std::max(n / 4, n >= 3 ? std::size_t{1} : std::size_t{0});
     double sum = 0.0;
     for (std::size_t i = trim; i < n - trim; ++i) {
         sum += samplesMs[i];

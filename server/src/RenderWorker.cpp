@@ -226,6 +226,15 @@ void RenderWorker::glMain() {
         if (cell && gl) {
             try {
                 gl->load(mConfig.shaders, cell);
+                // As at start-up: programs compiled and data uploaded before
+                // the first frame (or cost sample) of the new cell is timed.
+                const Extent warmup{64, 36};
+                const RenderTarget& frame =
+                    gl->scene->render({warmup, gl->framingCamera(warmup)}, gl->scene->defaults());
+                waitForFreeSlot(*gl); // the encoder may still hold every slot
+                const PixelReadback::Ticket ticket = gl->readback.start(frame);
+                (void)gl->readback.wait(ticket);
+                gl->readback.release(ticket);
                 spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, cell->name,
                              cell->version);
             } catch (const std::exception& error) {
@@ -369,20 +378,7 @@ void RenderWorker::renderOne(GlState& gl, Taken taken, const std::shared_ptr<Fra
                                    size.height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
             output = gl.scaled.get();
         }
-        // A slot comes free when the encoder is done with it.
-        {
-            std::unique_lock lock(mMutex);
-            for (;;) {
-                for (const PixelReadback::Ticket ticket : mReleased) {
-                    gl.readback.release(ticket);
-                }
-                mReleased.clear();
-                if (gl.readback.hasFreeSlot()) {
-                    break;
-                }
-                mWake.wait(lock, [&] { return !mReleased.empty(); });
-            }
-        }
+        waitForFreeSlot(gl);
         const PixelReadback::Ticket ticket = gl.readback.start(*output);
         auto encode = std::make_unique<EncodeJob>();
         encode->pixels = gl.readback.wait(ticket);
@@ -461,6 +457,21 @@ void RenderWorker::encoderMain() {
 
 namespace marion::server {
 
+void RenderWorker::waitForFreeSlot(GlState& gl) {
+    // A slot comes free when the encoder is done with it.
+    std::unique_lock lock(mMutex);
+    for (;;) {
+        for (const PixelReadback::Ticket ticket : mReleased) {
+            gl.readback.release(ticket);
+        }
+        mReleased.clear();
+        if (gl.readback.hasFreeSlot()) {
+            return;
+        }
+        mWake.wait(lock, [&] { return !mReleased.empty(); });
+    }
+}
+
 double RenderWorker::sample(std::uint64_t mask, int viewpoint, int viewpoints, int width,
                             int height) {
     SampleJob job;
@@ -502,20 +513,7 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
                      glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
         const auto start = Clock::now();
         const RenderTarget& frame = gl->scene->render({job.size, camera}, parameters);
-        // A free read-back slot, as a frame would wait for one.
-        {
-            std::unique_lock lock(mMutex);
-            for (;;) {
-                for (const PixelReadback::Ticket ticket : mReleased) {
-                    gl->readback.release(ticket);
-                }
-                mReleased.clear();
-                if (gl->readback.hasFreeSlot()) {
-                    break;
-                }
-                mWake.wait(lock, [&] { return !mReleased.empty(); });
-            }
-        }
+        waitForFreeSlot(*gl); // as a frame would wait for one
         const PixelReadback::Ticket ticket = gl->readback.start(frame);
         (void)gl->readback.wait(ticket);
         const double ms = millisecondsSince(start);

@@ -67,6 +67,9 @@ private:
     struct SampleJob;
     void renderOne(GlState& gl, Taken taken, const std::shared_ptr<FrameSink>& sink);
     void runSample(GlState* gl, SampleJob& job);
+    // Releases what the encoder gave back and waits until a read-back slot
+    // is free; GL thread only.
+    void waitForFreeSlot(GlState& gl);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
 
     const int mIndex;

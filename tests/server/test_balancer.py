@@ -56,8 +56,15 @@ class CostBalancer(ServerTestCase):
             self.assertEqual(entry["visible"], expected)
             self.assertGreaterEqual(entry["samples"], 1)
             self.assertGreaterEqual(entry["mean_ms"], 0.0)
-        # Showing everything costs more than showing nothing.
-        self.assertGreater(entries[-1]["mean_ms"], entries[0]["mean_ms"])
+        # Showing (nearly) everything costs more than showing (nearly)
+        # nothing; averaged over masks, so one noisy sample cannot flip it.
+        def average(masks):
+            return sum(entries[m]["mean_ms"] for m in masks) / len(masks)
+
+        k = len(layers)
+        many = [m for m in range(2 ** k) if bin(m).count("1") >= k - 1]
+        few = [m for m in range(2 ** k) if bin(m).count("1") <= 1]
+        self.assertGreater(average(many), average(few), entries)
         self.assertGreater(worker["resolution_exponent"], 0.0)
 
     async def test_frames_refine_the_entry_of_their_mask(self):

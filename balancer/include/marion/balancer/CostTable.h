@@ -90,7 +90,8 @@ private:
 };
 
 // Robust statistics of timing samples: the mean of the middle half (a 25 %
-// trimmed mean) and 1.4826 x the median absolute deviation. One wild sample
+// trimmed mean, at least one sample off each end from three samples on) and
+// 1.4826 x the median absolute deviation. One wild sample
 // (a page fault, a context switch) moves neither much.
 [[nodiscard]] CostStats robustStats(std::vector<double> samplesMs);
 
