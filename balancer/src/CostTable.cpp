@@ -105,7 +105,21 @@ double CostTable::resolutionExponent(std::size_t worker) const {
 
 double CostTable::referenceMs(const Worker& worker, std::uint64_t mask) const {
     if (mModel == CostModel::Full) {
-        return worker.entries[static_cast<std::size_t>(mask & (maskCount() - 1))].meanMs;
+        const CostStats& stats = worker.entries[static_cast<std::size_t>(mask & (maskCount() - 1))];
+        if (stats.samples > 0) {
+            return stats.meanMs;
+        }
+        // Never timed (every sample failed): the mean of the worker's timed
+        // entries, so the request still weighs something in its queue.
+        double sum = 0.0;
+        std::size_t timed = 0;
+        for (const CostStats& other : worker.entries) {
+            if (other.samples > 0) {
+                sum += other.meanMs;
+                ++timed;
+            }
+        }
+        return timed > 0 ? sum / static_cast<double>(timed) : 0.0;
     }
     double ms = worker.baseMs;
     for (std::size_t i = 0; i < mLayers.size(); ++i) {

@@ -110,7 +110,10 @@ std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request
             if (mPolicy == Policy::Cost && mTable) {
                 load += estimateLocked(i, request);
             }
-            if (!chosen || load < best) {
+            // Equal loads (all estimates 0, say) go to the shorter queue,
+            // then to the lower index.
+            if (!chosen || load < best ||
+                (load == best && mWorkers[i].open < mWorkers[*chosen].open)) {
                 chosen = i;
                 best = load;
             }

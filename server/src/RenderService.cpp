@@ -342,8 +342,8 @@ std::string RenderService::costsJson() const {
                 {"ready", mCostsReady.load()},
                 {"generation", mTableGeneration.load()}};
     const std::shared_ptr<const balancer::CostTable> table = mDispatcher->table();
+    const json parsed = table ? json::parse(table->toJson()) : json();
     if (table) {
-        const json parsed = json::parse(table->toJson());
         out["model"] = parsed["model"];
         out["reference_pixels"] = parsed["reference_pixels"];
         out["layers"] = parsed["layers"];
@@ -361,9 +361,11 @@ std::string RenderService::costsJson() const {
                        {"queued", mDispatcher->queued(i)},
                        {"load", mDispatcher->load(i)}};
         if (table) {
-            const json parsed = json::parse(table->toJson());
             worker["resolution_exponent"] = parsed["workers"][i]["resolution_exponent"];
             worker["entries"] = parsed["workers"][i]["entries"];
+            // The additive model's terms (no entries then).
+            worker["base_ms"] = parsed["workers"][i]["base_ms"];
+            worker["layer_ms"] = parsed["workers"][i]["layer_ms"];
         }
         workers.push_back(std::move(worker));
     }

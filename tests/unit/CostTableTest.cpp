@@ -122,6 +122,9 @@ TEST(CostTableTest, HardCasesStayFinite) {
         EXPECT_GE(ms, 0.0) << pixels;
     }
     EXPECT_FALSE(table.entry(0, 4)); // a mask with layers the table does not have
+    // A mask never timed weighs the mean of the timed ones, not nothing.
+    table.setEntry(0, 1, {30.0, 1.0, 3});
+    EXPECT_DOUBLE_EQ(table.estimateMs(0, {2, 320.0 * 180.0}), 20.0);
 }
 
 TEST(CostTableTest, OnlineRefinementConvergesToTheNewDuration) {

@@ -133,7 +133,13 @@ TEST(DispatcherTest, CostPolicyMatchesBruteForceOnRandomSchedules) {
                                     : o.ticket.estimateMs;
                     }
                 }
-                if (load < bestLoad) {
+                std::size_t openOn = 0;
+                std::size_t openOnBest = 0;
+                for (const Open& o : open) {
+                    openOn += o.ticket.worker == w ? 1 : 0;
+                    openOnBest += o.ticket.worker == best ? 1 : 0;
+                }
+                if (load < bestLoad || (load == bestLoad && openOn < openOnBest)) {
                     best = w;
                     bestLoad = load;
                 }
@@ -159,6 +165,14 @@ TEST(DispatcherTest, LeastQueueAndRoundRobinIgnoreCosts) {
     Dispatcher roundRobin(Policy::RoundRobin, 3);
     for (std::size_t i = 0; i < 7; ++i) {
         EXPECT_EQ(roundRobin.assign({0, 1.0})->worker, i % 3);
+    }
+}
+
+TEST(DispatcherTest, AllZeroEstimatesBalanceByQueueLength) {
+    Dispatcher dispatcher(Policy::Cost, 3);
+    dispatcher.setTable(table({0.0, 0.0, 0.0}));
+    for (std::size_t i = 0; i < 9; ++i) {
+        EXPECT_EQ(dispatcher.assign({3, 100.0})->worker, i % 3) << i;
     }
 }
 

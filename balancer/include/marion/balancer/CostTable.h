@@ -58,7 +58,9 @@ public:
     [[nodiscard]] std::optional<CostStats> entry(std::size_t worker, std::uint64_t mask) const;
     [[nodiscard]] double resolutionExponent(std::size_t worker) const;
 
-    // The estimated frame time of `request` on `worker`, in ms (>= 0).
+    // The estimated frame time of `request` on `worker`, in ms (>= 0). A
+    // mask that was never timed is estimated by the mean of the worker's
+    // timed entries.
     [[nodiscard]] double estimateMs(std::size_t worker, const RequestShape& request) const;
 
     // Online refinement: a measured frame time moves the entry of its mask

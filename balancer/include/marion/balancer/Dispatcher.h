@@ -6,7 +6,8 @@
 //                the one in flight; a request goes to the least-loaded one
 //   least-queue  the worker with the fewest requests queued or in flight
 //   round-robin  the next worker in turn
-// Ties go to the lowest index. With the cost policy every completed request
+// Ties go to the worker with fewer open requests, then to the lowest index.
+// With the cost policy every completed request
 // refines the table (CostTable::refine). Thread-safe.
 
 #include <marion/balancer/CostTable.h>
