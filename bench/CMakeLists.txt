@@ -32,3 +32,9 @@ target_link_libraries(marion-quality-study PRIVATE marion::pipeline)
 target_compile_definitions(marion-quality-study PRIVATE
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-quality-study)
+
+# The balancer's policies on a simulated cluster (paper §5.4.2), driven by a
+# measured cost table through the server's own Dispatcher: no GL, no network.
+add_executable(marion-balancer-sim balancer/BalancerSimulation.cpp)
+target_link_libraries(marion-balancer-sim PRIVATE marion::balancer nlohmann_json::nlohmann_json)
+marion_target_settings(marion-balancer-sim)
