@@ -86,6 +86,7 @@ struct Options {
     std::string out;
     std::vector<Policy> policies{Policy::Cost, Policy::LeastQueue, Policy::RoundRobin};
     double minServiceMs = 0.01;
+    std::optional<double> trueExponent; // the frames' resolution law, when not the table's
     std::size_t maxQueue = 0; // 0: unbounded (the server's --max-queue, per GPU)
 };
 
@@ -113,6 +114,9 @@ constexpr const char* USAGE = R"(marion-balancer-sim: the balancer's policies on
   --max-queue N        requests queued or in flight per GPU before 'overloaded' (the
                        client thinks and tries again); default 0, unbounded
   --min-service-ms MS  floor of a frame's time, for tables of zeros (default 0.01)
+  --true-exponent E    frames take mean x (pixels/reference)^E, while the dispatcher's
+                       table keeps its fitted exponent: a wrong resolution law
+                       (default: the table's own)
   --policies LIST      default cost,least-queue,round-robin
   --seed N             default 1
   --out FILE           CSV of every point
@@ -243,6 +247,8 @@ Options parseOptions(int argc, char** argv) {
             options.warmupFrames = parseCount(name, value);
         } else if (name == "--max-queue") {
             options.maxQueue = parseCount(name, value);
+        } else if (name == "--true-exponent") {
+            options.trueExponent = parseNumber(name, value);
         } else if (name == "--min-service-ms") {
             options.minServiceMs = parseNumber(name, value);
         } else if (name == "--policies") {
@@ -429,6 +435,7 @@ struct Workload {
     MaskLaw masks;
     std::vector<FrameSize> sizes;
     double minServiceMs = 0.01;
+    std::optional<double> trueExponent;
 
     [[nodiscard]] std::uint64_t allVisible() const { return reference->table.maskCount() - 1; }
 
@@ -480,9 +487,17 @@ struct Workload {
         return {mask, static_cast<double>(size.width) * static_cast<double>(size.height)};
     }
 
-    // The mean frame time on the reference device, without the floor.
+    // The mean frame time on the reference device, without the floor: the
+    // table's estimate, or its entry under another resolution law.
     [[nodiscard]] double referenceMs(const RequestShape& shape) const {
-        return reference->table.estimateMs(0, shape);
+        if (!trueExponent) {
+            return reference->table.estimateMs(0, shape);
+        }
+        const std::optional<marion::balancer::CostStats> entry =
+            reference->table.entry(0, shape.mask);
+        const double ms = (entry ? entry->meanMs : 0.0) *
+                          std::pow(shape.pixels / reference->table.referencePixels(), *trueExponent);
+        return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
     }
 
     // E[frame time] at speed 1 over the request law: exact below 4096 masks,
@@ -740,7 +755,8 @@ std::string joinNumbers(const std::vector<double>& values, int digits) {
 }
 
 void writeCsv(const std::string& path, const std::vector<PointResult>& results,
-              std::size_t gpus, double capacity) {
+              const std::vector<double>& speeds, double capacity) {
+    const std::size_t gpus = speeds.size();
     std::ofstream out(path);
     if (!out) {
         throw UsageError("--out: cannot write " + path);
@@ -753,6 +769,9 @@ void writeCsv(const std::string& path, const std::vector<PointResult>& results,
     for (std::size_t g = 0; g < gpus; ++g) {
         out << ",share_" << g;
     }
+    for (std::size_t g = 0; g < gpus; ++g) {
+        out << ",speed_" << g;
+    }
     out << "\n";
     out.precision(10);
     for (const PointResult& r : results) {
@@ -764,6 +783,9 @@ void writeCsv(const std::string& path, const std::vector<PointResult>& results,
             out << "," << u;
         }
         for (const double s : r.share) {
+            out << "," << s;
+        }
+        for (const double s : speeds) {
             out << "," << s;
         }
         out << "\n";
@@ -782,7 +804,8 @@ const PointResult* find(const std::vector<PointResult>& results, Policy policy, 
 
 int run(const Options& options) {
     const Reference reference = loadReference(options.costs, options.referenceWorker);
-    Workload workload{&reference, options.masks, options.sizes, options.minServiceMs};
+    Workload workload{&reference, options.masks, options.sizes, options.minServiceMs,
+                      options.trueExponent};
     const std::size_t gpus = options.speeds.size();
     double speedSum = 0.0;
     for (const double s : options.speeds) {
@@ -833,7 +856,7 @@ int run(const Options& options) {
         simulate(load, thinkMsFor(load), false);
     }
     if (!options.out.empty()) {
-        writeCsv(options.out, results, gpus, capacity);
+        writeCsv(options.out, results, options.speeds, capacity);
     }
 
     // Markdown on stdout.
@@ -844,6 +867,9 @@ int run(const Options& options) {
               << (reference.table.model() == CostModel::Full ? "full" : "additive")
               << " model, reference " << fixed(reference.table.referencePixels(), 0)
               << " pixels, resolution exponent " << fixed(reference.table.resolutionExponent(0), 3)
+              << (options.trueExponent
+                      ? " (the frames follow " + fixed(*options.trueExponent, 3) + " instead)"
+                      : std::string())
               << ".\n";
     std::cout << gpus << " GPU(s), relative speeds " << joinNumbers(options.speeds, 2) << "; "
               << options.clients << " closed-loop clients; masks " << options.masks.text

@@ -314,6 +314,13 @@ def run_policy(args, policy, rate):
             ratio, error = table_error(start_costs, frames)
             summary["measured_over_estimate_p50"] = ratio
             summary["estimate_log_error_p50"] = error
+            # Per size: a wrong resolution exponent shows as ratios that
+            # differ between sizes.
+            by_size = []
+            for width, height in args.sizes:
+                sized = [r for r in frames if (r["width"], r["height"]) == (width, height)]
+                by_size.append(f"{width}x{height}={table_error(start_costs, sized)[0]:.2f}")
+            summary["measured_over_estimate_by_size"] = ";".join(by_size)
             end_costs = get_json(http + "/api/costs")
             ratio, error = table_error(end_costs, frames)
             summary["measured_over_refined_estimate_p50"] = ratio
@@ -344,7 +351,8 @@ def main():
                "frames", "p50_ms", "p95_ms", "p99_ms", "mean_ms", "queue_ms_p50",
                "render_ms_p50", "dropped", "errors", "error_kinds", "sent_on_busy_connection",
                "frames_per_worker", "render_busy_per_worker", "measured_over_estimate_p50",
-               "estimate_log_error_p50", "measured_over_refined_estimate_p50"]
+               "estimate_log_error_p50", "measured_over_estimate_by_size",
+               "measured_over_refined_estimate_p50"]
     if args.out:
         with open(args.out, "w", newline="") as out:
             writer = csv.DictWriter(out, fieldnames=columns, restval="")
@@ -387,7 +395,8 @@ def main():
         print(f"\ncost table (start-up, --sample-views {args.sample_views} --sample-repeats "
               f"{args.sample_repeats}): measured render / estimate, median "
               f"{c['measured_over_estimate_p50']:.2f}, median |log error| "
-              f"{c['estimate_log_error_p50']:.2f}; after the run's refinement: "
+              f"{c['estimate_log_error_p50']:.2f}, by size {c['measured_over_estimate_by_size']}; "
+              f"after the run's refinement: "
               f"{c['measured_over_refined_estimate_p50']:.2f}")
 
 
