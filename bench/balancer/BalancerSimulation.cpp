@@ -87,7 +87,7 @@ struct Options {
     std::vector<Policy> policies{Policy::Cost, Policy::LeastQueue, Policy::RoundRobin};
     double minServiceMs = 0.01;
     std::optional<double> trueExponent; // the frames' resolution law, when not the table's
-    std::size_t maxQueue = 0; // 0: unbounded (the server's --max-queue, per GPU)
+    std::size_t maxQueue = 0;           // 0: unbounded (the server's --max-queue, per GPU)
 };
 
 constexpr const char* USAGE = R"(marion-balancer-sim: the balancer's policies on a simulated cluster
@@ -256,8 +256,8 @@ Options parseOptions(int argc, char** argv) {
             for (const std::string& part : splitList(value)) {
                 const std::optional<Policy> policy = marion::balancer::parsePolicy(part);
                 if (!policy) {
-                    throw UsageError("--policies: cost, least-queue or round-robin, not '" +
-                                     part + "'");
+                    throw UsageError("--policies: cost, least-queue or round-robin, not '" + part +
+                                     "'");
                 }
                 options.policies.push_back(*policy);
             }
@@ -272,12 +272,13 @@ Options parseOptions(int argc, char** argv) {
     if (options.costs.empty()) {
         throw UsageError("--costs FILE is required (see --help)");
     }
-    if (options.speeds.empty() ||
-        std::any_of(options.speeds.begin(), options.speeds.end(),
-                    [](double s) { return !(s > 0.0); })) {
+    if (options.speeds.empty() || std::any_of(options.speeds.begin(), options.speeds.end(),
+                                              [](double s) { return !(s > 0.0); })) {
         throw UsageError("--speeds: one or more speeds, each > 0");
     }
-    const auto badLoad = [](double load) { return !(load > 0.0 && load <= 10.0); };
+    const auto badLoad = [](double load) {
+        return !(load > 0.0 && load <= 10.0);
+    };
     if (badLoad(options.load) || std::any_of(options.sweep.begin(), options.sweep.end(), badLoad)) {
         throw UsageError("--load and --sweep: offered loads in (0, 10]");
     }
@@ -350,7 +351,8 @@ Reference loadReference(const std::string& path, std::size_t index) {
     if (!file) {
         throw UsageError("--costs: cannot read " + path);
     }
-    const std::string text((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+    const std::string text((std::istreambuf_iterator<char>(file)),
+                           std::istreambuf_iterator<char>());
     json j;
     try {
         j = json::parse(text);
@@ -495,8 +497,9 @@ struct Workload {
         }
         const std::optional<marion::balancer::CostStats> entry =
             reference->table.entry(0, shape.mask);
-        const double ms = (entry ? entry->meanMs : 0.0) *
-                          std::pow(shape.pixels / reference->table.referencePixels(), *trueExponent);
+        const double ms =
+            (entry ? entry->meanMs : 0.0) *
+            std::pow(shape.pixels / reference->table.referencePixels(), *trueExponent);
         return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
     }
 
@@ -593,8 +596,8 @@ public:
         result.overloaded = mOverloaded;
         const double windowMs = mNow - mWindowStartMs;
         result.seconds = windowMs / 1000.0;
-        result.throughput = windowMs > 0.0 ? 1000.0 * static_cast<double>(result.frames) / windowMs
-                                           : std::nan("");
+        result.throughput =
+            windowMs > 0.0 ? 1000.0 * static_cast<double>(result.frames) / windowMs : std::nan("");
         std::vector<double> sorted = mLatencies;
         std::sort(sorted.begin(), sorted.end());
         result.p50 = percentile(sorted, 50);
@@ -605,8 +608,8 @@ public:
             sum += v;
         }
         result.meanMs = sorted.empty() ? std::nan("") : sum / static_cast<double>(sorted.size());
-        result.meanQueueMs = sorted.empty() ? std::nan("")
-                                            : mQueueSumMs / static_cast<double>(sorted.size());
+        result.meanQueueMs =
+            sorted.empty() ? std::nan("") : mQueueSumMs / static_cast<double>(sorted.size());
         for (std::size_t g = 0; g < mGpus.size(); ++g) {
             const double busy = busyMs(g) - mGpus[g].busyAtWindowMs;
             result.utilisation.push_back(windowMs > 0.0 ? busy / windowMs : std::nan(""));
@@ -662,8 +665,8 @@ private:
         // The frame's own variation belongs to the request, so that every
         // policy sees the same frames (common random numbers).
         const double noise = random.lognormalFactor(mOptions.noiseSigma);
-        const std::optional<Dispatcher::Ticket> ticket = mDispatcher.assign(
-            job.shape, mOptions.maxQueue == 0 ? SIZE_MAX : mOptions.maxQueue);
+        const std::optional<Dispatcher::Ticket> ticket =
+            mDispatcher.assign(job.shape, mOptions.maxQueue == 0 ? SIZE_MAX : mOptions.maxQueue);
         if (!ticket) {
             ++mOverloaded;
             schedule(random.exponential(mThinkMs), Event::Kind::Arrival, client);
@@ -835,10 +838,9 @@ int run(const Options& options) {
     std::vector<PointResult> results;
     const auto simulate = [&](double load, double thinkMs, bool main) {
         for (const Policy policy : options.policies) {
-            Simulation simulation(options, workload, policy,
-                                  deviceTable(reference, options.speeds, options.tableSigma,
-                                              options.seed),
-                                  thinkMs);
+            Simulation simulation(
+                options, workload, policy,
+                deviceTable(reference, options.speeds, options.tableSigma, options.seed), thinkMs);
             PointResult result = simulation.run();
             result.offeredLoad = load;
             result.thinkSeconds = thinkMs / 1000.0;
@@ -848,9 +850,9 @@ int run(const Options& options) {
     };
     const double mainThinkMs =
         options.thinkSeconds ? *options.thinkSeconds * 1000.0 : thinkMsFor(options.load);
-    const double mainLoad = mainThinkMs > 0.0 ? 1000.0 * static_cast<double>(options.clients) /
-                                                    (mainThinkMs * capacity)
-                                              : std::numeric_limits<double>::infinity();
+    const double mainLoad =
+        mainThinkMs > 0.0 ? 1000.0 * static_cast<double>(options.clients) / (mainThinkMs * capacity)
+                          : std::numeric_limits<double>::infinity();
     simulate(mainLoad, mainThinkMs, true);
     for (const double load : options.sweep) {
         simulate(load, thinkMsFor(load), false);
@@ -861,10 +863,9 @@ int run(const Options& options) {
 
     // Markdown on stdout.
     const auto& layers = reference.table.layers();
-    std::cout << "Reference device: worker " << options.referenceWorker << " of "
-              << options.costs << " (" << reference.source << ", " << reference.device << "), "
-              << layers.size() << " layer(s), "
-              << (reference.table.model() == CostModel::Full ? "full" : "additive")
+    std::cout << "Reference device: worker " << options.referenceWorker << " of " << options.costs
+              << " (" << reference.source << ", " << reference.device << "), " << layers.size()
+              << " layer(s), " << (reference.table.model() == CostModel::Full ? "full" : "additive")
               << " model, reference " << fixed(reference.table.referencePixels(), 0)
               << " pixels, resolution exponent " << fixed(reference.table.resolutionExponent(0), 3)
               << (options.trueExponent
@@ -888,8 +889,9 @@ int run(const Options& options) {
     std::cout << "Mean frame time at speed 1: " << fixed(meanMs, 2)
               << " ms. Capacity (every GPU busy): " << fixed(capacity, 2)
               << " frames/s; round-robin's (the slowest GPU's share caps it): "
-              << fixed(capacityRoundRobin, 2) << " frames/s = "
-              << fixed(100.0 * capacityRoundRobin / capacity, 0) << " % of capacity.\n\n";
+              << fixed(capacityRoundRobin, 2)
+              << " frames/s = " << fixed(100.0 * capacityRoundRobin / capacity, 0)
+              << " % of capacity.\n\n";
 
     std::cout << "Offered load " << fixed(100.0 * mainLoad, 0) << " % of capacity: think time "
               << fixed(mainThinkMs / 1000.0, 3) << " s.\n\n";
@@ -908,14 +910,14 @@ int run(const Options& options) {
     const PointResult* leastQueue = find(results, Policy::LeastQueue, mainLoad, true);
     std::cout << "\n";
     if (cost != nullptr && roundRobin != nullptr) {
-        std::cout << "cost / round-robin: p50 " << fixed(cost->p50 / roundRobin->p50, 3)
-                  << ", p95 " << fixed(cost->p95 / roundRobin->p95, 3) << ", p99 "
+        std::cout << "cost / round-robin: p50 " << fixed(cost->p50 / roundRobin->p50, 3) << ", p95 "
+                  << fixed(cost->p95 / roundRobin->p95, 3) << ", p99 "
                   << fixed(cost->p99 / roundRobin->p99, 3) << ", throughput "
                   << fixed(cost->throughput / roundRobin->throughput, 3) << ".\n";
     }
     if (cost != nullptr && leastQueue != nullptr) {
-        std::cout << "cost / least-queue: p50 " << fixed(cost->p50 / leastQueue->p50, 3)
-                  << ", p95 " << fixed(cost->p95 / leastQueue->p95, 3) << ", p99 "
+        std::cout << "cost / least-queue: p50 " << fixed(cost->p50 / leastQueue->p50, 3) << ", p95 "
+                  << fixed(cost->p95 / leastQueue->p95, 3) << ", p99 "
                   << fixed(cost->p99 / leastQueue->p99, 3) << ", throughput "
                   << fixed(cost->throughput / leastQueue->throughput, 3) << ".\n";
     }
@@ -934,8 +936,8 @@ int run(const Options& options) {
     }
     std::cout << "---:|---|\n";
     for (const double load : options.sweep) {
-        std::cout << "| " << fixed(100.0 * load, 0) << " % | " << fixed(thinkMsFor(load) / 1000.0, 2)
-                  << " |";
+        std::cout << "| " << fixed(100.0 * load, 0) << " % | "
+                  << fixed(thinkMsFor(load) / 1000.0, 2) << " |";
         double lowest = std::numeric_limits<double>::infinity();
         double highest = 0.0;
         for (const Policy policy : options.policies) {
