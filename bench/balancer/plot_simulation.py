@@ -67,11 +67,11 @@ def main():
                                for g in range(gpus)])
     right.set_xlabel("GPU (relative speed)")
     right.set_ylabel("utilisation")
-    right.set_ylim(0, 1.05)
+    right.set_ylim(0, 1.2)
     load_text = f"{100 * float(main_load):.0f} %" if main_load else "?"
     right.set_title(f"utilisation per GPU at {load_text} offered load")
     right.grid(True, axis="y", alpha=0.3)
-    right.legend(loc="lower left")
+    right.legend(loc="upper center", ncol=3)
     if args.title:
         figure.suptitle(args.title)
     figure.tight_layout()
