@@ -266,6 +266,30 @@ def table_error(costs, frames):
     return load.median(ratios), load.median([abs(math.log(x)) for x in ratios])
 
 
+def bootstrap_ratio(a, b, q, resamples=2000, seed=0):
+    """A 90 % bootstrap interval of percentile q of `a` over that of `b`:
+    with a few hundred frames a p95 rests on a few dozen, a p99 on a few."""
+    import numpy
+    if not a or not b:
+        return math.nan, math.nan
+    rng = numpy.random.default_rng(seed)
+    a, b = numpy.asarray(a), numpy.asarray(b)
+    ratios = [numpy.percentile(rng.choice(a, a.size), q) /
+              numpy.percentile(rng.choice(b, b.size), q) for _ in range(resamples)]
+    return float(numpy.percentile(ratios, 5)), float(numpy.percentile(ratios, 95))
+
+
+def window_latencies(samples_csv):
+    """Per policy, the end-to-end latencies (ms) of the frames in a
+    --samples-out file (all renders sent after the warm-up are in it)."""
+    latencies = {}
+    with open(samples_csv, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["answer"] == "frame" and row.get("in_window", "1") == "1":
+                latencies.setdefault(row["policy"], []).append(float(row["latency_ms"]))
+    return latencies
+
+
 def get_json(url):
     with urllib.request.urlopen(url, timeout=30) as answer:
         return json.loads(answer.read())
@@ -327,6 +351,7 @@ def run_policy(args, policy, rate):
             facts["costs_start"], facts["costs_end"] = start_costs, end_costs
         for r in records:
             r["policy"] = policy
+            r["in_window"] = window_start <= r["sent"] < window_end
     finally:
         process.terminate()
         process.wait(timeout=120)
@@ -362,7 +387,7 @@ def main():
         with open(args.samples_out, "w", newline="") as out:
             writer = csv.writer(out)
             writer.writerow(["policy", "sent_s", "latency_ms", "answer", "worker", "mask",
-                             "width", "height", "queue_ms", "render_ms"])
+                             "width", "height", "queue_ms", "render_ms", "in_window"])
             origin = min((r["sent"] for r in all_records), default=0)
             for r in all_records:
                 m = r.get("message") or {}
@@ -370,7 +395,7 @@ def main():
                                  f"{(r['answered'] - r['sent']) * 1000:.2f}" if m else "",
                                  m.get("code", m.get("type", "unanswered")), m.get("worker", ""),
                                  r["mask"], r["width"], r["height"], m.get("queue_ms", ""),
-                                 m.get("render_ms", "")])
+                                 m.get("render_ms", ""), int(r.get("in_window", True))])
     sizes = ",".join(f"{w}x{h}" for w, h in args.sizes)
     print(f"\n{args.workers} workers on {', '.join(sorted(set(devices or [])))}; sizes {sizes}; "
           f"uniformly random masks; Poisson arrivals at {rate:.2f}/s "
@@ -384,11 +409,17 @@ def main():
          "queue p50", "render p50", "dropped", "errors", "frames per worker"],
         [None, ".2f", ".2f", ".2f", ".0f", ".0f", ".0f", ".0f", ".0f", "d", "d", None]))
     by_policy = {s["policy"]: s for s in summaries}
+    latencies = {}
+    for r in all_records:
+        if r["in_window"] and r.get("message", {}).get("type") == "frame":
+            latencies.setdefault(r["policy"], []).append((r["answered"] - r["sent"]) * 1000)
     for other in ("round-robin", "least-queue"):
         if "cost" in by_policy and other in by_policy:
             c, o = by_policy["cost"], by_policy[other]
+            low, high = bootstrap_ratio(latencies.get("cost"), latencies.get(other), 95)
             print(f"\ncost / {other}: p50 {c['p50_ms'] / o['p50_ms']:.3f}, "
-                  f"p95 {c['p95_ms'] / o['p95_ms']:.3f}, p99 {c['p99_ms'] / o['p99_ms']:.3f}, "
+                  f"p95 {c['p95_ms'] / o['p95_ms']:.3f} (90 % bootstrap interval "
+                  f"{low:.2f}-{high:.2f}), p99 {c['p99_ms'] / o['p99_ms']:.3f}, "
                   f"throughput {c['throughput_fps'] / o['throughput_fps']:.3f}")
     if "cost" in by_policy and "measured_over_estimate_p50" in by_policy["cost"]:
         c = by_policy["cost"]
