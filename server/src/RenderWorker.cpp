@@ -249,34 +249,20 @@ void RenderWorker::glMain() {
         if (!mailbox) {
             continue;
         }
-        std::optional<Taken> taken;
-        std::shared_ptr<FrameSink> sink;
-        balancer::Dispatcher::Ticket ticket;
-        balancer::RequestShape shape;
-        {
-            const std::lock_guard lock(mailbox->mMutex);
-            ticket = mailbox->mTicket;
-            shape = mailbox->mShape;
-            if (mailbox->mWaiting) {
-                taken = Taken{std::move(*mailbox->mWaiting), ticket, shape};
-            }
-            mailbox->mWaiting.reset();
-            mailbox->mQueued = false;
-            sink = mailbox->mSink.lock();
-        }
-        if (!taken || !sink) {
+        Taken taken = take(*mailbox);
+        if (!taken.job || !taken.sink) {
             // Nobody to answer: the client has gone.
-            mHooks.done(ticket, shape, -1.0);
+            mHooks.done(taken.ticket, taken.shape, -1.0);
             continue;
         }
         if (!gl) {
-            fail(sink, {taken->job.message.id, ErrorCode::Internal,
-                        "worker " + std::to_string(mIndex) + " could not start: " + mError});
-            mHooks.done(ticket, shape, -1.0);
+            fail(taken.sink, {taken.job->message.id, ErrorCode::Internal,
+                              "worker " + std::to_string(mIndex) + " could not start: " + mError});
+            mHooks.done(taken.ticket, taken.shape, -1.0);
             continue;
         }
-        mHooks.started(ticket);
-        renderOne(*gl, std::move(*taken), sink);
+        mHooks.started(taken.ticket);
+        renderOne(*gl, std::move(taken));
     }
 
     // Whatever is still queued gets an answer.
@@ -286,24 +272,12 @@ void RenderWorker::glMain() {
         rest.swap(mQueue);
     }
     for (const std::shared_ptr<RenderMailbox>& mailbox : rest) {
-        std::optional<RenderJob> job;
-        std::shared_ptr<FrameSink> sink;
-        balancer::Dispatcher::Ticket ticket;
-        balancer::RequestShape shape;
-        {
-            const std::lock_guard lock(mailbox->mMutex);
-            ticket = mailbox->mTicket;
-            shape = mailbox->mShape;
-            job = std::move(mailbox->mWaiting);
-            mailbox->mWaiting.reset();
-            mailbox->mQueued = false;
-            sink = mailbox->mSink.lock();
+        const Taken taken = take(*mailbox);
+        if (taken.job) {
+            fail(taken.sink, {taken.job->message.id, ErrorCode::ShuttingDown,
+                              "the server is shutting down; the render was not started"});
         }
-        if (job) {
-            fail(sink, {job->message.id, ErrorCode::ShuttingDown,
-                        "the server is shutting down; the render was not started"});
-        }
-        mHooks.done(ticket, shape, -1.0);
+        mHooks.done(taken.ticket, taken.shape, -1.0);
     }
     std::deque<SampleJob*> samples;
     {
@@ -332,9 +306,18 @@ void RenderWorker::glMain() {
     gl.reset();
 }
 
-void RenderWorker::renderOne(GlState& gl, Taken taken, const std::shared_ptr<FrameSink>& sink) {
+RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
+    const std::lock_guard lock(mailbox.mMutex);
+    Taken taken{std::move(mailbox.mWaiting), mailbox.mTicket, mailbox.mShape, mailbox.mSink.lock()};
+    mailbox.mWaiting.reset();
+    mailbox.mQueued = false;
+    return taken;
+}
+
+void RenderWorker::renderOne(GlState& gl, Taken taken) {
     const auto start = Clock::now();
-    RenderJob& job = taken.job;
+    RenderJob& job = *taken.job;
+    const std::shared_ptr<FrameSink>& sink = taken.sink;
     const RenderMessage& message = job.message;
     FrameInfo frame;
     frame.id = message.id;

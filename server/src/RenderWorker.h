@@ -59,13 +59,17 @@ private:
 
     void glMain();
     void encoderMain();
+    // What a mailbox held when the worker took it (job empty when a
+    // replacement raced it), and where the answer goes (null: client gone).
     struct Taken {
-        RenderJob job;
+        std::optional<RenderJob> job;
         balancer::Dispatcher::Ticket ticket;
         balancer::RequestShape shape;
+        std::shared_ptr<FrameSink> sink;
     };
     struct SampleJob;
-    void renderOne(GlState& gl, Taken taken, const std::shared_ptr<FrameSink>& sink);
+    [[nodiscard]] static Taken take(RenderMailbox& mailbox);
+    void renderOne(GlState& gl, Taken taken);
     void runSample(GlState* gl, SampleJob& job);
     // Releases what the encoder gave back and waits until a read-back slot
     // is free; GL thread only.
