@@ -45,11 +45,53 @@ CostStats robustStats(std::vector<double> samplesMs) {
     return stats;
 }
 
-CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels)
+std::string checkCostSettings(const std::vector<CostSetting>& settings, std::size_t layerCount) {
+    const auto count = static_cast<int>(settings.size());
+    for (int i = 0; i < count; ++i) {
+        const CostSetting& s = settings[static_cast<std::size_t>(i)];
+        const std::string what = "cost setting \"" + s.name + "\"";
+        if (s.name.empty()) {
+            return "a cost setting has no name";
+        }
+        for (int j = 0; j < i; ++j) {
+            if (settings[static_cast<std::size_t>(j)].name == s.name) {
+                return what + " is listed twice";
+            }
+        }
+        if (!std::isfinite(s.baseline) || (s.off && !std::isfinite(*s.off)) ||
+            !std::all_of(s.samples.begin(), s.samples.end(),
+                         [](double v) { return std::isfinite(v); })) {
+            return what + " has a value that is not a finite number";
+        }
+        if (s.layer < -1 || s.layer >= static_cast<int>(layerCount)) {
+            return what + " names layer " + std::to_string(s.layer) + " of " +
+                   std::to_string(layerCount);
+        }
+        if (s.gate != -1) {
+            if (s.gate < 0 || s.gate >= count || s.gate == i) {
+                return what + " names gate " + std::to_string(s.gate) + ", not another setting";
+            }
+            const CostSetting& gate = settings[static_cast<std::size_t>(s.gate)];
+            if (gate.gate != -1) {
+                return what + " is gated by \"" + gate.name + "\", which has a gate itself";
+            }
+            if (gate.samples.empty()) {
+                return what + " is gated by \"" + gate.name + "\", which is never timed on";
+            }
+        }
+    }
+    return {};
+}
+
+CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels,
+                     std::vector<CostSetting> settings)
     : mLayers(std::move(layers))
+    , mSettings(std::move(settings))
     , mWorkers(workers)
     , mReferencePixels(referencePixels) {
     require(mLayers.size() <= MAX_LAYERS, "CostTable: more than 63 layers");
+    require(checkCostSettings(mSettings, mLayers.size()).empty(),
+            "CostTable: invalid cost settings");
     require(workers >= 1, "CostTable: no workers");
     require(referencePixels >= 1.0 && std::isfinite(referencePixels),
             "CostTable: reference pixels must be at least 1");
@@ -59,6 +101,9 @@ CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, doubl
             worker.entries.resize(static_cast<std::size_t>(maskCount()));
         }
         worker.layerMs.assign(mLayers.size(), 0.0);
+        for (const CostSetting& setting : mSettings) {
+            worker.settingMs.emplace_back(setting.samples.size(), 0.0);
+        }
     }
 }
 
@@ -84,6 +129,85 @@ void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
     require(worker < mWorkers.size(), "CostTable::setResolutionExponent(): no such worker");
     // Outside [0, 2] a fit is noise, not a frame-time law.
     mWorkers[worker].exponent = std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
+}
+
+void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
+                                std::vector<double> deltaMs) {
+    require(worker < mWorkers.size() && setting < mSettings.size(),
+            "CostTable::setSettingCosts(): no such worker or setting");
+    require(deltaMs.size() == mSettings[setting].samples.size(),
+            "CostTable::setSettingCosts(): one cost per sample");
+    for (double& ms : deltaMs) {
+        ms = std::isfinite(ms) ? ms : 0.0;
+    }
+    mWorkers[worker].settingMs[setting] = std::move(deltaMs);
+}
+
+const std::vector<double>& CostTable::settingCosts(std::size_t worker, std::size_t setting) const {
+    require(worker < mWorkers.size() && setting < mSettings.size(),
+            "CostTable::settingCosts(): no such worker or setting");
+    return mWorkers[worker].settingMs[setting];
+}
+
+double CostTable::settingMs(const Worker& worker, std::size_t setting, double value) const {
+    const CostSetting& s = mSettings[setting];
+    const std::vector<double>& costs = worker.settingMs[setting];
+    if (s.off && value == *s.off) {
+        for (std::size_t i = 0; i < s.samples.size(); ++i) {
+            if (s.samples[i] == *s.off) {
+                return costs[i];
+            }
+        }
+        return 0.0; // off is the baseline
+    }
+    // The timed points away from `off`, the baseline among them, by value.
+    std::vector<std::pair<double, double>> points;
+    if (!(s.off && s.baseline == *s.off)) {
+        points.emplace_back(s.baseline, 0.0);
+    }
+    for (std::size_t i = 0; i < s.samples.size(); ++i) {
+        if (!(s.off && s.samples[i] == *s.off)) {
+            points.emplace_back(s.samples[i], costs[i]);
+        }
+    }
+    if (points.empty()) {
+        return 0.0;
+    }
+    std::sort(points.begin(), points.end());
+    if (value <= points.front().first) {
+        return points.front().second;
+    }
+    for (std::size_t i = 1; i < points.size(); ++i) {
+        const auto [x1, y1] = points[i];
+        if (value <= x1) {
+            const auto [x0, y0] = points[i - 1];
+            return x1 > x0 ? y0 + (y1 - y0) * (value - x0) / (x1 - x0) : y1;
+        }
+    }
+    return points.back().second;
+}
+
+double CostTable::settingsMs(std::size_t worker, const RequestShape& request) const {
+    require(worker < mWorkers.size(), "CostTable::settingsMs(): no such worker");
+    const auto valueOf = [&](std::size_t i) {
+        const double v = i < request.settings.size() ? request.settings[i] : mSettings[i].baseline;
+        return std::isfinite(v) ? v : mSettings[i].baseline;
+    };
+    double ms = 0.0;
+    for (std::size_t i = 0; i < mSettings.size(); ++i) {
+        const CostSetting& s = mSettings[i];
+        if (s.layer >= 0 && ((request.mask >> s.layer) & 1u) == 0) {
+            continue;
+        }
+        if (s.gate >= 0) {
+            const auto gate = static_cast<std::size_t>(s.gate);
+            if (valueOf(gate) == mSettings[gate].baseline) {
+                continue;
+            }
+        }
+        ms += settingMs(mWorkers[worker], i, valueOf(i));
+    }
+    return ms;
 }
 
 std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask) const {
@@ -135,7 +259,8 @@ double CostTable::estimateMs(std::size_t worker, const RequestShape& request) co
     const Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     const double scale = std::pow(pixels / mReferencePixels, w.exponent);
-    const double ms = referenceMs(w, request.mask) * scale;
+    const double ms =
+        std::max(0.0, referenceMs(w, request.mask) + settingsMs(worker, request)) * scale;
     return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
 }
 
@@ -148,14 +273,17 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     const double scale = std::pow(pixels / mReferencePixels, w.exponent);
-    const double atReference = measuredMs / std::max(scale, 1e-12);
+    const double atReference = measuredMs / std::max(scale, 1e-12) - settingsMs(worker, request);
     if (!std::isfinite(atReference)) {
         return;
     }
     if (mModel == CostModel::Full) {
         CostStats& stats = w.entries[static_cast<std::size_t>(request.mask & (maskCount() - 1))];
+        // A setting timed dearer than this frame took can take it below 0;
+        // no entry is negative.
         stats.meanMs =
-            stats.samples == 0 ? atReference : (1.0 - alpha) * stats.meanMs + alpha * atReference;
+            std::max(0.0, stats.samples == 0 ? atReference
+                                             : (1.0 - alpha) * stats.meanMs + alpha * atReference);
         ++stats.samples;
         return;
     }
@@ -192,11 +320,29 @@ std::string CostTable::toJson() const {
         workers.push_back({{"resolution_exponent", w.exponent},
                            {"base_ms", w.baseMs},
                            {"layer_ms", w.layerMs},
+                           {"setting_ms", w.settingMs},
                            {"entries", std::move(entries)}});
+    }
+    std::vector<std::string> settingNames;
+    for (const CostSetting& s : mSettings) {
+        settingNames.push_back(s.name);
+    }
+    const auto name = [](int index, const std::vector<std::string>& list) {
+        return index < 0 ? json(nullptr) : json(list[static_cast<std::size_t>(index)]);
+    };
+    json settings = json::array();
+    for (const CostSetting& s : mSettings) {
+        settings.push_back({{"name", s.name},
+                            {"baseline", s.baseline},
+                            {"samples", s.samples},
+                            {"off", s.off ? json(*s.off) : json(nullptr)},
+                            {"layer", name(s.layer, mLayers)},
+                            {"gate", name(s.gate, settingNames)}});
     }
     return json{{"model", mModel == CostModel::Full ? "full" : "additive"},
                 {"reference_pixels", mReferencePixels},
                 {"layers", mLayers},
+                {"settings", std::move(settings)},
                 {"workers", std::move(workers)}}
         .dump();
 }
@@ -211,7 +357,38 @@ std::optional<CostTable> CostTable::fromJson(const std::string& text) {
             !(reference >= 1.0)) {
             return std::nullopt;
         }
-        CostTable table(layers, workers.size(), reference);
+        // Settings name their layer and gate; older tables have none.
+        std::vector<CostSetting> settings;
+        if (j.contains("settings")) {
+            const json& list = j.at("settings");
+            std::vector<std::string> names;
+            for (const json& s : list) {
+                names.push_back(s.at("name").get<std::string>());
+            }
+            const auto indexOf = [](const json& value, const std::vector<std::string>& among) {
+                if (value.is_null()) {
+                    return -1;
+                }
+                const auto it = std::find(among.begin(), among.end(), value.get<std::string>());
+                return it == among.end() ? -2 : static_cast<int>(it - among.begin());
+            };
+            for (const json& s : list) {
+                CostSetting setting;
+                setting.name = s.at("name").get<std::string>();
+                setting.baseline = s.at("baseline").get<double>();
+                setting.samples = s.at("samples").get<std::vector<double>>();
+                if (!s.at("off").is_null()) {
+                    setting.off = s.at("off").get<double>();
+                }
+                setting.layer = indexOf(s.at("layer"), layers);
+                setting.gate = indexOf(s.at("gate"), names);
+                settings.push_back(std::move(setting));
+            }
+            if (!checkCostSettings(settings, layers.size()).empty()) {
+                return std::nullopt;
+            }
+        }
+        CostTable table(layers, workers.size(), reference, settings);
         if ((table.mModel == CostModel::Full ? "full" : "additive") != j.at("model")) {
             return std::nullopt;
         }
@@ -223,6 +400,18 @@ std::optional<CostTable> CostTable::fromJson(const std::string& text) {
                 return std::nullopt;
             }
             table.setAdditive(i, w.at("base_ms").get<double>(), std::move(layerMs));
+            if (!settings.empty()) {
+                auto settingMs = w.at("setting_ms").get<std::vector<std::vector<double>>>();
+                if (settingMs.size() != settings.size()) {
+                    return std::nullopt;
+                }
+                for (std::size_t s = 0; s < settings.size(); ++s) {
+                    if (settingMs[s].size() != settings[s].samples.size()) {
+                        return std::nullopt;
+                    }
+                    table.setSettingCosts(i, s, std::move(settingMs[s]));
+                }
+            }
             if (table.mModel == CostModel::Full) {
                 const json& entries = w.at("entries");
                 if (entries.size() != table.maskCount()) {

@@ -159,5 +159,177 @@ TEST(CostTableTest, JsonRoundTripsAndRejectsOtherText) {
     }
 }
 
+// Three settings on top of fakeMs, each of a kind the scene's effects have:
+// a strength that switches a pass on (any value but 0 adds 5 ms), a sample
+// count that matters only while that pass is on (0.25 ms a sample), and a
+// blur radius of layer 1 (0.5 ms a pixel while the layer is visible, none
+// at 0). A fourth changes nothing.
+std::vector<CostSetting> fakeSettings() {
+    return {{"fx.strength", 0.0, {1.0}, 0.0, -1, -1},
+            {"fx.samples", 16.0, {1.0, 64.0}, std::nullopt, -1, 0},
+            {"layer1.blur", 6.0, {0.0, 32.0}, 0.0, 1, -1},
+            {"fx.colour", 0.5, {1.0}, std::nullopt, -1, -1}};
+}
+
+double valueIn(const SampleRequest& r, const std::string& name, double baseline) {
+    for (const SettingValue& s : r.settings) {
+        if (s.name == name) {
+            return s.value;
+        }
+    }
+    return baseline;
+}
+
+double fakeWithSettings(const SampleRequest& r) {
+    double ms = fakeMs(r);
+    const double pixels = std::pow(static_cast<double>(r.width) * r.height / (320.0 * 180.0), 0.8);
+    if (valueIn(r, "fx.strength", 0.0) != 0.0) {
+        ms += (5.0 + 0.25 * valueIn(r, "fx.samples", 16.0)) * pixels;
+    }
+    if ((r.mask >> 1) & 1u) {
+        ms += 0.5 * valueIn(r, "layer1.blur", 6.0) * pixels;
+    }
+    return ms;
+}
+
+RequestShape shapeWith(std::uint64_t mask, double strength, double samples, double blur) {
+    return {mask, 320.0 * 180.0, {strength, samples, blur, 0.5}};
+}
+
+TEST(CostTableTest, SettingsAddTheirTimedCostsWhereTheyMatter) {
+    SamplingPlan plan{layers(2), 1, 2, 2, 320, 180, 640, 360, fakeSettings()};
+    std::mutex mutex;
+    std::vector<SampleRequest> seen;
+    SamplingReport report;
+    const CostTable table = sampleCosts(
+        plan,
+        [&](const SampleRequest& r) {
+            const std::lock_guard lock(mutex);
+            seen.push_back(r);
+            return fakeWithSettings(r);
+        },
+        &report);
+    // 4 masks + the second size + 6 setting values, 2 x 2 each.
+    EXPECT_EQ(report.renders, (4u + 1 + 6) * 4);
+    EXPECT_EQ(report.settingRenders, 6u * 4);
+    EXPECT_GE(report.settingSeconds, 0.0);
+    EXPECT_LE(report.settingSeconds, report.seconds);
+    // Settings are timed on the all-visible mask, and a gated one with its
+    // gate on.
+    for (const SampleRequest& r : seen) {
+        if (r.settings.empty()) {
+            continue;
+        }
+        EXPECT_EQ(r.mask, 3u);
+        if (valueIn(r, "fx.samples", 16.0) != 16.0) {
+            EXPECT_EQ(valueIn(r, "fx.strength", 0.0), 1.0);
+        }
+    }
+    // What each adds at its samples: the fake's own figures.
+    EXPECT_NEAR(table.settingCosts(0, 0)[0], 5.0 + 4.0, 1e-9); // on, at 16 samples
+    EXPECT_NEAR(table.settingCosts(0, 1)[0], 0.25 * (1.0 - 16.0), 1e-9);
+    EXPECT_NEAR(table.settingCosts(0, 1)[1], 0.25 * (64.0 - 16.0), 1e-9);
+    EXPECT_NEAR(table.settingCosts(0, 2)[0], -3.0, 1e-9);
+    EXPECT_NEAR(table.settingCosts(0, 2)[1], 13.0, 1e-9);
+    EXPECT_NEAR(table.settingCosts(0, 3)[0], 0.0, 1e-9);
+
+    // Estimates match the fake where it is linear between timed points, at
+    // the step of a switch, and where a setting does not matter.
+    const auto fake = [](std::uint64_t mask, double strength, double samples, double blur,
+                         int width = 320, int height = 180) {
+        return fakeWithSettings(
+            {0,
+             mask,
+             0,
+             width,
+             height,
+             {{"fx.strength", strength}, {"fx.samples", samples}, {"layer1.blur", blur}}});
+    };
+    for (const std::uint64_t mask : {0ull, 1ull, 2ull, 3ull}) {
+        for (const double strength : {0.0, 0.01, 1.0}) {
+            for (const double samples : {1.0, 16.0, 40.0, 64.0}) {
+                for (const double blur : {0.0, 6.0, 12.0, 32.0}) {
+                    EXPECT_NEAR(table.estimateMs(0, shapeWith(mask, strength, samples, blur)),
+                                fake(mask, strength, samples, blur), 1e-9)
+                        << mask << " " << strength << " " << samples << " " << blur;
+                }
+            }
+        }
+    }
+    // The resolution law scales what settings add as well.
+    RequestShape big = shapeWith(3, 1.0, 64.0, 32.0);
+    big.pixels = 1280.0 * 720.0;
+    EXPECT_NEAR(table.estimateMs(0, big), fake(3, 1.0, 64.0, 32.0, 1280, 720), 1e-6);
+    // Beyond the outermost sample the cost is held, never extrapolated.
+    EXPECT_NEAR(table.estimateMs(0, shapeWith(3, 1.0, 500.0, 6.0)), fake(3, 1.0, 64.0, 6.0), 1e-9);
+    // No settings, or non-finite ones, are the baselines.
+    EXPECT_NEAR(table.estimateMs(0, {3, 320.0 * 180.0}), fake(3, 0.0, 16.0, 6.0), 1e-9);
+    EXPECT_NEAR(table.estimateMs(0, shapeWith(3, static_cast<double>(NAN), 16.0, 6.0)),
+                fake(3, 0.0, 16.0, 6.0), 1e-9);
+}
+
+TEST(CostTableTest, RefinementTakesOffWhatSettingsAdd) {
+    CostTable table(layers(2), 1, 100.0, fakeSettings());
+    table.setEntry(0, 3, {10.0, 0.5, 9});
+    table.setSettingCosts(0, 0, {9.0});
+    // The frame now takes 30 ms with the effect on: the mask itself 21 ms.
+    for (int i = 0; i < 200; ++i) {
+        table.refine(0, {3, 100.0, {1.0, 16.0, 6.0, 0.5}}, 30.0);
+    }
+    EXPECT_NEAR(table.entry(0, 3)->meanMs, 21.0, 0.01);
+    EXPECT_NEAR(table.estimateMs(0, {3, 100.0}), 21.0, 0.01);
+    // A setting timed dearer than a frame took leaves the entry at 0, not
+    // below.
+    for (int i = 0; i < 200; ++i) {
+        table.refine(0, {3, 100.0, {1.0, 16.0, 6.0, 0.5}}, 2.0);
+    }
+    EXPECT_EQ(table.entry(0, 3)->meanMs, 0.0);
+    EXPECT_GE(table.estimateMs(0, {3, 100.0, {1.0}}), 0.0);
+}
+
+TEST(CostTableTest, CostSettingsThatCannotDescribeATableAreRejected) {
+    EXPECT_EQ(checkCostSettings(fakeSettings(), 2), "");
+    EXPECT_NE(checkCostSettings(fakeSettings(), 1), ""); // layer 1 of 1
+    std::vector<CostSetting> twice = fakeSettings();
+    twice[3].name = "fx.strength";
+    EXPECT_NE(checkCostSettings(twice, 2).find("twice"), std::string::npos);
+    std::vector<CostSetting> self = fakeSettings();
+    self[1].gate = 1;
+    EXPECT_NE(checkCostSettings(self, 2), "");
+    std::vector<CostSetting> chained = fakeSettings();
+    chained[0].gate = 3;
+    EXPECT_NE(checkCostSettings(chained, 2), "");
+    std::vector<CostSetting> untimed = fakeSettings();
+    untimed[0].samples.clear();
+    EXPECT_NE(checkCostSettings(untimed, 2).find("never timed"), std::string::npos);
+    std::vector<CostSetting> nan = fakeSettings();
+    nan[2].samples[1] = static_cast<double>(NAN);
+    EXPECT_NE(checkCostSettings(nan, 2).find("finite"), std::string::npos);
+    EXPECT_NE(checkCostSettings({{"", 0.0, {}, std::nullopt, -1, -1}}, 0), "");
+}
+
+TEST(CostTableTest, JsonRoundTripsTheSettings) {
+    CostTable table(layers(2), 2, 57600.0, fakeSettings());
+    table.setEntry(0, 3, {12.5, 0.25, 9});
+    table.setSettingCosts(1, 1, {-3.75, 12.0});
+    table.setSettingCosts(0, 2, {-3.0, 13.0});
+    const std::optional<CostTable> back = CostTable::fromJson(table.toJson());
+    ASSERT_TRUE(back);
+    ASSERT_EQ(back->settings().size(), 4u);
+    EXPECT_EQ(back->settings()[1].gate, 0);
+    EXPECT_EQ(back->settings()[2].layer, 1);
+    EXPECT_EQ(back->settings()[2].off, 0.0);
+    EXPECT_FALSE(back->settings()[3].off);
+    EXPECT_EQ(back->settingCosts(1, 1), (std::vector<double>{-3.75, 12.0}));
+    EXPECT_EQ(back->toJson(), table.toJson());
+    const RequestShape shape = shapeWith(3, 1.0, 64.0, 32.0);
+    EXPECT_EQ(back->estimateMs(0, shape), table.estimateMs(0, shape));
+    // A table whose settings name a layer or gate it does not have is not one.
+    std::string text = table.toJson();
+    const std::string gate = R"("gate":"fx.strength")";
+    text.replace(text.find(gate), gate.size(), R"("gate":"fx.nothing")");
+    EXPECT_FALSE(CostTable::fromJson(text));
+}
+
 } // namespace
 } // namespace marion::balancer

@@ -2,8 +2,9 @@
 // Start-up sampling of the cost table (paper §5.4.2): every permutation of
 // layer visibilities rendered from V viewpoints, R times each, at a
 // reference resolution on every worker (devices may differ), plus the
-// all-visible mask at a second size for the resolution law. With many
-// layers, a bounded subset is timed and an additive model fitted.
+// all-visible mask at a second size for the resolution law, and again with
+// each cost setting at each of its samples. With many layers, a bounded
+// subset of masks is timed and an additive model fitted.
 
 #include <marion/balancer/CostTable.h>
 
@@ -13,12 +14,19 @@
 
 namespace marion::balancer {
 
+struct SettingValue {
+    std::string name;
+    double value = 0.0;
+};
+
 struct SampleRequest {
     std::size_t worker = 0;
     std::uint64_t mask = 0;
     int viewpoint = 0; // 0..viewpoints-1, the sampler's own choice of views
     int width = 0;
     int height = 0;
+    // Cost settings away from their baselines (all others at theirs).
+    std::vector<SettingValue> settings;
 };
 
 // Renders one request on its worker and returns its duration in ms; a
@@ -35,11 +43,15 @@ struct SamplingPlan {
     int height = 180;
     int secondWidth = 640; // a second size, for the resolution exponent
     int secondHeight = 360;
+    std::vector<CostSetting> settings; // from the scene's schema; may be empty
 };
 
 struct SamplingReport {
     double seconds = 0.0;
+    // Of `seconds`, the part spent timing the settings (the slowest worker's).
+    double settingSeconds = 0.0;
     std::size_t renders = 0;
+    std::size_t settingRenders = 0; // of `renders`
     std::size_t failed = 0;
     CostModel model = CostModel::Full;
 };

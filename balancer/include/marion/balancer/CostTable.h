@@ -2,8 +2,9 @@
 // The cost table of the paper's load balancing (§5.4.2): for every worker
 // and every permutation of layer visibilities, how long a frame takes, from
 // renders timed at start-up and refined by every frame served since. The
-// balancer knows requests only by their visibility mask and pixel count; it
-// knows nothing of how a frame is rendered, so it adapts to any scene.
+// balancer knows requests only by their visibility mask, pixel count and the
+// values of the settings the scene says change frame time; it knows nothing
+// of how a frame is rendered, so it adapts to any scene.
 
 #include <cstddef>
 #include <cstdint>
@@ -17,7 +18,36 @@ namespace marion::balancer {
 struct RequestShape {
     std::uint64_t mask = 0; // bit i: layer i of the table's layers is visible
     double pixels = 0.0;    // pixels rendered (after any resolution scale)
+    // Value of each of the table's settings, in its order; missing or
+    // non-finite ones are at their baseline.
+    std::vector<double> settings;
 };
+
+// A parameter whose value changes the frame time: an effect's strength or
+// sample count, a blur radius, a ray-marching step. The masks are timed with
+// every setting at its baseline; at start-up the all-visible mask is timed
+// again with the setting at each of `samples`, and the difference is what
+// the setting adds. Other values are interpolated linearly between the
+// timed ones and the baseline, and held beyond the outermost. A value equal
+// to `off` costs what `off` was timed at (0 there skips a pass, so 0.01
+// costs what 1 does, not a hundredth of it).
+struct CostSetting {
+    std::string name;
+    double baseline = 0.0;       // the value the masks are timed at
+    std::vector<double> samples; // the values timed besides the baseline
+    std::optional<double> off;   // the value that skips the work, if any
+    int layer = -1;              // matters only while this layer is visible; -1: always
+    // Matters only while setting `gate` is away from its baseline (a sample
+    // count needs its effect on), and is timed with the gate at its first
+    // sample; -1: no gate. A gate has no gate of its own.
+    int gate = -1;
+};
+
+// Why `settings` cannot describe a table of `layerCount` layers (a name
+// twice, a gate or layer out of range, a non-finite value, a gated gate);
+// empty when they can.
+[[nodiscard]] std::string checkCostSettings(const std::vector<CostSetting>& settings,
+                                            std::size_t layerCount);
 
 struct CostStats {
     double meanMs = 0.0;   // robust mean at the reference resolution
@@ -36,9 +66,12 @@ public:
     static constexpr std::size_t MAX_LAYERS = 63;
     static constexpr std::size_t FULL_TABLE_LIMIT = 1024;
 
-    CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels);
+    // Aborts when checkCostSettings() objects (a bug in the caller).
+    CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels,
+              std::vector<CostSetting> settings = {});
 
     [[nodiscard]] const std::vector<std::string>& layers() const noexcept { return mLayers; }
+    [[nodiscard]] const std::vector<CostSetting>& settings() const noexcept { return mSettings; }
     [[nodiscard]] std::size_t workerCount() const noexcept { return mWorkers.size(); }
     [[nodiscard]] double referencePixels() const noexcept { return mReferencePixels; }
     [[nodiscard]] CostModel model() const noexcept { return mModel; }
@@ -54,24 +87,36 @@ public:
     // Frame time grows as pixels^exponent, fitted from samples at two or more
     // sizes (1 would be linear; fixed costs make it smaller).
     void setResolutionExponent(std::size_t worker, double exponent);
+    // What setting `setting` adds on `worker` at each of its samples, in ms at
+    // the reference resolution (negative when it saves time).
+    void setSettingCosts(std::size_t worker, std::size_t setting, std::vector<double> deltaMs);
 
     [[nodiscard]] std::optional<CostStats> entry(std::size_t worker, std::uint64_t mask) const;
     [[nodiscard]] double resolutionExponent(std::size_t worker) const;
+    [[nodiscard]] const std::vector<double>& settingCosts(std::size_t worker,
+                                                          std::size_t setting) const;
+    // What the settings of `request` add to its mask's entry on `worker`, in
+    // ms at the reference resolution.
+    [[nodiscard]] double settingsMs(std::size_t worker, const RequestShape& request) const;
 
-    // The estimated frame time of `request` on `worker`, in ms (>= 0). A
+    // The estimated frame time of `request` on `worker`, in ms (>= 0): the
+    // entry of its mask plus what its settings add, scaled to its pixels. A
     // mask that was never timed is estimated by the mean of the worker's
     // timed entries.
     [[nodiscard]] double estimateMs(std::size_t worker, const RequestShape& request) const;
 
     // Online refinement: a measured frame time moves the entry of its mask
     // towards it (exponential moving average with weight `alpha`), after
-    // scaling it to the reference resolution. Non-finite or negative
-    // measurements are ignored.
+    // scaling it to the reference resolution and taking off what the
+    // request's settings add. Non-finite or negative measurements are
+    // ignored.
     void refine(std::size_t worker, const RequestShape& request, double measuredMs,
                 double alpha = 0.1);
 
-    // {"model", "reference_pixels", "layers", "workers":[{"resolution_exponent",
-    //  "entries":[{"mask","visible","mean_ms","spread_ms","samples"}]}]}
+    // {"model", "reference_pixels", "layers", "settings":[{"name", "baseline",
+    //  "samples", "off", "layer", "gate"}], "workers":[{"resolution_exponent",
+    //  "base_ms", "layer_ms", "setting_ms", "entries":[{"mask", "visible",
+    //  "mean_ms", "spread_ms", "samples"}]}]}
     [[nodiscard]] std::string toJson() const;
     // Reads what toJson() wrote; empty when the text is not such a table.
     [[nodiscard]] static std::optional<CostTable> fromJson(const std::string& text);
@@ -82,10 +127,14 @@ private:
         double baseMs = 0.0;            // additive model
         std::vector<double> layerMs;
         double exponent = 1.0;
+        std::vector<std::vector<double>> settingMs; // by setting, by sample
     };
     [[nodiscard]] double referenceMs(const Worker& worker, std::uint64_t mask) const;
 
+    [[nodiscard]] double settingMs(const Worker& worker, std::size_t setting, double value) const;
+
     std::vector<std::string> mLayers;
+    std::vector<CostSetting> mSettings;
     std::vector<Worker> mWorkers;
     double mReferencePixels = 1.0;
     CostModel mModel = CostModel::Full;
