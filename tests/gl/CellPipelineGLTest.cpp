@@ -92,6 +92,57 @@ TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
     EXPECT_EQ(effects, (std::set<std::string>{"ambient_occlusion", "fog", "depth_of_field"}));
 }
 
+// The schema's frame-cost hints tell the balancer that a parameter's `off`
+// value skips work; the pass graph must agree, or the balancer would time a
+// saving that never happens.
+TEST_F(CellPipelineGLTest, EveryFrameCostHintsOffValueRunsFewerPasses) {
+    CellScene scene(resources, test::makeTestCell());
+    int checked = 0;
+    for (const ParameterSpec& spec : scene.defaults().schema().specs()) {
+        if (!spec.cost.off) {
+            continue;
+        }
+        const auto on = std::find_if(spec.cost.samples.begin(), spec.cost.samples.end(),
+                                     [&](double v) { return v != *spec.cost.off; });
+        ASSERT_NE(on, spec.cost.samples.end()) << spec.name << ": no value but off is timed";
+        ParameterSet parameters = everything(scene);
+        FrameReport offReport;
+        FrameReport onReport;
+        parameters.set(spec.name, *spec.cost.off);
+        (void)render(scene, parameters, {64, 48}, &offReport);
+        parameters.set(spec.name, *on);
+        (void)render(scene, parameters, {64, 48}, &onReport);
+        EXPECT_LT(offReport.passes.size(), onReport.passes.size())
+            << spec.name << " = " << *spec.cost.off << " should skip a pass";
+        ++checked;
+    }
+    EXPECT_GE(checked, 5); // effects, contours, blurs
+}
+
+// A gated setting (a sample count) matters only while its gate (the effect)
+// is on: with the effect off, no value of it runs a pass.
+TEST_F(CellPipelineGLTest, AGatedFrameCostSettingRunsNothingWhileItsEffectIsOff) {
+    CellScene scene(resources, test::makeTestCell());
+    int checked = 0;
+    for (const ParameterSpec& spec : scene.defaults().schema().specs()) {
+        if (spec.cost.gate.empty()) {
+            continue;
+        }
+        ParameterSet parameters = scene.defaults();
+        parameters.set(spec.cost.gate, 0.0);
+        FrameReport base;
+        (void)render(scene, parameters, {64, 48}, &base);
+        for (const double value : spec.cost.samples) {
+            parameters.set(spec.name, value);
+            FrameReport report;
+            (void)render(scene, parameters, {64, 48}, &report);
+            EXPECT_EQ(passNames(report), passNames(base)) << spec.name << " = " << value;
+        }
+        ++checked;
+    }
+    EXPECT_GE(checked, 2); // the sample counts of occlusion and depth of field
+}
+
 TEST_F(CellPipelineGLTest, BlurRadiusZeroSkipsTheBlurPasses) {
     CellScene scene(resources, test::makeTestCell());
     ParameterSet parameters = scene.defaults();

@@ -119,6 +119,11 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
                          "halo around the silhouette in pixels; 0 draws none"});
             schema->add({n + ".halo_colour", ParameterType::Colour, 0, 1, glm::vec3(1.0f), n,
                          "halo colour (sRGB)"});
+            // Contour width 0 skips the contour pass (while there is no
+            // halo, which the same pass draws); wider lines and halos read
+            // more of the depth buffer a pixel.
+            schema->hintFrameCost(n + ".contour_width", {{0.0, 8.0}, 0.0, {}});
+            schema->hintFrameCost(n + ".halo_width", {{4.0, 16.0}, std::nullopt, {}});
             break;
         }
         case LayerKind::Fibres: {
@@ -129,6 +134,9 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
             schema->add({n + ".blur_radius", ParameterType::Number, 0, 32,
                          n == "microtubules" ? 3.0 : 6.0, n,
                          "radius of the trilateral normal blur in pixels; 0 skips it"});
+            // Bigger spheres cover more pixels; the blur reads 2r + 1 a pixel.
+            schema->hintFrameCost(n + ".sphere_radius_um", {{0.5, 2.0}, std::nullopt, {}});
+            schema->hintFrameCost(n + ".blur_radius", {{0.0, 32.0}, 0.0, {}});
             break;
         }
         case LayerKind::Volume: {
@@ -141,6 +149,8 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
                          "ray-marching step (µm)"});
             schema->add({n + ".surface_threshold", ParameterType::Number, 0.01, 1, 0.5, n,
                          "accumulated opacity at which the volume is sorted like a surface"});
+            // Samples along a ray go as 1 / step.
+            schema->hintFrameCost(n + ".step_um", {{0.025, 0.4}, std::nullopt, {}});
             break;
         }
         }
@@ -161,6 +171,15 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
         {"effects.fog", ParameterType::Number, 0, 1, 0.0, "effects", "fog density; 0 is off"});
     schema->add({"effects.background", ParameterType::Colour, 0, 1,
                  glm::vec3(0.105f, 0.118f, 0.149f), "effects", "background and fog colour (sRGB)"});
+    // An effect at strength 0 runs no pass, at any other the same passes;
+    // its sample count matters only while it is on.
+    schema->hintFrameCost("effects.ambient_occlusion", {{1.0}, 0.0, {}});
+    schema->hintFrameCost("effects.ao_samples",
+                          {{4.0, 64.0}, std::nullopt, "effects.ambient_occlusion"});
+    schema->hintFrameCost("effects.depth_of_field", {{1.0}, 0.0, {}});
+    schema->hintFrameCost("effects.dof_samples",
+                          {{4.0, 64.0}, std::nullopt, "effects.depth_of_field"});
+    schema->hintFrameCost("effects.fog", {{1.0}, 0.0, {}});
     return schema;
 }
 

@@ -102,6 +102,28 @@ void ParameterSchema::add(ParameterSpec spec) {
     mSpecs.push_back(std::move(spec));
 }
 
+void ParameterSchema::hintFrameCost(std::string_view name, FrameCostHint hint) {
+    const auto it = std::find_if(mSpecs.begin(), mSpecs.end(),
+                                 [name](const ParameterSpec& spec) { return spec.name == name; });
+    MARION_ASSERT(it != mSpecs.end(), "ParameterSchema::hintFrameCost(): no such parameter");
+    MARION_ASSERT(it->type == ParameterType::Number || it->type == ParameterType::Integer,
+                  "ParameterSchema::hintFrameCost(): only numbers change frame time by degree");
+    MARION_ASSERT(!hint.samples.empty(), "ParameterSchema::hintFrameCost(): no values to time");
+    for (const double value : hint.samples) {
+        MARION_ASSERT(inRange(*it, value), "ParameterSchema::hintFrameCost(): value out of range");
+    }
+    MARION_ASSERT(!hint.off || inRange(*it, *hint.off),
+                  "ParameterSchema::hintFrameCost(): off value out of range");
+    if (!hint.gate.empty()) {
+        const ParameterSpec* gate = find(hint.gate);
+        MARION_ASSERT(gate != nullptr && gate != &*it && !gate->cost.samples.empty() &&
+                          gate->cost.gate.empty(),
+                      "ParameterSchema::hintFrameCost(): a gate is a hinted parameter without "
+                      "a gate of its own");
+    }
+    it->cost = std::move(hint);
+}
+
 const ParameterSpec* ParameterSchema::find(std::string_view name) const noexcept {
     const auto it = std::find_if(mSpecs.begin(), mSpecs.end(),
                                  [name](const ParameterSpec& spec) { return spec.name == name; });

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -26,6 +27,17 @@ enum class ParameterType : std::uint8_t { Bool, Number, Integer, Colour };
 // bool, a number (integers too), or a colour (sRGB, each channel 0..1).
 using ParameterValue = std::variant<bool, double, glm::vec3>;
 
+// How a parameter changes the frame time, for the balancer to time it at
+// start-up (balancer/CostTable.h, CostSetting): the values to render it at
+// besides its default, the value that skips its passes, and the switch
+// that must be on for it to matter (a sample count needs its effect). A
+// parameter without one is taken not to change the frame time.
+struct FrameCostHint {
+    std::vector<double> samples;
+    std::optional<double> off;
+    std::string gate; // a parameter with a hint of its own, or empty
+};
+
 struct ParameterSpec {
     std::string name;
     ParameterType type = ParameterType::Number;
@@ -34,6 +46,7 @@ struct ParameterSpec {
     ParameterValue defaultValue = 0.0;
     std::string group;       // the layer's name, or "effects"
     std::string description; // one line
+    FrameCostHint cost;      // samples empty: does not change the frame time
 };
 
 class MARION_EXPORT ParameterSchema {
@@ -41,6 +54,10 @@ public:
     // Declares a parameter; aborts on a duplicate name or a default outside
     // its own range (bugs in the declaring code).
     void add(ParameterSpec spec);
+    // Declares how `name` changes the frame time; aborts when it is not a
+    // number or integer, a value is outside its range, or the gate is not a
+    // hinted parameter without a gate of its own (bugs in the declaring code).
+    void hintFrameCost(std::string_view name, FrameCostHint hint);
     // The declaration of `name`, or nullptr.
     [[nodiscard]] const ParameterSpec* find(std::string_view name) const noexcept;
     [[nodiscard]] const std::vector<ParameterSpec>& specs() const noexcept { return mSpecs; }
