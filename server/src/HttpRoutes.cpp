@@ -95,6 +95,8 @@ json statusJson(const ServerState& state) {
     return {{"protocol", PROTOCOL_VERSION},
             {"dataset", dataset ? json{{"name", dataset->name}, {"version", dataset->version}}
                                 : json(nullptr)},
+            // The schema and shaders the frames are rendered with, hashed.
+            {"scene", service ? json{{"version", service->sceneVersion()}} : json(nullptr)},
             {"ready", state.notReadyReason().empty()},
             {"draining", state.draining.load()},
             {"reloading", state.reloading.load()},

@@ -58,6 +58,8 @@ void ServerConfig::validate() const {
             "--sample-views must be 1..64, not " + std::to_string(sampleViews));
     require(sampleRepeats >= 1 && sampleRepeats <= 64,
             "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
+    require(costSettings == "on" || costSettings == "off",
+            "--cost-settings must be on or off, not \"" + costSettings + "\"");
     for (const std::string& origin : allowedOrigins) {
         require(origin.find("://") != std::string::npos,
                 "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
@@ -359,6 +361,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.policy = *balancer::parsePolicy(config.balancer);
     serviceConfig.sampleViewpoints = config.sampleViews;
     serviceConfig.sampleRepetitions = config.sampleRepeats;
+    serviceConfig.sampleSettings = config.costSettings == "on";
     serviceConfig.costCache = config.costCache;
     Manifest manifest = readDatasetManifest(config);
     {

@@ -20,7 +20,71 @@ using nlohmann::json;
 namespace {
 
 // Bumped when what the table measures changes (sampling, renderer).
-constexpr const char* COST_TABLE_VERSION = "marion-costs/1";
+constexpr const char* COST_TABLE_VERSION = "marion-costs/2";
+
+// The schema's frame-cost hints as the balancer's settings: a setting of a
+// layer's group matters only while that layer is visible.
+std::vector<balancer::CostSetting> costSettingsOf(const ParameterSchema& schema,
+                                                  const std::vector<std::string>& layers) {
+    std::vector<balancer::CostSetting> settings;
+    std::vector<std::string> gates;
+    for (const ParameterSpec& spec : schema.specs()) {
+        if (spec.cost.samples.empty()) {
+            continue;
+        }
+        balancer::CostSetting setting;
+        setting.name = spec.name;
+        setting.baseline = std::get<double>(spec.defaultValue);
+        setting.samples = spec.cost.samples;
+        setting.off = spec.cost.off;
+        const auto layer = std::find(layers.begin(), layers.end(), spec.group);
+        setting.layer = layer == layers.end() ? -1 : static_cast<int>(layer - layers.begin());
+        settings.push_back(std::move(setting));
+        gates.push_back(spec.cost.gate);
+    }
+    for (std::size_t i = 0; i < settings.size(); ++i) {
+        for (std::size_t j = 0; j < settings.size() && !gates[i].empty(); ++j) {
+            if (settings[j].name == gates[i]) {
+                settings[i].gate = static_cast<int>(j);
+            }
+        }
+    }
+    return settings;
+}
+
+// The parameter schema (defaults and hints) and every file under the shader
+// root, by relative path: what renders the frames besides the data.
+std::string hashScene(const ParameterSchema& schema, const std::filesystem::path& shaders) {
+    std::string text = schema.toJson();
+    for (const ParameterSpec& spec : schema.specs()) {
+        if (!spec.cost.samples.empty()) {
+            text += "|" + spec.name + ":" + json(spec.cost.samples).dump() + ":" +
+                    (spec.cost.off ? std::to_string(*spec.cost.off) : "-") + ":" + spec.cost.gate;
+        }
+    }
+    std::vector<std::filesystem::path> files;
+    std::error_code error;
+    for (auto it = std::filesystem::recursive_directory_iterator(shaders, error);
+         !error && it != std::filesystem::recursive_directory_iterator(); it.increment(error)) {
+        if (it->is_regular_file(error)) {
+            files.push_back(it->path());
+        }
+    }
+    std::sort(files.begin(), files.end());
+    for (const std::filesystem::path& file : files) {
+        text += "|" + file.lexically_relative(shaders).generic_string() + "\n";
+        try {
+            text += readFileText(file);
+        } catch (const std::exception& unreadable) {
+            text += unreadable.what();
+        }
+    }
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx",
+                  static_cast<unsigned long long>(checksum64(
+                      {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()})));
+    return hex;
+}
 
 } // namespace
 
@@ -38,6 +102,17 @@ RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const C
     if (mLayers.size() > balancer::CostTable::MAX_LAYERS) {
         mLayers.resize(balancer::CostTable::MAX_LAYERS);
     }
+    if (mConfig.sampleSettings) {
+        mCostSettings = costSettingsOf(*mSchema, mLayers);
+        if (const std::string why = balancer::checkCostSettings(mCostSettings, mLayers.size());
+            !why.empty()) {
+            spdlog::warn("the scene's frame-cost hints are not usable ({}); the balancer times "
+                         "visibility and size only",
+                         why);
+            mCostSettings.clear();
+        }
+    }
+    mSceneVersion = hashScene(*mSchema, mConfig.shaders);
     RenderWorker::Hooks hooks;
     hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
         mDispatcher->started(ticket);
@@ -51,7 +126,7 @@ RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const C
                                                           mConfig, cell, mMetrics, hooks));
     }
     if (mConfig.policy == balancer::Policy::Cost) {
-        mSamplingThread = std::thread([this] { buildCostTable(); });
+        mSamplingThread = std::thread([this] { buildCostTable(true); });
     } else {
         mCostsReady.store(true);
     }
@@ -62,35 +137,43 @@ RenderService::~RenderService() {
 }
 
 balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) const {
-    balancer::RequestShape shape;
-    const auto value = [&](const std::string& name) -> ParameterValue {
-        for (const auto& [key, v] : message.params) {
-            if (key == name) {
-                return v;
-            }
-        }
-        const ParameterSpec* spec = mSchema->find(name);
-        return spec != nullptr ? spec->defaultValue : ParameterValue(true);
-    };
-    for (std::size_t i = 0; i < mLayers.size(); ++i) {
-        const ParameterValue visible = value(mLayers[i] + ".visible");
-        const ParameterValue opacity = value(mLayers[i] + ".opacity");
-        const bool shown =
-            (!std::holds_alternative<bool>(visible) || std::get<bool>(visible)) &&
-            (!std::holds_alternative<double>(opacity) || std::get<double>(opacity) > 0.0);
-        if (shown) {
-            shape.mask |= std::uint64_t{1} << i;
-        }
+    // The parameters as the worker will render them (Protocol checked them
+    // against this schema, so set() does not throw here).
+    ParameterSet parameters(mSchema);
+    for (const auto& [name, value] : message.params) {
+        parameters.set(name, value);
     }
     double scale = 1.0;
     if (message.preset) {
-        scale = static_cast<double>(qualitySettings(*message.preset).resolutionScale);
+        const QualitySettings settings = qualitySettings(*message.preset);
+        std::shared_ptr<const CellData> cell;
+        {
+            const std::lock_guard lock(mMutex);
+            cell = mCell;
+        }
+        applyQuality(settings, *cell, parameters);
+        scale = static_cast<double>(settings.resolutionScale);
+    }
+    balancer::RequestShape shape;
+    for (std::size_t i = 0; i < mLayers.size(); ++i) {
+        if (parameters.flag(mLayers[i] + ".visible") &&
+            parameters.number(mLayers[i] + ".opacity") > 0.0) {
+            shape.mask |= std::uint64_t{1} << i;
+        }
     }
     shape.pixels = static_cast<double>(message.width) * message.height * scale * scale;
+    for (const balancer::CostSetting& setting : mCostSettings) {
+        shape.settings.push_back(parameters.number(setting.name));
+    }
     return shape;
 }
 
-void RenderService::buildCostTable() {
+std::string RenderService::sceneVersion() const {
+    const std::lock_guard lock(mMutex);
+    return mSceneVersion;
+}
+
+void RenderService::buildCostTable(bool readCache) {
     while (!std::all_of(mWorkers.begin(), mWorkers.end(),
                         [](const auto& w) { return w->ready() || w->failed(); })) {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -109,11 +192,20 @@ void RenderService::buildCostTable() {
     plan.height = mConfig.sampleHeight;
     plan.secondWidth = 2 * mConfig.sampleWidth;
     plan.secondHeight = 2 * mConfig.sampleHeight;
-    // The table persists per device, dataset version and what it measures.
-    std::string identity =
-        std::string(COST_TABLE_VERSION) + "|" + cell->name + "|" + std::to_string(cell->version);
+    plan.settings = mCostSettings;
+    const std::string scene = hashScene(*mSchema, mConfig.shaders);
+    {
+        const std::lock_guard lock(mMutex);
+        mSceneVersion = scene;
+    }
+    // The table persists per device, dataset version (the layers' content
+    // keys), scene version and what it measures.
+    std::string identity = std::string(COST_TABLE_VERSION) + "|" + cell->name + "|scene:" + scene;
     for (const CellLayer& layer : cell->layers) {
         identity += "|" + layer.name + ":" + layer.key;
+    }
+    for (const balancer::CostSetting& setting : plan.settings) {
+        identity += "|" + setting.name;
     }
     for (const auto& worker : mWorkers) {
         identity += "|" + worker->status().device;
@@ -126,11 +218,12 @@ void RenderService::buildCostTable() {
                       {reinterpret_cast<const std::uint8_t*>(identity.data()), identity.size()})));
     const std::filesystem::path file =
         mConfig.costCache.empty() ? std::filesystem::path() : mConfig.costCache / name;
-    if (!file.empty() && std::filesystem::exists(file)) {
+    if (readCache && !file.empty() && std::filesystem::exists(file)) {
         try {
             std::optional<balancer::CostTable> table =
                 balancer::CostTable::fromJson(readFileText(file));
-            if (table && table->workerCount() == mWorkers.size() && table->layers() == mLayers) {
+            if (table && table->workerCount() == mWorkers.size() && table->layers() == mLayers &&
+                table->settings().size() == plan.settings.size()) {
                 mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
                 {
                     const std::lock_guard lock(mMutex);
@@ -147,10 +240,14 @@ void RenderService::buildCostTable() {
                          error.what());
         }
     }
-    spdlog::info("sampling the cost table: {} visibility masks x {} views x {} repetitions on "
-                 "{} worker(s)",
-                 balancer::sampledMasks(mLayers.size()).size(), plan.viewpoints, plan.repetitions,
-                 plan.workers);
+    std::size_t settingValues = 0;
+    for (const balancer::CostSetting& setting : plan.settings) {
+        settingValues += setting.samples.size();
+    }
+    spdlog::info("sampling the cost table: {} visibility masks and {} values of {} cost "
+                 "settings, x {} views x {} repetitions on {} worker(s)",
+                 balancer::sampledMasks(mLayers.size()).size(), settingValues, plan.settings.size(),
+                 plan.viewpoints, plan.repetitions, plan.workers);
     balancer::SamplingReport report;
     balancer::CostTable table = balancer::sampleCosts(
         plan,
@@ -159,7 +256,8 @@ void RenderService::buildCostTable() {
                 return -1.0;
             }
             return mWorkers[request.worker]->sample(request.mask, request.viewpoint,
-                                                    plan.viewpoints, request.width, request.height);
+                                                    plan.viewpoints, request.width, request.height,
+                                                    request.settings);
         },
         &report);
     {
@@ -167,8 +265,9 @@ void RenderService::buildCostTable() {
         mSampling = report;
         mCostsFromCache = false;
     }
-    spdlog::info("cost table sampled in {:.1f} s: {} renders, {} failed, {} model", report.seconds,
-                 report.renders, report.failed,
+    spdlog::info("cost table sampled in {:.1f} s ({:.1f} s of it timing settings): {} renders, {} "
+                 "failed, {} model",
+                 report.seconds, report.settingSeconds, report.renders, report.failed,
                  report.model == balancer::CostModel::Full ? "full" : "additive");
     if (!file.empty() && report.failed == 0) {
         try {
@@ -324,7 +423,7 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
     if (mSamplingThread.joinable()) {
         mSamplingThread.join();
     }
-    mSamplingThread = std::thread([this] { buildCostTable(); });
+    mSamplingThread = std::thread([this] { buildCostTable(false); });
 }
 
 std::vector<WorkerStatus> RenderService::status() const {
@@ -347,11 +446,13 @@ std::string RenderService::costsJson() const {
         out["model"] = parsed["model"];
         out["reference_pixels"] = parsed["reference_pixels"];
         out["layers"] = parsed["layers"];
+        out["settings"] = parsed["settings"];
         const std::lock_guard lock(mMutex);
-        out["sampling"] = {{"seconds", mSampling.seconds},
-                           {"renders", mSampling.renders},
-                           {"failed", mSampling.failed},
-                           {"from_cache", mCostsFromCache}};
+        out["scene_version"] = mSceneVersion;
+        out["sampling"] = {
+            {"seconds", mSampling.seconds}, {"setting_seconds", mSampling.settingSeconds},
+            {"renders", mSampling.renders}, {"setting_renders", mSampling.settingRenders},
+            {"failed", mSampling.failed},   {"from_cache", mCostsFromCache}};
     }
     json workers = json::array();
     for (std::size_t i = 0; i < mWorkers.size(); ++i) {
@@ -366,6 +467,8 @@ std::string RenderService::costsJson() const {
             // The additive model's terms (no entries then).
             worker["base_ms"] = parsed["workers"][i]["base_ms"];
             worker["layer_ms"] = parsed["workers"][i]["layer_ms"];
+            // What each setting adds at each of its samples (settings[]).
+            worker["setting_ms"] = parsed["workers"][i]["setting_ms"];
         }
         workers.push_back(std::move(worker));
     }

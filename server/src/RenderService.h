@@ -74,6 +74,10 @@ struct RenderServiceConfig {
     // twice it too, for the resolution law.
     int sampleWidth = 160;
     int sampleHeight = 90;
+    // Time the settings the scene's schema says change frame time (effects,
+    // blur radii, steps) as well as the masks; off: estimates know masks
+    // and sizes only, and sampling is quicker.
+    bool sampleSettings = true;
     // Where the cost table persists; empty: it does not.
     std::filesystem::path costCache;
 };
@@ -137,17 +141,31 @@ public:
     [[nodiscard]] std::string costsJson() const;
 
     // What the balancer knows of a render: the layers it shows (visible with
-    // opacity above 0) and the pixels it renders.
+    // opacity above 0), the pixels it renders and the values of the cost
+    // settings, after its quality preset.
     [[nodiscard]] balancer::RequestShape shapeOf(const RenderMessage& message) const;
+    // The cost settings, from the schema's frame-cost hints (empty when
+    // sampleSettings is off).
+    [[nodiscard]] const std::vector<balancer::CostSetting>& costSettings() const noexcept {
+        return mCostSettings;
+    }
+    // A hash of what renders the frames besides the data: the parameter
+    // schema and every shader file. The cost table persists per scene
+    // version; computed when the table is built.
+    [[nodiscard]] std::string sceneVersion() const;
 
 private:
-    void buildCostTable();
+    // Reads the persisted table when `readCache` and one fits, else samples
+    // (and persists) a new one; a reload always samples.
+    void buildCostTable(bool readCache);
 
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const ParameterSchema> mSchema;
     std::vector<std::string> mLayers;
+    std::vector<balancer::CostSetting> mCostSettings;
+    std::string mSceneVersion; // guarded by mMutex
     std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
     mutable std::mutex mMutex;

@@ -47,6 +47,7 @@ struct RenderWorker::SampleJob {
     int viewpoint = 0;
     int viewpoints = 1;
     Extent size;
+    std::vector<balancer::SettingValue> settings;
     std::promise<double> result;
 };
 
@@ -456,9 +457,10 @@ void RenderWorker::waitForFreeSlot(GlState& gl) {
 }
 
 double RenderWorker::sample(std::uint64_t mask, int viewpoint, int viewpoints, int width,
-                            int height) {
+                            int height, const std::vector<balancer::SettingValue>& settings) {
     SampleJob job;
     job.mask = mask;
+    job.settings = settings;
     job.viewpoint = viewpoint;
     job.viewpoints = std::max(1, viewpoints);
     job.size = {width, height};
@@ -484,6 +486,10 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
         const auto& layers = gl->scene->cell().layers;
         for (std::size_t i = 0; i < layers.size() && i < 63; ++i) {
             parameters.set(layers[i].name + ".visible", ((job.mask >> i) & 1u) != 0);
+        }
+        // A value the schema refuses fails the sample (ConfigError, below).
+        for (const balancer::SettingValue& setting : job.settings) {
+            parameters.set(setting.name, setting.value);
         }
         // Viewpoints evenly around the framing camera's target, about z.
         Camera camera = gl->framingCamera(job.size);

@@ -42,7 +42,8 @@ public:
     // from viewpoint `viewpoint` of `viewpoints` around the framing camera,
     // at width x height, and returns the time to pixels in memory in ms
     // (-1 when it failed or the worker stops). Blocks; not on this worker.
-    double sample(std::uint64_t mask, int viewpoint, int viewpoints, int width, int height);
+    double sample(std::uint64_t mask, int viewpoint, int viewpoints, int width, int height,
+                  const std::vector<balancer::SettingValue>& settings = {});
     void reload(std::shared_ptr<const CellData> cell);
     // Finishes the frame in hand, answers the waiting ones with
     // shutting_down, and joins both threads.

@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
         ("balancer", po::value(&config.balancer)->default_value(config.balancer), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
+        ("cost-settings", po::value(&config.costSettings)->default_value(config.costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;

@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """The cost balancer inside the server (--balancer cost): the start-up cost
-table has an entry for every visibility mask, /readyz waits for it, frames
-refine it, and a restart with the same devices and data reads it back
-instead of sampling again.
+table has an entry for every visibility mask and a cost for every value of
+the settings the schema says change frame time, /readyz waits for it,
+frames refine it, a restart with the same devices, data and scene reads it
+back instead of sampling again, and a reload samples anew.
 
     /usr/bin/python3 tests/server/test_balancer.py --server build/release/server/marion-server
 """
@@ -46,8 +47,13 @@ class CostBalancer(ServerTestCase):
         self.assertGreaterEqual(len(layers), 1)
         self.assertEqual(costs["sampling"]["failed"], 0)
         self.assertIs(costs["sampling"]["from_cache"], False)
-        # 2^k masks, plus the all-visible one at the second size.
-        self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 1)
+        # 2^k masks, plus the all-visible one at the second size and once
+        # for every value of every cost setting.
+        values = sum(len(s["samples"]) for s in costs["settings"])
+        self.assertEqual(costs["sampling"]["setting_renders"], values)
+        self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 1 + values)
+        self.assertLessEqual(costs["sampling"]["setting_seconds"], costs["sampling"]["seconds"])
+        self.assertRegex(costs["scene_version"], "^[0-9a-f]{16}$")
         worker = costs["workers"][0]
         entries = worker["entries"]
         self.assertEqual([e["mask"] for e in entries], list(range(2 ** len(layers))))
@@ -59,6 +65,33 @@ class CostBalancer(ServerTestCase):
         # No assertion on the timings themselves: the machines are noisy
         # (bench/ measures them); only that they are there and sane.
         self.assertTrue(0.0 <= worker["resolution_exponent"] <= 2.0, worker)
+        self.assertEqual([len(ms) for ms in worker["setting_ms"]],
+                         [len(s["samples"]) for s in costs["settings"]])
+
+    async def test_the_cost_settings_are_the_schemas_hinted_parameters(self):
+        costs = self.server.get_json("/api/costs")
+        schema = {p["name"]: p for p in self.server.get_json("/api/schema")["parameters"]}
+        names = [s["name"] for s in costs["settings"]]
+        # The effects switch passes on and off; each layer kind has its own.
+        for expected in ("effects.ambient_occlusion", "effects.ao_samples",
+                         "effects.depth_of_field", "effects.fog"):
+            self.assertIn(expected, names)
+        for setting in costs["settings"]:
+            spec = schema[setting["name"]]
+            self.assertIn(spec["type"], ("number", "integer"))
+            self.assertEqual(setting["baseline"], spec["default"])
+            for value in setting["samples"]:
+                self.assertTrue(spec["min"] <= value <= spec["max"], setting)
+            # A layer's setting matters only while the layer is visible.
+            self.assertEqual(setting["layer"],
+                             spec["group"] if spec["group"] in costs["layers"] else None)
+            if setting["gate"] is not None:
+                self.assertIn(setting["gate"], names)
+        self.assertEqual(costs["settings"][names.index("effects.ao_samples")]["gate"],
+                         "effects.ambient_occlusion")
+        # /api/status names the same scene version.
+        self.assertEqual(self.server.get_json("/api/status")["scene"]["version"],
+                         costs["scene_version"])
 
     async def test_frames_refine_the_entry_of_their_mask(self):
         def samples_of(mask):
@@ -86,7 +119,7 @@ class CostBalancer(ServerTestCase):
             lambda: self.server.get_json("/api/costs")["generation"] == generation + 1,
             marion_server.scaled(120), "the reloaded data's cost table")
         costs = self.server.get_json("/api/costs")
-        # A new dataset version: sampled again, not read back.
+        # A reload samples again, never reads back.
         self.assertIs(costs["sampling"]["from_cache"], False)
         self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
         self.assertEqual(self.server.http("GET", "/readyz")[0], 200)
@@ -97,8 +130,25 @@ class CostBalancer(ServerTestCase):
             costs = second.get_json("/api/costs")
             self.assertIs(costs["sampling"]["from_cache"], True)
             self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
+            self.assertEqual(costs["settings"], self.server.get_json("/api/costs")["settings"])
         finally:
             second.assert_stops_cleanly()
+
+    async def test_without_cost_settings_only_masks_and_sizes_are_timed(self):
+        # Another table identity: sampled, not read back from the one above.
+        third = MarionServer(sampled_args(self._cache.name) + ("--cost-settings", "off")).start()
+        try:
+            costs = third.get_json("/api/costs")
+            self.assertIs(costs["sampling"]["from_cache"], False)
+            self.assertEqual(costs["settings"], [])
+            self.assertEqual(costs["sampling"]["renders"], 2 ** len(costs["layers"]) + 1)
+            client = await marion_server.Client.connect(third.ws_url)
+            try:
+                await client.frame(1, params={"effects.ambient_occlusion": 0.5})
+            finally:
+                await client.close()
+        finally:
+            third.assert_stops_cleanly()
 
 
 if __name__ == "__main__":

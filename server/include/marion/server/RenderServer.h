@@ -40,6 +40,7 @@ struct ServerConfig {
     std::string balancer = "cost";           // cost, least-queue or round-robin
     int sampleViews = 2;                     // cost-table sampling: viewpoints
     int sampleRepeats = 2;                   // and repetitions per mask
+    std::string costSettings = "on";         // on: also time effects etc.; off
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;
