@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -371,7 +372,7 @@ std::string frameJson(const FrameInfo& frame) {
     const auto ms = [](double v) {
         return std::round(v * 1000.0) / 1000.0;
     };
-    return json{{"type", "frame"},
+    json out = {{"type", "frame"},
                 {"id", frame.id},
                 {"width", frame.width},
                 {"height", frame.height},
@@ -380,8 +381,11 @@ std::string frameJson(const FrameInfo& frame) {
                 {"queue_ms", ms(frame.queueMs)},
                 {"render_ms", ms(frame.renderMs)},
                 {"encode_ms", ms(frame.encodeMs)},
-                {"bytes", frame.bytes}}
-        .dump(-1, ' ', false, json::error_handler_t::replace);
+                {"bytes", frame.bytes}};
+    if (frame.estimateMs && std::isfinite(*frame.estimateMs)) {
+        out["estimate_ms"] = ms(std::max(0.0, *frame.estimateMs));
+    }
+    return out.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string cameraJson(const Camera& camera) {

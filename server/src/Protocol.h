@@ -86,6 +86,9 @@ struct FrameInfo {
     double renderMs = 0.0;
     double encodeMs = 0.0;
     std::size_t bytes = 0;
+    // The cost balancer's estimate of renderMs when the render was queued
+    // (absent with the other policies).
+    std::optional<double> estimateMs;
 };
 // {"type":"frame",...}; the JPEG of `bytes` bytes follows as a binary message.
 [[nodiscard]] std::string frameJson(const FrameInfo& frame);

@@ -369,6 +369,9 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->ticket = ticket;
         frame.renderMs = millisecondsSince(start);
         mMetrics.renderSeconds.observe(frame.renderMs * 1e-3);
+        if (mConfig.policy == balancer::Policy::Cost) {
+            frame.estimateMs = taken.ticket.estimateMs;
+        }
         encode->sink = sink;
         encode->dispatch = taken.ticket;
         encode->shape = taken.shape;

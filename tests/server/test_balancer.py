@@ -103,7 +103,9 @@ class CostBalancer(ServerTestCase):
         before = samples_of(1)
         client = await self.connect()
         for _ in range(3):
-            await client.frame(self.next_id(), params=params)
+            message, _, _ = await client.frame(self.next_id(), params=params)
+            # What the table estimated when the render was queued.
+            self.assertGreaterEqual(message["estimate_ms"], 0.0)
         self.server.wait_until(lambda: samples_of(1) == before + 3, 10,
                                "three frames to refine mask 1")
 

@@ -100,6 +100,8 @@ class Frames(Protocol):
                 id = self.next_id()
                 message, _, jpeg = await client.frame(id, width, height)
                 self.assertEqual(message["worker"], 0)  # the only worker
+                # Only the cost balancer estimates (this server balances by queue).
+                self.assertNotIn("estimate_ms", message)
                 self.assertTrue(jpeg.startswith(b"\xff\xd8") and jpeg.endswith(b"\xff\xd9"))
 
     async def test_the_jpeg_follows_its_frame_at_once(self):
