@@ -1,4 +1,5 @@
 #include "Require.h"
+#include "Robust.h"
 
 #include <marion/balancer/CostTable.h>
 
@@ -14,6 +15,11 @@ using nlohmann::json;
 
 CostStats robustStats(std::vector<double> samplesMs) {
     std::erase_if(samplesMs, [](double v) { return !std::isfinite(v) || v < 0.0; });
+    return robustSummary(std::move(samplesMs));
+}
+
+CostStats robustSummary(std::vector<double> samplesMs) {
+    std::erase_if(samplesMs, [](double v) { return !std::isfinite(v); });
     CostStats stats;
     stats.samples = samplesMs.size();
     if (samplesMs.empty()) {
@@ -103,12 +109,26 @@ CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, doubl
         worker.layerMs.assign(mLayers.size(), 0.0);
         for (const CostSetting& setting : mSettings) {
             worker.settingMs.emplace_back(setting.samples.size(), 0.0);
+            worker.settingExponent.push_back(1.0);
         }
     }
 }
 
 std::uint64_t CostTable::maskCount() const noexcept {
     return std::uint64_t{1} << mLayers.size();
+}
+
+CostTable CostTable::withSettings(std::vector<CostSetting> settings) const {
+    CostTable copy(mLayers, mWorkers.size(), mReferencePixels, std::move(settings));
+    for (std::size_t i = 0; i < mWorkers.size(); ++i) {
+        Worker& to = copy.mWorkers[i];
+        const Worker& from = mWorkers[i];
+        to.entries = from.entries;
+        to.baseMs = from.baseMs;
+        to.layerMs = from.layerMs;
+        to.exponent = from.exponent;
+    }
+    return copy;
 }
 
 void CostTable::setEntry(std::size_t worker, std::uint64_t mask, CostStats stats) {
@@ -132,7 +152,7 @@ void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
 }
 
 void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
-                                std::vector<double> deltaMs) {
+                                std::vector<double> deltaMs, double exponent) {
     require(worker < mWorkers.size() && setting < mSettings.size(),
             "CostTable::setSettingCosts(): no such worker or setting");
     require(deltaMs.size() == mSettings[setting].samples.size(),
@@ -141,6 +161,14 @@ void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
         ms = std::isfinite(ms) ? ms : 0.0;
     }
     mWorkers[worker].settingMs[setting] = std::move(deltaMs);
+    mWorkers[worker].settingExponent[setting] =
+        std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
+}
+
+double CostTable::settingExponent(std::size_t worker, std::size_t setting) const {
+    require(worker < mWorkers.size() && setting < mSettings.size(),
+            "CostTable::settingExponent(): no such worker or setting");
+    return mWorkers[worker].settingExponent[setting];
 }
 
 const std::vector<double>& CostTable::settingCosts(std::size_t worker, std::size_t setting) const {
@@ -193,6 +221,8 @@ double CostTable::settingsMs(std::size_t worker, const RequestShape& request) co
         const double v = i < request.settings.size() ? request.settings[i] : mSettings[i].baseline;
         return std::isfinite(v) ? v : mSettings[i].baseline;
     };
+    const Worker& w = mWorkers[worker];
+    const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     double ms = 0.0;
     for (std::size_t i = 0; i < mSettings.size(); ++i) {
         const CostSetting& s = mSettings[i];
@@ -205,9 +235,10 @@ double CostTable::settingsMs(std::size_t worker, const RequestShape& request) co
                 continue;
             }
         }
-        ms += settingMs(mWorkers[worker], i, valueOf(i));
+        ms +=
+            settingMs(w, i, valueOf(i)) * std::pow(pixels / mReferencePixels, w.settingExponent[i]);
     }
-    return ms;
+    return std::isfinite(ms) ? ms : 0.0;
 }
 
 std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask) const {
@@ -260,7 +291,7 @@ double CostTable::estimateMs(std::size_t worker, const RequestShape& request) co
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     const double scale = std::pow(pixels / mReferencePixels, w.exponent);
     const double ms =
-        std::max(0.0, referenceMs(w, request.mask) + settingsMs(worker, request)) * scale;
+        std::max(0.0, referenceMs(w, request.mask) * scale + settingsMs(worker, request));
     return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
 }
 
@@ -273,7 +304,7 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     const double scale = std::pow(pixels / mReferencePixels, w.exponent);
-    const double atReference = measuredMs / std::max(scale, 1e-12) - settingsMs(worker, request);
+    const double atReference = (measuredMs - settingsMs(worker, request)) / std::max(scale, 1e-12);
     if (!std::isfinite(atReference)) {
         return;
     }
@@ -321,6 +352,7 @@ std::string CostTable::toJson() const {
                            {"base_ms", w.baseMs},
                            {"layer_ms", w.layerMs},
                            {"setting_ms", w.settingMs},
+                           {"setting_exponent", w.settingExponent},
                            {"entries", std::move(entries)}});
     }
     std::vector<std::string> settingNames;
@@ -409,7 +441,8 @@ std::optional<CostTable> CostTable::fromJson(const std::string& text) {
                     if (settingMs[s].size() != settings[s].samples.size()) {
                         return std::nullopt;
                     }
-                    table.setSettingCosts(i, s, std::move(settingMs[s]));
+                    table.setSettingCosts(i, s, std::move(settingMs[s]),
+                                          w.at("setting_exponent").at(s).get<double>());
                 }
             }
             if (table.mModel == CostModel::Full) {

@@ -117,16 +117,22 @@ def start_server(binary, extra):
     host, port = match.group(1), int(match.group(2))
     # Keep reading stdout, so that the server never blocks on a full pipe.
     threading.Thread(target=lambda: [None for _ in process.stdout], daemon=True).start()
+    deadline = time.monotonic() + 600  # the table's cost settings are timed after /readyz
     while time.monotonic() < deadline:
         try:
             with urllib.request.urlopen(f"http://{host}:{port}/readyz", timeout=5) as answer:
-                if answer.status == 200:
-                    return process, f"ws://{host}:{port}/ws"
+                ready = answer.status == 200
+            # With the cost balancer the settings are timed while the server
+            # serves; measure only once they are, so sampling takes no share.
+            with urllib.request.urlopen(f"http://{host}:{port}/api/costs", timeout=5) as answer:
+                sampling = json.loads(answer.read()).get("sampling", {})
+            if ready and not sampling.get("settings_pending", False):
+                return process, f"ws://{host}:{port}/ws"
         except OSError:
             pass
         time.sleep(0.2)
     process.kill()
-    raise SystemExit(f"{binary}: /readyz did not turn 200 within 300 s")
+    raise SystemExit(f"{binary}: not ready (with its cost table) within 600 s")
 
 
 # --- clients ---------------------------------------------------------------------

@@ -248,27 +248,60 @@ void RenderService::buildCostTable(bool readCache) {
                  "settings, x {} views x {} repetitions on {} worker(s)",
                  balancer::sampledMasks(mLayers.size()).size(), settingValues, plan.settings.size(),
                  plan.viewpoints, plan.repetitions, plan.workers);
+    const balancer::Sampler sampler = [this, &plan](const balancer::SampleRequest& request) {
+        if (draining()) {
+            return -1.0;
+        }
+        return mWorkers[request.worker]->sample(request.mask, request.viewpoint, plan.viewpoints,
+                                                request.width, request.height, request.settings);
+    };
+    // First the masks and sizes: the server is ready once they are timed.
+    balancer::SamplingPlan masks = plan;
+    masks.settings.clear();
     balancer::SamplingReport report;
-    balancer::CostTable table = balancer::sampleCosts(
-        plan,
-        [this, &plan](const balancer::SampleRequest& request) {
-            if (draining()) {
-                return -1.0;
-            }
-            return mWorkers[request.worker]->sample(request.mask, request.viewpoint,
-                                                    plan.viewpoints, request.width, request.height,
-                                                    request.settings);
-        },
-        &report);
+    balancer::CostTable table = balancer::sampleCosts(masks, sampler, &report);
+    spdlog::info("cost table of {} masks sampled in {:.1f} s: {} renders, {} failed, {} model",
+                 balancer::sampledMasks(mLayers.size()).size(), report.seconds, report.renders,
+                 report.failed, report.model == balancer::CostModel::Full ? "full" : "additive");
     {
         const std::lock_guard lock(mMutex);
         mSampling = report;
         mCostsFromCache = false;
+        mSettingsPending = !plan.settings.empty();
     }
-    spdlog::info("cost table sampled in {:.1f} s ({:.1f} s of it timing settings): {} renders, {} "
-                 "failed, {} model",
-                 report.seconds, report.settingSeconds, report.renders, report.failed,
-                 report.model == balancer::CostModel::Full ? "full" : "additive");
+    const auto install = [this](balancer::CostTable built) {
+        mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(built)));
+        mTableGeneration.fetch_add(1);
+        mCostsReady.store(true);
+    };
+    if (!plan.settings.empty()) {
+        // Then the settings, in the background of serving (the workers take
+        // the samples between frames); the table of masks serves meanwhile,
+        // and the finished table replaces it. After a reload the old table
+        // serves until the new one is finished.
+        if (!mCostsReady.load()) {
+            install(table);
+        }
+        balancer::CostTable full = table.withSettings(plan.settings);
+        balancer::SamplingReport settings;
+        balancer::sampleSettingCosts(full, plan, sampler, &settings);
+        if (draining()) {
+            return;
+        }
+        spdlog::info("cost settings sampled in {:.1f} s: {} renders, {} failed", settings.seconds,
+                     settings.renders, settings.failed);
+        {
+            const std::lock_guard lock(mMutex);
+            mSampling.seconds += settings.seconds;
+            mSampling.renders += settings.renders;
+            mSampling.failed += settings.failed;
+            mSampling.settingSeconds = settings.seconds;
+            mSampling.settingRenders = settings.renders;
+            mSettingsPending = false;
+        }
+        report.failed += settings.failed;
+        table = std::move(full);
+    }
     if (!file.empty() && report.failed == 0) {
         try {
             const std::string text = table.toJson();
@@ -279,9 +312,7 @@ void RenderService::buildCostTable(bool readCache) {
             spdlog::warn("cost table not saved: {}", error.what());
         }
     }
-    mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(table)));
-    mTableGeneration.fetch_add(1);
-    mCostsReady.store(true);
+    install(std::move(table));
 }
 
 SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job) {
@@ -449,10 +480,14 @@ std::string RenderService::costsJson() const {
         out["settings"] = parsed["settings"];
         const std::lock_guard lock(mMutex);
         out["scene_version"] = mSceneVersion;
-        out["sampling"] = {
-            {"seconds", mSampling.seconds}, {"setting_seconds", mSampling.settingSeconds},
-            {"renders", mSampling.renders}, {"setting_renders", mSampling.settingRenders},
-            {"failed", mSampling.failed},   {"from_cache", mCostsFromCache}};
+        out["sampling"] = {{"seconds", mSampling.seconds},
+                           {"setting_seconds", mSampling.settingSeconds},
+                           {"renders", mSampling.renders},
+                           {"setting_renders", mSampling.settingRenders},
+                           {"failed", mSampling.failed},
+                           {"from_cache", mCostsFromCache},
+                           // The settings are timed after the masks, while the server serves.
+                           {"settings_pending", mSettingsPending}};
     }
     json workers = json::array();
     for (std::size_t i = 0; i < mWorkers.size(); ++i) {

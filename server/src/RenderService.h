@@ -175,7 +175,8 @@ private:
     std::atomic<int> mTableGeneration{0}; // tables built or read so far
     balancer::SamplingReport mSampling;
     bool mCostsFromCache = false;
-    std::mutex mSamplingMutex; // guards mSamplingThread (reload against stop)
+    bool mSettingsPending = false; // the masks' table serves until they are timed
+    std::mutex mSamplingMutex;     // guards mSamplingThread (reload against stop)
     std::thread mSamplingThread;
 };
 

@@ -32,6 +32,10 @@ class CostBalancer(ServerTestCase):
         cls._cache = tempfile.TemporaryDirectory(prefix="marion-costs-test-")
         cls.SERVER_ARGS = sampled_args(cls._cache.name)
         super().setUpClass()
+        # Ready once the masks are timed; the settings follow while serving.
+        cls.server.wait_until(
+            lambda: not cls.server.get_json("/api/costs")["sampling"]["settings_pending"],
+            120, "the cost settings to be timed")
 
     @classmethod
     def tearDownClass(cls):
@@ -47,9 +51,9 @@ class CostBalancer(ServerTestCase):
         self.assertGreaterEqual(len(layers), 1)
         self.assertEqual(costs["sampling"]["failed"], 0)
         self.assertIs(costs["sampling"]["from_cache"], False)
-        # 2^k masks, plus the all-visible one at the second size and once
-        # for every value of every cost setting.
-        values = sum(len(s["samples"]) for s in costs["settings"])
+        # 2^k masks, plus the all-visible one at the second size; and, at
+        # both sizes, every cost setting's baseline next to each of its values.
+        values = 2 * sum(1 + len(s["samples"]) for s in costs["settings"])
         self.assertEqual(costs["sampling"]["setting_renders"], values)
         self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 1 + values)
         self.assertLessEqual(costs["sampling"]["setting_seconds"], costs["sampling"]["seconds"])

@@ -162,8 +162,10 @@ TEST(CostTableTest, JsonRoundTripsAndRejectsOtherText) {
 // Three settings on top of fakeMs, each of a kind the scene's effects have:
 // a strength that switches a pass on (any value but 0 adds 5 ms), a sample
 // count that matters only while that pass is on (0.25 ms a sample), and a
-// blur radius of layer 1 (0.5 ms a pixel while the layer is visible, none
-// at 0). A fourth changes nothing.
+// blur radius of layer 1 (0.5 ms a pixel of radius while the layer is
+// visible, counted from its default of 6, so 0 saves 3 ms; the masks are
+// timed at the defaults). A fourth changes nothing. What they add grows
+// linearly with pixels, the masks as pixels^0.8.
 std::vector<CostSetting> fakeSettings() {
     return {{"fx.strength", 0.0, {1.0}, 0.0, -1, -1},
             {"fx.samples", 16.0, {1.0, 64.0}, std::nullopt, -1, 0},
@@ -182,12 +184,12 @@ double valueIn(const SampleRequest& r, const std::string& name, double baseline)
 
 double fakeWithSettings(const SampleRequest& r) {
     double ms = fakeMs(r);
-    const double pixels = std::pow(static_cast<double>(r.width) * r.height / (320.0 * 180.0), 0.8);
+    const double pixels = static_cast<double>(r.width) * r.height / (320.0 * 180.0);
     if (valueIn(r, "fx.strength", 0.0) != 0.0) {
         ms += (5.0 + 0.25 * valueIn(r, "fx.samples", 16.0)) * pixels;
     }
     if ((r.mask >> 1) & 1u) {
-        ms += 0.5 * valueIn(r, "layer1.blur", 6.0) * pixels;
+        ms += 0.5 * (valueIn(r, "layer1.blur", 6.0) - 6.0) * pixels;
     }
     return ms;
 }
@@ -209,9 +211,10 @@ TEST(CostTableTest, SettingsAddTheirTimedCostsWhereTheyMatter) {
             return fakeWithSettings(r);
         },
         &report);
-    // 4 masks + the second size + 6 setting values, 2 x 2 each.
-    EXPECT_EQ(report.renders, (4u + 1 + 6) * 4);
-    EXPECT_EQ(report.settingRenders, 6u * 4);
+    // 4 masks + the second size, 2 x 2 each; and at both sizes, 2 x 2 times
+    // each setting's baseline and its 6 values in all.
+    EXPECT_EQ(report.settingRenders, 2u * 4 * (4 + 6));
+    EXPECT_EQ(report.renders, (4u + 1) * 4 + report.settingRenders);
     EXPECT_GE(report.settingSeconds, 0.0);
     EXPECT_LE(report.settingSeconds, report.seconds);
     // Settings are timed on the all-visible mask, and a gated one with its
@@ -232,6 +235,11 @@ TEST(CostTableTest, SettingsAddTheirTimedCostsWhereTheyMatter) {
     EXPECT_NEAR(table.settingCosts(0, 2)[0], -3.0, 1e-9);
     EXPECT_NEAR(table.settingCosts(0, 2)[1], 13.0, 1e-9);
     EXPECT_NEAR(table.settingCosts(0, 3)[0], 0.0, 1e-9);
+    // Each setting's own resolution law, learned from the two sizes.
+    for (std::size_t s = 0; s < 3; ++s) {
+        EXPECT_NEAR(table.settingExponent(0, s), 1.0, 1e-9) << s;
+    }
+    EXPECT_NEAR(table.resolutionExponent(0), 0.8, 1e-9);
 
     // Estimates match the fake where it is linear between timed points, at
     // the step of a switch, and where a setting does not matter.
@@ -266,6 +274,55 @@ TEST(CostTableTest, SettingsAddTheirTimedCostsWhereTheyMatter) {
     EXPECT_NEAR(table.estimateMs(0, {3, 320.0 * 180.0}), fake(3, 0.0, 16.0, 6.0), 1e-9);
     EXPECT_NEAR(table.estimateMs(0, shapeWith(3, static_cast<double>(NAN), 16.0, 6.0)),
                 fake(3, 0.0, 16.0, 6.0), 1e-9);
+}
+
+// Hard case: the device slows down while it is sampled (thermal drift, a
+// second tenant) and timings are noisy. A setting that changes nothing must
+// come out at 0, not at the drift between its renders and the baseline's;
+// a real cost must come out at its size.
+TEST(CostTableTest, SettingTimingsCancelDriftAndLeaveNoiseOut) {
+    std::vector<CostSetting> settings = {{"fx.nothing", 0.0, {1.0}, std::nullopt, -1, -1},
+                                         {"fx.real", 0.0, {1.0}, 0.0, -1, -1}};
+    SamplingPlan plan{layers(2), 1, 4, 4, 320, 180, 640, 360, settings};
+    std::mutex mutex;
+    double drift = 0.0;
+    std::uint64_t noise = 12345;
+    const CostTable table = sampleCosts(plan, [&](const SampleRequest& r) {
+        const std::lock_guard lock(mutex);
+        drift += 0.5; // every render 0.5 ms slower than the one before
+        noise = noise * 6364136223846793005ull + 1442695040888963407ull;
+        const double jitter = static_cast<double>(noise >> 40) / static_cast<double>(1 << 24);
+        const double pixels = static_cast<double>(r.width) * r.height / (320.0 * 180.0);
+        return fakeMs(r) + drift + 2.0 * (jitter - 0.5) +
+               20.0 * pixels * valueIn(r, "fx.real", 0.0);
+    });
+    EXPECT_EQ(table.settingCosts(0, 0)[0], 0.0);
+    // 20 ms at the reference size: within the drift of one render pair.
+    EXPECT_NEAR(table.settingCosts(0, 1)[0], 20.0, 1.5);
+    EXPECT_NEAR(table.settingExponent(0, 1), 1.0, 0.1);
+    for (const double ms : {table.settingCosts(0, 0)[0], table.settingCosts(0, 1)[0]}) {
+        EXPECT_TRUE(std::isfinite(ms));
+    }
+}
+
+// A server serves from the table of masks while the settings are timed:
+// timing them later gives the same table as timing everything at once.
+TEST(CostTableTest, SettingsTimedLaterEqualSettingsTimedAtOnce) {
+    SamplingPlan plan{layers(2), 2, 2, 2, 320, 180, 640, 360, fakeSettings()};
+    const CostTable atOnce = sampleCosts(plan, fakeWithSettings);
+    SamplingPlan masksOnly = plan;
+    masksOnly.settings.clear();
+    const CostTable masks = sampleCosts(masksOnly, fakeWithSettings);
+    EXPECT_TRUE(masks.settings().empty());
+    CostTable later = masks.withSettings(plan.settings);
+    // Before the settings are timed they add nothing.
+    EXPECT_EQ(later.estimateMs(1, shapeWith(3, 1.0, 64.0, 32.0)),
+              masks.estimateMs(1, shapeWith(3, 1.0, 64.0, 32.0)));
+    SamplingReport report;
+    sampleSettingCosts(later, plan, fakeWithSettings, &report);
+    EXPECT_EQ(report.renders, 2u * 2 * 4 * (4 + 6)); // workers x sizes x rounds x renders
+    EXPECT_EQ(report.settingRenders, report.renders);
+    EXPECT_EQ(later.toJson(), atOnce.toJson());
 }
 
 TEST(CostTableTest, RefinementTakesOffWhatSettingsAdd) {

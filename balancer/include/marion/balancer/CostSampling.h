@@ -56,9 +56,19 @@ struct SamplingReport {
     CostModel model = CostModel::Full;
 };
 
-// Times the plan through `sampler`, one thread per worker.
+// Times the plan through `sampler`, one thread per worker: the masks and
+// sizes, then the settings (sampleSettingCosts()).
 [[nodiscard]] CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler,
                                     SamplingReport* report = nullptr);
+
+// Times only the plan's settings into `table`, which has the plan's layers,
+// workers and settings (CostTable::withSettings()): at both sizes, each
+// sample next to its baseline in alternating order so that drift cancels,
+// differences within their noise taken as 0, and each setting's own
+// resolution exponent. A server can serve from a table of masks alone
+// while this runs.
+void sampleSettingCosts(CostTable& table, const SamplingPlan& plan, const Sampler& sampler,
+                        SamplingReport* report = nullptr);
 
 // The masks sampled for `layerCount` layers: all 2^k when the full table
 // fits, else none, each single layer and all (the additive model's support).

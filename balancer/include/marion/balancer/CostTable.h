@@ -77,6 +77,9 @@ public:
     [[nodiscard]] CostModel model() const noexcept { return mModel; }
     // The number of visibility masks, 2^k.
     [[nodiscard]] std::uint64_t maskCount() const noexcept;
+    // A copy with `settings` instead of this table's, none of them timed yet
+    // (they add nothing until setSettingCosts()).
+    [[nodiscard]] CostTable withSettings(std::vector<CostSetting> settings) const;
 
     // Start-up results. setEntry for a mask the table does not hold in full
     // mode aborts (a bug in the sampler's caller).
@@ -88,19 +91,23 @@ public:
     // sizes (1 would be linear; fixed costs make it smaller).
     void setResolutionExponent(std::size_t worker, double exponent);
     // What setting `setting` adds on `worker` at each of its samples, in ms at
-    // the reference resolution (negative when it saves time).
-    void setSettingCosts(std::size_t worker, std::size_t setting, std::vector<double> deltaMs);
+    // the reference resolution (negative when it saves time), growing as
+    // pixels^exponent (its own: an effect's cost is per pixel, a mask's has
+    // fixed parts).
+    void setSettingCosts(std::size_t worker, std::size_t setting, std::vector<double> deltaMs,
+                         double exponent = 1.0);
 
     [[nodiscard]] std::optional<CostStats> entry(std::size_t worker, std::uint64_t mask) const;
     [[nodiscard]] double resolutionExponent(std::size_t worker) const;
     [[nodiscard]] const std::vector<double>& settingCosts(std::size_t worker,
                                                           std::size_t setting) const;
-    // What the settings of `request` add to its mask's entry on `worker`, in
-    // ms at the reference resolution.
+    [[nodiscard]] double settingExponent(std::size_t worker, std::size_t setting) const;
+    // What the settings of `request` add to its mask's estimate on `worker`,
+    // in ms at its pixels.
     [[nodiscard]] double settingsMs(std::size_t worker, const RequestShape& request) const;
 
     // The estimated frame time of `request` on `worker`, in ms (>= 0): the
-    // entry of its mask plus what its settings add, scaled to its pixels. A
+    // entry of its mask scaled to its pixels, plus what its settings add. A
     // mask that was never timed is estimated by the mean of the worker's
     // timed entries.
     [[nodiscard]] double estimateMs(std::size_t worker, const RequestShape& request) const;
@@ -115,7 +122,7 @@ public:
 
     // {"model", "reference_pixels", "layers", "settings":[{"name", "baseline",
     //  "samples", "off", "layer", "gate"}], "workers":[{"resolution_exponent",
-    //  "base_ms", "layer_ms", "setting_ms", "entries":[{"mask", "visible",
+    //  "base_ms", "layer_ms", "setting_ms", "setting_exponent", "entries":[{"mask", "visible",
     //  "mean_ms", "spread_ms", "samples"}]}]}
     [[nodiscard]] std::string toJson() const;
     // Reads what toJson() wrote; empty when the text is not such a table.
@@ -128,6 +135,7 @@ private:
         std::vector<double> layerMs;
         double exponent = 1.0;
         std::vector<std::vector<double>> settingMs; // by setting, by sample
+        std::vector<double> settingExponent;        // by setting
     };
     [[nodiscard]] double referenceMs(const Worker& worker, std::uint64_t mask) const;
 
