@@ -56,7 +56,8 @@ SettingCosts timeSetting(const SamplingPlan& plan, const CostSetting& setting,
         {{plan.width, plan.height}, {plan.secondWidth, plan.secondHeight}}};
     std::array<std::vector<double>, 2> deltas;
     for (std::size_t size = 0; size < sizes.size(); ++size) {
-        const auto [width, height] = sizes[size];
+        const int width = sizes[size][0];
+        const int height = sizes[size][1];
         std::vector<std::vector<double>> differences(setting.samples.size());
         int round = 0;
         for (int view = 0; view < plan.viewpoints; ++view) {
