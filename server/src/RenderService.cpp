@@ -504,6 +504,7 @@ std::string RenderService::costsJson() const {
             worker["layer_ms"] = parsed["workers"][i]["layer_ms"];
             // What each setting adds at each of its samples (settings[]).
             worker["setting_ms"] = parsed["workers"][i]["setting_ms"];
+            worker["setting_exponent"] = parsed["workers"][i]["setting_exponent"];
         }
         workers.push_back(std::move(worker));
     }
