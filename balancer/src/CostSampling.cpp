@@ -170,6 +170,11 @@ CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler, Sampling
     std::vector<std::thread> threads;
     std::vector<std::vector<CostStats>> results(plan.workers);
     std::vector<double> exponents(plan.workers, 1.0);
+    std::vector<double> thirdExponents(plan.workers, 1.0);
+    const double secondPixels = static_cast<double>(plan.secondWidth) * plan.secondHeight;
+    const double thirdPixels = static_cast<double>(plan.thirdWidth) * plan.thirdHeight;
+    const bool third = plan.thirdWidth > 0 && plan.thirdHeight > 0 &&
+                       secondPixels > referencePixels && thirdPixels > secondPixels;
     for (std::size_t worker = 0; worker < plan.workers; ++worker) {
         threads.emplace_back([&, worker] {
             for (const std::uint64_t mask : masks) {
@@ -179,10 +184,17 @@ CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler, Sampling
                                         ? results[worker].back()
                                         : timeAll(worker, all, plan.width, plan.height);
             const CostStats large = timeAll(worker, all, plan.secondWidth, plan.secondHeight);
-            const double secondPixels = static_cast<double>(plan.secondWidth) * plan.secondHeight;
             if (small.meanMs > 0.0 && large.meanMs > 0.0 && secondPixels != referencePixels) {
                 exponents[worker] = std::log(large.meanMs / small.meanMs) /
                                     std::log(secondPixels / referencePixels);
+            }
+            thirdExponents[worker] = exponents[worker];
+            if (third) {
+                const CostStats largest = timeAll(worker, all, plan.thirdWidth, plan.thirdHeight);
+                if (large.meanMs > 0.0 && largest.meanMs > 0.0) {
+                    thirdExponents[worker] = std::log(largest.meanMs / large.meanMs) /
+                                             std::log(thirdPixels / secondPixels);
+                }
             }
         });
     }
@@ -191,6 +203,10 @@ CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler, Sampling
     }
     for (std::size_t worker = 0; worker < plan.workers; ++worker) {
         table.setResolutionExponent(worker, exponents[worker]);
+        if (third) {
+            table.setResolutionLaw(worker, {secondPixels},
+                                   {exponents[worker], thirdExponents[worker]});
+        }
         if (table.model() == CostModel::Full) {
             for (std::size_t i = 0; i < masks.size(); ++i) {
                 table.setEntry(worker, masks[i], results[worker][i]);

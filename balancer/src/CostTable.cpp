@@ -127,6 +127,9 @@ CostTable CostTable::withSettings(std::vector<CostSetting> settings) const {
         to.baseMs = from.baseMs;
         to.layerMs = from.layerMs;
         to.exponent = from.exponent;
+        to.lawPixels = from.lawPixels;
+        to.lawExponents = from.lawExponents;
+        to.drift = from.drift;
     }
     return copy;
 }
@@ -149,6 +152,47 @@ void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
     require(worker < mWorkers.size(), "CostTable::setResolutionExponent(): no such worker");
     // Outside [0, 2] a fit is noise, not a frame-time law.
     mWorkers[worker].exponent = std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
+    mWorkers[worker].lawPixels.clear();
+    mWorkers[worker].lawExponents.clear();
+}
+
+void CostTable::setResolutionLaw(std::size_t worker, std::vector<double> larger,
+                                 std::vector<double> exponents) {
+    require(worker < mWorkers.size(), "CostTable::setResolutionLaw(): no such worker");
+    require(exponents.size() == larger.size() + 1,
+            "CostTable::setResolutionLaw(): one exponent more than sizes");
+    double below = mReferencePixels;
+    for (const double pixels : larger) {
+        require(std::isfinite(pixels) && pixels > below,
+                "CostTable::setResolutionLaw(): sizes must rise from above the reference");
+        below = pixels;
+    }
+    for (double& exponent : exponents) {
+        exponent = std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
+    }
+    Worker& w = mWorkers[worker];
+    w.exponent = exponents.front();
+    w.lawPixels = std::move(larger);
+    w.lawExponents.assign(exponents.begin() + 1, exponents.end());
+}
+
+double CostTable::scaleOf(const Worker& worker, double pixels) const {
+    pixels = std::isfinite(pixels) ? std::max(pixels, 1.0) : 1.0;
+    double from = mReferencePixels;
+    double exponent = worker.exponent;
+    double scale = 1.0;
+    for (std::size_t i = 0; i < worker.lawPixels.size() && pixels > worker.lawPixels[i]; ++i) {
+        scale *= std::pow(worker.lawPixels[i] / from, exponent);
+        from = worker.lawPixels[i];
+        exponent = worker.lawExponents[i];
+    }
+    scale *= std::pow(pixels / from, exponent);
+    return std::isfinite(scale) ? scale : 0.0;
+}
+
+double CostTable::resolutionScale(std::size_t worker, double pixels) const {
+    require(worker < mWorkers.size(), "CostTable::resolutionScale(): no such worker");
+    return scaleOf(mWorkers[worker], pixels);
 }
 
 void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
@@ -235,10 +279,24 @@ double CostTable::settingsMs(std::size_t worker, const RequestShape& request) co
                 continue;
             }
         }
-        ms +=
-            settingMs(w, i, valueOf(i)) * std::pow(pixels / mReferencePixels, w.settingExponent[i]);
+        ms += settingMs(w, i, valueOf(i)) * layerShare(w, s.layer, request.mask) *
+              std::pow(pixels / mReferencePixels, w.settingExponent[i]);
     }
     return std::isfinite(ms) ? ms : 0.0;
+}
+
+double CostTable::layerShare(const Worker& worker, int layer, std::uint64_t mask) const {
+    if (layer < 0) {
+        return 1.0;
+    }
+    const std::uint64_t bit = std::uint64_t{1} << layer;
+    const std::uint64_t all = maskCount() - 1;
+    const double timed = referenceMs(worker, all) - referenceMs(worker, all & ~bit);
+    const double here = referenceMs(worker, mask) - referenceMs(worker, mask & ~bit);
+    if (!(timed > 0.0) || !std::isfinite(here)) {
+        return 1.0; // the layer's cost is within noise: no basis for a share
+    }
+    return std::clamp(here / timed, 0.0, 4.0);
 }
 
 std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask) const {
@@ -289,10 +347,15 @@ double CostTable::estimateMs(std::size_t worker, const RequestShape& request) co
     require(worker < mWorkers.size(), "CostTable::estimateMs(): no such worker");
     const Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
-    const double scale = std::pow(pixels / mReferencePixels, w.exponent);
+    const double scale = scaleOf(w, pixels);
     const double ms =
-        std::max(0.0, referenceMs(w, request.mask) * scale + settingsMs(worker, request));
+        w.drift * std::max(0.0, referenceMs(w, request.mask) * scale + settingsMs(worker, request));
     return std::isfinite(ms) ? std::max(ms, 0.0) : 0.0;
+}
+
+double CostTable::drift(std::size_t worker) const {
+    require(worker < mWorkers.size(), "CostTable::drift(): no such worker");
+    return mWorkers[worker].drift;
 }
 
 void CostTable::refine(std::size_t worker, const RequestShape& request, double measuredMs,
@@ -303,8 +366,25 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     }
     Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
-    const double scale = std::pow(pixels / mReferencePixels, w.exponent);
-    const double atReference = (measuredMs - settingsMs(worker, request)) / std::max(scale, 1e-12);
+    const double scale = scaleOf(w, pixels);
+    // First what every mask shares (the device warmer, another tenant, a
+    // table timed under other load): the worker's drift factor, moved by
+    // the log of this frame's error, at most e^1 a frame so that one wild
+    // frame cannot swing it.
+    const double model =
+        std::max(0.0, referenceMs(w, request.mask) * scale + settingsMs(worker, request));
+    if (model > 0.0 && measuredMs > 0.0) {
+        const double error = std::log(measuredMs / (w.drift * model));
+        if (std::isfinite(error)) {
+            w.drift = std::clamp(w.drift * std::exp(alpha * std::clamp(error, -1.0, 1.0)),
+                                 MIN_DRIFT, MAX_DRIFT);
+        }
+    }
+    // Then the mask's own error, a quarter as fast, so the drift takes what
+    // every mask shares and an entry keeps what is its own.
+    alpha *= 0.25;
+    const double atReference =
+        (measuredMs / w.drift - settingsMs(worker, request)) / std::max(scale, 1e-12);
     if (!std::isfinite(atReference)) {
         return;
     }
@@ -348,12 +428,15 @@ std::string CostTable::toJson() const {
                                {"spread_ms", stats.spreadMs},
                                {"samples", stats.samples}});
         }
-        workers.push_back({{"resolution_exponent", w.exponent},
-                           {"base_ms", w.baseMs},
-                           {"layer_ms", w.layerMs},
-                           {"setting_ms", w.settingMs},
-                           {"setting_exponent", w.settingExponent},
-                           {"entries", std::move(entries)}});
+        workers.push_back(
+            {{"resolution_exponent", w.exponent},
+             {"resolution_law", {{"pixels", w.lawPixels}, {"exponents", w.lawExponents}}},
+             {"base_ms", w.baseMs},
+             {"layer_ms", w.layerMs},
+             {"setting_ms", w.settingMs},
+             {"setting_exponent", w.settingExponent},
+             {"drift", w.drift},
+             {"entries", std::move(entries)}});
     }
     std::vector<std::string> settingNames;
     for (const CostSetting& s : mSettings) {
@@ -427,11 +510,30 @@ std::optional<CostTable> CostTable::fromJson(const std::string& text) {
         for (std::size_t i = 0; i < workers.size(); ++i) {
             const json& w = workers[i];
             table.setResolutionExponent(i, w.at("resolution_exponent").get<double>());
+            if (w.contains("resolution_law")) {
+                auto larger = w.at("resolution_law").at("pixels").get<std::vector<double>>();
+                auto exponents = w.at("resolution_law").at("exponents").get<std::vector<double>>();
+                double below = reference;
+                for (const double pixels : larger) {
+                    if (!(std::isfinite(pixels) && pixels > below)) {
+                        return std::nullopt;
+                    }
+                    below = pixels;
+                }
+                if (exponents.size() != larger.size()) {
+                    return std::nullopt;
+                }
+                exponents.insert(exponents.begin(), table.resolutionExponent(i));
+                table.setResolutionLaw(i, std::move(larger), std::move(exponents));
+            }
             auto layerMs = w.at("layer_ms").get<std::vector<double>>();
             if (layerMs.size() != layers.size()) {
                 return std::nullopt;
             }
             table.setAdditive(i, w.at("base_ms").get<double>(), std::move(layerMs));
+            const double drift = w.value("drift", 1.0);
+            table.mWorkers[i].drift =
+                std::isfinite(drift) ? std::clamp(drift, MIN_DRIFT, MAX_DRIFT) : 1.0;
             if (!settings.empty()) {
                 auto settingMs = w.at("setting_ms").get<std::vector<std::vector<double>>>();
                 if (settingMs.size() != settings.size()) {

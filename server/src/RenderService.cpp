@@ -192,6 +192,8 @@ void RenderService::buildCostTable(bool readCache) {
     plan.height = mConfig.sampleHeight;
     plan.secondWidth = 2 * mConfig.sampleWidth;
     plan.secondHeight = 2 * mConfig.sampleHeight;
+    plan.thirdWidth = 4 * mConfig.sampleWidth;
+    plan.thirdHeight = 4 * mConfig.sampleHeight;
     plan.settings = mCostSettings;
     const std::string scene = hashScene(*mSchema, mConfig.shaders);
     {

@@ -51,11 +51,11 @@ class CostBalancer(ServerTestCase):
         self.assertGreaterEqual(len(layers), 1)
         self.assertEqual(costs["sampling"]["failed"], 0)
         self.assertIs(costs["sampling"]["from_cache"], False)
-        # 2^k masks, plus the all-visible one at the second size; and, at
-        # both sizes, every cost setting's baseline next to each of its values.
+        # 2^k masks, plus the all-visible one at the second and third sizes;
+        # and, at two sizes, every cost setting's baseline next to each value.
         values = 2 * sum(1 + len(s["samples"]) for s in costs["settings"])
         self.assertEqual(costs["sampling"]["setting_renders"], values)
-        self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 1 + values)
+        self.assertEqual(costs["sampling"]["renders"], 2 ** len(layers) + 2 + values)
         self.assertLessEqual(costs["sampling"]["setting_seconds"], costs["sampling"]["seconds"])
         self.assertRegex(costs["scene_version"], "^[0-9a-f]{16}$")
         worker = costs["workers"][0]
@@ -147,7 +147,7 @@ class CostBalancer(ServerTestCase):
             costs = third.get_json("/api/costs")
             self.assertIs(costs["sampling"]["from_cache"], False)
             self.assertEqual(costs["settings"], [])
-            self.assertEqual(costs["sampling"]["renders"], 2 ** len(costs["layers"]) + 1)
+            self.assertEqual(costs["sampling"]["renders"], 2 ** len(costs["layers"]) + 2)
             client = await marion_server.Client.connect(third.ws_url)
             try:
                 await client.frame(1, params={"effects.ambient_occlusion": 0.5})

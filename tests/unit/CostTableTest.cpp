@@ -78,6 +78,37 @@ TEST(CostTableTest, SamplingFillsEveryMaskWithTheFakeDurations) {
     EXPECT_NEAR(table.estimateMs(0, big), fakeMs({0, 7, 0, 1280, 720}), 1e-6);
 }
 
+// A frame of fixed costs plus costs per pixel is no power law: one exponent
+// fitted on small frames underestimates large ones. A third size makes the
+// law piecewise, and it is exact at every timed size.
+TEST(CostTableTest, AThirdSizeMakesTheResolutionLawFollowFixedCosts) {
+    const auto affine = [](const SampleRequest& r) {
+        return 50.0 + 0.002 * static_cast<double>(r.width) * r.height;
+    };
+    SamplingPlan plan{layers(1), 1, 1, 1, 160, 90, 320, 180};
+    const CostTable two = sampleCosts(plan, affine);
+    plan.thirdWidth = 640;
+    plan.thirdHeight = 360;
+    SamplingReport report;
+    const CostTable three = sampleCosts(plan, affine, &report);
+    EXPECT_EQ(report.renders, 2u + 2); // two masks, then the second and third sizes
+    for (const auto& [w, h] : {std::pair{160, 90}, std::pair{320, 180}, std::pair{640, 360}}) {
+        EXPECT_NEAR(three.estimateMs(0, {1, double(w) * h}), affine({0, 1, 0, w, h}), 1e-9) << w;
+    }
+    // At 1280x720 the two-size law is further off than the three-size one.
+    const double truth = affine({0, 1, 0, 1280, 720});
+    const double error2 = std::abs(std::log(two.estimateMs(0, {1, 1280.0 * 720.0}) / truth));
+    const double error3 = std::abs(std::log(three.estimateMs(0, {1, 1280.0 * 720.0}) / truth));
+    EXPECT_LT(error3, 0.5 * error2);
+    EXPECT_GT(three.resolutionScale(0, 1280.0 * 720.0), two.resolutionScale(0, 1280.0 * 720.0));
+    // Below the reference the first exponent holds; the law reads back.
+    EXPECT_NEAR(three.resolutionScale(0, 160.0 * 90.0), 1.0, 1e-12);
+    EXPECT_TRUE(std::isfinite(three.resolutionScale(0, 0.0)));
+    const std::optional<CostTable> back = CostTable::fromJson(three.toJson());
+    ASSERT_TRUE(back);
+    EXPECT_EQ(back->estimateMs(0, {1, 1280.0 * 720.0}), three.estimateMs(0, {1, 1280.0 * 720.0}));
+}
+
 TEST(CostTableTest, ManyLayersUseAnAdditiveModelOnABoundedSubset) {
     const std::size_t k = 12; // 4096 masks: above the full-table limit
     SamplingPlan plan{layers(k), 1, 1, 1, 320, 180, 640, 360};
@@ -134,11 +165,44 @@ TEST(CostTableTest, OnlineRefinementConvergesToTheNewDuration) {
     for (int i = 0; i < 100; ++i) {
         table.refine(0, {1, 200.0}, 60.0); // 30 ms at the reference size
     }
-    EXPECT_NEAR(table.entry(0, 1)->meanMs, 30.0, 0.01);
+    EXPECT_NEAR(table.estimateMs(0, {1, 100.0}), 30.0, 0.01);
+    EXPECT_NEAR(table.estimateMs(0, {1, 200.0}), 60.0, 0.02);
     table.refine(0, {1, 100.0}, static_cast<double>(NAN));
     table.refine(0, {1, 100.0}, -3.0);
-    EXPECT_NEAR(table.entry(0, 1)->meanMs, 30.0, 0.01);
-    EXPECT_EQ(table.entry(0, 2)->meanMs, 0.0); // other masks untouched
+    EXPECT_NEAR(table.estimateMs(0, {1, 100.0}), 30.0, 0.01);
+    EXPECT_EQ(table.entry(0, 2)->meanMs, 0.0); // other masks' entries untouched
+}
+
+// The device slows down by half as much again (thermal throttling, a second
+// tenant): frames of two masks are enough for the estimates of every mask
+// to follow, and a later speed-up is followed back.
+TEST(CostTableTest, DriftEveryMaskSharesIsFollowedForMasksNeverAskedFor) {
+    CostTable table(layers(2), 1, 100.0);
+    const double timed[] = {4.0, 10.0, 20.0, 40.0};
+    for (std::uint64_t mask = 0; mask < 4; ++mask) {
+        table.setEntry(0, mask, {timed[mask], 0.5, 9});
+    }
+    for (int i = 0; i < 60; ++i) {
+        table.refine(0, {1, 100.0}, 1.5 * 10.0);
+        table.refine(0, {2, 100.0}, 1.5 * 20.0);
+    }
+    EXPECT_NEAR(table.drift(0), 1.5, 0.1);
+    for (std::uint64_t mask = 0; mask < 4; ++mask) {
+        EXPECT_NEAR(table.estimateMs(0, {mask, 100.0}) / timed[mask], 1.5, 0.1) << mask;
+    }
+    for (int i = 0; i < 60; ++i) {
+        table.refine(0, {1, 100.0}, 10.0);
+        table.refine(0, {2, 100.0}, 20.0);
+    }
+    for (std::uint64_t mask = 0; mask < 4; ++mask) {
+        EXPECT_NEAR(table.estimateMs(0, {mask, 100.0}) / timed[mask], 1.0, 0.1) << mask;
+    }
+    // One wild frame moves the drift by at most e^alpha.
+    const double before = table.drift(0);
+    table.refine(0, {3, 100.0}, 1e9);
+    EXPECT_LE(table.drift(0), before * std::exp(0.1) * 1.000001);
+    table.refine(0, {3, 100.0}, 0.0);
+    EXPECT_TRUE(std::isfinite(table.drift(0)));
 }
 
 TEST(CostTableTest, JsonRoundTripsAndRejectsOtherText) {
@@ -305,6 +369,32 @@ TEST(CostTableTest, SettingTimingsCancelDriftAndLeaveNoiseOut) {
     }
 }
 
+// A layer's setting scales with what the layer costs in the request's mask:
+// layer 1 costs 12 ms alone but 6 ms behind layer 0 (occluded), and its blur
+// saves half a ms a pixel of radius of each 6 ms it costs. Timed on the
+// all-visible mask (3 ms saved at radius 0), the saving alone is 6 ms, and
+// never more than the layer costs.
+TEST(CostTableTest, ALayersSettingScalesWithWhatTheLayerCostsInTheMask) {
+    const auto occluded = [](const SampleRequest& r) {
+        const bool front = (r.mask & 1u) != 0;
+        const bool back = (r.mask & 2u) != 0;
+        const double layer1 = back ? (front ? 6.0 : 12.0) : 0.0;
+        return 2.0 + (front ? 5.0 : 0.0) + layer1 +
+               0.5 * (valueIn(r, "layer1.blur", 6.0) - 6.0) * layer1 / 6.0;
+    };
+    SamplingPlan plan{
+        layers(2), 1, 1, 1, 320, 180, 640, 360, {{"layer1.blur", 6.0, {0.0, 32.0}, 0.0, 1, -1}}};
+    const CostTable table = sampleCosts(plan, occluded);
+    for (const std::uint64_t mask : {0ull, 1ull, 2ull, 3ull}) {
+        for (const double blur : {0.0, 6.0, 19.0, 32.0}) {
+            const RequestShape shape{mask, 320.0 * 180.0, {blur}};
+            EXPECT_NEAR(table.estimateMs(0, shape),
+                        occluded({0, mask, 0, 320, 180, {{"layer1.blur", blur}}}), 1e-9)
+                << mask << " " << blur;
+        }
+    }
+}
+
 // A server serves from the table of masks while the settings are timed:
 // timing them later gives the same table as timing everything at once.
 TEST(CostTableTest, SettingsTimedLaterEqualSettingsTimedAtOnce) {
@@ -329,18 +419,22 @@ TEST(CostTableTest, RefinementTakesOffWhatSettingsAdd) {
     CostTable table(layers(2), 1, 100.0, fakeSettings());
     table.setEntry(0, 3, {10.0, 0.5, 9});
     table.setSettingCosts(0, 0, {9.0});
-    // The frame now takes 30 ms with the effect on: the mask itself 21 ms.
+    // The frame now takes 30 ms with the effect on (the table said 19).
+    const RequestShape on{3, 100.0, {1.0, 16.0, 6.0, 0.5}};
     for (int i = 0; i < 200; ++i) {
-        table.refine(0, {3, 100.0, {1.0, 16.0, 6.0, 0.5}}, 30.0);
+        table.refine(0, on, 30.0);
     }
-    EXPECT_NEAR(table.entry(0, 3)->meanMs, 21.0, 0.01);
-    EXPECT_NEAR(table.estimateMs(0, {3, 100.0}), 21.0, 0.01);
+    EXPECT_NEAR(table.estimateMs(0, on), 30.0, 0.05);
+    // Without the effect the estimate is less by what it adds (x the drift).
+    EXPECT_NEAR(table.estimateMs(0, on) - table.estimateMs(0, {3, 100.0}), 9.0 * table.drift(0),
+                1e-9);
     // A setting timed dearer than a frame took leaves the entry at 0, not
-    // below.
-    for (int i = 0; i < 200; ++i) {
-        table.refine(0, {3, 100.0, {1.0, 16.0, 6.0, 0.5}}, 2.0);
+    // below, and the estimate follows through the drift.
+    for (int i = 0; i < 400; ++i) {
+        table.refine(0, on, 2.0);
     }
-    EXPECT_EQ(table.entry(0, 3)->meanMs, 0.0);
+    EXPECT_GE(table.entry(0, 3)->meanMs, 0.0);
+    EXPECT_NEAR(table.estimateMs(0, on), 2.0, 0.05);
     EXPECT_GE(table.estimateMs(0, {3, 100.0, {1.0}}), 0.0);
 }
 

@@ -204,7 +204,7 @@ TEST(DispatcherTest, CompletedWorkRefinesTheTable) {
         dispatcher.started(*ticket);
         dispatcher.completed(*ticket, {2, 100.0}, 90.0);
     }
-    EXPECT_NEAR(costs->entry(0, 2)->meanMs, 90.0, 0.1);
+    EXPECT_NEAR(costs->estimateMs(0, {2, 100.0}), 90.0, 0.1);
     EXPECT_EQ(dispatcher.queued(0), 0u);
 }
 

@@ -2,7 +2,7 @@
 // Start-up sampling of the cost table (paper §5.4.2): every permutation of
 // layer visibilities rendered from V viewpoints, R times each, at a
 // reference resolution on every worker (devices may differ), plus the
-// all-visible mask at a second size for the resolution law, and again with
+// all-visible mask at a second (and a third) size for the resolution law, and again with
 // each cost setting at each of its samples. With many layers, a bounded
 // subset of masks is timed and an additive model fitted.
 
@@ -44,6 +44,10 @@ struct SamplingPlan {
     int secondWidth = 640; // a second size, for the resolution exponent
     int secondHeight = 360;
     std::vector<CostSetting> settings; // from the scene's schema; may be empty
+    // A third, larger size (0: none): the law goes on with the exponent
+    // between the second and third beyond the second.
+    int thirdWidth = 0;
+    int thirdHeight = 0;
 };
 
 struct SamplingReport {

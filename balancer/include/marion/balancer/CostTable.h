@@ -30,7 +30,10 @@ struct RequestShape {
 // the setting adds. Other values are interpolated linearly between the
 // timed ones and the baseline, and held beyond the outermost. A value equal
 // to `off` costs what `off` was timed at (0 there skips a pass, so 0.01
-// costs what 1 does, not a hundredth of it).
+// costs what 1 does, not a hundredth of it). A layer's setting adds in
+// proportion to what the layer adds to the request's mask against what it
+// adds to the all-visible one (a volume behind surfaces costs less, and so
+// does its step): a setting never saves more than its layer costs.
 struct CostSetting {
     std::string name;
     double baseline = 0.0;       // the value the masks are timed at
@@ -65,6 +68,9 @@ public:
     // are kept only up to FULL_TABLE_LIMIT (beyond it the additive model).
     static constexpr std::size_t MAX_LAYERS = 63;
     static constexpr std::size_t FULL_TABLE_LIMIT = 1024;
+    // The drift factor stays within these.
+    static constexpr double MIN_DRIFT = 1e-3;
+    static constexpr double MAX_DRIFT = 1e3;
 
     // Aborts when checkCostSettings() objects (a bug in the caller).
     CostTable(std::vector<std::string> layers, std::size_t workers, double referencePixels,
@@ -90,6 +96,16 @@ public:
     // Frame time grows as pixels^exponent, fitted from samples at two or more
     // sizes (1 would be linear; fixed costs make it smaller).
     void setResolutionExponent(std::size_t worker, double exponent);
+    // A piecewise law through more sizes: exponents[0] from the reference
+    // size (and below it) up to larger[0] pixels, exponents[i] from
+    // larger[i - 1] to larger[i], the last beyond. Fixed costs weigh less the
+    // larger the frame, so one exponent fitted on small frames
+    // underestimates large ones. exponents has one more element than larger,
+    // which rises from above the reference; else this aborts.
+    void setResolutionLaw(std::size_t worker, std::vector<double> larger,
+                          std::vector<double> exponents);
+    // Frame time at `pixels` over frame time at the reference size.
+    [[nodiscard]] double resolutionScale(std::size_t worker, double pixels) const;
     // What setting `setting` adds on `worker` at each of its samples, in ms at
     // the reference resolution (negative when it saves time), growing as
     // pixels^exponent (its own: an effect's cost is per pixel, a mask's has
@@ -99,6 +115,9 @@ public:
 
     [[nodiscard]] std::optional<CostStats> entry(std::size_t worker, std::uint64_t mask) const;
     [[nodiscard]] double resolutionExponent(std::size_t worker) const;
+    // The factor online refinement has found the worker to drift by (1 as
+    // sampled).
+    [[nodiscard]] double drift(std::size_t worker) const;
     [[nodiscard]] const std::vector<double>& settingCosts(std::size_t worker,
                                                           std::size_t setting) const;
     [[nodiscard]] double settingExponent(std::size_t worker, std::size_t setting) const;
@@ -112,17 +131,22 @@ public:
     // timed entries.
     [[nodiscard]] double estimateMs(std::size_t worker, const RequestShape& request) const;
 
-    // Online refinement: a measured frame time moves the entry of its mask
-    // towards it (exponential moving average with weight `alpha`), after
-    // scaling it to the reference resolution and taking off what the
-    // request's settings add. Non-finite or negative measurements are
-    // ignored.
+    // Online refinement from a measured frame time. First the worker's drift
+    // factor, which multiplies every estimate, moves by `alpha` x the log of
+    // the frame's error (at most 1): what every mask shares (thermal state,
+    // other tenants) is followed within tens of frames, even for masks seldom
+    // asked for. Then the entry of the frame's mask moves towards the frame
+    // (an exponential moving average of weight alpha / 4), after taking off
+    // the drift, what the request's settings add and its size. Non-finite or
+    // negative measurements are ignored.
     void refine(std::size_t worker, const RequestShape& request, double measuredMs,
                 double alpha = 0.1);
 
     // {"model", "reference_pixels", "layers", "settings":[{"name", "baseline",
-    //  "samples", "off", "layer", "gate"}], "workers":[{"resolution_exponent",
-    //  "base_ms", "layer_ms", "setting_ms", "setting_exponent", "entries":[{"mask", "visible",
+    //  "samples", "off", "layer", "gate"}], "workers":[{"resolution_exponent", "resolution_law":
+    //  {"pixels", "exponents"},
+    //  "base_ms", "layer_ms", "setting_ms", "setting_exponent", "drift",
+    //  "entries":[{"mask", "visible",
     //  "mean_ms", "spread_ms", "samples"}]}]}
     [[nodiscard]] std::string toJson() const;
     // Reads what toJson() wrote; empty when the text is not such a table.
@@ -133,13 +157,18 @@ private:
         std::vector<CostStats> entries; // by mask, full model
         double baseMs = 0.0;            // additive model
         std::vector<double> layerMs;
-        double exponent = 1.0;
+        double exponent = 1.0;                      // from the reference size up to lawPixels[0]
+        std::vector<double> lawPixels;              // where the next exponent takes over
+        std::vector<double> lawExponents;           // beyond each of lawPixels
         std::vector<std::vector<double>> settingMs; // by setting, by sample
         std::vector<double> settingExponent;        // by setting
+        double drift = 1.0;                         // online refinement's common factor
     };
     [[nodiscard]] double referenceMs(const Worker& worker, std::uint64_t mask) const;
 
     [[nodiscard]] double settingMs(const Worker& worker, std::size_t setting, double value) const;
+    [[nodiscard]] double scaleOf(const Worker& worker, double pixels) const;
+    [[nodiscard]] double layerShare(const Worker& worker, int layer, std::uint64_t mask) const;
 
     std::vector<std::string> mLayers;
     std::vector<CostSetting> mSettings;
