@@ -268,6 +268,7 @@ double CostTable::settingsMs(std::size_t worker, const RequestShape& request) co
     const Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     double ms = 0.0;
+    std::vector<double> byLayer(mLayers.size(), 0.0);
     for (std::size_t i = 0; i < mSettings.size(); ++i) {
         const CostSetting& s = mSettings[i];
         if (s.layer >= 0 && ((request.mask >> s.layer) & 1u) == 0) {
@@ -279,8 +280,21 @@ double CostTable::settingsMs(std::size_t worker, const RequestShape& request) co
                 continue;
             }
         }
-        ms += settingMs(w, i, valueOf(i)) * layerShare(w, s.layer, request.mask) *
-              std::pow(pixels / mReferencePixels, w.settingExponent[i]);
+        const double added = settingMs(w, i, valueOf(i)) * layerShare(w, s.layer, request.mask) *
+                             std::pow(pixels / mReferencePixels, w.settingExponent[i]);
+        (s.layer >= 0 ? byLayer[static_cast<std::size_t>(s.layer)] : ms) += added;
+    }
+    // A layer's settings together never save more than the layer costs in
+    // this mask.
+    for (std::size_t l = 0; l < byLayer.size(); ++l) {
+        if (byLayer[l] < 0.0) {
+            const std::uint64_t bit = std::uint64_t{1} << l;
+            const double layerMs =
+                std::max(0.0, referenceMs(w, request.mask) - referenceMs(w, request.mask & ~bit)) *
+                scaleOf(w, pixels);
+            byLayer[l] = std::max(byLayer[l], -layerMs);
+        }
+        ms += byLayer[l];
     }
     return std::isfinite(ms) ? ms : 0.0;
 }

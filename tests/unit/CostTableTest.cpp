@@ -395,6 +395,22 @@ TEST(CostTableTest, ALayersSettingScalesWithWhatTheLayerCostsInTheMask) {
     }
 }
 
+// Hard case: a saving timed larger than the layer's whole cost (noise, or a
+// layer mostly hidden in the all-visible mask) never takes an estimate
+// below the mask without that layer.
+TEST(CostTableTest, ALayersSettingsNeverSaveMoreThanTheLayerCosts) {
+    CostTable table(layers(2), 1, 100.0, {{"layer1.step", 0.1, {0.4}, std::nullopt, 1, -1}});
+    const double entries[] = {2.0, 7.0, 14.0, 13.0};
+    for (std::uint64_t mask = 0; mask < 4; ++mask) {
+        table.setEntry(0, mask, {entries[mask], 0.1, 4});
+    }
+    table.setSettingCosts(0, 0, {-20.0});
+    EXPECT_DOUBLE_EQ(table.estimateMs(0, {3, 100.0, {0.4}}), 7.0);  // all but layer 1
+    EXPECT_DOUBLE_EQ(table.estimateMs(0, {2, 100.0, {0.4}}), 2.0);  // nothing visible
+    EXPECT_DOUBLE_EQ(table.estimateMs(0, {1, 100.0, {0.4}}), 7.0);  // layer 1 hidden
+    EXPECT_DOUBLE_EQ(table.estimateMs(0, {3, 100.0, {0.1}}), 13.0); // the baseline
+}
+
 // A server serves from the table of masks while the settings are timed:
 // timing them later gives the same table as timing everything at once.
 TEST(CostTableTest, SettingsTimedLaterEqualSettingsTimedAtOnce) {
