@@ -250,7 +250,10 @@ def summarise(policy, records, window_start, window_end, workers):
 
 def table_error(costs, frames):
     """Median of measured / estimated render time over `frames`, with the cost
-    table in `costs` (/api/costs), per worker, and its median |log| error."""
+    table in `costs` (/api/costs), per worker, and its median |log| error.
+    This re-models the table from its masks and first resolution exponent
+    only (no cost settings, no piecewise law, no drift); dispatch_error()
+    reads the estimate the server itself used."""
     ratios = []
     reference = costs["reference_pixels"]
     for r in frames:
@@ -261,6 +264,16 @@ def table_error(costs, frames):
             (r["width"] * r["height"]) / reference) ** worker["resolution_exponent"]
         if estimate > 0 and message["render_ms"] > 0:
             ratios.append(message["render_ms"] / estimate)
+    if not ratios:
+        return math.nan, math.nan
+    return load.median(ratios), load.median([abs(math.log(x)) for x in ratios])
+
+
+def dispatch_error(frames):
+    """The same from each frame's own estimate_ms: what the cost policy
+    estimated when it queued the render (absent with the other policies)."""
+    ratios = [r["message"]["render_ms"] / r["message"]["estimate_ms"] for r in frames
+              if r["message"].get("estimate_ms", 0) > 0 and r["message"]["render_ms"] > 0]
     if not ratios:
         return math.nan, math.nan
     return load.median(ratios), load.median([abs(math.log(x)) for x in ratios])
@@ -345,6 +358,9 @@ def run_policy(args, policy, rate):
                 sized = [r for r in frames if (r["width"], r["height"]) == (width, height)]
                 by_size.append(f"{width}x{height}={table_error(start_costs, sized)[0]:.2f}")
             summary["measured_over_estimate_by_size"] = ";".join(by_size)
+            ratio, error = dispatch_error(frames)
+            summary["measured_over_dispatch_estimate_p50"] = ratio
+            summary["dispatch_estimate_log_error_p50"] = error
             end_costs = get_json(http + "/api/costs")
             ratio, error = table_error(end_costs, frames)
             summary["measured_over_refined_estimate_p50"] = ratio
