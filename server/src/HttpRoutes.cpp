@@ -78,17 +78,25 @@ json statusJson(const ServerState& state) {
     const auto dataset = state.dataset();
     const auto service = state.service();
     json workers = json::array();
+    std::string shaderError; // the first worker's, when a shader reload failed
     if (service) {
         for (const WorkerStatus& worker : service->status()) {
-            workers.push_back({{"worker", worker.worker},
-                               {"device_index", worker.deviceIndex},
-                               {"device", worker.device},
-                               {"ready", worker.ready},
-                               {"error", worker.error.empty() ? json(nullptr) : json(worker.error)},
-                               {"load", worker.load},
-                               {"frames", worker.frames},
-                               {"errors", worker.errors},
-                               {"warmup_ms", worker.warmupMs}});
+            workers.push_back(
+                {{"worker", worker.worker},
+                 {"device_index", worker.deviceIndex},
+                 {"device", worker.device},
+                 {"ready", worker.ready},
+                 {"error", worker.error.empty() ? json(nullptr) : json(worker.error)},
+                 {"load", worker.load},
+                 {"frames", worker.frames},
+                 {"errors", worker.errors},
+                 {"warmup_ms", worker.warmupMs},
+                 {"shader_error",
+                  worker.shaderError.empty() ? json(nullptr) : json(worker.shaderError)},
+                 {"shader_reloads", worker.shaderReloads}});
+            if (shaderError.empty()) {
+                shaderError = worker.shaderError;
+            }
         }
     }
     const std::string lastError = state.lastError();
@@ -103,7 +111,9 @@ json statusJson(const ServerState& state) {
             {"connections", state.sessionCount()},
             {"workers", std::move(workers)},
             {"devices", json::parse(state.devicesJson)},
-            {"last_error", lastError.empty() ? json(nullptr) : json(lastError)}};
+            {"last_error", lastError.empty() ? json(nullptr) : json(lastError)},
+            // Why the last shader reload failed (the old programs serve on).
+            {"shader_error", shaderError.empty() ? json(nullptr) : json(shaderError)}};
 }
 
 HttpResponse staticFile(ServerState& state, const HttpRequest& request) {

@@ -58,6 +58,8 @@ void ServerConfig::validate() const {
             "--sample-views must be 1..64, not " + std::to_string(sampleViews));
     require(sampleRepeats >= 1 && sampleRepeats <= 64,
             "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
+    require(std::isfinite(watchShaders) && watchShaders >= 0.0 && watchShaders <= 3600.0,
+            "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
     require(costSettings == "on" || costSettings == "off",
             "--cost-settings must be on or off, not \"" + costSettings + "\"");
     for (const std::string& origin : allowedOrigins) {
@@ -362,6 +364,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.sampleViewpoints = config.sampleViews;
     serviceConfig.sampleRepetitions = config.sampleRepeats;
     serviceConfig.sampleSettings = config.costSettings == "on";
+    serviceConfig.shaderPoll = std::chrono::milliseconds(
+        static_cast<std::int64_t>(std::lround(config.watchShaders * 1000.0)));
     serviceConfig.costCache = config.costCache;
     Manifest manifest = readDatasetManifest(config);
     {

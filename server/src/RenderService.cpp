@@ -126,9 +126,13 @@ RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const C
                                                           mConfig, cell, mMetrics, hooks));
     }
     if (mConfig.policy == balancer::Policy::Cost) {
-        mSamplingThread = std::thread([this] { buildCostTable(true); });
+        mSamplingRunning = true;
+        mSamplingThread = std::thread([this] { samplingLoop(true); });
     } else {
         mCostsReady.store(true);
+    }
+    if (mConfig.shaderPoll.count() > 0) {
+        mWatchThread = std::thread([this] { watchShaders(); });
     }
 }
 
@@ -415,12 +419,23 @@ void RenderService::stop() {
         }
         mStopped = true;
     }
-    // Sampling ends at its next sample (the sampler sees the drain).
+    // The shader watcher first (it may ask for a re-sample); sampling ends at
+    // its next sample (the sampler sees the drain).
     {
-        const std::lock_guard sampling(mSamplingMutex);
-        if (mSamplingThread.joinable()) {
-            mSamplingThread.join();
-        }
+        const std::lock_guard lock(mWatchMutex);
+        mWatchStopping = true;
+    }
+    mWatchWake.notify_all();
+    if (mWatchThread.joinable()) {
+        mWatchThread.join();
+    }
+    std::thread sampling;
+    {
+        const std::lock_guard lock(mSamplingMutex);
+        sampling = std::move(mSamplingThread);
+    }
+    if (sampling.joinable()) {
+        sampling.join();
     }
     for (const auto& worker : mWorkers) {
         worker->stop();
@@ -445,7 +460,6 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
         spdlog::warn("the reloaded cell has other layers; the cost table is kept as it was");
         return;
     }
-    const std::lock_guard sampling(mSamplingMutex);
     {
         const std::lock_guard lock(mMutex);
         if (mStopped) {
@@ -453,10 +467,63 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
         }
         mCell = std::move(cell);
     }
+    resample();
+}
+
+void RenderService::resample() {
+    const std::lock_guard sampling(mSamplingMutex);
+    if (draining()) {
+        return;
+    }
+    if (mSamplingRunning) {
+        // The running build starts over when it ends: what it timed so far
+        // may be of the old data or shaders.
+        mResamplePending = true;
+        return;
+    }
     if (mSamplingThread.joinable()) {
         mSamplingThread.join();
     }
-    mSamplingThread = std::thread([this] { buildCostTable(false); });
+    mSamplingRunning = true;
+    mSamplingThread = std::thread([this] { samplingLoop(false); });
+}
+
+void RenderService::samplingLoop(bool readCache) {
+    for (;;) {
+        buildCostTable(readCache);
+        readCache = false;
+        const std::lock_guard sampling(mSamplingMutex);
+        if (!mResamplePending || draining()) {
+            mSamplingRunning = false;
+            return;
+        }
+        mResamplePending = false;
+    }
+}
+
+void RenderService::watchShaders() {
+    std::unique_lock lock(mWatchMutex);
+    while (!mWatchWake.wait_for(lock, mConfig.shaderPoll, [this] { return mWatchStopping; })) {
+        lock.unlock();
+        const std::string scene = hashScene(*mSchema, mConfig.shaders);
+        bool changed = false;
+        {
+            const std::lock_guard state(mMutex);
+            changed = scene != mSceneVersion;
+            mSceneVersion = scene;
+        }
+        if (changed) {
+            spdlog::info("the shader files changed (scene version {}); reloading the programs",
+                         scene);
+            for (const auto& worker : mWorkers) {
+                worker->reloadShaders();
+            }
+            if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
+                resample(); // the samples queue behind the reload on each worker
+            }
+        }
+        lock.lock();
+    }
 }
 
 std::vector<WorkerStatus> RenderService::status() const {

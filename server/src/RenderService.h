@@ -14,6 +14,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -80,6 +81,9 @@ struct RenderServiceConfig {
     bool sampleSettings = true;
     // Where the cost table persists; empty: it does not.
     std::filesystem::path costCache;
+    // How often the shader files are checked for changes (hot reload); 0:
+    // never.
+    std::chrono::milliseconds shaderPoll{1000};
 };
 
 struct WorkerStatus {
@@ -92,7 +96,9 @@ struct WorkerStatus {
     std::uint64_t frames = 0;
     std::uint64_t errors = 0;
     double warmupMs = 0.0;
-    std::optional<Camera> framing; // the 16:9 framing camera, once ready
+    std::string shaderError;         // the last shader reload's error, or empty
+    std::uint64_t shaderReloads = 0; // successful shader reloads
+    std::optional<Camera> framing;   // the 16:9 framing camera, once ready
 };
 
 struct SubmitResult {
@@ -158,6 +164,12 @@ private:
     // Reads the persisted table when `readCache` and one fits, else samples
     // (and persists) a new one; a reload always samples.
     void buildCostTable(bool readCache);
+    // Builds the table, and again while a re-sample was asked for meanwhile.
+    void samplingLoop(bool readCache);
+    // Times the table anew in the background (after a reload of data or
+    // shaders); the old table serves meanwhile.
+    void resample();
+    void watchShaders();
 
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
@@ -176,8 +188,15 @@ private:
     balancer::SamplingReport mSampling;
     bool mCostsFromCache = false;
     bool mSettingsPending = false; // the masks' table serves until they are timed
-    std::mutex mSamplingMutex;     // guards mSamplingThread (reload against stop)
+    std::mutex mSamplingMutex;     // guards the three below (reloads against stop)
     std::thread mSamplingThread;
+    bool mSamplingRunning = false;
+    bool mResamplePending = false;
+    // The shader watcher: polls the shader files every shaderPoll.
+    std::mutex mWatchMutex;
+    std::condition_variable mWatchWake;
+    bool mWatchStopping = false;
+    std::thread mWatchThread;
 };
 
 } // namespace marion::server

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <future>
 #include <map>
+#include <utility>
 
 namespace marion::server {
 
@@ -117,6 +118,14 @@ void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
     mWake.notify_one();
 }
 
+void RenderWorker::reloadShaders() {
+    {
+        const std::lock_guard lock(mMutex);
+        mPendingShaders = true;
+    }
+    mWake.notify_one();
+}
+
 void RenderWorker::stop() {
     {
         const std::lock_guard lock(mMutex);
@@ -149,6 +158,8 @@ WorkerStatus RenderWorker::status() const {
     status.error = mError;
     status.warmupMs = mWarmupMs;
     status.framing = mFraming;
+    status.shaderError = mShaderError;
+    status.shaderReloads = mShaderReloads;
     return status;
 }
 
@@ -200,10 +211,12 @@ void RenderWorker::glMain() {
         std::shared_ptr<RenderMailbox> mailbox;
         SampleJob* sample = nullptr;
         std::shared_ptr<const CellData> cell;
+        bool shaders = false;
         {
             std::unique_lock lock(mMutex);
             mWake.wait(lock, [&] {
-                return mStopping || !mQueue.empty() || !mSamples.empty() || mPendingCell;
+                return mStopping || !mQueue.empty() || !mSamples.empty() || mPendingCell ||
+                       mPendingShaders;
             });
             if (gl) {
                 for (const PixelReadback::Ticket ticket : mReleased) {
@@ -213,6 +226,7 @@ void RenderWorker::glMain() {
             mReleased.clear();
             cell = std::move(mPendingCell);
             mPendingCell.reset();
+            shaders = std::exchange(mPendingShaders, false);
             if (mStopping) {
                 break;
             }
@@ -242,6 +256,24 @@ void RenderWorker::glMain() {
                 spdlog::error("worker {}: could not load the reloaded cell: {}", mIndex,
                               error.what());
             }
+        }
+        if (shaders && gl && !cell) { // a new cell compiles its programs anew
+            // Between frames: the frame before used the old programs, the
+            // next uses the new ones, or the old ones if these do not build.
+            std::string error;
+            try {
+                const auto start = Clock::now();
+                const std::size_t count = gl->resources->reloadPrograms();
+                spdlog::info("worker {}: {} shader programs reloaded in {:.0f} ms", mIndex, count,
+                             millisecondsSince(start));
+            } catch (const std::exception& failure) {
+                error = failure.what();
+                spdlog::error("worker {}: shader reload failed, the previous programs serve on: {}",
+                              mIndex, error);
+            }
+            const std::lock_guard lock(mMutex);
+            mShaderError = error;
+            mShaderReloads += error.empty() ? 1u : 0u;
         }
         if (sample != nullptr) {
             runSample(gl.get(), *sample);

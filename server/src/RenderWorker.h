@@ -45,6 +45,10 @@ public:
     double sample(std::uint64_t mask, int viewpoint, int viewpoints, int width, int height,
                   const std::vector<balancer::SettingValue>& settings = {});
     void reload(std::shared_ptr<const CellData> cell);
+    // Recompiles every program from the shader files at the next frame
+    // boundary; on a compile or link error the old programs keep serving and
+    // status().shaderError says why (file and line) until a reload succeeds.
+    void reloadShaders();
     // Finishes the frame in hand, answers the waiting ones with
     // shutting_down, and joins both threads.
     void stop();
@@ -92,6 +96,9 @@ private:
     std::vector<PixelReadback::Ticket> mReleased;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const CellData> mPendingCell;
+    bool mPendingShaders = false;
+    std::string mShaderError;
+    std::uint64_t mShaderReloads = 0;
     bool mStopping = false;
     std::string mDeviceName;
     std::string mError;

@@ -80,6 +80,7 @@ int main(int argc, char** argv) {
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
         ("cost-settings", po::value(&config.costSettings)->default_value(config.costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
+        ("watch-shaders", po::value(&config.watchShaders)->default_value(config.watchShaders), "seconds between checks of the shader files; a change recompiles every program between frames, a program that does not build leaves the old ones serving (see /api/status); 0: no hot reload")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;

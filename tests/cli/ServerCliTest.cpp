@@ -49,6 +49,8 @@ TEST(ServerCliTest, BadSettingsAreRefusedBeforeThePortIsTaken) {
         {{"--manifest", "/no/such/cell.json"}, "/no/such/cell.json"},
         {{"--allowed-origins", "cells.example.org"}, "--allowed-origins"},
         {{"--port", "70000"}, "--port"},
+        {{"--watch-shaders", "-1"}, "--watch-shaders must be 0..3600"},
+        {{"--cost-settings", "maybe"}, "--cost-settings must be on or off"},
     };
     for (const auto& [arguments, expected] : cases) {
         std::vector<std::string> command{MARION_SERVER_EXE, "--port", "0", "--log-level", "off"};

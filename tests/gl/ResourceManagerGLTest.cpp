@@ -1,4 +1,5 @@
 #include "GlTest.h"
+#include "TestSupport.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/OpenGL.h>
@@ -131,6 +132,53 @@ TEST_F(ResourceManagerGLTest, SameProgramIdWithOtherSourcesIsAConflict) {
     EXPECT_THROW((void)resources.program("p", other), ResourceConflict);
     resources.clearPrograms();
     EXPECT_NO_THROW((void)resources.program("p", other)) << "after a clear the ID is free again";
+}
+
+// Hot reload: every program is rebuilt from the files as they are now, or,
+// when one does not build, every program stays as it was and the error names
+// the file and line.
+TEST_F(ResourceManagerGLTest, ReloadRebuildsEveryProgramOrNoneAndNamesTheBrokenLine) {
+    const test::ScratchDir dir;
+    const std::string vertex = "#version 450 core\nvoid main() { gl_Position = vec4(0.0); }\n";
+    const auto fragment = [](const char* body) {
+        return std::string("#version 450 core\nlayout(location = 0) out vec4 c;\nvoid main() {\n") +
+               body + "\n}\n";
+    };
+    (void)dir.write("a.vert", vertex);
+    (void)dir.write("a.frag", fragment("c = vec4(1.0);"));
+    (void)dir.write("b.frag", fragment("c = vec4(0.5);"));
+    ResourceManager manager{ShaderLibrary(dir.path())};
+    const ProgramDesc a{"a.vert", "a.frag", "", {}};
+    const ProgramDesc b{"a.vert", "b.frag", "", {}};
+    gl::Program& programA = manager.program("a", a);
+    gl::Program& programB = manager.program("b", b);
+    const GLuint firstA = programA.id();
+    const GLuint firstB = programB.id();
+
+    (void)dir.write("a.frag", fragment("c = vec4(0.25);"));
+    EXPECT_EQ(manager.reloadPrograms(), 2u);
+    EXPECT_NE(programA.id(), firstA) << "the same entry holds a new program";
+    EXPECT_NE(programB.id(), firstB);
+    EXPECT_EQ(&manager.program("a"), &programA);
+
+    const GLuint goodA = programA.id();
+    const GLuint goodB = programB.id();
+    (void)dir.write("b.frag", fragment("c = vec4(0.5);\nthis is not glsl;"));
+    try {
+        (void)manager.reloadPrograms();
+        ADD_FAILURE() << "a broken shader reloaded";
+    } catch (const ShaderError& error) {
+        EXPECT_NE(std::string(error.what()).find("b.frag"), std::string::npos) << error.what();
+        EXPECT_EQ(error.file(), "b.frag");
+        EXPECT_EQ(error.line(), 5);
+    }
+    EXPECT_EQ(programA.id(), goodA) << "nothing is swapped when one program fails";
+    EXPECT_EQ(programB.id(), goodB);
+    EXPECT_TRUE(glIsProgram(goodA));
+
+    (void)dir.write("b.frag", fragment("c = vec4(0.75);"));
+    EXPECT_EQ(manager.reloadPrograms(), 2u);
+    EXPECT_NE(programB.id(), goodB);
 }
 
 } // namespace

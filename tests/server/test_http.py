@@ -41,8 +41,10 @@ class Http(ServerTestCase):
         before = self.server.get_json("/api/status")
         await client.frame(self.next_id())
         status = self.eventually(lambda: self.checked_status(before))
-        self.assertLessEqual({"protocol", "dataset", "draining", "ready", "connections", "workers",
-                              "devices", "last_error"}, set(status))
+        self.assertLessEqual({"protocol", "dataset", "scene", "draining", "ready", "connections",
+                              "workers", "devices", "last_error", "shader_error"}, set(status))
+        self.assertRegex(status["scene"]["version"], "^[0-9a-f]{16}$")
+        self.assertIsNone(status["shader_error"])
         self.assertEqual(status["protocol"], 1)
         self.assertEqual(status["dataset"], welcome["dataset"])
         self.assertIs(status["draining"], False)

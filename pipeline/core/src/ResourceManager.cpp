@@ -36,6 +36,10 @@ gl::Program& ResourceManager::program(std::string_view id, const ProgramDesc& de
         }
         return existing->program;
     }
+    return mPrograms.put(id, ProgramEntry{desc, compile(id, desc)}).program;
+}
+
+gl::Program ResourceManager::compile(std::string_view id, const ProgramDesc& desc) const {
     std::vector<ShaderSource> sources;
     std::vector<ShaderStage> stageKinds;
     for (const auto& [file, stage] : {std::pair{&desc.vertex, ShaderStage::Vertex},
@@ -51,8 +55,18 @@ gl::Program& ResourceManager::program(std::string_view id, const ProgramDesc& de
     for (std::size_t i = 0; i < sources.size(); ++i) {
         stages.push_back({stageKinds[i], &sources[i]});
     }
-    gl::Program linked = linkProgram(stages, id);
-    return mPrograms.put(id, ProgramEntry{desc, std::move(linked)}).program;
+    return linkProgram(stages, id);
+}
+
+std::size_t ResourceManager::reloadPrograms() {
+    std::vector<std::pair<ProgramEntry*, gl::Program>> fresh;
+    mPrograms.forEach([&](std::string_view id, ProgramEntry& entry) {
+        fresh.emplace_back(&entry, compile(id, entry.desc)); // throws: nothing swapped
+    });
+    for (auto& [entry, program] : fresh) {
+        entry->program = std::move(program);
+    }
+    return fresh.size();
 }
 
 gl::Program& ResourceManager::program(std::string_view id) {

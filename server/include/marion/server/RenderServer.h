@@ -41,6 +41,7 @@ struct ServerConfig {
     int sampleViews = 2;                     // cost-table sampling: viewpoints
     int sampleRepeats = 2;                   // and repetitions per mask
     std::string costSettings = "on";         // on: also time effects etc.; off
+    double watchShaders = 1.0; // seconds between checks of the shader files; 0: no hot reload
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;

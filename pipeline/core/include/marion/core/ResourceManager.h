@@ -82,6 +82,11 @@ public:
         return true;
     }
     void clear() noexcept { mEntries.clear(); }
+    template <class F> void forEach(F&& visit) {
+        for (auto& [id, value] : mEntries) {
+            visit(std::string_view(id), value);
+        }
+    }
     [[nodiscard]] std::size_t size() const noexcept { return mEntries.size(); }
     [[nodiscard]] const char* kind() const noexcept { return mKind; }
 
@@ -153,6 +158,11 @@ public:
     // Drops every compiled program (they are recompiled on next use), e.g.
     // after the shader files changed.
     void clearPrograms() noexcept;
+    // Recompiles every program from the shader files as they are now (hot
+    // reload, between frames). All or nothing: when one fails to compile or
+    // link, every program stays as it was and its ShaderError (naming the file
+    // and line) is thrown. Returns how many programs were recompiled.
+    std::size_t reloadPrograms();
     // Drops the GPU copy of dataset `id`; returns whether there was one.
     bool eraseDataset(std::string_view id) { return mDatasets.erase(id); }
 
@@ -185,6 +195,7 @@ private:
     [[noreturn]] static void throwDatasetConflict(std::string_view id);
     RenderTarget& fitToOutput(std::string_view id, RenderTarget& target,
                               const RenderTargetDesc& desc);
+    [[nodiscard]] gl::Program compile(std::string_view id, const ProgramDesc& desc) const;
 
     ShaderLibrary mShaders;
     Extent mOutputSize{1, 1};
