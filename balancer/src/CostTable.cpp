@@ -385,8 +385,8 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     // table timed under other load): the worker's drift factor, moved by
     // the log of this frame's error, at most e^1 a frame so that one wild
     // frame cannot swing it.
-    const double model =
-        std::max(0.0, referenceMs(w, request.mask) * scale + settingsMs(worker, request));
+    const double settings = settingsMs(worker, request);
+    const double model = std::max(0.0, referenceMs(w, request.mask) * scale + settings);
     if (model > 0.0 && measuredMs > 0.0) {
         const double error = std::log(measuredMs / (w.drift * model));
         if (std::isfinite(error)) {
@@ -398,7 +398,7 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     // every mask shares and an entry keeps what is its own.
     alpha *= 0.25;
     const double atReference =
-        (measuredMs / w.drift - settingsMs(worker, request)) / std::max(scale, 1e-12);
+        (measuredMs / w.drift - settings) / std::max(scale, 1e-12);
     if (!std::isfinite(atReference)) {
         return;
     }

@@ -31,7 +31,6 @@ import random
 import shutil
 import sys
 import tempfile
-import urllib.request
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "server"))
 import load  # noqa: E402  (bench/server/load.py: server start-up, WebSocket helpers)
@@ -94,11 +93,6 @@ def random_params(rng, layers):
     return params, mask
 
 
-def get_json(url):
-    with urllib.request.urlopen(url, timeout=30) as answer:
-        return json.loads(answer.read())
-
-
 async def run_frames(url, args):
     ws = await load.connect(url)
     try:
@@ -131,7 +125,7 @@ def run_mode(args, mode):
     process, url = load.start_server(args.server, extra)
     try:
         http = url.replace("ws://", "http://").rsplit("/ws", 1)[0]
-        costs = get_json(http + "/api/costs")
+        costs = load.get_json(http + "/api/costs")
         frames = asyncio.run(run_frames(url, args))
     finally:
         process.terminate()

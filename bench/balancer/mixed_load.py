@@ -34,7 +34,6 @@ import shutil
 import sys
 import tempfile
 import time
-import urllib.request
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "server"))
 import load  # noqa: E402  (bench/server/load.py: server start-up, WebSocket helpers)
@@ -303,11 +302,6 @@ def window_latencies(samples_csv):
     return latencies
 
 
-def get_json(url):
-    with urllib.request.urlopen(url, timeout=30) as answer:
-        return json.loads(answer.read())
-
-
 async def hello(url):
     ws = await load.connect(url)
     try:
@@ -332,8 +326,8 @@ def run_policy(args, policy, rate):
         welcome = asyncio.run(hello(url))
         workload = Workload(welcome, args.sizes, args.quality, args.seed)
         facts["layers"] = workload.layers
-        facts["devices"] = [w["device"] for w in get_json(http + "/api/status")["workers"]]
-        start_costs = get_json(http + "/api/costs")
+        facts["devices"] = [w["device"] for w in load.get_json(http + "/api/status")["workers"]]
+        start_costs = load.get_json(http + "/api/costs")
         facts["capacity_fps"] = asyncio.run(measure_capacity(
             url, Workload(welcome, args.sizes, args.quality, args.seed + 7), args.workers,
             args.capacity_seconds))
@@ -361,7 +355,7 @@ def run_policy(args, policy, rate):
             ratio, error = dispatch_error(frames)
             summary["measured_over_dispatch_estimate_p50"] = ratio
             summary["dispatch_estimate_log_error_p50"] = error
-            end_costs = get_json(http + "/api/costs")
+            end_costs = load.get_json(http + "/api/costs")
             ratio, error = table_error(end_costs, frames)
             summary["measured_over_refined_estimate_p50"] = ratio
             facts["costs_start"], facts["costs_end"] = start_costs, end_costs

@@ -135,6 +135,12 @@ def start_server(binary, extra):
     raise SystemExit(f"{binary}: not ready (with its cost table) within 600 s")
 
 
+def get_json(url):
+    """The JSON body of GET url."""
+    with urllib.request.urlopen(url, timeout=30) as answer:
+        return json.loads(answer.read())
+
+
 # --- clients ---------------------------------------------------------------------
 
 
