@@ -397,8 +397,7 @@ void CostTable::refine(std::size_t worker, const RequestShape& request, double m
     // Then the mask's own error, a quarter as fast, so the drift takes what
     // every mask shares and an entry keeps what is its own.
     alpha *= 0.25;
-    const double atReference =
-        (measuredMs / w.drift - settings) / std::max(scale, 1e-12);
+    const double atReference = (measuredMs / w.drift - settings) / std::max(scale, 1e-12);
     if (!std::isfinite(atReference)) {
         return;
     }
