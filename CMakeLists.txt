@@ -29,6 +29,7 @@ set(MARION_SOURCE_SHADER_DIR "${CMAKE_CURRENT_SOURCE_DIR}/shaders")
 
 add_subdirectory(balancer)
 add_subdirectory(pipeline)
+add_subdirectory(scenes)
 add_subdirectory(server)
 
 if(MARION_BUILD_TESTS)

@@ -20,7 +20,7 @@ endif()
 # The illustrative cell frame at 1280x720: per layer, composite, effects, and
 # the metaball fibre layer from 16k to 1M vertices.
 add_executable(marion-cell-bench cell/CellBench.cpp)
-target_link_libraries(marion-cell-bench PRIVATE marion::pipeline benchmark::benchmark)
+target_link_libraries(marion-cell-bench PRIVATE marion::pipeline marion_cell_render benchmark::benchmark)
 target_compile_definitions(marion-cell-bench PRIVATE
     MARION_BENCH_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
@@ -28,7 +28,7 @@ marion_target_settings(marion-cell-bench)
 
 # The quality study: error (PSNR, SSIM) against frame time per quality knob.
 add_executable(marion-quality-study quality/QualityStudy.cpp)
-target_link_libraries(marion-quality-study PRIVATE marion::pipeline)
+target_link_libraries(marion-quality-study PRIVATE marion::pipeline marion_cell_render)
 target_compile_definitions(marion-quality-study PRIVATE
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-quality-study)

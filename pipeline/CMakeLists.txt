@@ -48,10 +48,16 @@ target_link_libraries(marion_pipeline
         pugixml::pugixml
         nlohmann_json::nlohmann_json
         spdlog::spdlog
-        Threads::Threads)
+        Threads::Threads
+        ${CMAKE_DL_LIBS})
 
-target_compile_definitions(marion_pipeline PRIVATE
-    MARION_SOURCE_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}")
+target_compile_definitions(marion_pipeline
+    PUBLIC
+        # Scene plugins record the version they were built against (ScenePlugin.h).
+        MARION_PIPELINE_VERSION="${PROJECT_VERSION}"
+    PRIVATE
+        MARION_SOURCE_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}"
+        MARION_BUILD_SCENE_DIR="${CMAKE_BINARY_DIR}/scenes")
 marion_target_settings(marion_pipeline)
 
 add_subdirectory(tools)

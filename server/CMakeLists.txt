@@ -30,6 +30,8 @@ target_link_libraries(marion-server PRIVATE
 target_compile_definitions(marion-server PRIVATE
     MARION_DEFAULT_WEB_ROOT="${PROJECT_SOURCE_DIR}/web-client")
 marion_target_settings(marion-server)
+# It loads the scenes at run time; building it builds them.
+add_dependencies(marion-server marion-scenes)
 
 include(GNUInstallDirs)
 install(TARGETS marion-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -38,14 +38,22 @@ function(marion_test name)
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
 endfunction()
 
+add_subdirectory(plugins)
+# Where the tests find the scene plugins (ScenePluginTest, the server tests).
+target_compile_definitions(marion_test_support PUBLIC
+    MARION_TEST_SCENE_DIR="${MARION_SCENE_DIR}"
+    MARION_TEST_PLUGIN_DIR="${MARION_TEST_PLUGIN_DIR}")
+
 # Suites pick their sources by folder, so adding a test file needs no edit here.
 file(GLOB marion_unit_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.cpp)
-marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server)
-marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources})
+marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render)
+marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
+add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
+add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
 
 file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/golden/*.cpp)
-marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources})
+marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
 
 marion_test(marion-render-cli-tests LABELS gl
     SOURCES cli/RenderCliGLTest.cpp)
@@ -67,6 +75,7 @@ if(MARION_CLANG_FORMAT)
         ${PROJECT_SOURCE_DIR}/pipeline/*.h ${PROJECT_SOURCE_DIR}/pipeline/*.cpp
         ${PROJECT_SOURCE_DIR}/balancer/*.h ${PROJECT_SOURCE_DIR}/balancer/*.cpp
         ${PROJECT_SOURCE_DIR}/server/*.h ${PROJECT_SOURCE_DIR}/server/*.cpp
+        ${PROJECT_SOURCE_DIR}/scenes/*.h ${PROJECT_SOURCE_DIR}/scenes/*.cpp
         ${PROJECT_SOURCE_DIR}/bench/*.h ${PROJECT_SOURCE_DIR}/bench/*.cpp
         ${PROJECT_SOURCE_DIR}/tests/*.h ${PROJECT_SOURCE_DIR}/tests/*.cpp)
     add_test(NAME format.clang-format

@@ -18,7 +18,7 @@
 #include <marion/data/BuiltinCell.h>
 #include <marion/data/ProcessedCache.h>
 #include <marion/processing/CellProcessing.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scenes/CellScene.h>
 
 #include <benchmark/benchmark.h>
 #include <glm/geometric.hpp>

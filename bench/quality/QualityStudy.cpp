@@ -22,8 +22,8 @@
 #include <marion/data/BuiltinCell.h>
 #include <marion/data/ProcessedCache.h>
 #include <marion/processing/CellProcessing.h>
-#include <marion/scene/CellScene.h>
 #include <marion/scene/QualityPreset.h>
+#include <marion/scenes/CellScene.h>
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>

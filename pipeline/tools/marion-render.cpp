@@ -1,6 +1,7 @@
 // marion-render: renders frames headless and writes them as images; figures
 // for papers and offline animations come from here. Without a manifest it
-// renders the built-in cell.
+// renders the built-in cell. It is a scene host: the data scene loads and
+// processes the cell, the render scene renders it (both plugins, scenes/).
 
 #include <marion/core/Context.h>
 #include <marion/core/Error.h>
@@ -9,10 +10,8 @@
 #include <marion/core/Logging.h>
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
-#include <marion/data/BuiltinCell.h>
 #include <marion/data/ProcessedCache.h>
-#include <marion/processing/CellProcessing.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scene/ScenePlugin.h>
 #include <marion/scene/SphereScene.h>
 
 #include <boost/program_options.hpp>
@@ -50,7 +49,20 @@ struct Options {
     float fovDeg = 40.0f;
     std::filesystem::path report;
     bool listParameters = false;
+    std::filesystem::path dataScene;
+    std::filesystem::path renderScene;
 };
+
+struct Scenes {
+    std::shared_ptr<const marion::DataScene> data;
+    std::shared_ptr<const marion::RenderScene> render;
+};
+
+Scenes loadScenes(const Options& options) {
+    // Loaded in place: this host does not reload them.
+    return {marion::ScenePlugin::load(options.dataScene)->dataScene(),
+            marion::ScenePlugin::load(options.renderScene)->renderScene()};
+}
 
 glm::vec3 parseVector(const std::string& option, const std::string& text) {
     glm::vec3 v(0.0f);
@@ -83,14 +95,9 @@ void writeFrame(const Options& options, const marion::RenderTarget& frame) {
 // The render parameters of the manifest's layers as JSON (no processing and
 // no GL: the schema depends only on the layers' names and kinds).
 int listParameters(const Options& options) {
-    const marion::Manifest manifest = options.manifest.empty()
-                                          ? marion::makeBuiltinCell().manifest
-                                          : marion::readManifest(options.manifest);
-    marion::CellData layers;
-    for (const marion::LayerSpec& spec : manifest.layers) {
-        layers.layers.push_back({spec.name, spec.kind, {}, {}, {}, {}});
-    }
-    std::cout << marion::makeCellSchema(layers)->toJson() << "\n";
+    const Scenes scenes = loadScenes(options);
+    const auto layers = scenes.data->layers({options.manifest, {}});
+    std::cout << scenes.render->schema(*layers)->toJson() << "\n";
     return 0;
 }
 
@@ -114,15 +121,12 @@ int run(const Options& options) {
         writeFrame(options, scene.render({{options.width, options.height},
                                           marion::SphereScene::defaultCamera()}));
     } else {
-        std::unique_ptr<marion::ProcessedCache> cache;
-        if (!options.cacheDir.empty()) {
-            cache = std::make_unique<marion::ProcessedCache>(options.cacheDir);
-        }
-        const marion::Manifest manifest = options.manifest.empty()
-                                              ? marion::makeBuiltinCell().manifest
-                                              : marion::readManifest(options.manifest);
-        std::shared_ptr<const marion::CellData> cell = marion::processCell(manifest, cache.get());
-        marion::CellScene scene(resources, cell);
+        const Scenes scenes = loadScenes(options);
+        std::shared_ptr<const marion::CellData> cell =
+            scenes.data->load({options.manifest, options.cacheDir});
+        const std::unique_ptr<marion::SceneRenderer> renderer =
+            scenes.render->createRenderer(resources, cell);
+        marion::SceneRenderer& scene = *renderer;
         marion::ParameterSet parameters = scene.defaults();
         for (const std::string& setting : options.settings) {
             const std::size_t equals = setting.find('=');
@@ -183,6 +187,8 @@ int main(int argc, char** argv) {
     std::string target;
     std::string up;
     std::string report;
+    std::string dataScene;
+    std::string renderScene;
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
@@ -201,6 +207,8 @@ int main(int argc, char** argv) {
         ("report", po::value(&report), "write the executed passes with GPU times as JSON")
         ("cache-dir", po::value(&cacheDir), "processed-data cache; default $MARION_CACHE_DIR or ~/.cache/marion")
         ("no-cache", "process the cell without reading or writing the cache")
+        ("data-scene", po::value(&dataScene), "data scene plugin; default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
+        ("render-scene", po::value(&renderScene), "render scene plugin; default marion-cell-render.so there")
         ("sphere", "render the first-frame sphere instead of a cell")
         ("subdivisions", po::value(&subdivisions)->default_value(subdivisions),
          "sphere tessellation level 0..8, or auto: as fine as the frame size needs")
@@ -227,6 +235,11 @@ int main(int argc, char** argv) {
         options.manifest = manifest;
         options.report = report;
         options.listParameters = values.count("list-parameters") != 0;
+        const std::filesystem::path scenes = marion::ScenePlugin::defaultDirectory();
+        options.dataScene =
+            dataScene.empty() ? scenes / "marion-cell-data.so" : std::filesystem::path(dataScene);
+        options.renderScene = renderScene.empty() ? scenes / "marion-cell-render.so"
+                                                  : std::filesystem::path(renderScene);
         if (out.empty() && !options.listParameters) {
             throw po::error("the option '--out' is required");
         }

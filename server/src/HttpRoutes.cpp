@@ -93,27 +93,44 @@ json statusJson(const ServerState& state) {
                  {"warmup_ms", worker.warmupMs},
                  {"shader_error",
                   worker.shaderError.empty() ? json(nullptr) : json(worker.shaderError)},
-                 {"shader_reloads", worker.shaderReloads}});
+                 {"shader_reloads", worker.shaderReloads},
+                 {"scene_error",
+                  worker.sceneError.empty() ? json(nullptr) : json(worker.sceneError)},
+                 {"scene_reloads", worker.sceneReloads}});
             if (shaderError.empty()) {
                 shaderError = worker.shaderError;
             }
         }
     }
     const std::string lastError = state.lastError();
-    return {{"protocol", PROTOCOL_VERSION},
-            {"dataset", dataset ? json{{"name", dataset->name}, {"version", dataset->version}}
-                                : json(nullptr)},
-            // The schema and shaders the frames are rendered with, hashed.
-            {"scene", service ? json{{"version", service->sceneVersion()}} : json(nullptr)},
-            {"ready", state.notReadyReason().empty()},
-            {"draining", state.draining.load()},
-            {"reloading", state.reloading.load()},
-            {"connections", state.sessionCount()},
-            {"workers", std::move(workers)},
-            {"devices", json::parse(state.devicesJson)},
-            {"last_error", lastError.empty() ? json(nullptr) : json(lastError)},
-            // Why the last shader reload failed (the old programs serve on).
-            {"shader_error", shaderError.empty() ? json(nullptr) : json(shaderError)}};
+    const LoadedScenes loaded = state.scenes();
+    const auto sceneStatus = [](const LoadedScenes::Slot& slot) -> json {
+        if (!slot.plugin) {
+            return nullptr;
+        }
+        return {{"file", slot.plugin->file().string()},
+                {"name", slot.plugin->name()},
+                {"build", slot.plugin->contentHash()},
+                {"reloads", slot.reloads},
+                // Why the last new build was refused (the one above serves on).
+                {"error", slot.error.empty() ? json(nullptr) : json(slot.error)}};
+    };
+    return {
+        {"protocol", PROTOCOL_VERSION},
+        {"dataset",
+         dataset ? json{{"name", dataset->name}, {"version", dataset->version}} : json(nullptr)},
+        // The schema and shaders the frames are rendered with, hashed.
+        {"scene", service ? json{{"version", service->sceneVersion()}} : json(nullptr)},
+        {"scenes", {{"data", sceneStatus(loaded.data)}, {"render", sceneStatus(loaded.render)}}},
+        {"ready", state.notReadyReason().empty()},
+        {"draining", state.draining.load()},
+        {"reloading", state.reloading.load()},
+        {"connections", state.sessionCount()},
+        {"workers", std::move(workers)},
+        {"devices", json::parse(state.devicesJson)},
+        {"last_error", lastError.empty() ? json(nullptr) : json(lastError)},
+        // Why the last shader reload failed (the old programs serve on).
+        {"shader_error", shaderError.empty() ? json(nullptr) : json(shaderError)}};
 }
 
 HttpResponse staticFile(ServerState& state, const HttpRequest& request) {

@@ -5,11 +5,8 @@
 #include <marion/balancer/Dispatcher.h>
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
-#include <marion/data/BuiltinCell.h>
-#include <marion/data/Manifest.h>
-#include <marion/processing/CellProcessing.h>
-#include <marion/scene/CellScene.h>
 #include <marion/scene/QualityPreset.h>
+#include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/asio/signal_set.hpp>
@@ -18,7 +15,9 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <condition_variable>
 #include <thread>
+#include <unistd.h>
 
 namespace marion::server {
 
@@ -60,6 +59,8 @@ void ServerConfig::validate() const {
             "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
     require(std::isfinite(watchShaders) && watchShaders >= 0.0 && watchShaders <= 3600.0,
             "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
+    require(std::isfinite(watchScenes) && watchScenes >= 0.0 && watchScenes <= 3600.0,
+            "--watch-scenes must be 0..3600 seconds, not " + std::to_string(watchScenes));
     require(costSettings == "on" || costSettings == "off",
             "--cost-settings must be on or off, not \"" + costSettings + "\"");
     for (const std::string& origin : allowedOrigins) {
@@ -113,6 +114,7 @@ std::string ServerState::welcomeJson() const {
                     {"protocol", PROTOCOL_VERSION},
                     {"dataset", {{"name", set->name}, {"version", set->version}}},
                     {"layers", json::parse(set->layersJson)},
+                    {"scene", json::parse(set->sceneJson)},
                     {"schema", json::parse(set->schemaJson)},
                     {"presets", presets},
                     {"limits",
@@ -170,6 +172,22 @@ std::vector<std::shared_ptr<WebSocketSession>> ServerState::sessions() const {
     return result;
 }
 
+LoadedScenes ServerState::scenes() const {
+    const std::lock_guard lock(mMutex);
+    return mScenes;
+}
+
+void ServerState::updateScenes(const std::function<void(LoadedScenes&)>& change) {
+    const std::lock_guard lock(mMutex);
+    change(mScenes);
+}
+
+void ServerState::broadcast(const std::string& text) const {
+    for (const auto& session : sessions()) {
+        session->sendText(text);
+    }
+}
+
 void ServerState::setLastError(std::string error) {
     const std::lock_guard lock(mMutex);
     mLastError = std::move(error);
@@ -184,33 +202,51 @@ std::string ServerState::lastError() const {
 
 namespace {
 
-Manifest readDatasetManifest(const ServerConfig& config) {
-    return config.manifest.empty() ? makeBuiltinCell().manifest : readManifest(config.manifest);
+// The render scene as clients see it: its name, which build, its timeline.
+std::string sceneJsonOf(const ScenePlugin& plugin, const RenderScene& scene) {
+    json timeline = nullptr;
+    if (const std::optional<SceneTimeline> t = scene.timeline()) {
+        timeline = {{"start", t->start}, {"duration", t->duration}};
+    }
+    return json{{"name", plugin.name()}, {"build", plugin.contentHash()}, {"timeline", timeline}}
+        .dump();
 }
 
-std::shared_ptr<const Dataset> describeDataset(const CellData& cell, std::uint64_t version) {
+std::shared_ptr<const Dataset> describeDataset(const CellData& cell, std::uint64_t version,
+                                               std::shared_ptr<const ParameterSchema> schema,
+                                               std::string sceneJson) {
     auto dataset = std::make_shared<Dataset>();
     dataset->name = cell.name;
     dataset->version = version;
-    dataset->schema = makeCellSchema(cell);
+    dataset->schema = std::move(schema);
     dataset->schemaJson = dataset->schema->toJson();
     json layers = json::array();
     for (const CellLayer& layer : cell.layers) {
         layers.push_back({{"name", layer.name}, {"kind", layerKindName(layer.kind)}});
     }
     dataset->layersJson = layers.dump();
+    dataset->sceneJson = std::move(sceneJson);
     return dataset;
 }
 
-// The layers of a manifest as an empty CellData: enough for the schema,
-// which depends only on names and kinds.
-CellData layersOf(const Manifest& manifest) {
-    CellData cell;
-    cell.name = manifest.name;
-    for (const LayerSpec& spec : manifest.layers) {
-        cell.layers.push_back({spec.name, spec.kind, {}, {}, {}, {}});
+// A file's size and modification time: what the scene watcher compares.
+struct FileStamp {
+    std::uintmax_t size = 0;
+    std::filesystem::file_time_type time{};
+    bool exists = false;
+    bool operator==(const FileStamp&) const = default;
+};
+
+FileStamp stampOf(const std::filesystem::path& file) {
+    std::error_code error;
+    FileStamp stamp;
+    stamp.size = std::filesystem::file_size(file, error);
+    if (error) {
+        return {};
     }
-    return cell;
+    stamp.time = std::filesystem::last_write_time(file, error);
+    stamp.exists = !error;
+    return stamp;
 }
 
 void accept(ServerState& state) {
@@ -244,17 +280,166 @@ struct RenderServer::State : ServerState {
     std::uint64_t nextVersion = 2;
     std::mutex reloadMutex;
     std::thread reloader;
+    // Scene plugins: where they are, where their private copies go, and the
+    // watcher that swaps in new builds.
+    std::filesystem::path dataSceneFile;
+    std::filesystem::path renderSceneFile;
+    std::filesystem::path sceneCopies;
+    std::thread sceneWatcher;
+    std::mutex watchMutex;
+    std::condition_variable watchWake;
+    bool watchStopping = false;
 
-    std::shared_ptr<const CellData> process(Manifest manifest, std::uint64_t version) {
-        std::unique_ptr<ProcessedCache> cache;
-        if (!config.cache.empty()) {
-            cache = std::make_unique<ProcessedCache>(config.cache);
-        }
-        std::unique_ptr<CellData> cell = processCell(manifest, cache.get());
-        cell->version = version;
-        return std::shared_ptr<const CellData>(std::move(cell));
+    std::shared_ptr<const DataScene> dataScene() const { return scenes().data.plugin->dataScene(); }
+
+    std::shared_ptr<const CellData> process(const DataScene& scene, std::uint64_t version) const {
+        return scene.load({config.manifest, config.cache, version});
     }
+
+    // The dataset record of `cell` under the current render scene.
+    std::shared_ptr<const Dataset> describe(const CellData& cell, std::uint64_t version,
+                                            std::shared_ptr<const ParameterSchema> schema) const {
+        const std::shared_ptr<const ScenePlugin> plugin = scenes().render.plugin;
+        return describeDataset(cell, version, std::move(schema),
+                               sceneJsonOf(*plugin, *plugin->renderScene()));
+    }
+
+    // Loads the render scene's new build and swaps it in on every worker;
+    // the old one serves on when it fails. Runs on the watcher thread.
+    void reloadRenderScene();
+    // Loads the data scene's new build and processes the dataset with it;
+    // the old scene and data serve on when either fails.
+    void reloadDataScene();
+    void watchScenes();
+    void stopWatchingScenes();
 };
+
+void RenderServer::State::reloadRenderScene() {
+    const std::shared_ptr<RenderService> running = service();
+    const auto start = std::chrono::steady_clock::now();
+    const auto failed = [this](const std::string& why) {
+        spdlog::error("render scene not swapped in, the previous version serves on: {}", why);
+        updateScenes([&](LoadedScenes& s) { s.render.error = why; });
+    };
+    std::shared_ptr<const ScenePlugin> plugin;
+    std::shared_ptr<const RenderScene> scene;
+    try {
+        plugin = ScenePlugin::load(renderSceneFile, sceneCopies);
+        scene = plugin->renderScene();
+    } catch (const std::exception& error) {
+        failed(error.what());
+        return;
+    }
+    const std::string why = running->reloadScene({scene, plugin->name(), plugin->contentHash()});
+    if (!why.empty()) {
+        failed("scene plugin " + renderSceneFile.string() + ": " + why);
+        return;
+    }
+    updateScenes([&](LoadedScenes& s) {
+        s.render.plugin = plugin;
+        s.render.error.clear();
+        ++s.render.reloads;
+    });
+    // The clients' schema follows: the next requests are checked against
+    // it, and every open connection is told.
+    const std::shared_ptr<const Dataset> old = dataset();
+    auto next = std::make_shared<Dataset>(*old);
+    next->schema = running->schema();
+    next->schemaJson = next->schema->toJson();
+    next->sceneJson = sceneJsonOf(*plugin, *scene);
+    setDataset(next);
+    broadcast(json{{"type", "schema"},
+                   {"scene", json::parse(next->sceneJson)},
+                   {"schema", json::parse(next->schemaJson)}}
+                  .dump(-1, ' ', false, json::error_handler_t::replace));
+    spdlog::info("render scene \"{}\" build {} swapped in on every worker in {:.0f} ms",
+                 plugin->name(), plugin->contentHash(),
+                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                     .count());
+}
+
+void RenderServer::State::reloadDataScene() {
+    const auto failed = [this](const std::string& why) {
+        spdlog::error("data scene not swapped in, the previous version and its data serve on: {}",
+                      why);
+        updateScenes([&](LoadedScenes& s) { s.data.error = why; });
+    };
+    const std::lock_guard lock(reloadMutex);
+    if (reloading.exchange(true)) {
+        failed("a reload is already running; the new build is taken once it is done");
+        return;
+    }
+    try {
+        std::shared_ptr<const ScenePlugin> plugin = ScenePlugin::load(dataSceneFile, sceneCopies);
+        const std::uint64_t version = nextVersion++;
+        std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
+        updateScenes([&](LoadedScenes& s) {
+            s.data.plugin = plugin;
+            s.data.error.clear();
+            ++s.data.reloads;
+        });
+        const std::shared_ptr<RenderService> running = service();
+        running->reload(cell);
+        setDataset(describe(*cell, version, running->schema()));
+        spdlog::info("data scene \"{}\" build {} swapped in: \"{}\" version {}", plugin->name(),
+                     plugin->contentHash(), cell->name, version);
+    } catch (const std::exception& error) {
+        failed(error.what());
+    }
+    reloading.store(false);
+}
+
+void RenderServer::State::watchScenes() {
+    const auto poll = std::chrono::milliseconds(
+        static_cast<std::int64_t>(std::lround(config.watchScenes * 1000.0)));
+    struct Watched {
+        std::filesystem::path file;
+        FileStamp loaded; // of the build serving (or that last failed)
+        FileStamp seen;   // at the last poll
+    };
+    Watched render{renderSceneFile, stampOf(renderSceneFile), {}};
+    Watched data{dataSceneFile, stampOf(dataSceneFile), {}};
+    render.seen = render.loaded;
+    data.seen = data.loaded;
+    // A changed file is loaded once it has stayed the same for one poll, so
+    // a linker still writing it is not caught half-way.
+    const auto settled = [](Watched& w) {
+        const FileStamp now = stampOf(w.file);
+        const bool ready = now.exists && now == w.seen && now != w.loaded;
+        w.seen = now;
+        if (ready) {
+            w.loaded = now;
+        }
+        return ready;
+    };
+    std::unique_lock lock(watchMutex);
+    while (!watchWake.wait_for(lock, poll, [this] { return watchStopping; })) {
+        lock.unlock();
+        if (service() && !draining.load()) {
+            if (settled(render)) {
+                spdlog::info("render scene {} changed; loading the new build",
+                             render.file.string());
+                reloadRenderScene();
+            }
+            if (settled(data)) {
+                spdlog::info("data scene {} changed; loading the new build", data.file.string());
+                reloadDataScene();
+            }
+        }
+        lock.lock();
+    }
+}
+
+void RenderServer::State::stopWatchingScenes() {
+    {
+        const std::lock_guard lock(watchMutex);
+        watchStopping = true;
+    }
+    watchWake.notify_all();
+    if (sceneWatcher.joinable()) {
+        sceneWatcher.join();
+    }
+}
 
 RenderServer::RenderServer(ServerConfig config) {
     config.validate();
@@ -262,6 +447,7 @@ RenderServer::RenderServer(ServerConfig config) {
 }
 
 RenderServer::~RenderServer() {
+    mState->stopWatchingScenes();
     if (mState->loader.joinable()) {
         mState->loader.join();
     }
@@ -367,10 +553,32 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.shaderPoll = std::chrono::milliseconds(
         static_cast<std::int64_t>(std::lround(config.watchShaders * 1000.0)));
     serviceConfig.costCache = config.costCache;
-    Manifest manifest = readDatasetManifest(config);
+    // The scenes: loaded (from private copies, so the files can be rebuilt
+    // while they serve) and checked before the port is taken.
+    const std::filesystem::path sceneDirectory = ScenePlugin::defaultDirectory();
+    state.dataSceneFile =
+        config.dataScene.empty() ? sceneDirectory / "marion-cell-data.so" : config.dataScene;
+    state.renderSceneFile =
+        config.renderScene.empty() ? sceneDirectory / "marion-cell-render.so" : config.renderScene;
+    state.sceneCopies =
+        std::filesystem::temp_directory_path() / ("marion-scenes-" + std::to_string(getpid()));
     {
-        const CellData layers = layersOf(manifest);
-        state.setDataset(describeDataset(layers, 1));
+        std::shared_ptr<const ScenePlugin> data =
+            ScenePlugin::load(state.dataSceneFile, state.sceneCopies);
+        std::shared_ptr<const ScenePlugin> render =
+            ScenePlugin::load(state.renderSceneFile, state.sceneCopies);
+        (void)data->dataScene(); // each of its own kind
+        (void)render->renderScene();
+        state.updateScenes([&](LoadedScenes& s) {
+            s.data.plugin = std::move(data);
+            s.render.plugin = std::move(render);
+        });
+    }
+    {
+        const std::shared_ptr<const CellData> layers =
+            state.dataScene()->layers({config.manifest, {}, 1});
+        state.setDataset(state.describe(
+            *layers, 1, state.scenes().render.plugin->renderScene()->schema(*layers)));
     }
 
     boost::beast::error_code error;
@@ -432,11 +640,10 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         const std::uint64_t version = state.nextVersion++;
         state.reloader = std::thread([&state, version] {
             try {
-                std::shared_ptr<const CellData> cell =
-                    state.process(readDatasetManifest(state.config), version);
-                state.setDataset(describeDataset(*cell, version));
+                std::shared_ptr<const CellData> cell = state.process(*state.dataScene(), version);
                 if (const auto service = state.service()) {
                     service->reload(cell);
+                    state.setDataset(state.describe(*cell, version, service->schema()));
                 }
                 spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
             } catch (const std::exception& e) {
@@ -452,17 +659,19 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     onListening(state.url);
 
     // The data load in the background, so /healthz and /readyz answer at once.
-    state.loader = std::thread([this, &state, manifest = std::move(manifest),
-                                serviceConfig = std::move(serviceConfig)]() mutable {
+    state.loader = std::thread([this, &state, serviceConfig = std::move(serviceConfig)]() mutable {
         try {
             const auto start = std::chrono::steady_clock::now();
-            std::shared_ptr<const CellData> cell = state.process(std::move(manifest), 1);
+            std::shared_ptr<const CellData> cell = state.process(*state.dataScene(), 1);
             spdlog::info(
                 "dataset \"{}\" processed in {:.1f} s", cell->name,
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-            state.setDataset(describeDataset(*cell, 1));
-            auto service =
-                std::make_shared<RenderService>(std::move(serviceConfig), cell, state.metrics);
+            const std::shared_ptr<const ScenePlugin> render = state.scenes().render.plugin;
+            auto service = std::make_shared<RenderService>(
+                std::move(serviceConfig),
+                ServiceScene{render->renderScene(), render->name(), render->contentHash()}, cell,
+                state.metrics);
+            state.setDataset(state.describe(*cell, 1, service->schema()));
             state.setService(service);
             while (!service->ready() && !service->failed()) {
                 std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -479,6 +688,12 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 return;
             }
             spdlog::info("ready: {} worker(s)", service->workerCount());
+            if (state.config.watchScenes > 0.0) {
+                const std::lock_guard lock(state.watchMutex);
+                if (!state.watchStopping) {
+                    state.sceneWatcher = std::thread([&state] { state.watchScenes(); });
+                }
+            }
         } catch (const std::exception& e) {
             spdlog::error("the dataset could not be loaded: {}", e.what());
             state.setLastError(std::string("the dataset could not be loaded: ") + e.what());
@@ -498,6 +713,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     if (state.loader.joinable()) {
         state.loader.join();
     }
+    state.stopWatchingScenes();
     if (state.reloader.joinable()) {
         state.reloader.join();
     }
@@ -505,6 +721,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         service->stop();
     }
     state.setService(nullptr);
+    std::error_code ignored;
+    std::filesystem::remove_all(state.sceneCopies, ignored);
     spdlog::info("stopped");
     return state.exitCode.load();
 }

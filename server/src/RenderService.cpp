@@ -3,8 +3,8 @@
 #include "RenderWorker.h"
 
 #include <marion/core/ContentHash.h>
+#include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
-#include <marion/scene/CellScene.h>
 #include <marion/scene/QualityPreset.h>
 
 #include <nlohmann/json.hpp>
@@ -54,8 +54,9 @@ std::vector<balancer::CostSetting> costSettingsOf(const ParameterSchema& schema,
 
 // The parameter schema (defaults and hints) and every file under the shader
 // root, by relative path: what renders the frames besides the data.
-std::string hashScene(const ParameterSchema& schema, const std::filesystem::path& shaders) {
-    std::string text = schema.toJson();
+std::string hashScene(const ParameterSchema& schema, const std::string& build,
+                      const std::filesystem::path& shaders) {
+    std::string text = "build:" + build + "|" + schema.toJson();
     for (const ParameterSpec& spec : schema.specs()) {
         if (!spec.cost.samples.empty()) {
             text += "|" + spec.name + ":" + json(spec.cost.samples).dump() + ":" +
@@ -88,12 +89,10 @@ std::string hashScene(const ParameterSchema& schema, const std::filesystem::path
 
 } // namespace
 
-RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const CellData> cell,
-                             Metrics& metrics)
+RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
+                             std::shared_ptr<const CellData> cell, Metrics& metrics)
     : mConfig(std::move(config))
     , mMetrics(metrics)
-    , mCell(cell)
-    , mSchema(makeCellSchema(*cell))
     , mDispatcher(std::make_unique<balancer::Dispatcher>(
           mConfig.policy, std::max<std::size_t>(1, mConfig.devices.size()))) {
     for (const CellLayer& layer : cell->layers) {
@@ -102,17 +101,9 @@ RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const C
     if (mLayers.size() > balancer::CostTable::MAX_LAYERS) {
         mLayers.resize(balancer::CostTable::MAX_LAYERS);
     }
-    if (mConfig.sampleSettings) {
-        mCostSettings = costSettingsOf(*mSchema, mLayers);
-        if (const std::string why = balancer::checkCostSettings(mCostSettings, mLayers.size());
-            !why.empty()) {
-            spdlog::warn("the scene's frame-cost hints are not usable ({}); the balancer times "
-                         "visibility and size only",
-                         why);
-            mCostSettings.clear();
-        }
-    }
-    mSceneVersion = hashScene(*mSchema, mConfig.shaders);
+    deriveSchema(scene, *cell);
+    mScene = scene;
+    mCell = cell;
     RenderWorker::Hooks hooks;
     hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
         mDispatcher->started(ticket);
@@ -122,8 +113,8 @@ RenderService::RenderService(RenderServiceConfig config, std::shared_ptr<const C
         mDispatcher->completed(ticket, shape, ms);
     };
     for (std::size_t i = 0; i < mConfig.devices.size(); ++i) {
-        mWorkers.push_back(std::make_unique<RenderWorker>(static_cast<int>(i), mConfig.devices[i],
-                                                          mConfig, cell, mMetrics, hooks));
+        mWorkers.push_back(std::make_unique<RenderWorker>(
+            static_cast<int>(i), mConfig.devices[i], mConfig, scene.scene, cell, mMetrics, hooks));
     }
     if (mConfig.policy == balancer::Policy::Cost) {
         mSamplingRunning = true;
@@ -140,34 +131,150 @@ RenderService::~RenderService() {
     stop();
 }
 
-balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) const {
-    // The parameters as the worker will render them (Protocol checked them
-    // against this schema, so set() does not throw here).
-    ParameterSet parameters(mSchema);
-    for (const auto& [name, value] : message.params) {
-        parameters.set(name, value);
+void RenderService::deriveSchema(const ServiceScene& scene, const CellData& cell) {
+    std::shared_ptr<const ParameterSchema> schema = scene.scene->schema(cell);
+    if (!schema) {
+        throw Error("the render scene \"" + scene.name + "\" declared no parameter schema");
     }
-    double scale = 1.0;
-    if (message.preset) {
-        const QualitySettings settings = qualitySettings(*message.preset);
-        std::shared_ptr<const CellData> cell;
-        {
-            const std::lock_guard lock(mMutex);
-            cell = mCell;
+    std::vector<balancer::CostSetting> settings;
+    if (mConfig.sampleSettings) {
+        settings = costSettingsOf(*schema, mLayers);
+        if (const std::string why = balancer::checkCostSettings(settings, mLayers.size());
+            !why.empty()) {
+            spdlog::warn("the scene's frame-cost hints are not usable ({}); the balancer times "
+                         "visibility and size only",
+                         why);
+            settings.clear();
         }
-        applyQuality(settings, *cell, parameters);
-        scale = static_cast<double>(settings.resolutionScale);
     }
+    std::string version = hashScene(*schema, scene.build, mConfig.shaders);
+    const std::lock_guard lock(mMutex);
+    mSchema = std::move(schema);
+    mCostSettings = std::move(settings);
+    mSceneVersion = std::move(version);
+}
+
+std::shared_ptr<const ParameterSchema> RenderService::schema() const {
+    const std::lock_guard lock(mMutex);
+    return mSchema;
+}
+
+std::vector<balancer::CostSetting> RenderService::costSettings() const {
+    const std::lock_guard lock(mMutex);
+    return mCostSettings;
+}
+
+std::string RenderService::reloadScene(ServiceScene scene) {
+    const std::lock_guard one(mSceneMutex);
+    if (draining()) {
+        return "the server is draining";
+    }
+    std::shared_ptr<const CellData> cell;
+    {
+        const std::lock_guard lock(mMutex);
+        cell = mCell;
+    }
+    // The schema first: a scene that cannot declare one never reaches a worker.
+    std::shared_ptr<const ParameterSchema> schema;
+    try {
+        schema = scene.scene->schema(*cell);
+    } catch (const std::exception& error) {
+        return "its schema() failed: " + std::string(error.what());
+    }
+    if (!schema) {
+        return "it declared no parameter schema";
+    }
+    std::vector<std::future<std::string>> prepared;
+    for (const auto& worker : mWorkers) {
+        prepared.push_back(worker->prepareScene(scene.scene));
+    }
+    std::string why;
+    for (std::size_t i = 0; i < prepared.size(); ++i) {
+        const std::string error = prepared[i].get();
+        if (!error.empty() && why.empty()) {
+            why = "worker " + std::to_string(i) + ": " + error;
+        }
+    }
+    if (!why.empty()) {
+        for (const auto& worker : mWorkers) {
+            worker->finishScene(false);
+        }
+        return why;
+    }
+    try {
+        deriveSchema(scene, *cell);
+    } catch (const std::exception& error) {
+        for (const auto& worker : mWorkers) {
+            worker->finishScene(false);
+        }
+        return "its schema() failed: " + std::string(error.what());
+    }
+    {
+        const std::lock_guard lock(mMutex);
+        mScene = scene;
+    }
+    for (const auto& worker : mWorkers) {
+        worker->finishScene(true);
+    }
+    if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
+        resample(); // the samples queue behind the swap on each worker
+    }
+    return {};
+}
+
+balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) const {
+    // The parameters as the worker will render them. Protocol checked them
+    // against the clients' schema, which a reload may have replaced since:
+    // what this schema lacks is left out, and a failure only costs the
+    // estimate its settings.
+    std::shared_ptr<const ParameterSchema> schema;
+    std::shared_ptr<const CellData> cell;
+    {
+        const std::lock_guard lock(mMutex);
+        schema = mSchema;
+        cell = mCell;
+    }
+    ParameterSet parameters(schema);
+    double scale = 1.0;
+    try {
+        for (const auto& [name, value] : message.params) {
+            if (schema->find(name) != nullptr) {
+                parameters.set(name, value);
+            }
+        }
+        if (message.preset) {
+            const QualitySettings settings = qualitySettings(*message.preset);
+            applyQuality(settings, *cell, parameters);
+            scale = static_cast<double>(settings.resolutionScale);
+        }
+    } catch (const std::exception&) {
+        // The worker answers the render with the reason.
+    }
+    const auto number = [&](const std::string& name, double otherwise) {
+        const ParameterSpec* spec = schema->find(name);
+        return spec != nullptr && spec->type != ParameterType::Bool &&
+                       spec->type != ParameterType::Colour
+                   ? parameters.number(name)
+                   : otherwise;
+    };
+    const auto flag = [&](const std::string& name) {
+        const ParameterSpec* spec = schema->find(name);
+        return spec == nullptr || spec->type != ParameterType::Bool || parameters.flag(name);
+    };
     balancer::RequestShape shape;
     for (std::size_t i = 0; i < mLayers.size(); ++i) {
-        if (parameters.flag(mLayers[i] + ".visible") &&
-            parameters.number(mLayers[i] + ".opacity") > 0.0) {
+        if (flag(mLayers[i] + ".visible") && number(mLayers[i] + ".opacity", 1.0) > 0.0) {
             shape.mask |= std::uint64_t{1} << i;
         }
     }
     shape.pixels = static_cast<double>(message.width) * message.height * scale * scale;
-    for (const balancer::CostSetting& setting : mCostSettings) {
-        shape.settings.push_back(parameters.number(setting.name));
+    // In the order of the table's settings, which a reload replaces only
+    // once the new table is timed.
+    const std::shared_ptr<const balancer::CostTable> table = mDispatcher->table();
+    if (table) {
+        for (const balancer::CostSetting& setting : table->settings()) {
+            shape.settings.push_back(number(setting.name, setting.baseline));
+        }
     }
     return shape;
 }
@@ -198,11 +305,12 @@ void RenderService::buildCostTable(bool readCache) {
     plan.secondHeight = 2 * mConfig.sampleHeight;
     plan.thirdWidth = 4 * mConfig.sampleWidth;
     plan.thirdHeight = 4 * mConfig.sampleHeight;
-    plan.settings = mCostSettings;
-    const std::string scene = hashScene(*mSchema, mConfig.shaders);
+    std::string scene;
     {
         const std::lock_guard lock(mMutex);
-        mSceneVersion = scene;
+        plan.settings = mCostSettings;
+        mSceneVersion = hashScene(*mSchema, mScene.build, mConfig.shaders);
+        scene = mSceneVersion;
     }
     // The table persists per device, dataset version (the layers' content
     // keys), scene version and what it measures.
@@ -443,6 +551,20 @@ void RenderService::stop() {
 }
 
 void RenderService::reload(std::shared_ptr<const CellData> cell) {
+    ServiceScene scene;
+    {
+        const std::lock_guard lock(mMutex);
+        if (mStopped) {
+            return;
+        }
+        mCell = cell;
+        scene = mScene;
+    }
+    try {
+        deriveSchema(scene, *cell);
+    } catch (const std::exception& error) {
+        spdlog::error("the render scene has no schema for the reloaded cell: {}", error.what());
+    }
     for (const auto& worker : mWorkers) {
         worker->reload(cell);
     }
@@ -459,13 +581,6 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
     if (layers != mLayers) {
         spdlog::warn("the reloaded cell has other layers; the cost table is kept as it was");
         return;
-    }
-    {
-        const std::lock_guard lock(mMutex);
-        if (mStopped) {
-            return;
-        }
-        mCell = std::move(cell);
     }
     resample();
 }
@@ -505,12 +620,21 @@ void RenderService::watchShaders() {
     std::unique_lock lock(mWatchMutex);
     while (!mWatchWake.wait_for(lock, mConfig.shaderPoll, [this] { return mWatchStopping; })) {
         lock.unlock();
-        const std::string scene = hashScene(*mSchema, mConfig.shaders);
+        std::shared_ptr<const ParameterSchema> schema;
+        std::string build;
+        {
+            const std::lock_guard state(mMutex);
+            schema = mSchema;
+            build = mScene.build;
+        }
+        const std::string scene = hashScene(*schema, build, mConfig.shaders);
         bool changed = false;
         {
             const std::lock_guard state(mMutex);
-            changed = scene != mSceneVersion;
-            mSceneVersion = scene;
+            changed = scene != mSceneVersion && build == mScene.build;
+            if (changed) {
+                mSceneVersion = scene;
+            }
         }
         if (changed) {
             spdlog::info("the shader files changed (scene version {}); reloading the programs",

@@ -11,6 +11,7 @@
 #include <marion/balancer/CostSampling.h>
 #include <marion/balancer/Dispatcher.h>
 #include <marion/data/CellData.h>
+#include <marion/scene/Scene.h>
 
 #include <atomic>
 #include <chrono>
@@ -98,7 +99,17 @@ struct WorkerStatus {
     double warmupMs = 0.0;
     std::string shaderError;         // the last shader reload's error, or empty
     std::uint64_t shaderReloads = 0; // successful shader reloads
+    std::string sceneError;          // why the last render-scene reload failed here, or empty
+    std::uint64_t sceneReloads = 0;  // render scenes swapped in
     std::optional<Camera> framing;   // the 16:9 framing camera, once ready
+};
+
+// A render scene as the service runs it: the code, its name and which build
+// it is (the plugin's content hash; part of the scene version).
+struct ServiceScene {
+    std::shared_ptr<const RenderScene> scene;
+    std::string name;
+    std::string build;
 };
 
 struct SubmitResult {
@@ -111,8 +122,9 @@ class RenderService {
 public:
     // Starts the workers; each creates its context, uploads the cell and
     // renders a warm-up frame on its own thread. Returns at once.
-    RenderService(RenderServiceConfig config, std::shared_ptr<const CellData> cell,
-                  Metrics& metrics);
+    // Throws what the scene's schema() throws.
+    RenderService(RenderServiceConfig config, ServiceScene scene,
+                  std::shared_ptr<const CellData> cell, Metrics& metrics);
     // Stops the workers (see stop()).
     ~RenderService();
     RenderService(const RenderService&) = delete;
@@ -139,6 +151,15 @@ public:
 
     // Workers swap to `cell` between frames.
     void reload(std::shared_ptr<const CellData> cell);
+    // Swaps the render scene, all workers or none: each builds a renderer of
+    // `scene` beside its current one and warms it up between frames; when
+    // every worker succeeded they all swap at their next frame boundary (the
+    // frames in flight finish with the old code) and the cost table is timed
+    // again; otherwise the old scene serves on. Returns why it failed, or
+    // empty. Blocks until the workers have answered.
+    [[nodiscard]] std::string reloadScene(ServiceScene scene);
+    // The schema of the scene and cell the workers render.
+    [[nodiscard]] std::shared_ptr<const ParameterSchema> schema() const;
 
     [[nodiscard]] std::vector<WorkerStatus> status() const;
     [[nodiscard]] std::size_t workerCount() const noexcept { return mWorkers.size(); }
@@ -152,9 +173,7 @@ public:
     [[nodiscard]] balancer::RequestShape shapeOf(const RenderMessage& message) const;
     // The cost settings, from the schema's frame-cost hints (empty when
     // sampleSettings is off).
-    [[nodiscard]] const std::vector<balancer::CostSetting>& costSettings() const noexcept {
-        return mCostSettings;
-    }
+    [[nodiscard]] std::vector<balancer::CostSetting> costSettings() const;
     // A hash of what renders the frames besides the data: the parameter
     // schema and every shader file. The cost table persists per scene
     // version; computed when the table is built.
@@ -170,14 +189,20 @@ private:
     // shaders); the old table serves meanwhile.
     void resample();
     void watchShaders();
+    // The schema and cost settings of `scene` over `cell`; throws what the
+    // scene throws.
+    void deriveSchema(const ServiceScene& scene, const CellData& cell);
 
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
+    // Guarded by mMutex: what the workers render.
+    ServiceScene mScene;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const ParameterSchema> mSchema;
-    std::vector<std::string> mLayers;
     std::vector<balancer::CostSetting> mCostSettings;
-    std::string mSceneVersion; // guarded by mMutex
+    std::string mSceneVersion;
+    std::mutex mSceneMutex; // one render-scene reload at a time
+    std::vector<std::string> mLayers;
     std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
     mutable std::mutex mMutex;

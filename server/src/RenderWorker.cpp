@@ -7,7 +7,6 @@
 #include <marion/core/OpenGL.h>
 #include <marion/core/RenderTarget.h>
 #include <marion/core/ResourceManager.h>
-#include <marion/scene/CellScene.h>
 #include <marion/scene/QualityPreset.h>
 
 #include <spdlog/spdlog.h>
@@ -52,12 +51,28 @@ struct RenderWorker::SampleJob {
     std::promise<double> result;
 };
 
+// A renderer built and warmed up, not yet serving: its own resources, the
+// scene code it came from and the data it renders.
+struct RenderWorker::Prepared {
+    std::unique_ptr<ResourceManager> resources;
+    std::unique_ptr<SceneRenderer> renderer;
+    std::shared_ptr<const RenderScene> scene;
+    std::shared_ptr<const CellData> cell;
+
+    Prepared() = default;
+    Prepared(Prepared&&) noexcept = default;
+    Prepared& operator=(Prepared&&) noexcept = default;
+    Prepared(const Prepared&) = delete;
+    Prepared& operator=(const Prepared&) = delete;
+    ~Prepared() { renderer.reset(); } // before the resources it used
+};
+
 // Everything that lives in the worker's context, destroyed on its thread in
 // reverse order of creation.
 struct RenderWorker::GlState {
     Context context;
-    std::unique_ptr<ResourceManager> resources;
-    std::unique_ptr<CellScene> scene;
+    Prepared current;             // the renderer serving
+    std::optional<Prepared> next; // a render-scene reload's, until decided
     PixelReadback readback{READBACK_SLOTS};
     std::unique_ptr<RenderTarget> scaled; // a preset's frame scaled up to the requested size
     std::map<int, Camera> framing;        // framing camera per aspect (x1000)
@@ -65,10 +80,11 @@ struct RenderWorker::GlState {
     explicit GlState(int device)
         : context(ContextOptions{.device = device, .debug = {}}) {}
 
-    void load(const std::filesystem::path& shaders, std::shared_ptr<const CellData> cell) {
-        scene.reset();
-        resources = std::make_unique<ResourceManager>(ShaderLibrary(shaders));
-        scene = std::make_unique<CellScene>(*resources, std::move(cell));
+    [[nodiscard]] SceneRenderer& renderer() const { return *current.renderer; }
+    [[nodiscard]] const CellData& cell() const { return *current.cell; }
+
+    void swapIn(Prepared prepared) {
+        current = std::move(prepared);
         framing.clear();
     }
 
@@ -80,19 +96,21 @@ struct RenderWorker::GlState {
             if (framing.size() > 64) {
                 framing.clear();
             }
-            it = framing.emplace(key, scene->framingCamera(40.0f, aspect)).first;
+            it = framing.emplace(key, renderer().framingCamera(40.0f, aspect)).first;
         }
         return it->second;
     }
 };
 
 RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& config,
+                           std::shared_ptr<const RenderScene> scene,
                            std::shared_ptr<const CellData> cell, Metrics& metrics, Hooks hooks)
     : mIndex(index)
     , mDevice(device)
     , mConfig(config)
     , mMetrics(metrics)
     , mHooks(std::move(hooks))
+    , mScene(std::move(scene))
     , mCell(std::move(cell)) {
     mEncoderThread = std::thread([this] { encoderMain(); });
     mGlThread = std::thread([this] { glMain(); });
@@ -114,6 +132,31 @@ void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
     {
         const std::lock_guard lock(mMutex);
         mPendingCell = std::move(cell);
+    }
+    mWake.notify_one();
+}
+
+std::future<std::string> RenderWorker::prepareScene(std::shared_ptr<const RenderScene> scene) {
+    std::future<std::string> answer;
+    {
+        const std::lock_guard lock(mMutex);
+        mPrepared = std::promise<std::string>();
+        answer = mPrepared.get_future();
+        if (mStopping) {
+            mPrepared.set_value("the worker is stopping");
+            return answer;
+        }
+        mPendingScene = std::move(scene);
+        mSceneDecision.reset();
+    }
+    mWake.notify_one();
+    return answer;
+}
+
+void RenderWorker::finishScene(bool commit) {
+    {
+        const std::lock_guard lock(mMutex);
+        mSceneDecision = commit;
     }
     mWake.notify_one();
 }
@@ -160,6 +203,8 @@ WorkerStatus RenderWorker::status() const {
     status.framing = mFraming;
     status.shaderError = mShaderError;
     status.shaderReloads = mShaderReloads;
+    status.sceneError = mSceneError;
+    status.sceneReloads = mSceneReloads;
     return status;
 }
 
@@ -176,19 +221,13 @@ void RenderWorker::glMain() {
     try {
         const auto start = Clock::now();
         gl = std::make_unique<GlState>(mDevice);
-        gl->load(mConfig.shaders, mCell);
         {
             const std::lock_guard lock(mMutex);
             mDeviceName = gl->context.device().renderer;
         }
         // A first frame compiles every shader and uploads the data, so the
         // first client does not wait for that.
-        const Extent warmup{64, 36};
-        const RenderTarget& frame =
-            gl->scene->render({warmup, gl->framingCamera(warmup)}, gl->scene->defaults());
-        const PixelReadback::Ticket ticket = gl->readback.start(frame);
-        (void)gl->readback.wait(ticket);
-        gl->readback.release(ticket);
+        gl->swapIn(prepare(*gl, mScene, mCell));
         {
             const std::lock_guard lock(mMutex);
             mWarmupMs = millisecondsSince(start);
@@ -211,12 +250,14 @@ void RenderWorker::glMain() {
         std::shared_ptr<RenderMailbox> mailbox;
         SampleJob* sample = nullptr;
         std::shared_ptr<const CellData> cell;
+        std::shared_ptr<const RenderScene> scene;
+        std::optional<bool> decision;
         bool shaders = false;
         {
             std::unique_lock lock(mMutex);
             mWake.wait(lock, [&] {
                 return mStopping || !mQueue.empty() || !mSamples.empty() || mPendingCell ||
-                       mPendingShaders;
+                       mPendingShaders || mPendingScene || mSceneDecision;
             });
             if (gl) {
                 for (const PixelReadback::Ticket ticket : mReleased) {
@@ -227,7 +268,14 @@ void RenderWorker::glMain() {
             cell = std::move(mPendingCell);
             mPendingCell.reset();
             shaders = std::exchange(mPendingShaders, false);
+            scene = std::move(mPendingScene);
+            mPendingScene.reset();
+            decision = mSceneDecision;
+            mSceneDecision.reset();
             if (mStopping) {
+                if (scene) {
+                    mPrepared.set_value("the worker is stopping");
+                }
                 break;
             }
             if (!mSamples.empty()) {
@@ -238,23 +286,49 @@ void RenderWorker::glMain() {
                 mQueue.pop_front();
             }
         }
+        if (scene) {
+            // Phase one of a render-scene reload: the new renderer is built
+            // and warmed up beside the one serving.
+            std::string error;
+            if (gl) {
+                try {
+                    const auto start = Clock::now();
+                    gl->next = prepare(*gl, scene, gl->current.cell);
+                    spdlog::info("worker {}: new render scene built in {:.0f} ms", mIndex,
+                                 millisecondsSince(start));
+                } catch (const std::exception& failure) {
+                    error = failure.what();
+                    gl->next.reset();
+                    spdlog::error("worker {}: the new render scene does not build, the old one "
+                                  "serves on: {}",
+                                  mIndex, error);
+                }
+            }
+            const std::lock_guard lock(mMutex);
+            mSceneError = error;
+            mPrepared.set_value(error);
+        }
+        if (decision && gl && gl->next) {
+            // Phase two, between two frames: the frames before were rendered
+            // by the old code, the next by the new; the old renderer and its
+            // resources go now.
+            if (*decision) {
+                gl->swapIn(std::move(*gl->next));
+                const std::lock_guard lock(mMutex);
+                mScene = gl->current.scene;
+                ++mSceneReloads;
+            }
+            gl->next.reset();
+        }
         if (cell && gl) {
             try {
-                gl->load(mConfig.shaders, cell);
-                // As at start-up: programs compiled and data uploaded before
-                // the first frame (or cost sample) of the new cell is timed.
-                const Extent warmup{64, 36};
-                const RenderTarget& frame =
-                    gl->scene->render({warmup, gl->framingCamera(warmup)}, gl->scene->defaults());
-                waitForFreeSlot(*gl); // the encoder may still hold every slot
-                const PixelReadback::Ticket ticket = gl->readback.start(frame);
-                (void)gl->readback.wait(ticket);
-                gl->readback.release(ticket);
+                gl->swapIn(prepare(*gl, gl->current.scene, cell));
                 spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, cell->name,
                              cell->version);
             } catch (const std::exception& error) {
-                spdlog::error("worker {}: could not load the reloaded cell: {}", mIndex,
-                              error.what());
+                spdlog::error("worker {}: could not load the reloaded cell, the old data serve "
+                              "on: {}",
+                              mIndex, error.what());
             }
         }
         if (shaders && gl && !cell) { // a new cell compiles its programs anew
@@ -263,7 +337,7 @@ void RenderWorker::glMain() {
             std::string error;
             try {
                 const auto start = Clock::now();
-                const std::size_t count = gl->resources->reloadPrograms();
+                const std::size_t count = gl->current.resources->reloadPrograms();
                 spdlog::info("worker {}: {} shader programs reloaded in {:.0f} ms", mIndex, count,
                              millisecondsSince(start));
             } catch (const std::exception& failure) {
@@ -362,7 +436,7 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
     mMetrics.queueSeconds.observe(frame.queueMs * 1e-3);
     int quality = message.quality.value_or(mConfig.defaultQuality);
     try {
-        ParameterSet parameters = gl.scene->defaults();
+        ParameterSet parameters = gl.renderer().defaults();
         for (const auto& [name, value] : message.params) {
             parameters.set(name, value);
         }
@@ -370,7 +444,7 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
         Extent renderSize = size;
         if (message.preset) {
             const QualitySettings settings = qualitySettings(*message.preset);
-            applyQuality(settings, gl.scene->cell(), parameters);
+            applyQuality(settings, gl.cell(), parameters);
             renderSize = {std::max(1, static_cast<int>(std::lround(static_cast<float>(size.width) *
                                                                    settings.resolutionScale))),
                           std::max(1, static_cast<int>(std::lround(static_cast<float>(size.height) *
@@ -380,7 +454,7 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
             }
         }
         Camera camera = message.camera ? *message.camera : gl.framingCamera(size);
-        const RenderTarget* output = &gl.scene->render({renderSize, camera}, parameters);
+        const RenderTarget* output = &gl.renderer().render({renderSize, camera}, parameters);
         if (renderSize != size) {
             // Scaled up on the GPU: the client gets exactly the size it asked for.
             if (!gl.scaled || gl.scaled->size() != size) {
@@ -517,8 +591,8 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
         return;
     }
     try {
-        ParameterSet parameters = gl->scene->defaults();
-        const auto& layers = gl->scene->cell().layers;
+        ParameterSet parameters = gl->renderer().defaults();
+        const auto& layers = gl->cell().layers;
         for (std::size_t i = 0; i < layers.size() && i < 63; ++i) {
             parameters.set(layers[i].name + ".visible", ((job.mask >> i) & 1u) != 0);
         }
@@ -536,7 +610,7 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
         camera.eye = camera.target +
                      glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
         const auto start = Clock::now();
-        const RenderTarget& frame = gl->scene->render({job.size, camera}, parameters);
+        const RenderTarget& frame = gl->renderer().render({job.size, camera}, parameters);
         waitForFreeSlot(*gl); // as a frame would wait for one
         const PixelReadback::Ticket ticket = gl->readback.start(frame);
         (void)gl->readback.wait(ticket);
@@ -547,6 +621,30 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
         spdlog::warn("worker {}: cost sample failed: {}", mIndex, error.what());
         job.result.set_value(-1.0);
     }
+}
+
+} // namespace marion::server
+
+namespace marion::server {
+
+RenderWorker::Prepared RenderWorker::prepare(GlState& gl, std::shared_ptr<const RenderScene> scene,
+                                             std::shared_ptr<const CellData> cell) {
+    Prepared prepared;
+    prepared.scene = std::move(scene);
+    prepared.cell = std::move(cell);
+    prepared.resources = std::make_unique<ResourceManager>(ShaderLibrary(mConfig.shaders));
+    prepared.renderer = prepared.scene->createRenderer(*prepared.resources, prepared.cell);
+    // One small frame compiles the programs and uploads the data, so neither
+    // the first client nor the first cost sample pays for it.
+    const Extent warmup{64, 36};
+    SceneRenderer& renderer = *prepared.renderer;
+    const RenderTarget& frame =
+        renderer.render({warmup, renderer.framingCamera(40.0f, 16.0f / 9.0f)}, renderer.defaults());
+    waitForFreeSlot(gl); // the encoder may still hold every slot
+    const PixelReadback::Ticket ticket = gl.readback.start(frame);
+    (void)gl.readback.wait(ticket);
+    gl.readback.release(ticket);
+    return prepared;
 }
 
 } // namespace marion::server

@@ -8,11 +8,13 @@
 #include "RenderService.h"
 
 #include <marion/core/PixelReadback.h>
+#include <marion/scene/Scene.h>
 
 #include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <functional>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -32,7 +34,8 @@ public:
     };
 
     RenderWorker(int index, int device, const RenderServiceConfig& config,
-                 std::shared_ptr<const CellData> cell, Metrics& metrics, Hooks hooks);
+                 std::shared_ptr<const RenderScene> scene, std::shared_ptr<const CellData> cell,
+                 Metrics& metrics, Hooks hooks);
     ~RenderWorker();
     RenderWorker(const RenderWorker&) = delete;
     RenderWorker& operator=(const RenderWorker&) = delete;
@@ -44,7 +47,18 @@ public:
     // (-1 when it failed or the worker stops). Blocks; not on this worker.
     double sample(std::uint64_t mask, int viewpoint, int viewpoints, int width, int height,
                   const std::vector<balancer::SettingValue>& settings = {});
+    // Swaps to `cell` at the next frame boundary: a renderer of the current
+    // scene is built for it and warmed up first; if that fails, the old
+    // data serve on.
     void reload(std::shared_ptr<const CellData> cell);
+    // Phase one of a render-scene reload, at the next frame boundary: builds
+    // a renderer of `scene` (its own GL resources) beside the current one
+    // and renders a warm-up frame with it. The future says why it failed, or
+    // is empty; the current renderer serves on either way.
+    [[nodiscard]] std::future<std::string> prepareScene(std::shared_ptr<const RenderScene> scene);
+    // Phase two: the prepared renderer replaces the current one (commit) at
+    // the next frame boundary, or is dropped.
+    void finishScene(bool commit);
     // Recompiles every program from the shader files at the next frame
     // boundary; on a compile or link error the old programs keep serving and
     // status().shaderError says why (file and line) until a reload succeeds.
@@ -61,6 +75,7 @@ public:
 private:
     struct EncodeJob;
     struct GlState;
+    struct Prepared;
 
     void glMain();
     void encoderMain();
@@ -79,6 +94,10 @@ private:
     // Releases what the encoder gave back and waits until a read-back slot
     // is free; GL thread only.
     void waitForFreeSlot(GlState& gl);
+    // A renderer of `scene` over `cell` with resources of its own, warmed up
+    // by one small frame; throws what building or rendering threw.
+    Prepared prepare(GlState& gl, std::shared_ptr<const RenderScene> scene,
+                     std::shared_ptr<const CellData> cell);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
 
     const int mIndex;
@@ -94,8 +113,16 @@ private:
     std::deque<std::shared_ptr<RenderMailbox>> mQueue;
     std::deque<SampleJob*> mSamples;
     std::vector<PixelReadback::Ticket> mReleased;
+    std::shared_ptr<const RenderScene> mScene;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const CellData> mPendingCell;
+    // A render-scene reload: the scene to prepare and its answer, then the
+    // decision.
+    std::shared_ptr<const RenderScene> mPendingScene;
+    std::promise<std::string> mPrepared;
+    std::optional<bool> mSceneDecision;
+    std::string mSceneError;
+    std::uint64_t mSceneReloads = 0;
     bool mPendingShaders = false;
     std::string mShaderError;
     std::uint64_t mShaderReloads = 0;

@@ -8,6 +8,7 @@
 #include "RenderService.h"
 #include "StaticFiles.h"
 
+#include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/asio/io_context.hpp>
@@ -32,6 +33,18 @@ struct Dataset {
     std::shared_ptr<const ParameterSchema> schema;
     std::string schemaJson;
     std::string layersJson; // [{"name","kind"}...]
+    std::string sceneJson;  // the render scene: {"name", "build", "timeline"}
+};
+
+// The scene plugins loaded, and how their reloads went.
+struct LoadedScenes {
+    struct Slot {
+        std::shared_ptr<const ScenePlugin> plugin; // serving
+        std::string error;                         // why the last reload failed; empty
+        std::uint64_t reloads = 0;                 // versions swapped in after the first
+    };
+    Slot data;
+    Slot render;
 };
 
 struct ServerState {
@@ -63,6 +76,13 @@ struct ServerState {
     [[nodiscard]] std::size_t sessionCount() const;
     [[nodiscard]] std::vector<std::shared_ptr<WebSocketSession>> sessions() const;
 
+    [[nodiscard]] LoadedScenes scenes() const;
+    // Changes the scene record under the state's lock.
+    void updateScenes(const std::function<void(LoadedScenes&)>& change);
+
+    // Sends `text` to every open WebSocket session.
+    void broadcast(const std::string& text) const;
+
     void setLastError(std::string error);
     [[nodiscard]] std::string lastError() const;
 
@@ -82,6 +102,7 @@ private:
     std::shared_ptr<const Dataset> mDataset;
     std::unordered_map<WebSocketSession*, std::weak_ptr<WebSocketSession>> mSessions;
     std::string mLastError;
+    LoadedScenes mScenes;
 };
 
 } // namespace marion::server

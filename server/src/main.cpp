@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
     marion::server::ServerConfig config;
     std::string logLevel;
     std::string manifest;
+    std::string dataScene;
+    std::string renderScene;
     std::string webRoot = MARION_DEFAULT_WEB_ROOT;
     std::string shaderDir;
     std::string cacheDir;
@@ -80,6 +82,9 @@ int main(int argc, char** argv) {
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
         ("cost-settings", po::value(&config.costSettings)->default_value(config.costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
+        ("data-scene", po::value(&dataScene), "data scene plugin (loading and processing); default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
+        ("render-scene", po::value(&renderScene), "render scene plugin (parameters, rendering, compositing); default marion-cell-render.so there")
+        ("watch-scenes", po::value(&config.watchScenes)->default_value(config.watchScenes), "seconds between checks of the scene plugin files; a new build is loaded from a private copy and swapped in on every worker between frames, one that fails leaves the old serving (see /api/status); 0: no hot reload")
         ("watch-shaders", po::value(&config.watchShaders)->default_value(config.watchShaders), "seconds between checks of the shader files; a change recompiles every program between frames, a program that does not build leaves the old ones serving (see /api/status); 0: no hot reload")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
@@ -110,6 +115,8 @@ int main(int argc, char** argv) {
         config.idleTimeout = std::chrono::seconds(idleSeconds);
         config.drainTimeout = std::chrono::seconds(drainSeconds);
         config.manifest = manifest;
+        config.dataScene = dataScene;
+        config.renderScene = renderScene;
         config.webRoot = webRoot;
         config.shaders = shaderDir;
         config.allowedOrigins = splitList(origins);

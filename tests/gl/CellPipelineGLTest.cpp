@@ -8,7 +8,7 @@
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scenes/CellScene.h>
 
 #include <glm/trigonometric.hpp>
 #include <gtest/gtest.h>

@@ -6,7 +6,7 @@
 
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scenes/CellScene.h>
 
 #include <gtest/gtest.h>
 

@@ -13,7 +13,7 @@ add_test(NAME schema.protocol
     COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_protocol_schemas.py)
 set_tests_properties(schema.protocol PROPERTIES LABELS unit)
 
-foreach(module protocol http limits shutdown balancer shader_reload)
+foreach(module protocol http limits shutdown balancer shader_reload scene_reload)
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)
@@ -23,5 +23,5 @@ foreach(module protocol http limits shutdown balancer shader_reload)
         LABELS server
         TIMEOUT 300
         RESOURCE_LOCK marion_server_tests
-        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1")
+        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
 endforeach()

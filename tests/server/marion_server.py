@@ -36,7 +36,7 @@ from PIL import Image
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "protocol"
-SERVER_MESSAGE_TYPES = ("welcome", "frame", "dropped", "error")
+SERVER_MESSAGE_TYPES = ("welcome", "schema", "frame", "dropped", "error")
 CLIENT_MESSAGE_TYPES = ("hello", "render")
 
 SERVER = None  # the binary under test, set by main()

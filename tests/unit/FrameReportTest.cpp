@@ -1,4 +1,4 @@
-#include <marion/scene/CellScene.h>
+#include <marion/scene/Scene.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -4,7 +4,7 @@
 #include "Protocol.h"
 
 #include <marion/data/CellData.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scenes/CellScene.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -1,7 +1,7 @@
 #include <marion/core/Error.h>
 #include <marion/data/CellData.h>
-#include <marion/scene/CellScene.h>
 #include <marion/scene/QualityPreset.h>
+#include <marion/scenes/CellScene.h>
 
 #include <gtest/gtest.h>
 

@@ -41,7 +41,10 @@ struct ServerConfig {
     int sampleViews = 2;                     // cost-table sampling: viewpoints
     int sampleRepeats = 2;                   // and repetitions per mask
     std::string costSettings = "on";         // on: also time effects etc.; off
-    double watchShaders = 1.0; // seconds between checks of the shader files; 0: no hot reload
+    double watchShaders = 1.0;       // seconds between checks of the shader files; 0: no hot reload
+    std::filesystem::path dataScene; // data scene plugin; empty: the cell's, built in
+    std::filesystem::path renderScene; // render scene plugin; empty: the cell's
+    double watchScenes = 1.0; // seconds between checks of the scene plugins; 0: no hot reload
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;

@@ -7,7 +7,7 @@
 #include <marion/render/MetaballRenderer.h>
 #include <marion/render/SurfaceRenderer.h>
 #include <marion/render/VolumeRenderer.h>
-#include <marion/scene/CellScene.h>
+#include <marion/scenes/CellScene.h>
 
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
@@ -20,6 +20,14 @@ namespace marion {
 namespace {
 
 constexpr int MAX_EXTENT = 8192;
+
+#ifdef MARION_CELL_RENDER_VARIANT
+// A second build of the scene that differs at a glance (the hot-reload tests
+// swap it in): light paper instead of the dark background.
+constexpr glm::vec3 BACKGROUND(0.86f, 0.84f, 0.78f);
+#else
+constexpr glm::vec3 BACKGROUND(0.105f, 0.118f, 0.149f);
+#endif
 
 // sRGB colours of the layers Marion knows by name; others take the palette.
 struct Look {
@@ -169,8 +177,8 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
                  "focus distance (µm); 0 focuses on the camera target"});
     schema->add(
         {"effects.fog", ParameterType::Number, 0, 1, 0.0, "effects", "fog density; 0 is off"});
-    schema->add({"effects.background", ParameterType::Colour, 0, 1,
-                 glm::vec3(0.105f, 0.118f, 0.149f), "effects", "background and fog colour (sRGB)"});
+    schema->add({"effects.background", ParameterType::Colour, 0, 1, BACKGROUND, "effects",
+                 "background and fog colour (sRGB)"});
     // An effect at strength 0 runs no pass, at any other the same passes;
     // its sample count matters only while it is on.
     schema->hintFrameCost("effects.ambient_occlusion", {{1.0}, 0.0, {}});
@@ -181,20 +189,6 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
                           {{4.0, 64.0}, std::nullopt, "effects.depth_of_field"});
     schema->hintFrameCost("effects.fog", {{1.0}, 0.0, {}});
     return schema;
-}
-
-std::string FrameReport::toJson() const {
-    nlohmann::json list = nlohmann::json::array();
-    for (const Pass& pass : passes) {
-        list.push_back(
-            {{"name", pass.name},
-             {"layer", pass.layer.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.layer)},
-             {"effect",
-              pass.effect.empty() ? nlohmann::json(nullptr) : nlohmann::json(pass.effect)},
-             // A timer the driver could not read is null, never a guess.
-             {"gpu_ms", pass.gpuMs >= 0.0 ? nlohmann::json(pass.gpuMs) : nlohmann::json(nullptr)}});
-    }
-    return nlohmann::json({{"passes", list}, {"total_ms", totalGpuMs}}).dump(2);
 }
 
 CellScene::CellScene(ResourceManager& resources, std::shared_ptr<const CellData> cell)
@@ -376,6 +370,16 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
         report->graphviz = graph.graphviz();
     }
     return output;
+}
+
+std::shared_ptr<const ParameterSchema> CellRenderScene::schema(const CellData& cell) const {
+    return makeCellSchema(cell);
+}
+
+std::unique_ptr<SceneRenderer>
+CellRenderScene::createRenderer(ResourceManager& resources,
+                                std::shared_ptr<const CellData> cell) const {
+    return std::make_unique<CellScene>(resources, std::move(cell));
 }
 
 } // namespace marion

@@ -4,7 +4,6 @@
 // visible layer, the order-independent compositor, the screen-space effects
 // that are on, the present pass — and only what the frame needs runs.
 
-#include <marion/core/Export.h>
 #include <marion/core/FrameGraph.h>
 #include <marion/core/GlFrameGraphBackend.h>
 #include <marion/core/RenderTarget.h>
@@ -12,6 +11,7 @@
 #include <marion/data/CellData.h>
 #include <marion/render/Camera.h>
 #include <marion/scene/Parameters.h>
+#include <marion/scene/Scene.h>
 
 #include <memory>
 #include <optional>
@@ -25,35 +25,11 @@ namespace marion {
 // contour_colour, tone, halo_width, halo_colour; per fibre layer visible,
 // opacity, colour, sphere_radius_um, blur_radius; per volume layer visible,
 // opacity, colour, window, level, step_um, surface_threshold; and effects.*.
-[[nodiscard]] MARION_EXPORT std::shared_ptr<const ParameterSchema>
-makeCellSchema(const CellData& cell);
+[[nodiscard]] std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell);
 
-struct CellFrameRequest {
-    Extent size{640, 360};
-    Camera camera;
-    // Near and far planes; by default fitted to the cell's bounds.
-    std::optional<DepthRange> depthRange;
-};
+using CellFrameRequest = SceneFrameRequest;
 
-struct FrameReport {
-    struct Pass {
-        std::string name;
-        std::string layer;  // empty: none
-        std::string effect; // empty: none
-        double gpuMs = 0.0;
-    };
-    std::vector<Pass> passes; // in execution order
-    std::vector<std::string> culled;
-    double totalGpuMs = 0.0;
-    std::string graphviz;
-
-    // {"passes": [{"name", "layer", "effect", "gpu_ms"}], "total_ms": ...}
-    // with null for a missing layer or effect and for a GPU time the driver
-    // could not measure (gpuMs < 0).
-    [[nodiscard]] MARION_EXPORT std::string toJson() const;
-};
-
-class MARION_EXPORT CellScene {
+class CellScene final : public SceneRenderer {
 public:
     // At most this many layers can be visible in one frame.
     static constexpr std::size_t MAX_VISIBLE_LAYERS = 8;
@@ -61,11 +37,7 @@ public:
     // A scene over `cell` in the context current on this thread.
     CellScene(ResourceManager& resources, std::shared_ptr<const CellData> cell);
 
-    [[nodiscard]] const std::shared_ptr<const ParameterSchema>& schema() const noexcept {
-        return mSchema;
-    }
-    // Every parameter at its default.
-    [[nodiscard]] ParameterSet defaults() const { return ParameterSet(mSchema); }
+    [[nodiscard]] std::shared_ptr<const ParameterSchema> schema() const override { return mSchema; }
     [[nodiscard]] const CellData& cell() const noexcept { return *mCell; }
 
     // Renders one frame into the render target "cell/output" (RGBA8, sRGB
@@ -74,17 +46,28 @@ public:
     // 0 < near < far (finite), parameters of another schema,
     // or more than MAX_VISIBLE_LAYERS visible layers.
     const RenderTarget& render(const CellFrameRequest& request, const ParameterSet& parameters,
-                               FrameReport* report = nullptr);
+                               FrameReport* report = nullptr) override;
 
     // A camera that frames the cell's bounds from the front and above, with
     // vertical field of view `fovDeg`, for an image of `aspect`.
-    [[nodiscard]] Camera framingCamera(float fovDeg = 40.0f, float aspect = 16.0f / 9.0f) const;
+    [[nodiscard]] Camera framingCamera(float fovDeg, float aspect) const override;
+    [[nodiscard]] Camera framingCamera() const { return framingCamera(40.0f, 16.0f / 9.0f); }
 
 private:
     ResourceManager& mResources;
     std::shared_ptr<const CellData> mCell;
     std::shared_ptr<const ParameterSchema> mSchema;
     GlFrameGraphBackend mBackend;
+};
+
+// The render scene of the cell plugin (scenes/cell-render): the schema of
+// makeCellSchema and a CellScene per worker.
+class CellRenderScene : public RenderScene {
+public:
+    [[nodiscard]] std::shared_ptr<const ParameterSchema>
+    schema(const CellData& cell) const override;
+    [[nodiscard]] std::unique_ptr<SceneRenderer>
+    createRenderer(ResourceManager& resources, std::shared_ptr<const CellData> cell) const override;
 };
 
 } // namespace marion
