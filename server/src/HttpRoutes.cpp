@@ -112,6 +112,8 @@ json statusJson(const ServerState& state) {
                 {"name", slot.plugin->name()},
                 {"build", slot.plugin->contentHash()},
                 {"reloads", slot.reloads},
+                {"load_ms", slot.loadMs},
+                {"swap_ms", slot.swapMs},
                 // Why the last new build was refused (the one above serves on).
                 {"error", slot.error.empty() ? json(nullptr) : json(slot.error)}};
     };

@@ -330,7 +330,9 @@ void RenderServer::State::reloadRenderScene() {
         failed(error.what());
         return;
     }
+    const auto loaded = std::chrono::steady_clock::now();
     const std::string why = running->reloadScene({scene, plugin->name(), plugin->contentHash()});
+    const auto swapped = std::chrono::steady_clock::now();
     if (!why.empty()) {
         failed("scene plugin " + renderSceneFile.string() + ": " + why);
         return;
@@ -339,6 +341,8 @@ void RenderServer::State::reloadRenderScene() {
         s.render.plugin = plugin;
         s.render.error.clear();
         ++s.render.reloads;
+        s.render.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
+        s.render.swapMs = std::chrono::duration<double, std::milli>(swapped - loaded).count();
     });
     // The clients' schema follows: the next requests are checked against
     // it, and every open connection is told.
@@ -364,19 +368,29 @@ void RenderServer::State::reloadDataScene() {
                       why);
         updateScenes([&](LoadedScenes& s) { s.data.error = why; });
     };
-    const std::lock_guard lock(reloadMutex);
-    if (reloading.exchange(true)) {
-        failed("a reload is already running; the new build is taken once it is done");
-        return;
+    std::uint64_t version = 0;
+    {
+        // Held only to claim the reload: processing takes a while, and the
+        // operator's /api/reload must be answered meanwhile.
+        const std::lock_guard lock(reloadMutex);
+        if (reloading.exchange(true)) {
+            failed("a dataset reload was running; touch the file again once it is done");
+            return;
+        }
+        version = nextVersion++;
     }
     try {
+        const auto start = std::chrono::steady_clock::now();
         std::shared_ptr<const ScenePlugin> plugin = ScenePlugin::load(dataSceneFile, sceneCopies);
-        const std::uint64_t version = nextVersion++;
+        const auto loaded = std::chrono::steady_clock::now();
         std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
+        const auto processed = std::chrono::steady_clock::now();
         updateScenes([&](LoadedScenes& s) {
             s.data.plugin = plugin;
             s.data.error.clear();
             ++s.data.reloads;
+            s.data.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
+            s.data.swapMs = std::chrono::duration<double, std::milli>(processed - loaded).count();
         });
         const std::shared_ptr<RenderService> running = service();
         running->reload(cell);

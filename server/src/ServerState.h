@@ -42,6 +42,11 @@ struct LoadedScenes {
         std::shared_ptr<const ScenePlugin> plugin; // serving
         std::string error;                         // why the last reload failed; empty
         std::uint64_t reloads = 0;                 // versions swapped in after the first
+        // The last swap: copying and loading the plugin, then building and
+        // warming up the new renderers on every worker (render scenes) or
+        // processing the dataset (data scenes).
+        double loadMs = 0.0;
+        double swapMs = 0.0;
     };
     Slot data;
     Slot render;

@@ -23,6 +23,7 @@ from marion_server import ServerTestCase
 SCENES = os.environ.get("MARION_SCENE_DIR", "")
 PLUGINS = os.environ.get("MARION_TEST_PLUGIN_DIR", "")
 ORIGINAL = os.path.join(SCENES, "marion-cell-render.so")
+DATA = os.path.join(SCENES, "marion-cell-data.so")
 VARIANT = os.path.join(PLUGINS, "marion-cell-render-variant.so")
 WRONG_ABI = os.path.join(PLUGINS, "marion-test-wrong-abi-scene.so")
 THROWING = os.path.join(PLUGINS, "marion-test-throwing-scene.so")
@@ -114,6 +115,7 @@ class SceneReload(ServerTestCase):
         schema = await self.next_schema(client)
         self.assertNotEqual(schema["scene"]["build"], first_build)
         self.assertEqual([round(c, 2) for c in background_default(schema["schema"])], LIGHT)
+        self.assertEqual(schema["scene"]["timeline"], {"start": 0, "duration": 12})
         _, light, _ = await client.frame(self.next_id())
         marion_server.verbose(f"render scene change to the first new frame: "
                               f"{(time.monotonic() - changed) * 1000:.0f} ms")
@@ -157,6 +159,57 @@ class SceneReload(ServerTestCase):
         self.assertEqual(status["scenes"]["render"]["reloads"], 2)
         self.assertIsNone(status["scenes"]["render"]["error"])
         self.assertEqual(status["dataset"]["version"], dataset_version)
+
+
+class DataSceneReload(ServerTestCase):
+    """A data-scene build that does not load leaves the data serving; a good
+    one processes the dataset anew."""
+
+    SERVER_ARGS = None
+
+    @classmethod
+    def setUpClass(cls):
+        cls._folder = tempfile.TemporaryDirectory(prefix="marion-scenes-test-")
+        cls.plugin = os.path.join(cls._folder.name, "data.so")
+        shutil.copyfile(DATA, cls.plugin)
+        cls.SERVER_ARGS = ("--data-scene", cls.plugin, "--watch-scenes", "0.1")
+        super().setUpClass()
+
+    @classmethod
+    def tearDownClass(cls):
+        super().tearDownClass()
+        cls._folder.cleanup()
+
+    def status(self):
+        return self.server.get_json("/api/status")
+
+    async def test_a_broken_build_keeps_the_data_and_a_good_one_reprocesses(self):
+        client = await self.connect()
+        _, before, _ = await client.frame(self.next_id())
+        status = self.status()
+        self.assertEqual(status["scenes"]["data"]["file"], self.plugin)
+        version = status["dataset"]["version"]
+
+        with open(self.plugin, "wb") as out:
+            out.write(b"\x7fELF not really")
+        self.server.wait_until(
+            lambda: "cannot be loaded" in (self.status()["scenes"]["data"]["error"] or ""), 60,
+            "the broken data scene to be refused")
+        status = self.status()
+        self.assertEqual(status["dataset"]["version"], version)
+        self.assertEqual(status["scenes"]["data"]["reloads"], 0)
+        _, still, _ = await client.frame(self.next_id())
+        self.assertEqual(marion_server.pixel_difference(before, still), 0.0)
+
+        # A good build again: the dataset is processed anew (a new version).
+        shutil.copyfile(DATA, self.plugin)
+        self.server.wait_until(lambda: self.status()["scenes"]["data"]["reloads"] == 1, 120,
+                               "the data scene to be swapped in")
+        status = self.status()
+        self.assertGreater(status["dataset"]["version"], version)
+        self.assertIsNone(status["scenes"]["data"]["error"])
+        _, after, _ = await client.frame(self.next_id())
+        self.assertLess(marion_server.pixel_difference(before, after), 0.01)
 
 
 if __name__ == "__main__":

@@ -372,6 +372,14 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
     return output;
 }
 
+std::optional<SceneTimeline> CellRenderScene::timeline() const {
+#ifdef MARION_CELL_RENDER_VARIANT
+    return SceneTimeline{0.0, 12.0};
+#else
+    return std::nullopt;
+#endif
+}
+
 std::shared_ptr<const ParameterSchema> CellRenderScene::schema(const CellData& cell) const {
     return makeCellSchema(cell);
 }

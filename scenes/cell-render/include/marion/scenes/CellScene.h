@@ -66,6 +66,8 @@ class CellRenderScene : public RenderScene {
 public:
     [[nodiscard]] std::shared_ptr<const ParameterSchema>
     schema(const CellData& cell) const override;
+    // None; the variant build the reload tests use plays 12 s from 0.
+    [[nodiscard]] std::optional<SceneTimeline> timeline() const override;
     [[nodiscard]] std::unique_ptr<SceneRenderer>
     createRenderer(ResourceManager& resources, std::shared_ptr<const CellData> cell) const override;
 };
