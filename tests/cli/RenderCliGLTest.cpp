@@ -62,6 +62,25 @@ TEST(RenderCliGLTest, BadArgumentsSayWhatAndWhy) {
     EXPECT_FALSE(std::filesystem::exists(jpg));
 }
 
+TEST(RenderCliGLTest, LoadsTheScenesItIsGivenAndRefusesOnesThatAreNot) {
+    test::ScratchDir scratch;
+    const std::string png = (scratch.path() / "x.png").string();
+    const auto refused =
+        test::runProcess({MARION_RENDER_EXE, "--render-scene",
+                          MARION_TEST_PLUGIN_DIR "/marion-test-throwing-scene.so", "--out", png});
+    EXPECT_EQ(refused.exitCode, 1) << refused.output;
+    EXPECT_NE(refused.output.find("failed to initialise: this test scene refuses to start"),
+              std::string::npos)
+        << refused.output;
+    EXPECT_FALSE(std::filesystem::exists(png));
+
+    // The variant build declares another default background.
+    const auto listed = test::runProcess({MARION_RENDER_EXE, "--list-parameters", "--render-scene",
+                                          MARION_TEST_PLUGIN_DIR "/marion-cell-render-variant.so"});
+    ASSERT_EQ(listed.exitCode, 0) << listed.output;
+    EXPECT_NE(listed.output.find("0.86"), std::string::npos) << listed.output;
+}
+
 // A tiny cell: one ball surface from PNG slices and two fibres.
 std::filesystem::path tinyCell(const test::ScratchDir& scratch) {
     const auto folder = scratch.path() / "ball";

@@ -51,6 +51,11 @@ TEST(ServerCliTest, BadSettingsAreRefusedBeforeThePortIsTaken) {
         {{"--port", "70000"}, "--port"},
         {{"--watch-shaders", "-1"}, "--watch-shaders must be 0..3600"},
         {{"--cost-settings", "maybe"}, "--cost-settings must be on or off"},
+        {{"--watch-scenes", "nan"}, "--watch-scenes must be 0..3600"},
+        {{"--render-scene", "/no/such/scene.so"}, "/no/such/scene.so: no such file"},
+        {{"--render-scene", MARION_TEST_SCENE_DIR "/marion-cell-data.so"}, "is a data scene"},
+        {{"--data-scene", MARION_TEST_PLUGIN_DIR "/marion-test-wrong-abi-scene.so"},
+         "scene ABI version"},
     };
     for (const auto& [arguments, expected] : cases) {
         std::vector<std::string> command{MARION_SERVER_EXE, "--port", "0", "--log-level", "off"};
