@@ -330,6 +330,19 @@ void RenderWorker::glMain() {
                               "on: {}",
                               mIndex, error.what());
             }
+            if (gl->next) {
+                // A render scene prepared for the old data waits for its
+                // decision: it is rebuilt for the new data, so the swap does
+                // not bring the old data back.
+                try {
+                    gl->next = prepare(*gl, gl->next->scene, gl->current.cell);
+                } catch (const std::exception& error) {
+                    spdlog::error("worker {}: the new render scene does not build for the "
+                                  "reloaded cell; the current one serves on: {}",
+                                  mIndex, error.what());
+                    gl->next.reset();
+                }
+            }
         }
         if (shaders && gl && !cell) { // a new cell compiles its programs anew
             // Between frames: the frame before used the old programs, the

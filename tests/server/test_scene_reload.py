@@ -56,7 +56,10 @@ class SceneReload(ServerTestCase):
         cls._folder = tempfile.TemporaryDirectory(prefix="marion-scenes-test-")
         cls.plugin = os.path.join(cls._folder.name, "render.so")
         shutil.copyfile(ORIGINAL, cls.plugin)
-        cls.SERVER_ARGS = ("--render-scene", cls.plugin, "--watch-scenes", "0.1")
+        # The cost balancer, with a small table, to see it timed again.
+        cls.SERVER_ARGS = ("--render-scene", cls.plugin, "--watch-scenes", "0.1",
+                           "--balancer", "cost", "--cost-settings", "off", "--sample-views", "1",
+                           "--sample-repeats", "1")
         super().setUpClass()
 
     @classmethod
@@ -108,6 +111,9 @@ class SceneReload(ServerTestCase):
         self.assertEqual(status["scenes"]["render"]["file"], self.plugin)
         dataset_version = status["dataset"]["version"]
         scene_version = status["scene"]["version"]
+        costs = self.server.get_json("/api/costs")
+        self.assertEqual(costs["scene_version"], scene_version)
+        generation = costs["generation"]
 
         # A second build that differs visibly: the schema arrives, then the
         # frames of the new code, on the same connection.
@@ -129,6 +135,12 @@ class SceneReload(ServerTestCase):
         self.assertEqual(status["dataset"]["version"], dataset_version)
         self.assertEqual(status["scenes"]["data"]["reloads"], 0)
         self.assertNotEqual(status["scene"]["version"], scene_version)
+        # The balancer times the new code in the background.
+        self.server.wait_until(
+            lambda: self.server.get_json("/api/costs")["generation"] > generation, 120,
+            "the cost table of the new build")
+        self.assertEqual(self.server.get_json("/api/costs")["scene_version"],
+                         status["scene"]["version"])
         # A new connection is welcomed with the new scene.
         other = await self.connect()
         self.assertEqual((await other.hello())["scene"], schema["scene"])
