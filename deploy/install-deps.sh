@@ -15,8 +15,15 @@ packages=(
     libgtest-dev libgmock-dev libbenchmark-dev
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
-    python3 python3-jsonschema python3-websockets python3-pil
+    python3 python3-jsonschema python3-websockets python3-pil python3-numpy
+    # the web client's tests: Debian's Chromium, driven by npm's playwright-core
+    chromium nodejs
 )
+# npm comes with Debian's npm package, or inside another nodejs build (such
+# as NodeSource's), which Debian's npm would conflict with.
+if ! command -v npm >/dev/null; then
+    packages+=(npm)
+fi
 # `install-deps.sh --bench` adds what the benchmark studies use: the quality
 # study's plots and the VTK reference renderer (X11 only, hence Xvfb).
 if [[ ${1:-} == --bench ]]; then

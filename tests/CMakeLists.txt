@@ -96,3 +96,5 @@ endif()
 
 # The server over loopback with a real WebSocket client (Python), label server.
 add_subdirectory(server)
+# The web client in headless Chromium against a real server, label browser.
+add_subdirectory(browser)

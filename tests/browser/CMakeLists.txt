@@ -1,0 +1,42 @@
+# Browser tests: Debian's Chromium, headless, driven by npm's playwright-core
+# (tests/browser/package-lock.json), against a real marion-server serving
+# web-client/. deploy/install-deps.sh installs chromium and node; the setup
+# test installs playwright-core from the lock file (npm ci) into
+# tests/browser/node_modules.
+find_program(MARION_NODE NAMES node nodejs)
+find_program(MARION_NPM NAMES npm)
+find_program(MARION_CHROMIUM NAMES chromium PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT MARION_NODE OR NOT MARION_NPM OR NOT MARION_CHROMIUM)
+    message(WARNING "node, npm or /usr/bin/chromium missing (deploy/install-deps.sh installs "
+                    "them): the browser tests are not registered")
+    return()
+endif()
+
+add_test(NAME browser.setup
+    COMMAND ${MARION_NPM} ci --no-audit --no-fund --loglevel=error
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(browser.setup PROPERTIES
+    LABELS browser
+    FIXTURES_SETUP marion_browser_deps
+    # One npm ci at a time: the release and asan runs share the folder.
+    RESOURCE_LOCK marion_browser_node_modules
+    TIMEOUT 600)
+
+# The camera's arithmetic in node alone (web-client/arcball.js has no DOM).
+add_test(NAME browser.camera
+    COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/arcball.test.mjs)
+set_tests_properties(browser.camera PROPERTIES LABELS browser)
+
+if(MARION_SANITIZE STREQUAL "")
+    set(time_scale 1)
+else()
+    set(time_scale 4)
+endif()
+add_test(NAME browser.web_client
+    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/web_client.test.mjs)
+set_tests_properties(browser.web_client PROPERTIES
+    LABELS browser
+    FIXTURES_REQUIRED marion_browser_deps
+    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
+    TIMEOUT 900
+    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn")

@@ -1,0 +1,355 @@
+// Marion's web client in a real browser (Debian's Chromium, headless, driven
+// by playwright-core) against a real marion-server on loopback: the page
+// shows a frame that is not blank, the controls are the server's schema,
+// dragging and toggling a layer change the pixels, one-finger drag and
+// two-finger pinch work under phone and tablet profiles, and a server that
+// goes away is reported and reconnected to when it is back.
+//
+//   MARION_SERVER=build/release/server/marion-server node --test tests/browser/web_client.test.mjs
+//
+// Screenshots go to $MARION_BROWSER_ARTIFACTS (default /tmp/marion-browser).
+
+import assert from "node:assert/strict";
+import {spawn} from "node:child_process";
+import fs from "node:fs";
+import path from "node:path";
+import {after, before, describe, test} from "node:test";
+import {fileURLToPath} from "node:url";
+
+import {chromium, devices} from "playwright-core";
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const WEB_ROOT = path.resolve(HERE, "..", "..", "web-client");
+const SERVER = process.env.MARION_SERVER;
+const CHROMIUM = process.env.MARION_CHROMIUM || "/usr/bin/chromium";
+const ARTIFACTS = process.env.MARION_BROWSER_ARTIFACTS || "/tmp/marion-browser";
+// Slow builds (ASan) and slow machines scale every wait.
+const SCALE = Number(process.env.MARION_TEST_TIME_SCALE || "1");
+const FIRST_FRAME_MS = 60000 * SCALE;
+
+if (!SERVER) {
+    throw new Error("set MARION_SERVER to the marion-server binary");
+}
+fs.mkdirSync(ARTIFACTS, {recursive: true});
+
+// --- the server ------------------------------------------------------------
+
+class Server {
+    constructor(port = 0) {
+        this.port = port;
+        this.output = [];
+    }
+
+    /** Starts marion-server and waits for /readyz 200; resolves to this. */
+    async start() {
+        this.process = spawn(SERVER, [
+            "--host", "127.0.0.1", "--port", String(this.port), "--workers", "1",
+            "--balancer", "least-queue", "--web-root", WEB_ROOT, "--log-level", "warn",
+            "--max-render-rate", "1000",
+        ], {stdio: ["ignore", "pipe", "pipe"]});
+        this.process.stderr.on("data", (chunk) => this.output.push(String(chunk)));
+        const url = await new Promise((resolve, reject) => {
+            let text = "";
+            const timer = setTimeout(() => reject(new Error("no 'listening on' line")), 60000);
+            this.process.stdout.on("data", (chunk) => {
+                text += chunk;
+                const match = /listening on (http:\/\/[^\s]+)/.exec(text);
+                if (match) {
+                    clearTimeout(timer);
+                    resolve(match[1]);
+                }
+            });
+            this.process.on("exit", (code) => reject(new Error(
+                `marion-server exited with ${code}: ${this.output.join("")}`)));
+        });
+        this.url = url;
+        this.port = Number(new URL(url).port);
+        const deadline = Date.now() + 300000 * SCALE;
+        while (Date.now() < deadline) {
+            try {
+                if ((await fetch(`${url}/readyz`)).status === 200) {
+                    return this;
+                }
+            } catch {
+                // not up yet
+            }
+            await sleep(200);
+        }
+        throw new Error(`marion-server not ready: ${this.output.join("")}`);
+    }
+
+    /** SIGKILL: the server vanishes as a crashed or unplugged one does. */
+    async kill() {
+        const exited = new Promise((resolve) => this.process.once("exit", resolve));
+        this.process.kill("SIGKILL");
+        await exited;
+    }
+
+    async stop() {
+        if (this.process.exitCode !== null || this.process.signalCode !== null) {
+            return;
+        }
+        const exited = new Promise((resolve) => this.process.once("exit", resolve));
+        this.process.kill("SIGTERM");
+        await exited;
+    }
+}
+
+function sleep(ms) {
+    return new Promise((resolve) => setTimeout(resolve, ms));
+}
+
+// --- the page --------------------------------------------------------------
+
+const LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run"];
+
+async function openPage(browser, url, options = {}) {
+    const context = await browser.newContext(options);
+    const page = await context.newPage();
+    const problems = [];
+    page.on("pageerror", (error) => problems.push(`page error: ${error.message}`));
+    page.on("console", (message) => {
+        if (message.type() === "error") {
+            problems.push(`console error: ${message.text()}`);
+        }
+    });
+    await page.goto(url);
+    await page.waitForFunction(() => window.marion && window.marion.framesDrawn > 0, null,
+        {timeout: FIRST_FRAME_MS});
+    await settle(page);
+    return {context, page, problems};
+}
+
+/** Waits until no render is in flight or pending and no new frame has been
+ *  drawn for 800 ms (the full-quality one after an interaction has arrived). */
+async function settle(page, quietMs = 800) {
+    let last = -1;
+    let since = Date.now();
+    const deadline = Date.now() + 60000 * SCALE;
+    while (Date.now() < deadline) {
+        const [drawn, busy] = await page.evaluate(
+            () => [window.marion.framesDrawn, window.marion.busy]);
+        if (drawn !== last || busy) {
+            last = drawn;
+            since = Date.now();
+        } else if (Date.now() - since > quietMs * SCALE) {
+            return drawn;
+        }
+        await sleep(100);
+    }
+    throw new Error("the view never settled");
+}
+
+/** The canvas's pixels as {width, height, data: number[]} (RGBA). */
+async function pixels(page) {
+    return page.evaluate(() => {
+        const canvas = window.marion.canvas;
+        const copy = document.createElement("canvas");
+        copy.width = canvas.width;
+        copy.height = canvas.height;
+        const context = copy.getContext("2d");
+        context.drawImage(canvas, 0, 0);
+        const image = context.getImageData(0, 0, copy.width, copy.height);
+        return {width: image.width, height: image.height, data: Array.from(image.data)};
+    });
+}
+
+/** The fraction of pixels whose colour differs by more than 12 in a channel. */
+function changed(a, b) {
+    assert.equal(a.width, b.width);
+    assert.equal(a.height, b.height);
+    let count = 0;
+    for (let i = 0; i < a.data.length; i += 4) {
+        if (Math.abs(a.data[i] - b.data[i]) > 12 || Math.abs(a.data[i + 1] - b.data[i + 1]) > 12 ||
+            Math.abs(a.data[i + 2] - b.data[i + 2]) > 12) {
+            ++count;
+        }
+    }
+    return count / (a.data.length / 4);
+}
+
+function luminanceSpread(image) {
+    let sum = 0;
+    let squares = 0;
+    const n = image.data.length / 4;
+    for (let i = 0; i < image.data.length; i += 4) {
+        const y = 0.2126 * image.data[i] + 0.7152 * image.data[i + 1] + 0.0722 * image.data[i + 2];
+        sum += y;
+        squares += y * y;
+    }
+    const mean = sum / n;
+    return Math.sqrt(Math.max(0, squares / n - mean * mean));
+}
+
+async function canvasBox(page) {
+    const box = await page.evaluate(() => {
+        const r = window.marion.canvas.getBoundingClientRect();
+        return {x: r.x, y: r.y, width: r.width, height: r.height};
+    });
+    assert.ok(box.width > 50 && box.height > 50, `canvas is ${box.width}x${box.height}`);
+    return box;
+}
+
+function distance(camera) {
+    const d = camera.eye.map((e, i) => e - camera.target[i]);
+    return Math.hypot(...d);
+}
+
+async function screenshot(page, name) {
+    await page.screenshot({path: path.join(ARTIFACTS, `${name}.png`)});
+}
+
+// CDP touches (Input.dispatchTouchEvent): one finger or two, moved in steps,
+// on one DevTools session (the touch state lives in it).
+async function gesture(page, from, to, steps = 12) {
+    const session = await page.context().newCDPSession(page);
+    const send = (type, points) => session.send("Input.dispatchTouchEvent", {
+        type,
+        touchPoints: points.map(([x, y], id) => ({x, y, id, radiusX: 4, radiusY: 4, force: 1})),
+    });
+    await send("touchStart", from);
+    for (let s = 1; s <= steps; ++s) {
+        const t = s / steps;
+        await send("touchMove", from.map(([x, y], i) => [x + (to[i][0] - x) * t,
+            y + (to[i][1] - y) * t]));
+        await sleep(16);
+    }
+    await send("touchEnd", []);
+    await session.detach();
+}
+
+// --- the tests -------------------------------------------------------------
+
+describe("the web client against marion-server", () => {
+    let server;
+    let browser;
+
+    before(async () => {
+        server = await new Server().start();
+        browser = await chromium.launch({executablePath: CHROMIUM, headless: true, args: LAUNCH_ARGS});
+    });
+
+    after(async () => {
+        await browser?.close();
+        await server?.stop();
+    });
+
+    test("the page shows a frame that is not blank, and controls that are the schema", async () => {
+        const started = Date.now();
+        const {context, page, problems} = await openPage(browser, server.url,
+            {viewport: {width: 1280, height: 720}});
+        const firstFrameMs = Date.now() - started;
+        await screenshot(page, "desktop");
+        const image = await pixels(page);
+        assert.ok(image.width >= 200, `canvas ${image.width}x${image.height}`);
+        assert.ok(luminanceSpread(image) > 8, "the frame is blank");
+
+        const schema = await (await fetch(`${server.url}/api/schema`)).json();
+        const controls = await page.evaluate(() => Array.from(
+            document.querySelectorAll("[data-parameter]"), (e) => e.dataset.parameter));
+        assert.deepEqual([...new Set(controls)].sort(),
+            schema.parameters.map((p) => p.name).sort());
+        const layers = await page.evaluate(() => Array.from(
+            document.querySelectorAll("[data-layer]"), (e) => e.dataset.layer));
+        assert.deepEqual(layers.sort(), schema.parameters.filter((p) => p.name.endsWith(".visible"))
+            .map((p) => p.name.split(".")[0]).sort());
+        // Every control is labelled.
+        const unlabelled = await page.evaluate(() => Array.from(
+            document.querySelectorAll("[data-parameter]")).filter((e) => !e.labels?.length &&
+                !e.getAttribute("aria-label")).map((e) => e.dataset.parameter));
+        assert.deepEqual(unlabelled, []);
+        assert.deepEqual(problems, []);
+        console.log(`# first frame after ${firstFrameMs} ms`);
+        await context.close();
+    });
+
+    test("dragging rotates the view and toggling a layer changes the pixels", async () => {
+        const {context, page, problems} = await openPage(browser, server.url,
+            {viewport: {width: 960, height: 600}});
+        const box = await canvasBox(page);
+        const before = await pixels(page);
+        const cameraBefore = await page.evaluate(() => window.marion.camera);
+        const x = box.x + box.width / 2;
+        const y = box.y + box.height / 2;
+        await page.mouse.move(x, y);
+        await page.mouse.down();
+        for (let s = 1; s <= 10; ++s) {
+            await page.mouse.move(x + s * 18, y + s * 6);
+            await sleep(16);
+        }
+        await page.mouse.up();
+        await settle(page);
+        const dragged = await pixels(page);
+        await screenshot(page, "dragged");
+        assert.ok(changed(before, dragged) > 0.02, "dragging did not change the image");
+        const cameraAfter = await page.evaluate(() => window.marion.camera);
+        assert.notDeepEqual(cameraAfter.eye, cameraBefore.eye);
+        assert.ok(Math.abs(distance(cameraAfter) - distance(cameraBefore)) <
+            1e-3 * distance(cameraBefore), "rotation changed the distance");
+
+        await page.locator("[data-layer=membrane]").first().click();
+        await settle(page);
+        const hidden = await pixels(page);
+        await screenshot(page, "membrane-hidden");
+        assert.ok(changed(dragged, hidden) > 0.02, "hiding the membrane did not change the image");
+        assert.deepEqual(problems, []);
+        await context.close();
+    });
+
+    for (const profile of ["iPhone 13", "iPad Pro 11"]) {
+        test(`${profile}: one finger rotates, two fingers pinch to zoom`, async () => {
+            const {context, page, problems} = await openPage(browser, server.url,
+                {...devices[profile]});
+            await screenshot(page, `${profile.replaceAll(" ", "-")}`);
+            const box = await canvasBox(page);
+            const cx = box.x + box.width / 2;
+            const cy = box.y + box.height / 2;
+            const before = await pixels(page);
+            const camera0 = await page.evaluate(() => window.marion.camera);
+
+            await gesture(page, [[cx - 40, cy]], [[cx + 60, cy + 30]]);
+            await settle(page);
+            const rotated = await pixels(page);
+            const camera1 = await page.evaluate(() => window.marion.camera);
+            assert.ok(changed(before, rotated) > 0.02, "a one-finger drag did not rotate");
+            assert.notDeepEqual(camera1.eye, camera0.eye);
+
+            // Fingers apart: closer to the cell.
+            const spread = Math.min(box.width, box.height) / 6;
+            await gesture(page, [[cx - spread / 2, cy], [cx + spread / 2, cy]],
+                [[cx - spread * 1.5, cy], [cx + spread * 1.5, cy]]);
+            await settle(page);
+            const zoomed = await pixels(page);
+            await screenshot(page, `${profile.replaceAll(" ", "-")}-pinched`);
+            const camera2 = await page.evaluate(() => window.marion.camera);
+            assert.ok(distance(camera2) < 0.8 * distance(camera1),
+                `pinch did not zoom in: ${distance(camera1)} -> ${distance(camera2)}`);
+            assert.ok(changed(rotated, zoomed) > 0.02, "the pinch did not change the image");
+            assert.deepEqual(problems, []);
+            await context.close();
+        });
+    }
+
+    test("a server that goes away is reported, and reconnected to when it is back", async () => {
+        const {context, page} = await openPage(browser, server.url,
+            {viewport: {width: 800, height: 500}});
+        const port = server.port;
+        await server.kill();
+        await page.waitForFunction(() => window.marion.connectionState !== "open", null,
+            {timeout: 20000});
+        await page.waitForFunction(
+            () => /lost/i.test(document.body.innerText), null, {timeout: 20000});
+        await screenshot(page, "connection-lost");
+
+        server = await new Server(port).start();
+        const drawn = await page.evaluate(() => window.marion.framesDrawn);
+        await page.waitForFunction((n) => window.marion.connectionState === "open" &&
+            window.marion.framesDrawn > n, drawn, {timeout: 60000 * SCALE});
+        await settle(page);
+        await screenshot(page, "reconnected");
+        assert.ok(!/lost/i.test(await page.evaluate(() => document.body.innerText)),
+            "the lost-connection message stays after reconnecting");
+        await context.close();
+    });
+});

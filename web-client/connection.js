@@ -1,0 +1,423 @@
+// connection.js: the WebSocket to marion-server and the scheduling of render
+// requests on it (docs/protocol.md). It says hello on every (re)connection,
+// pairs each `frame` with the binary JPEG that must follow it, keeps at most
+// one render in flight plus the newest pending one (a request superseded
+// before it was sent is never sent), paces renders under the server's
+// max_renders_per_second, retries a render the server was too busy for, and
+// reconnects after a lost connection with exponential backoff capped at 5 s.
+
+const HELLO = JSON.stringify({type: "hello"});
+const MIN_BACKOFF_MS = 500;
+const MAX_BACKOFF_MS = 5000;
+const IN_FLIGHT_TIMEOUT_MS = 20000;  // an answer this late is given up on
+const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
+
+/**
+ * @typedef {object} ConnectionHandlers  Every handler is optional; an
+ * exception thrown by one is caught and reported with console.warn.
+ * @property {(state: "connecting"|"open"|"closed", info: object) => void} [state]
+ *     info: {code, reason, retryAt (ms since epoch, or null), idle (closed by the
+ *     server for inactivity: no reconnection until wake()), wasOpen (the
+ *     connection that closed had opened)}
+ * @property {(welcome: object) => void} [welcome]
+ * @property {(message: object) => void} [schema]
+ * @property {(frame: object, jpeg: ArrayBuffer, timing: {latencyMs: number|null}) => void} [frame]
+ * @property {(message: object) => void} [dropped]
+ * @property {(message: object, request: object|null) => void} [error]
+ *     request: the render the error answers, when it is one of ours
+ */
+
+export class Connection {
+    /**
+     * @param {string} url  ws:// or wss:// URL of the server's /ws
+     * @param {ConnectionHandlers} handlers
+     */
+    constructor(url, handlers) {
+        this.url = url;
+        this._handlers = handlers || {};
+        /** @type {WebSocket | null} */ this._ws = null;
+        /** @type {"connecting"|"open"|"closed"} */ this.state = "closed";
+        this._destroyed = false;
+        this._attempt = 0;            // failed connections since the last welcome
+        this._reconnectTimer = 0;
+        this._retryAt = null;
+        this._idleClosed = false;     // closed by the server for inactivity
+        this._wasOpen = false;        // the last connection opened before it closed
+        this._nextId = 1;
+        this._pending = null;         // {body, options}
+        this._inFlight = null;        // {id, body, sentAt, timer}
+        this._sentAt = new Map();     // id -> performance.now() at sending
+        this._expectBinary = null;    // the frame whose JPEG comes next
+        this._lastSendAt = -Infinity;
+        this._minIntervalMs = 0;
+        this._paceTimer = 0;
+        this._retryTimer = 0;
+        this._retries = 0;
+        this._onOnline = () => this.reconnectNow();
+        if (typeof window !== "undefined") {
+            window.addEventListener("online", this._onOnline);
+        }
+    }
+
+    /** Opens the connection (again); does nothing while one is open or opening. */
+    connect() {
+        if (this._destroyed || this._ws) {
+            return;
+        }
+        clearTimeout(this._reconnectTimer);
+        this._reconnectTimer = 0;
+        this._retryAt = null;
+        this._idleClosed = false;
+        this._wasOpen = false;
+        let ws;
+        try {
+            ws = new WebSocket(this.url);
+        } catch (error) {
+            console.warn(`marion: cannot open ${this.url}:`, error);
+            this._closed({code: 1006, reason: String(error && error.message || error)});
+            return;
+        }
+        ws.binaryType = "arraybuffer";
+        this._ws = ws;
+        this._setState("connecting", {});
+        ws.onopen = () => this._guard(() => {
+            if (ws !== this._ws) {
+                return;
+            }
+            this._wasOpen = true;
+            this._setState("open", {});
+            ws.send(HELLO);
+            this._pump();
+        });
+        ws.onmessage = (event) => this._guard(() => {
+            if (ws === this._ws) {
+                this._onMessage(event.data);
+            }
+        });
+        ws.onclose = (event) => this._guard(() => {
+            if (ws === this._ws) {
+                this._closed({code: event.code, reason: event.reason});
+            }
+        });
+        // An error is always followed by close, which does the work.
+        ws.onerror = () => {};
+    }
+
+    /** Reconnects at once when closed (a "Retry now" button, the network coming back). */
+    reconnectNow() {
+        if (!this._destroyed && !this._ws) {
+            this._attempt = Math.max(0, this._attempt - 1);
+            this.connect();
+        }
+    }
+
+    /** Called on user input: brings back a connection the server closed as idle. */
+    wake() {
+        if (this._idleClosed) {
+            this.reconnectNow();
+        }
+    }
+
+    /**
+     * Paces renders at most `perSecond` a second (limits.max_renders_per_second).
+     * @param {number} perSecond
+     */
+    setRateLimit(perSecond) {
+        this._minIntervalMs = perSecond > 0 ? 1000 / perSecond * 1.05 : 0;
+    }
+
+    /**
+     * Asks for a render: `body` is a render message without `type` and `id`.
+     * It replaces a pending one not sent yet; it is sent when nothing is in
+     * flight. A body equal to the pending one, or, with nothing pending, to
+     * the one in flight, is skipped unless `force`.
+     * @param {object} body
+     * @param {{force?: boolean}} [options]
+     * @returns {boolean} whether it was queued
+     */
+    request(body, options = {}) {
+        if (this._destroyed) {
+            return false;
+        }
+        const key = JSON.stringify(body);
+        if (!options.force) {
+            const same = this._pending ? this._pending.key : this._inFlight && this._inFlight.key;
+            if (same === key) {
+                return false;
+            }
+        }
+        clearTimeout(this._retryTimer);
+        this._retryTimer = 0;
+        this._pending = {body, key};
+        if (this._idleClosed) {
+            this.reconnectNow();
+        }
+        this._pump();
+        return true;
+    }
+
+    /** The id the next render sent will carry. */
+    get nextId() {
+        return this._nextId;
+    }
+
+    /** True while a render waits for its answer, or one waits to be sent or retried. */
+    get busy() {
+        return this._inFlight !== null || this._pending !== null || this._retryTimer !== 0;
+    }
+
+    /** Closes for good: no reconnection, every timer stopped. */
+    destroy() {
+        if (this._destroyed) {
+            return;
+        }
+        this._destroyed = true;
+        this._stopTimers();
+        this._pending = null;
+        this._settleInFlight();
+        if (typeof window !== "undefined") {
+            window.removeEventListener("online", this._onOnline);
+        }
+        const ws = this._ws;
+        this._ws = null;
+        if (ws) {
+            ws.onopen = ws.onmessage = ws.onclose = ws.onerror = null;
+            try {
+                ws.close(1000, "client closed");
+            } catch {
+                // already closing
+            }
+        }
+        this.state = "closed";
+    }
+
+    // --- internals ----------------------------------------------------------
+
+    _guard(fn) {
+        try {
+            fn();
+        } catch (error) {
+            console.warn("marion: connection handler failed:", error);
+        }
+    }
+
+    _emit(name, ...args) {
+        const handler = this._handlers[name];
+        if (handler) {
+            this._guard(() => handler(...args));
+        }
+    }
+
+    _setState(state, info) {
+        this.state = state;
+        this._emit("state", state,
+            {code: null, reason: "", retryAt: null, idle: false, wasOpen: false, ...info});
+    }
+
+    _stopTimers() {
+        clearTimeout(this._reconnectTimer);
+        clearTimeout(this._paceTimer);
+        clearTimeout(this._retryTimer);
+        this._reconnectTimer = this._paceTimer = this._retryTimer = 0;
+    }
+
+    _closed({code, reason}) {
+        this._ws = null;
+        this._expectBinary = null;
+        this._settleInFlight();
+        this._pending = null;
+        this._sentAt.clear();
+        clearTimeout(this._paceTimer);
+        clearTimeout(this._retryTimer);
+        this._paceTimer = this._retryTimer = 0;
+        if (this._destroyed) {
+            return;
+        }
+        // 1000 is the server closing an idle connection: come back when the
+        // user does something rather than keeping an unused one open.
+        if (code === 1000) {
+            this._idleClosed = true;
+            this._setState("closed", {code, reason, idle: true});
+            return;
+        }
+        const delay = Math.min(MAX_BACKOFF_MS, MIN_BACKOFF_MS * 2 ** this._attempt);
+        this._attempt = Math.min(this._attempt + 1, 16);
+        this._retryAt = Date.now() + delay;
+        this._reconnectTimer = setTimeout(() => {
+            this._reconnectTimer = 0;
+            this.connect();
+        }, delay);
+        this._setState("closed", {code, reason, retryAt: this._retryAt, wasOpen: this._wasOpen});
+    }
+
+    _send(message) {
+        try {
+            this._ws.send(JSON.stringify(message));
+            return true;
+        } catch (error) {
+            console.warn("marion: sending failed:", error);
+            return false;
+        }
+    }
+
+    // Sends the pending render when nothing is in flight, the socket is open
+    // and the pacing interval has passed.
+    _pump() {
+        if (this._destroyed || !this._pending || this._inFlight || this.state !== "open" ||
+            !this._ws || this._ws.readyState !== WebSocket.OPEN) {
+            return;
+        }
+        const wait = this._lastSendAt + this._minIntervalMs - performance.now();
+        if (wait > 0) {
+            if (!this._paceTimer) {
+                this._paceTimer = setTimeout(() => {
+                    this._paceTimer = 0;
+                    this._guard(() => this._pump());
+                }, Math.ceil(wait));
+            }
+            return;
+        }
+        const {body, key} = this._pending;
+        this._pending = null;
+        const id = this._nextId;
+        this._nextId += 1;
+        if (!this._send({type: "render", id, ...body})) {
+            return;
+        }
+        const sentAt = performance.now();
+        this._lastSendAt = sentAt;
+        this._sentAt.set(id, sentAt);
+        if (this._sentAt.size > 64) {
+            this._sentAt.delete(this._sentAt.keys().next().value);
+        }
+        const timer = setTimeout(() => this._guard(() => {
+            if (this._inFlight && this._inFlight.id === id) {
+                console.warn(`marion: no answer to render ${id} in ${IN_FLIGHT_TIMEOUT_MS} ms`);
+                this._settleInFlight();
+                this._pump();
+            }
+        }), IN_FLIGHT_TIMEOUT_MS);
+        this._inFlight = {id, body, key, sentAt, timer};
+    }
+
+    _settleInFlight() {
+        if (this._inFlight) {
+            clearTimeout(this._inFlight.timer);
+            this._inFlight = null;
+        }
+    }
+
+    // The answer to render `id` arrived: the next one may go.
+    _answered(id) {
+        if (this._inFlight && this._inFlight.id === id) {
+            this._settleInFlight();
+        }
+        this._pump();
+    }
+
+    _onMessage(data) {
+        if (typeof data !== "string") {
+            this._onBinary(data);
+            return;
+        }
+        if (this._expectBinary) {
+            console.warn(`marion: frame ${this._expectBinary.id} came without its JPEG`);
+            const id = this._expectBinary.id;
+            this._expectBinary = null;
+            this._answered(id);
+        }
+        let message;
+        try {
+            message = JSON.parse(data);
+        } catch {
+            console.warn("marion: the server sent text that is not JSON");
+            return;
+        }
+        if (!message || typeof message !== "object" || Array.isArray(message)) {
+            return;
+        }
+        switch (message.type) {
+        case "welcome":
+            this._attempt = 0;
+            if (message.limits) {
+                this.setRateLimit(Number(message.limits.max_renders_per_second));
+            }
+            this._emit("welcome", message);
+            break;
+        case "schema":
+            this._emit("schema", message);
+            break;
+        case "frame":
+            if (!Number.isSafeInteger(message.id) || !Number.isSafeInteger(message.bytes) ||
+                message.bytes < 1) {
+                console.warn("marion: a frame message without a valid id or bytes");
+                return;
+            }
+            this._expectBinary = message;
+            break;
+        case "dropped":
+            this._emit("dropped", message);
+            this._answered(message.id);
+            break;
+        case "error":
+            this._onError(message);
+            break;
+        default:
+            // A later protocol version's message: not ours to understand.
+            break;
+        }
+    }
+
+    _onBinary(data) {
+        const frame = this._expectBinary;
+        this._expectBinary = null;
+        if (!frame) {
+            console.warn("marion: a binary message that follows no frame was ignored");
+            return;
+        }
+        const buffer = data instanceof ArrayBuffer ? data : null;
+        if (!buffer || buffer.byteLength !== frame.bytes) {
+            console.warn(`marion: frame ${frame.id} announced ${frame.bytes} bytes, ` +
+                `got ${buffer ? buffer.byteLength : "no buffer"}`);
+            this._answered(frame.id);
+            return;
+        }
+        const sentAt = this._sentAt.get(frame.id);
+        this._sentAt.delete(frame.id);
+        const latencyMs = sentAt === undefined ? null : performance.now() - sentAt;
+        this._retries = 0;
+        this._answered(frame.id);
+        this._emit("frame", frame, buffer, {latencyMs});
+    }
+
+    _onError(message) {
+        const id = Number.isSafeInteger(message.id) ? message.id : null;
+        const ours = id !== null && this._inFlight && this._inFlight.id === id;
+        const request = ours ? this._inFlight.body : null;
+        if (id !== null) {
+            this._sentAt.delete(id);
+        }
+        this._emit("error", message, request);
+        if (!ours) {
+            return;
+        }
+        this._settleInFlight();
+        // The server could not take the render now: ask again a little later
+        // unless the user has asked for something newer meanwhile.
+        if (RETRYABLE.has(message.code) && !this._pending) {
+            const delay = Math.min(MAX_BACKOFF_MS, 250 * 2 ** this._retries);
+            this._retries = Math.min(this._retries + 1, 16);
+            const key = JSON.stringify(request);
+            clearTimeout(this._retryTimer);
+            this._retryTimer = setTimeout(() => {
+                this._retryTimer = 0;
+                if (!this._pending) {
+                    this._pending = {body: request, key};
+                    this._guard(() => this._pump());
+                }
+            }, delay);
+            return;
+        }
+        this._pump();
+    }
+}

@@ -1,0 +1,689 @@
+// marion.js: MarionView, the embeddable view of a marion-server. It ties the
+// modules together: the connection (connection.js) brings the welcome, the
+// schema and the frames; the camera (arcball.js) moved by the gestures
+// (input.js) and the generated controls (controls.js) make each render
+// request; frames are decoded and drawn on a canvas sized to the element in
+// device pixels; the overlay (overlay.js) and the banner (status.js) show
+// how it goes. While the user drags, pinches or scrolls it asks for the
+// "low" preset, and about 300 ms after the last input once more at full
+// quality.
+//
+//     import {MarionView} from "/marion.js";
+//     const view = new MarionView(element, {url: "wss://example.org/ws"});
+//     await view.ready;
+
+import {ArcBall} from "./arcball.js";
+import {Connection} from "./connection.js";
+import {ParameterControls} from "./controls.js";
+import {CameraInput} from "./input.js";
+import {FrameStats, StatsOverlay} from "./overlay.js";
+import {StatusBanner} from "./status.js";
+
+const SETTLE_MS = 300;
+const MIN_SIZE = 16;
+const FRAMING_ASPECT = 16 / 9;  // the welcome camera frames a 16:9 image
+
+const BASE_CSS = `
+.marion-view { position: relative; overflow: hidden; min-height: 120px;
+  background: var(--marion-background, #1b1e26); color: #e6e8ee; }
+.marion-canvas { position: absolute; inset: 0; display: block; width: 100%; height: 100%;
+  touch-action: none;
+  user-select: none; -webkit-user-select: none; -webkit-touch-callout: none;
+  -webkit-tap-highlight-color: transparent; cursor: grab; }
+.marion-canvas:active { cursor: grabbing; }
+.marion-canvas:focus-visible { outline: 3px solid #7fb2ff; outline-offset: -3px; }
+.marion-sr-only { position: absolute; width: 1px; height: 1px; margin: -1px; padding: 0;
+  overflow: hidden; clip: rect(0 0 0 0); white-space: nowrap; border: 0; }
+.marion-overlay { position: absolute; left: 8px; bottom: 8px; z-index: 2; pointer-events: none;
+  padding: 4px 8px; border-radius: 4px; background: rgba(15, 17, 22, 0.72); color: #e6e8ee;
+  font: 12px/1.35 ui-monospace, SFMono-Regular, Menlo, Consolas, monospace; white-space: pre; }
+.marion-status { position: absolute; top: 8px; left: 8px; right: 8px; width: fit-content;
+  margin: 0 auto; z-index: 3; display: flex; gap: 8px; align-items: center; box-sizing: border-box;
+  padding: 6px 12px; border-radius: 6px; background: rgba(15, 17, 22, 0.9); color: #e6e8ee;
+  font: 14px/1.4 system-ui, sans-serif; box-shadow: 0 2px 8px rgba(0, 0, 0, 0.4); }
+.marion-status[data-kind="error"] { background: rgba(120, 28, 36, 0.95); }
+.marion-status[data-kind="warn"] { background: rgba(110, 82, 20, 0.95); }
+.marion-status[data-kind="ok"] { background: rgba(28, 90, 52, 0.95); }
+.marion-status-retry { min-height: 44px; min-width: 44px; padding: 0 12px; font: inherit;
+  color: inherit; background: rgba(255, 255, 255, 0.14); border: 1px solid rgba(255, 255, 255, 0.4);
+  border-radius: 6px; cursor: pointer; }
+.marion-overlay[hidden], .marion-status[hidden], .marion-status-retry[hidden] { display: none; }
+.marion-panel { position: absolute; top: 8px; right: 8px; z-index: 2; max-width: min(320px, 80%);
+  max-height: calc(100% - 16px); overflow: auto; box-sizing: border-box; border-radius: 6px;
+  background: rgba(15, 17, 22, 0.88); font: 14px/1.4 system-ui, sans-serif; }
+.marion-panel > summary { min-height: 44px; display: flex; align-items: center; padding: 0 12px;
+  cursor: pointer; }
+.marion-controls { display: flex; flex-direction: column; gap: 8px; padding: 8px; }
+.marion-controls fieldset { border: 0; margin: 0; padding: 0; }
+.marion-layer-list { display: flex; flex-wrap: wrap; gap: 4px 12px; }
+.marion-switch { display: inline-flex; align-items: center; gap: 8px; min-height: 44px; cursor: pointer; }
+.marion-switch input { width: 22px; height: 22px; margin: 0; }
+.marion-group > summary { min-height: 44px; display: flex; align-items: center; cursor: pointer; }
+.marion-row { display: flex; flex-direction: column; gap: 2px; padding: 4px 0; }
+.marion-range, .marion-colour { display: flex; align-items: center; gap: 8px; }
+.marion-range input[type="range"] { flex: 1; min-width: 0; min-height: 44px; margin: 0; }
+.marion-readout { width: 6.5em; min-height: 44px; box-sizing: border-box; font: inherit; }
+.marion-colour input[type="color"] { width: 60px; height: 44px; padding: 2px; }
+.marion-help { margin: 0; font-size: 12px; opacity: 0.7; }
+.marion-restore { min-height: 44px; font: inherit; cursor: pointer; }
+`;
+
+function injectBaseStyles() {
+    if (document.querySelector("style[data-marion-base]")) {
+        return;
+    }
+    const style = document.createElement("style");
+    style.dataset.marionBase = "";
+    style.textContent = BASE_CSS;
+    // First in <head>, so that the page's own styles win at equal specificity.
+    document.head.insertBefore(style, document.head.firstChild);
+}
+
+function defaultUrl() {
+    const secure = location.protocol === "https:";
+    return `${secure ? "wss" : "ws"}://${location.host}/ws`;
+}
+
+/**
+ * @typedef {object} MarionViewOptions
+ * @property {string} [url]  the server's WebSocket, default ws(s)://location.host/ws
+ * @property {HTMLElement|false} [controls]  where the generated controls go;
+ *     default: a collapsible panel inside the view; false: none
+ * @property {boolean} [stats=true]  show the statistics overlay
+ * @property {boolean} [fitAspect=true]  on reset, move the welcome camera back
+ *     so that a frame narrower than 16:9 shows as much as the 16:9 frame it was made for
+ * @property {number} [settleMs=300]  full-quality render this long after the last input
+ * @property {number} [maxPixelRatio=Infinity]  render at most this many device
+ *     pixels per CSS pixel (to spare the server on very dense screens)
+ * @property {string|null} [backgroundParameter="effects.background"]  a colour
+ *     parameter the element's background follows (seen while resizing), or null
+ */
+
+/**
+ * The view: a canvas showing the server's frames, moved by an ArcBall
+ * camera, with controls generated from the server's parameter schema.
+ *
+ * Events dispatched on the element (CustomEvent):
+ * "marion-welcome" (detail: the welcome message), "marion-schema" (detail:
+ * {type: "schema", scene, schema}, also for the welcome's schema),
+ * "marion-frame" (detail: the frame message, once drawn),
+ * "marion-connection" (detail: "connecting" | "open" | "closed"),
+ * "marion-error" (detail: the server's error message).
+ */
+export class MarionView {
+    /**
+     * @param {HTMLElement} element  the view fills it; give it a size
+     * @param {MarionViewOptions} [options]
+     */
+    constructor(element, options = {}) {
+        if (!(element instanceof HTMLElement)) {
+            throw new TypeError("MarionView needs an element");
+        }
+        injectBaseStyles();
+        this.element = element;
+        this._options = {
+            url: options.url || defaultUrl(),
+            fitAspect: options.fitAspect !== false,
+            settleMs: Number.isFinite(options.settleMs) ? options.settleMs : SETTLE_MS,
+            maxPixelRatio: options.maxPixelRatio > 0 ? options.maxPixelRatio : Infinity,
+            backgroundParameter: options.backgroundParameter === undefined
+                ? "effects.background" : options.backgroundParameter,
+        };
+        this._destroyed = false;
+        this._created = [];
+        this._settleTimer = 0;
+        this._lastDrawnId = -1;
+        this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
+        this._dprWatch = null;
+        this._decoding = 0;
+
+        /** The number of frames drawn. */
+        this.framesDrawn = 0;
+        /** The last frame message drawn, or null. */
+        this.lastFrame = null;
+        /** The last welcome message, or null. */
+        this.welcome = null;
+        /** The parameter schema in force ({parameters}), or null. */
+        this.schema = null;
+        /** The render scene in force ({name, build, timeline}), or null. */
+        this.scene = null;
+        /** @type {"connecting"|"open"|"closed"} */
+        this.connectionState = "closed";
+
+        let resolveReady;
+        let rejectReady;
+        /** Resolves with the first frame message drawn. */
+        this.ready = new Promise((resolve, reject) => {
+            resolveReady = resolve;
+            rejectReady = reject;
+        });
+        this.ready.catch(() => {});
+        this._resolveReady = resolveReady;
+        this._rejectReady = rejectReady;
+
+        element.classList.add("marion-view");
+
+        /** The canvas the frames are drawn on. */
+        this.canvas = document.createElement("canvas");
+        this.canvas.className = "marion-canvas";
+        this.canvas.tabIndex = 0;
+        this.canvas.style.touchAction = "none";
+        // Transparent (showing the element's background) until the first frame.
+        this.canvas.style.opacity = "0";
+        this.canvas.setAttribute("role", "application");
+        this.canvas.setAttribute("aria-roledescription", "3D view");
+        this.canvas.setAttribute("aria-label", "Rendered view");
+        const help = document.createElement("p");
+        help.className = "marion-sr-only";
+        help.id = `marion-help-${Math.random().toString(36).slice(2, 10)}`;
+        help.textContent = "Drag to rotate, right-drag, shift-drag or two fingers to pan, " +
+            "scroll or pinch to zoom, double-tap to reset. Keys: arrows rotate, " +
+            "plus and minus zoom, 0 resets the view.";
+        this.canvas.setAttribute("aria-describedby", help.id);
+        this._context = this.canvas.getContext("2d", {alpha: false});
+        element.append(this.canvas, help);
+        this._created.push(this.canvas, help);
+
+        this._stats = new FrameStats();
+        this._overlay = new StatsOverlay(element, this._stats, {visible: options.stats !== false});
+        this._status = new StatusBanner(element, {onRetry: () => this._connection.reconnectNow()});
+
+        // The controls: the caller's container, a panel of our own, or none.
+        let controlsHost = null;
+        if (options.controls instanceof HTMLElement) {
+            controlsHost = options.controls;
+        } else if (options.controls !== false) {
+            const panel = document.createElement("details");
+            panel.className = "marion-panel";
+            const summary = document.createElement("summary");
+            summary.textContent = "Settings";
+            panel.appendChild(summary);
+            element.appendChild(panel);
+            this._created.push(panel);
+            controlsHost = panel;
+        }
+        this._controls = controlsHost ? new ParameterControls(controlsHost, {
+            onChange: (name, value, final) => this._parameterChanged(final),
+            onRestore: () => this._parameterChanged(true),
+        }) : new ParameterControls(document.createElement("div"), {
+            onChange: () => {}, onRestore: () => {},
+        });
+
+        this._arcball = new ArcBall();
+        this._input = new CameraInput(this.canvas, this._arcball, {
+            onChange: () => this._interacted(),
+            onReset: () => this.resetView(),
+            onActivity: () => this._connection.wake(),
+        });
+
+        // Size in device pixels, from a ResizeObserver and DPR changes.
+        this._cssSize = {width: 0, height: 0};
+        this._pixelSize = null; // from devicePixelContentBoxSize where the browser has it
+        this._resizeObserver = new ResizeObserver((entries) => this._guard(() => {
+            this._observed(entries[entries.length - 1]);
+        }));
+        try {
+            this._resizeObserver.observe(this.canvas, {box: "device-pixel-content-box"});
+        } catch {
+            this._resizeObserver.observe(this.canvas);
+        }
+        this._watchPixelRatio();
+
+        this._onVisibility = () => this._guard(() => {
+            if (document.visibilityState === "visible" && this._connection.state === "closed") {
+                this._connection.reconnectNow();
+            }
+        });
+        document.addEventListener("visibilitychange", this._onVisibility);
+
+        this._connection = new Connection(this._options.url, {
+            state: (state, info) => this._onState(state, info),
+            welcome: (message) => this._onWelcome(message),
+            schema: (message) => this._onSchema(message),
+            frame: (frame, jpeg, timing) => this._onFrame(frame, jpeg, timing),
+            dropped: () => {
+                this._stats.dropped += 1;
+            },
+            error: (message) => this._onError(message),
+        });
+        // Connect once the caller has had the chance to add its listeners.
+        this.connectionState = "connecting";
+        this._status.connection("connecting");
+        queueMicrotask(() => {
+            if (!this._destroyed) {
+                this._connection.connect();
+            }
+        });
+    }
+
+    // --- public API ---------------------------------------------------------
+
+    /** @returns {import("./arcball.js").Camera} the camera of the next render */
+    get camera() {
+        return this._arcball.camera;
+    }
+
+    /**
+     * Moves the camera and renders at full quality.
+     * @param {import("./arcball.js").Camera} camera  eye and target required; up
+     *     defaults to [0, 0, 1], fov_deg to the current one
+     * @returns {boolean} false when the camera is unusable (eye on target)
+     */
+    setCamera(camera) {
+        const fov = this._arcball.camera.fov_deg;
+        const ok = this._arcball.setCamera(
+            camera && camera.fov_deg === undefined ? {...camera, fov_deg: fov} : camera);
+        if (ok) {
+            this._renderFinal();
+        }
+        return ok;
+    }
+
+    /** Back to the welcome's camera (fitted to the view's aspect), at full quality. */
+    resetView() {
+        this._resetCamera();
+        this._renderFinal();
+    }
+
+    /**
+     * Sets a parameter as a control would and renders at full quality.
+     * @param {string} name   "<group>.<property>", as in the schema
+     * @param {boolean|number|string|number[]} value  colours as "#rrggbb" or [r, g, b] in 0..1
+     * @returns {any} the value as renders send it
+     * @throws {RangeError} for an unknown name or a value outside the schema's range
+     */
+    setParameter(name, value) {
+        const normalized = this._controls.set(name, value);
+        this._applyBackground();
+        this._renderFinal();
+        return normalized;
+    }
+
+    /**
+     * @param {string} name
+     * @returns {any} the value in force (the user's, else the default), or undefined
+     */
+    getParameter(name) {
+        return this._controls.valueOf(name);
+    }
+
+    /** The parameters the user set, by name (the `params` of every render). */
+    get parameters() {
+        return this._controls.values;
+    }
+
+    /** Forgets every parameter the user set and renders with the defaults. */
+    resetParameters() {
+        this._controls.restoreDefaults();
+        this._parameterChanged(true);
+    }
+
+    /**
+     * Renders now at full quality, even when nothing changed.
+     */
+    render() {
+        this._renderFinal(true);
+    }
+
+    /**
+     * Frame statistics: {fps, latencyMs, kBps, worker, device, renderMs,
+     * framesReceived, framesDrawn, bytesReceived, dropped, errors}.
+     * @returns {import("./overlay.js").Stats}
+     */
+    get stats() {
+        return this._stats.snapshot();
+    }
+
+    /**
+     * True while the view waits for a frame it asked for: a render in flight,
+     * pending or to be retried, the full-quality one after an input still to
+     * come, or a frame being decoded. A test waits for it to turn false.
+     */
+    get busy() {
+        return !this._destroyed && this.connectionState === "open" &&
+            (this._settleTimer !== 0 || this._connection.busy || this._decoding > 0);
+    }
+
+    /** Whether the statistics overlay shows. */
+    get statsVisible() {
+        return this._overlay.visible;
+    }
+
+    set statsVisible(value) {
+        this._overlay.visible = Boolean(value);
+    }
+
+    /** The status banner's text ("" when hidden). */
+    get statusText() {
+        return this._status.text;
+    }
+
+    /**
+     * Closes the connection, stops every timer and observer and removes what
+     * the view added to the element. The view cannot be used afterwards.
+     */
+    destroy() {
+        if (this._destroyed) {
+            return;
+        }
+        this._destroyed = true;
+        clearTimeout(this._settleTimer);
+        this._settleTimer = 0;
+        this._connection.destroy();
+        this._input.destroy();
+        this._resizeObserver.disconnect();
+        this._unwatchPixelRatio();
+        document.removeEventListener("visibilitychange", this._onVisibility);
+        this._overlay.destroy();
+        this._status.destroy();
+        this._controls.destroy();
+        for (const node of this._created) {
+            node.remove();
+        }
+        this.element.classList.remove("marion-view");
+        this.element.style.removeProperty("--marion-background");
+        this.connectionState = "closed";
+        this._rejectReady(new Error("the view was destroyed"));
+    }
+
+    // --- server messages ----------------------------------------------------
+
+    _guard(fn) {
+        try {
+            fn();
+        } catch (error) {
+            console.warn("marion:", error);
+        }
+    }
+
+    _dispatch(type, detail) {
+        if (this._destroyed) {
+            return;
+        }
+        try {
+            this.element.dispatchEvent(new CustomEvent(type, {detail}));
+        } catch (error) {
+            console.warn(`marion: dispatching ${type} failed:`, error);
+        }
+    }
+
+    _onState(state, info) {
+        this.connectionState = state;
+        this._status.connection(state, info);
+        this._dispatch("marion-connection", state);
+    }
+
+    _onWelcome(welcome) {
+        if (welcome.protocol !== 1) {
+            console.warn(`marion: the server speaks protocol ${welcome.protocol}; this client 1`);
+        }
+        this.welcome = welcome;
+        this._connection.setRateLimit(Number(welcome.limits && welcome.limits.max_renders_per_second));
+        const first = this._arcball.home === null;
+        const wasHome = this._arcball.atHome;
+        if (!this._arcball.setHome(welcome.camera)) {
+            console.warn("marion: the welcome's camera is unusable");
+        }
+        if (first || wasHome) {
+            this._resetCamera();
+        }
+        this._takeSchema(welcome.schema, welcome.scene, welcome.layers);
+        this._dispatch("marion-welcome", welcome);
+        this._renderFinal(true);
+    }
+
+    _onSchema(message) {
+        this._takeSchema(message.schema, message.scene, null);
+        this._renderFinal(true);
+    }
+
+    _takeSchema(schema, scene, layers) {
+        this.schema = schema || null;
+        this.scene = scene || null;
+        this._controls.setSchema(schema, layers);
+        this._schemaFloorId = this._connection.nextId;
+        this._applyBackground();
+        this._dispatch("marion-schema", {type: "schema", scene: this.scene, schema: this.schema});
+    }
+
+    _onError(message) {
+        this._stats.errors += 1;
+        this._dispatch("marion-error", message);
+        // A render sent before the client saw the new schema may be refused
+        // for a parameter the new scene no longer has (docs/protocol.md): it
+        // is already superseded, so it is not worth a banner.
+        const stale = Number.isSafeInteger(message.id) && message.id < this._schemaFloorId &&
+            (message.code === "unknown_parameter" || message.code === "out_of_range");
+        if (!stale) {
+            this._status.error(message);
+        }
+    }
+
+    _onFrame(frame, jpeg, timing) {
+        this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
+        if (frame.id <= this._lastDrawnId) {
+            return; // an older frame than the one on screen
+        }
+        this._decoding += 1;
+        this._decode(jpeg).then((image) => {
+            this._decoding -= 1;
+            if (this._destroyed || frame.id <= this._lastDrawnId) {
+                release(image);
+                return;
+            }
+            this._draw(frame, image);
+        }, (error) => {
+            this._decoding -= 1;
+            console.warn(`marion: frame ${frame.id} could not be decoded:`, error);
+        });
+    }
+
+    async _decode(buffer) {
+        const blob = new Blob([buffer], {type: "image/jpeg"});
+        if (typeof createImageBitmap === "function") {
+            return createImageBitmap(blob);
+        }
+        const url = URL.createObjectURL(blob);
+        try {
+            const image = new Image();
+            image.src = url;
+            if (typeof image.decode === "function") {
+                await image.decode();
+            } else {
+                await new Promise((resolve, reject) => {
+                    image.onload = resolve;
+                    image.onerror = () => reject(new Error("the JPEG does not decode"));
+                });
+            }
+            return image;
+        } finally {
+            URL.revokeObjectURL(url);
+        }
+    }
+
+    _draw(frame, image) {
+        try {
+            const width = image.naturalWidth || image.width || frame.width;
+            const height = image.naturalHeight || image.height || frame.height;
+            if (this.canvas.width !== width || this.canvas.height !== height) {
+                this.canvas.width = width;
+                this.canvas.height = height;
+            }
+            this._context.drawImage(image, 0, 0, width, height);
+        } catch (error) {
+            console.warn(`marion: frame ${frame.id} could not be drawn:`, error);
+            return;
+        } finally {
+            release(image);
+        }
+        this._lastDrawnId = frame.id;
+        if (this.framesDrawn === 0) {
+            this.canvas.style.opacity = "";
+        }
+        this.framesDrawn += 1;
+        this.lastFrame = frame;
+        this._stats.frameDrawn();
+        this._resolveReady(frame);
+        this._dispatch("marion-frame", frame);
+    }
+
+    // --- render requests ----------------------------------------------------
+
+    // A camera gesture (or a resize) is under way: a fast frame now, the
+    // full one when it has settled.
+    _interacted() {
+        this._request(true);
+        clearTimeout(this._settleTimer);
+        this._settleTimer = setTimeout(() => {
+            this._settleTimer = 0;
+            this._guard(() => this._request(false));
+        }, this._options.settleMs);
+    }
+
+    _renderFinal(force = false) {
+        clearTimeout(this._settleTimer);
+        this._settleTimer = 0;
+        this._request(false, force);
+    }
+
+    _parameterChanged(final) {
+        this._applyBackground();
+        if (final) {
+            this._renderFinal();
+        } else {
+            this._interacted();
+        }
+    }
+
+    _presetNames() {
+        const presets = this.welcome && Array.isArray(this.welcome.presets) ? this.welcome.presets : [];
+        return new Set(presets.map((p) => p && p.name));
+    }
+
+    _request(interactive, force = false) {
+        if (this._destroyed || !this.welcome || this._arcball.home === null) {
+            return;
+        }
+        const size = this._requestSize();
+        if (!size) {
+            return;
+        }
+        const presets = this._presetNames();
+        const body = {width: size.width, height: size.height};
+        if (interactive && presets.has("low")) {
+            body.preset = "low";
+        } else if (!interactive && presets.has("high")) {
+            body.preset = "high";
+        }
+        body.camera = this._arcball.camera;
+        body.params = this._controls.values;
+        this._connection.request(body, {force});
+    }
+
+    // The canvas's size in device pixels, within the server's limits, or
+    // null while the canvas has no size (hidden).
+    _requestSize() {
+        let width;
+        let height;
+        const dpr = window.devicePixelRatio || 1;
+        const cap = this._options.maxPixelRatio;
+        if (this._pixelSize && dpr <= cap) {
+            ({width, height} = this._pixelSize);
+        } else {
+            const ratio = Math.min(dpr, cap);
+            width = Math.round(this._cssSize.width * ratio);
+            height = Math.round(this._cssSize.height * ratio);
+        }
+        if (!(width > 0 && height > 0)) {
+            return null;
+        }
+        const limits = (this.welcome && this.welcome.limits) || {};
+        const maxWidth = Number.isFinite(limits.max_width) ? limits.max_width : 4096;
+        const maxHeight = Number.isFinite(limits.max_height) ? limits.max_height : 4096;
+        // Shrink both sides alike so that the aspect stays.
+        const s = Math.min(1, maxWidth / width, maxHeight / height);
+        width = Math.min(maxWidth, Math.max(MIN_SIZE, Math.round(width * s)));
+        height = Math.min(maxHeight, Math.max(MIN_SIZE, Math.round(height * s)));
+        return {width, height};
+    }
+
+    _aspect() {
+        const {width, height} = this._cssSize;
+        return width > 0 && height > 0 ? width / height : FRAMING_ASPECT;
+    }
+
+    _resetCamera() {
+        const aspect = this._aspect();
+        const scale = this._options.fitAspect && aspect < FRAMING_ASPECT
+            ? FRAMING_ASPECT / aspect : 1;
+        this._arcball.reset(scale);
+    }
+
+    _observed(entry) {
+        if (!entry) {
+            return;
+        }
+        const box = entry.contentBoxSize && entry.contentBoxSize[0];
+        this._cssSize = box
+            ? {width: box.inlineSize, height: box.blockSize}
+            : {width: entry.contentRect.width, height: entry.contentRect.height};
+        const device = entry.devicePixelContentBoxSize && entry.devicePixelContentBoxSize[0];
+        this._pixelSize = device ? {width: device.inlineSize, height: device.blockSize} : null;
+        this._resized();
+    }
+
+    _resized() {
+        // While nobody has moved the camera, keep the home view fitted to the
+        // new aspect (a phone turned from portrait to landscape).
+        if (this._arcball.atHome) {
+            this._resetCamera();
+        }
+        if (this.welcome) {
+            this._interacted();
+        }
+    }
+
+    // devicePixelRatio changes (zoom, a window moved to another screen) with
+    // no resize where devicePixelContentBoxSize is missing (Safari).
+    _watchPixelRatio() {
+        this._unwatchPixelRatio();
+        if (typeof window.matchMedia !== "function") {
+            return;
+        }
+        const query = window.matchMedia(`(resolution: ${window.devicePixelRatio || 1}dppx)`);
+        const listener = () => this._guard(() => {
+            this._watchPixelRatio();
+            if (!this._pixelSize) {
+                this._resized();
+            }
+        });
+        query.addEventListener("change", listener, {once: true});
+        this._dprWatch = {query, listener};
+    }
+
+    _unwatchPixelRatio() {
+        if (this._dprWatch) {
+            this._dprWatch.query.removeEventListener("change", this._dprWatch.listener);
+            this._dprWatch = null;
+        }
+    }
+
+    _applyBackground() {
+        const name = this._options.backgroundParameter;
+        if (!name) {
+            return;
+        }
+        const value = this._controls.valueOf(name);
+        if (typeof value === "string" && /^#[0-9a-f]{6}$/i.test(value)) {
+            this.element.style.setProperty("--marion-background", value);
+        } else {
+            this.element.style.removeProperty("--marion-background");
+        }
+    }
+}
+
+function release(image) {
+    if (image && typeof image.close === "function") {
+        image.close();
+    }
+}

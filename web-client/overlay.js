@@ -1,0 +1,161 @@
+// overlay.js: the frame statistics and their small corner overlay. FrameStats
+// counts what arrives (frames per second and kB/s over the last second, the
+// median latency from sending a render to receiving its JPEG over the last
+// ten, the worker and device of the last frame); StatsOverlay shows them.
+
+const WINDOW_MS = 1000;
+const LATENCY_SAMPLES = 10;
+
+function median(values) {
+    if (values.length === 0) {
+        return null;
+    }
+    const sorted = [...values].sort((a, b) => a - b);
+    const middle = sorted.length >> 1;
+    return sorted.length % 2 ? sorted[middle] : (sorted[middle - 1] + sorted[middle]) / 2;
+}
+
+/**
+ * A snapshot of the statistics.
+ * @typedef {object} Stats
+ * @property {number} fps            frames drawn in the last second
+ * @property {number|null} latencyMs median send-to-JPEG time of the last 10 frames
+ * @property {number} kBps           kilobytes (1000 B) of JPEG received in the last second
+ * @property {number|null} worker    the last frame's worker
+ * @property {string|null} device    the last frame's device
+ * @property {number|null} renderMs  the last frame's render_ms
+ * @property {number} framesReceived frames received since the view started
+ * @property {number} framesDrawn    frames drawn since the view started
+ * @property {number} bytesReceived  JPEG bytes received since the view started
+ * @property {number} dropped        `dropped` answers received
+ * @property {number} errors         `error` messages received
+ */
+
+export class FrameStats {
+    constructor() {
+        this._received = []; // [time, bytes]
+        this._drawn = [];    // times
+        this._latencies = [];
+        this.worker = null;
+        this.device = null;
+        this.renderMs = null;
+        this.framesReceived = 0;
+        this.framesDrawn = 0;
+        this.bytesReceived = 0;
+        this.dropped = 0;
+        this.errors = 0;
+    }
+
+    /** Counts a frame and its JPEG as received. */
+    frameReceived(frame, bytes, latencyMs, now = performance.now()) {
+        this.framesReceived += 1;
+        this.bytesReceived += bytes;
+        this._received.push([now, bytes]);
+        if (Number.isFinite(latencyMs)) {
+            this._latencies.push(latencyMs);
+            if (this._latencies.length > LATENCY_SAMPLES) {
+                this._latencies.shift();
+            }
+        }
+        this.worker = Number.isFinite(frame.worker) ? frame.worker : null;
+        this.device = typeof frame.device === "string" ? frame.device : null;
+        this.renderMs = Number.isFinite(frame.render_ms) ? frame.render_ms : null;
+        this._trim(now);
+    }
+
+    /** Counts a frame as drawn. */
+    frameDrawn(now = performance.now()) {
+        this.framesDrawn += 1;
+        this._drawn.push(now);
+        this._trim(now);
+    }
+
+    _trim(now) {
+        const since = now - WINDOW_MS;
+        while (this._received.length && this._received[0][0] < since) {
+            this._received.shift();
+        }
+        while (this._drawn.length && this._drawn[0] < since) {
+            this._drawn.shift();
+        }
+    }
+
+    /** @returns {Stats} */
+    snapshot(now = performance.now()) {
+        this._trim(now);
+        let bytes = 0;
+        for (const [, b] of this._received) {
+            bytes += b;
+        }
+        return {
+            fps: this._drawn.length,
+            latencyMs: median(this._latencies),
+            kBps: bytes / 1000,
+            worker: this.worker,
+            device: this.device,
+            renderMs: this.renderMs,
+            framesReceived: this.framesReceived,
+            framesDrawn: this.framesDrawn,
+            bytesReceived: this.bytesReceived,
+            dropped: this.dropped,
+            errors: this.errors,
+        };
+    }
+}
+
+/** The overlay: a few lines of text in a corner of the view, refreshed twice a second. */
+export class StatsOverlay {
+    /**
+     * @param {HTMLElement} parent
+     * @param {FrameStats} stats
+     * @param {{visible?: boolean}} [options]
+     */
+    constructor(parent, stats, options = {}) {
+        this._stats = stats;
+        this.element = document.createElement("div");
+        this.element.className = "marion-overlay";
+        this._line1 = document.createElement("div");
+        this._line2 = document.createElement("div");
+        this.element.append(this._line1, this._line2);
+        parent.appendChild(this.element);
+        this._timer = 0;
+        this.visible = options.visible !== false;
+    }
+
+    /** Whether the overlay shows. */
+    get visible() {
+        return !this.element.hidden;
+    }
+
+    set visible(value) {
+        this.element.hidden = !value;
+        clearInterval(this._timer);
+        this._timer = 0;
+        if (value) {
+            this.refresh();
+            this._timer = setInterval(() => this.refresh(), 500);
+        }
+    }
+
+    /** Redraws the numbers now. */
+    refresh() {
+        try {
+            const s = this._stats.snapshot();
+            const latency = s.latencyMs === null ? "–" : `${Math.round(s.latencyMs)} ms`;
+            this._line1.textContent =
+                `${s.fps} fps · ${latency} · ${s.kBps.toFixed(s.kBps < 100 ? 1 : 0)} kB/s`;
+            this._line2.textContent = s.device === null
+                ? "waiting for frames"
+                : `worker ${s.worker} · ${s.device}`;
+        } catch (error) {
+            console.warn("marion: overlay refresh failed:", error);
+        }
+    }
+
+    /** Stops the refresh and removes the overlay. */
+    destroy() {
+        clearInterval(this._timer);
+        this._timer = 0;
+        this.element.remove();
+    }
+}
