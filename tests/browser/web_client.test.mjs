@@ -35,8 +35,9 @@ fs.mkdirSync(ARTIFACTS, {recursive: true});
 // --- the server ------------------------------------------------------------
 
 class Server {
-    constructor(port = 0) {
+    constructor(port = 0, extra = []) {
         this.port = port;
+        this.extra = extra;
         this.output = [];
     }
 
@@ -45,7 +46,7 @@ class Server {
         this.process = spawn(SERVER, [
             "--host", "127.0.0.1", "--port", String(this.port), "--workers", "1",
             "--balancer", "least-queue", "--web-root", WEB_ROOT, "--log-level", "warn",
-            "--max-render-rate", "1000",
+            "--max-render-rate", "1000", ...this.extra,
         ], {stdio: ["ignore", "pipe", "pipe"]});
         this.process.stderr.on("data", (chunk) => this.output.push(String(chunk)));
         const url = await new Promise((resolve, reject) => {
@@ -331,6 +332,24 @@ describe("the web client against marion-server", () => {
         });
     }
 
+    test("the canvas is keyboard operable: arrows rotate, minus zooms out", async () => {
+        const {context, page, problems} = await openPage(browser, server.url,
+            {viewport: {width: 800, height: 500}});
+        const camera0 = await page.evaluate(() => window.marion.camera);
+        await page.evaluate(() => window.marion.canvas.focus());
+        await page.keyboard.press("ArrowLeft");
+        await page.keyboard.press("ArrowLeft");
+        const camera1 = await page.evaluate(() => window.marion.camera);
+        assert.notDeepEqual(camera1.eye, camera0.eye);
+        assert.ok(Math.abs(distance(camera1) - distance(camera0)) < 1e-3 * distance(camera0));
+        await page.keyboard.press("Minus");
+        const camera2 = await page.evaluate(() => window.marion.camera);
+        assert.ok(distance(camera2) > distance(camera1) * 1.01, "minus did not zoom out");
+        await settle(page);
+        assert.deepEqual(problems, []);
+        await context.close();
+    });
+
     test("a server that goes away is reported, and reconnected to when it is back", async () => {
         const {context, page} = await openPage(browser, server.url,
             {viewport: {width: 800, height: 500}});
@@ -350,6 +369,61 @@ describe("the web client against marion-server", () => {
         await screenshot(page, "reconnected");
         assert.ok(!/lost/i.test(await page.evaluate(() => document.body.innerText)),
             "the lost-connection message stays after reconnecting");
+        await context.close();
+    });
+});
+
+// The render scene hot-reloaded under an open page: the server pushes the new
+// schema, the controls follow it, and the frames are the new code's.
+describe("the web client across a render-scene reload", () => {
+    const scenes = process.env.MARION_SCENE_DIR;
+    const plugins = process.env.MARION_TEST_PLUGIN_DIR;
+    let server;
+    let browser;
+    let folder;
+
+    before(async () => {
+        folder = fs.mkdtempSync(path.join(fs.realpathSync("/tmp"), "marion-browser-scene-"));
+        fs.copyFileSync(path.join(scenes, "marion-cell-render.so"), path.join(folder, "render.so"));
+        server = await new Server(0, ["--render-scene", path.join(folder, "render.so"),
+            "--watch-scenes", "0.1"]).start();
+        browser = await chromium.launch({executablePath: CHROMIUM, headless: true, args: LAUNCH_ARGS});
+    });
+
+    after(async () => {
+        await browser?.close();
+        await server?.stop();
+        fs.rmSync(folder, {recursive: true, force: true});
+    });
+
+    test("the controls and the frames follow the new build", {skip: !scenes || !plugins}, async () => {
+        const {context, page, problems} = await openPage(browser, server.url,
+            {viewport: {width: 800, height: 500}});
+        const background = () => page.evaluate(
+            () => document.querySelector("[data-parameter='effects.background']").value);
+        assert.equal((await background()).toLowerCase(), "#1b1e26");
+        const corner = async () => {
+            const image = await pixels(page);
+            return (image.data[0] + image.data[1] + image.data[2]) / 3;
+        };
+        assert.ok(await corner() < 80);
+
+        fs.copyFileSync(path.join(plugins, "marion-cell-render-variant.so"),
+            path.join(folder, "render.so"));
+        await page.waitForFunction(() => document.querySelector(
+            "[data-parameter='effects.background']").value.toLowerCase() !== "#1b1e26", null,
+            {timeout: 60000 * SCALE});
+        assert.equal((await background()).toLowerCase(), "#dbd6c7"); // (0.86, 0.84, 0.78)
+        // The next frames come from the new build on the same connection.
+        const drawn = await page.evaluate(() => window.marion.framesDrawn);
+        await page.evaluate(() => window.marion.render());
+        await page.waitForFunction((n) => window.marion.framesDrawn > n, drawn,
+            {timeout: 60000 * SCALE});
+        await settle(page);
+        await screenshot(page, "scene-reloaded");
+        assert.ok(await corner() > 180, "the frames are not the new build's");
+        assert.equal(await page.evaluate(() => window.marion.connectionState), "open");
+        assert.deepEqual(problems, []);
         await context.close();
     });
 });
