@@ -332,6 +332,68 @@ describe("the web client against marion-server", () => {
         });
     }
 
+    test("while dragging: one render in flight, the low preset, then one at high", async () => {
+        const context = await browser.newContext({viewport: {width: 960, height: 600}});
+        const page = await context.newPage();
+        // Every render the page sends and every answer, in order, from the
+        // page's own WebSocket.
+        const log = [];
+        page.on("websocket", (ws) => {
+            ws.on("framesent", ({payload}) => {
+                const message = JSON.parse(payload);
+                if (message.type === "render") {
+                    log.push({sent: message, at: Date.now()});
+                }
+            });
+            ws.on("framereceived", ({payload}) => {
+                if (typeof payload !== "string") {
+                    return;
+                }
+                const message = JSON.parse(payload);
+                if (["frame", "dropped", "error"].includes(message.type)) {
+                    log.push({answer: message, at: Date.now()});
+                }
+            });
+        });
+        await page.goto(server.url);
+        await page.waitForFunction(() => window.marion && window.marion.framesDrawn > 0, null,
+            {timeout: FIRST_FRAME_MS});
+        await settle(page);
+        const box = await canvasBox(page);
+        const start = log.length;
+        const x = box.x + box.width / 2;
+        const y = box.y + box.height / 2;
+        await page.mouse.move(x, y);
+        await page.mouse.down();
+        for (let s = 1; s <= 40; ++s) {
+            await page.mouse.move(x + s * 6, y + s * 2); // faster than frames come back
+            await sleep(8);
+        }
+        await page.mouse.up();
+        await settle(page);
+        const events = log.slice(start);
+        const renders = events.filter((e) => e.sent).map((e) => e.sent);
+        assert.ok(renders.length >= 2, `${renders.length} renders for a drag`);
+        // Never two unanswered renders, and every render answered.
+        let open = 0;
+        for (const event of events) {
+            open += event.sent ? 1 : -1;
+            assert.ok(open <= 1 && open >= 0, "more than one render in flight");
+        }
+        assert.equal(open, 0);
+        assert.equal(events.filter((e) => e.answer && e.answer.type !== "frame").length, 0);
+        // Fewer renders than pointer moves: the stale ones were never sent.
+        assert.ok(renders.length < 40, `${renders.length} renders for 40 moves`);
+        // Low while dragging, then one at full quality.
+        assert.ok(renders.slice(0, -1).every((r) => r.preset === "low"),
+            JSON.stringify(renders.map((r) => r.preset)));
+        assert.notEqual(renders.at(-1).preset, "low");
+        const dpr = await page.evaluate(() => window.devicePixelRatio);
+        assert.equal(renders.at(-1).width, Math.round(box.width * dpr));
+        console.log(`# drag: ${renders.length} renders for 40 moves`);
+        await context.close();
+    });
+
     test("the canvas is keyboard operable: arrows rotate, minus zooms out", async () => {
         const {context, page, problems} = await openPage(browser, server.url,
             {viewport: {width: 800, height: 500}});
@@ -375,9 +437,14 @@ describe("the web client against marion-server", () => {
 
 // The render scene hot-reloaded under an open page: the server pushes the new
 // schema, the controls follow it, and the frames are the new code's.
-describe("the web client across a render-scene reload", () => {
-    const scenes = process.env.MARION_SCENE_DIR;
-    const plugins = process.env.MARION_TEST_PLUGIN_DIR;
+const SCENES = process.env.MARION_SCENE_DIR;
+const PLUGINS = process.env.MARION_TEST_PLUGIN_DIR;
+
+describe("the web client across a render-scene reload", {
+    skip: !SCENES || !PLUGINS ? "set MARION_SCENE_DIR and MARION_TEST_PLUGIN_DIR" : false,
+}, () => {
+    const scenes = SCENES;
+    const plugins = PLUGINS;
     let server;
     let browser;
     let folder;
@@ -396,7 +463,7 @@ describe("the web client across a render-scene reload", () => {
         fs.rmSync(folder, {recursive: true, force: true});
     });
 
-    test("the controls and the frames follow the new build", {skip: !scenes || !plugins}, async () => {
+    test("the controls and the frames follow the new build", async () => {
         const {context, page, problems} = await openPage(browser, server.url,
             {viewport: {width: 800, height: 500}});
         const background = () => page.evaluate(
