@@ -303,6 +303,10 @@ describe("the web client against marion-server", () => {
             const {context, page, problems} = await openPage(browser, server.url,
                 {...devices[profile]});
             await screenshot(page, `${profile.replaceAll(" ", "-")}`);
+            // Nothing wider than the screen: no sideways scrolling or zooming out.
+            const [scrollWidth, clientWidth] = await page.evaluate(() => [
+                document.documentElement.scrollWidth, document.documentElement.clientWidth]);
+            assert.ok(scrollWidth <= clientWidth, `the page is ${scrollWidth} px wide on ${clientWidth}`);
             const box = await canvasBox(page);
             const cx = box.x + box.width / 2;
             const cy = box.y + box.height / 2;
@@ -327,6 +331,31 @@ describe("the web client against marion-server", () => {
             assert.ok(distance(camera2) < 0.8 * distance(camera1),
                 `pinch did not zoom in: ${distance(camera1)} -> ${distance(camera2)}`);
             assert.ok(changed(rotated, zoomed) > 0.02, "the pinch did not change the image");
+
+            // Touch targets: every visible button and control is 44 px or more
+            // each way (WCAG 2.5.5), here and in the drawer once it is open.
+            const small = () => page.evaluate(() => Array.from(document.querySelectorAll(
+                "button, input, select, summary, [role=switch]")).filter((e) => {
+                const r = e.getBoundingClientRect();
+                const box = e.closest("label")?.getBoundingClientRect() ?? r;
+                return r.width > 0 && r.height > 0 && e.checkVisibility() &&
+                    (Math.max(r.width, box.width) < 44 || Math.max(r.height, box.height) < 44);
+            }).map((e) => e.outerHTML.slice(0, 80)));
+            assert.deepEqual(await small(), []);
+            // On a phone the controls sit in a drawer, closed at first.
+            const toggle = page.locator("#toggle-panel");
+            const narrow = await page.evaluate(() => window.matchMedia("(max-width: 719.98px)").matches);
+            if (narrow) {
+                assert.equal(await toggle.getAttribute("aria-expanded"), "false");
+                assert.equal(await page.locator("[data-layer=nucleus]").isVisible(), false);
+                await toggle.tap();
+                assert.equal(await toggle.getAttribute("aria-expanded"), "true");
+                await page.locator("[data-layer=nucleus]").waitFor({state: "visible"});
+                assert.deepEqual(await small(), []);
+                await screenshot(page, `${profile.replaceAll(" ", "-")}-drawer`);
+                await page.locator("#close-panel").tap();
+                assert.equal(await toggle.getAttribute("aria-expanded"), "false");
+            }
             assert.deepEqual(problems, []);
             await context.close();
         });
