@@ -18,6 +18,8 @@ packages=(
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy
     # the web client's tests: Debian's Chromium, driven by npm's playwright-core
     chromium nodejs
+    # marion-render --story makes an MP4 of the frames with it
+    ffmpeg
 )
 # npm comes with Debian's npm package, or inside another nodejs build (such
 # as NodeSource's), which Debian's npm would conflict with.

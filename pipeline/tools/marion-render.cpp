@@ -13,17 +13,23 @@
 #include <marion/data/ProcessedCache.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/scene/SphereScene.h>
+#include <marion/scene/Story.h>
 
 #include <boost/program_options.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <charconv>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <spawn.h>
 #include <string>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <vector>
 
 namespace po = boost::program_options;
@@ -51,7 +57,150 @@ struct Options {
     bool listParameters = false;
     std::filesystem::path dataScene;
     std::filesystem::path renderScene;
+    std::filesystem::path story;   // empty: one frame
+    std::filesystem::path presets; // the story's presets; default: the story's folder
+    double fps = 30.0;
+    std::string format = "png";
+    bool video = true;
 };
+
+extern "C" char** environ;
+
+// Runs a program found on PATH with `arguments`; its exit code, or -1 when
+// it could not be started.
+int runProgram(const std::vector<std::string>& arguments) {
+    std::vector<char*> argv;
+    for (const std::string& argument : arguments) {
+        argv.push_back(const_cast<char*>(argument.c_str()));
+    }
+    argv.push_back(nullptr);
+    pid_t pid = 0;
+    if (posix_spawnp(&pid, argv[0], nullptr, nullptr, argv.data(), environ) != 0) {
+        return -1;
+    }
+    int status = 0;
+    if (waitpid(pid, &status, 0) < 0) {
+        return -1;
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+bool onPath(const std::string& program) {
+    const char* path = std::getenv("PATH");
+    std::string_view rest = path != nullptr ? path : "";
+    while (!rest.empty()) {
+        const std::size_t colon = rest.find(':');
+        const std::filesystem::path candidate =
+            std::filesystem::path(rest.substr(0, colon)) / program;
+        if (access(candidate.c_str(), X_OK) == 0) {
+            return true;
+        }
+        rest = colon == std::string_view::npos ? std::string_view() : rest.substr(colon + 1);
+    }
+    return false;
+}
+
+// The story of `options` over the presets in its folder, checked against
+// `schema`.
+marion::Story readStory(const Options& options,
+                        const std::shared_ptr<const marion::ParameterSchema>& schema) {
+    std::filesystem::path folder =
+        options.presets.empty() ? options.story.parent_path() : options.presets;
+    if (folder.empty()) {
+        folder = ".";
+    }
+    std::vector<marion::ViewPreset> presets;
+    std::error_code error;
+    for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+        if (entry.path().extension() == ".json" &&
+            !std::filesystem::equivalent(entry.path(), options.story, error)) {
+            presets.push_back(marion::readViewPreset(entry.path(), *schema));
+        }
+    }
+    if (error) {
+        throw marion::IoError("cannot list the presets in " + folder.string() + ": " +
+                              error.message());
+    }
+    return marion::Story::parse(marion::readFileText(options.story), std::move(presets), schema,
+                                options.story.string());
+}
+
+// The story frame's values in a ParameterSet of the renderer's schema.
+marion::ParameterSet toRenderer(const marion::ParameterSet& values,
+                                marion::SceneRenderer& renderer) {
+    marion::ParameterSet parameters = renderer.defaults();
+    for (const marion::ParameterSpec& spec : parameters.schema().specs()) {
+        if (values.schema().find(spec.name) == nullptr) {
+            continue;
+        }
+        switch (spec.type) {
+        case marion::ParameterType::Bool:
+            parameters.set(spec.name, values.flag(spec.name));
+            break;
+        case marion::ParameterType::Colour:
+            parameters.set(spec.name, values.colour(spec.name));
+            break;
+        case marion::ParameterType::Number:
+        case marion::ParameterType::Integer:
+            parameters.set(spec.name, values.number(spec.name));
+            break;
+        }
+    }
+    return parameters;
+}
+
+// Every frame of the story at --fps into the folder --out, then an MP4 of
+// them through ffmpeg when it is installed.
+void renderStory(const Options& options, marion::SceneRenderer& renderer) {
+    const marion::Story story = readStory(options, renderer.schema());
+    std::filesystem::create_directories(options.out);
+    const auto frames = static_cast<int>(std::floor(story.duration() * options.fps + 1e-9)) + 1;
+    const auto start = std::chrono::steady_clock::now();
+    marion::PixelReadback readback(1);
+    char name[32];
+    for (int i = 0; i < frames; ++i) {
+        const marion::StoryFrame frame = story.evaluate(i / options.fps);
+        const marion::RenderTarget& target =
+            renderer.render({{options.width, options.height}, frame.camera},
+                            toRenderer(frame.parameters, renderer));
+        std::snprintf(name, sizeof name, "frame-%05d.%s", i, options.format.c_str());
+        const auto ticket = readback.start(target);
+        marion::writeImageFile(options.out / name, readback.wait(ticket),
+                               {.quality = options.quality});
+        readback.release(ticket);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const int done = i + 1;
+        const int bar = done * 30 / frames;
+        std::fprintf(stderr, "\r%s [%s%s] %d/%d frames, %.2f s/frame, %.0f s left",
+                     story.name().c_str(), std::string(static_cast<std::size_t>(bar), '#').c_str(),
+                     std::string(static_cast<std::size_t>(30 - bar), ' ').c_str(), done, frames,
+                     seconds / done, seconds / done * (frames - done));
+    }
+    std::fprintf(stderr, "\n");
+    std::cout << "wrote " << frames << " frames of \"" << story.name() << "\" (" << story.duration()
+              << " s at " << options.fps << " fps) to " << options.out.string() << "\n";
+    if (!options.video) {
+        return;
+    }
+    if (!onPath("ffmpeg")) {
+        std::cout << "no ffmpeg on PATH: no MP4 (the frames are there)\n";
+        return;
+    }
+    const std::filesystem::path video = options.out / (story.name() + ".mp4");
+    char rate[32];
+    std::snprintf(rate, sizeof rate, "%g", options.fps);
+    // Even sizes for yuv420p.
+    const int code = runProgram({"ffmpeg", "-y", "-loglevel", "error", "-framerate", rate, "-i",
+                                 (options.out / ("frame-%05d." + options.format)).string(), "-vf",
+                                 "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt",
+                                 "yuv420p", "-movflags", "+faststart", video.string()});
+    if (code != 0) {
+        throw marion::Error("ffmpeg failed (exit " + std::to_string(code) + ") making " +
+                            video.string());
+    }
+    std::cout << "wrote " << video.string() << "\n";
+}
 
 struct Scenes {
     std::shared_ptr<const marion::DataScene> data;
@@ -111,6 +260,20 @@ int run(const Options& options) {
         throw marion::ConfigError("--quality must be 1..100, not " +
                                   std::to_string(options.quality));
     }
+    if (!options.story.empty()) {
+        if (!(std::isfinite(options.fps) && options.fps > 0.0 && options.fps <= 240.0)) {
+            throw marion::ConfigError("--fps must be in (0, 240], not " +
+                                      std::to_string(options.fps));
+        }
+        if (options.format != "png" && options.format != "jpg") {
+            throw marion::ConfigError("--format must be png or jpg, not \"" + options.format +
+                                      "\"");
+        }
+        // The story and its presets are checked before any data or GL work.
+        const Scenes scenes = loadScenes(options);
+        (void)readStory(options,
+                        scenes.render->schema(*scenes.data->layers({options.manifest, {}})));
+    }
     marion::Context context({.device = options.device, .debug = std::nullopt});
     spdlog::info("rendering on device {}: {}", context.device().index, context.device().renderer);
     marion::ResourceManager resources(marion::ShaderLibrary(
@@ -127,6 +290,10 @@ int run(const Options& options) {
         const std::unique_ptr<marion::SceneRenderer> renderer =
             scenes.render->createRenderer(resources, cell);
         marion::SceneRenderer& scene = *renderer;
+        if (!options.story.empty()) {
+            renderStory(options, scene);
+            return 0;
+        }
         marion::ParameterSet parameters = scene.defaults();
         for (const std::string& setting : options.settings) {
             const std::size_t equals = setting.find('=');
@@ -189,6 +356,8 @@ int main(int argc, char** argv) {
     std::string report;
     std::string dataScene;
     std::string renderScene;
+    std::string story;
+    std::string presets;
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
@@ -209,6 +378,11 @@ int main(int argc, char** argv) {
         ("no-cache", "process the cell without reading or writing the cache")
         ("data-scene", po::value(&dataScene), "data scene plugin; default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
         ("render-scene", po::value(&renderScene), "render scene plugin; default marion-cell-render.so there")
+        ("story", po::value(&story), "render every frame of a story script (JSON, docs/stories.md) into the folder --out, and an MP4 of them through ffmpeg when it is installed")
+        ("presets", po::value(&presets), "the story's view presets (*.json); default: the story's folder")
+        ("fps", po::value(&options.fps)->default_value(options.fps), "story frames per second")
+        ("format", po::value(&options.format)->default_value(options.format), "story frames as png or jpg")
+        ("no-video", "story: write the frames only, no MP4")
         ("sphere", "render the first-frame sphere instead of a cell")
         ("subdivisions", po::value(&subdivisions)->default_value(subdivisions),
          "sphere tessellation level 0..8, or auto: as fine as the frame size needs")
@@ -235,6 +409,9 @@ int main(int argc, char** argv) {
         options.manifest = manifest;
         options.report = report;
         options.listParameters = values.count("list-parameters") != 0;
+        options.story = story;
+        options.presets = presets;
+        options.video = values.count("no-video") == 0;
         const std::filesystem::path scenes = marion::ScenePlugin::defaultDirectory();
         options.dataScene =
             dataScene.empty() ? scenes / "marion-cell-data.so" : std::filesystem::path(dataScene);

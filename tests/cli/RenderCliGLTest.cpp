@@ -81,6 +81,49 @@ TEST(RenderCliGLTest, LoadsTheScenesItIsGivenAndRefusesOnesThatAreNot) {
     EXPECT_NE(listed.output.find("0.86"), std::string::npos) << listed.output;
 }
 
+TEST(RenderCliGLTest, RendersEveryFrameOfAStory) {
+    test::ScratchDir scratch;
+    (void)scratch.write("wide.json", R"({"name": "wide",
+        "camera": {"eye": [0, -40, 10], "target": [0, 0, 0], "fov_deg": 40},
+        "parameters": {"effects.background": "#000000"}})");
+    (void)scratch.write("close.json", R"({"name": "close",
+        "camera": {"eye": [25, 0, 5], "target": [0, 0, 0], "fov_deg": 30},
+        "parameters": {"membrane.visible": false, "effects.background": "#ffffff"}})");
+    const auto story = scratch.write("tour.json", R"({"name": "tour", "steps": [
+        {"preset": "wide"}, {"preset": "close", "transition": 0.5, "easing": "linear"}]})");
+    const auto out = scratch.path() / "frames";
+    const auto result =
+        test::runProcess({MARION_RENDER_EXE, "--story", story.string(), "--fps", "4", "--width",
+                          "64", "--height", "36", "--out", out.string(), "--no-cache"});
+    ASSERT_EQ(result.exitCode, 0) << result.output;
+    EXPECT_NE(result.output.find("wrote 3 frames of \"tour\""), std::string::npos) << result.output;
+    // t = 0, 0.25, 0.5: the background goes from black through grey to white.
+    std::vector<float> corners;
+    for (int i = 0; i < 3; ++i) {
+        char name[32];
+        std::snprintf(name, sizeof name, "frame-%05d.png", i);
+        const Image frame = readImageFile(out / name);
+        ASSERT_EQ(frame.width(), 64);
+        corners.push_back(static_cast<float>(frame.bytes()[0]));
+    }
+    EXPECT_LT(corners[0], 10.0f);
+    EXPECT_GT(corners[1], 100.0f);
+    EXPECT_LT(corners[1], 230.0f);
+    EXPECT_GT(corners[2], 245.0f);
+    EXPECT_FALSE(std::filesystem::exists(out / "frame-00003.png"));
+    if (result.output.find("no ffmpeg on PATH") == std::string::npos) {
+        EXPECT_GT(std::filesystem::file_size(out / "tour.mp4"), 0u) << result.output;
+    }
+
+    // A story naming a preset that is not there: refused before any frame.
+    const auto broken = scratch.write("broken/story.json", R"({"steps": [{"preset": "nowhere"}]})");
+    const auto refused = test::runProcess({MARION_RENDER_EXE, "--story", broken.string(), "--out",
+                                           (scratch.path() / "none").string()});
+    EXPECT_EQ(refused.exitCode, 1) << refused.output;
+    EXPECT_NE(refused.output.find("no preset \"nowhere\""), std::string::npos) << refused.output;
+    EXPECT_FALSE(std::filesystem::exists(scratch.path() / "none"));
+}
+
 // A tiny cell: one ball surface from PNG slices and two fibres.
 std::filesystem::path tinyCell(const test::ScratchDir& scratch) {
     const auto folder = scratch.path() / "ball";
