@@ -151,8 +151,8 @@ marion::ParameterSet toRenderer(const marion::ParameterSet& values,
 
 // Every frame of the story at --fps into the folder --out, then an MP4 of
 // them through ffmpeg when it is installed.
-void renderStory(const Options& options, marion::SceneRenderer& renderer) {
-    const marion::Story story = readStory(options, renderer.schema());
+void renderStory(const Options& options, const marion::Story& story,
+                 marion::SceneRenderer& renderer) {
     std::filesystem::create_directories(options.out);
     const auto frames = static_cast<int>(std::floor(story.duration() * options.fps + 1e-9)) + 1;
     const auto start = std::chrono::steady_clock::now();
@@ -269,10 +269,17 @@ int run(const Options& options) {
             throw marion::ConfigError("--format must be png or jpg, not \"" + options.format +
                                       "\"");
         }
-        // The story and its presets are checked before any data or GL work.
-        const Scenes scenes = loadScenes(options);
-        (void)readStory(options,
-                        scenes.render->schema(*scenes.data->layers({options.manifest, {}})));
+    }
+    // The scenes, and a story with its presets, are loaded and checked
+    // before any data or GL work.
+    std::optional<Scenes> scenes;
+    std::optional<marion::Story> story;
+    if (!options.sphere) {
+        scenes = loadScenes(options);
+        if (!options.story.empty()) {
+            story = readStory(
+                options, scenes->render->schema(*scenes->data->layers({options.manifest, {}})));
+        }
     }
     marion::Context context({.device = options.device, .debug = std::nullopt});
     spdlog::info("rendering on device {}: {}", context.device().index, context.device().renderer);
@@ -284,14 +291,13 @@ int run(const Options& options) {
         writeFrame(options, scene.render({{options.width, options.height},
                                           marion::SphereScene::defaultCamera()}));
     } else {
-        const Scenes scenes = loadScenes(options);
         std::shared_ptr<const marion::CellData> cell =
-            scenes.data->load({options.manifest, options.cacheDir});
+            scenes->data->load({options.manifest, options.cacheDir});
         const std::unique_ptr<marion::SceneRenderer> renderer =
-            scenes.render->createRenderer(resources, cell);
+            scenes->render->createRenderer(resources, cell);
         marion::SceneRenderer& scene = *renderer;
-        if (!options.story.empty()) {
-            renderStory(options, scene);
+        if (story) {
+            renderStory(options, *story, scene);
             return 0;
         }
         marion::ParameterSet parameters = scene.defaults();

@@ -2,7 +2,9 @@
 #include <marion/core/FileIo.h>
 #include <marion/scene/Story.h>
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
+#include <glm/gtc/color_space.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
@@ -45,14 +47,6 @@ double numberOf(const json& object, const char* key, double otherwise, const std
         fail(source, where + "." + key + " must be a number of seconds >= 0, not " + value.dump());
     }
     return value.get<double>();
-}
-
-float srgbToLinear(float c) {
-    return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-}
-
-float linearToSrgb(float c) {
-    return c <= 0.0031308f ? c * 12.92f : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
 }
 
 // A camera as a target, a distance and the orientation of its frame (x
@@ -317,17 +311,12 @@ StoryFrame Story::between(std::size_t from, std::size_t to, double u) const {
                                       spec.min, spec.max));
             break;
         case ParameterType::Colour: {
-            const glm::vec3 p = std::get<glm::vec3>(x);
-            const glm::vec3 q = std::get<glm::vec3>(y);
-            glm::vec3 c;
-            for (int i = 0; i < 3; ++i) {
-                // In linear light: half-way between black and white is the
-                // grey that emits half the light, not sRGB 0.5.
-                c[i] = std::clamp(
-                    linearToSrgb(static_cast<float>(lerp(static_cast<double>(srgbToLinear(p[i])),
-                                                         static_cast<double>(srgbToLinear(q[i]))))),
-                    0.0f, 1.0f);
-            }
+            // In linear light: half-way between black and white is the grey
+            // that emits half the light, not sRGB 0.5.
+            const glm::vec3 p = glm::convertSRGBToLinear(std::get<glm::vec3>(x));
+            const glm::vec3 q = glm::convertSRGBToLinear(std::get<glm::vec3>(y));
+            const glm::vec3 c = glm::clamp(
+                glm::convertLinearToSRGB(p + (q - p) * static_cast<float>(u)), 0.0f, 1.0f);
             frame.parameters.set(spec.name, c);
             break;
         }
