@@ -5,6 +5,7 @@
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
 add_library(marion_server STATIC
+    src/FrameCache.cpp
     src/HttpRoutes.cpp
     src/HttpSession.cpp
     src/Metrics.cpp
@@ -13,6 +14,8 @@ add_library(marion_server STATIC
     src/RenderService.cpp
     src/RenderWorker.cpp
     src/StaticFiles.cpp
+    src/Tours.cpp
+    src/ViewLibrary.cpp
     src/WebSocketSession.cpp)
 add_library(marion::server ALIAS marion_server)
 target_include_directories(marion_server

@@ -74,7 +74,40 @@ std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpR
     return std::nullopt;
 }
 
+json cacheStatus(const std::shared_ptr<RenderService>& service) {
+    if (!service || !service->cacheEnabled()) {
+        return nullptr;
+    }
+    const FrameCacheStats s = service->cacheStats();
+    return {{"capacity_bytes", s.capacityBytes},
+            {"bytes", s.bytes},
+            {"entries", s.entries},
+            {"in_flight", s.inFlight},
+            {"hits", s.hits},
+            {"shared", s.shared},
+            {"misses", s.misses},
+            {"evictions", s.evictions},
+            {"generation", s.generation}};
+}
+
+json viewsStatus(const ServerState& state) {
+    const std::shared_ptr<const ViewLibrary> library = state.views();
+    if (!library) {
+        return nullptr;
+    }
+    json errors = json::array();
+    for (const ViewLibrary::FileError& error : library->errors()) {
+        errors.push_back({{"file", error.file}, {"error", error.error}});
+    }
+    return {{"folder", state.config.presets.string()},
+            {"view_presets", library->viewCount()},
+            {"stories", library->storyCount()},
+            {"reloads", state.viewReloads.load()},
+            {"errors", errors}};
+}
+
 json statusJson(const ServerState& state) {
+    const TourStats tours = state.tours.stats();
     const auto dataset = state.dataset();
     const auto service = state.service();
     json workers = json::array();
@@ -128,6 +161,10 @@ json statusJson(const ServerState& state) {
         {"draining", state.draining.load()},
         {"reloading", state.reloading.load()},
         {"connections", state.sessionCount()},
+        {"frame_cache", cacheStatus(service)},
+        {"views", viewsStatus(state)},
+        {"tours",
+         {{"tours", tours.tours}, {"viewers", tours.viewers}, {"frames", tours.framesPresented}}},
         {"workers", std::move(workers)},
         {"devices", json::parse(state.devicesJson)},
         {"last_error", lastError.empty() ? json(nullptr) : json(lastError)},
@@ -208,12 +245,15 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
         }
         if (path == "/metrics") {
             std::vector<WorkerSample> workers;
+            FrameCacheStats cache;
             if (const auto service = state.service()) {
                 for (const WorkerStatus& worker : service->status()) {
                     workers.push_back({worker.worker, worker.frames, worker.load});
                 }
+                cache = service->cacheStats();
             }
-            return response(request, http::status::ok, state.metrics.prometheusText(workers),
+            return response(request, http::status::ok,
+                            state.metrics.prometheusText(workers, cache, state.tours.stats()),
                             "text/plain; version=0.0.4; charset=utf-8");
         }
         if (path == "/api/schema") {

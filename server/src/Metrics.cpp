@@ -84,7 +84,8 @@ std::uint64_t Metrics::errors(ErrorCode code) const noexcept {
     return mErrors[static_cast<std::size_t>(code)].load(std::memory_order_relaxed);
 }
 
-std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers) const {
+std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
+                                    const FrameCacheStats& cache, const TourStats& tours) const {
     std::string out;
     out.reserve(4096);
     header(out, "marion_frames_total", "counter", "Frames rendered and sent, by worker.");
@@ -122,6 +123,34 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers) co
            static_cast<double>(connections.load(std::memory_order_relaxed)));
     header(out, "marion_connections_total", "counter", "WebSocket connections accepted.");
     sample(out, "marion_connections_total", "", connectionsTotal.load(std::memory_order_relaxed));
+
+    header(out, "marion_frame_cache_hits_total", "counter",
+           "Renders answered from the frame cache without rendering.");
+    sample(out, "marion_frame_cache_hits_total", "", cache.hits);
+    header(out, "marion_frame_cache_shared_total", "counter",
+           "Renders answered by another connection's render of the same state in flight.");
+    sample(out, "marion_frame_cache_shared_total", "", cache.shared);
+    header(out, "marion_frame_cache_misses_total", "counter",
+           "Renders the frame cache could not answer (rendered).");
+    sample(out, "marion_frame_cache_misses_total", "", cache.misses);
+    header(out, "marion_frame_cache_evictions_total", "counter",
+           "Frames evicted to keep the cache within its bytes.");
+    sample(out, "marion_frame_cache_evictions_total", "", cache.evictions);
+    header(out, "marion_frame_cache_bytes", "gauge", "Bytes held by the frame cache.");
+    sample(out, "marion_frame_cache_bytes", "", static_cast<std::uint64_t>(cache.bytes));
+    header(out, "marion_frame_cache_entries", "gauge", "Frames held by the frame cache.");
+    sample(out, "marion_frame_cache_entries", "", static_cast<std::uint64_t>(cache.entries));
+    header(out, "marion_tours", "gauge", "Guided tours being presented.");
+    sample(out, "marion_tours", "", static_cast<std::uint64_t>(tours.tours));
+    header(out, "marion_tour_viewers", "gauge", "Connections watching a tour.");
+    sample(out, "marion_tour_viewers", "", static_cast<std::uint64_t>(tours.viewers));
+    header(out, "marion_tour_frames_total", "counter",
+           "Presenters' frames shown to their tours (each rendered once).");
+    sample(out, "marion_tour_frames_total", "", tours.framesPresented);
+    header(out, "marion_tour_frames_skipped_total", "counter",
+           "Tour frames a slow viewer skipped (replaced unsent by a newer one).");
+    sample(out, "marion_tour_frames_skipped_total", "",
+           tourFramesSkipped.load(std::memory_order_relaxed));
     return out;
 }
 

@@ -2,7 +2,9 @@
 // The server's counters and histograms, written in the Prometheus text
 // format 0.0.4 for GET /metrics. Lock-free to update from any thread.
 
+#include "FrameCache.h"
 #include "Protocol.h"
+#include "Tours.h"
 
 #include <array>
 #include <atomic>
@@ -44,14 +46,19 @@ public:
     std::atomic<std::uint64_t> frameHostCopies{0};
     std::atomic<std::uint64_t> connectionsTotal{0};
     std::atomic<std::int64_t> connections{0};
+    // Tour frames a slow viewer skipped (a newer one replaced it unsent).
+    std::atomic<std::uint64_t> tourFramesSkipped{0};
     Histogram renderSeconds;
     Histogram encodeSeconds;
     Histogram queueSeconds;
 
     [[nodiscard]] std::uint64_t errors(ErrorCode code) const noexcept;
 
-    // Everything, with the per-worker figures sampled by the caller.
-    [[nodiscard]] std::string prometheusText(const std::vector<WorkerSample>& workers) const;
+    // Everything, with the per-worker, frame-cache and tour figures sampled
+    // by the caller.
+    [[nodiscard]] std::string prometheusText(const std::vector<WorkerSample>& workers,
+                                             const FrameCacheStats& cache = {},
+                                             const TourStats& tours = {}) const;
 
 private:
     std::array<std::atomic<std::uint64_t>, ERROR_CODE_COUNT> mErrors{};

@@ -253,7 +253,73 @@ RenderMessage render(const json& message, const std::shared_ptr<const ParameterS
     if (const auto it = message.find("params"); it != message.end()) {
         render.params = parameters(*it, schema);
     }
+    const auto name = [&](const char* field) -> std::optional<std::string> {
+        const auto it = message.find(field);
+        if (it == message.end()) {
+            return std::nullopt;
+        }
+        if (!it->is_string() || it->get_ref<const std::string&>().empty()) {
+            throw FieldError{ErrorCode::BadType, std::string("render.") + field +
+                                                     " must be a name (a non-empty string), not " +
+                                                     shortDump(*it)};
+        }
+        return it->get<std::string>();
+    };
+    render.view = name("view");
+    render.story = name("story");
+    if (render.view && render.story) {
+        throw FieldError{ErrorCode::OutOfRange,
+                         "render.view and render.story exclude each other: name one"};
+    }
+    if (const auto it = message.find("t"); it != message.end()) {
+        if (!render.story) {
+            throw FieldError{ErrorCode::MissingField, "render.t is a time in render.story, "
+                                                      "which is missing"};
+        }
+        render.t = number(*it, "render.t");
+    } else if (render.story) {
+        throw FieldError{ErrorCode::MissingField,
+                         "render.t (seconds into the story) is required with render.story"};
+    }
     return render;
+}
+
+ClientMessage tour(const json& message) {
+    const auto action = message.find("action");
+    if (action == message.end()) {
+        return ProtocolError{std::nullopt, ErrorCode::MissingField,
+                             "tour.action is required (\"start\", \"join\" or \"leave\")"};
+    }
+    if (!action->is_string()) {
+        return ProtocolError{std::nullopt, ErrorCode::BadType,
+                             std::string("tour.action must be a string, not ") +
+                                 jsonTypeName(*action)};
+    }
+    const std::string& verb = action->get_ref<const std::string&>();
+    TourMessage tour;
+    if (verb == "start") {
+        tour.action = TourMessage::Action::Start;
+    } else if (verb == "leave") {
+        tour.action = TourMessage::Action::Leave;
+    } else if (verb == "join") {
+        tour.action = TourMessage::Action::Join;
+        const auto id = message.find("tour");
+        if (id == message.end()) {
+            return ProtocolError{std::nullopt, ErrorCode::MissingField,
+                                 "tour.tour (the id the presenter got) is required to join"};
+        }
+        if (!id->is_string()) {
+            return ProtocolError{std::nullopt, ErrorCode::BadType,
+                                 std::string("tour.tour must be a string, not ") +
+                                     jsonTypeName(*id)};
+        }
+        tour.tour = id->get<std::string>();
+    } else {
+        return ProtocolError{std::nullopt, ErrorCode::OutOfRange,
+                             "tour.action must be \"start\", \"join\" or \"leave\", not \"" +
+                                 quote(verb) + "\""};
+    }
+    return tour;
 }
 
 } // namespace
@@ -282,6 +348,12 @@ const char* errorCodeName(ErrorCode code) noexcept {
         return "shutting_down";
     case ErrorCode::Internal:
         return "internal";
+    case ErrorCode::UnknownView:
+        return "unknown_view";
+    case ErrorCode::UnknownTour:
+        return "unknown_tour";
+    case ErrorCode::InTour:
+        return "in_tour";
     }
     return "internal";
 }
@@ -326,10 +398,13 @@ ClientMessage parseClientMessage(std::string_view text,
     if (name == "hello") {
         return HelloMessage{};
     }
+    if (name == "tour") {
+        return tour(message);
+    }
     if (name != "render") {
         return ProtocolError{std::nullopt, ErrorCode::BadType,
                              "unknown message type \"" + quote(name) +
-                                 "\" (known: \"hello\", \"render\")"};
+                                 "\" (known: \"hello\", \"render\", \"tour\")"};
     }
 
     std::optional<std::uint64_t> id;
@@ -384,6 +459,12 @@ std::string frameJson(const FrameInfo& frame) {
                 {"bytes", frame.bytes}};
     if (frame.estimateMs && std::isfinite(*frame.estimateMs)) {
         out["estimate_ms"] = ms(std::max(0.0, *frame.estimateMs));
+    }
+    if (!frame.cache.empty()) {
+        out["cache"] = frame.cache;
+    }
+    if (!frame.tour.empty()) {
+        out["tour"] = frame.tour;
     }
     return out.dump(-1, ' ', false, json::error_handler_t::replace);
 }

@@ -32,8 +32,11 @@ enum class ErrorCode : std::uint8_t {
     NotReady,
     ShuttingDown,
     Internal,
+    UnknownView, // a view preset or story the presets folder has not
+    UnknownTour, // a tour id nobody presents
+    InTour,      // a tour viewer asked for its own render
 };
-inline constexpr std::size_t ERROR_CODE_COUNT = 11;
+inline constexpr std::size_t ERROR_CODE_COUNT = 14;
 
 // The snake_case name clients see, e.g. "bad_json".
 [[nodiscard]] const char* errorCodeName(ErrorCode code) noexcept;
@@ -61,9 +64,22 @@ struct RenderMessage {
     // Checked against the schema: every name declared, every value of its
     // type and in its range.
     std::vector<std::pair<std::string, ParameterValue>> params;
+    // A view preset, or a story at time t (seconds), by name: its camera and
+    // parameters, with `camera` and `params` on top (ViewLibary resolves them).
+    std::optional<std::string> view;
+    std::optional<std::string> story;
+    std::optional<double> t;
 };
 
-using ClientMessage = std::variant<HelloMessage, RenderMessage, ProtocolError>;
+// {"type":"tour","action":"start"|"join"|"leave","tour":id}: one connection
+// presents, others join by id and receive its frames.
+struct TourMessage {
+    enum class Action : std::uint8_t { Start, Join, Leave };
+    Action action = Action::Start;
+    std::string tour; // the id, for join
+};
+
+using ClientMessage = std::variant<HelloMessage, RenderMessage, TourMessage, ProtocolError>;
 
 // Parses one text message. Never throws for bad input: a ProtocolError says
 // what was wrong.
@@ -89,6 +105,12 @@ struct FrameInfo {
     // The cost balancer's estimate of renderMs when the render was queued
     // (absent with the other policies).
     std::optional<double> estimateMs;
+    // With the frame cache on: "miss" (rendered for this request), "hit"
+    // (from the cache, not rendered) or "shared" (another connection's render
+    // of the same state, in flight when this one came).
+    std::string cache;
+    // The tour this frame was presented in, for its viewers; else empty.
+    std::string tour;
 };
 // {"type":"frame",...}; the JPEG of `bytes` bytes follows as a binary message.
 [[nodiscard]] std::string frameJson(const FrameInfo& frame);

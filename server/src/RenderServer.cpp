@@ -61,6 +61,16 @@ void ServerConfig::validate() const {
             "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
     require(std::isfinite(watchScenes) && watchScenes >= 0.0 && watchScenes <= 3600.0,
             "--watch-scenes must be 0..3600 seconds, not " + std::to_string(watchScenes));
+    require(std::isfinite(watchPresets) && watchPresets >= 0.0 && watchPresets <= 3600.0,
+            "--watch-presets must be 0..3600 seconds, not " + std::to_string(watchPresets));
+    require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
+            "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
+    if (!presets.empty()) {
+        std::error_code error;
+        require(std::filesystem::is_directory(presets, error),
+                "--presets " + presets.string() + " is not a folder" +
+                    (error ? " (" + error.message() + ")" : std::string()));
+    }
     require(costSettings == "on" || costSettings == "off",
             "--cost-settings must be on or off, not \"" + costSettings + "\"");
     for (const std::string& origin : allowedOrigins) {
@@ -97,6 +107,16 @@ void ServerState::setDataset(std::shared_ptr<const Dataset> dataset) {
     mDataset = std::move(dataset);
 }
 
+std::shared_ptr<const ViewLibrary> ServerState::views() const {
+    const std::lock_guard lock(mMutex);
+    return mViews;
+}
+
+void ServerState::setViews(std::shared_ptr<const ViewLibrary> views) {
+    const std::lock_guard lock(mMutex);
+    mViews = std::move(views);
+}
+
 std::string ServerState::welcomeJson() const {
     const auto set = dataset();
     json presets = json::array();
@@ -117,12 +137,19 @@ std::string ServerState::welcomeJson() const {
                     {"scene", json::parse(set->sceneJson)},
                     {"schema", json::parse(set->schemaJson)},
                     {"presets", presets},
+                    {"view_presets", json::array()},
+                    {"stories", json::array()},
                     {"limits",
                      {{"max_width", config.maxWidth},
                       {"max_height", config.maxHeight},
                       {"max_message_bytes", config.maxMessageBytes},
                       {"max_renders_per_second", config.maxRenderRate},
                       {"idle_timeout_s", config.idleTimeout.count()}}}};
+    if (const auto library = views()) {
+        const json listed = json::parse(library->listJson());
+        welcome["view_presets"] = listed["view_presets"];
+        welcome["stories"] = listed["stories"];
+    }
     if (const auto running = service()) {
         for (const WorkerStatus& worker : running->status()) {
             if (worker.framing) {
@@ -249,6 +276,37 @@ FileStamp stampOf(const std::filesystem::path& file) {
     return stamp;
 }
 
+// A GPU was given (the NVIDIA container runtime or the Kubernetes device
+// plugin set NVIDIA_VISIBLE_DEVICES and mounted the driver's device nodes)
+// but every device selected is a software rasteriser: the frames will come,
+// slowly, from the CPU. Said loudly, with the usual causes, instead of being
+// found in the frame times. The variable alone (the image sets it) with no
+// device nodes is a container started without a GPU: said once, quietly.
+void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int>& selected) {
+    const char* visible = std::getenv("NVIDIA_VISIBLE_DEVICES");
+    const bool asked = visible != nullptr && *visible != '\0' &&
+                       std::string_view(visible) != "void" && std::string_view(visible) != "none";
+    std::error_code error;
+    const bool given = asked && std::filesystem::exists("/dev/nvidiactl", error);
+    const bool software = std::all_of(selected.begin(), selected.end(), [&](int index) {
+        return devices[static_cast<std::size_t>(index)].software;
+    });
+    if (given && software) {
+        spdlog::warn(
+            "A GPU WAS REQUESTED (NVIDIA_VISIBLE_DEVICES={}) BUT ONLY A SOFTWARE "
+            "RASTERISER WAS FOUND: every frame is rendered on the CPU. Check that the "
+            "NVIDIA EGL vendor file is installed "
+            "(/usr/share/glvnd/egl_vendor.d/10_nvidia.json), that the container has "
+            "the driver's graphics capability (NVIDIA_DRIVER_CAPABILITIES=graphics,utility) "
+            "and that marion-server --list-devices shows the GPU",
+            visible);
+    } else if (asked && software) {
+        spdlog::info("NVIDIA_VISIBLE_DEVICES={} but no NVIDIA device nodes (/dev/nvidiactl): "
+                     "rendering on the CPU (run the container with --gpus all for the GPU)",
+                     visible);
+    }
+}
+
 void accept(ServerState& state) {
     state.acceptor->async_accept(
         net::make_strand(state.io), [&state](boost::beast::error_code error, tcp::socket socket) {
@@ -286,6 +344,7 @@ struct RenderServer::State : ServerState {
     std::filesystem::path renderSceneFile;
     std::filesystem::path sceneCopies;
     std::thread sceneWatcher;
+    std::thread viewWatcher;
     std::mutex watchMutex;
     std::condition_variable watchWake;
     bool watchStopping = false;
@@ -312,7 +371,65 @@ struct RenderServer::State : ServerState {
     void reloadDataScene();
     void watchScenes();
     void stopWatchingScenes();
+    // Reads the presets folder against the current schema and tells every
+    // open connection what it holds now (`announce`).
+    void loadViews(bool announce);
+    void watchViews();
 };
+
+void RenderServer::State::loadViews(bool announce) {
+    if (config.presets.empty()) {
+        return;
+    }
+    const std::shared_ptr<const ViewLibrary> previous = views();
+    std::shared_ptr<const ViewLibrary> next =
+        ViewLibrary::load(config.presets, dataset()->schema, previous.get());
+    for (const ViewLibrary::FileError& error : next->errors()) {
+        spdlog::error("presets: {}", error.error);
+    }
+    spdlog::info("presets {}: {} view preset(s), {} story(ies)", config.presets.string(),
+                 next->viewCount(), next->storyCount());
+    json message = json::parse(next->listJson());
+    setViews(std::move(next));
+    if (announce) {
+        viewReloads.fetch_add(1);
+        message["type"] = "views";
+        broadcast(message.dump(-1, ' ', false, json::error_handler_t::replace));
+    }
+}
+
+void RenderServer::State::watchViews() {
+    const auto poll = std::chrono::milliseconds(
+        static_cast<std::int64_t>(std::lround(config.watchPresets * 1000.0)));
+    // Every *.json's name, size and time: a change that has stayed the same
+    // for one poll is read (an editor still writing is not caught half-way).
+    const auto stamp = [this] {
+        std::vector<std::pair<std::string, FileStamp>> files;
+        std::error_code error;
+        for (const auto& entry : std::filesystem::directory_iterator(config.presets, error)) {
+            if (entry.path().extension() == ".json") {
+                files.emplace_back(entry.path().filename().string(), stampOf(entry.path()));
+            }
+        }
+        std::sort(files.begin(), files.end(),
+                  [](const auto& a, const auto& b) { return a.first < b.first; });
+        return files;
+    };
+    auto loaded = stamp();
+    auto seen = loaded;
+    std::unique_lock lock(watchMutex);
+    while (!watchWake.wait_for(lock, poll, [this] { return watchStopping; })) {
+        lock.unlock();
+        const auto now = stamp();
+        if (now == seen && now != loaded) {
+            spdlog::info("presets folder {} changed; reading it again", config.presets.string());
+            loadViews(true);
+            loaded = now;
+        }
+        seen = now;
+        lock.lock();
+    }
+}
 
 void RenderServer::State::reloadRenderScene() {
     const std::shared_ptr<RenderService> running = service();
@@ -356,6 +473,7 @@ void RenderServer::State::reloadRenderScene() {
                    {"scene", json::parse(next->sceneJson)},
                    {"schema", json::parse(next->schemaJson)}}
                   .dump(-1, ' ', false, json::error_handler_t::replace));
+    loadViews(true); // checked against the new schema
     spdlog::info("render scene \"{}\" build {} swapped in on every worker in {:.0f} ms",
                  plugin->name(), plugin->contentHash(),
                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
@@ -385,6 +503,11 @@ void RenderServer::State::reloadDataScene() {
         const auto loaded = std::chrono::steady_clock::now();
         std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
         const auto processed = std::chrono::steady_clock::now();
+        const std::shared_ptr<RenderService> running = service();
+        running->reload(cell);
+        setDataset(describe(*cell, version, running->schema()));
+        // Counted once the new dataset is what clients see: a status that
+        // shows the reload shows its version too.
         updateScenes([&](LoadedScenes& s) {
             s.data.plugin = plugin;
             s.data.error.clear();
@@ -392,9 +515,7 @@ void RenderServer::State::reloadDataScene() {
             s.data.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
             s.data.swapMs = std::chrono::duration<double, std::milli>(processed - loaded).count();
         });
-        const std::shared_ptr<RenderService> running = service();
-        running->reload(cell);
-        setDataset(describe(*cell, version, running->schema()));
+        loadViews(true);
         spdlog::info("data scene \"{}\" build {} swapped in: \"{}\" version {}", plugin->name(),
                      plugin->contentHash(), cell->name, version);
     } catch (const std::exception& error) {
@@ -452,6 +573,9 @@ void RenderServer::State::stopWatchingScenes() {
     watchWake.notify_all();
     if (sceneWatcher.joinable()) {
         sceneWatcher.join();
+    }
+    if (viewWatcher.joinable()) {
+        viewWatcher.join();
     }
 }
 
@@ -552,6 +676,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         }
         state.devicesJson = list.dump();
     }
+    warnWhenNoGpu(devices, selected);
     const int workerCount = config.workers > 0 ? config.workers : static_cast<int>(selected.size());
     RenderServiceConfig serviceConfig;
     for (int i = 0; i < workerCount; ++i) {
@@ -567,6 +692,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.shaderPoll = std::chrono::milliseconds(
         static_cast<std::int64_t>(std::lround(config.watchShaders * 1000.0)));
     serviceConfig.costCache = config.costCache;
+    serviceConfig.frameCacheBytes = static_cast<std::size_t>(config.frameCacheMb * 1024.0 * 1024.0);
     // The scenes: loaded (from private copies, so the files can be rebuilt
     // while they serve) and checked before the port is taken.
     const std::filesystem::path sceneDirectory = ScenePlugin::defaultDirectory();
@@ -593,6 +719,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
             state.dataScene()->layers({config.manifest, {}, 1});
         state.setDataset(state.describe(
             *layers, 1, state.scenes().render.plugin->renderScene()->schema(*layers)));
+        // Read before the port is taken: the first welcome lists them.
+        state.loadViews(false);
     }
 
     boost::beast::error_code error;
@@ -658,6 +786,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 if (const auto service = state.service()) {
                     service->reload(cell);
                     state.setDataset(state.describe(*cell, version, service->schema()));
+                    state.loadViews(true);
                 }
                 spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
             } catch (const std::exception& e) {
@@ -687,6 +816,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 state.metrics);
             state.setDataset(state.describe(*cell, 1, service->schema()));
             state.setService(service);
+            state.loadViews(false); // against the schema of the processed cell
             while (!service->ready() && !service->failed()) {
                 std::this_thread::sleep_for(std::chrono::milliseconds(10));
             }
@@ -706,6 +836,12 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 const std::lock_guard lock(state.watchMutex);
                 if (!state.watchStopping) {
                     state.sceneWatcher = std::thread([&state] { state.watchScenes(); });
+                }
+            }
+            if (!state.config.presets.empty() && state.config.watchPresets > 0.0) {
+                const std::lock_guard lock(state.watchMutex);
+                if (!state.watchStopping) {
+                    state.viewWatcher = std::thread([&state] { state.watchViews(); });
                 }
             }
         } catch (const std::exception& e) {

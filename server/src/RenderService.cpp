@@ -104,6 +104,10 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
     deriveSchema(scene, *cell);
     mScene = scene;
     mCell = cell;
+    mCellSize = std::max(1e-3f, cell->bounds().radius() * 2.0f);
+    if (mConfig.frameCacheBytes > 0) {
+        mCache = std::make_unique<FrameCache>(mConfig.frameCacheBytes);
+    }
     RenderWorker::Hooks hooks;
     hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
         mDispatcher->started(ticket);
@@ -111,6 +115,13 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
     hooks.done = [this](const balancer::Dispatcher::Ticket& ticket,
                         const balancer::RequestShape& shape, double ms) {
         mDispatcher->completed(ticket, shape, ms);
+    };
+    hooks.shared = [this](const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
+                          bool keep) {
+        shareFrame(key, frame, jpeg, keep);
+    };
+    hooks.unshared = [this](const std::string& key, const std::optional<ProtocolError>& error) {
+        shareFailure(key, error);
     };
     for (std::size_t i = 0; i < mConfig.devices.size(); ++i) {
         mWorkers.push_back(std::make_unique<RenderWorker>(
@@ -216,6 +227,7 @@ std::string RenderService::reloadScene(ServiceScene scene) {
     for (const auto& worker : mWorkers) {
         worker->finishScene(true);
     }
+    invalidateCache();
     if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
         resample(); // the samples queue behind the swap on each worker
     }
@@ -448,29 +460,175 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
         }
     }
     const balancer::RequestShape shape = shapeOf(job.message);
-    const std::lock_guard lock(mailbox->mMutex);
-    if (mailbox->mWaiting) {
-        const std::uint64_t replaced = mailbox->mWaiting->message.id;
+    std::string key;
+    if (mCache) {
+        std::shared_ptr<const ParameterSchema> schema;
+        float cellSize = 1.0f;
+        {
+            const std::lock_guard lock(mMutex);
+            schema = mSchema;
+            cellSize = mCellSize;
+        }
+        key = frameKey(job.message, schema, cellSize, mConfig.defaultQuality, mCache->generation());
+    }
+    // A leader replaced before it was rendered: its waiters are queued
+    // again, after the mailbox's lock is let go.
+    std::optional<RenderJob> orphan;
+    SubmitResult result = [&]() -> SubmitResult {
+        const std::lock_guard lock(mailbox->mMutex);
+        // A newer render replaces the one this connection waits for, its own
+        // or another's in flight.
+        std::optional<std::uint64_t> replaced;
+        if (!mailbox->mJoinedKey.empty()) {
+            replaced = mCache->leave(mailbox->mJoinedKey, mailbox.get());
+            mailbox->mJoinedKey.clear();
+        }
+        const auto dropWaiting = [&] {
+            if (mailbox->mWaiting) {
+                replaced = mailbox->mWaiting->message.id;
+                if (!mailbox->mWaiting->cacheKey.empty()) {
+                    orphan = std::move(mailbox->mWaiting);
+                }
+                // Still in a worker's queue: the worker finds it empty and
+                // lets its ticket go.
+                mailbox->mWaiting.reset();
+            }
+        };
+        if (!key.empty()) {
+            FrameCache::Lookup found = mCache->lookup(key, {mailbox, job.message, job.received});
+            if (found.outcome != FrameCache::Outcome::Lead) {
+                dropWaiting();
+                if (replaced) {
+                    mMetrics.dropped.fetch_add(1);
+                }
+                if (found.outcome == FrameCache::Outcome::Joined) {
+                    mailbox->mJoinedKey = key;
+                    return {true, replaced, std::nullopt, std::nullopt};
+                }
+                found.frame.info.id = id;
+                found.frame.info.queueMs = 0.0;
+                found.frame.info.renderMs = 0.0;
+                found.frame.info.encodeMs = 0.0;
+                found.frame.info.estimateMs.reset();
+                found.frame.info.cache = "hit";
+                return {true, replaced, std::nullopt, std::move(found.frame)};
+            }
+            job.cacheKey = key;
+        }
+        if (mailbox->mQueued) {
+            // Still in a worker's queue (its render may have been dropped for
+            // a cached one): the new render takes its place and ticket.
+            if (mailbox->mWaiting) {
+                replaced = mailbox->mWaiting->message.id;
+                if (!mailbox->mWaiting->cacheKey.empty()) {
+                    orphan = std::move(mailbox->mWaiting);
+                }
+            }
+            mailbox->mWaiting = std::move(job);
+            mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
+            mailbox->mShape = shape;
+            if (replaced) {
+                mMetrics.dropped.fetch_add(1);
+            }
+            return {true, replaced, std::nullopt, std::nullopt};
+        }
+        const std::optional<balancer::Dispatcher::Ticket> ticket =
+            mDispatcher->assign(shape, mConfig.maxLoadPerWorker);
+        if (!ticket) {
+            if (!job.cacheKey.empty()) {
+                orphan = std::move(job);
+            }
+            return {false, replaced,
+                    ProtocolError{id, ErrorCode::Overloaded,
+                                  "every worker has " + std::to_string(mConfig.maxLoadPerWorker) +
+                                      " renders queued; try again later"},
+                    std::nullopt};
+        }
         mailbox->mWaiting = std::move(job);
-        mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
+        mailbox->mQueued = true;
+        mailbox->mTicket = *ticket;
         mailbox->mShape = shape;
-        mMetrics.dropped.fetch_add(1);
-        return {true, replaced, std::nullopt};
+        mWorkers[ticket->worker]->push(mailbox);
+        return {true, replaced, std::nullopt, std::nullopt};
+    }();
+    if (orphan) {
+        shareFailure(orphan->cacheKey, result.error);
     }
-    const std::optional<balancer::Dispatcher::Ticket> ticket =
-        mDispatcher->assign(shape, mConfig.maxLoadPerWorker);
-    if (!ticket) {
-        return {false, std::nullopt,
-                ProtocolError{id, ErrorCode::Overloaded,
-                              "every worker has " + std::to_string(mConfig.maxLoadPerWorker) +
-                                  " renders queued; try again later"}};
+    return result;
+}
+
+void RenderService::shareFrame(const std::string& key, const FrameInfo& frame,
+                               const SharedJpeg& jpeg, bool keep) {
+    if (!mCache) {
+        return;
     }
-    mailbox->mWaiting = std::move(job);
-    mailbox->mQueued = true;
-    mailbox->mTicket = *ticket;
-    mailbox->mShape = shape;
-    mWorkers[ticket->worker]->push(mailbox);
-    return {true, std::nullopt, std::nullopt};
+    const auto now = std::chrono::steady_clock::now();
+    CachedFrame cached{frame, jpeg};
+    cached.info.cache.clear();
+    for (const FrameWaiter& waiter : mCache->complete(key, cached, keep)) {
+        std::shared_ptr<FrameSink> sink;
+        {
+            const std::lock_guard lock(waiter.mailbox->mMutex);
+            if (waiter.mailbox->mJoinedKey == key) {
+                waiter.mailbox->mJoinedKey.clear();
+            }
+            sink = waiter.mailbox->mSink.lock();
+        }
+        if (sink) {
+            FrameInfo info = frame;
+            info.id = waiter.message.id;
+            info.queueMs = std::chrono::duration<double, std::milli>(now - waiter.received).count();
+            info.estimateMs.reset();
+            info.cache = "shared";
+            sink->sendFrame(frameJson(info), jpeg);
+        }
+    }
+}
+
+void RenderService::shareFailure(const std::string& key,
+                                 const std::optional<ProtocolError>& error) {
+    if (!mCache) {
+        return;
+    }
+    for (const FrameWaiter& waiter : mCache->abandon(key)) {
+        std::shared_ptr<FrameSink> sink;
+        {
+            const std::lock_guard lock(waiter.mailbox->mMutex);
+            if (waiter.mailbox->mJoinedKey != key) {
+                continue; // it sent a newer render meanwhile
+            }
+            waiter.mailbox->mJoinedKey.clear();
+            sink = waiter.mailbox->mSink.lock();
+        }
+        if (!sink) {
+            continue;
+        }
+        if (error) {
+            ProtocolError mine = *error;
+            mine.id = waiter.message.id;
+            sink->sendText(errorJson(mine));
+            continue;
+        }
+        // The leader went without an answer for the others: the first of
+        // them leads now, the rest join it.
+        SubmitResult again = submit(waiter.mailbox, {waiter.message, waiter.received, {}});
+        if (again.cached) {
+            sink->sendFrame(frameJson(again.cached->info), again.cached->jpeg);
+        } else if (again.error) {
+            mMetrics.countError(again.error->code);
+            sink->sendText(errorJson(*again.error));
+        }
+    }
+}
+
+void RenderService::invalidateCache() {
+    if (mCache) {
+        mCache->invalidate();
+    }
+}
+
+FrameCacheStats RenderService::cacheStats() const {
+    return mCache ? mCache->stats() : FrameCacheStats{};
 }
 
 bool RenderService::ready() const {
@@ -558,6 +716,7 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
             return;
         }
         mCell = cell;
+        mCellSize = std::max(1e-3f, cell->bounds().radius() * 2.0f);
         scene = mScene;
     }
     try {
@@ -568,6 +727,7 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
     for (const auto& worker : mWorkers) {
         worker->reload(cell);
     }
+    invalidateCache();
     if (mConfig.policy != balancer::Policy::Cost) {
         return;
     }
@@ -642,6 +802,7 @@ void RenderService::watchShaders() {
             for (const auto& worker : mWorkers) {
                 worker->reloadShaders();
             }
+            invalidateCache();
             if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
                 resample(); // the samples queue behind the reload on each worker
             }

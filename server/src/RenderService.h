@@ -6,6 +6,7 @@
 // render waiting (a newer one replaces it), so a client dragging the camera
 // gets the newest view, not a backlog.
 
+#include "FrameCache.h"
 #include "Protocol.h"
 
 #include <marion/balancer/CostSampling.h>
@@ -36,7 +37,7 @@ class FrameSink {
 public:
     virtual ~FrameSink() = default;
     // A "frame" text message and the JPEG that must follow it at once.
-    virtual void sendFrame(std::string header, std::vector<std::uint8_t> jpeg) = 0;
+    virtual void sendFrame(std::string header, SharedJpeg jpeg) = 0;
     // An "error" (or other text) answer.
     virtual void sendText(std::string message) = 0;
 };
@@ -44,6 +45,9 @@ public:
 struct RenderJob {
     RenderMessage message;
     std::chrono::steady_clock::time_point received;
+    // With the frame cache: the render state's key, when this job leads its
+    // render (others with the same state wait for it).
+    std::string cacheKey;
 };
 
 // One connection's place in the queues: at most one render waiting.
@@ -61,6 +65,10 @@ private:
     balancer::Dispatcher::Ticket mTicket; // of the waiting render, while queued
     balancer::RequestShape mShape;
     std::weak_ptr<FrameSink> mSink;
+    // The key whose render in flight this connection waits for instead of
+    // its own (the frame cache's single flight), or empty. Exclusive with
+    // mWaiting: a connection waits for one render either way.
+    std::string mJoinedKey;
 };
 
 struct RenderServiceConfig {
@@ -85,6 +93,9 @@ struct RenderServiceConfig {
     // How often the shader files are checked for changes (hot reload); 0:
     // never.
     std::chrono::milliseconds shaderPoll{1000};
+    // The frame cache's bound in bytes; 0: no cache, and renders of the
+    // same state are not shared either.
+    std::size_t frameCacheBytes = 0;
 };
 
 struct WorkerStatus {
@@ -116,6 +127,9 @@ struct SubmitResult {
     bool accepted = false;
     std::optional<std::uint64_t> replaced; // the id answered "dropped"
     std::optional<ProtocolError> error;    // when not accepted
+    // An exact hit of the frame cache: the answer, with this render's id and
+    // "cache":"hit"; nothing was queued.
+    std::optional<CachedFrame> cached;
 };
 
 class RenderService {
@@ -179,7 +193,21 @@ public:
     // version; computed when the table is built.
     [[nodiscard]] std::string sceneVersion() const;
 
+    // The frame cache's figures (all zero when it is off).
+    [[nodiscard]] FrameCacheStats cacheStats() const;
+    [[nodiscard]] bool cacheEnabled() const noexcept { return mCache != nullptr; }
+
 private:
+    // A render that led its state's render is done: the frame goes to every
+    // connection that waited for it (and into the cache when `keep`); or it
+    // failed (`error`) or never came, and the waiters get the error or are
+    // queued again.
+    void shareFrame(const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
+                    bool keep);
+    void shareFailure(const std::string& key, const std::optional<ProtocolError>& error);
+    // Drops every cached frame: the data, scene or shaders changed. After the
+    // workers were told, so no frame rendered before the change is kept.
+    void invalidateCache();
     // Reads the persisted table when `readCache` and one fits, else samples
     // (and persists) a new one; a reload always samples.
     void buildCostTable(bool readCache);
@@ -203,6 +231,8 @@ private:
     std::string mSceneVersion;
     std::mutex mSceneMutex; // one render-scene reload at a time
     std::vector<std::string> mLayers;
+    float mCellSize = 1.0f;             // the cell's bounding-box diagonal: camera quantisation
+    std::unique_ptr<FrameCache> mCache; // null when off
     std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
     mutable std::mutex mMutex;

@@ -40,6 +40,8 @@ struct RenderWorker::EncodeJob {
     std::weak_ptr<FrameSink> sink;
     FrameInfo frame;
     int quality = 85;
+    std::string cacheKey; // others wait for this frame (the frame cache)
+    bool keep = false;    // rendered with the state its key names: may be cached
 };
 
 struct RenderWorker::SampleJob {
@@ -233,8 +235,11 @@ void RenderWorker::glMain() {
             mWarmupMs = millisecondsSince(start);
             mFraming = gl->framingCamera({1600, 900});
         }
-        spdlog::info("worker {} on device {} ({}): ready after {:.0f} ms", mIndex, mDevice,
-                     gl->context.device().renderer, millisecondsSince(start));
+        const DeviceInfo& device = gl->context.device();
+        spdlog::info("worker {} on device {}: EGL vendor \"{}\", renderer \"{}\"{}; ready after "
+                     "{:.0f} ms",
+                     mIndex, mDevice, device.eglVendor, device.renderer,
+                     device.software ? " (software rasteriser)" : "", millisecondsSince(start));
         mReady.store(true);
     } catch (const std::exception& error) {
         spdlog::error("worker {} on device {} could not start: {}", mIndex, mDevice, error.what());
@@ -371,13 +376,22 @@ void RenderWorker::glMain() {
         }
         Taken taken = take(*mailbox);
         if (!taken.job || !taken.sink) {
-            // Nobody to answer: the client has gone.
+            // Nobody to answer: the client has gone (whoever waited for the
+            // same frame is queued again).
+            if (taken.job && !taken.job->cacheKey.empty()) {
+                mHooks.unshared(taken.job->cacheKey, std::nullopt);
+            }
             mHooks.done(taken.ticket, taken.shape, -1.0);
             continue;
         }
         if (!gl) {
-            fail(taken.sink, {taken.job->message.id, ErrorCode::Internal,
-                              "worker " + std::to_string(mIndex) + " could not start: " + mError});
+            const ProtocolError error{taken.job->message.id, ErrorCode::Internal,
+                                      "worker " + std::to_string(mIndex) +
+                                          " could not start: " + mError};
+            fail(taken.sink, error);
+            if (!taken.job->cacheKey.empty()) {
+                mHooks.unshared(taken.job->cacheKey, error);
+            }
             mHooks.done(taken.ticket, taken.shape, -1.0);
             continue;
         }
@@ -394,8 +408,12 @@ void RenderWorker::glMain() {
     for (const std::shared_ptr<RenderMailbox>& mailbox : rest) {
         const Taken taken = take(*mailbox);
         if (taken.job) {
-            fail(taken.sink, {taken.job->message.id, ErrorCode::ShuttingDown,
-                              "the server is shutting down; the render was not started"});
+            const ProtocolError error{taken.job->message.id, ErrorCode::ShuttingDown,
+                                      "the server is shutting down; the render was not started"};
+            fail(taken.sink, error);
+            if (!taken.job->cacheKey.empty()) {
+                mHooks.unshared(taken.job->cacheKey, error);
+            }
         }
         mHooks.done(taken.ticket, taken.shape, -1.0);
     }
@@ -448,6 +466,21 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
     frame.queueMs = millisecondsSince(job.received, start);
     mMetrics.queueSeconds.observe(frame.queueMs * 1e-3);
     int quality = message.quality.value_or(mConfig.defaultQuality);
+    bool keep = false;
+    if (!job.cacheKey.empty()) {
+        frame.cache = "miss";
+        // A swap asked for but not yet made renders the old state under the
+        // new state's key: shared with those waiting, never kept.
+        const std::lock_guard lock(mMutex);
+        keep = !mPendingCell && !mPendingShaders && !mSceneDecision.value_or(false);
+    }
+    const auto failed = [&](const ProtocolError& error) {
+        fail(sink, error);
+        if (!job.cacheKey.empty()) {
+            mHooks.unshared(job.cacheKey, error);
+        }
+        mHooks.done(taken.ticket, taken.shape, -1.0);
+    };
     try {
         ParameterSet parameters = gl.renderer().defaults();
         for (const auto& [name, value] : message.params) {
@@ -496,19 +529,18 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->shape = taken.shape;
         encode->frame = std::move(frame);
         encode->quality = quality;
+        encode->cacheKey = job.cacheKey;
+        encode->keep = keep;
         {
             const std::lock_guard lock(mEncodeMutex);
             mEncodeQueue.push_back(std::move(encode));
         }
         mEncodeWake.notify_one();
     } catch (const ConfigError& error) {
-        fail(sink, {message.id, ErrorCode::OutOfRange, error.what()});
-        mHooks.done(taken.ticket, taken.shape, -1.0);
+        failed({message.id, ErrorCode::OutOfRange, error.what()});
     } catch (const std::exception& error) {
         spdlog::error("worker {}: render {} failed: {}", mIndex, message.id, error.what());
-        fail(sink,
-             {message.id, ErrorCode::Internal, std::string("render failed: ") + error.what()});
-        mHooks.done(taken.ticket, taken.shape, -1.0);
+        failed({message.id, ErrorCode::Internal, std::string("render failed: ") + error.what()});
     }
 }
 
@@ -528,7 +560,8 @@ void RenderWorker::encoderMain() {
         std::shared_ptr<FrameSink> sink = job->sink.lock();
         std::vector<std::uint8_t> jpeg;
         std::optional<ProtocolError> error;
-        if (sink) {
+        const bool shared = !job->cacheKey.empty();
+        if (sink || shared) {
             const auto start = Clock::now();
             try {
                 // Straight from the mapped pixel-buffer object, bottom-up rows
@@ -547,12 +580,22 @@ void RenderWorker::encoderMain() {
         mWake.notify_one();
         if (error) {
             fail(sink, *error);
-        } else if (sink) {
+            if (shared) {
+                mHooks.unshared(job->cacheKey, *error);
+            }
+        } else if (sink || shared) {
             mMetrics.encodeSeconds.observe(job->frame.encodeMs * 1e-3);
-            mMetrics.frameBytes.fetch_add(jpeg.size());
             job->frame.bytes = jpeg.size();
             mFrames.fetch_add(1);
-            sink->sendFrame(frameJson(job->frame), std::move(jpeg));
+            const SharedJpeg bytes =
+                std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
+            if (sink) {
+                mMetrics.frameBytes.fetch_add(bytes->size());
+                sink->sendFrame(frameJson(job->frame), bytes);
+            }
+            if (shared) {
+                mHooks.shared(job->cacheKey, job->frame, bytes, job->keep);
+            }
         }
         // The table learns GL time to pixels in memory, what it sampled.
         mHooks.done(job->dispatch, job->shape, error ? -1.0 : job->frame.renderMs);

@@ -31,6 +31,11 @@ public:
         std::function<void(const balancer::Dispatcher::Ticket&, const balancer::RequestShape&,
                            double)>
             done;
+        // With the frame cache, for a render others wait for (its key): its
+        // frame, and whether it may be kept; or why it will not come (no
+        // error: it was not rendered, the waiters are queued again).
+        std::function<void(const std::string&, const FrameInfo&, const SharedJpeg&, bool)> shared;
+        std::function<void(const std::string&, const std::optional<ProtocolError>&)> unshared;
     };
 
     RenderWorker(int index, int device, const RenderServiceConfig& config,

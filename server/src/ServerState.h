@@ -7,6 +7,8 @@
 #include "Protocol.h"
 #include "RenderService.h"
 #include "StaticFiles.h"
+#include "Tours.h"
+#include "ViewLibrary.h"
 
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
@@ -69,6 +71,12 @@ struct ServerState {
     [[nodiscard]] std::shared_ptr<const Dataset> dataset() const;
     void setDataset(std::shared_ptr<const Dataset> dataset);
 
+    // The presets folder's view presets and stories (null without one).
+    [[nodiscard]] std::shared_ptr<const ViewLibrary> views() const;
+    void setViews(std::shared_ptr<const ViewLibrary> views);
+
+    TourRegistry tours;
+
     // The welcome message for the current dataset (rebuilt when it or the
     // workers' readiness changes).
     [[nodiscard]] std::string welcomeJson() const;
@@ -93,6 +101,7 @@ struct ServerState {
 
     std::atomic<bool> draining{false};
     std::atomic<bool> reloading{false};
+    std::atomic<std::uint64_t> viewReloads{0}; // the presets folder read again after a change
     std::atomic<int> exitCode{0};
     std::string url;
     std::string devicesJson = "[]"; // the EGL devices, for /api/status
@@ -105,6 +114,7 @@ private:
     mutable std::mutex mMutex;
     std::shared_ptr<RenderService> mService;
     std::shared_ptr<const Dataset> mDataset;
+    std::shared_ptr<const ViewLibrary> mViews;
     std::unordered_map<WebSocketSession*, std::weak_ptr<WebSocketSession>> mSessions;
     std::string mLastError;
     LoadedScenes mScenes;

@@ -116,9 +116,82 @@ void WebSocketSession::handleText(std::string_view text) {
         reply(errorJson(*error));
     } else if (std::holds_alternative<HelloMessage>(message)) {
         reply(mState.welcomeJson());
+    } else if (const auto* tour = std::get_if<TourMessage>(&message)) {
+        handleTour(*tour);
     } else {
         handleRender(std::move(std::get<RenderMessage>(message)));
     }
+}
+
+void WebSocketSession::handleTour(const TourMessage& message) {
+    const auto refuse = [this](ErrorCode code, std::string why) {
+        mState.metrics.countError(code);
+        reply(errorJson({std::nullopt, code, std::move(why)}));
+    };
+    switch (message.action) {
+    case TourMessage::Action::Start:
+        if (mTourRole == TourRole::Viewing) {
+            refuse(ErrorCode::InTour, "this connection watches tour " + mTour +
+                                          "; leave it ({\"type\":\"tour\",\"action\":\"leave\"}) "
+                                          "before presenting one");
+            return;
+        }
+        mTour = mState.tours.start(shared_from_this());
+        mTourRole = TourRole::Presenting;
+        mPresenting.store(true);
+        reply(TourRegistry::message("started", mTour, 0));
+        return;
+    case TourMessage::Action::Join: {
+        if (mTourRole == TourRole::Presenting) {
+            refuse(ErrorCode::InTour, "this connection presents tour " + mTour +
+                                          "; leave it (which ends it) before joining another");
+            return;
+        }
+        if (mTourRole == TourRole::Viewing) {
+            if (mTour == message.tour) {
+                reply(TourRegistry::message("joined", mTour));
+                return;
+            }
+            leaveTour({});
+        }
+        // The answer first: the tour's last frame may follow at once.
+        const std::optional<std::size_t> viewers =
+            mState.tours.join(message.tour, shared_from_this());
+        if (!viewers) {
+            refuse(ErrorCode::UnknownTour,
+                   "no tour \"" + message.tour.substr(0, 64) +
+                       "\" is being presented (it ended, or the id is wrong)");
+            return;
+        }
+        mTour = message.tour;
+        mTourRole = TourRole::Viewing;
+        reply(TourRegistry::message("joined", mTour, *viewers));
+        return;
+    }
+    case TourMessage::Action::Leave:
+        if (mTourRole == TourRole::None) {
+            reply(TourRegistry::message("left", {}));
+            return;
+        }
+        {
+            const bool presenting = mTourRole == TourRole::Presenting;
+            const std::string tour = mTour;
+            leaveTour("the presenter ended the tour");
+            reply(TourRegistry::message(presenting ? "ended" : "left", tour));
+        }
+        return;
+    }
+}
+
+void WebSocketSession::leaveTour(const std::string& reason) {
+    if (mTourRole == TourRole::Presenting) {
+        mPresenting.store(false);
+        (void)mState.tours.end(this, reason);
+    } else if (mTourRole == TourRole::Viewing) {
+        mState.tours.leave(mTour, this);
+    }
+    mTourRole = TourRole::None;
+    mTour.clear();
 }
 
 bool WebSocketSession::takeRateToken() {
@@ -137,7 +210,11 @@ bool WebSocketSession::takeRateToken() {
 void WebSocketSession::handleRender(RenderMessage message) {
     const std::uint64_t id = message.id;
     std::optional<ProtocolError> error;
-    if (!takeRateToken()) {
+    if (mTourRole == TourRole::Viewing) {
+        error = ProtocolError{id, ErrorCode::InTour,
+                              "this connection watches tour " + mTour +
+                                  " and gets its frames; leave the tour to render your own views"};
+    } else if (!takeRateToken()) {
         error = ProtocolError{id, ErrorCode::RateLimited,
                               "more than " +
                                   std::to_string(static_cast<int>(mState.config.maxRenderRate)) +
@@ -145,11 +222,16 @@ void WebSocketSession::handleRender(RenderMessage message) {
     } else if (mState.draining.load()) {
         error = ProtocolError{id, ErrorCode::ShuttingDown,
                               "the server is shutting down and takes no more renders"};
+    } else if (auto unresolved = resolveView(message, mState.views().get())) {
+        error = std::move(unresolved);
     } else if (const auto service = mState.service()) {
         SubmitResult result =
-            service->submit(mMailbox, {std::move(message), std::chrono::steady_clock::now()});
+            service->submit(mMailbox, {std::move(message), std::chrono::steady_clock::now(), {}});
         if (result.replaced) {
             reply(droppedJson(*result.replaced, id));
+        }
+        if (result.cached) {
+            deliverFrame(frameJson(result.cached->info), std::move(result.cached->jpeg));
         }
         error = std::move(result.error);
     } else {
@@ -163,13 +245,60 @@ void WebSocketSession::handleRender(RenderMessage message) {
     }
 }
 
-void WebSocketSession::sendFrame(std::string header, std::vector<std::uint8_t> jpeg) {
+void WebSocketSession::sendFrame(std::string header, SharedJpeg jpeg) {
     net::post(mSocket.get_executor(), [self = shared_from_this(), header = std::move(header),
                                        jpeg = std::move(jpeg)]() mutable {
-        // Both in one step on the strand: nothing can come between them.
-        self->enqueue({false, std::move(header), {}});
+        self->deliverFrame(std::move(header), std::move(jpeg));
+    });
+}
+
+void WebSocketSession::deliverFrame(std::string header, SharedJpeg jpeg) {
+    if (mPresenting.load()) {
+        mState.tours.present(this, header, jpeg);
+    }
+    // Both in one step on the strand: nothing can come between them.
+    enqueue({false, std::move(header), {}});
+    enqueue({true, {}, std::move(jpeg)});
+}
+
+void WebSocketSession::showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) {
+    net::post(mSocket.get_executor(), [self = shared_from_this(), header = std::move(header),
+                                       jpeg = std::move(jpeg)]() mutable {
+        if (self->mTourRole != TourRole::Viewing || self->mClosing || self->mFinished) {
+            return;
+        }
+        // The unsent tour frame, if one waits behind what is being written,
+        // is replaced: a slow viewer skips frames, it never queues them.
+        auto& queue = self->mOutgoing;
+        for (std::size_t i = self->mWriting ? 1 : 0; i + 1 < queue.size(); ++i) {
+            if (queue[i].tourFrame) {
+                self->mOutgoingBytes -= queue[i].size() + queue[i + 1].size();
+                queue[i].text = *header;
+                queue[i + 1].bytes = jpeg;
+                self->mOutgoingBytes += queue[i].size() + queue[i + 1].size();
+                self->mState.metrics.tourFramesSkipped.fetch_add(1);
+                return;
+            }
+        }
+        Outgoing text{false, *header, {}};
+        text.tourFrame = true;
+        self->enqueue(std::move(text));
         self->enqueue({true, {}, std::move(jpeg)});
     });
+}
+
+void WebSocketSession::sendTourText(std::string message) {
+    net::post(mSocket.get_executor(),
+              [self = shared_from_this(), message = std::move(message)]() mutable {
+                  // "ended": the tour this connection watched is over.
+                  if (self->mTourRole == TourRole::Viewing &&
+                      message.find("\"action\":\"ended\"") != std::string::npos &&
+                      message.find("\"tour\":\"" + self->mTour + "\"") != std::string::npos) {
+                      self->mTourRole = TourRole::None;
+                      self->mTour.clear();
+                  }
+                  self->enqueue({false, std::move(message), {}});
+              });
 }
 
 void WebSocketSession::sendText(std::string message) {
@@ -216,7 +345,8 @@ void WebSocketSession::writeNext() {
     mWriting = true;
     const Outgoing& next = mOutgoing.front();
     mSocket.binary(next.binary);
-    const net::const_buffer buffer = next.binary ? net::buffer(next.bytes) : net::buffer(next.text);
+    const net::const_buffer buffer =
+        next.binary ? net::buffer(*next.bytes) : net::buffer(next.text);
     mSocket.async_write(buffer,
                         beast::bind_front_handler(&WebSocketSession::onWrite, shared_from_this()));
 }
@@ -281,6 +411,7 @@ void WebSocketSession::finish() {
     }
     mFinished = true;
     mIdleTimer.cancel();
+    leaveTour("the presenter left");
     // The queue stays: a write in progress still reads its front.
     if (mRegistered) {
         mState.metrics.connections.fetch_sub(1);

@@ -6,6 +6,7 @@
 
 #include "RenderService.h"
 #include "ServerState.h"
+#include "Tours.h"
 
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
@@ -18,7 +19,9 @@
 
 namespace marion::server {
 
-class WebSocketSession : public FrameSink, public std::enable_shared_from_this<WebSocketSession> {
+class WebSocketSession : public FrameSink,
+                         public TourViewer,
+                         public std::enable_shared_from_this<WebSocketSession> {
 public:
     WebSocketSession(boost::asio::ip::tcp::socket&& socket, ServerState& state);
     ~WebSocketSession() override;
@@ -27,8 +30,11 @@ public:
     void start(boost::beast::http::request<boost::beast::http::string_body> request);
 
     // FrameSink, from any thread.
-    void sendFrame(std::string header, std::vector<std::uint8_t> jpeg) override;
+    void sendFrame(std::string header, SharedJpeg jpeg) override;
     void sendText(std::string message) override;
+    // TourViewer, from any thread.
+    void showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) override;
+    void sendTourText(std::string message) override;
 
     // Graceful stop: once every answer queued so far is written, close with
     // 1001. From any thread.
@@ -38,8 +44,11 @@ private:
     struct Outgoing {
         bool binary = false;
         std::string text;
-        std::vector<std::uint8_t> bytes;
-        [[nodiscard]] std::size_t size() const { return binary ? bytes.size() : text.size(); }
+        SharedJpeg bytes;
+        // A tour frame's header (and the JPEG after it): a newer one replaces
+        // both while they wait.
+        bool tourFrame = false;
+        [[nodiscard]] std::size_t size() const { return binary ? bytes->size() : text.size(); }
     };
 
     void onAccept(boost::beast::error_code error);
@@ -47,6 +56,12 @@ private:
     void onRead(boost::beast::error_code error, std::size_t bytes);
     void handleText(std::string_view text);
     void handleRender(RenderMessage message);
+    void handleTour(const TourMessage& message);
+    // Leaves the tour this connection watches, or ends the one it presents.
+    void leaveTour(const std::string& reason);
+    // A frame for this connection (rendered or cached): queued, and shown to
+    // the viewers of the tour it presents. On the strand.
+    void deliverFrame(std::string header, SharedJpeg jpeg);
     bool takeRateToken();
     void reply(std::string text); // on the strand
     void enqueue(Outgoing message);
@@ -69,6 +84,10 @@ private:
     bool mFinished = false; // unregistered
     bool mRegistered = false;
     std::optional<boost::beast::websocket::close_reason> mCloseAfterWrites;
+    enum class TourRole : std::uint8_t { None, Presenting, Viewing };
+    TourRole mTourRole = TourRole::None;
+    std::string mTour;                    // the tour's id while presenting or viewing
+    std::atomic<bool> mPresenting{false}; // read by workers' threads
     double mRateTokens = 0.0;
     std::chrono::steady_clock::time_point mRateTime;
 };

@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
     std::string logLevel;
     std::string manifest;
     std::string dataScene;
+    std::string presets;
     std::string renderScene;
     std::string webRoot = MARION_DEFAULT_WEB_ROOT;
     std::string shaderDir;
@@ -86,6 +87,9 @@ int main(int argc, char** argv) {
         ("render-scene", po::value(&renderScene), "render scene plugin (parameters, rendering, compositing); default marion-cell-render.so there")
         ("watch-scenes", po::value(&config.watchScenes)->default_value(config.watchScenes), "seconds between checks of the scene plugin files; a new build is loaded from a private copy and swapped in on every worker between frames, one that fails leaves the old serving (see /api/status); 0: no hot reload")
         ("watch-shaders", po::value(&config.watchShaders)->default_value(config.watchShaders), "seconds between checks of the shader files; a change recompiles every program between frames, a program that does not build leaves the old ones serving (see /api/status); 0: no hot reload")
+        ("presets", po::value(&presets), "folder of view presets and stories (docs/stories.md), listed in the welcome and rendered by name; hot-reloaded")
+        ("watch-presets", po::value(&config.watchPresets)->default_value(config.watchPresets), "seconds between checks of the presets folder; 0: read once")
+        ("frame-cache-mb", po::value(&config.frameCacheMb)->default_value(config.frameCacheMb), "frame cache in MiB: an exact repeat of a render state is answered without rendering, and renders of one state in flight are shared; 0: off")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;
@@ -116,6 +120,7 @@ int main(int argc, char** argv) {
         config.drainTimeout = std::chrono::seconds(drainSeconds);
         config.manifest = manifest;
         config.dataScene = dataScene;
+        config.presets = presets;
         config.renderScene = renderScene;
         config.webRoot = webRoot;
         config.shaders = shaderDir;

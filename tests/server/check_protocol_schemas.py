@@ -49,12 +49,26 @@ INVALID = [
     ("render with a bad colour", "render", with_(RENDER, params={"a.colour": "#12345"})),
     ("render with params not an object", "render", with_(RENDER, params=[1])),
     ("hello of another type", "hello", {"type": "helo"}),
+    ("frame with an unknown cache answer", "frame", with_(FRAME, cache="maybe")),
+    ("render of a story without t", "render", with_(RENDER, story="tour")),
+    ("render of t without a story", "render", with_(RENDER, t=1.0)),
+    ("render of a view and a story", "render", with_(RENDER, view="a", story="b", t=0)),
+    ("tour join without an id", "tour-request", {"type": "tour", "action": "join"}),
+    ("tour request of another action", "tour-request", {"type": "tour", "action": "dance"}),
+    ("tour answer with a short id", "tour",
+     {"type": "tour", "action": "joined", "tour": "abc", "viewers": 1}),
+    ("views without stories", "views", {"type": "views", "view_presets": []}),
+    ("welcome preset without a camera", "views",
+     {"type": "views", "view_presets": [{"name": "a", "parameters": {}}], "stories": []}),
 ]
 
 VALID = [
     ("render with unknown fields", "render", with_(RENDER, future={"x": 1})),
     ("render with both colour forms", "render",
      with_(RENDER, params={"a.colour": "#88aacc", "b.colour": [0, 0.5, 1], "c.visible": True})),
+    ("render of a story frame", "render", with_(RENDER, story="tour", t=2.5)),
+    ("frame of a tour, from the cache", "frame", with_(FRAME, cache="hit", tour="0123456789abcdef")),
+    ("tour left when watching none", "tour", {"type": "tour", "action": "left", "tour": None}),
     ("error with a null id", "error",
      {"type": "error", "id": None, "code": "bad_json", "message": "not JSON"}),
 ]
@@ -69,11 +83,14 @@ def main():
     seen = set()
     for example in examples:
         seen.add(example["type"])
-        errors = schema_errors(example)
+        kind = example["type"]
+        if kind == "tour" and example.get("action") in ("start", "join", "leave"):
+            kind = "tour-request"  # the client's tour message shares the type
+        errors = schema_errors(example, kind)
         print(f"docs/protocol.md {example['type']} example: {'valid' if not errors else errors}")
         if errors:
             failures.append(f"the {example['type']} example in docs/protocol.md: {errors}")
-    missing = {"hello", "welcome", "render", "frame", "dropped", "error"} - seen
+    missing = {"hello", "welcome", "render", "frame", "dropped", "error", "views", "tour"} - seen
     if missing:
         failures.append(f"docs/protocol.md has no example of {sorted(missing)}")
     for name, kind, message in VALID:

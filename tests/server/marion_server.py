@@ -36,8 +36,8 @@ from PIL import Image
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "protocol"
-SERVER_MESSAGE_TYPES = ("welcome", "schema", "frame", "dropped", "error")
-CLIENT_MESSAGE_TYPES = ("hello", "render")
+SERVER_MESSAGE_TYPES = ("welcome", "schema", "views", "tour", "frame", "dropped", "error")
+CLIENT_MESSAGE_TYPES = ("hello", "render", "tour-request")
 
 SERVER = None  # the binary under test, set by main()
 TIME_SCALE = 1.0
@@ -178,6 +178,11 @@ class MarionServer:
             # The default cost balancer times a cost table at start-up (about
             # a minute on llvmpipe); with one worker there is nothing to balance.
             self.args += ["--balancer", "least-queue"]
+        if "--frame-cache-mb" not in extra_args:
+            # Every render rendered: the tests of rendering, pacing and
+            # balancing count on it. test_frame_cache.py, test_tours.py and
+            # the benchmarks turn the cache on (the server's default).
+            self.args += ["--frame-cache-mb", "0"]
         self.args += list(extra_args)
         self.env = dict(os.environ)
         self.env.pop("MARION_OPERATOR_TOKEN", None)

@@ -44,7 +44,10 @@ struct ServerConfig {
     double watchShaders = 1.0;       // seconds between checks of the shader files; 0: no hot reload
     std::filesystem::path dataScene; // data scene plugin; empty: the cell's, built in
     std::filesystem::path renderScene; // render scene plugin; empty: the cell's
-    double watchScenes = 1.0; // seconds between checks of the scene plugins; 0: no hot reload
+    double watchScenes = 1.0;      // seconds between checks of the scene plugins; 0: no hot reload
+    std::filesystem::path presets; // view presets and stories; empty: none
+    double watchPresets = 1.0;     // seconds between checks of the presets folder; 0: read once
+    double frameCacheMb = 256.0;   // frame cache in MiB; 0: off (no sharing either)
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;
