@@ -5,6 +5,8 @@
 // before it was sent is never sent), paces renders under the server's
 // max_renders_per_second, retries a render the server was too busy for, and
 // reconnects after a lost connection with exponential backoff capped at 5 s.
+// A guided tour's frames (a `frame` with `tour`, the presenter's render id)
+// are passed on too, but they answer none of this connection's renders.
 
 const HELLO = JSON.stringify({type: "hello"});
 const MIN_BACKOFF_MS = 500;
@@ -21,11 +23,19 @@ const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
  *     connection that closed had opened)}
  * @property {(welcome: object) => void} [welcome]
  * @property {(message: object) => void} [schema]
+ * @property {(message: object) => void} [views]  the presets folder's lists changed
+ * @property {(message: object) => void} [tour]   a guided tour's message (docs/protocol.md)
  * @property {(frame: object, jpeg: ArrayBuffer, timing: {latencyMs: number|null}) => void} [frame]
+ *     latencyMs: null for a tour's frame (no render of ours asked for it)
  * @property {(message: object) => void} [dropped]
  * @property {(message: object, request: object|null) => void} [error]
  *     request: the render the error answers, when it is one of ours
  */
+
+// A frame the server shows this connection as a tour viewer.
+function isTourFrame(frame) {
+    return typeof frame.tour === "string";
+}
 
 export class Connection {
     /**
@@ -154,6 +164,31 @@ export class Connection {
         }
         this._pump();
         return true;
+    }
+
+    /**
+     * Forgets the render waiting to be sent or retried (the one in flight is
+     * still answered): a tour viewer must not send any.
+     */
+    cancelPending() {
+        this._pending = null;
+        clearTimeout(this._retryTimer);
+        clearTimeout(this._paceTimer);
+        this._retryTimer = this._paceTimer = 0;
+    }
+
+    /**
+     * Sends a message other than a render (a tour's start, join or leave).
+     * @param {object} message
+     * @returns {boolean} false while the connection is not open: the caller
+     *     sends it again once it is (its `welcome`)
+     */
+    send(message) {
+        if (this._destroyed || this.state !== "open" || !this._ws ||
+            this._ws.readyState !== WebSocket.OPEN) {
+            return false;
+        }
+        return this._send(message);
     }
 
     /** The id the next render sent will carry. */
@@ -321,10 +356,12 @@ export class Connection {
             return;
         }
         if (this._expectBinary) {
-            console.warn(`marion: frame ${this._expectBinary.id} came without its JPEG`);
-            const id = this._expectBinary.id;
+            const frame = this._expectBinary;
+            console.warn(`marion: frame ${frame.id} came without its JPEG`);
             this._expectBinary = null;
-            this._answered(id);
+            if (!isTourFrame(frame)) {
+                this._answered(frame.id);
+            }
         }
         let message;
         try {
@@ -346,6 +383,12 @@ export class Connection {
             break;
         case "schema":
             this._emit("schema", message);
+            break;
+        case "views":
+            this._emit("views", message);
+            break;
+        case "tour":
+            this._emit("tour", message);
             break;
         case "frame":
             if (!Number.isSafeInteger(message.id) || !Number.isSafeInteger(message.bytes) ||
@@ -376,10 +419,19 @@ export class Connection {
             return;
         }
         const buffer = data instanceof ArrayBuffer ? data : null;
+        const tour = isTourFrame(frame);
         if (!buffer || buffer.byteLength !== frame.bytes) {
             console.warn(`marion: frame ${frame.id} announced ${frame.bytes} bytes, ` +
                 `got ${buffer ? buffer.byteLength : "no buffer"}`);
-            this._answered(frame.id);
+            if (!tour) {
+                this._answered(frame.id);
+            }
+            return;
+        }
+        if (tour) {
+            // The presenter's frame: its id is the presenter's render, which
+            // may well equal one of ours; it settles nothing here.
+            this._emit("frame", frame, buffer, {latencyMs: null});
             return;
         }
         const sentAt = this._sentAt.get(frame.id);

@@ -7,6 +7,7 @@
 // and checks them against the schema, also when a new schema replaces the
 // old one. Every control has a <label>, is a native keyboard-operable input
 // and carries data-parameter="<name>" (the layer switches data-layer too).
+// They can be disabled all at once (while the view shows a guided tour).
 
 let instances = 0;
 
@@ -147,10 +148,21 @@ export class ParameterControls {
         /** @type {Map<string, {type: string|null, value: any}>} */ this._values = new Map();
         /** @type {Map<string, (value: any) => void>} */ this._setters = new Map();
         this._layers = [];
+        this._disabled = false;
         this.root = document.createElement("div");
         this.root.className = "marion-controls";
         container.appendChild(this.root);
         this._placeholder();
+    }
+
+    /** Whether every control is disabled (shown, but not operable). */
+    get disabled() {
+        return this._disabled;
+    }
+
+    set disabled(value) {
+        this._disabled = Boolean(value);
+        this._applyDisabled();
     }
 
     /** The parameter specs of the schema in force. */
@@ -246,6 +258,35 @@ export class ParameterControls {
         for (const [name, setter] of this._setters) {
             setter(this.valueOf(name));
         }
+    }
+
+    /**
+     * Takes over several values at once, as set() does each (a view
+     * preset's); the others are forgotten first when `replace`.
+     * @param {Object<string, any>} values
+     * @param {{replace?: boolean}} [options]
+     * @returns {string[]} the names left out (unknown, or a value that does not fit)
+     */
+    assign(values, options = {}) {
+        if (options.replace) {
+            this._values.clear();
+        }
+        const skipped = [];
+        for (const [name, value] of Object.entries(values || {})) {
+            try {
+                this.set(name, value);
+            } catch {
+                skipped.push(name);
+            }
+        }
+        if (options.replace) {
+            for (const [name, setter] of this._setters) {
+                if (!this._values.has(name)) {
+                    setter(this.valueOf(name));
+                }
+            }
+        }
+        return skipped;
     }
 
     /** Removes the controls. */
@@ -356,12 +397,19 @@ export class ParameterControls {
         });
         parts.push(restore);
         this.root.replaceChildren(...parts);
+        this._applyDisabled();
 
         if (focused) {
             const again = this.root.querySelector(`[data-parameter="${CSS.escape(focused)}"]`);
             if (again) {
                 again.focus({preventScroll: true});
             }
+        }
+    }
+
+    _applyDisabled() {
+        for (const element of this.root.querySelectorAll("input, button, select")) {
+            element.disabled = this._disabled;
         }
     }
 

@@ -4,7 +4,9 @@
 // wheel and a two-finger pinch zoom while two fingers also pan, a double tap
 // or double click resets; arrow keys rotate, + and - zoom, 0 resets. It tells
 // its owner after each change whether the user is still in the middle of a
-// gesture, so that the owner can pick the render quality.
+// gesture, so that the owner can pick the render quality, and before a
+// gesture begins, so that the owner can take the camera over first (from a
+// story). Disabled (a tour's viewer), it leaves the camera alone.
 
 const TAP_MAX_MS = 300;          // a press this short and still is a tap
 const TAP_SLOP_PX = 10;
@@ -12,12 +14,16 @@ const DOUBLE_TAP_MS = 350;       // two taps this close in time and place
 const DOUBLE_TAP_SLOP_PX = 30;
 const KEY_ANGLE = (5 * Math.PI) / 180;
 const KEY_ZOOM = 1.15;
+const CAMERA_KEYS = new Set(["ArrowLeft", "ArrowRight", "ArrowUp", "ArrowDown",
+    "+", "=", "-", "_", "0"]);
 
 /**
  * @typedef {object} InputCallbacks
  * @property {() => void} onChange   the camera changed (during a gesture)
  * @property {() => void} onReset    the user asked for the home view
  * @property {() => void} [onActivity] any input, even one that changed nothing
+ * @property {() => void} [onBegin]  a gesture, wheel turn or camera key is about to
+ *     move the camera (called before the camera is read)
  */
 
 export class CameraInput {
@@ -37,6 +43,7 @@ export class CameraInput {
         this._lastTap = null;
         this._hadMulti = false; // this gesture had two fingers: its end is no tap
         this._listeners = [];
+        this._enabled = true;
 
         const on = (type, handler, options) => {
             const guarded = (event) => {
@@ -67,6 +74,30 @@ export class CameraInput {
         on("gesturestart", (event) => event.preventDefault());
     }
 
+    /** Whether gestures move the camera; false drops a gesture under way. */
+    get enabled() {
+        return this._enabled;
+    }
+
+    set enabled(value) {
+        this._enabled = Boolean(value);
+        if (!this._enabled) {
+            for (const id of this._pointers.keys()) {
+                try {
+                    this._canvas.releasePointerCapture(id);
+                } catch {
+                    // the pointer is gone already
+                }
+            }
+            this._pointers.clear();
+            this._mode = null;
+            this._pinch = null;
+            this._lastTap = null;
+            this._hadMulti = false;
+            this._arcball.endRotate();
+        }
+    }
+
     /** True while a pointer is down on the canvas. */
     get active() {
         return this._pointers.size > 0;
@@ -93,11 +124,23 @@ export class CameraInput {
         }
     }
 
+    _begin() {
+        if (this._callbacks.onBegin) {
+            this._callbacks.onBegin();
+        }
+    }
+
     _onPointerDown(event) {
+        if (!this._enabled) {
+            return;
+        }
         if (this._pointers.size >= 2) {
             return; // a third finger changes nothing
         }
         event.preventDefault();
+        if (this._pointers.size === 0) {
+            this._begin();
+        }
         if (document.activeElement !== this._canvas) {
             // Keys work after a click; no focus ring for a pointer, though.
             this._canvas.focus({preventScroll: true, focusVisible: false});
@@ -231,6 +274,9 @@ export class CameraInput {
 
     _onWheel(event) {
         event.preventDefault();
+        if (!this._enabled) {
+            return;
+        }
         let delta = event.deltaY;
         if (event.deltaMode === 1) {
             delta *= 16; // lines
@@ -244,14 +290,18 @@ export class CameraInput {
         // deltas; a mouse notch is about 100.
         const rate = event.ctrlKey ? 0.01 : 0.0015;
         const clamped = Math.max(-500, Math.min(500, delta));
+        this._begin();
         this._arcball.zoom(Math.exp(clamped * rate));
         this._activity();
         this._callbacks.onChange();
     }
 
     _onKeyDown(event) {
-        if (event.altKey || event.ctrlKey || event.metaKey) {
+        if (!this._enabled || event.altKey || event.ctrlKey || event.metaKey) {
             return;
+        }
+        if (CAMERA_KEYS.has(event.key)) {
+            this._begin();
         }
         const angle = event.shiftKey ? KEY_ANGLE * 3 : KEY_ANGLE;
         switch (event.key) {

@@ -6,7 +6,11 @@
 // device pixels; the overlay (overlay.js) and the banner (status.js) show
 // how it goes. While the user drags, pinches or scrolls it asks for the
 // "low" preset, and about 300 ms after the last input once more at full
-// quality.
+// quality. The server's view presets and stories (views.js, story.js) and
+// guided tours (tour.js, tourpanel.js) come on top: a preset is taken over
+// into the view's own state, a story is played by asking for its frames by
+// name and time, and a tour either sends this view's frames to others or
+// shows another's frames instead of its own.
 //
 //     import {MarionView} from "/marion.js";
 //     const view = new MarionView(element, {url: "wss://example.org/ws"});
@@ -18,10 +22,16 @@ import {ParameterControls} from "./controls.js";
 import {CameraInput} from "./input.js";
 import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StatusBanner} from "./status.js";
+import {StoryPlayer, isValidStory} from "./story.js";
+import {TourSession} from "./tour.js";
+import {TourPanel} from "./tourpanel.js";
+import {ViewsPanel} from "./views.js";
 
 const SETTLE_MS = 300;
 const MIN_SIZE = 16;
 const FRAMING_ASPECT = 16 / 9;  // the welcome camera frames a 16:9 image
+const STORY_TICK_MS = 40;       // a playing story looks for a free moment this often
+const TOUR_NOTICE_MS = 8000;
 
 const BASE_CSS = `
 .marion-view { position: relative; overflow: hidden; min-height: 120px;
@@ -66,6 +76,32 @@ const BASE_CSS = `
 .marion-colour input[type="color"] { width: 60px; height: 44px; padding: 2px; }
 .marion-help { margin: 0; font-size: 12px; opacity: 0.7; }
 .marion-restore { min-height: 44px; font: inherit; cursor: pointer; }
+.marion-views, .marion-tour { display: flex; flex-direction: column; gap: 8px; padding: 8px; }
+.marion-views[hidden], .marion-tour [hidden], .marion-views [hidden] { display: none; }
+.marion-section-title { margin: 0; font-size: 14px; font-weight: 600; }
+.marion-view-list { display: flex; flex-wrap: wrap; gap: 6px; }
+.marion-view-button, .marion-story-play, .marion-story-stop, .marion-tour-button,
+.marion-tour-badge-button { min-height: 44px; min-width: 44px; padding: 0 12px; font: inherit;
+  cursor: pointer; }
+.marion-story { display: flex; flex-direction: column; gap: 6px; }
+.marion-story-select, .marion-tour-input { min-height: 44px; min-width: 0; box-sizing: border-box;
+  font: inherit; }
+.marion-story-bar, .marion-story-options, .marion-tour-row { display: flex; align-items: center;
+  gap: 8px; }
+.marion-story-options { justify-content: space-between; }
+.marion-story-time { flex: 1; min-width: 0; min-height: 44px; margin: 0; }
+.marion-story-clock { flex: none; font-variant-numeric: tabular-nums; font-size: 12px; }
+.marion-tour-row .marion-tour-input { flex: 1; }
+.marion-tour-idle, .marion-tour-presenting, .marion-tour-viewing, .marion-tour-join {
+  display: flex; flex-direction: column; gap: 6px; }
+.marion-tour-status { margin: 0; overflow-wrap: anywhere; }
+.marion-tour-badge { position: absolute; left: 8px; top: 8px; z-index: 2; display: flex;
+  align-items: center; gap: 8px; max-width: calc(100% - 16px); box-sizing: border-box;
+  padding: 0 0 0 10px; border-radius: 6px; background: rgba(120, 28, 36, 0.9); color: #fff;
+  font: 13px/1.3 system-ui, sans-serif; }
+.marion-tour-badge[hidden] { display: none; }
+.marion-tour-badge-text::before { content: "● "; }
+.marion-view[data-tour-role="viewer"] .marion-canvas { object-fit: contain; cursor: default; }
 `;
 
 function injectBaseStyles() {
@@ -84,6 +120,14 @@ function defaultUrl() {
     return `${secure ? "wss" : "ws"}://${location.host}/ws`;
 }
 
+// This page with ?tour=<id> (its other query parameters kept, no fragment).
+function defaultTourLink(id) {
+    const url = new URL(location.href);
+    url.hash = "";
+    url.searchParams.set("tour", id);
+    return url.href;
+}
+
 /**
  * @typedef {object} MarionViewOptions
  * @property {string} [url]  the server's WebSocket, default ws(s)://location.host/ws
@@ -97,6 +141,8 @@ function defaultUrl() {
  *     pixels per CSS pixel (to spare the server on very dense screens)
  * @property {string|null} [backgroundParameter="effects.background"]  a colour
  *     parameter the element's background follows (seen while resizing), or null
+ * @property {(id: string) => string} [tourLink]  the link a tour's viewers open;
+ *     default: this page with ?tour=<id>
  */
 
 /**
@@ -108,7 +154,11 @@ function defaultUrl() {
  * {type: "schema", scene, schema}, also for the welcome's schema),
  * "marion-frame" (detail: the frame message, once drawn),
  * "marion-connection" (detail: "connecting" | "open" | "closed"),
- * "marion-error" (detail: the server's error message).
+ * "marion-error" (detail: the server's error message),
+ * "marion-views" (detail: {view_presets, stories}, from the welcome and every
+ * `views` message), "marion-story" (detail: the story state, or null when the
+ * view leaves the story), "marion-tour" (detail: the tour state and the
+ * `action` that changed it).
  */
 export class MarionView {
     /**
@@ -128,6 +178,7 @@ export class MarionView {
             maxPixelRatio: options.maxPixelRatio > 0 ? options.maxPixelRatio : Infinity,
             backgroundParameter: options.backgroundParameter === undefined
                 ? "effects.background" : options.backgroundParameter,
+            tourLink: typeof options.tourLink === "function" ? options.tourLink : defaultTourLink,
         };
         this._destroyed = false;
         this._created = [];
@@ -136,6 +187,14 @@ export class MarionView {
         this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
         this._dprWatch = null;
         this._decoding = 0;
+        /** @type {Array<{name: string, camera: object, parameters: object}>} */
+        this._viewPresets = [];
+        /** @type {import("./story.js").StoryInfo[]} */
+        this._stories = [];
+        this._currentView = null;      // the preset taken over last, until the user moves on
+        this._story = new StoryPlayer();
+        this._storyTimer = 0;
+        this._resumeAfterScrub = false;
 
         /** The number of frames drawn. */
         this.framesDrawn = 0;
@@ -202,19 +261,49 @@ export class MarionView {
             this._created.push(panel);
             controlsHost = panel;
         }
+        // Views and the tour first, then the parameters. Without a place for
+        // controls they live in a detached element, so that the code is one.
+        const host = controlsHost || document.createElement("div");
+        this._views = new ViewsPanel(host, {
+            onView: (name) => this.showView(name),
+            onPlay: (name) => this._playFromPanel(name),
+            onPause: () => this.pauseStory(),
+            onSeek: (name, t, final) => this._scrub(name, t, final),
+            onLoop: (loop) => {
+                this._story.loop = loop;
+                this._storyChanged();
+            },
+            onStop: () => this.stopStory(),
+        });
+        this._tourPanel = new TourPanel(host, element, {
+            onPresent: () => this.startTour().catch(() => {}),
+            onJoin: (id) => this.joinTour(id).catch(() => {}),
+            onLeave: () => this.leaveTour(),
+            link: (id) => this._options.tourLink(id),
+        });
         this._controls = controlsHost ? new ParameterControls(controlsHost, {
-            onChange: (name, value, final) => this._parameterChanged(final),
-            onRestore: () => this._parameterChanged(true),
+            onChange: (name, value, final) => this._controlChanged(name, value, final),
+            onRestore: () => this._controlsRestored(),
         }) : new ParameterControls(document.createElement("div"), {
             onChange: () => {}, onRestore: () => {},
         });
 
         this._arcball = new ArcBall();
         this._input = new CameraInput(this.canvas, this._arcball, {
-            onChange: () => this._interacted(),
+            onChange: () => {
+                this._setCurrentView(null);
+                this._interacted();
+            },
             onReset: () => this.resetView(),
             onActivity: () => this._connection.wake(),
+            onBegin: () => this._takeOver(),
         });
+
+        this._tour = new TourSession({
+            send: (message) => this._connection.send(message),
+            onChange: (state, action) => this._onTourChange(state, action),
+        });
+        this._watching = false;
 
         // Size in device pixels, from a ResizeObserver and DPR changes.
         this._cssSize = {width: 0, height: 0};
@@ -240,6 +329,8 @@ export class MarionView {
             state: (state, info) => this._onState(state, info),
             welcome: (message) => this._onWelcome(message),
             schema: (message) => this._onSchema(message),
+            views: (message) => this._onViews(message),
+            tour: (message) => this._tour.onMessage(message),
             frame: (frame, jpeg, timing) => this._onFrame(frame, jpeg, timing),
             dropped: () => {
                 this._stats.dropped += 1;
@@ -270,6 +361,8 @@ export class MarionView {
      * @returns {boolean} false when the camera is unusable (eye on target)
      */
     setCamera(camera) {
+        this._takeOver();
+        this._setCurrentView(null);
         const fov = this._arcball.camera.fov_deg;
         const ok = this._arcball.setCamera(
             camera && camera.fov_deg === undefined ? {...camera, fov_deg: fov} : camera);
@@ -281,6 +374,8 @@ export class MarionView {
 
     /** Back to the welcome's camera (fitted to the view's aspect), at full quality. */
     resetView() {
+        this._takeOver();
+        this._setCurrentView(null);
         this._resetCamera();
         this._renderFinal();
     }
@@ -294,6 +389,8 @@ export class MarionView {
      */
     setParameter(name, value) {
         const normalized = this._controls.set(name, value);
+        this._takeOver({[name]: normalized});
+        this._setCurrentView(null);
         this._applyBackground();
         this._renderFinal();
         return normalized;
@@ -314,6 +411,8 @@ export class MarionView {
 
     /** Forgets every parameter the user set and renders with the defaults. */
     resetParameters() {
+        this._takeOver();
+        this._setCurrentView(null);
         this._controls.restoreDefaults();
         this._parameterChanged(true);
     }
@@ -323,6 +422,174 @@ export class MarionView {
      */
     render() {
         this._renderFinal(true);
+    }
+
+    // --- views, stories, tours ----------------------------------------------
+
+    /**
+     * The server's view presets ({name, camera, parameters}, colours as
+     * [r, g, b] in 0..1), from the welcome and every `views` message; a copy.
+     */
+    get views() {
+        return structuredClone(this._viewPresets);
+    }
+
+    /** The server's stories ({name, duration, steps}); a copy. */
+    get stories() {
+        return structuredClone(this._stories);
+    }
+
+    /** The view preset the view shows as it was chosen, or null once the user moved on. */
+    get currentView() {
+        return this._currentView;
+    }
+
+    /**
+     * Shows a view preset: its camera and parameters become the view's own
+     * (the other parameters back to their defaults), so that the user goes
+     * on from there, and it renders at full quality.
+     *
+     * Why not a render with `view`: every render of this view carries its
+     * camera and parameters so that each is self-contained (the camera would
+     * win over the preset's); the ArcBall and the controls would no longer
+     * say what is on screen, so the next drag would jump back; and the
+     * controls would not show the preset's values to go on from. Taken over,
+     * the frame is the one a `view` render gives (the server's own tests
+     * check that view == its camera and parameters), and every later render
+     * stays self-contained. The preset's camera is used as it is, not fitted
+     * to the view's aspect, as a story's frames at that preset are.
+     * @param {string} name  a name of `views`
+     * @throws {RangeError} for a name the server does not list
+     */
+    showView(name) {
+        const preset = this._viewPresets.find((p) => p.name === name);
+        if (!preset) {
+            throw new RangeError(`no view preset ${JSON.stringify(name)} (known: ` +
+                `${this._viewPresets.map((p) => p.name).join(", ") || "none"})`);
+        }
+        this._leaveStory(false);
+        this._adopt(preset);
+        this._renderFinal();
+    }
+
+    /**
+     * The story shown: {story, t, duration, playing, loop}, or null when the
+     * view shows its own camera and parameters.
+     * @returns {import("./story.js").StoryState|null}
+     */
+    get storyState() {
+        return this._story.state;
+    }
+
+    /**
+     * Plays a story: renders name it and the time (`story`, `t`), the server
+     * evaluates it; a frame is asked for each time the one before has been
+     * answered, so that playback never queues frames (the `low` preset while
+     * it moves, `high` where it stops). Moving the camera or a control during
+     * a story takes the view over from the story's preset in force then.
+     * @param {string} name  a name of `stories`
+     * @param {{from?: number, loop?: boolean}} [options]  from: seconds
+     *     (default 0); loop: start again at the end (default: as before, at first false)
+     * @throws {RangeError} for a name the server does not list
+     * @throws {Error} while the view watches a tour
+     */
+    playStory(name, options = {}) {
+        const story = this._storyNamed(name);
+        if (this._watching) {
+            throw new Error("the view shows a guided tour: leave it to play a story");
+        }
+        this._setCurrentView(null);
+        clearTimeout(this._settleTimer);
+        this._settleTimer = 0;
+        this._story.open(story, {from: options.from, loop: options.loop, playing: true});
+        this._startStoryClock();
+        this._storyChanged();
+        this._storyTick();
+    }
+
+    /** Pauses the story on the frame shown, and renders it at full quality. */
+    pauseStory() {
+        if (!this._story.playing) {
+            return;
+        }
+        this._story.pause();
+        this._stopStoryClock();
+        this._storyChanged();
+        this._renderFinal();
+    }
+
+    /**
+     * Moves the story to t seconds (clamped to it); playing goes on from there.
+     * @param {number} t
+     * @returns {boolean} false when no story is shown
+     */
+    seekStory(t) {
+        if (!this._story.active || this._watching) {
+            return false;
+        }
+        this._story.seek(Number(t));
+        this._storyChanged();
+        if (!this._story.playing) {
+            this._renderFinal();
+        }
+        return true;
+    }
+
+    /**
+     * Leaves the story where it is: the view goes on from the story's
+     * preset in force at that time (its camera and parameters become the
+     * view's own) and renders.
+     */
+    stopStory() {
+        if (!this._story.active) {
+            return;
+        }
+        this._leaveStory(true);
+        this._renderFinal();
+    }
+
+    /**
+     * This connection's part in a guided tour: {state ("none", "starting",
+     * "presenting", "joining", "viewing" or "ended"), role ("presenter",
+     * "viewer" or null), tour (the id), viewers, reason (why it ended)}.
+     * @returns {import("./tour.js").TourState}
+     */
+    get tourState() {
+        return this._tour.state;
+    }
+
+    /** The link a viewer opens to join the tour `id` (the `tourLink` option). */
+    tourLink(id) {
+        return this._options.tourLink(id);
+    }
+
+    /**
+     * Presents this view as a guided tour: every frame it gets is sent to the
+     * tour's viewers too.
+     * @returns {Promise<string>} the tour's id (16 hex digits), once the server answered
+     */
+    startTour() {
+        return this._tour.start();
+    }
+
+    /**
+     * Watches the tour of that id: its presenter's frames are drawn here;
+     * camera input and controls are disabled and this view sends no renders
+     * of its own until the tour ends or leaveTour(). Before the connection
+     * is open it joins once it is; after a lost connection it joins again.
+     * @param {string} id
+     * @returns {Promise<{tour: string, viewers: number|null}>} once the server answered
+     */
+    joinTour(id) {
+        if (typeof id === "string" && id.trim() && !this._tour.presenting) {
+            this._leaveStory(true);
+        }
+        return this._tour.join(id);
+    }
+
+    /** Stops watching the tour, or ends the tour presented; at once. */
+    leaveTour() {
+        this._tour.leave();
     }
 
     /**
@@ -341,7 +608,8 @@ export class MarionView {
      */
     get busy() {
         return !this._destroyed && this.connectionState === "open" &&
-            (this._settleTimer !== 0 || this._connection.busy || this._decoding > 0);
+            (this._settleTimer !== 0 || this._connection.busy || this._decoding > 0 ||
+             this._story.playing);
     }
 
     /** Whether the statistics overlay shows. */
@@ -369,6 +637,8 @@ export class MarionView {
         this._destroyed = true;
         clearTimeout(this._settleTimer);
         this._settleTimer = 0;
+        this._stopStoryClock();
+        this._tour.destroy();
         this._connection.destroy();
         this._input.destroy();
         this._resizeObserver.disconnect();
@@ -377,11 +647,14 @@ export class MarionView {
         this._overlay.destroy();
         this._status.destroy();
         this._controls.destroy();
+        this._views.destroy();
+        this._tourPanel.destroy();
         for (const node of this._created) {
             node.remove();
         }
         this.element.classList.remove("marion-view");
         this.element.style.removeProperty("--marion-background");
+        delete this.element.dataset.tourRole;
         this.connectionState = "closed";
         this._rejectReady(new Error("the view was destroyed"));
     }
@@ -410,6 +683,9 @@ export class MarionView {
     _onState(state, info) {
         this.connectionState = state;
         this._status.connection(state, info);
+        if (state === "closed") {
+            this._tour.disconnected();
+        }
         this._dispatch("marion-connection", state);
     }
 
@@ -428,8 +704,44 @@ export class MarionView {
             this._resetCamera();
         }
         this._takeSchema(welcome.schema, welcome.scene, welcome.layers);
+        this._takeViews(welcome.view_presets, welcome.stories);
+        this._tour.setIdleTimeout(Number(welcome.limits && welcome.limits.idle_timeout_s));
         this._dispatch("marion-welcome", welcome);
+        // A tour to start or join (again, after a reconnection) goes first:
+        // a viewer's render would be refused.
+        this._tour.connected();
         this._renderFinal(true);
+    }
+
+    _onViews(message) {
+        this._takeViews(message.view_presets, message.stories);
+        if (this._story.active) {
+            this._renderFinal(true); // the story may have changed under the frame shown
+        }
+    }
+
+    // The presets folder's lists; a story shown that is gone is left (its
+    // presets may be gone too: back to the view's own state).
+    _takeViews(presets, stories) {
+        this._viewPresets = (Array.isArray(presets) ? presets : []).filter((p) =>
+            p && typeof p.name === "string" && p.name !== "" && ArcBall.sanitize(p.camera) &&
+            p.parameters && typeof p.parameters === "object" && !Array.isArray(p.parameters));
+        this._stories = (Array.isArray(stories) ? stories : []).filter(isValidStory);
+        if (this._story.active) {
+            const story = this._stories.find((st) => st.name === this._story.story.name);
+            if (story) {
+                this._story.update(story);
+            } else {
+                this._leaveStory(false);
+            }
+        }
+        if (this._currentView && !this._viewPresets.some((p) => p.name === this._currentView)) {
+            this._setCurrentView(null);
+        }
+        this._views.setLists(this._viewPresets, this._stories);
+        this._views.current = this._currentView;
+        this._views.showStory(this._story.state);
+        this._dispatch("marion-views", {view_presets: this.views, stories: this.stories});
     }
 
     _onSchema(message) {
@@ -448,26 +760,83 @@ export class MarionView {
 
     _onError(message) {
         this._stats.errors += 1;
+        const tour = this._tour.onError(message);
         this._dispatch("marion-error", message);
         // A render sent before the client saw the new schema may be refused
         // for a parameter the new scene no longer has (docs/protocol.md): it
-        // is already superseded, so it is not worth a banner.
+        // is already superseded, so it is not worth a banner. Neither is a
+        // render that crossed the joining of a tour, nor a rejoin refused
+        // because the tour ended meanwhile (the view says so itself).
         const stale = Number.isSafeInteger(message.id) && message.id < this._schemaFloorId &&
             (message.code === "unknown_parameter" || message.code === "out_of_range");
-        if (!stale) {
+        const crossed = message.code === "in_tour" && Number.isSafeInteger(message.id) &&
+            this._watching;
+        const ended = tour && this._tour.state.state === "ended";
+        if (!stale && !crossed && !ended) {
             this._status.error(message);
         }
     }
 
+    _onTourChange(state, action) {
+        const watching = this._tour.watching;
+        const was = this._watching;
+        this._watching = watching;
+        if (watching) {
+            // The presenter's frames from now on, with the presenter's ids.
+            if (!was || action === "join") {
+                this._lastDrawnId = -1;
+            }
+            this._leaveStory(true);
+            clearTimeout(this._settleTimer);
+            this._settleTimer = 0;
+            this._connection.cancelPending();
+            this.element.dataset.tourRole = "viewer";
+        } else if (state.role === "presenter") {
+            this.element.dataset.tourRole = "presenter";
+        } else {
+            delete this.element.dataset.tourRole;
+        }
+        this._input.enabled = !watching;
+        this._controls.disabled = watching;
+        this._views.disabled = watching;
+        this._tourPanel.show(state);
+        if (state.state === "ended" && action !== "disconnected") {
+            // (A presenter's lost connection: the banner says so already.)
+            this._status.notice(`The guided tour has ended${state.reason ? `: ${state.reason}` : ""}`,
+                "warn", TOUR_NOTICE_MS);
+        }
+        if (was && !watching) {
+            // This view's own frames again: ids of its own.
+            this._lastDrawnId = -1;
+            this._renderFinal(true);
+        } else if (action === "started") {
+            // A frame for the tour at once: late viewers are sent the last one.
+            this._renderFinal(true);
+        }
+        this._dispatch("marion-tour", {...state, action});
+    }
+
+    // Whether a frame is for the screen: the tour's while watching one, else
+    // this view's own (a tour frame after leaving, or an own frame that
+    // crossed the joining, is not).
+    _wanted(frame) {
+        if (this._watching) {
+            return typeof frame.tour === "string" && frame.tour === this._tour.state.tour;
+        }
+        return typeof frame.tour !== "string";
+    }
+
     _onFrame(frame, jpeg, timing) {
         this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
-        if (frame.id <= this._lastDrawnId) {
-            return; // an older frame than the one on screen
+        // A playing story asks for its next frame as soon as this one is in.
+        this._storyTick();
+        if (!this._wanted(frame) || frame.id <= this._lastDrawnId) {
+            return; // an older frame than the one on screen, or not ours to show
         }
         this._decoding += 1;
         this._decode(jpeg).then((image) => {
             this._decoding -= 1;
-            if (this._destroyed || frame.id <= this._lastDrawnId) {
+            if (this._destroyed || frame.id <= this._lastDrawnId || !this._wanted(frame)) {
                 release(image);
                 return;
             }
@@ -533,6 +902,9 @@ export class MarionView {
     // full one when it has settled.
     _interacted() {
         this._request(true);
+        if (this._story.playing) {
+            return; // the story asks for its frames, the last one at full quality
+        }
         clearTimeout(this._settleTimer);
         this._settleTimer = setTimeout(() => {
             this._settleTimer = 0;
@@ -560,8 +932,11 @@ export class MarionView {
         return new Set(presets.map((p) => p && p.name));
     }
 
+    // Every render is self-contained: the camera and the parameters set, or
+    // a story's name and time (the story decides both: the user's parameters
+    // would hide what it animates). A tour's viewer sends none.
     _request(interactive, force = false) {
-        if (this._destroyed || !this.welcome || this._arcball.home === null) {
+        if (this._destroyed || !this.welcome || this._arcball.home === null || this._watching) {
             return;
         }
         const size = this._requestSize();
@@ -575,9 +950,187 @@ export class MarionView {
         } else if (!interactive && presets.has("high")) {
             body.preset = "high";
         }
-        body.camera = this._arcball.camera;
-        body.params = this._controls.values;
+        if (this._story.active) {
+            const duration = this._story.duration;
+            body.story = this._story.story.name;
+            // Milliseconds are plenty, and never past the end after rounding.
+            body.t = Math.min(duration, Math.max(0, Math.round(this._story.now() * 1000) / 1000));
+        } else {
+            body.camera = this._arcball.camera;
+            body.params = this._controls.values;
+        }
         this._connection.request(body, {force});
+    }
+
+    // --- the user's state, views and stories --------------------------------
+
+    // A control moved (the controls hold the value already).
+    _controlChanged(name, value, final) {
+        this._takeOver({[name]: value});
+        this._setCurrentView(null);
+        this._parameterChanged(final);
+    }
+
+    // "Restore defaults" (the controls are at their defaults already).
+    _controlsRestored() {
+        if (this._story.active) {
+            this._leaveStory(true);
+            this._controls.restoreDefaults();
+        }
+        this._setCurrentView(null);
+        this._parameterChanged(true);
+    }
+
+    // The user takes the camera or a parameter: a story shown gives the
+    // view back, going on from its preset in force (with `keep`, the values
+    // just set, on top of it). Called before the change is made.
+    _takeOver(keep = null) {
+        if (!this._story.active) {
+            return;
+        }
+        this._leaveStory(true);
+        if (keep) {
+            this._controls.assign(keep);
+        }
+    }
+
+    // The preset's camera and parameters become the view's own.
+    _adopt(preset) {
+        const skipped = this._controls.assign(preset.parameters, {replace: true});
+        if (skipped.length) {
+            console.warn(`marion: view preset ${preset.name} sets parameters this schema ` +
+                `does not take: ${skipped.join(", ")}`);
+        }
+        this._applyBackground();
+        if (!this._arcball.setCamera(preset.camera)) {
+            console.warn(`marion: view preset ${preset.name} has an unusable camera`);
+        }
+        this._setCurrentView(preset.name);
+    }
+
+    _setCurrentView(name) {
+        if (this._currentView !== name) {
+            this._currentView = name;
+            this._views.current = name;
+        }
+    }
+
+    _storyNamed(name) {
+        const story = this._stories.find((s) => s.name === name);
+        if (!story) {
+            throw new RangeError(`no story ${JSON.stringify(name)} (known: ` +
+                `${this._stories.map((s) => s.name).join(", ") || "none"})`);
+        }
+        return story;
+    }
+
+    // Leaves the story shown, if any, with no render: `adopt` goes on from
+    // its preset in force (the frame on screen at a hold, the nearer end
+    // during a transition; the story's state between two presets is the
+    // server's to compute), else back to the view's own state.
+    _leaveStory(adopt) {
+        if (!this._story.active) {
+            return;
+        }
+        const name = adopt ? this._story.presetNow() : null;
+        this._story.close();
+        this._stopStoryClock();
+        this._resumeAfterScrub = false;
+        const preset = name && this._viewPresets.find((p) => p.name === name);
+        if (preset) {
+            this._adopt(preset);
+        }
+        this._storyChanged();
+    }
+
+    // The panel's Play: on from where a paused story is, else from the start.
+    _playFromPanel(name) {
+        if (this._story.active && this._story.story.name === name) {
+            if (!this._story.playing) {
+                this._story.play();
+                this._startStoryClock();
+                this._storyChanged();
+                this._storyTick();
+            }
+            return;
+        }
+        this.playStory(name);
+    }
+
+    // The scrubber: the story follows it at the low preset; let go, at full
+    // quality, or playing on when it played before.
+    _scrub(name, t, final) {
+        if (this._watching) {
+            return;
+        }
+        if (!this._story.active || this._story.story.name !== name) {
+            const story = this._stories.find((s) => s.name === name);
+            if (!story) {
+                return;
+            }
+            this._setCurrentView(null);
+            this._story.open(story, {from: t});
+        }
+        if (this._story.playing && !final) {
+            this._resumeAfterScrub = true;
+            this._story.pause();
+            this._stopStoryClock();
+        }
+        this._story.seek(t);
+        if (!final) {
+            this._interacted();
+            this._views.showStory(this._story.state);
+            return;
+        }
+        if (this._resumeAfterScrub) {
+            this._resumeAfterScrub = false;
+            this._story.play();
+            this._startStoryClock();
+            this._storyTick();
+        } else {
+            this._renderFinal();
+        }
+        this._storyChanged();
+    }
+
+    _storyChanged() {
+        this._views.showStory(this._story.state);
+        this._dispatch("marion-story", this._story.state);
+    }
+
+    _startStoryClock() {
+        if (!this._storyTimer) {
+            this._storyTimer = setInterval(() => this._guard(() => this._storyTick()),
+                STORY_TICK_MS);
+        }
+    }
+
+    _stopStoryClock() {
+        clearInterval(this._storyTimer);
+        this._storyTimer = 0;
+    }
+
+    // While a story plays: when nothing is in flight, pending or being
+    // retried, ask for the frame at the clock's time, so that at most one
+    // render is in flight and playback goes as fast as frames come back;
+    // at the end (not looping), the last frame at full quality, and pause.
+    _storyTick() {
+        if (!this._story.playing || this._destroyed) {
+            this._stopStoryClock();
+            return;
+        }
+        this._views.showStory(this._story.state);
+        if (this.connectionState !== "open" || this._connection.busy || this._watching) {
+            return;
+        }
+        if (this._story.atEnd) {
+            this._story.pause();
+            this._stopStoryClock();
+            this._renderFinal();
+            this._storyChanged();
+            return;
+        }
+        this._request(true);
     }
 
     // The canvas's size in device pixels, within the server's limits, or

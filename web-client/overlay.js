@@ -1,7 +1,8 @@
 // overlay.js: the frame statistics and their small corner overlay. FrameStats
 // counts what arrives (frames per second and kB/s over the last second, the
 // median latency from sending a render to receiving its JPEG over the last
-// ten, the worker and device of the last frame); StatsOverlay shows them.
+// ten, the worker and device of the last frame, and whether the server's
+// frame cache answered it); StatsOverlay shows them.
 
 const WINDOW_MS = 1000;
 const LATENCY_SAMPLES = 10;
@@ -24,6 +25,10 @@ function median(values) {
  * @property {number|null} worker    the last frame's worker
  * @property {string|null} device    the last frame's device
  * @property {number|null} renderMs  the last frame's render_ms
+ * @property {string|null} cache     the last frame's `cache`: "miss", "hit" or
+ *     "shared" (null when the server's frame cache is off)
+ * @property {number} cacheHits      frames received that the cache answered ("hit" or "shared")
+ * @property {number} tourFrames     frames received as a tour's viewer
  * @property {number} framesReceived frames received since the view started
  * @property {number} framesDrawn    frames drawn since the view started
  * @property {number} bytesReceived  JPEG bytes received since the view started
@@ -39,6 +44,9 @@ export class FrameStats {
         this.worker = null;
         this.device = null;
         this.renderMs = null;
+        this.cache = null;
+        this.cacheHits = 0;
+        this.tourFrames = 0;
         this.framesReceived = 0;
         this.framesDrawn = 0;
         this.bytesReceived = 0;
@@ -60,6 +68,13 @@ export class FrameStats {
         this.worker = Number.isFinite(frame.worker) ? frame.worker : null;
         this.device = typeof frame.device === "string" ? frame.device : null;
         this.renderMs = Number.isFinite(frame.render_ms) ? frame.render_ms : null;
+        this.cache = typeof frame.cache === "string" ? frame.cache : null;
+        if (this.cache === "hit" || this.cache === "shared") {
+            this.cacheHits += 1;
+        }
+        if (typeof frame.tour === "string") {
+            this.tourFrames += 1;
+        }
         this._trim(now);
     }
 
@@ -94,6 +109,9 @@ export class FrameStats {
             worker: this.worker,
             device: this.device,
             renderMs: this.renderMs,
+            cache: this.cache,
+            cacheHits: this.cacheHits,
+            tourFrames: this.tourFrames,
             framesReceived: this.framesReceived,
             framesDrawn: this.framesDrawn,
             bytesReceived: this.bytesReceived,
@@ -142,8 +160,10 @@ export class StatsOverlay {
         try {
             const s = this._stats.snapshot();
             const latency = s.latencyMs === null ? "–" : `${Math.round(s.latencyMs)} ms`;
+            // The cache on the short line: the device's name can fill a phone's width.
             this._line1.textContent =
-                `${s.fps} fps · ${latency} · ${s.kBps.toFixed(s.kBps < 100 ? 1 : 0)} kB/s`;
+                `${s.fps} fps · ${latency} · ${s.kBps.toFixed(s.kBps < 100 ? 1 : 0)} kB/s` +
+                (s.cache ? ` · cache ${s.cache}` : "");
             this._line2.textContent = s.device === null
                 ? "waiting for frames"
                 : `worker ${s.worker} · ${s.device}`;

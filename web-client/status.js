@@ -2,8 +2,9 @@
 // ("Connecting…", "Connected", "Connection to the server lost — reconnecting
 // in N s" with a live countdown and a "Retry now" button, "Cannot reach the
 // server — retrying in N s" before any connection opened) and the server's
-// error messages for a few seconds each, with their code. It is a polite live
-// region, so screen readers hear it too.
+// error messages for a few seconds each, with their code, and other notices
+// (a guided tour that ended). It is a polite live region, so screen readers
+// hear it too.
 
 const CONNECTED_MS = 1500;
 const ERROR_MS = 5000;
@@ -99,6 +100,18 @@ export class StatusBanner {
         const message = typeof error.message === "string" ? error.message : "";
         this._errorUntil = Date.now() + ERROR_MS;
         this._show(`Server error (${code}): ${message}`, "error", false, ERROR_MS);
+    }
+
+    /**
+     * Shows a message of the view's own for a while (a tour that ended), as
+     * an error is shown: the connection message, if any, comes back after it.
+     * @param {string} text
+     * @param {"info"|"ok"|"warn"|"error"} [kind="info"]
+     * @param {number} [ms=5000]
+     */
+    notice(text, kind = "info", ms = ERROR_MS) {
+        this._errorUntil = Date.now() + ms;
+        this._show(String(text), kind, false, ms);
     }
 
     /** Stops every timer and removes the banner. */

@@ -40,3 +40,13 @@ set_tests_properties(browser.web_client PROPERTIES
     RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
     TIMEOUT 900
     ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
+
+# Views, stories and guided tours: a server of its own with a presets folder.
+add_test(NAME browser.tours
+    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/tours.test.mjs)
+set_tests_properties(browser.tours PROPERTIES
+    LABELS browser
+    FIXTURES_REQUIRED marion_browser_deps
+    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
+    TIMEOUT 900
+    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn")
