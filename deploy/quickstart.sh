@@ -5,7 +5,10 @@
 #         MARION_HOST:MARION_PORT (default 127.0.0.1:8080) until Ctrl-C or
 #         SIGTERM; extra arguments go to marion-server (--help lists them)
 #   test  run the whole test suite: the g++ release build with every ctest
-#         label, then the clang++ AddressSanitizer + UBSan build with the same
+#         label, then the clang++ AddressSanitizer + UBSan build with all but
+#         the browser tests (they check the web client, which is the same
+#         JavaScript either way; the server under the sanitizers is checked by
+#         the server tests)
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
