@@ -257,6 +257,15 @@ def summarise(point):
     }
 
 
+def write_csv(path, rows):
+    """Rows (dicts with the same keys) as CSV, floats to two decimals."""
+    with open(path, "w", newline="") as out:
+        writer = csv.DictWriter(out, list(rows[0]))
+        writer.writeheader()
+        writer.writerows({k: round(v, 2) if isinstance(v, float) else v for k, v in r.items()}
+                         for r in rows)
+
+
 def markdown(rows, columns, formats):
     lines = ["| " + " | ".join(columns) + " |",
              "|" + "|".join("---" if f is None else "---:" for f in formats) + "|"]

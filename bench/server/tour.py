@@ -1,0 +1,151 @@
+#!/usr/bin/python3
+"""Guided tours for many viewers (paper §7): one presenter renders an orbit of
+the cell, one render at a time, for --seconds while 0, 1, 10 and 100 viewers
+watch. The server's renders per second should not depend on the number of
+viewers (each frame is rendered once for all of them); what viewers receive
+per second, and the frames slow viewers skip, show the cost of sending.
+Viewers and presenter run in this one Python process, on the same machine as
+the server: at 100 viewers their reading competes with the render for the
+CPU, which is part of what is measured here.
+
+    /usr/bin/python3 bench/server/tour.py --server build/release/server/marion-server \\
+        --viewers 0,1,10,100 --seconds 10 --out bench/server/tour-llvmpipe.csv
+
+See bench/server/README.md ("Guided tours").
+"""
+import argparse
+import asyncio
+import json
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import load  # noqa: E402  (start_server, connect, receive_answer, orbit_camera, get_json, markdown)
+
+
+def parse_args():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--server", required=True, help="the marion-server binary")
+    parser.add_argument("--viewers", default="0,1,10,100")
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--size", type=load.parse_size, default=(480, 270))
+    parser.add_argument("--server-args", default="")
+    parser.add_argument("--out", help="write the rows as CSV here")
+    return parser.parse_args()
+
+
+def metric(http, name):
+    """The sum of a metric's samples over its labels (workers)."""
+    total = 0.0
+    with load.urllib.request.urlopen(http + "/metrics", timeout=30) as answer:
+        for line in answer.read().decode().splitlines():
+            if line.startswith((name + " ", name + "{")):
+                total += float(line.rsplit(None, 1)[1])
+    return total
+
+
+async def viewer(url, tour, counts, index, stop):
+    ws = await load.connect(url)
+    await ws.send(json.dumps({"type": "tour", "action": "join", "tour": tour}))
+    try:
+        while not stop.is_set():
+            try:
+                message, _ = await asyncio.wait_for(load.receive_answer(ws), 0.5)
+            except asyncio.TimeoutError:
+                continue
+            if message["type"] == "frame" and stop.counting:
+                counts[index] += 1
+    finally:
+        await ws.close()
+
+
+async def run_point(url, http, welcome, viewers, args):
+    width, height = args.size
+    presenter = await load.connect(url)
+    await presenter.send(json.dumps({"type": "tour", "action": "start"}))
+    tour = (await load.receive_answer(presenter))[0]["tour"]
+    stop = asyncio.Event()
+    stop.counting = False
+    counts = [0] * viewers
+    tasks = [asyncio.create_task(viewer(url, tour, counts, i, stop)) for i in range(viewers)]
+    while metric(http, "marion_tour_viewers") < viewers:
+        await asyncio.sleep(0.05)
+    renders_before = skipped_before = 0.0
+    presented = 0
+    angle = 0.0
+    start = time.perf_counter()
+    warmup = 1.0
+    while True:
+        now = time.perf_counter() - start
+        if now >= warmup and not stop.counting:
+            stop.counting = True
+            renders_before = metric(http, "marion_frames_total")
+            skipped_before = metric(http, "marion_tour_frames_skipped_total")
+            counted_from = time.perf_counter()
+        if now >= warmup + args.seconds:
+            break
+        angle += 0.05  # a new view every frame: nothing comes from the cache
+        await presenter.send(json.dumps({"type": "render", "id": presented + 1, "width": width,
+                                         "height": height,
+                                         "camera": load.orbit_camera(welcome, angle)}))
+        while True:
+            message, _ = await load.receive_answer(presenter)
+            if message["type"] == "frame":
+                break
+        if stop.counting:
+            presented += 1
+    seconds = time.perf_counter() - counted_from
+    stop.counting = False
+    renders = metric(http, "marion_frames_total") - renders_before
+    skipped = metric(http, "marion_tour_frames_skipped_total") - skipped_before
+    stop.set()
+    await asyncio.gather(*tasks)
+    await presenter.close()
+    per_viewer = [c / seconds for c in counts]
+    return {"viewers": viewers, "presenter_fps": presented / seconds,
+            "server_renders_per_s": renders / seconds,
+            "viewer_fps_mean": statistics.mean(per_viewer) if per_viewer else float("nan"),
+            "viewer_fps_min": min(per_viewer) if per_viewer else float("nan"),
+            "skipped_per_s": skipped / seconds}
+
+
+async def run(url, args):
+    http = url.replace("ws://", "http://").removesuffix("/ws")
+    ws = await load.connect(url)
+    await ws.send(json.dumps({"type": "hello"}))
+    welcome = json.loads(await ws.recv())
+    await ws.close()
+    rows = []
+    for viewers in (int(v) for v in args.viewers.split(",")):
+        row = await run_point(url, http, welcome, viewers, args)
+        print(row, file=sys.stderr)
+        rows.append(row)
+    return rows
+
+
+def main():
+    args = parse_args()
+    process, url = load.start_server(
+        # The frame cache off: the orbit repeats its views at every point, and
+        # every presenter frame must be a render for the counts to compare.
+        args.server, ["--workers", "1", "--balancer", "least-queue", "--frame-cache-mb", "0",
+                      *args.server_args.split()])
+    try:
+        rows = asyncio.run(run(url, args))
+    finally:
+        process.terminate()
+        process.wait(timeout=60)
+    print(load.markdown(
+        [[r["viewers"], r["presenter_fps"], r["server_renders_per_s"], r["viewer_fps_mean"],
+          r["viewer_fps_min"], r["skipped_per_s"]] for r in rows],
+        ["viewers", "presenter frames/s", "server renders/s", "viewer frames/s (mean)",
+         "viewer frames/s (min)", "skipped/s (all viewers)"],
+        ["d", ".1f", ".1f", ".1f", ".1f", ".1f"]))
+    if args.out:
+        load.write_csv(args.out, rows)
+
+
+if __name__ == "__main__":
+    main()
