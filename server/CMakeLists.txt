@@ -38,3 +38,7 @@ add_dependencies(marion-server marion-scenes)
 
 include(GNUInstallDirs)
 install(TARGETS marion-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# Found beside the executable when installed (--web-root, MARION_WEB_ROOT
+# override it).
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/web-client/ DESTINATION ${CMAKE_INSTALL_DATADIR}/marion/web-client
+    FILES_MATCHING PATTERN "*.js" PATTERN "*.html" PATTERN "*.css" PATTERN "*.svg")

@@ -3,6 +3,7 @@
 
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
+#include <marion/core/FileIo.h>
 #include <marion/core/Logging.h>
 #include <marion/data/ProcessedCache.h>
 #include <marion/server/RenderServer.h>
@@ -39,12 +40,29 @@ int main(int argc, char** argv) {
     std::string dataScene;
     std::string presets;
     std::string renderScene;
-    std::string webRoot = MARION_DEFAULT_WEB_ROOT;
+    std::string webRoot =
+        marion::shippedFolder("MARION_WEB_ROOT", "share/marion/web-client", MARION_DEFAULT_WEB_ROOT)
+            .string();
     std::string shaderDir;
     std::string cacheDir;
     std::string costCacheDir;
     std::string origins;
+    // MARION_HOST and MARION_PORT set the defaults (a container's entry
+    // point); --host and --port still win.
+    if (const char* host = std::getenv("MARION_HOST"); host != nullptr && *host != '\0') {
+        config.host = host;
+    }
     int port = config.port;
+    if (const char* text = std::getenv("MARION_PORT"); text != nullptr && *text != '\0') {
+        char* end = nullptr;
+        const long value = std::strtol(text, &end, 10);
+        if (*end != '\0' || value < 0 || value > 65535) {
+            std::cerr << "marion-server: MARION_PORT must be a port number 0..65535, not \"" << text
+                      << "\"\n";
+            return 2;
+        }
+        port = static_cast<int>(value);
+    }
     long idleSeconds = config.idleTimeout.count();
     long drainSeconds = config.drainTimeout.count();
     po::options_description description(

@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <system_error>
@@ -75,6 +76,23 @@ void writeFileAtomically(const std::filesystem::path& path, std::span<const std:
         std::filesystem::remove(temporary, ignored);
         throw IoError("cannot write " + path.string() + ": " + ec.message());
     }
+}
+
+std::filesystem::path shippedFolder(const char* env, const std::filesystem::path& installed,
+                                    const std::filesystem::path& buildTree) {
+    namespace fs = std::filesystem;
+    if (const char* value = std::getenv(env); value != nullptr && *value != '\0') {
+        return value;
+    }
+    std::error_code ec;
+    const fs::path executable = fs::read_symlink("/proc/self/exe", ec);
+    if (!ec) {
+        const fs::path candidate = executable.parent_path().parent_path() / installed;
+        if (fs::is_directory(candidate, ec)) {
+            return candidate;
+        }
+    }
+    return buildTree;
 }
 
 } // namespace marion

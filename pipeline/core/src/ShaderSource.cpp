@@ -333,18 +333,7 @@ ShaderSource ShaderLibrary::load(std::string_view path,
 }
 
 fs::path ShaderLibrary::defaultRoot() {
-    if (const char* env = std::getenv("MARION_SHADER_DIR"); env != nullptr && *env != '\0') {
-        return env;
-    }
-    std::error_code ec;
-    const fs::path executable = fs::read_symlink("/proc/self/exe", ec);
-    if (!ec) {
-        const fs::path installed = executable.parent_path().parent_path() / "share/marion/shaders";
-        if (fs::is_directory(installed, ec)) {
-            return installed;
-        }
-    }
-    return MARION_SOURCE_SHADER_DIR;
+    return shippedFolder("MARION_SHADER_DIR", "share/marion/shaders", MARION_SOURCE_SHADER_DIR);
 }
 
 } // namespace marion

@@ -269,18 +269,7 @@ std::shared_ptr<const DataScene> ScenePlugin::dataScene() const {
 }
 
 fs::path ScenePlugin::defaultDirectory() {
-    if (const char* env = std::getenv("MARION_SCENE_DIR"); env != nullptr && *env != '\0') {
-        return env;
-    }
-    std::error_code ec;
-    const fs::path executable = fs::read_symlink("/proc/self/exe", ec);
-    if (!ec) {
-        const fs::path installed = executable.parent_path().parent_path() / "lib/marion/scenes";
-        if (fs::is_directory(installed, ec)) {
-            return installed;
-        }
-    }
-    return MARION_BUILD_SCENE_DIR;
+    return shippedFolder("MARION_SCENE_DIR", "lib/marion/scenes", MARION_BUILD_SCENE_DIR);
 }
 
 } // namespace marion

@@ -22,4 +22,13 @@ readFileBytes(const std::filesystem::path& path);
 MARION_EXPORT void writeFileAtomically(const std::filesystem::path& path,
                                        std::span<const std::uint8_t> bytes);
 
+// Where a program finds a folder it ships with (shaders, scene plugins, the
+// web client): the environment variable `env` when set, else
+// <prefix>/`installed` when that folder exists, <prefix> being the folder
+// above the running executable's (an install tree: bin/ beside share/ and
+// lib/), else `buildTree` (the source or build folder it was built from).
+[[nodiscard]] MARION_EXPORT std::filesystem::path
+shippedFolder(const char* env, const std::filesystem::path& installed,
+              const std::filesystem::path& buildTree);
+
 } // namespace marion
