@@ -20,6 +20,9 @@ packages=(
     chromium nodejs
     # marion-render --story makes an MP4 of the frames with it
     ffmpeg
+    # deploy/: nginx in front of several instances (tested on loopback), and
+    # the offline checks of the shipped YAML and shell scripts
+    nginx-light yamllint shellcheck
 )
 # npm comes with Debian's npm package, or inside another nodejs build (such
 # as NodeSource's), which Debian's npm would conflict with.
