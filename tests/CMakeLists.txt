@@ -98,3 +98,5 @@ endif()
 add_subdirectory(server)
 # The web client in headless Chromium against a real server, label browser.
 add_subdirectory(browser)
+# The deployment files checked offline (Dockerfile, Kubernetes, compose, scripts), label unit.
+add_subdirectory(deploy)

@@ -1,0 +1,18 @@
+---
+# One address for the pods; the ingress (ingress.yaml) keeps a browser on one
+# pod with a cookie, the Service itself balances per connection.
+apiVersion: v1
+kind: Service
+metadata:
+  name: marion-server
+  labels:
+    app.kubernetes.io/name: marion-server
+spec:
+  type: ClusterIP
+  selector:
+    app.kubernetes.io/name: marion-server
+  ports:
+    - name: http
+      port: 80
+      targetPort: http
+      protocol: TCP

@@ -1,0 +1,68 @@
+# Offline checks of deploy/ (no Docker engine or cluster needed), label unit:
+# deploy/Dockerfile through npm's dockerfilelint, deploy/k8s/*.yaml against the
+# Kubernetes API schemas of npm's kubernetes-models, both with the properties
+# docs/operations.md relies on (tests/deploy/*.test.mjs), the YAML through
+# yamllint and the shell scripts through shellcheck. deploy/install-deps.sh
+# installs node, npm, yamllint and shellcheck; a test whose tool is missing is
+# not registered, with a message saying so.
+
+find_program(MARION_YAMLLINT NAMES yamllint)
+if(MARION_YAMLLINT)
+    add_test(NAME deploy.yamllint
+        COMMAND ${MARION_YAMLLINT} --strict -c ${PROJECT_SOURCE_DIR}/deploy/.yamllint
+                ${PROJECT_SOURCE_DIR}/deploy/k8s ${PROJECT_SOURCE_DIR}/deploy/docker-compose.yml)
+    set_tests_properties(deploy.yamllint PROPERTIES LABELS unit)
+else()
+    message(WARNING "yamllint missing (deploy/install-deps.sh installs it): deploy.yamllint is not registered")
+endif()
+
+find_program(MARION_SHELLCHECK NAMES shellcheck)
+if(MARION_SHELLCHECK)
+    # Every shell script of deploy/ (and its sub-folders) and the CI entry point.
+    file(GLOB deploy_scripts CONFIGURE_DEPENDS
+        ${PROJECT_SOURCE_DIR}/deploy/*.sh ${PROJECT_SOURCE_DIR}/deploy/*/*.sh)
+    add_test(NAME deploy.shellcheck
+        COMMAND ${MARION_SHELLCHECK} ${deploy_scripts} ${PROJECT_SOURCE_DIR}/.ci/run)
+    set_tests_properties(deploy.shellcheck PROPERTIES LABELS unit)
+else()
+    message(WARNING "shellcheck missing (deploy/install-deps.sh installs it): deploy.shellcheck is not registered")
+endif()
+
+find_program(MARION_NODE NAMES node nodejs)
+find_program(MARION_NPM NAMES npm)
+if(NOT MARION_NODE OR NOT MARION_NPM)
+    message(WARNING "node or npm missing (deploy/install-deps.sh installs them): "
+                    "deploy.setup and deploy.manifests are not registered")
+    return()
+endif()
+
+# dockerfilelint, kubernetes-models and yaml from tests/deploy/package-lock.json
+# into tests/deploy/node_modules.
+add_test(NAME deploy.setup
+    COMMAND ${MARION_NPM} ci --no-audit --no-fund --loglevel=error
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(deploy.setup PROPERTIES
+    LABELS unit
+    FIXTURES_SETUP marion_deploy_deps
+    # One npm ci at a time: the release and asan runs share the folder.
+    RESOURCE_LOCK marion_deploy_node_modules
+    TIMEOUT 600)
+
+# The built programs and plugins, whose linked libraries the image's runtime
+# stage must provide (dockerfile.test.mjs).
+set(deploy_binaries
+    $<TARGET_FILE:marion-server> $<TARGET_FILE:marion-render> $<TARGET_FILE:marion-data>
+    $<TARGET_FILE:marion_pipeline> $<TARGET_FILE:marion-cell-render> $<TARGET_FILE:marion-cell-data>)
+string(JOIN ":" deploy_binaries ${deploy_binaries})
+add_test(NAME deploy.manifests
+    COMMAND ${MARION_NODE} --test
+            ${CMAKE_CURRENT_SOURCE_DIR}/dockerfile.test.mjs
+            ${CMAKE_CURRENT_SOURCE_DIR}/k8s.test.mjs
+            ${CMAKE_CURRENT_SOURCE_DIR}/compose.test.mjs
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(deploy.manifests PROPERTIES
+    LABELS unit
+    FIXTURES_REQUIRED marion_deploy_deps
+    RESOURCE_LOCK marion_deploy_node_modules
+    TIMEOUT 120
+    ENVIRONMENT "MARION_DEPLOY_BINARIES=${deploy_binaries}")

@@ -1,0 +1,250 @@
+// deploy/k8s without a cluster: every document is valid against the
+// Kubernetes API schemas of kubernetes-models and names no field its type
+// lacks, and the manifests fit each other, the image and the server: the pod
+// asks for a GPU, its probes reach /readyz and /healthz on its port, the grace
+// period outlasts the graceful stop, the Service, PodDisruptionBudget and
+// autoscaler find the pods, the ingress keeps WebSockets open and browsers on
+// one pod, and the autoscaler's metric is one the adapter rule makes from one
+// the server exports.
+
+import assert from "node:assert/strict";
+import fs from "node:fs";
+import path from "node:path";
+import { test } from "node:test";
+import { parse } from "yaml";
+
+import { ConfigMap } from "kubernetes-models/v1/ConfigMap";
+import { Deployment } from "kubernetes-models/apps/v1/Deployment";
+import { HorizontalPodAutoscaler } from "kubernetes-models/autoscaling/v2/HorizontalPodAutoscaler";
+import { Ingress } from "kubernetes-models/networking.k8s.io/v1/Ingress";
+import { PodDisruptionBudget } from "kubernetes-models/policy/v1/PodDisruptionBudget";
+import { Service } from "kubernetes-models/v1/Service";
+
+import {
+    K8S, ROOT, closePhaseSeconds, defaultDrainSeconds, k8sFiles, optionValue, parseDockerfile, read,
+    readYamlDocuments, selects, stageEnv, unknownFields,
+} from "./deployfiles.mjs";
+
+// The kinds deploy/k8s may hold, with their model classes and modules.
+const MODELS = {
+    "apps/v1/Deployment": [Deployment, "kubernetes-models/apps/v1/Deployment"],
+    "v1/Service": [Service, "kubernetes-models/v1/Service"],
+    "v1/ConfigMap": [ConfigMap, "kubernetes-models/v1/ConfigMap"],
+    "networking.k8s.io/v1/Ingress": [Ingress, "kubernetes-models/networking.k8s.io/v1/Ingress"],
+    "autoscaling/v2/HorizontalPodAutoscaler":
+        [HorizontalPodAutoscaler, "kubernetes-models/autoscaling/v2/HorizontalPodAutoscaler"],
+    "policy/v1/PodDisruptionBudget": [PodDisruptionBudget, "kubernetes-models/policy/v1/PodDisruptionBudget"],
+};
+const KUSTOMIZATION = "kustomize.config.k8s.io/v1beta1/Kustomization";
+
+const files = k8sFiles();
+const documents = files.flatMap((file) =>
+    readYamlDocuments(path.join(K8S, file)).map((object) => ({ file, object, type: `${object.apiVersion}/${object.kind}` })));
+const only = (type) => {
+    const found = documents.filter((d) => d.type === type);
+    assert.equal(found.length, 1, `deploy/k8s holds ${found.length} ${type}, not one`);
+    return found[0].object;
+};
+
+const deployment = only("apps/v1/Deployment");
+const service = only("v1/Service");
+const ingress = only("networking.k8s.io/v1/Ingress");
+const hpa = only("autoscaling/v2/HorizontalPodAutoscaler");
+const pdb = only("policy/v1/PodDisruptionBudget");
+const adapter = only("v1/ConfigMap");
+const pod = deployment.spec.template;
+const container = pod.spec.containers.find((c) => c.name === "marion-server");
+
+test("every document is a known kind and valid against its API schema", () => {
+    assert.ok(files.length >= 7, `deploy/k8s: ${files.join(", ")}`);
+    for (const { file, object, type } of documents) {
+        if (type === KUSTOMIZATION) {
+            continue;
+        }
+        assert.ok(MODELS[type], `${file}: ${type} is not a kind these tests know`);
+        const [Model] = MODELS[type];
+        assert.doesNotThrow(() => new Model(object).validate(), `${file}: ${type} ${object.metadata?.name}`);
+    }
+});
+
+test("no document names a field its type does not have (kubectl --validate=strict)", () => {
+    for (const { file, object, type } of documents) {
+        if (MODELS[type]) {
+            assert.deepEqual(unknownFields(MODELS[type][1], object), [], `${file}: unknown fields`);
+        }
+    }
+});
+
+test("the checks catch a broken object (the validators run)", () => {
+    const broken = structuredClone(deployment);
+    broken.spec.template.spec.containers[0].ports[0].containerPort = "eighty";
+    assert.throws(() => new Deployment(broken).validate(), /containerPort/);
+    const misspelt = structuredClone(deployment);
+    misspelt.spec.template.spec.containers[0].readinesProbe = misspelt.spec.template.spec.containers[0].readinessProbe;
+    assert.deepEqual(unknownFields("kubernetes-models/apps/v1/Deployment", misspelt),
+                     ["Deployment.spec.template.spec.containers[0].readinesProbe"]);
+});
+
+test("kustomization.yaml lists every manifest of the namespace, and only those", () => {
+    const kustomization = only(KUSTOMIZATION);
+    const listed = [...kustomization.resources].sort();
+    for (const name of listed) {
+        assert.ok(fs.existsSync(path.join(K8S, name)), `kustomization.yaml: ${name} does not exist`);
+    }
+    // The adapter rule lives in the adapter's namespace, applied on its own.
+    const adapterFile = documents.find((d) => d.object === adapter).file;
+    assert.ok(adapter.metadata.namespace, "the adapter ConfigMap names its namespace");
+    const expected = files.filter((f) => f !== "kustomization.yaml" && f !== adapterFile);
+    assert.deepEqual(listed, expected);
+    assert.ok(kustomization.images.some((image) => container.image.startsWith(image.name + ":")),
+              "kustomization.yaml's images do not name the Deployment's image");
+});
+
+test("the pod asks for one NVIDIA GPU and the graphics driver capability", () => {
+    assert.equal(String(container.resources.limits["nvidia.com/gpu"]), "1");
+    // Extended resources: a request must equal the limit.
+    assert.equal(String(container.resources.requests?.["nvidia.com/gpu"] ?? "1"), "1");
+    const env = Object.fromEntries(container.env.map((e) => [e.name, e.value ?? e.valueFrom]));
+    assert.ok(env.NVIDIA_DRIVER_CAPABILITIES.split(",").includes("graphics"),
+              "without graphics the container toolkit injects no EGL driver");
+    // Set by the device plugin to the GPU it hands out; setting it here
+    // would override that.
+    assert.equal(env.NVIDIA_VISIBLE_DEVICES, undefined);
+    // The operator token comes from a Secret, never from the manifest.
+    assert.equal(env.MARION_OPERATOR_TOKEN?.secretKeyRef?.key, "token");
+});
+
+test("the probes: startup and readiness on /readyz, liveness on /healthz, on the container's port", () => {
+    const ports = new Set(container.ports.flatMap((p) => [p.name, p.containerPort]));
+    assert.ok(ports.has(8080), "the container port is the image's 8080");
+    for (const [probe, route] of [["startupProbe", "/readyz"], ["readinessProbe", "/readyz"], ["livenessProbe", "/healthz"]]) {
+        const get = container[probe]?.httpGet;
+        assert.ok(get, `${probe} is not an httpGet`);
+        assert.equal(get.path, route, probe);
+        assert.ok(ports.has(get.port), `${probe} port ${get.port} is not a container port`);
+    }
+    // The data load and the cost table take time: the startup probe allows
+    // minutes before liveness takes over.
+    const startup = container.startupProbe;
+    assert.ok(startup.periodSeconds * startup.failureThreshold >= 300,
+              "the startup probe gives up in under 5 minutes");
+    const live = container.livenessProbe;
+    assert.ok((live.periodSeconds ?? 10) * (live.failureThreshold ?? 3) >= 20,
+              "liveness gives up within 20 s: a long frame could restart the pod");
+});
+
+test("the grace period outlasts preStop, the drain and the closing of the WebSockets", () => {
+    const drain = Number(optionValue(container.args ?? [], "--drain-timeout") ?? defaultDrainSeconds());
+    assert.ok(Number.isFinite(drain) && drain > 0, `--drain-timeout ${drain}`);
+    const preStop = container.lifecycle?.preStop;
+    let pause = 0;
+    if (preStop) {
+        const command = preStop.exec?.command ?? [];
+        assert.match(command[0] ?? "", /(^|\/)sleep$/, "preStop is a pause, not an action on the server");
+        pause = Number(command[1]);
+        assert.ok(fs.existsSync(command[0]) || command[0] === "/bin/sleep", `${command[0]} not in the image`);
+    }
+    const budget = pause + drain + closePhaseSeconds();
+    assert.ok(pod.spec.terminationGracePeriodSeconds > budget,
+              `terminationGracePeriodSeconds ${pod.spec.terminationGracePeriodSeconds} <= ${pause} s preStop + ` +
+              `${drain} s drain + ${closePhaseSeconds()} s closing`);
+});
+
+test("the pod runs as the image's non-root user, with the folders it writes mounted", () => {
+    const dockerfile = parseDockerfile(read("deploy/Dockerfile"));
+    const runtime = dockerfile.filter((i) => i.keyword === "FROM").length - 1;
+    const [uid] = dockerfile.find((i) => i.stage === runtime && i.keyword === "USER").args.split(":");
+    const security = pod.spec.securityContext;
+    assert.equal(security.runAsNonRoot, true);
+    assert.equal(String(security.runAsUser), uid, "runAsUser is not the image's USER");
+    const own = container.securityContext;
+    assert.equal(own.allowPrivilegeEscalation, false);
+    assert.ok(own.capabilities.drop.includes("ALL"));
+    const mounts = new Map(container.volumeMounts.map((m) => [m.mountPath, m.name]));
+    const cache = stageEnv(dockerfile, runtime).MARION_CACHE_DIR;
+    assert.ok(mounts.has(cache), `the cache ${cache} is not mounted`);
+    if (own.readOnlyRootFilesystem) {
+        // Scene plugins are loaded from private copies in the temporary
+        // folder (RenderServer.cpp: temp_directory_path() / marion-scenes-PID).
+        assert.match(read("server/src/RenderServer.cpp"), /temp_directory_path\(\) \/ \("marion-scenes-"/);
+        assert.ok(mounts.has("/tmp"), "a read-only root needs a writable /tmp");
+    }
+    const volumes = new Set(pod.spec.volumes.map((v) => v.name));
+    for (const name of mounts.values()) {
+        assert.ok(volumes.has(name), `volumeMount ${name} has no volume`);
+    }
+});
+
+test("Prometheus scrapes /metrics on the container's port", () => {
+    const annotations = pod.metadata.annotations;
+    assert.equal(annotations["prometheus.io/scrape"], "true");
+    assert.equal(annotations["prometheus.io/path"], "/metrics");
+    assert.ok(container.ports.some((p) => String(p.containerPort) === annotations["prometheus.io/port"]));
+});
+
+test("the Service, the PodDisruptionBudget and the Deployment select the pods", () => {
+    const labels = pod.metadata.labels;
+    assert.ok(selects(deployment.spec.selector, labels), "the Deployment's selector");
+    assert.ok(selects(service.spec.selector, labels), "the Service's selector");
+    assert.ok(selects(pdb.spec.selector, labels), "the PodDisruptionBudget's selector");
+    const target = service.spec.ports[0].targetPort;
+    assert.ok(container.ports.some((p) => p.name === target || p.containerPort === target),
+              `the Service's targetPort ${target} is not a container port`);
+    // A budget that allows no eviction blocks every node drain.
+    if (pdb.spec.minAvailable !== undefined) {
+        assert.ok(Number(pdb.spec.minAvailable) < hpa.spec.minReplicas, "minAvailable >= minReplicas");
+    } else {
+        assert.ok(Number(pdb.spec.maxUnavailable) >= 1);
+    }
+});
+
+test("the ingress holds WebSockets open and keeps a browser on one pod", () => {
+    const annotations = ingress.metadata.annotations;
+    for (const name of ["proxy-read-timeout", "proxy-send-timeout"]) {
+        const seconds = Number(annotations[`nginx.ingress.kubernetes.io/${name}`]);
+        assert.ok(seconds >= 3600, `${name} ${seconds}: nginx closes quiet WebSockets after it`);
+    }
+    assert.equal(annotations["nginx.ingress.kubernetes.io/affinity"], "cookie");
+    assert.equal(ingress.spec.ingressClassName, "nginx");
+    const backends = ingress.spec.rules.flatMap((rule) => rule.http.paths.map((p) => p.backend.service));
+    assert.ok(backends.length > 0);
+    for (const backend of backends) {
+        assert.equal(backend.name, service.metadata.name);
+        assert.ok(service.spec.ports.some((p) => p.name === backend.port.name || p.port === backend.port.number),
+                  `the ingress's port ${JSON.stringify(backend.port)} is not a Service port`);
+    }
+    // The WebSocket origin check lets the ingress's own pages in.
+    const origins = (optionValue(container.args ?? [], "--allowed-origins") ?? "").split(",").filter(Boolean);
+    if (origins.length > 0) {
+        for (const rule of ingress.spec.rules) {
+            assert.ok(origins.includes(`https://${rule.host}`), `--allowed-origins lacks https://${rule.host}`);
+        }
+    }
+});
+
+test("the autoscaler scales the Deployment on the adapter's per-pod marion_worker_load", () => {
+    assert.deepEqual(hpa.spec.scaleTargetRef,
+                     { apiVersion: "apps/v1", kind: "Deployment", name: deployment.metadata.name });
+    assert.ok(hpa.spec.minReplicas >= 1 && hpa.spec.minReplicas <= hpa.spec.maxReplicas);
+    const metrics = hpa.spec.metrics.filter((m) => m.type === "Pods");
+    assert.equal(metrics.length, 1);
+    const { metric, target } = metrics[0].pods;
+    assert.equal(target.type, "AverageValue");
+    // The adapter turns the server's gauge into that per-pod metric.
+    const rules = parse(adapter.data["config.yaml"]).rules;
+    const rule = rules.find((r) => r.name?.as === metric.name);
+    assert.ok(rule, `no adapter rule exposes ${metric.name}`);
+    const series = /^(\w+)\{/.exec(rule.seriesQuery)?.[1];
+    assert.deepEqual(rule.resources.overrides, { namespace: { resource: "namespace" }, pod: { resource: "pod" } });
+    assert.match(rule.metricsQuery, /<<\.Series>>\{<<\.LabelMatchers>>\}/);
+    assert.match(rule.metricsQuery, /by \(<<\.GroupBy>>\)/);
+    // ...and the server exports that gauge.
+    const metricsSource = read("server/src/Metrics.cpp");
+    assert.ok(metricsSource.includes(`header(out, "${series}", "gauge"`),
+              `server/src/Metrics.cpp exports no gauge ${series}`);
+});
+
+test("the manifests point at files that exist", () => {
+    assert.ok(fs.existsSync(path.join(ROOT, "deploy/Dockerfile")));
+    assert.equal(container.command, undefined, "command would replace the image's ENTRYPOINT");
+});
