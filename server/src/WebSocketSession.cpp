@@ -136,10 +136,16 @@ void WebSocketSession::handleTour(const TourMessage& message) {
                                           "before presenting one");
             return;
         }
-        mTour = mState.tours.start(shared_from_this());
-        mTourRole = TourRole::Presenting;
-        mPresenting.store(true);
-        reply(TourRegistry::message("started", mTour, 0));
+        {
+            // A second start (a keep-alive) answers the same id; the count of a
+            // tour already running comes with "viewers" messages.
+            const bool again = mTourRole == TourRole::Presenting;
+            mTour = mState.tours.start(shared_from_this());
+            mTourRole = TourRole::Presenting;
+            mPresenting.store(true);
+            reply(TourRegistry::message("started", mTour,
+                                        again ? std::nullopt : std::optional<std::size_t>(0)));
+        }
         return;
     case TourMessage::Action::Join: {
         if (mTourRole == TourRole::Presenting) {
