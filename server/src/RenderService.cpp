@@ -518,12 +518,7 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
         if (mailbox->mQueued) {
             // Still in a worker's queue (its render may have been dropped for
             // a cached one): the new render takes its place and ticket.
-            if (mailbox->mWaiting) {
-                replaced = mailbox->mWaiting->message.id;
-                if (!mailbox->mWaiting->cacheKey.empty()) {
-                    orphan = std::move(mailbox->mWaiting);
-                }
-            }
+            dropWaiting();
             mailbox->mWaiting = std::move(job);
             mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
             mailbox->mShape = shape;

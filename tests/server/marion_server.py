@@ -752,6 +752,20 @@ def main():
     unittest.main(argv=argv, verbosity=2)
 
 
+def eventually(check, timeout=5):
+    """Runs check() until it stops raising AssertionError, at most timeout
+    seconds; for server state that is updated just after an answer is sent
+    (counters, loads). Returns check()'s result."""
+    deadline = time.monotonic() + scaled(timeout)
+    while True:
+        try:
+            return check()
+        except AssertionError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.05)
+
+
 class ServerTestCase(unittest.IsolatedAsyncioTestCase):
     """A test case with a server: each class with SERVER_ARGS (a sequence)
     starts its own in setUpClass, and tearDownClass asserts that SIGTERM makes
@@ -794,17 +808,8 @@ class ServerTestCase(unittest.IsolatedAsyncioTestCase):
                 await client.close()
 
     def eventually(self, check, timeout=5):
-        """Runs check() until it stops raising AssertionError, at most timeout
-        seconds; for server state that is updated just after an answer is sent
-        (counters, loads). Returns check()'s result."""
-        deadline = time.monotonic() + scaled(timeout)
-        while True:
-            try:
-                return check()
-            except AssertionError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.05)
+        """See eventually() above."""
+        return eventually(check, timeout)
 
     def fail_with_output(self, message):
         self.fail(message + self.server.output())

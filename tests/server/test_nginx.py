@@ -291,14 +291,7 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
         return [i.metrics()[0]["marion_connections_total"].value() for i in self.instances]
 
     def eventually(self, check, timeout=10):
-        deadline = time.monotonic() + scaled(timeout)
-        while True:
-            try:
-                return check()
-            except AssertionError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.05)
+        return marion_server.eventually(check, timeout)
 
     async def connect_and_locate(self, count):
         """Opens count WebSockets through nginx one after another, each with a
