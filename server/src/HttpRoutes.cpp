@@ -129,7 +129,9 @@ json statusJson(const ServerState& state) {
                  {"shader_reloads", worker.shaderReloads},
                  {"scene_error",
                   worker.sceneError.empty() ? json(nullptr) : json(worker.sceneError)},
-                 {"scene_reloads", worker.sceneReloads}});
+                 {"scene_reloads", worker.sceneReloads},
+                 {"rebuilds", worker.rebuilds},
+                 {"reset_notification", worker.resetNotification}});
             if (shaderError.empty()) {
                 shaderError = worker.shaderError;
             }
@@ -248,7 +250,7 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
             FrameCacheStats cache;
             if (const auto service = state.service()) {
                 for (const WorkerStatus& worker : service->status()) {
-                    workers.push_back({worker.worker, worker.frames, worker.load});
+                    workers.push_back({worker.worker, worker.frames, worker.load, worker.rebuilds});
                 }
                 cache = service->cacheStats();
             }

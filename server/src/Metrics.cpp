@@ -118,6 +118,12 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
         sample(out, "marion_worker_load", "{worker=\"" + std::to_string(worker.worker) + "\"}",
                static_cast<std::uint64_t>(worker.load));
     }
+    header(out, "marion_worker_rebuilds_total", "counter",
+           "Workers rebuilt (a new context, the data uploaded again) after losing their context.");
+    for (const WorkerSample& worker : workers) {
+        sample(out, "marion_worker_rebuilds_total",
+               "{worker=\"" + std::to_string(worker.worker) + "\"}", worker.rebuilds);
+    }
     header(out, "marion_connections", "gauge", "Open WebSocket connections.");
     sample(out, "marion_connections", "",
            static_cast<double>(connections.load(std::memory_order_relaxed)));

@@ -34,6 +34,7 @@ struct WorkerSample {
     int worker = 0;
     std::uint64_t frames = 0;
     std::size_t load = 0;
+    std::uint64_t rebuilds = 0;
 };
 
 class Metrics {

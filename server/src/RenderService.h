@@ -112,6 +112,8 @@ struct WorkerStatus {
     std::uint64_t shaderReloads = 0; // successful shader reloads
     std::string sceneError;          // why the last render-scene reload failed here, or empty
     std::uint64_t sceneReloads = 0;  // render scenes swapped in
+    std::uint64_t rebuilds = 0;      // rebuilt after losing the context
+    bool resetNotification = false;  // the context reports GPU resets
     std::optional<Camera> framing;   // the 16:9 framing camera, once ready
 };
 

@@ -3,6 +3,7 @@
 
 #include <marion/core/Context.h>
 #include <marion/core/Error.h>
+#include <marion/core/FaultInjection.h>
 #include <marion/core/ImageCodec.h>
 #include <marion/core/OpenGL.h>
 #include <marion/core/RenderTarget.h>
@@ -29,6 +30,14 @@ double millisecondsSince(Clock::time_point start, Clock::time_point end = Clock:
 
 // Read-back ring: one slot being encoded, one being filled, one spare.
 constexpr std::size_t READBACK_SLOTS = 3;
+
+// Rebuilding a worker whose context was lost: tries before it is failed.
+constexpr int REBUILD_ATTEMPTS = 3;
+
+// The context was lost during a render (GPU reset).
+struct LostContext : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
 
 } // namespace
 
@@ -198,6 +207,8 @@ WorkerStatus RenderWorker::status() const {
     status.ready = mReady.load();
     status.frames = mFrames.load();
     status.errors = mErrors.load();
+    status.rebuilds = mRebuilds.load();
+    status.resetNotification = mResetNotification.load();
     const std::lock_guard lock(mMutex);
     status.device = mDeviceName;
     status.error = mError;
@@ -236,16 +247,19 @@ void RenderWorker::glMain() {
             mFraming = gl->framingCamera({1600, 900});
         }
         const DeviceInfo& device = gl->context.device();
-        spdlog::info("worker {} on device {}: EGL vendor \"{}\", renderer \"{}\"{}; ready after "
+        mResetNotification.store(gl->context.resetNotification());
+        spdlog::info("worker {} on device {}: EGL vendor \"{}\", renderer \"{}\"{}{}; ready after "
                      "{:.0f} ms",
                      mIndex, mDevice, device.eglVendor, device.renderer,
-                     device.software ? " (software rasteriser)" : "", millisecondsSince(start));
+                     device.software ? " (software rasteriser)" : "",
+                     gl->context.resetNotification() ? "" : ", no GPU-reset notification",
+                     millisecondsSince(start));
         mReady.store(true);
     } catch (const std::exception& error) {
         spdlog::error("worker {} on device {} could not start: {}", mIndex, mDevice, error.what());
         {
             const std::lock_guard lock(mMutex);
-            mError = error.what();
+            mError = std::string("could not start: ") + error.what();
         }
         mFailed.store(true);
         gl.reset();
@@ -387,7 +401,7 @@ void RenderWorker::glMain() {
         if (!gl) {
             const ProtocolError error{taken.job->message.id, ErrorCode::Internal,
                                       "worker " + std::to_string(mIndex) +
-                                          " could not start: " + mError};
+                                          " is out of service: " + mError};
             fail(taken.sink, error);
             if (!taken.job->cacheKey.empty()) {
                 mHooks.unshared(taken.job->cacheKey, error);
@@ -396,7 +410,9 @@ void RenderWorker::glMain() {
             continue;
         }
         mHooks.started(taken.ticket);
-        renderOne(*gl, std::move(taken));
+        if (!renderOne(*gl, std::move(taken))) {
+            rebuild(gl);
+        }
     }
 
     // Whatever is still queued gets an answer.
@@ -452,7 +468,7 @@ RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
     return taken;
 }
 
-void RenderWorker::renderOne(GlState& gl, Taken taken) {
+bool RenderWorker::renderOne(GlState& gl, Taken taken) {
     const auto start = Clock::now();
     RenderJob& job = *taken.job;
     const std::shared_ptr<FrameSink>& sink = taken.sink;
@@ -482,6 +498,9 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
         mHooks.done(taken.ticket, taken.shape, -1.0);
     };
     try {
+        if (faults::fire("render-throw", mIndex)) {
+            throw std::runtime_error("injected fault render-throw");
+        }
         ParameterSet parameters = gl.renderer().defaults();
         for (const auto& [name, value] : message.params) {
             parameters.set(name, value);
@@ -514,6 +533,12 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
                                    size.height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
             output = gl.scaled.get();
         }
+        if (faults::fire("context-lost", mIndex)) {
+            gl.context.markLost();
+        }
+        if (gl.context.lost()) {
+            throw LostContext("the GPU context was lost while rendering");
+        }
         waitForFreeSlot(gl);
         const PixelReadback::Ticket ticket = gl.readback.start(*output);
         auto encode = std::make_unique<EncodeJob>();
@@ -539,8 +564,81 @@ void RenderWorker::renderOne(GlState& gl, Taken taken) {
     } catch (const ConfigError& error) {
         failed({message.id, ErrorCode::OutOfRange, error.what()});
     } catch (const std::exception& error) {
+        if (gl.context.lost()) {
+            spdlog::error("worker {}: render {} lost the GPU context ({}); rebuilding the worker",
+                          mIndex, message.id, error.what());
+            failed({message.id, ErrorCode::Internal,
+                    "worker " + std::to_string(mIndex) +
+                        " lost its GPU context (a GPU reset) during this render and is being "
+                        "rebuilt; send the render again"});
+            return false;
+        }
         spdlog::error("worker {}: render {} failed: {}", mIndex, message.id, error.what());
         failed({message.id, ErrorCode::Internal, std::string("render failed: ") + error.what()});
+    }
+    return true;
+}
+
+void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
+    const auto start = Clock::now();
+    const std::shared_ptr<const RenderScene> scene = gl->current.scene;
+    const std::shared_ptr<const CellData> cell = gl->current.cell;
+    // A render scene prepared and waiting for its commit is prepared again.
+    const std::shared_ptr<const RenderScene> next = gl->next ? gl->next->scene : nullptr;
+    {
+        // The encoder may still be reading frames read back before the loss
+        // (they are in host memory): its slots come back first.
+        std::unique_lock lock(mMutex);
+        for (;;) {
+            for (const PixelReadback::Ticket ticket : mReleased) {
+                gl->readback.release(ticket);
+            }
+            mReleased.clear();
+            if (gl->readback.idle()) {
+                break;
+            }
+            mWake.wait(lock, [&] { return !mReleased.empty(); });
+        }
+    }
+    gl.reset(); // on a lost context, deleting its objects does nothing
+    for (int attempt = 1;; ++attempt) {
+        try {
+            gl = std::make_unique<GlState>(mDevice);
+            gl->swapIn(prepare(*gl, scene, cell));
+            if (next) {
+                try {
+                    gl->next = prepare(*gl, next, cell);
+                } catch (const std::exception& error) {
+                    spdlog::error("worker {}: the prepared render scene does not build on the "
+                                  "new context: {}",
+                                  mIndex, error.what());
+                }
+            }
+            mResetNotification.store(gl->context.resetNotification());
+            mRebuilds.fetch_add(1);
+            spdlog::warn("worker {}: rebuilt after losing its context, in {:.0f} ms (a new "
+                         "context, the data uploaded again)",
+                         mIndex, millisecondsSince(start));
+            return;
+        } catch (const std::exception& error) {
+            gl.reset();
+            if (attempt == REBUILD_ATTEMPTS) {
+                spdlog::error("worker {}: could not be rebuilt after losing its context ({} "
+                              "tries): {}; it takes no more renders",
+                              mIndex, attempt, error.what());
+                {
+                    const std::lock_guard lock(mMutex);
+                    mError =
+                        std::string("lost its context and could not be rebuilt: ") + error.what();
+                }
+                mReady.store(false);
+                mFailed.store(true);
+                return;
+            }
+            spdlog::error("worker {}: rebuild try {} failed: {}; trying again", mIndex, attempt,
+                          error.what());
+            std::this_thread::sleep_for(std::chrono::seconds(attempt));
+        }
     }
 }
 
@@ -564,6 +662,9 @@ void RenderWorker::encoderMain() {
         if (sink || shared) {
             const auto start = Clock::now();
             try {
+                if (faults::fire("encode-throw", mIndex)) {
+                    throw std::runtime_error("injected fault encode-throw");
+                }
                 // Straight from the mapped pixel-buffer object, bottom-up rows
                 // read upright by the encoder: no copy of the frame.
                 encoder.encode(job->pixels, {.quality = job->quality}, jpeg);

@@ -94,7 +94,12 @@ private:
     };
     struct SampleJob;
     [[nodiscard]] static Taken take(RenderMailbox& mailbox);
-    void renderOne(GlState& gl, Taken taken);
+    // Renders and hands the frame to the encoder, or answers with an error;
+    // false when the context was lost doing it (the worker must rebuild).
+    [[nodiscard]] bool renderOne(GlState& gl, Taken taken);
+    // A new context in place of a lost one, with the same render scene and
+    // data uploaded again; after a few failed tries the worker is failed.
+    void rebuild(std::unique_ptr<GlState>& gl);
     void runSample(GlState* gl, SampleJob& job);
     // Releases what the encoder gave back and waits until a read-back slot
     // is free; GL thread only.
@@ -147,6 +152,8 @@ private:
     std::atomic<bool> mFailed{false};
     std::atomic<std::uint64_t> mFrames{0};
     std::atomic<std::uint64_t> mErrors{0};
+    std::atomic<std::uint64_t> mRebuilds{0};
+    std::atomic<bool> mResetNotification{false};
 
     std::thread mEncoderThread;
     std::thread mGlThread;

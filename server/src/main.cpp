@@ -3,17 +3,20 @@
 
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
+#include <marion/core/FaultInjection.h>
 #include <marion/core/FileIo.h>
 #include <marion/core/Logging.h>
 #include <marion/data/ProcessedCache.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/program_options.hpp>
+#include <spdlog/spdlog.h>
 
 #include <cstdlib>
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <sys/resource.h>
 
 namespace po = boost::program_options;
 
@@ -29,6 +32,30 @@ std::vector<std::string> splitList(const std::string& text) {
         }
     }
     return items;
+}
+
+// Every connection is a descriptor: the soft limit (often 1024) is raised to
+// the hard one, and a hard limit too low for --max-connections is said.
+void raiseDescriptorLimit(std::size_t maxConnections) {
+    rlimit limit{};
+    if (getrlimit(RLIMIT_NOFILE, &limit) != 0) {
+        return;
+    }
+    if (limit.rlim_cur < limit.rlim_max) {
+        rlimit raised = limit;
+        raised.rlim_cur = limit.rlim_max;
+        if (setrlimit(RLIMIT_NOFILE, &raised) == 0) {
+            limit = raised;
+        }
+    }
+    // Files, the GL driver and the listener need some beside the sockets.
+    constexpr rlim_t SPARE = 64;
+    if (limit.rlim_cur != RLIM_INFINITY && limit.rlim_cur < maxConnections + SPARE) {
+        spdlog::warn("open files are limited to {}, fewer than --max-connections {} needs (about "
+                     "{}); connections above it will be refused (raise the limit: ulimit -n, or "
+                     "the container's nofile limit)",
+                     limit.rlim_cur, maxConnections, maxConnections + SPARE);
+    }
 }
 
 } // namespace
@@ -132,6 +159,13 @@ int main(int argc, char** argv) {
                 std::cout << device.describe() << "\n";
             }
             return 0;
+        }
+        raiseDescriptorLimit(config.maxConnections);
+        if (const char* faults = std::getenv("MARION_FAULTS"); faults != nullptr && *faults) {
+            // For the fault-injection tests; never set in production.
+            marion::faults::configure(faults);
+            spdlog::warn("fault injection is on (MARION_FAULTS={}): this server fails on purpose",
+                         marion::faults::describe());
         }
         config.port = static_cast<std::uint16_t>(port);
         config.idleTimeout = std::chrono::seconds(idleSeconds);

@@ -94,6 +94,7 @@ struct Context::State {
     egl::RawContext raw;
     bool debug = false;
     std::thread::id owner;
+    bool lost = false;
     std::vector<std::string> extensions; // sorted
 };
 
@@ -180,6 +181,31 @@ bool Context::debugOutput() const noexcept {
 
 bool Context::hasExtension(std::string_view name) const {
     return std::binary_search(mState->extensions.begin(), mState->extensions.end(), name);
+}
+
+bool Context::resetNotification() const noexcept {
+    return mState->raw.resetNotification;
+}
+
+bool Context::lost() {
+    MARION_ASSERT(std::this_thread::get_id() == mState->owner,
+                  "Context::lost(): ask on the thread that owns the context");
+    if (!mState->lost && mState->raw.resetNotification) {
+        const GLenum status = glGetGraphicsResetStatus();
+        if (status != GL_NO_ERROR) {
+            spdlog::error("device {}: the OpenGL context was lost to a GPU reset ({})",
+                          mState->device.index,
+                          status == GL_GUILTY_CONTEXT_RESET     ? "caused by this context"
+                          : status == GL_INNOCENT_CONTEXT_RESET ? "caused by another context"
+                                                                : "cause unknown");
+            mState->lost = true;
+        }
+    }
+    return mState->lost;
+}
+
+void Context::markLost() noexcept {
+    mState->lost = true;
 }
 
 std::thread::id Context::ownerThread() const noexcept {

@@ -239,11 +239,31 @@ struct Attempt {
     int minor;
 };
 
-std::vector<EGLint> contextAttributes(const Display& display, Attempt version, bool debug) {
+// Whether the display can be asked for a context that reports a GPU reset
+// (EGL 1.5 core, or EGL_EXT_create_context_robustness before it).
+bool offersResetNotification(const Display& display) {
+    return display.major() > 1 || display.minor() >= 5 ||
+           display.hasExtension("EGL_EXT_create_context_robustness");
+}
+
+std::vector<EGLint> contextAttributes(const Display& display, Attempt version, bool debug,
+                                      bool resetNotification) {
     std::vector<EGLint> attributes{
         EGL_CONTEXT_MAJOR_VERSION,       version.major,
         EGL_CONTEXT_MINOR_VERSION,       version.minor,
         EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT};
+    if (resetNotification) {
+        // A reset (driver recovery from a hung or faulted GPU) makes the
+        // context lost instead of undefined, and glGetGraphicsResetStatus
+        // says so, so a worker can rebuild itself.
+        if (display.major() > 1 || display.minor() >= 5) {
+            attributes.insert(attributes.end(), {EGL_CONTEXT_OPENGL_RESET_NOTIFICATION_STRATEGY,
+                                                 EGL_LOSE_CONTEXT_ON_RESET});
+        } else {
+            attributes.insert(attributes.end(), {EGL_CONTEXT_OPENGL_RESET_NOTIFICATION_STRATEGY_EXT,
+                                                 EGL_LOSE_CONTEXT_ON_RESET_EXT});
+        }
+    }
     if (debug) {
         if (display.major() > 1 || display.minor() >= 5) {
             attributes.insert(attributes.end(), {EGL_CONTEXT_OPENGL_DEBUG, EGL_TRUE});
@@ -322,9 +342,18 @@ RawContext createContext(Display& display, bool debug, const std::string& device
     }
 
     std::string tried;
+    const bool robust = offersResetNotification(display);
     for (const Attempt attempt : {Attempt{4, 5}, Attempt{4, 3}}) {
-        const auto attributes = contextAttributes(display, attempt, debug);
-        raw.context = eglCreateContext(display.handle(), config, EGL_NO_CONTEXT, attributes.data());
+        // With reset notification where offered; a driver that refuses it
+        // gets the same version without.
+        for (const bool notify : {robust, false}) {
+            const auto attributes = contextAttributes(display, attempt, debug, notify);
+            raw.context =
+                eglCreateContext(display.handle(), config, EGL_NO_CONTEXT, attributes.data());
+            if (raw.context != EGL_NO_CONTEXT || !notify) {
+                break;
+            }
+        }
         if (raw.context != EGL_NO_CONTEXT) {
             break;
         }
@@ -352,6 +381,12 @@ RawContext createContext(Display& display, bool debug, const std::string& device
     glGetIntegerv(GL_MAJOR_VERSION, &major);
     glGetIntegerv(GL_MINOR_VERSION, &minor);
     raw.version = {major, minor};
+    if (raw.version.atLeast(4, 5) || glHasExtension("GL_KHR_robustness") ||
+        glHasExtension("GL_ARB_robustness")) {
+        GLint strategy = GL_NO_RESET_NOTIFICATION;
+        glGetIntegerv(GL_RESET_NOTIFICATION_STRATEGY, &strategy);
+        raw.resetNotification = strategy == GL_LOSE_CONTEXT_ON_RESET;
+    }
     if (!raw.version.atLeast(4, 5)) {
         std::string missing;
         for (const char* name : {"GL_ARB_direct_state_access", "GL_ARB_buffer_storage"}) {

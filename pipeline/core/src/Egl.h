@@ -72,6 +72,7 @@ struct RawContext {
     EGLContext context = EGL_NO_CONTEXT;
     EGLSurface surface = EGL_NO_SURFACE; // a 1x1 pbuffer when not surfaceless
     GlVersion version;
+    bool resetNotification = false; // a GPU reset loses the context and says so
 };
 
 // Creates an OpenGL 4.5 core context (4.3 core with DSA and buffer storage

@@ -130,6 +130,11 @@ bool PixelReadback::hasFreeSlot() const noexcept {
                        [](const Slot& slot) { return slot.state == Slot::State::Free; });
 }
 
+bool PixelReadback::idle() const noexcept {
+    return std::all_of(mSlots.begin(), mSlots.end(),
+                       [](const Slot& slot) { return slot.state == Slot::State::Free; });
+}
+
 std::size_t PixelReadback::slotCount() const noexcept {
     return mSlots.size();
 }

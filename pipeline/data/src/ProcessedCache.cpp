@@ -1,5 +1,6 @@
 #include <marion/core/ContentHash.h>
 #include <marion/core/Error.h>
+#include <marion/core/FaultInjection.h>
 #include <marion/core/FileIo.h>
 #include <marion/data/DatasetCodec.h>
 #include <marion/data/ProcessedCache.h>
@@ -69,6 +70,9 @@ std::optional<CellLayer> ProcessedCache::load(const std::string& key, LayerKind 
     };
     std::vector<std::uint8_t> bytes;
     try {
+        if (faults::fire("cache-read")) {
+            throw IoError(path.string() + ": input/output error (injected fault cache-read)");
+        }
         bytes = readFileBytes(path);
     } catch (const IoError& error) {
         return corrupt(error.what());
@@ -135,6 +139,10 @@ void ProcessedCache::store(const CellLayer& layer) const {
     append(entry, checksum64(payload));
     entry.insert(entry.end(), payload.begin(), payload.end());
     try {
+        if (faults::fire("cache-write")) {
+            throw IoError(entryPath(layer.key).string() +
+                          ": no space left on device (injected fault cache-write)");
+        }
         writeFileAtomically(entryPath(layer.key), entry);
     } catch (const IoError& error) {
         spdlog::warn("cannot write the processed-data cache: {}", error.what());

@@ -56,6 +56,16 @@ public:
     [[nodiscard]] bool debugOutput() const noexcept;
     // Whether the driver lists the GL extension `name`.
     [[nodiscard]] bool hasExtension(std::string_view name) const;
+    // Whether a GPU reset loses this context and says so (EGL reset
+    // notification was granted); without it a reset goes unnoticed.
+    [[nodiscard]] bool resetNotification() const noexcept;
+    // Whether the context has been lost to a GPU reset (or markLost): every
+    // GL call on it is then a no-op, and its owner must make a new one. Once
+    // lost, always lost. Owning thread only.
+    [[nodiscard]] bool lost();
+    // Marks the context lost, as a reset would: for fault injection, which
+    // cannot make a GPU reset on demand.
+    void markLost() noexcept;
     // The thread that created and owns the context.
     [[nodiscard]] std::thread::id ownerThread() const noexcept;
 

@@ -46,6 +46,8 @@ public:
 
     // Whether start() can be called now.
     [[nodiscard]] bool hasFreeSlot() const noexcept;
+    // Whether every slot is free (nothing in flight or held by a reader).
+    [[nodiscard]] bool idle() const noexcept;
     [[nodiscard]] std::size_t slotCount() const noexcept;
 
 private:
