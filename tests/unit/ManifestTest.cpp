@@ -68,6 +68,9 @@ TEST(ManifestTest, ErrorsNameTheEntry) {
          "layers[0].source", "cannot be made"},
         {R"({"name": "x"})", "top level", "layers"},
         {R"({"name": "x", "layers": [)", "byte", "not valid JSON"},
+        // Found by tests/fuzz: a number beyond a double is not valid JSON
+        // either, not an exception of another type.
+        {R"({"name":"c","layers":[1e999]})", "top level", "number overflow"},
     };
     for (const auto& c : cases) {
         try {

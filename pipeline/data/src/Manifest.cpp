@@ -358,6 +358,10 @@ Manifest parseManifest(std::string_view text, const std::filesystem::path& baseD
     } catch (const json::parse_error& error) {
         reader.fail("byte " + std::to_string(error.byte),
                     std::string("not valid JSON: ") + error.what());
+    } catch (const json::exception& error) {
+        // A number too large for a double (out_of_range.406), found by
+        // tests/fuzz: nlohmann says so with another exception type.
+        reader.fail("", std::string("not valid JSON: ") + error.what());
     }
     reader.requireObject(root, "");
     reader.allowOnly(root, "", {"name", "voxel_size_um", "layers", "$schema", "description"});
