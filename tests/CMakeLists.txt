@@ -100,3 +100,4 @@ add_subdirectory(server)
 add_subdirectory(browser)
 # The deployment files checked offline (Dockerfile, Kubernetes, compose, scripts), label unit.
 add_subdirectory(deploy)
+add_subdirectory(fuzz)
