@@ -307,6 +307,33 @@ void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int
     }
 }
 
+// After a failed accept the next one waits this long: out of descriptors
+// (EMFILE), the connection stays queued and would fail again at once, and an
+// accept loop without a pause spins a core and floods the log.
+constexpr auto ACCEPT_RETRY = std::chrono::milliseconds(100);
+
+void accept(ServerState& state);
+
+void acceptFailed(ServerState& state, const boost::beast::error_code& error) {
+    ++state.acceptFailures;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - state.lastAcceptWarning >= std::chrono::seconds(10)) {
+        spdlog::warn("accept failed: {} ({} time(s) in the last 10 s; retrying every {} ms){}",
+                     error.message(), state.acceptFailures, ACCEPT_RETRY.count(),
+                     error == net::error::no_descriptors
+                         ? "; raise the open-files limit (ulimit -n) or lower --max-connections"
+                         : "");
+        state.lastAcceptWarning = now;
+        state.acceptFailures = 0;
+    }
+    auto timer = std::make_shared<net::steady_timer>(state.io, ACCEPT_RETRY);
+    timer->async_wait([&state, timer](boost::beast::error_code) {
+        if (state.acceptor && state.acceptor->is_open()) {
+            accept(state);
+        }
+    });
+}
+
 void accept(ServerState& state) {
     state.acceptor->async_accept(
         net::make_strand(state.io), [&state](boost::beast::error_code error, tcp::socket socket) {
@@ -315,7 +342,8 @@ void accept(ServerState& state) {
             }
             if (error) {
                 if (error != net::error::operation_aborted) {
-                    spdlog::warn("accept failed: {}", error.message());
+                    acceptFailed(state, error);
+                    return;
                 }
             } else {
                 // Small messages (a frame's header before its JPEG) go out at

@@ -17,6 +17,7 @@
 #include <boost/asio/ip/tcp.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -61,6 +62,10 @@ struct ServerState {
     ProtocolLimits limits;
     boost::asio::io_context io;
     std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor;
+    // Accept errors since the last warning, and when it was (one accept is
+    // outstanding at a time, so only its handler touches these).
+    std::uint64_t acceptFailures = 0;
+    std::chrono::steady_clock::time_point lastAcceptWarning{};
 
     explicit ServerState(ServerConfig c);
 
