@@ -14,7 +14,7 @@ add_test(NAME schema.protocol
 set_tests_properties(schema.protocol PROPERTIES LABELS unit)
 
 foreach(module protocol http limits shutdown balancer shader_reload scene_reload views
-        frame_cache tours nginx conformance faults)
+        frame_cache tours nginx conformance faults load)
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)
