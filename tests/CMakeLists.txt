@@ -78,6 +78,8 @@ if(MARION_CLANG_FORMAT)
         ${PROJECT_SOURCE_DIR}/scenes/*.h ${PROJECT_SOURCE_DIR}/scenes/*.cpp
         ${PROJECT_SOURCE_DIR}/bench/*.h ${PROJECT_SOURCE_DIR}/bench/*.cpp
         ${PROJECT_SOURCE_DIR}/tests/*.h ${PROJECT_SOURCE_DIR}/tests/*.cpp)
+    # npm packages (bench/server/artillery, tests/browser) bring C headers.
+    list(FILTER marion_format_files EXCLUDE REGEX "/node_modules/")
     add_test(NAME format.clang-format
         COMMAND ${MARION_CLANG_FORMAT} --Wno-error=unknown --dry-run -Werror ${marion_format_files}
         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

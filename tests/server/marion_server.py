@@ -7,7 +7,7 @@ passes $<TARGET_FILE:marion-server>) and hands the rest to unittest.
 
 Timeouts are generous for llvmpipe on two cores and are multiplied by
 MARION_TEST_TIME_SCALE (default 1, or 4 when the binary is built with
-AddressSanitizer)."""
+AddressSanitizer, 6 with ThreadSanitizer)."""
 import asyncio
 import base64
 import ctypes
@@ -725,12 +725,22 @@ def check_histogram(family):
 # --- running ------------------------------------------------------------------
 
 
-def binary_has_asan(path):
+def sanitizer_of(path):
+    """"asan", "tsan" or None: the sanitizer the binary at path was built with."""
     try:
         with open(path, "rb") as binary:
-            return b"__asan_init" in binary.read()
+            data = binary.read()
     except OSError:
-        return False
+        return None
+    if b"__tsan_init" in data:
+        return "tsan"
+    if b"__asan_init" in data:
+        return "asan"
+    return None
+
+
+# How much slower than a release build each sanitizer runs the server here.
+SANITIZER_TIME_SCALE = {"asan": "4", "tsan": "6"}
 
 
 def main():
@@ -747,7 +757,7 @@ def main():
         print(f"usage: {argv[0]} --server PATH [unittest options] (got {SERVER!r})",
               file=sys.stderr)
         sys.exit(2)
-    default_scale = "4" if binary_has_asan(SERVER) else "1"
+    default_scale = SANITIZER_TIME_SCALE.get(sanitizer_of(SERVER), "1")
     TIME_SCALE = float(os.environ.get("MARION_TEST_TIME_SCALE", default_scale))
     unittest.main(argv=argv, verbosity=2)
 
