@@ -77,6 +77,17 @@ void HttpSession::upgrade(http::request<http::string_body> request) {
         send(std::move(response));
         return;
     }
+    if (mState.draining.load()) {
+        // Refused before the handshake, so a proxy in front (nginx's
+        // proxy_next_upstream http_503) hands the client to another instance.
+        auto response = textResponse(request, http::status::service_unavailable,
+                                     "the server is draining (shutting down) and takes no new "
+                                     "connections; connect again\n");
+        response.set(http::field::retry_after, "5");
+        response.keep_alive(false);
+        send(std::move(response));
+        return;
+    }
     const auto& allowed = mState.config.allowedOrigins;
     if (!allowed.empty()) {
         const auto header = request.find(http::field::origin);

@@ -214,6 +214,7 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
 
     INSTANCES = 2
     SERVER_ARGS = ()
+    SERVER_ENV = {}
     ORIGIN = None  # sent by every client: what a browser on the proxy's page would send
     instances = ()
     nginx = None
@@ -225,7 +226,7 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
             raise unittest.SkipTest(f"{NGINX} is absent (Debian: apt-get install nginx-light)")
         cls.instances = []
         for _ in range(cls.INSTANCES):
-            server = MarionServer(cls.SERVER_ARGS)
+            server = MarionServer(cls.SERVER_ARGS, cls.SERVER_ENV)
             cls.addClassCleanup(server.stop)
             cls.instances.append(server.start())
         cls.nginx = Nginx(cls.instances)
@@ -455,6 +456,29 @@ class Balancing(NginxTestCase):
         self.assertEqual(status, 413, body[:200])
         for instance in self.instances:
             self.assertIs(instance.get_json("/api/status")["draining"], False)
+
+
+class DrainFailover(NginxTestCase):
+    SERVER_ENV = {"MARION_OPERATOR_TOKEN": "marion-nginx-drain-token"}
+
+    async def test_new_clients_of_a_draining_instance_go_to_the_other(self):
+        located = await self.connect_and_locate(2)
+        draining, staying = self.instances
+        status, _, body = draining.http(
+            "POST", "/api/drain", body=b"",
+            headers={"Authorization": f"Bearer {self.SERVER_ENV['MARION_OPERATOR_TOKEN']}"})
+        self.assertTrue(200 <= status < 300, f"drain: {status} {body!r}")
+        # Its own connections stay open (renders refused); new ones through
+        # nginx get the 503 of its upgrade turned into the other instance.
+        for client, instance in located:
+            message, _ = await client.render(self.next_id())
+            expected = ("error", "shutting_down") if instance == 0 else ("frame", None)
+            self.assertEqual((message["type"], message.get("code")), expected, message)
+        before = staying.get_json("/api/status")["connections"]
+        for _ in range(3):
+            await self.hello_and_frame(await self.connect())
+        self.eventually(lambda: self.assertEqual(
+            staying.get_json("/api/status")["connections"], before + 3))
 
 
 class Failover(NginxTestCase):

@@ -59,6 +59,9 @@ class Drain(ServerTestCase):
         self.assertEqual(server.http("GET", "/readyz")[0], 503, "/readyz while draining")
         self.assertEqual(server.http("GET", "/healthz")[0], 200, "/healthz while draining")
         self.assertIs(server.get_json("/api/status")["draining"], True)
+        status, body = server.upgrade_status()
+        self.assertEqual(status, 503, "a new WebSocket while draining (a proxy tries the next "
+                         f"instance): {body!r}")
         refused = self.next_id()
         message, _ = await client.render(refused)
         self.assertEqual((message["type"], message.get("code")), ("error", "shutting_down"),
