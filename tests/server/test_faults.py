@@ -8,6 +8,7 @@ request is answered exactly once and the server stays up.
 
     /usr/bin/python3 tests/server/test_faults.py --server build/release/server/marion-server
 """
+import json
 import os
 import subprocess
 import tempfile
@@ -126,6 +127,27 @@ class LostContext(FaultServerCase):
         self.assertIn("rebuilt after losing its context", self.server.output())
 
 
+def write_small_cell(folder):
+    """A cell of an octahedron and two centre-lines, quick to process even
+    under the sanitizers (each start below processes it from its files)."""
+    with open(os.path.join(folder, "cell.obj"), "w") as obj:
+        for v in ((6, 0, 0), (-6, 0, 0), (0, 6, 0), (0, -6, 0), (0, 0, 6), (0, 0, -6)):
+            obj.write("v %d %d %d\n" % v)
+        for f in ((1, 3, 5), (3, 2, 5), (2, 4, 5), (4, 1, 5),
+                  (3, 1, 6), (2, 3, 6), (4, 2, 6), (1, 4, 6)):
+            obj.write("f %d %d %d\n" % f)
+    with open(os.path.join(folder, "tubes.swc"), "w") as swc:
+        swc.write("1 0 -3 0 0 0.4 -1\n2 0 0 1 0 0.4 1\n3 0 3 0 1 0.4 2\n"
+                  "4 0 0 -3 -1 0.3 -1\n5 0 0 0 -2 0.3 4\n6 0 0 3 -1 0.3 5\n")
+    manifest = os.path.join(folder, "cell.json")
+    with open(manifest, "w") as file:
+        json.dump({"name": "fault-cell", "layers": [
+            {"name": "membrane", "kind": "surface", "source": {"mesh": "cell.obj"}},
+            {"name": "mitochondria", "kind": "fibres",
+             "source": {"fibres": "tubes.swc", "units": "um"}}]}, file)
+    return manifest
+
+
 class CacheDiskErrors(unittest.TestCase):
     """The processed-data cache is an optimisation: a disk that cannot be
     written or read costs time, never data."""
@@ -134,13 +156,15 @@ class CacheDiskErrors(unittest.TestCase):
         self._tmp = tempfile.TemporaryDirectory(prefix="marion-fault-cache-")
         self.cache = os.path.join(self._tmp.name, "cache")
         self.addCleanup(self._tmp.cleanup)
+        self.manifest = write_small_cell(self._tmp.name)
 
     def entries(self):
         return sorted(name for name in os.listdir(self.cache) if name.endswith(".mcache")) \
             if os.path.isdir(self.cache) else []
 
     async def first_frame(self, faults):
-        server = MarionServer(("--cache-dir", self.cache), {"MARION_FAULTS": faults}).start()
+        server = MarionServer(("--cache-dir", self.cache, "--manifest", self.manifest),
+                              {"MARION_FAULTS": faults}).start()
         try:
             client = await marion_server.Client.connect(server.ws_url)
             message, pixels, _ = await client.frame(1, width=320, height=180)
@@ -156,6 +180,7 @@ class CacheDiskErrors(unittest.TestCase):
         self.assertIn("injected fault cache-write", output)
         self.assertEqual(self.entries(), [], "no entry was written, and no partial one left")
 
+        self.assertGreater(float(pixels_unwritten.std()), 5.0, "the frame shows the cell")
         pixels_cached, _ = asyncio.run(self.first_frame(""))
         written = self.entries()
         self.assertTrue(written, f"the healthy disk gets the entries: {os.listdir(self.cache)}")
