@@ -13,6 +13,23 @@ add_test(NAME schema.protocol
     COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_protocol_schemas.py)
 set_tests_properties(schema.protocol PROPERTIES LABELS unit)
 
+# The sanitizer builds run the server several times slower (the harness
+# scales its own timeouts alike: marion_server.py SANITIZER_TIME_SCALE).
+if(MARION_SANITIZE)
+    set(marion_server_test_timeout 900)
+else()
+    set(marion_server_test_timeout 300)
+endif()
+# Under ThreadSanitizer the server tests run without its lock-order
+# (deadlock) detector: it funnels every mutex lock through one spin lock, and
+# with Boost.Asio's pool of strand mutexes a render worker spends most of its
+# time there (server.balancer: over 300 s with it, 110 s without). Data races
+# are still reported; the unit tests keep the detector.
+set(marion_server_test_sanitizer_env "")
+if(MARION_SANITIZE STREQUAL "thread")
+    set(marion_server_test_sanitizer_env
+        ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
+endif()
 foreach(module protocol http limits shutdown balancer shader_reload scene_reload views
         frame_cache tours nginx conformance faults load)
     add_test(NAME server.${module}
@@ -22,7 +39,7 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
     # checks (idle timeout, replacement) assume the cores are theirs.
     set_tests_properties(server.${module} PROPERTIES
         LABELS server
-        TIMEOUT 300
+        TIMEOUT ${marion_server_test_timeout}
         RESOURCE_LOCK marion_server_tests
-        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
+        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}${marion_server_test_sanitizer_env}")
 endforeach()
