@@ -380,7 +380,13 @@ class Soak(LoadTestCase):
                 await asyncio.sleep(0.05)
             if reader.done():
                 reader.result()  # raises what failed
-            self.assertFalse(answers.unanswered, f"renderer {index}: never answered")
+            if answers.unanswered:
+                # What the server knew of it: its cache, workers and log.
+                status = self.server.get_json("/api/status")
+                self.fail(f"renderer {index}: never answered {answers.unanswered}; frame cache "
+                          f"{status['frame_cache']}, workers "
+                          f"{[(w['load'], w['frames'], w['errors']) for w in status['workers']]}"
+                          + self.server.output())
         finally:
             reader.cancel()
             try:
