@@ -476,8 +476,10 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
     std::optional<RenderJob> orphan;
     SubmitResult result = [&]() -> SubmitResult {
         const std::lock_guard lock(mailbox->mMutex);
+        mailbox->mLatestId = id;
         // A newer render replaces the one this connection waits for, its own
-        // or another's in flight.
+        // or another's in flight. (When the render it joined has just ended,
+        // leave() finds nothing: shareFrame or shareFailure answers it.)
         std::optional<std::uint64_t> replaced;
         if (!mailbox->mJoinedKey.empty()) {
             replaced = mCache->leave(mailbox->mJoinedKey, mailbox.get());
@@ -503,6 +505,7 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
                 }
                 if (found.outcome == FrameCache::Outcome::Joined) {
                     mailbox->mJoinedKey = key;
+                    mailbox->mJoinedId = id;
                     return {true, replaced, std::nullopt, std::nullopt};
                 }
                 found.frame.info.id = id;
@@ -564,7 +567,8 @@ void RenderService::shareFrame(const std::string& key, const FrameInfo& frame,
         std::shared_ptr<FrameSink> sink;
         {
             const std::lock_guard lock(waiter.mailbox->mMutex);
-            if (waiter.mailbox->mJoinedKey == key) {
+            if (waiter.mailbox->mJoinedKey == key &&
+                waiter.mailbox->mJoinedId == waiter.message.id) {
                 waiter.mailbox->mJoinedKey.clear();
             }
             sink = waiter.mailbox->mSink.lock();
@@ -587,15 +591,26 @@ void RenderService::shareFailure(const std::string& key,
     }
     for (const FrameWaiter& waiter : mCache->abandon(key)) {
         std::shared_ptr<FrameSink> sink;
+        std::optional<std::uint64_t> replacedBy;
         {
             const std::lock_guard lock(waiter.mailbox->mMutex);
-            if (waiter.mailbox->mJoinedKey != key) {
-                continue; // it sent a newer render meanwhile
+            if (waiter.mailbox->mJoinedKey == key &&
+                waiter.mailbox->mJoinedId == waiter.message.id) {
+                waiter.mailbox->mJoinedKey.clear();
+            } else {
+                // The connection sent a newer render after this list was
+                // taken, so its leave() found nothing to answer: the answer
+                // is this render's, here (found by the soak under TSan).
+                replacedBy = waiter.mailbox->mLatestId;
             }
-            waiter.mailbox->mJoinedKey.clear();
             sink = waiter.mailbox->mSink.lock();
         }
         if (!sink) {
+            continue;
+        }
+        if (replacedBy) {
+            mMetrics.dropped.fetch_add(1);
+            sink->sendText(droppedJson(waiter.message.id, *replacedBy));
             continue;
         }
         if (error) {

@@ -69,6 +69,8 @@ private:
     // its own (the frame cache's single flight), or empty. Exclusive with
     // mWaiting: a connection waits for one render either way.
     std::string mJoinedKey;
+    std::uint64_t mJoinedId = 0; // the render that joined it
+    std::uint64_t mLatestId = 0; // the last render submitted on this connection
 };
 
 struct RenderServiceConfig {
