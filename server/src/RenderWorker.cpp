@@ -585,21 +585,9 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
     const std::shared_ptr<const CellData> cell = gl->current.cell;
     // A render scene prepared and waiting for its commit is prepared again.
     const std::shared_ptr<const RenderScene> next = gl->next ? gl->next->scene : nullptr;
-    {
-        // The encoder may still be reading frames read back before the loss
-        // (they are in host memory): its slots come back first.
-        std::unique_lock lock(mMutex);
-        for (;;) {
-            for (const PixelReadback::Ticket ticket : mReleased) {
-                gl->readback.release(ticket);
-            }
-            mReleased.clear();
-            if (gl->readback.idle()) {
-                break;
-            }
-            mWake.wait(lock, [&] { return !mReleased.empty(); });
-        }
-    }
+    // The encoder may still be reading frames read back before the loss
+    // (they are in host memory): its slots come back first.
+    waitForSlots(*gl, true);
     gl.reset(); // on a lost context, deleting its objects does nothing
     for (int attempt = 1;; ++attempt) {
         try {
@@ -707,7 +695,7 @@ void RenderWorker::encoderMain() {
 
 namespace marion::server {
 
-void RenderWorker::waitForFreeSlot(GlState& gl) {
+void RenderWorker::waitForSlots(GlState& gl, bool all) {
     // A slot comes free when the encoder is done with it.
     std::unique_lock lock(mMutex);
     for (;;) {
@@ -715,7 +703,7 @@ void RenderWorker::waitForFreeSlot(GlState& gl) {
             gl.readback.release(ticket);
         }
         mReleased.clear();
-        if (gl.readback.hasFreeSlot()) {
+        if (all ? gl.readback.idle() : gl.readback.hasFreeSlot()) {
             return;
         }
         mWake.wait(lock, [&] { return !mReleased.empty(); });

@@ -103,7 +103,9 @@ private:
     void runSample(GlState* gl, SampleJob& job);
     // Releases what the encoder gave back and waits until a read-back slot
     // is free; GL thread only.
-    void waitForFreeSlot(GlState& gl);
+    void waitForFreeSlot(GlState& gl) { waitForSlots(gl, false); }
+    // The same until the encoder has given back every slot (all) or one.
+    void waitForSlots(GlState& gl, bool all);
     // A renderer of `scene` over `cell` with resources of its own, warmed up
     // by one small frame; throws what building or rendering threw.
     Prepared prepare(GlState& gl, std::shared_ptr<const RenderScene> scene,
