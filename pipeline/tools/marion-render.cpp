@@ -27,6 +27,7 @@
 #include <iostream>
 #include <optional>
 #include <spawn.h>
+#include <stdexcept>
 #include <string>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -54,6 +55,8 @@ struct Options {
     std::optional<glm::vec3> up;
     float fovDeg = 40.0f;
     std::filesystem::path report;
+    int frames =
+        1; // the same frame rendered this many times; the report averages all but the first
     bool listParameters = false;
     std::filesystem::path dataScene;
     std::filesystem::path renderScene;
@@ -320,10 +323,37 @@ int run(const Options& options) {
         if (options.up) {
             camera.up = *options.up;
         }
+        // The first frame uploads the data and compiles the programs; with
+        // --frames N > 1 the report is the mean of the other N - 1.
         marion::FrameReport report;
-        const marion::RenderTarget& frame =
-            scene.render({{options.width, options.height}, camera}, parameters, &report);
-        writeFrame(options, frame);
+        std::vector<double> passMs;
+        double totalMs = 0.0;
+        const marion::RenderTarget* frame = nullptr;
+        for (int i = 0; i < options.frames; ++i) {
+            frame = &scene.render({{options.width, options.height}, camera}, parameters, &report);
+            if (i == 0) {
+                passMs.assign(report.passes.size(), 0.0);
+                continue;
+            }
+            if (report.passes.size() != passMs.size()) {
+                throw std::logic_error("the same frame ran a different pass list");
+            }
+            for (std::size_t p = 0; p < passMs.size(); ++p) {
+                // Unmeasured (< 0) in any frame stays unmeasured.
+                passMs[p] = passMs[p] < 0.0 || report.passes[p].gpuMs < 0.0
+                                ? -1.0
+                                : passMs[p] + report.passes[p].gpuMs;
+            }
+            totalMs += report.totalGpuMs;
+        }
+        if (options.frames > 1) {
+            const double n = options.frames - 1;
+            for (std::size_t p = 0; p < passMs.size(); ++p) {
+                report.passes[p].gpuMs = passMs[p] < 0.0 ? -1.0 : passMs[p] / n;
+            }
+            report.totalGpuMs = totalMs / n;
+        }
+        writeFrame(options, *frame);
         if (!options.report.empty()) {
             // The camera too, so another renderer can be given the same view
             // (bench/vtk/compare.sh).
@@ -380,6 +410,8 @@ int main(int argc, char** argv) {
         ("camera-up", po::value(&up), "up direction X,Y,Z; default 0,0,1")
         ("fov", po::value(&options.fovDeg)->default_value(options.fovDeg), "vertical field of view in degrees")
         ("report", po::value(&report), "write the executed passes with GPU times as JSON")
+        ("frames", po::value(&options.frames)->default_value(options.frames),
+         "render the frame N times; the report is the mean of all but the first (uploads, compiles)")
         ("cache-dir", po::value(&cacheDir), "processed-data cache; default $MARION_CACHE_DIR or ~/.cache/marion")
         ("no-cache", "process the cell without reading or writing the cache")
         ("data-scene", po::value(&dataScene), "data scene plugin; default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
@@ -414,6 +446,9 @@ int main(int argc, char** argv) {
         options.sphere = values.count("sphere") != 0;
         options.manifest = manifest;
         options.report = report;
+        if (options.frames < 1 || options.frames > 10000) {
+            throw po::error("--frames must be 1..10000, not " + std::to_string(options.frames));
+        }
         options.listParameters = values.count("list-parameters") != 0;
         options.story = story;
         options.presets = presets;
