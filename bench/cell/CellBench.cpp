@@ -1,8 +1,10 @@
 // CellBench: what the illustrative cell frame costs at 1280x720.
 //   BM_CellFrame/<cell>/<frame>  one layer alone, the composite of the default
 //                                layers, and the full illustrative frame
-//                                (composite + ambient occlusion + fog, and with
-//                                depth of field), rendered and read back; the
+//                                (composite + ambient occlusion + fog; the same
+//                                drawing every fibre vertex, without the level
+//                                of detail; and with depth of field), rendered
+//                                and read back; the
 //                                GPU time of every layer, of the composite and
 //                                of the effects from the frame's timer queries
 //   BM_FibreScaling/<vertices>/<width>/<height>
@@ -164,6 +166,18 @@ void registerCellFrames(const std::vector<BenchCell>& cells) {
                           {},
                           false,
                           {{"effects.ambient_occlusion", "0.6"}, {"effects.fog", "0.3"}}});
+        // The same without the fibre level of detail: every centre-line
+        // vertex drawn.
+        FrameSetup everySphere{"illustrative-every-sphere",
+                               {},
+                               false,
+                               {{"effects.ambient_occlusion", "0.6"}, {"effects.fog", "0.3"}}};
+        for (const marion::CellLayer& layer : cell.data->layers) {
+            if (layer.kind == marion::LayerKind::Fibres) {
+                everySphere.settings[layer.name + ".lod_px"] = "0";
+            }
+        }
+        setups.push_back(everySphere);
         setups.push_back({"illustrative+dof",
                           {},
                           false,

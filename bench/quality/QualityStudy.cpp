@@ -393,6 +393,23 @@ int run(const Options& options) {
         }
         row("blur_fraction", std::to_string(fraction).substr(0, 4), with(changes));
     }
+    // The fibre level of detail against drawing every centre-line vertex.
+    if (!fibres.empty()) {
+        const auto lod = [&](double px) {
+            std::vector<std::pair<std::string, std::string>> changes;
+            for (const std::string& f : fibres) {
+                changes.emplace_back(f + ".lod_px", std::to_string(px));
+            }
+            return with(changes);
+        };
+        reference = lod(0.0);
+        study.renderReference(reference);
+        for (const double px : {0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 4.0}) {
+            row("fibre_lod_px", std::to_string(px).substr(0, 4), lod(px));
+        }
+        reference = base;
+        study.renderReference(reference);
+    }
     for (const int quality : {95, 90, 85, 80, 70, 50}) {
         Setting s = reference;
         s.jpegQuality = quality;

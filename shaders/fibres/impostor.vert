@@ -10,6 +10,7 @@ layout(location = 0) in vec3 inCentre; // µm, world
 layout(location = 1) in float inRadius;
 layout(location = 2) in uint inFibre; // id + 1
 layout(location = 3) in float inArc;  // µm along the polyline
+layout(location = 4) in float inLodSpacing; // µm; see GpuFibres.h
 
 layout(location = 0) uniform mat4 uView;
 layout(location = 1) uniform mat4 uProjection; // reversed Z
@@ -18,6 +19,8 @@ layout(location = 3) uniform float uNear;      // nearest eye depth drawn, µm
 layout(location = 4) uniform float uFar;
 layout(location = 5) uniform float uStyleRadius;
 layout(location = 6) uniform int uHasRadii; // else every sphere has uStyleRadius
+layout(location = 7) uniform float uLodTolerance; // px the outline may move; 0 draws every sphere
+layout(location = 8) uniform float uPixelSlope;   // µm across one pixel per µm of depth
 
 flat out vec3 vCentre; // eye space
 flat out float vRadius;
@@ -51,6 +54,21 @@ void main() {
     if (!(r > 0.0) || depth + r < uNear || depth - r > uFar) {
         gl_Position = vec4(0.0, 0.0, -2.0, 1.0);
         return;
+    }
+
+    // Level of detail: where neighbouring spheres lie closer than needed,
+    // this one is left out. Spheres of radius r whose centres are s apart
+    // leave grooves of depth r - sqrt(r^2 - s^2 / 4) ~ s^2 / 8r between them,
+    // so spacings up to sqrt(8 r e) keep the outline within e (the
+    // tolerance in pixels at this depth); never beyond r, which keeps the
+    // union a tube when its spheres are smaller than a pixel.
+    if (uLodTolerance > 0.0) {
+        float tolerance = uLodTolerance * uPixelSlope * depth;
+        float allowed = min(r, sqrt(8.0 * r * tolerance));
+        if (inLodSpacing <= allowed) {
+            gl_Position = vec4(0.0, 0.0, -2.0, 1.0);
+            return;
+        }
     }
 
     vec2 scale = vec2(uProjection[0][0], uProjection[1][1]);

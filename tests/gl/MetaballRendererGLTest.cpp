@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -447,6 +448,118 @@ TEST_F(MetaballRendererGLTest, ZeroBlurRadiusRunsNoBlurPass) {
                                         "test.read-depth"}));
 }
 
+// The samples that pass the depth test while `draw` runs (every fragment of
+// a pass without one).
+std::uint64_t samplesPassed(const std::function<void()>& draw) {
+    GLuint query = 0;
+    glCreateQueries(GL_SAMPLES_PASSED, 1, &query);
+    glBeginQuery(GL_SAMPLES_PASSED, query);
+    draw();
+    glEndQuery(GL_SAMPLES_PASSED);
+    GLuint64 count = 0;
+    glGetQueryObjectui64v(query, GL_QUERY_RESULT, &count);
+    glDeleteQueries(1, &query);
+    return count;
+}
+
+// A curved fibre sampled far more densely than its spheres need: with a
+// level-of-detail tolerance of a quarter pixel most spheres are left out,
+// yet the outline moves by at most a pixel and the surface depth by no more
+// than the grooves the sparser spheres leave (s^2 / 8r).
+TEST_F(MetaballRendererGLTest, LevelOfDetailLeavesOutSpheresButNotTheOutline) {
+    ResourceManager resources(projectShaders());
+    const Extent size{128, 128};
+    const Camera camera{{0.0f, 0.0f, 6.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, 20.0f};
+    const FrameView view = viewOf(camera, size);
+    FibreSet set;
+    std::vector<glm::vec3> points;
+    constexpr int SAMPLES = 1200; // 0.0026 µm apart on an arc of 3.1 µm
+    for (int i = 0; i <= SAMPLES; ++i) {
+        const float a = glm::pi<float>() * (0.1f + 0.8f * static_cast<float>(i) / SAMPLES);
+        points.emplace_back(1.25f * std::cos(a), 1.25f * std::sin(a) - 0.6f,
+                            0.3f * std::sin(3.0f * a));
+    }
+    set.addFibre(3, points);
+    FibreStyle every;
+    every.sphereRadiusUm = 0.1f;
+    every.blurRadiusPx = 0.0f;
+    FibreStyle sparse = every;
+    sparse.lodTolerancePx = 0.25f;
+
+    test::LayerRender all;
+    test::LayerRender lod;
+    FibreStyle none = every;
+    none.sphereRadiusUm = 0.0f; // the same passes, no impostor fragments
+    const std::uint64_t base =
+        samplesPassed([&] { (void)renderFibres(resources, size, view, set, none, "arc"); });
+    const std::uint64_t allSamples =
+        samplesPassed([&] { all = renderFibres(resources, size, view, set, every, "arc"); }) - base;
+    const std::uint64_t lodSamples =
+        samplesPassed([&] { lod = renderFibres(resources, size, view, set, sparse, "arc"); }) -
+        base;
+
+    // About 60 px per µm here: r = 6 px allows sqrt(8 x 6 x 0.25) = 3.5 px
+    // = 0.057 µm, so every 16th vertex (0.042 µm apart) is drawn; each
+    // sphere's fragments pass the depth test where it is the nearest yet.
+    RecordProperty("impostorSamples",
+                   std::to_string(allSamples) + " -> " + std::to_string(lodSamples));
+    EXPECT_LT(lodSamples, allSamples / 4) << "most impostors are left out";
+
+    const auto covered = [](const test::LayerRender& render, int x, int y) {
+        return render.depthAt(x, y) != EMPTY_DEPTH;
+    };
+    int coveredPixels = 0;
+    int outlineMoved = 0;
+    double deepestGroove = 0.0;
+    for (int y = 0; y < size.height; ++y) {
+        for (int x = 0; x < size.width; ++x) {
+            coveredPixels += covered(all, x, y) ? 1 : 0;
+            if (covered(all, x, y) != covered(lod, x, y)) {
+                ++outlineMoved;
+                // Within a pixel of the full outline: a neighbour differs.
+                bool nearOutline = false;
+                for (int dy = -1; dy <= 1; ++dy) {
+                    for (int dx = -1; dx <= 1; ++dx) {
+                        const int nx = std::clamp(x + dx, 0, size.width - 1);
+                        const int ny = std::clamp(y + dy, 0, size.height - 1);
+                        nearOutline = nearOutline || covered(all, nx, ny) != covered(all, x, y);
+                    }
+                }
+                EXPECT_TRUE(nearOutline) << x << "," << y << " is over a pixel from the outline";
+            } else if (covered(all, x, y)) {
+                // Away from the outline, where the surface faces the eye.
+                bool inner = true;
+                for (int dy = -3; dy <= 3; ++dy) {
+                    for (int dx = -3; dx <= 3; ++dx) {
+                        const int nx = std::clamp(x + dx, 0, size.width - 1);
+                        const int ny = std::clamp(y + dy, 0, size.height - 1);
+                        inner = inner && covered(all, nx, ny);
+                    }
+                }
+                if (inner) {
+                    deepestGroove = std::max(
+                        deepestGroove, static_cast<double>(lod.depthAt(x, y) - all.depthAt(x, y)));
+                }
+            }
+        }
+    }
+    RecordProperty("outlineMoved", outlineMoved);
+    ASSERT_GT(coveredPixels, 1000);
+    EXPECT_LT(outlineMoved, coveredPixels / 20);
+    // Leaving spheres out only takes surface away: never nearer than the
+    // full union; where the surface faces the eye the grooves are about
+    // 0.042^2 / 0.8 = 0.002 µm deep, here below a tenth of the radius.
+    RecordProperty("deepestGroove", std::to_string(deepestGroove));
+    EXPECT_LT(deepestGroove, 0.01);
+    for (int y = 0; y < size.height; ++y) {
+        for (int x = 0; x < size.width; ++x) {
+            if (covered(all, x, y) && covered(lod, x, y)) {
+                EXPECT_GE(lod.depthAt(x, y), all.depthAt(x, y) - 1.0e-4f) << x << "," << y;
+            }
+        }
+    }
+}
+
 TEST_F(MetaballRendererGLTest, OpacityScalesAlpha) {
     ResourceManager resources(projectShaders());
     const Extent size{64, 64};
@@ -629,6 +742,53 @@ TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOneAndArcLengths) {
     }
     const auto last = readBuffer<glm::vec3>(gpu.centres(), total - 1, 1);
     EXPECT_EQ(last[0], points.back());
+}
+
+// The level-of-detail spacings: both ends of every fibre always drawn, the
+// interior as a binary hierarchy on the longest segment, so that for any
+// allowed spacing the drawn vertices lie at most that far apart (or one
+// segment, when that is longer).
+TEST_F(GpuFibresGLTest, LodSpacingsKeepTheEndsAndBoundEveryGap) {
+    FibreSet set;
+    set.addFibre(1, std::vector<glm::vec3>{{0.0f, 0.0f, 0.0f}});
+    set.addFibre(2, std::vector<glm::vec3>{{0.0f, 0.0f, 0.0f}, {1.0f, 0.0f, 0.0f}});
+    std::vector<glm::vec3> uneven{{0.0f, 0.0f, 0.0f}};
+    for (int i = 1; i < 37; ++i) {
+        uneven.push_back(uneven.back() + glm::vec3(0.0f, i % 2 == 1 ? 0.1f : 0.3f, 0.0f));
+    }
+    set.addFibre(3, uneven);
+    set.addFibre(4, std::vector<glm::vec3>(5, glm::vec3(2.0f))); // zero length
+    const GpuFibres gpu(set);
+    const auto lod = readBuffer<float>(gpu.lodSpacings(), 0, gpu.vertexCount());
+    constexpr float ALWAYS = std::numeric_limits<float>::max();
+    EXPECT_EQ(lod[0], ALWAYS) << "a fibre of one vertex";
+    EXPECT_EQ(lod[1], ALWAYS);
+    EXPECT_EQ(lod[2], ALWAYS) << "both ends of a fibre of two";
+    const std::size_t first = 3;
+    EXPECT_EQ(lod[first], ALWAYS);
+    EXPECT_EQ(lod[first + 36], ALWAYS);
+    EXPECT_NEAR(lod[first + 1], 0.6f, 1e-5f);  // 0.3 x 2^1
+    EXPECT_NEAR(lod[first + 2], 1.2f, 1e-5f);  // 0.3 x 2^2
+    EXPECT_NEAR(lod[first + 12], 2.4f, 1e-5f); // 0.3 x 2^3
+    EXPECT_NEAR(lod[first + 32], 19.2f, 1e-4f);
+    for (std::size_t i = first + 37; i < first + 42; ++i) {
+        EXPECT_EQ(lod[i], ALWAYS) << "no spacing to skip on a fibre of zero length";
+    }
+    for (const float allowed : {0.05f, 0.3f, 0.6f, 0.61f, 1.3f, 5.0f, 100.0f}) {
+        float arc = 0.0f;
+        float lastDrawn = 0.0f;
+        for (std::size_t i = 0; i < uneven.size(); ++i) {
+            if (i > 0) {
+                arc += glm::distance(uneven[i], uneven[i - 1]);
+            }
+            if (lod[first + i] > allowed) {
+                EXPECT_LE(arc - lastDrawn, std::max(allowed, 0.3f) + 1e-5f)
+                    << "vertex " << i << " at spacing " << allowed;
+                lastDrawn = arc;
+            }
+        }
+        EXPECT_FLOAT_EQ(lastDrawn, arc) << "the last vertex is drawn";
+    }
 }
 
 TEST_F(GpuFibresGLTest, EmptySetAndSetWithoutRadiiMakeOnlyWhatTheyNeed) {

@@ -5,6 +5,8 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <bit>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <span>
@@ -34,6 +36,30 @@ template <class T> gl::Buffer uploadPaged(const PagedArray<T>& array) {
     });
     glUnmapNamedBuffer(buffer.id());
     return buffer;
+}
+
+// The level-of-detail spacing of each vertex of one fibre (see GpuFibres.h):
+// FLT_MAX at both ends, else 2^(t + 1) x the fibre's longest segment, t the
+// trailing zero bits of the vertex's index in the fibre. The longest
+// segment, not the mean, so that the bound holds for unevenly spaced
+// centre-lines too.
+void writeLodSpacings(const PagedArray<glm::vec3>& points, const FibreRange& range,
+                      std::span<float> out) {
+    double longest = 0.0;
+    for (std::uint32_t i = 1; i < range.count; ++i) {
+        const std::size_t at = std::size_t{range.first} + i;
+        longest =
+            std::max(longest, glm::distance(glm::dvec3(points[at]), glm::dvec3(points[at - 1])));
+    }
+    for (std::uint32_t i = 0; i < range.count; ++i) {
+        if (i == 0 || i + 1 == range.count || !(longest > 0.0)) {
+            out[i] = std::numeric_limits<float>::max();
+            continue;
+        }
+        const double spacing = std::ldexp(longest, std::countr_zero(i) + 1);
+        out[i] = static_cast<float>(
+            std::min(spacing, static_cast<double>(std::numeric_limits<float>::max())));
+    }
 }
 
 // Instances per draw call: instance counts are GLsizei, and a set may hold
@@ -84,6 +110,13 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     }
     glUnmapNamedBuffer(mArcLengths.id());
 
+    mLodSpacings = gl::Buffer{};
+    auto* lod = static_cast<float*>(mapForWriting(mLodSpacings.id(), mVertexCount * sizeof(float)));
+    for (const FibreRange& range : fibres.fibres()) {
+        writeLodSpacings(points, range, std::span<float>(lod + range.first, range.count));
+    }
+    glUnmapNamedBuffer(mLodSpacings.id());
+
     mVertexArray = gl::VertexArray{};
     const GLuint vao = mVertexArray.id();
     glVertexArrayVertexBuffer(vao, 0, mCentres.id(), 0, sizeof(glm::vec3));
@@ -108,6 +141,11 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     glEnableVertexArrayAttrib(vao, 3);
     glVertexArrayAttribFormat(vao, 3, 1, GL_FLOAT, GL_FALSE, 0);
     glVertexArrayAttribBinding(vao, 3, 3);
+    glVertexArrayVertexBuffer(vao, 4, mLodSpacings.id(), 0, sizeof(float));
+    glVertexArrayBindingDivisor(vao, 4, 1);
+    glEnableVertexArrayAttrib(vao, 4);
+    glVertexArrayAttribFormat(vao, 4, 1, GL_FLOAT, GL_FALSE, 0);
+    glVertexArrayAttribBinding(vao, 4, 4);
 }
 
 void GpuFibres::drawImpostors() const {

@@ -26,6 +26,8 @@ enum ImpostorUniform : GLint {
     IMPOSTOR_FAR = 4,
     IMPOSTOR_STYLE_RADIUS = 5,
     IMPOSTOR_HAS_RADII = 6,
+    IMPOSTOR_LOD_TOLERANCE = 7,
+    IMPOSTOR_PIXEL_SLOPE = 8,
 };
 enum BlurUniform : GLint {
     BLUR_DIRECTION = 0,
@@ -54,6 +56,9 @@ constexpr int MAX_BLUR_TAPS = 32;
 // quads, placed at least that far, are never clipped by the near plane.
 constexpr float NEAR_MARGIN = 1.0f + 1.0e-4f;
 
+// Beyond a few pixels the outline visibly flattens between spheres.
+constexpr float MAX_LOD_TOLERANCE_PX = 4.0f;
+
 // A style radius beyond any cell (1 m) only overflows the ray casting.
 constexpr float MAX_RADIUS_UM = 1.0e6f;
 
@@ -81,6 +86,7 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
     const FrameView view = frame.view;
     const float styleRadius = sanitised(style.sphereRadiusUm, 0.0f, MAX_RADIUS_UM);
     const float opacity = sanitised(style.opacity, 0.0f, 1.0f);
+    const float lodTolerance = sanitised(style.lodTolerancePx, 0.0f, MAX_LOD_TOLERANCE_PX);
     const auto blurRadius = sanitised(style.blurRadiusPx, 0.0f, static_cast<float>(MAX_BLUR_TAPS));
     const glm::vec3 colour{sanitised(style.colour.r, 0.0f, 1.0f),
                            sanitised(style.colour.g, 0.0f, 1.0f),
@@ -100,7 +106,9 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         targets.arc = builder.create(layer + ".arc", {size, TextureFormat::R32F});
         const FrameResource zBuffer =
             builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
-        return [&resources, gpu, view, size, styleRadius, t = targets,
+        // Lateral µm per pixel per µm of depth (square pixels: the vertical one).
+        const float pixelSlope = 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
+        return [&resources, gpu, view, size, styleRadius, lodTolerance, pixelSlope, t = targets,
                 zBuffer](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
             r.bindTargets({t.normal, t.depth, t.fibre, t.arc}, zBuffer);
@@ -132,6 +140,8 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
             glProgramUniform1f(id, IMPOSTOR_FAR, view.depth.farPlane);
             glProgramUniform1f(id, IMPOSTOR_STYLE_RADIUS, styleRadius);
             glProgramUniform1i(id, IMPOSTOR_HAS_RADII, gpu->hasRadii() ? 1 : 0);
+            glProgramUniform1f(id, IMPOSTOR_LOD_TOLERANCE, lodTolerance);
+            glProgramUniform1f(id, IMPOSTOR_PIXEL_SLOPE, pixelSlope);
             glUseProgram(id);
             gpu->drawImpostors();
             glUseProgram(0);

@@ -142,6 +142,9 @@ std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell) {
             schema->add({n + ".blur_radius", ParameterType::Number, 0, 32,
                          n == "microtubules" ? 3.0 : 6.0, n,
                          "radius of the trilateral normal blur in pixels; 0 skips it"});
+            schema->add({n + ".lod_px", ParameterType::Number, 0, 4, 0.25, n,
+                         "level of detail: how far in pixels the outline may move where "
+                         "spheres closer than needed are left out; 0 draws every one"});
             // Bigger spheres cover more pixels; the blur reads 2r + 1 a pixel.
             schema->hintFrameCost(n + ".sphere_radius_um", {{0.5, 2.0}, std::nullopt, {}});
             schema->hintFrameCost(n + ".blur_radius", {{0.0, 32.0}, 0.0, {}});
@@ -325,6 +328,7 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
             style.opacity = static_cast<float>(parameters.number(n + ".opacity"));
             style.sphereRadiusUm = static_cast<float>(parameters.number(n + ".sphere_radius_um"));
             style.blurRadiusPx = static_cast<float>(parameters.number(n + ".blur_radius"));
+            style.lodTolerancePx = static_cast<float>(parameters.number(n + ".lod_px"));
             if (style.sphereRadiusUm > 0.0f) {
                 layers.push_back(MetaballRenderer::addPasses(graph, frame, n, layer->key,
                                                              *layer->fibres, style));

@@ -48,6 +48,8 @@ struct FibreStyle {
     float opacity = 1.0f;
     float sphereRadiusUm = 0.15f; // metaball sphere per centre-line vertex; 0 hides
     float blurRadiusPx = 6.0f;    // trilateral normal blur; 0 skips the blur passes
+    float lodTolerancePx =
+        0.0f; // how far the outline may move where spheres are skipped; 0 draws all
 };
 
 struct VolumeStyle {

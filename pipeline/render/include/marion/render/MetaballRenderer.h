@@ -1,6 +1,7 @@
 #pragma once
 // Fibre layers (mitochondria, microtubules) as screen-space metaballs (paper
-// §5.2, Fig. 8-9): a sphere impostor per centre-line vertex, ray-cast into
+// §5.2, Fig. 8-9): a sphere impostor per centre-line vertex (those closer
+// than the frame needs left out, GpuFibres.h), ray-cast into
 // normal, linear-depth, fibre-id and arc-length targets, so overlapping
 // spheres form their union; a separable trilateral blur of the normals
 // (spatial Gaussian x depth similarity x same fibre, and nearness along the
@@ -25,7 +26,8 @@ public:
     // PassInfo{name, layer, ""}. The GPU copy of `fibres` is made now, once
     // per context, under dataset ID "fibres/" + key (key identifies the data
     // version), so `fibres` need not outlive the call. Style values outside
-    // their range are clamped (NaN to 0; the blur to 32 px). Returns the
+    // their range are clamped (NaN to 0; the blur to 32 px, the
+    // level-of-detail tolerance to 4 px). Returns the
     // layer's output: shaded colour, and the impostors' linear depth. Throws
     // GlError when the upload fails, ResourceConflict when the ID holds
     // another type; aborts when frame.view is not reversed-Z.

@@ -20,10 +20,10 @@
 
 namespace marion {
 
-// The parameters of a cell's layers and effects (docs/parameters.md lists
+// The parameters of a cell's layers and effects (docs/rendering.md lists
 // them): per surface layer visible, opacity, colour, fresnel, contour_width,
 // contour_colour, tone, halo_width, halo_colour; per fibre layer visible,
-// opacity, colour, sphere_radius_um, blur_radius; per volume layer visible,
+// opacity, colour, sphere_radius_um, blur_radius, lod_px; per volume layer visible,
 // opacity, colour, window, level, step_um, surface_threshold; and effects.*.
 [[nodiscard]] std::shared_ptr<const ParameterSchema> makeCellSchema(const CellData& cell);
 
