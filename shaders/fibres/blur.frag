@@ -1,65 +1,19 @@
 #version 450 core
-// One direction of the trilateral normal blur (paper §5.2: a separable
-// approximation of a 2D trilateral filter). A neighbour's normal counts with
-// a spatial Gaussian x a Gaussian of its depth difference, whose sigma is a
-// fraction of the sphere radius x whether it shows the same fibre x whether
-// it lies near along the fibre. So the spheres of one fibre melt into a
-// tube, while separate fibres, and parts of one fibre that pass behind or
-// beside each other (a loop, a U-turn), keep their edges. Empty pixels
-// contribute nothing and stay empty.
+// The horizontal pass of the trilateral normal blur (fibres/blur.glsl): the
+// G-buffer again, with the normal blurred along x. The vertical pass runs
+// in fibres/shading.frag, which shades its result at once.
 
-layout(binding = 0) uniform sampler2D uNormal; // xyz eye-space normal, w sphere radius (µm)
-layout(binding = 1) uniform sampler2D uDepth;  // linear depth, µm
-layout(binding = 2) uniform usampler2D uFibre; // id + 1, 0 empty
-layout(binding = 3) uniform sampler2D uArc;    // µm along the fibre
+#include "fibres/blur.glsl"
 
-layout(location = 0) uniform ivec2 uDirection; // (1, 0) or (0, 1)
-layout(location = 1) uniform int uTaps;        // each side
-layout(location = 2) uniform float uSigmaPx;
-layout(location = 3) uniform float uDepthTolerance; // depth sigma / sphere radius
-layout(location = 4) uniform float uPixelSlope; // µm across one pixel per µm of depth
-
-// Two surface points a lateral distance l and a depth difference dz apart
-// lie on spheres whose centres are at most l + |dz| + 2r apart (triangle
-// inequality); along one bending fibre the arc between those centres is a
-// little longer than that chord. Arcs beyond this slack times the bound mean
-// parts of the fibre that only meet on screen.
-const float ARC_SLACK = 1.5;
-
-layout(location = 0) out vec4 outNormal;
+layout(location = 0) out uvec4 outSurface;
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    uint fibre = texelFetch(uFibre, p, 0).r;
-    vec4 centre = texelFetch(uNormal, p, 0);
-    if (fibre == 0u) {
-        outNormal = vec4(0.0);
+    uvec4 texel = texelFetch(uSurface, p, 0);
+    if (texel.z == 0u) {
+        outSurface = uvec4(0u);
         return;
     }
-    float depth = texelFetch(uDepth, p, 0).r;
-    float arc = texelFetch(uArc, p, 0).r;
-    float radius = max(centre.w, 1.0e-12);
-    float sigmaDepth = max(centre.w * uDepthTolerance, 1.0e-12); // squares stay normal floats
-    float spatial = -0.5 / (uSigmaPx * uSigmaPx);
-    float ranged = -0.5 / (sigmaDepth * sigmaDepth);
-    ivec2 size = textureSize(uFibre, 0);
-
-    vec3 sum = centre.xyz;
-    for (int i = 1; i <= uTaps; ++i) {
-        float spatialWeight = exp(spatial * float(i * i));
-        for (int side = -1; side <= 1; side += 2) {
-            ivec2 q = p + uDirection * (i * side);
-            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, size)) ||
-                texelFetch(uFibre, q, 0).r != fibre) {
-                continue;
-            }
-            float dz = texelFetch(uDepth, q, 0).r - depth;
-            float reach = ARC_SLACK * (float(i) * uPixelSlope * depth + abs(dz) + 2.0 * radius);
-            float excess = max(abs(texelFetch(uArc, q, 0).r - arc) - reach, 0.0) / radius;
-            float weight = spatialWeight * exp(ranged * dz * dz - 0.5 * excess * excess);
-            sum += weight * texelFetch(uNormal, q, 0).xyz;
-        }
-    }
-    float len = length(sum);
-    outNormal = vec4(len > 1.0e-6 ? sum / len : centre.xyz, centre.w);
+    FibreTexel centre = unpackFibreTexel(texel);
+    outSurface = packFibreTexel(blurredNormal(p, centre), centre.depth, centre.fibre, centre.arc);
 }

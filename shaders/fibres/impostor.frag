@@ -1,9 +1,11 @@
 #version 450 core
 // Ray-casts the sphere of one impostor quad and writes the nearest surface:
-// eye-space normal (with the sphere radius in w, for the blur's depth
-// tolerance), linear depth, fibre id and arc length along the fibre. Overlapping spheres form their
+// the G-buffer texel (fibres/gbuffer.glsl: normal, linear depth, fibre id,
+// arc length along the fibre), the linear depth again as the layer's depth,
+// and the sphere radius (for the blur's depth tolerance). Overlapping spheres form their
 // union through the reversed-Z depth test (GL_GREATER).
 
+#include "fibres/gbuffer.glsl"
 #include "fibres/ray.glsl"
 
 // The quad is never behind the sphere (see impostor.vert), and reversed Z
@@ -21,10 +23,9 @@ flat in float vRadius;
 flat in uint vFibre;
 flat in float vArc;
 
-layout(location = 0) out vec4 outNormal;
+layout(location = 0) out uvec4 outSurface;
 layout(location = 1) out float outDepth;
-layout(location = 2) out uint outFibre;
-layout(location = 3) out float outArc;
+layout(location = 2) out float outRadius;
 
 void main() {
     vec4 projection =
@@ -53,8 +54,7 @@ void main() {
     n = len > 0.0 ? n / len : -d;
     vec4 clip = uProjection * vec4(hit, 1.0);
     gl_FragDepth = min(clip.z / clip.w, gl_FragCoord.z);
-    outNormal = vec4(n, vRadius);
+    outSurface = packFibreTexel(n, depth, vFibre, vArc);
     outDepth = depth;
-    outFibre = vFibre;
-    outArc = vArc;
+    outRadius = vRadius;
 }

@@ -1,18 +1,18 @@
 #version 450 core
 // Deferred illustrative shading of a fibre layer (paper §5.2, Fig. 8-9):
-// from the (blurred) normals and the fibre ids, in linear colour,
-// premultiplied by the layer's opacity where a fibre covers the pixel.
+// from the normals, blurred vertically here first (the trilateral blur's
+// second pass, fibres/blur.glsl; uTaps 0 when the layer has no blur), and the
+// fibre ids, in linear colour, premultiplied by the layer's opacity where a
+// fibre covers the pixel.
 
 #include "include/lighting.glsl"
+#include "fibres/blur.glsl"
 #include "fibres/ray.glsl"
 
-layout(binding = 0) uniform sampler2D uNormal; // eye space
-layout(binding = 1) uniform usampler2D uFibre; // id + 1, 0 empty
-
-layout(location = 0) uniform vec3 uColour; // linear
-layout(location = 1) uniform float uOpacity;
-layout(location = 2) uniform vec2 uViewport;
-layout(location = 3) uniform vec4 uProjection; // see fibres/ray.glsl
+layout(location = 5) uniform vec3 uColour; // linear
+layout(location = 6) uniform float uOpacity;
+layout(location = 7) uniform vec2 uViewport;
+layout(location = 8) uniform vec4 uProjection; // see fibres/ray.glsl
 
 layout(location = 0) out vec4 outColour;
 
@@ -47,15 +47,15 @@ vec3 turnHue(vec3 c, float angle) {
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    uint fibre = texelFetch(uFibre, p, 0).r;
-    if (fibre == 0u) {
+    uvec4 texel = texelFetch(uSurface, p, 0);
+    if (texel.z == 0u) {
         outColour = vec4(0.0);
         return;
     }
+    FibreTexel centre = unpackFibreTexel(texel);
+    uint fibre = centre.fibre;
     vec3 v = -normalize(eyeRay(gl_FragCoord.xy, uViewport, uProjection)); // towards the eye
-    vec3 n = texelFetch(uNormal, p, 0).xyz;
-    float len = length(n);
-    n = len > 1.0e-6 ? n / len : v;
+    vec3 n = blurredNormal(p, centre);
 
     vec3 albedo = max(turnHue(uColour, (hash01(fibre) - 0.5) * HUE_SPREAD), vec3(0.0));
     float key = clamp((dot(n, KEY_LIGHT) + WRAP) / (1.0 + WRAP), 0.0, 1.0);

@@ -77,7 +77,7 @@ TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
     const std::set<std::string> names = passNames(report);
     for (const char* expected :
          {"membrane.surface", "nucleus.surface", "mitochondria.impostors",
-          "mitochondria.blur.horizontal", "mitochondria.blur.vertical", "mitochondria.shading",
+          "mitochondria.blur.horizontal", "mitochondria.blur.vertical+shading",
           "dna.raycast", "composite", "effects.ambient_occlusion", "effects.fog",
           "effects.depth_of_field", "present"}) {
         EXPECT_TRUE(names.count(expected) == 1) << expected << " did not run";
@@ -152,7 +152,8 @@ TEST_F(CellPipelineGLTest, BlurRadiusZeroSkipsTheBlurPasses) {
     const std::set<std::string> names = passNames(report);
     EXPECT_EQ(names.count("mitochondria.impostors"), 1u);
     EXPECT_EQ(names.count("mitochondria.blur.horizontal"), 0u);
-    EXPECT_EQ(names.count("mitochondria.blur.vertical"), 0u);
+    EXPECT_EQ(names.count("mitochondria.blur.vertical+shading"), 0u);
+    EXPECT_EQ(names.count("mitochondria.shading"), 1u) << "shaded without the blur";
 }
 
 TEST_F(CellPipelineGLTest, ZeroRadiusSpheresEqualHiddenFibres) {

@@ -444,7 +444,7 @@ TEST_F(MetaballRendererGLTest, ZeroBlurRadiusRunsNoBlurPass) {
                                                     "test.read-depth"}));
     EXPECT_EQ(names(blurred),
               (std::vector<std::string>{"fibres.impostors", "fibres.blur.horizontal",
-                                        "fibres.blur.vertical", "fibres.shading", "present",
+                                        "fibres.blur.vertical+shading", "present",
                                         "test.read-depth"}));
 }
 

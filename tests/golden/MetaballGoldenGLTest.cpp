@@ -67,7 +67,8 @@ test::LayerRender renderGolden(ResourceManager& resources, float blurRadiusPx) {
 TEST_F(MetaballGoldenGLTest, FibresWithBlur) {
     ResourceManager resources(projectShaders());
     const auto render = renderGolden(resources, 6.0f);
-    EXPECT_TRUE(render.ran("mitochondria.blur.vertical"));
+    EXPECT_TRUE(render.ran("mitochondria.blur.horizontal"));
+    EXPECT_TRUE(render.ran("mitochondria.blur.vertical+shading"));
     EXPECT_TRUE(test::matchesGolden(render.image.view(), "metaballs-blur"));
 }
 
@@ -75,6 +76,7 @@ TEST_F(MetaballGoldenGLTest, FibresWithoutBlur) {
     ResourceManager resources(projectShaders());
     const auto render = renderGolden(resources, 0.0f);
     EXPECT_FALSE(render.ran("mitochondria.blur.horizontal"));
+    EXPECT_TRUE(render.ran("mitochondria.shading"));
     EXPECT_TRUE(test::matchesGolden(render.image.view(), "metaballs-raw"));
 }
 

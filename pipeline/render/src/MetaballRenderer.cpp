@@ -36,11 +36,12 @@ enum BlurUniform : GLint {
     BLUR_DEPTH_TOLERANCE = 3,
     BLUR_PIXEL_SLOPE = 4,
 };
+// shaders/fibres/shading.frag has the blur's uniforms too (its vertical pass).
 enum ShadingUniform : GLint {
-    SHADING_COLOUR = 0,
-    SHADING_OPACITY = 1,
-    SHADING_VIEWPORT = 2,
-    SHADING_PROJECTION = 3,
+    SHADING_COLOUR = 5,
+    SHADING_OPACITY = 6,
+    SHADING_VIEWPORT = 7,
+    SHADING_PROJECTION = 8,
 };
 
 // The blur's depth sigma as a fraction of the sphere radius: across one tube
@@ -49,8 +50,8 @@ enum ShadingUniform : GLint {
 // otherwise be one surface), where exp(-0.5 (2 / 0.5)^2) ~ 3e-4 leaves them
 // apart.
 constexpr float DEPTH_TOLERANCE = 0.5f;
-// Taps each side at most: the kernel costs 2 x taps fetches of three
-// textures per pixel and pass, and wider blurs melt a tube into a flat band.
+// Taps each side at most: the kernel costs 2 x taps texel fetches per pixel
+// and pass, and wider blurs melt a tube into a flat band.
 constexpr int MAX_BLUR_TAPS = 32;
 // Hits nearer than the near plane times this are clipped, so the impostor
 // quads, placed at least that far, are never clipped by the near plane.
@@ -93,17 +94,15 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                            sanitised(style.colour.b, 0.0f, 1.0f)};
 
     struct Targets {
-        FrameResource normal; // RGBA16F: eye-space normal, sphere radius (µm) in w
-        FrameResource depth;  // R32F linear depth, µm
-        FrameResource fibre;  // R32UI fibre id + 1, 0 where empty
-        FrameResource arc;    // R32F arc length along the fibre, µm
+        FrameResource surface; // RGBA32UI G-buffer texel, shaders/fibres/gbuffer.glsl
+        FrameResource depth;   // R32F linear depth, µm: the layer's depth
+        FrameResource radius;  // R32F sphere radius, µm
     };
     Targets targets;
     graph.addPass({layer + ".impostors", layer, ""}, [&](FrameGraph::Builder& builder) {
-        targets.normal = builder.create(layer + ".normal", {size, TextureFormat::RGBA16F});
+        targets.surface = builder.create(layer + ".surface", {size, TextureFormat::RGBA32UI});
         targets.depth = builder.create(layer + ".depth", {size, TextureFormat::R32F});
-        targets.fibre = builder.create(layer + ".fibre", {size, TextureFormat::R32UI});
-        targets.arc = builder.create(layer + ".arc", {size, TextureFormat::R32F});
+        targets.radius = builder.create(layer + ".radius", {size, TextureFormat::R32F});
         const FrameResource zBuffer =
             builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
         // Lateral µm per pixel per µm of depth (square pixels: the vertical one).
@@ -111,20 +110,19 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         return [&resources, gpu, view, size, styleRadius, lodTolerance, pixelSlope, t = targets,
                 zBuffer](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
-            r.bindTargets({t.normal, t.depth, t.fibre, t.arc}, zBuffer);
+            r.bindTargets({t.surface, t.depth, t.radius}, zBuffer);
             glDisable(GL_SCISSOR_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
             glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
             glDepthMask(GL_TRUE);
-            const GLfloat zeroes[4] = {0.0f, 0.0f, 0.0f, 0.0f};
-            const GLfloat empty[4] = {EMPTY_DEPTH, 0.0f, 0.0f, 0.0f};
             const GLuint noFibre[4] = {0u, 0u, 0u, 0u};
+            const GLfloat empty[4] = {EMPTY_DEPTH, 0.0f, 0.0f, 0.0f};
+            const GLfloat zeroes[4] = {0.0f, 0.0f, 0.0f, 0.0f};
             const GLfloat farthest = 0.0f; // reversed Z
-            glClearBufferfv(GL_COLOR, 0, zeroes);
+            glClearBufferuiv(GL_COLOR, 0, noFibre);
             glClearBufferfv(GL_COLOR, 1, empty);
-            glClearBufferuiv(GL_COLOR, 2, noFibre);
-            glClearBufferfv(GL_COLOR, 3, zeroes);
+            glClearBufferfv(GL_COLOR, 2, zeroes);
             glClearBufferfv(GL_DEPTH, 0, &farthest);
             // Nearest surface wins: the union of the spheres.
             glEnable(GL_DEPTH_TEST);
@@ -149,71 +147,79 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
     });
 
     // The paper's approximation of a 2D trilateral filter: a horizontal then
-    // a vertical 1D pass, each weighting by distance, depth and fibre id.
-    FrameResource normal = targets.normal;
+    // a vertical 1D pass, each weighting by distance, depth, fibre id and
+    // arc length. The vertical pass is the shading pass's first step, so the
+    // blurred normals are shaded where they are made.
+    struct Blur {
+        int taps = 0; // 0: none
+        float sigma = 0.0f;
+    };
+    Blur blur;
     if (blurRadius > 0.0f) {
-        const int taps = std::max(1, static_cast<int>(std::ceil(blurRadius)));
-        const float sigma = std::max(0.5f * blurRadius, 0.25f);
-        for (const bool horizontal : {true, false}) {
-            const std::string name = layer + (horizontal ? ".blur.horizontal" : ".blur.vertical");
-            FrameResource blurred;
-            graph.addPass({name, layer, ""}, [&](FrameGraph::Builder& builder) {
-                builder.read(normal);
-                builder.read(targets.depth);
-                builder.read(targets.fibre);
-                builder.read(targets.arc);
-                blurred = builder.create(name, {size, TextureFormat::RGBA16F});
-                // Lateral µm per pixel per µm of depth along the pass's axis.
-                const float pixelSlope =
-                    horizontal ? 2.0f / (view.projection[0][0] * static_cast<float>(size.width))
-                               : 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
-                return [&resources, in = normal, t = targets, out = blurred, horizontal, taps,
-                        sigma, pixelSlope](const FrameGraph::Resources& r) {
-                    const gl::Program& program = resources.program("fibres/blur", BLUR);
-                    r.bindTargets({out});
-                    glDisable(GL_DEPTH_TEST);
-                    glDisable(GL_BLEND);
-                    glDisable(GL_CULL_FACE);
-                    const GLuint id = program.id();
-                    glProgramUniform2i(id, BLUR_DIRECTION, horizontal ? 1 : 0, horizontal ? 0 : 1);
-                    glProgramUniform1i(id, BLUR_TAPS, taps);
-                    glProgramUniform1f(id, BLUR_SIGMA_PX, sigma);
-                    glProgramUniform1f(id, BLUR_DEPTH_TOLERANCE, DEPTH_TOLERANCE);
-                    glProgramUniform1f(id, BLUR_PIXEL_SLOPE, pixelSlope);
-                    glBindTextureUnit(0, r.texture(in));
-                    glBindTextureUnit(1, r.texture(t.depth));
-                    glBindTextureUnit(2, r.texture(t.fibre));
-                    glBindTextureUnit(3, r.texture(t.arc));
-                    glUseProgram(id);
-                    drawFullscreenTriangle(resources);
-                    glUseProgram(0);
-                };
-            });
-            normal = blurred;
-        }
+        blur.taps = std::max(1, static_cast<int>(std::ceil(blurRadius)));
+        blur.sigma = std::max(0.5f * blurRadius, 0.25f);
+    }
+    // Lateral µm per pixel per µm of depth along each axis.
+    const float slopeX = 2.0f / (view.projection[0][0] * static_cast<float>(size.width));
+    const float slopeY = 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
+    const auto setBlur = [](GLuint id, bool horizontal, const Blur& b, float pixelSlope) {
+        glProgramUniform2i(id, BLUR_DIRECTION, horizontal ? 1 : 0, horizontal ? 0 : 1);
+        glProgramUniform1i(id, BLUR_TAPS, b.taps);
+        glProgramUniform1f(id, BLUR_SIGMA_PX, std::max(b.sigma, 0.25f));
+        glProgramUniform1f(id, BLUR_DEPTH_TOLERANCE, DEPTH_TOLERANCE);
+        glProgramUniform1f(id, BLUR_PIXEL_SLOPE, pixelSlope);
+    };
+
+    FrameResource surface = targets.surface;
+    if (blur.taps > 0) {
+        const std::string name = layer + ".blur.horizontal";
+        FrameResource blurred;
+        graph.addPass({name, layer, ""}, [&](FrameGraph::Builder& builder) {
+            builder.read(surface);
+            builder.read(targets.radius);
+            blurred = builder.create(name, {size, TextureFormat::RGBA32UI});
+            return [&resources, in = surface, radius = targets.radius, out = blurred, blur, slopeX,
+                    setBlur](const FrameGraph::Resources& r) {
+                const gl::Program& program = resources.program("fibres/blur", BLUR);
+                r.bindTargets({out});
+                glDisable(GL_DEPTH_TEST);
+                glDisable(GL_BLEND);
+                glDisable(GL_CULL_FACE);
+                const GLuint id = program.id();
+                setBlur(id, true, blur, slopeX);
+                glBindTextureUnit(0, r.texture(in));
+                glBindTextureUnit(1, r.texture(radius));
+                glUseProgram(id);
+                drawFullscreenTriangle(resources);
+                glUseProgram(0);
+            };
+        });
+        surface = blurred;
     }
 
     FrameResource shaded;
-    graph.addPass({layer + ".shading", layer, ""}, [&](FrameGraph::Builder& builder) {
-        builder.read(normal);
-        builder.read(targets.fibre);
+    const std::string shadingName = layer + (blur.taps > 0 ? ".blur.vertical+shading" : ".shading");
+    graph.addPass({shadingName, layer, ""}, [&](FrameGraph::Builder& builder) {
+        builder.read(surface);
+        builder.read(targets.radius);
         shaded = builder.create(layer + ".colour", {size, TextureFormat::RGBA16F});
-        return [&resources, n = normal, fibre = targets.fibre, out = shaded, view, size, colour,
-                opacity](const FrameGraph::Resources& r) {
+        return [&resources, in = surface, radius = targets.radius, out = shaded, view, size, colour,
+                opacity, blur, slopeY, setBlur](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/shading", SHADING);
             r.bindTargets({out});
             glDisable(GL_DEPTH_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
             const GLuint id = program.id();
+            setBlur(id, false, blur, slopeY);
             const glm::mat4& p = view.projection;
             glProgramUniform3fv(id, SHADING_COLOUR, 1, glm::value_ptr(colour));
             glProgramUniform1f(id, SHADING_OPACITY, opacity);
             glProgramUniform2f(id, SHADING_VIEWPORT, static_cast<float>(size.width),
                                static_cast<float>(size.height));
             glProgramUniform4f(id, SHADING_PROJECTION, p[0][0], p[1][1], p[2][0], p[2][1]);
-            glBindTextureUnit(0, r.texture(n));
-            glBindTextureUnit(1, r.texture(fibre));
+            glBindTextureUnit(0, r.texture(in));
+            glBindTextureUnit(1, r.texture(radius));
             glUseProgram(id);
             drawFullscreenTriangle(resources);
             glUseProgram(0);

@@ -29,6 +29,7 @@ enum class TextureFormat : std::uint8_t {
     RG16F,
     R32F,
     R32UI,
+    RGBA32UI,
     Depth24,
     Depth32F,
 };
