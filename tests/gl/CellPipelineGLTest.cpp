@@ -77,9 +77,9 @@ TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
     const std::set<std::string> names = passNames(report);
     for (const char* expected :
          {"membrane.surface", "nucleus.surface", "mitochondria.impostors",
-          "mitochondria.blur.horizontal", "mitochondria.blur.vertical+shading",
-          "dna.raycast", "composite", "effects.ambient_occlusion", "effects.fog",
-          "effects.depth_of_field", "present"}) {
+          "mitochondria.blur.horizontal", "mitochondria.blur.vertical+shading", "dna.raycast",
+          "composite", "effects.ambient_occlusion", "effects.fog", "effects.depth_of_field",
+          "present"}) {
         EXPECT_TRUE(names.count(expected) == 1) << expected << " did not run";
     }
     std::set<std::string> effects;

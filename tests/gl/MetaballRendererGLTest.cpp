@@ -442,10 +442,9 @@ TEST_F(MetaballRendererGLTest, ZeroBlurRadiusRunsNoBlurPass) {
     };
     EXPECT_EQ(names(raw), (std::vector<std::string>{"fibres.impostors", "fibres.shading", "present",
                                                     "test.read-depth"}));
-    EXPECT_EQ(names(blurred),
-              (std::vector<std::string>{"fibres.impostors", "fibres.blur.horizontal",
-                                        "fibres.blur.vertical+shading", "present",
-                                        "test.read-depth"}));
+    EXPECT_EQ(names(blurred), (std::vector<std::string>{
+                                  "fibres.impostors", "fibres.blur.horizontal",
+                                  "fibres.blur.vertical+shading", "present", "test.read-depth"}));
 }
 
 // The samples that pass the depth test while `draw` runs (every fragment of
