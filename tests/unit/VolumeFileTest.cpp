@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string_view>
 #include <thread>
 
 namespace marion {
@@ -752,6 +753,13 @@ TEST(VolumeFileTest, HeaderClaimingHugeDimensionsIsRejectedBeforeAllocating) {
         EXPECT_EQ(error.file(), path.string());
         EXPECT_EQ(error.where(), "header");
         EXPECT_TRUE(contains(error.why(), test.says)) << error.what();
+        if (std::string_view(test.says) == "volume limit") {
+            // Said when the file is inspected too, not only when it is read
+            // (the TIFF fuzzer found inspectVolume describing such a file).
+            const DataFileError inspected = dataFileError([&] { (void)inspectVolume(path); });
+            EXPECT_EQ(inspected.where(), "header");
+            EXPECT_TRUE(contains(inspected.why(), "volume limit")) << inspected.what();
+        }
     }
 }
 

@@ -743,9 +743,28 @@ void decodePage(TiffFile& file, const TiffPageLayout& layout, int page,
     }
 }
 
+namespace {
+
+// A channel beyond Volume::MAX_VOXELS cannot be read: said when the file is
+// inspected, not only when it is read.
+void checkVoxelLimit(const TiffFile& file, const VolumeFileInfo& info) {
+    const double voxels = static_cast<double>(info.dims.x) * info.dims.y * info.dims.z;
+    if (voxels > static_cast<double>(Volume::MAX_VOXELS)) {
+        throw DataFileError(file.name(), "header",
+                            "a channel of " +
+                                shape(static_cast<std::uint64_t>(info.dims.x),
+                                      static_cast<std::uint64_t>(info.dims.y)) +
+                                "x" + std::to_string(info.dims.z) +
+                                " voxels exceeds Marion's volume limit");
+    }
+}
+
+} // namespace
+
 VolumeFileInfo inspectTiff(const std::filesystem::path& path) {
     TiffFile file(path);
     TiffVolumePlan plan = planVolume(file);
+    checkVoxelLimit(file, plan.info);
     for (const int page : distinctPages(plan.pages)) {
         file.selectPage(page);
         checkStacks(file, plan.layout, readPageLayout(file, page), page);
@@ -765,15 +784,7 @@ std::vector<Volume> readTiffChannels(const std::filesystem::path& path,
                                     (info.channels == 1 ? " channel" : " channels"));
         }
     }
-    const double voxels = static_cast<double>(info.dims.x) * info.dims.y * info.dims.z;
-    if (voxels > static_cast<double>(Volume::MAX_VOXELS)) {
-        throw DataFileError(file.name(), "header",
-                            "a channel of " +
-                                shape(static_cast<std::uint64_t>(info.dims.x),
-                                      static_cast<std::uint64_t>(info.dims.y)) +
-                                "x" + std::to_string(info.dims.z) +
-                                " voxels exceeds Marion's volume limit");
-    }
+    checkVoxelLimit(file, info);
     // Every mapped page must be in the file, whichever channels are read.
     checkPlausibleSize(file, plan.layout,
                        static_cast<double>(plan.layout.width) * plan.layout.height *
