@@ -93,6 +93,11 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                            sanitised(style.colour.g, 0.0f, 1.0f),
                            sanitised(style.colour.b, 0.0f, 1.0f)};
 
+    // Lateral µm per pixel per µm of depth along each axis (the level of
+    // detail takes the vertical one: pixels are square).
+    const float slopeX = 2.0f / (view.projection[0][0] * static_cast<float>(size.width));
+    const float slopeY = 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
+
     struct Targets {
         FrameResource surface; // RGBA32UI G-buffer texel, shaders/fibres/gbuffer.glsl
         FrameResource depth;   // R32F linear depth, µm: the layer's depth
@@ -105,10 +110,8 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         targets.radius = builder.create(layer + ".radius", {size, TextureFormat::R32F});
         const FrameResource zBuffer =
             builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
-        // Lateral µm per pixel per µm of depth (square pixels: the vertical one).
-        const float pixelSlope = 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
-        return [&resources, gpu, view, size, styleRadius, lodTolerance, pixelSlope, t = targets,
-                zBuffer](const FrameGraph::Resources& r) {
+        return [&resources, gpu, view, size, styleRadius, lodTolerance, pixelSlope = slopeY,
+                t = targets, zBuffer](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
             r.bindTargets({t.surface, t.depth, t.radius}, zBuffer);
             glDisable(GL_SCISSOR_TEST);
@@ -152,20 +155,17 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
     // blurred normals are shaded where they are made.
     struct Blur {
         int taps = 0; // 0: none
-        float sigma = 0.0f;
+        float sigma = 0.25f;
     };
     Blur blur;
     if (blurRadius > 0.0f) {
         blur.taps = std::max(1, static_cast<int>(std::ceil(blurRadius)));
         blur.sigma = std::max(0.5f * blurRadius, 0.25f);
     }
-    // Lateral µm per pixel per µm of depth along each axis.
-    const float slopeX = 2.0f / (view.projection[0][0] * static_cast<float>(size.width));
-    const float slopeY = 2.0f / (view.projection[1][1] * static_cast<float>(size.height));
     const auto setBlur = [](GLuint id, bool horizontal, const Blur& b, float pixelSlope) {
         glProgramUniform2i(id, BLUR_DIRECTION, horizontal ? 1 : 0, horizontal ? 0 : 1);
         glProgramUniform1i(id, BLUR_TAPS, b.taps);
-        glProgramUniform1f(id, BLUR_SIGMA_PX, std::max(b.sigma, 0.25f));
+        glProgramUniform1f(id, BLUR_SIGMA_PX, b.sigma);
         glProgramUniform1f(id, BLUR_DEPTH_TOLERANCE, DEPTH_TOLERANCE);
         glProgramUniform1f(id, BLUR_PIXEL_SLOPE, pixelSlope);
     };
