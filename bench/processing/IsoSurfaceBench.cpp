@@ -164,5 +164,18 @@ void BM_MeasureMesh(benchmark::State& state) {
 }
 BENCHMARK(BM_MeasureMesh)->Unit(benchmark::kMillisecond);
 
+// What GpuMesh pays once per upload to know whether back faces may be culled.
+void BM_ClosedWinding(benchmark::State& state) {
+    static const Mesh input = millionTriangleMesh();
+    MeshWinding winding = MeshWinding::Unknown;
+    for (auto _ : state) {
+        winding = closedWinding(input);
+        benchmark::DoNotOptimize(winding);
+    }
+    state.counters["triangles"] = static_cast<double>(input.triangleCount());
+    state.counters["outward"] = winding == MeshWinding::Outward ? 1.0 : 0.0;
+}
+BENCHMARK(BM_ClosedWinding)->Unit(benchmark::kMillisecond);
+
 } // namespace
 } // namespace marion

@@ -166,5 +166,72 @@ TEST(MeshMeasuresTest, VertexNormalsStayFiniteWithoutArea) {
     EXPECT_NEAR(mesh.normals[4].z, 1.0f, 1e-6f);
 }
 
+// `second` appended to `first`, its indices shifted past first's vertices.
+Mesh joined(Mesh first, const Mesh& second) {
+    const auto offset = static_cast<std::uint32_t>(first.positions.size());
+    for (std::size_t v = 0; v < second.positions.size(); ++v) {
+        first.positions.push_back(second.positions[v]);
+    }
+    for (std::size_t i = 0; i < second.indices.size(); ++i) {
+        first.indices.push_back(second.indices[i] + offset);
+    }
+    return first;
+}
+
+Mesh inverted(Mesh mesh) {
+    for (std::size_t f = 0; f < mesh.triangleCount(); ++f) {
+        std::swap(mesh.indices[3 * f + 1], mesh.indices[3 * f + 2]);
+    }
+    return mesh;
+}
+
+TEST(MeshMeasuresTest, ClosedWindingOfClosedConsistentMeshes) {
+    EXPECT_EQ(closedWinding(unitCube()), MeshWinding::Outward);
+    EXPECT_EQ(closedWinding(inverted(unitCube())), MeshWinding::Inward);
+    EXPECT_EQ(closedWinding(makeIcosphere(4, 3.0f)), MeshWinding::Outward);
+    // Far from the origin the per-piece volumes still have their sign.
+    EXPECT_EQ(closedWinding(unitCube({1.0e5f, -2.0e5f, 4.0e5f})), MeshWinding::Outward);
+    // Two separate bodies, both outward; an unused vertex changes nothing.
+    Mesh two = joined(unitCube(), unitCube({3.0f, 0.0f, 0.0f}));
+    two.positions.push_back({9.0f, 9.0f, 9.0f});
+    EXPECT_EQ(closedWinding(two), MeshWinding::Outward);
+    EXPECT_EQ(closedWinding(inverted(two)), MeshWinding::Inward);
+}
+
+TEST(MeshMeasuresTest, ClosedWindingIsUnknownUnlessCertain) {
+    EXPECT_EQ(closedWinding(Mesh{}), MeshWinding::Unknown);
+    Mesh open = unitCube();
+    open.indices.resize(open.indices.size() - 6);
+    EXPECT_EQ(closedWinding(open), MeshWinding::Unknown);
+    // One triangle wound the other way: every edge still has two triangles.
+    Mesh flipped = unitCube();
+    std::swap(flipped.indices[1], flipped.indices[2]);
+    EXPECT_TRUE(measureMesh(flipped).watertight);
+    EXPECT_EQ(closedWinding(flipped), MeshWinding::Unknown);
+    // One body outward, one inward: culling either side would be wrong.
+    EXPECT_EQ(closedWinding(joined(unitCube(), inverted(unitCube({3.0f, 0.0f, 0.0f})))),
+              MeshWinding::Unknown);
+    // A hollow shell: its cavity is wound inward, so from inside the cavity
+    // the nearest face is a back face.
+    Mesh cavity = makeIcosphere(2, 1.0f);
+    Mesh shell = joined(makeIcosphere(2, 2.0f), inverted(cavity));
+    EXPECT_EQ(closedWinding(shell), MeshWinding::Unknown);
+    // A degenerate triangle, and a closed piece with no volume (a flat
+    // double-sided square).
+    Mesh degenerate = unitCube();
+    degenerate.indices.append(std::vector<std::uint32_t>{0, 0, 1});
+    EXPECT_EQ(closedWinding(degenerate), MeshWinding::Unknown);
+    Mesh flat;
+    flat.positions.assign({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
+    flat.indices.assign({0, 1, 2, 0, 2, 3, 0, 2, 1, 0, 3, 2});
+    EXPECT_EQ(closedWinding(flat), MeshWinding::Unknown);
+}
+
+TEST(MeshMeasuresTest, ClosedWindingChecksItsInput) {
+    Mesh broken = unitCube();
+    broken.indices[0] = 99;
+    EXPECT_THROW((void)closedWinding(broken), DataError);
+}
+
 } // namespace
 } // namespace marion

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 #include <vector>
 
 namespace marion {
@@ -80,6 +81,102 @@ MeshMeasures measureMesh(const Mesh& mesh) {
     }
     measures.watertight = measures.boundaryEdges == 0 && measures.nonManifoldEdges == 0;
     return measures;
+}
+
+MeshWinding closedWinding(const Mesh& mesh) {
+    detail::checkMeshInput(mesh, "closedWinding");
+    const std::size_t faceCount = mesh.triangleCount();
+    if (faceCount == 0) {
+        return MeshWinding::Unknown;
+    }
+    // Every directed edge once: a repeat means two triangles run along it
+    // the same way (inconsistent winding or a non-manifold edge), and a
+    // missing reverse an open boundary. The edges out of each vertex are
+    // listed together (counting sort by source), so each check looks at a
+    // handful of neighbours.
+    const std::size_t vertexCount = mesh.vertexCount();
+    std::vector<std::uint32_t> firstEdge(vertexCount + 1, 0);
+    for (std::size_t i = 0; i < 3 * faceCount; ++i) {
+        ++firstEdge[mesh.indices[i] + 1];
+    }
+    for (std::size_t v = 0; v < vertexCount; ++v) {
+        firstEdge[v + 1] += firstEdge[v];
+    }
+    std::vector<std::uint32_t> targets(3 * faceCount);
+    std::vector<std::uint32_t> filled(firstEdge.begin(), firstEdge.end() - 1);
+    for (std::size_t f = 0; f < faceCount; ++f) {
+        for (std::size_t k = 0; k < 3; ++k) {
+            const std::uint32_t from = mesh.indices[3 * f + k];
+            const std::uint32_t to = mesh.indices[3 * f + (k + 1) % 3];
+            if (from == to) {
+                return MeshWinding::Unknown; // a degenerate triangle
+            }
+            targets[filled[from]++] = to;
+        }
+    }
+    const auto outOf = [&](std::uint32_t v) {
+        return std::span<const std::uint32_t>(targets.data() + firstEdge[v],
+                                              targets.data() + firstEdge[v + 1]);
+    };
+    for (std::uint32_t from = 0; from < vertexCount; ++from) {
+        const std::span<const std::uint32_t> out = outOf(from);
+        for (std::size_t i = 0; i < out.size(); ++i) {
+            if (std::find(out.begin() + static_cast<std::ptrdiff_t>(i) + 1, out.end(), out[i]) !=
+                    out.end() ||
+                std::ranges::find(outOf(out[i]), from) == outOf(out[i]).end()) {
+                return MeshWinding::Unknown;
+            }
+        }
+    }
+
+    // Pieces: vertices joined by triangles (union-find, halving).
+    std::vector<std::uint32_t> parent(vertexCount);
+    for (std::size_t v = 0; v < parent.size(); ++v) {
+        parent[v] = static_cast<std::uint32_t>(v);
+    }
+    const auto root = [&parent](std::uint32_t v) {
+        while (parent[v] != v) {
+            parent[v] = parent[parent[v]];
+            v = parent[v];
+        }
+        return v;
+    };
+    for (std::size_t f = 0; f < faceCount; ++f) {
+        const std::uint32_t a = root(mesh.indices[3 * f]);
+        parent[root(mesh.indices[3 * f + 1])] = a;
+        parent[root(mesh.indices[3 * f + 2])] = a;
+    }
+    // Signed volume per piece, relative to the box centre (see measureMesh).
+    const glm::dvec3 reference(mesh.bounds().centre());
+    std::vector<double> volumes(vertexCount, 0.0);
+    std::vector<bool> pieces(vertexCount, false); // roots of pieces with triangles
+    for (std::size_t f = 0; f < faceCount; ++f) {
+        const std::uint32_t ia = mesh.indices[3 * f];
+        const glm::dvec3 a = glm::dvec3(mesh.positions[ia]) - reference;
+        const glm::dvec3 b = glm::dvec3(mesh.positions[mesh.indices[3 * f + 1]]) - reference;
+        const glm::dvec3 c = glm::dvec3(mesh.positions[mesh.indices[3 * f + 2]]) - reference;
+        const std::uint32_t piece = root(ia);
+        volumes[piece] += glm::dot(a, glm::cross(b, c));
+        pieces[piece] = true;
+    }
+    bool positive = false;
+    bool negative = false;
+    for (std::size_t v = 0; v < parent.size(); ++v) {
+        if (!pieces[v]) {
+            continue; // not a root, or a vertex no triangle uses
+        }
+        if (volumes[v] > 0.0) {
+            positive = true;
+        } else if (volumes[v] < 0.0) {
+            negative = true;
+        } else {
+            return MeshWinding::Unknown; // a closed piece with no volume: flat
+        }
+    }
+    if (positive == negative) {
+        return MeshWinding::Unknown;
+    }
+    return positive ? MeshWinding::Outward : MeshWinding::Inward;
 }
 
 void computeVertexNormals(Mesh& mesh) {

@@ -33,6 +33,7 @@ GpuMesh::GpuMesh(const Mesh& mesh)
     if (mesh.indices.empty()) {
         throw DataError("mesh has no triangles");
     }
+    mWinding = closedWinding(mesh);
     struct Vertex {
         glm::vec3 position;
         glm::vec3 normal;

@@ -4,6 +4,8 @@
 #include <marion/render/SurfaceRenderer.h>
 
 #include <glm/gtc/type_ptr.hpp>
+#include <glm/mat3x3.hpp>
+#include <glm/matrix.hpp>
 
 #include <memory>
 
@@ -31,6 +33,28 @@ enum ContourUniform : GLint {
 };
 
 } // namespace
+
+FaceCulling SurfaceRenderer::hiddenFaces(MeshWinding winding, const Bounds& bounds,
+                                         const FrameView& view) noexcept {
+    if (winding == MeshWinding::Unknown || !(bounds.max.x >= bounds.min.x)) {
+        return FaceCulling::None;
+    }
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::vec3 p((corner & 1) != 0 ? bounds.max.x : bounds.min.x,
+                          (corner & 2) != 0 ? bounds.max.y : bounds.min.y,
+                          (corner & 4) != 0 ? bounds.max.z : bounds.min.z);
+        const float depth = -(view.view * glm::vec4(p, 1.0f)).z;
+        if (!(depth > view.depth.nearPlane)) {
+            return FaceCulling::None; // NaN included
+        }
+    }
+    // Counter-clockwise stays counter-clockwise on screen unless the view or
+    // the projection mirrors one axis.
+    const bool mirrored = (glm::determinant(glm::mat3(view.view)) < 0.0f) !=
+                          (view.projection[0][0] * view.projection[1][1] < 0.0f);
+    const bool outward = winding == MeshWinding::Outward;
+    return outward != mirrored ? FaceCulling::Back : FaceCulling::Front;
+}
 
 LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame,
                                        const std::string& layer, const std::string& key,
@@ -72,13 +96,22 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
             glProgramUniform1f(id, TONE, style.tone);
             // Nearest surface wins, front- or back-facing, so a camera inside
             // a closed membrane still sees it; no blending within a layer.
+            // Faces that can never be nearest are culled before shading.
             glEnable(GL_DEPTH_TEST);
             glDepthFunc(GL_GREATER);
-            glDisable(GL_CULL_FACE);
+            if (const FaceCulling cull = hiddenFaces(gpu->winding(), gpu->bounds(), view);
+                cull != FaceCulling::None) {
+                glEnable(GL_CULL_FACE);
+                glFrontFace(GL_CCW);
+                glCullFace(cull == FaceCulling::Back ? GL_BACK : GL_FRONT);
+            } else {
+                glDisable(GL_CULL_FACE);
+            }
             glDisable(GL_BLEND);
             glUseProgram(id);
             gpu->draw();
             glUseProgram(0);
+            glDisable(GL_CULL_FACE);
         };
     });
     if (style.contourWidthPx <= 0.0f && style.haloWidthPx <= 0.0f) {

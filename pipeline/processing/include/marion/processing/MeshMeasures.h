@@ -24,6 +24,23 @@ struct MeshMeasures {
 // of range, the index count is not a multiple of 3 or a position is not finite.
 [[nodiscard]] MARION_EXPORT MeshMeasures measureMesh(const Mesh& mesh);
 
+// Which way the triangles of a closed mesh face, for back-face culling.
+enum class MeshWinding {
+    Outward, // every piece closed, wound consistently, enclosing positive volume
+    Inward,  // the same, every piece enclosing negative volume
+    Unknown, // open, inconsistently wound, degenerate, or pieces of both signs
+};
+
+// Outward when each edge-connected piece of `mesh` is closed and consistently
+// wound (every directed edge used by exactly one triangle, its reverse by
+// exactly one other) and encloses positive signed volume, so that from any
+// point outside the enclosed volume the nearest surface faces the viewer
+// (counter-clockwise in the GL convention); Inward when every piece encloses
+// negative volume. A hollow shell (an inner piece of opposite sign) is
+// Unknown too: answers only what is certain. Throws DataError like
+// measureMesh().
+[[nodiscard]] MARION_EXPORT MeshWinding closedWinding(const Mesh& mesh);
+
 // Replaces the normals with area-weighted averages of the face normals, unit
 // length. Vertices with no area around them (zero-area triangles, isolated
 // vertices) take the mean of their neighbours' normals, or failing that the

@@ -5,6 +5,7 @@
 #include <marion/core/GlObject.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/processing/MeshMeasures.h>
 
 #include <cstddef>
 
@@ -15,6 +16,9 @@ public:
     // Uploads `mesh` (validated first; normals required) into immutable
     // buffers in the current context. Throws DataError for a broken mesh.
     explicit GpuMesh(const Mesh& mesh);
+
+    // Which way its closed pieces face (closedWinding(), once at upload).
+    [[nodiscard]] MeshWinding winding() const noexcept { return mWinding; }
 
     // Draws every triangle with the vertex array bound; attribute 0 is the
     // position, 1 the normal.
@@ -29,6 +33,7 @@ private:
     gl::VertexArray mVertexArray{gl::NoCreate};
     std::size_t mIndexCount = 0;
     Bounds mBounds;
+    MeshWinding mWinding = MeshWinding::Unknown;
 };
 
 } // namespace marion
