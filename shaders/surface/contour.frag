@@ -4,8 +4,13 @@
 // the silhouette itself. The gradient is taken relative to the depth, so line
 // weight does not change with distance. An optional halo rings the
 // silhouette outside, placed just behind the layer in depth.
+//
+// With IN_PLACE defined (no halo) the pass blends its lines onto the layer's
+// own colour target instead of copying the layer: only pixels on a line are
+// written, by dual-source blending dst' = src0 + src1 dst (GL_ONE,
+// GL_SRC1_COLOR), which is the same mix as the copying pass.
 
-layout(binding = 0) uniform sampler2D uColour; // premultiplied
+layout(binding = 0) uniform sampler2D uColour; // premultiplied; not read IN_PLACE
 layout(binding = 1) uniform sampler2D uDepth;  // linear, EMPTY_DEPTH outside
 
 layout(location = 0) uniform float uWidth;      // px; 0 = no contour
@@ -14,8 +19,13 @@ layout(location = 2) uniform float uOpacity;    // the layer's
 layout(location = 3) uniform float uHaloWidth;  // px; 0 = no halo
 layout(location = 4) uniform vec3 uHaloColour;
 
+#ifdef IN_PLACE
+layout(location = 0, index = 0) out vec4 outColour; // the line's colour x its weight
+layout(location = 0, index = 1) out vec4 outKeep;   // 1 - weight: what stays of the layer
+#else
 layout(location = 0) out vec4 outColour;
 layout(location = 1) out float outDepth;
+#endif
 
 const float EMPTY = 1.0e29;
 const int HALO_TAPS = 16;
@@ -25,29 +35,49 @@ float depthAt(ivec2 p) {
     return texelFetch(uDepth, clamp(p, ivec2(0), size - 1), 0).r;
 }
 
+// 0..1: how much of a line pixel p (of depth `centre`, inside the layer) is.
+float contourWeight(ivec2 p, float centre) {
+    if (!(uWidth > 0.0)) {
+        return 0.0;
+    }
+    // Sobel with taps uWidth apart; empty neighbours count as twice as far,
+    // which makes the silhouette a strong edge.
+    int s = max(1, int(round(uWidth)));
+    float d[9];
+    for (int j = -1; j <= 1; ++j) {
+        for (int i = -1; i <= 1; ++i) {
+            float t = depthAt(p + ivec2(i, j) * s);
+            d[(j + 1) * 3 + (i + 1)] = t < EMPTY ? t : 2.0 * centre;
+        }
+    }
+    float gx = (d[2] + 2.0 * d[5] + d[8]) - (d[0] + 2.0 * d[3] + d[6]);
+    float gy = (d[6] + 2.0 * d[7] + d[8]) - (d[0] + 2.0 * d[1] + d[2]);
+    float g = length(vec2(gx, gy)) / max(centre, 1e-6);
+    return smoothstep(0.06, 0.2, g);
+}
+
+#ifdef IN_PLACE
+
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    float centre = depthAt(p);
+    float edge = centre < EMPTY ? contourWeight(p, centre) : 0.0;
+    if (!(edge > 0.0)) {
+        discard; // the layer stays as it is
+    }
+    outColour = vec4(uContourColour * uOpacity, uOpacity) * edge;
+    outKeep = vec4(1.0 - edge);
+}
+
+#else
+
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
     vec4 colour = texelFetch(uColour, p, 0);
     float centre = depthAt(p);
 
     if (centre < EMPTY) {
-        float edge = 0.0;
-        if (uWidth > 0.0) {
-            // Sobel with taps uWidth apart; empty neighbours count as twice as
-            // far, which makes the silhouette a strong edge.
-            int s = max(1, int(round(uWidth)));
-            float d[9];
-            for (int j = -1; j <= 1; ++j) {
-                for (int i = -1; i <= 1; ++i) {
-                    float t = depthAt(p + ivec2(i, j) * s);
-                    d[(j + 1) * 3 + (i + 1)] = t < EMPTY ? t : 2.0 * centre;
-                }
-            }
-            float gx = (d[2] + 2.0 * d[5] + d[8]) - (d[0] + 2.0 * d[3] + d[6]);
-            float gy = (d[6] + 2.0 * d[7] + d[8]) - (d[0] + 2.0 * d[1] + d[2]);
-            float g = length(vec2(gx, gy)) / max(centre, 1e-6);
-            edge = smoothstep(0.06, 0.2, g);
-        }
+        float edge = contourWeight(p, centre);
         outColour = mix(colour, vec4(uContourColour * uOpacity, uOpacity), edge);
         outDepth = centre;
         return;
@@ -76,3 +106,5 @@ void main() {
     outColour = colour;
     outDepth = centre;
 }
+
+#endif

@@ -78,6 +78,74 @@ TEST_F(SurfaceRendererGLTest, SilhouetteGetsADarkContour) {
     EXPECT_GT(luminance(64), 150.0) << "the inside is not outlined";
 }
 
+TEST_F(SurfaceRendererGLTest, LinesBlendedInPlaceMatchTheCopyingContourPass) {
+    // Without a halo the contour is blended onto the layer's own colour; a
+    // halo too narrow to reach any pixel (0.5 px) takes the copying pass,
+    // which must draw the same lines.
+    SurfaceStyle style;
+    style.colour = glm::vec3(0.8f, 0.6f, 0.3f);
+    style.opacity = 0.7f;
+    style.fresnel = 1.5f;
+    style.contourWidthPx = 2.0f;
+    style.contourColour = glm::vec3(0.1f, 0.0f, 0.3f);
+    Camera c = camera();
+    c.eye = {4.0f, 3.0f, 8.0f}; // off-axis: the sphere's rim is not symmetric
+    const auto inPlace = render(style, sphere, "ball-v1", c);
+    style.haloWidthPx = 0.5f;
+    const auto copied = render(style, sphere, "ball-v1", c);
+    ASSERT_TRUE(inPlace.ran("ball.contour"));
+    int lines = 0;
+    for (int y = 0; y < 128; ++y) {
+        for (int x = 0; x < 128; ++x) {
+            ASSERT_EQ(inPlace.depthAt(x, y), copied.depthAt(x, y)) << x << "," << y;
+            const std::uint8_t* a = inPlace.image.view().pixel(x, y);
+            const std::uint8_t* b = copied.image.view().pixel(x, y);
+            for (int k = 0; k < 4; ++k) {
+                ASSERT_NEAR(a[k], b[k], 1) << x << "," << y; // half-float blending
+            }
+        }
+    }
+    // The lines are there: without them the rim is lighter.
+    style.haloWidthPx = 0.0f;
+    style.contourWidthPx = 0.0f;
+    const auto plain = render(style, sphere, "ball-v1", c);
+    for (int y = 0; y < 128; ++y) {
+        for (int x = 0; x < 128; ++x) {
+            lines += test::samePixel(plain.image, inPlace.image, x, y) ? 0 : 1;
+        }
+    }
+    EXPECT_GT(lines, 100);
+}
+
+TEST_F(SurfaceRendererGLTest, HaloRingsTheSilhouetteJustBehindIt) {
+    SurfaceStyle style;
+    style.colour = glm::vec3(0.9f);
+    style.fresnel = 0.0f;
+    style.contourWidthPx = 0.0f;
+    style.haloWidthPx = 6.0f;
+    style.haloColour = glm::vec3(0.0f);
+    const auto result = render(style);
+    style.haloWidthPx = 0.0f;
+    const auto plain = render(style);
+    int edge = 64; // the last pixel of the sphere on row 64
+    while (edge < 127 && plain.depthAt(edge + 1, 64) < EMPTY_DEPTH) {
+        ++edge;
+    }
+    ASSERT_LT(edge, 115); // room for the halo and beyond
+    EXPECT_EQ(result.depthAt(edge, 64), plain.depthAt(edge, 64)) << "the sphere is unchanged";
+    const float rim = result.depthAt(edge, 64);
+    const auto luminance = [&](int x) {
+        const std::uint8_t* p = result.image.view().pixel(x, 64);
+        return (p[0] + p[1] + p[2]) / 3.0;
+    };
+    // Next to the sphere: dark halo, behind the rim; far out: the background.
+    EXPECT_LT(luminance(edge + 2), 140.0);
+    EXPECT_GT(result.depthAt(edge + 2, 64), rim * 0.99f) << "just behind the rim";
+    EXPECT_LT(result.depthAt(edge + 2, 64), rim * 1.01f);
+    EXPECT_GT(luminance(edge + 12), 250.0) << "beyond the halo's width";
+    EXPECT_FLOAT_EQ(result.depthAt(edge + 12, 64), EMPTY_DEPTH);
+}
+
 TEST_F(SurfaceRendererGLTest, FresnelMakesTheMiddleClearAndTheRimDense) {
     SurfaceStyle style;
     style.colour = glm::vec3(0.0f); // black surface over the white background

@@ -14,6 +14,8 @@ namespace {
 
 const ProgramDesc SURFACE{"surface/illustrated.vert", "surface/illustrated.frag", "", {}};
 const ProgramDesc CONTOUR{"common/fullscreen.vert", "surface/contour.frag", "", {}};
+const ProgramDesc CONTOUR_IN_PLACE{
+    "common/fullscreen.vert", "surface/contour.frag", "", {{"IN_PLACE", "1"}}};
 
 // Uniform locations of shaders/surface/illustrated.* and contour.frag.
 enum SurfaceUniform : GLint {
@@ -117,6 +119,41 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
     if (style.contourWidthPx <= 0.0f && style.haloWidthPx <= 0.0f) {
         return surface;
     }
+    const auto setContourUniforms = [style](GLuint id) {
+        glProgramUniform1f(id, CONTOUR_WIDTH, style.contourWidthPx);
+        glProgramUniform3fv(id, CONTOUR_COLOUR, 1, glm::value_ptr(style.contourColour));
+        glProgramUniform1f(id, CONTOUR_OPACITY, style.opacity);
+        glProgramUniform1f(id, HALO_WIDTH, style.haloWidthPx);
+        glProgramUniform3fv(id, HALO_COLOUR, 1, glm::value_ptr(style.haloColour));
+    };
+    if (style.haloWidthPx <= 0.0f) {
+        // Lines only: blended onto the layer's colour where they are, no copy
+        // of the layer (the halo changes the depth outside it, so it copies).
+        graph.addPass({layer + ".contour", layer, ""}, [&](FrameGraph::Builder& builder) {
+            builder.read(surface.depth);
+            builder.write(surface.colour);
+            return [&resources, setContourUniforms, out = surface](const FrameGraph::Resources& r) {
+                const gl::Program& program =
+                    resources.program("surface/contour/in-place", CONTOUR_IN_PLACE);
+                const GLuint id = program.id();
+                setContourUniforms(id);
+                r.bindTargets({out.colour});
+                glDisable(GL_DEPTH_TEST);
+                glEnable(GL_BLEND);
+                glBlendEquation(GL_FUNC_ADD);
+                glBlendFunc(GL_ONE, GL_SRC1_COLOR);
+                glBindTextureUnit(1, r.texture(out.depth));
+                glUseProgram(id);
+                drawFullscreenTriangle(resources);
+                glUseProgram(0);
+                // A dual-source blend function left set makes draws into two
+                // or more targets invalid, blending enabled or not.
+                glBlendFunc(GL_ONE, GL_ZERO);
+                glDisable(GL_BLEND);
+            };
+        });
+        return surface;
+    }
     LayerOutput outlined;
     graph.addPass({layer + ".contour", layer, ""}, [&](FrameGraph::Builder& builder) {
         builder.read(surface.colour);
@@ -124,14 +161,11 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
         outlined.colour = builder.create(layer + ".outlined", {frame.size, TextureFormat::RGBA16F});
         outlined.depth =
             builder.create(layer + ".outlined-depth", {frame.size, TextureFormat::R32F});
-        return [&resources, style, in = surface, out = outlined](const FrameGraph::Resources& r) {
+        return [&resources, setContourUniforms, in = surface,
+                out = outlined](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("surface/contour", CONTOUR);
             const GLuint id = program.id();
-            glProgramUniform1f(id, CONTOUR_WIDTH, style.contourWidthPx);
-            glProgramUniform3fv(id, CONTOUR_COLOUR, 1, glm::value_ptr(style.contourColour));
-            glProgramUniform1f(id, CONTOUR_OPACITY, style.opacity);
-            glProgramUniform1f(id, HALO_WIDTH, style.haloWidthPx);
-            glProgramUniform3fv(id, HALO_COLOUR, 1, glm::value_ptr(style.haloColour));
+            setContourUniforms(id);
             r.bindTargets({out.colour, out.depth});
             glDisable(GL_DEPTH_TEST);
             glDisable(GL_BLEND);
