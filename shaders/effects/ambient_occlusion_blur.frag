@@ -3,9 +3,13 @@
 // each tap weighted by how far its depth lies off the pixel's own surface
 // (the depth the pixel's screen-space gradient predicts there), so AO neither
 // leaks across a depth step nor stops blurring on a steep slope; then rgb is
-// darkened by up to uStrength. Background pixels are copied.
+// darkened by up to uStrength. Background pixels are copied. With FOG
+// defined the fog follows in the same pass (fog.glsl), and with PRESENT the
+// frame is presented (finish.glsl).
 
 #include "view_depth.glsl"
+#include "fog.glsl"
+#include "composite/finish.glsl"
 
 layout(binding = 0) uniform sampler2D uColour;     // RGBA16F premultiplied linear
 layout(binding = 1) uniform sampler2D uDepth;      // R32F linear µm
@@ -43,7 +47,7 @@ void main() {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 colour = texelFetch(uColour, pixel, 0);
     float depth = texelFetch(uDepth, pixel, 0).r;
-    outColour = colour;
+    outColour = finish(colour);
     if (isEmptyDepth(depth)) {
         return;
     }
@@ -71,5 +75,9 @@ void main() {
         }
     }
     float obscurance = weights > 0.0 ? sum / weights : 0.0;
-    outColour = vec4(colour.rgb * (1.0 - uStrength * obscurance), colour.a);
+    vec4 occluded = vec4(colour.rgb * (1.0 - uStrength * obscurance), colour.a);
+#ifdef FOG
+    occluded = applyFog(occluded, depth);
+#endif
+    outColour = finish(occluded);
 }

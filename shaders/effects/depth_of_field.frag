@@ -6,9 +6,11 @@
 // intensity 1 / (pi c^2) its energy has when spread over that circle, so a
 // sharp object never smears over its neighbours. A tap behind the pixel
 // spreads at most as far as the pixel's own circle, so a blurred background
-// does not cover a sharp object in front of it. Colours stay premultiplied.
+// does not cover a sharp object in front of it. Colours stay premultiplied;
+// with PRESENT defined the frame is presented in the same pass (finish.glsl).
 
 #include "view_depth.glsl"
+#include "composite/finish.glsl"
 
 layout(binding = 0) uniform sampler2D uColour; // RGBA16F premultiplied linear
 layout(binding = 1) uniform sampler2D uDepth;  // R32F linear µm
@@ -67,5 +69,5 @@ void main() {
         sum += weight * texelFetch(uColour, q, 0);
         weights += weight;
     }
-    outColour = sum / weights;
+    outColour = finish(sum / weights);
 }

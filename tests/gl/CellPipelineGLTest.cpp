@@ -38,6 +38,15 @@ protected:
         }
         return names;
     }
+    // Passes, counting each step fused into another ("a+b") as one more.
+    static std::size_t steps(const FrameReport& report) {
+        std::size_t count = 0;
+        for (const FrameReport::Pass& pass : report.passes) {
+            count +=
+                1 + static_cast<std::size_t>(std::count(pass.name.begin(), pass.name.end(), '+'));
+        }
+        return count;
+    }
     static ParameterSet everything(const CellScene& scene) {
         ParameterSet p = scene.defaults();
         p.set("dna.visible", true);
@@ -78,8 +87,8 @@ TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
     for (const char* expected :
          {"membrane.surface", "nucleus.surface", "mitochondria.impostors",
           "mitochondria.blur.horizontal", "mitochondria.blur.vertical+shading", "dna.raycast",
-          "composite", "effects.ambient_occlusion", "effects.fog", "effects.depth_of_field",
-          "present"}) {
+          "composite", "effects.ambient_occlusion", "effects.ambient_occlusion.blur+fog",
+          "effects.depth_of_field+present"}) {
         EXPECT_TRUE(names.count(expected) == 1) << expected << " did not run";
     }
     std::set<std::string> effects;
@@ -89,7 +98,49 @@ TEST_F(CellPipelineGLTest, EveryVisibleKindAndEffectRunsItsPasses) {
             EXPECT_TRUE(pass.layer.empty()) << pass.name;
         }
     }
-    EXPECT_EQ(effects, (std::set<std::string>{"ambient_occlusion", "fog", "depth_of_field"}));
+    // Fog works pixel by pixel, so it runs in the occlusion's blur pass.
+    EXPECT_EQ(effects, (std::set<std::string>{"ambient_occlusion", "ambient_occlusion+fog",
+                                              "depth_of_field"}));
+}
+
+// Which pass presents and which steps join it follows from the effects that
+// are on: presenting joins the last effect, fog the occlusion's blur.
+TEST_F(CellPipelineGLTest, PointwiseStepsJoinThePassBeforeThem) {
+    CellScene scene(resources, test::makeTestCell());
+    struct Case {
+        double ao, fog, dof;
+        std::vector<std::string> tail; // the effect and present passes, in order
+    };
+    const std::vector<Case> cases{
+        {0, 0, 0, {"present"}},
+        {0.5, 0, 0, {"effects.ambient_occlusion", "effects.ambient_occlusion.blur+present"}},
+        {0, 0.5, 0, {"effects.fog+present"}},
+        {0, 0, 0.5, {"effects.depth_of_field+present"}},
+        {0.5, 0.5, 0, {"effects.ambient_occlusion", "effects.ambient_occlusion.blur+fog+present"}},
+        {0, 0.5, 0.5, {"effects.fog", "effects.depth_of_field+present"}},
+        {0.5,
+         0.5,
+         0.5,
+         {"effects.ambient_occlusion", "effects.ambient_occlusion.blur+fog",
+          "effects.depth_of_field+present"}},
+    };
+    for (const Case& c : cases) {
+        ParameterSet parameters = scene.defaults();
+        parameters.set("effects.ambient_occlusion", c.ao);
+        parameters.set("effects.fog", c.fog);
+        parameters.set("effects.depth_of_field", c.dof);
+        FrameReport report;
+        (void)render(scene, parameters, {64, 48}, &report);
+        std::vector<std::string> tail;
+        bool afterComposite = false;
+        for (const FrameReport::Pass& pass : report.passes) {
+            if (afterComposite) {
+                tail.push_back(pass.name);
+            }
+            afterComposite = afterComposite || pass.name == "composite";
+        }
+        EXPECT_EQ(tail, c.tail) << "ao " << c.ao << ", fog " << c.fog << ", dof " << c.dof;
+    }
 }
 
 // The schema's frame-cost hints tell the balancer that a parameter's `off`
@@ -112,8 +163,8 @@ TEST_F(CellPipelineGLTest, EveryFrameCostHintsOffValueRunsFewerPasses) {
         (void)render(scene, parameters, {64, 48}, &offReport);
         parameters.set(spec.name, *on);
         (void)render(scene, parameters, {64, 48}, &onReport);
-        EXPECT_LT(offReport.passes.size(), onReport.passes.size())
-            << spec.name << " = " << *spec.cost.off << " should skip a pass";
+        EXPECT_LT(steps(offReport), steps(onReport))
+            << spec.name << " = " << *spec.cost.off << " should skip a pass or a fused step";
         ++checked;
     }
     EXPECT_GE(checked, 5); // effects, contours, blurs

@@ -5,6 +5,7 @@
 #include "GlTest.h"
 #include "LayerTestHarness.h"
 
+#include <marion/composite/Present.h>
 #include <marion/composite/ScreenSpaceEffects.h>
 #include <marion/core/GlFrameGraphBackend.h>
 #include <marion/core/OpenGL.h>
@@ -19,6 +20,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -144,7 +146,7 @@ AddEffect depthOfField(float strength, int samples, float focusUm) {
 }
 AddEffect fog(float density, glm::vec3 colour) {
     return [=](FrameGraph& graph, const EffectFrame& frame, FrameResource c, FrameResource d) {
-        return addFog(graph, frame, c, d, density, colour);
+        return addFog(graph, frame, c, d, {density, colour});
     };
 }
 
@@ -573,12 +575,140 @@ TEST_F(ScreenSpaceEffectsGLTest, FogAddsItsPass) {
               (std::vector<std::string>{"colour", "depth", "effects.fog@fog", "test.read-colour"}));
 }
 
+// --- fused steps ---------------------------------------------------------
+
+TEST_F(ScreenSpaceEffectsGLTest, FogFusedIntoTheOcclusionBlurEqualsTheFogPassAfterIt) {
+    ResourceManager resources(projectShaders());
+    const Composite scene = floorWithBox();
+    const FrameView view = cameraView(scene.size);
+    const FogSettings fogSettings{0.6f, {0.6f, 0.7f, 0.9f}};
+    const EffectRun separate = runEffect(
+        resources, scene, view,
+        [&](FrameGraph& graph, const EffectFrame& frame, FrameResource c, FrameResource d) {
+            c = addAmbientOcclusion(graph, frame, c, d, 1.0f, 16, AO_RADIUS);
+            return addFog(graph, frame, c, d, fogSettings);
+        });
+    const EffectRun fused = runEffect(
+        resources, scene, view,
+        [&](FrameGraph& graph, const EffectFrame& frame, FrameResource c, FrameResource d) {
+            return addAmbientOcclusion(graph, frame, c, d, 1.0f, 16, AO_RADIUS, fogSettings);
+        });
+    EXPECT_EQ(passNames(fused),
+              (std::vector<std::string>{
+                  "colour", "depth", "effects.ambient_occlusion@ambient_occlusion",
+                  "effects.ambient_occlusion.blur+fog@ambient_occlusion+fog", "test.read-colour"}));
+    double largest = 0.0;
+    for (std::size_t i = 0; i < separate.rgba.size(); ++i) {
+        largest = std::max(largest, std::abs(static_cast<double>(separate.rgba[i]) -
+                                             static_cast<double>(fused.rgba[i])));
+    }
+    // The separate chain rounds the occluded colour to half floats between.
+    EXPECT_LT(largest, 2.0e-3);
+    EXPECT_NE(fused.at(BOX_FROM - 2, AO_SIZE / 2), scene.at(BOX_FROM - 2, AO_SIZE / 2))
+        << "occluded and fogged";
+}
+
+// The frame presented after `add`, which presents it itself when handed the
+// target (and returns no colour) or returns the colour for a present pass.
+struct Presented {
+    std::vector<std::uint8_t> rgba;
+    std::vector<std::string> passes;
+};
+using AddPresentedEffect = std::function<FrameResource(
+    FrameGraph&, const EffectFrame&, FrameResource, FrameResource, std::optional<PresentTarget>)>;
+
+Presented present(ResourceManager& resources, const Composite& input, const FrameView& view,
+                  const AddPresentedEffect& add, bool fused) {
+    const Extent size = input.size;
+    resources.setOutputSize(size);
+    const RenderTarget& output =
+        resources.renderTarget("test/presented", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
+    FrameGraph graph;
+    const EffectFrame frame{view, size, resources, glm::vec3(0.0f)};
+    const FrameResource colour =
+        test::addUploadPass(graph, "colour", {size, TextureFormat::RGBA16F}, input.colour);
+    const FrameResource depth =
+        test::addUploadPass(graph, "depth", {size, TextureFormat::R32F}, input.depth);
+    const PresentTarget target{
+        graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id()),
+        {0.2f, 0.3f, 0.5f}};
+    const FrameResource result =
+        add(graph, frame, colour, depth, fused ? std::optional(target) : std::nullopt);
+    if (fused) {
+        EXPECT_FALSE(result.valid()) << "a pass that presents returns no colour";
+    } else {
+        addPresentPass(graph, resources, result, target);
+    }
+    graph.compile();
+    GlFrameGraphBackend backend;
+    {
+        const ReversedZScope reversed;
+        graph.execute(backend);
+    }
+    Presented presented;
+    for (const auto& pass : graph.executedPasses(backend)) {
+        presented.passes.push_back(pass.info.name);
+    }
+    presented.rgba.resize(input.pixels() * 4);
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glGetTextureImage(output.colour(0).id(), 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                      static_cast<GLsizei>(presented.rgba.size()), presented.rgba.data());
+    return presented;
+}
+
+TEST_F(ScreenSpaceEffectsGLTest, TheLastEffectPresentsTheFrameAsThePresentPassWould) {
+    ResourceManager resources(projectShaders());
+    const Composite scene = floorWithBox();
+    const FrameView view = cameraView(scene.size);
+    const FogSettings fogSettings{0.5f, {0.6f, 0.7f, 0.9f}};
+    struct Case {
+        const char* last; // the pass that presents when fused
+        AddPresentedEffect add;
+    };
+    const std::vector<Case> cases{
+        {"effects.ambient_occlusion.blur+fog+present",
+         [&](FrameGraph& g, const EffectFrame& f, FrameResource c, FrameResource d,
+             std::optional<PresentTarget> p) {
+             return addAmbientOcclusion(g, f, c, d, 0.8f, 16, AO_RADIUS, fogSettings, p);
+         }},
+        {"effects.ambient_occlusion.blur+present",
+         [&](FrameGraph& g, const EffectFrame& f, FrameResource c, FrameResource d,
+             std::optional<PresentTarget> p) {
+             return addAmbientOcclusion(g, f, c, d, 0.8f, 16, AO_RADIUS, std::nullopt, p);
+         }},
+        {"effects.fog+present",
+         [&](FrameGraph& g, const EffectFrame& f, FrameResource c, FrameResource d,
+             std::optional<PresentTarget> p) {
+             return addFog(g, f, c, d, fogSettings, p);
+         }},
+        {"effects.depth_of_field+present",
+         [&](FrameGraph& g, const EffectFrame& f, FrameResource c, FrameResource d,
+             std::optional<PresentTarget> p) {
+             return addDepthOfField(g, f, c, d, 1.0f, 16, 0.0f, p);
+         }},
+    };
+    for (const Case& c : cases) {
+        const Presented separate = present(resources, scene, view, c.add, false);
+        const Presented fused = present(resources, scene, view, c.add, true);
+        ASSERT_FALSE(fused.passes.empty());
+        EXPECT_EQ(fused.passes.back(), c.last);
+        EXPECT_EQ(separate.passes.back(), "present");
+        EXPECT_EQ(fused.passes.size() + 1, separate.passes.size()) << c.last;
+        int largest = 0;
+        for (std::size_t i = 0; i < fused.rgba.size(); ++i) {
+            largest = std::max(largest, std::abs(int(fused.rgba[i]) - int(separate.rgba[i])));
+        }
+        // Only the half-float rounding of the colour between the passes.
+        EXPECT_LE(largest, 1) << c.last;
+    }
+}
+
 // --- all of them ----------------------------------------------------------
 
 AddEffect allEffects(int samples) {
     return [=](FrameGraph& graph, const EffectFrame& frame, FrameResource c, FrameResource d) {
         c = addAmbientOcclusion(graph, frame, c, d, 1.0f, samples, 5.0f);
-        c = addFog(graph, frame, c, d, 1.0f, {0.6f, 0.7f, 0.9f});
+        c = addFog(graph, frame, c, d, {1.0f, {0.6f, 0.7f, 0.9f}});
         return addDepthOfField(graph, frame, c, d, 1.0f, samples, 0.0f);
     };
 }

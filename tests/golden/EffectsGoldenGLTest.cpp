@@ -105,7 +105,7 @@ FrameResource ambientOcclusion(FrameGraph& graph, const EffectFrame& frame, Fram
 }
 FrameResource fog(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,
                   FrameResource depth) {
-    return addFog(graph, frame, colour, depth, 0.5f, {0.75f, 0.8f, 0.9f});
+    return addFog(graph, frame, colour, depth, {0.5f, {0.75f, 0.8f, 0.9f}});
 }
 // Focused on the camera target (the floor's middle) by default.
 FrameResource depthOfField(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,

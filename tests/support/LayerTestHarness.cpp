@@ -26,7 +26,7 @@ LayerRender renderLayer(ResourceManager& resources, Extent size, const FrameView
     const LayerOutput layer = add(graph, frame);
     const FrameResource output =
         graph.importTexture("output", {size, TextureFormat::RGBA8}, target.colour(0).id());
-    addPresentPass(graph, resources, layer.colour, output, backgroundSrgb);
+    addPresentPass(graph, resources, layer.colour, {output, backgroundSrgb});
 
     LayerRender result;
     result.depth.assign(

@@ -6,23 +6,29 @@
 
 namespace marion {
 namespace {
-const ProgramDesc PRESENT{"common/fullscreen.vert", "composite/present.frag", "", {}};
-enum : GLint { BACKGROUND = 0 };
+const ProgramDesc PRESENT{
+    "common/fullscreen.vert", "composite/present.frag", "", {{"PRESENT", "1"}}};
+// layout(location) of uBackground in shaders/composite/finish.glsl.
+constexpr GLint BACKGROUND = 15;
 } // namespace
 
+void bindPresentTarget(const FrameGraph::Resources& resources, const PresentTarget& target,
+                       std::uint32_t program) {
+    resources.bindTargets({target.output});
+    glProgramUniform3fv(program, BACKGROUND, 1, glm::value_ptr(target.backgroundSrgb));
+}
+
 void addPresentPass(FrameGraph& graph, ResourceManager& resources, FrameResource colour,
-                    FrameResource output, glm::vec3 backgroundSrgb) {
-    graph.addPass({"present", "", ""}, [&resources, colour, output,
-                                        backgroundSrgb](FrameGraph::Builder& builder) {
+                    const PresentTarget& target) {
+    graph.addPass({"present", "", ""}, [&resources, colour, target](FrameGraph::Builder& builder) {
         builder.read(colour);
-        builder.write(output);
-        return [&resources, colour, output, backgroundSrgb](const FrameGraph::Resources& r) {
+        builder.write(target.output);
+        return [&resources, colour, target](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("composite/present", PRESENT);
-            r.bindTargets({output});
+            bindPresentTarget(r, target, program.id());
             glDisable(GL_DEPTH_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
-            glProgramUniform3fv(program.id(), BACKGROUND, 1, glm::value_ptr(backgroundSrgb));
             glBindTextureUnit(0, r.texture(colour));
             glUseProgram(program.id());
             drawFullscreenTriangle(resources);

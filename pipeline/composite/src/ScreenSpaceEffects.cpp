@@ -8,22 +8,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
+#include <string>
 
 namespace marion {
 namespace {
 
 const ProgramDesc AMBIENT_OCCLUSION{
     "common/fullscreen.vert", "effects/ambient_occlusion.frag", "", {}};
-const ProgramDesc AMBIENT_OCCLUSION_BLUR{
-    "common/fullscreen.vert", "effects/ambient_occlusion_blur.frag", "", {}};
-const ProgramDesc DEPTH_OF_FIELD{"common/fullscreen.vert", "effects/depth_of_field.frag", "", {}};
-const ProgramDesc FOG{"common/fullscreen.vert", "effects/fog.frag", "", {}};
 
 // Uniform locations fixed by layout(location) in shaders/effects/*.frag.
 enum AmbientOcclusionUniform : GLint { AO_PROJECTION = 0, AO_RADIUS = 1, AO_SAMPLES = 2 };
 enum AmbientOcclusionBlurUniform : GLint { BLUR_STRENGTH = 0, BLUR_RADIUS = 1 };
 enum DepthOfFieldUniform : GLint { DOF_FOCUS = 0, DOF_MAX_COC = 1, DOF_SAMPLES = 2 };
-enum FogUniform : GLint { FOG_NEAR = 0, FOG_INVERSE_RANGE = 1, FOG_TAU = 2, FOG_COLOUR = 3 };
+// shaders/effects/fog.glsl, in fog.frag and the fused AO blur alike.
+enum FogUniform : GLint { FOG_NEAR = 10, FOG_INVERSE_RANGE = 11, FOG_TAU = 12, FOG_COLOUR = 13 };
 
 constexpr int MAX_SAMPLES = 64;
 // The circle of confusion at infinity for strength 1, as a fraction of the
@@ -52,6 +51,77 @@ void drawEffect(ResourceManager& resources, GLuint program) {
     glUseProgram(0);
 }
 
+// The program of effect `name` (shaders/effects/<name>.frag) with the fused
+// steps it takes, each a define and a suffix of its cache name.
+const gl::Program& effectProgram(ResourceManager& resources, const std::string& name, bool fog,
+                                 bool present) {
+    ProgramDesc desc{"common/fullscreen.vert", "effects/" + name + ".frag", "", {}};
+    std::string key = "effects/" + name;
+    if (fog) {
+        desc.defines.push_back({"FOG", "1"});
+        key += "/fog";
+    }
+    if (present) {
+        desc.defines.push_back({"PRESENT", "1"});
+        key += "/present";
+    }
+    return resources.program(key, desc);
+}
+
+std::string passName(std::string name, bool fog, bool present) {
+    return name + (fog ? "+fog" : "") + (present ? "+present" : "");
+}
+
+// What an effect pass writes: a new colour of `size`, or the frame's output.
+FrameResource createOutput(FrameGraph::Builder& builder, const std::string& name, Extent size,
+                           const std::optional<PresentTarget>& present) {
+    if (present) {
+        builder.write(present->output);
+        return {};
+    }
+    return builder.create(name, {size, TextureFormat::RGBA16F});
+}
+
+void bindOutput(const FrameGraph::Resources& r, FrameResource output,
+                const std::optional<PresentTarget>& present, GLuint program) {
+    if (present) {
+        bindPresentTarget(r, *present, program);
+    } else {
+        r.bindTargets({output});
+    }
+}
+
+void checkFog(const FogSettings& fog) {
+    MARION_ASSERT(fog.density > 0.0f && fog.density <= 1.0f, "addFog(): density must be in (0, 1]");
+    MARION_ASSERT(std::isfinite(fog.colourLinear.r) && std::isfinite(fog.colourLinear.g) &&
+                      std::isfinite(fog.colourLinear.b),
+                  "addFog(): fog colour must be finite");
+}
+
+// shaders/effects/fog.glsl's uniforms for `fog` over the frame's depth range.
+struct FogUniforms {
+    float nearPlane;
+    float inverseRange;
+    float opticalDepth;
+    glm::vec3 colourLinear;
+
+    FogUniforms(const FrameView& view, const FogSettings& fog)
+        : nearPlane(view.depth.nearPlane)
+        , opticalDepth(fog.density * FOG_OPTICAL_DEPTH)
+        , colourLinear(fog.colourLinear) {
+        const double range =
+            static_cast<double>(view.depth.farPlane) - static_cast<double>(nearPlane);
+        // A collapsed range puts everything past the near plane in full fog.
+        inverseRange = static_cast<float>(range > 1.0e-30 ? 1.0 / range : 1.0e30);
+    }
+    void set(GLuint program) const {
+        glProgramUniform1f(program, FOG_NEAR, nearPlane);
+        glProgramUniform1f(program, FOG_INVERSE_RANGE, inverseRange);
+        glProgramUniform1f(program, FOG_TAU, opticalDepth);
+        glProgramUniform3fv(program, FOG_COLOUR, 1, glm::value_ptr(colourLinear));
+    }
+};
+
 // The view-axis depth of world point `point`.
 float viewDepth(const FrameView& view, glm::vec3 point) {
     return -(view.view * glm::vec4(point, 1.0f)).z;
@@ -60,8 +130,9 @@ float viewDepth(const FrameView& view, glm::vec3 point) {
 } // namespace
 
 FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,
-                                  FrameResource depth, float strength, int samples,
-                                  float radiusUm) {
+                                  FrameResource depth, float strength, int samples, float radiusUm,
+                                  const std::optional<FogSettings>& fog,
+                                  const std::optional<PresentTarget>& present) {
     checkFrame(frame, colour, depth, "addAmbientOcclusion(): invalid frame or inputs");
     MARION_ASSERT(strength > 0.0f && strength <= 1.0f,
                   "addAmbientOcclusion(): strength must be in (0, 1]");
@@ -69,6 +140,9 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
                   "addAmbientOcclusion(): samples must be in 1..64");
     MARION_ASSERT(std::isfinite(radiusUm) && radiusUm >= 0.0f,
                   "addAmbientOcclusion(): radius must be finite and not negative");
+    if (fog) {
+        checkFog(*fog);
+    }
     ResourceManager& resources = frame.resources;
     const Extent size = frame.size;
     const glm::mat4 projection = frame.view.projection;
@@ -94,19 +168,27 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
     });
 
     FrameResource output;
-    const PassInfo blurPass{"effects.ambient_occlusion.blur", "", "ambient_occlusion"};
+    const std::optional<FogUniforms> fogUniforms =
+        fog ? std::optional<FogUniforms>(FogUniforms(frame.view, *fog)) : std::nullopt;
+    const PassInfo blurPass{
+        passName("effects.ambient_occlusion.blur", fog.has_value(), present.has_value()), "",
+        fog ? "ambient_occlusion+fog" : "ambient_occlusion"};
     graph.addPass(blurPass, [&](FrameGraph::Builder& builder) {
         builder.read(colour);
         builder.read(depth);
         builder.read(obscurance);
-        output = builder.create("effects.ambient_occlusion.colour", {size, TextureFormat::RGBA16F});
-        return [&resources, colour, depth, obscurance, output, strength,
-                radiusUm](const FrameGraph::Resources& r) {
-            const GLuint program =
-                resources.program("effects/ambient_occlusion_blur", AMBIENT_OCCLUSION_BLUR).id();
-            r.bindTargets({output});
+        output = createOutput(builder, "effects.ambient_occlusion.colour", size, present);
+        return [&resources, colour, depth, obscurance, output, strength, radiusUm, fogUniforms,
+                present](const FrameGraph::Resources& r) {
+            const GLuint program = effectProgram(resources, "ambient_occlusion_blur",
+                                                 fogUniforms.has_value(), present.has_value())
+                                       .id();
+            bindOutput(r, output, present, program);
             glProgramUniform1f(program, BLUR_STRENGTH, strength);
             glProgramUniform1f(program, BLUR_RADIUS, radiusUm);
+            if (fogUniforms) {
+                fogUniforms->set(program);
+            }
             glBindTextureUnit(0, r.texture(colour));
             glBindTextureUnit(1, r.texture(depth));
             glBindTextureUnit(2, r.texture(obscurance));
@@ -117,7 +199,8 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
 }
 
 FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,
-                              FrameResource depth, float strength, int samples, float focusUm) {
+                              FrameResource depth, float strength, int samples, float focusUm,
+                              const std::optional<PresentTarget>& present) {
     checkFrame(frame, colour, depth, "addDepthOfField(): invalid frame or inputs");
     MARION_ASSERT(strength > 0.0f && strength <= 1.0f,
                   "addDepthOfField(): strength must be in (0, 1]");
@@ -132,15 +215,17 @@ FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, Frame
     const float maxCoc = strength * MAX_COC_FRACTION * static_cast<float>(size.height);
 
     FrameResource output;
-    const PassInfo pass{"effects.depth_of_field", "", "depth_of_field"};
+    const PassInfo pass{passName("effects.depth_of_field", false, present.has_value()), "",
+                        "depth_of_field"};
     graph.addPass(pass, [&](FrameGraph::Builder& builder) {
         builder.read(colour);
         builder.read(depth);
-        output = builder.create("effects.depth_of_field.colour", {size, TextureFormat::RGBA16F});
-        return [&resources, colour, depth, output, focus, maxCoc,
-                samples](const FrameGraph::Resources& r) {
-            const GLuint program = resources.program("effects/depth_of_field", DEPTH_OF_FIELD).id();
-            r.bindTargets({output});
+        output = createOutput(builder, "effects.depth_of_field.colour", size, present);
+        return [&resources, colour, depth, output, focus, maxCoc, samples,
+                present](const FrameGraph::Resources& r) {
+            const GLuint program =
+                effectProgram(resources, "depth_of_field", false, present.has_value()).id();
+            bindOutput(r, output, present, program);
             glProgramUniform1f(program, DOF_FOCUS, focus);
             glProgramUniform1f(program, DOF_MAX_COC, maxCoc);
             glProgramUniform1i(program, DOF_SAMPLES, samples);
@@ -153,35 +238,25 @@ FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, Frame
 }
 
 FrameResource addFog(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,
-                     FrameResource depth, float density, glm::vec3 fogColourLinear) {
+                     FrameResource depth, const FogSettings& fog,
+                     const std::optional<PresentTarget>& present) {
     checkFrame(frame, colour, depth, "addFog(): invalid frame or inputs");
-    MARION_ASSERT(density > 0.0f && density <= 1.0f, "addFog(): density must be in (0, 1]");
-    MARION_ASSERT(std::isfinite(fogColourLinear.r) && std::isfinite(fogColourLinear.g) &&
-                      std::isfinite(fogColourLinear.b),
-                  "addFog(): fog colour must be finite");
+    checkFog(fog);
     ResourceManager& resources = frame.resources;
     const Extent size = frame.size;
-    const float nearPlane = frame.view.depth.nearPlane;
-    const double range =
-        static_cast<double>(frame.view.depth.farPlane) - static_cast<double>(nearPlane);
-    // A collapsed range puts everything past the near plane in full fog.
-    const auto inverseRange = static_cast<float>(range > 1.0e-30 ? 1.0 / range : 1.0e30);
-    const float opticalDepth = density * FOG_OPTICAL_DEPTH;
+    const FogUniforms uniforms(frame.view, fog);
 
     FrameResource output;
-    const PassInfo pass{"effects.fog", "", "fog"};
+    const PassInfo pass{passName("effects.fog", false, present.has_value()), "", "fog"};
     graph.addPass(pass, [&](FrameGraph::Builder& builder) {
         builder.read(colour);
         builder.read(depth);
-        output = builder.create("effects.fog.colour", {size, TextureFormat::RGBA16F});
-        return [&resources, colour, depth, output, nearPlane, inverseRange, opticalDepth,
-                fogColourLinear](const FrameGraph::Resources& r) {
-            const GLuint program = resources.program("effects/fog", FOG).id();
-            r.bindTargets({output});
-            glProgramUniform1f(program, FOG_NEAR, nearPlane);
-            glProgramUniform1f(program, FOG_INVERSE_RANGE, inverseRange);
-            glProgramUniform1f(program, FOG_TAU, opticalDepth);
-            glProgramUniform3fv(program, FOG_COLOUR, 1, glm::value_ptr(fogColourLinear));
+        output = createOutput(builder, "effects.fog.colour", size, present);
+        return [&resources, colour, depth, output, uniforms,
+                present](const FrameGraph::Resources& r) {
+            const GLuint program = effectProgram(resources, "fog", false, present.has_value()).id();
+            bindOutput(r, output, present, program);
+            uniforms.set(program);
             glBindTextureUnit(0, r.texture(colour));
             glBindTextureUnit(1, r.texture(depth));
             drawEffect(resources, program);

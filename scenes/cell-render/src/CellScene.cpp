@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cmath>
+#include <optional>
 
 namespace marion {
 namespace {
@@ -76,28 +77,39 @@ void addCommon(ParameterSchema& schema, const std::string& layer, bool visible, 
 }
 
 // The screen-space effects on the composite, in the order AO, fog, depth of
-// field (ScreenSpaceEffects.h); an effect at strength 0 adds no pass.
-FrameResource addEffects(FrameGraph& graph, const EffectFrame& frame, const LayerOutput& composite,
-                         const ParameterSet& parameters) {
-    FrameResource colour = composite.colour;
+// field (ScreenSpaceEffects.h), then the frame presented into `target`; an
+// effect at strength 0 adds no pass. Steps that work pixel by pixel join the
+// pass before them: fog the AO's blur, presenting the last effect.
+void addEffectsAndPresent(FrameGraph& graph, const EffectFrame& frame, const LayerOutput& composite,
+                          const ParameterSet& parameters, const PresentTarget& target) {
     const auto strength = [&](const char* name) {
         return static_cast<float>(parameters.number(name));
     };
-    if (const float ao = strength("effects.ambient_occlusion"); ao > 0.0f) {
+    const float ao = strength("effects.ambient_occlusion");
+    const float dof = strength("effects.depth_of_field");
+    std::optional<FogSettings> fog;
+    if (const float density = strength("effects.fog"); density > 0.0f) {
+        fog = FogSettings{density, srgbToLinear(parameters.colour("effects.background"))};
+    }
+    // The pass that presents: the last effect's, if any.
+    const std::optional<PresentTarget> presentAfterFog =
+        dof > 0.0f ? std::nullopt : std::optional<PresentTarget>(target);
+
+    FrameResource colour = composite.colour;
+    if (ao > 0.0f) {
         colour = addAmbientOcclusion(graph, frame, colour, composite.depth, ao,
                                      parameters.integer("effects.ao_samples"),
-                                     strength("effects.ao_radius_um"));
+                                     strength("effects.ao_radius_um"), fog, presentAfterFog);
+    } else if (fog) {
+        colour = addFog(graph, frame, colour, composite.depth, *fog, presentAfterFog);
     }
-    if (const float fog = strength("effects.fog"); fog > 0.0f) {
-        colour = addFog(graph, frame, colour, composite.depth, fog,
-                        srgbToLinear(parameters.colour("effects.background")));
+    if (dof > 0.0f) {
+        (void)addDepthOfField(graph, frame, colour, composite.depth, dof,
+                              parameters.integer("effects.dof_samples"),
+                              strength("effects.dof_focus_um"), target);
+    } else if (ao <= 0.0f && !fog) {
+        addPresentPass(graph, frame.resources, colour, target);
     }
-    if (const float dof = strength("effects.depth_of_field"); dof > 0.0f) {
-        colour = addDepthOfField(graph, frame, colour, composite.depth, dof,
-                                 parameters.integer("effects.dof_samples"),
-                                 strength("effects.dof_focus_um"));
-    }
-    return colour;
 }
 
 } // namespace
@@ -351,11 +363,11 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
         }
     }
     const LayerOutput composite = LayerCompositor::addPass(graph, mResources, size, layers);
-    const FrameResource colour =
-        addEffects(graph, {view, size, mResources, request.camera.target}, composite, parameters);
-    const FrameResource target =
-        graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id());
-    addPresentPass(graph, mResources, colour, target, parameters.colour("effects.background"));
+    const PresentTarget target{
+        graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id()),
+        parameters.colour("effects.background")};
+    addEffectsAndPresent(graph, {view, size, mResources, request.camera.target}, composite,
+                         parameters, target);
 
     graph.compile();
     {

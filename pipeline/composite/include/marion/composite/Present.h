@@ -1,6 +1,7 @@
 #pragma once
-// The last pass of a frame: the premultiplied linear composite over the
-// background colour, encoded as sRGB into the frame's 8-bit output.
+// The end of a frame: the premultiplied linear colour over the background
+// colour, encoded as sRGB into the frame's 8-bit output. Either a pass of its
+// own, or fused into the frame's last effect pass (ScreenSpaceEffects.h).
 
 #include <marion/core/Export.h>
 #include <marion/core/FrameGraph.h>
@@ -10,10 +11,22 @@
 
 namespace marion {
 
+// Where a frame is presented: the imported RGBA8 output, over a background
+// given in sRGB.
+struct PresentTarget {
+    FrameResource output;
+    glm::vec3 backgroundSrgb{0.0f};
+};
+
 // Adds the pass "present": reads `colour` (RGBA16F, premultiplied linear),
-// writes the imported RGBA8 `output`. `backgroundSrgb` is sRGB-encoded.
+// writes `target.output`.
 MARION_EXPORT void addPresentPass(FrameGraph& graph, ResourceManager& resources,
-                                  FrameResource colour, FrameResource output,
-                                  glm::vec3 backgroundSrgb);
+                                  FrameResource colour, const PresentTarget& target);
+
+// For a pass that presents: binds the output as its only draw target and
+// sets the background of shaders/composite/finish.glsl in `program` (built
+// with PRESENT defined).
+MARION_EXPORT void bindPresentTarget(const FrameGraph::Resources& resources,
+                                     const PresentTarget& target, std::uint32_t program);
 
 } // namespace marion
