@@ -19,7 +19,9 @@ layout(location = 0) uniform mat4 uProjection;
 layout(location = 1) uniform float uRadius;      // µm of view space
 layout(location = 2) uniform int uSamples;       // 1..64
 
-layout(location = 0) out float outObscurance;    // 0 open .. 1 enclosed
+// 0 open .. 1 enclosed, and the pixel's depth beside it, so each tap of the
+// blur reads one texel.
+layout(location = 0) out vec2 outObscuranceDepth;
 
 const float GOLDEN_ANGLE = 2.39996323;
 const float TAU = 6.28318531;
@@ -63,7 +65,7 @@ void main() {
     ivec2 size = textureSize(uDepth, 0);
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     float depth = texelFetch(uDepth, pixel, 0).r;
-    outObscurance = 0.0;
+    outObscuranceDepth = vec2(0.0, depth);
     if (isEmptyDepth(depth)) {
         return;
     }
@@ -105,5 +107,5 @@ void main() {
         float falloff = clamp(2.0 - distance / uRadius, 0.0, 1.0);
         sum += falloff * max(dot(v, normal) / distance - BIAS, 0.0) / (1.0 - BIAS);
     }
-    outObscurance = clamp(SCALE * sum / float(uSamples), 0.0, 1.0);
+    outObscuranceDepth = vec2(clamp(SCALE * sum / float(uSamples), 0.0, 1.0), depth);
 }

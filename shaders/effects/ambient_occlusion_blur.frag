@@ -12,8 +12,8 @@
 #include "composite/finish.glsl"
 
 layout(binding = 0) uniform sampler2D uColour;     // RGBA16F premultiplied linear
-layout(binding = 1) uniform sampler2D uDepth;      // R32F linear µm
-layout(binding = 2) uniform sampler2D uObscurance; // R32F
+// RG32F: the obscurance and the composite's linear depth (µm) of each pixel.
+layout(binding = 2) uniform sampler2D uObscuranceDepth;
 layout(location = 0) uniform float uStrength;      // (0, 1]
 layout(location = 1) uniform float uRadius;        // µm
 
@@ -29,7 +29,7 @@ float depthGradient(ivec2 pixel, ivec2 size, float depth, ivec2 axis) {
         if (!insideFrame(q, size)) {
             continue;
         }
-        float neighbour = texelFetch(uDepth, q, 0).r;
+        float neighbour = texelFetch(uObscuranceDepth, q, 0).g;
         if (isEmptyDepth(neighbour)) {
             continue;
         }
@@ -43,10 +43,10 @@ float depthGradient(ivec2 pixel, ivec2 size, float depth, ivec2 axis) {
 }
 
 void main() {
-    ivec2 size = textureSize(uDepth, 0);
+    ivec2 size = textureSize(uObscuranceDepth, 0);
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 colour = texelFetch(uColour, pixel, 0);
-    float depth = texelFetch(uDepth, pixel, 0).r;
+    float depth = texelFetch(uObscuranceDepth, pixel, 0).g;
     outColour = finish(colour);
     if (isEmptyDepth(depth)) {
         return;
@@ -64,13 +64,14 @@ void main() {
             if (!insideFrame(q, size)) {
                 continue;
             }
-            float tapDepth = texelFetch(uDepth, q, 0).r;
+            vec2 tap = texelFetch(uObscuranceDepth, q, 0).rg;
+            float tapDepth = tap.g;
             if (isEmptyDepth(tapDepth)) {
                 continue;
             }
             float t = (tapDepth - depth - dot(gradient, vec2(x, y))) / sigma;
             float weight = exp(-t * t);
-            sum += weight * texelFetch(uObscurance, q, 0).r;
+            sum += weight * tap.r;
             weights += weight;
         }
     }

@@ -152,7 +152,7 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
     graph.addPass(obscurancePass, [&](FrameGraph::Builder& builder) {
         builder.read(depth);
         obscurance =
-            builder.create("effects.ambient_occlusion.obscurance", {size, TextureFormat::R32F});
+            builder.create("effects.ambient_occlusion.obscurance", {size, TextureFormat::RG32F});
         return [&resources, depth, obscurance, projection, samples,
                 radiusUm](const FrameGraph::Resources& r) {
             const GLuint program =
@@ -175,10 +175,9 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
         fog ? "ambient_occlusion+fog" : "ambient_occlusion"};
     graph.addPass(blurPass, [&](FrameGraph::Builder& builder) {
         builder.read(colour);
-        builder.read(depth);
-        builder.read(obscurance);
+        builder.read(obscurance); // with the depth beside it
         output = createOutput(builder, "effects.ambient_occlusion.colour", size, present);
-        return [&resources, colour, depth, obscurance, output, strength, radiusUm, fogUniforms,
+        return [&resources, colour, obscurance, output, strength, radiusUm, fogUniforms,
                 present](const FrameGraph::Resources& r) {
             const GLuint program = effectProgram(resources, "ambient_occlusion_blur",
                                                  fogUniforms.has_value(), present.has_value())
@@ -190,7 +189,6 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
                 fogUniforms->set(program);
             }
             glBindTextureUnit(0, r.texture(colour));
-            glBindTextureUnit(1, r.texture(depth));
             glBindTextureUnit(2, r.texture(obscurance));
             drawEffect(resources, program);
         };

@@ -14,6 +14,8 @@ GLenum internalFormat(TextureFormat format) noexcept {
         return GL_RGBA32F;
     case TextureFormat::RG16F:
         return GL_RG16F;
+    case TextureFormat::RG32F:
+        return GL_RG32F;
     case TextureFormat::R32F:
         return GL_R32F;
     case TextureFormat::R32UI:

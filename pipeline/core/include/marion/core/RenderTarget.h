@@ -27,6 +27,7 @@ enum class TextureFormat : std::uint8_t {
     RGBA16F,
     RGBA32F,
     RG16F,
+    RG32F,
     R32F,
     R32UI,
     RGBA32UI,
