@@ -102,18 +102,18 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         FrameResource surface; // RGBA32UI G-buffer texel, shaders/fibres/gbuffer.glsl
         FrameResource depth;   // R32F linear depth, µm: the layer's depth
         FrameResource radius;  // R32F sphere radius, µm
+        FrameResource zBuffer; // the impostors' depth: not far where a fibre is
     };
     Targets targets;
     graph.addPass({layer + ".impostors", layer, ""}, [&](FrameGraph::Builder& builder) {
         targets.surface = builder.create(layer + ".surface", {size, TextureFormat::RGBA32UI});
         targets.depth = builder.create(layer + ".depth", {size, TextureFormat::R32F});
         targets.radius = builder.create(layer + ".radius", {size, TextureFormat::R32F});
-        const FrameResource zBuffer =
-            builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
+        targets.zBuffer = builder.create(layer + ".z-buffer", {size, TextureFormat::Depth32F});
         return [&resources, gpu, view, size, styleRadius, lodTolerance, pixelSlope = slopeY,
-                t = targets, zBuffer](const FrameGraph::Resources& r) {
+                t = targets](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
-            r.bindTargets({t.surface, t.depth, t.radius}, zBuffer);
+            r.bindTargets({t.surface, t.depth, t.radius}, t.zBuffer);
             glDisable(GL_SCISSOR_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
@@ -177,12 +177,20 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
         graph.addPass({name, layer, ""}, [&](FrameGraph::Builder& builder) {
             builder.read(surface);
             builder.read(targets.radius);
+            builder.write(targets.zBuffer); // depth-tested against, not written
             blurred = builder.create(name, {size, TextureFormat::RGBA32UI});
-            return [&resources, in = surface, radius = targets.radius, out = blurred, blur, slopeX,
-                    setBlur](const FrameGraph::Resources& r) {
+            return [&resources, in = surface, radius = targets.radius, z = targets.zBuffer,
+                    out = blurred, blur, slopeX, setBlur](const FrameGraph::Resources& r) {
                 const gl::Program& program = resources.program("fibres/blur", BLUR);
-                r.bindTargets({out});
-                glDisable(GL_DEPTH_TEST);
+                // Only where a fibre is: the full-frame triangle lies at the
+                // far plane (0 in reversed Z), so GL_LESS passes where an
+                // impostor was drawn, over an output cleared to "no fibre".
+                r.bindTargets({out}, z);
+                const GLuint noFibre[4] = {0u, 0u, 0u, 0u};
+                glClearBufferuiv(GL_COLOR, 0, noFibre);
+                glEnable(GL_DEPTH_TEST);
+                glDepthMask(GL_FALSE);
+                glDepthFunc(GL_LESS);
                 glDisable(GL_BLEND);
                 glDisable(GL_CULL_FACE);
                 const GLuint id = program.id();
@@ -192,6 +200,8 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 glUseProgram(id);
                 drawFullscreenTriangle(resources);
                 glUseProgram(0);
+                glDepthMask(GL_TRUE);
+                glDisable(GL_DEPTH_TEST);
             };
         });
         surface = blurred;
