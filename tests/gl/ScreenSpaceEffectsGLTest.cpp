@@ -93,16 +93,25 @@ FrameView cameraView(Extent size, DepthRange range = {10.0f, 300.0f}) {
         camera, static_cast<float>(size.width) / static_cast<float>(size.height), range);
 }
 
+struct Uploaded {
+    FrameResource colour;
+    FrameResource depth;
+};
+
+// Passes "colour" and "depth" that upload `input` as the compositor's output.
+Uploaded uploadComposite(FrameGraph& graph, const Composite& input) {
+    return {
+        test::addUploadPass(graph, "colour", {input.size, TextureFormat::RGBA16F}, input.colour),
+        test::addUploadPass(graph, "depth", {input.size, TextureFormat::R32F}, input.depth)};
+}
+
 // Uploads `input`, adds the effect(s) and reads the resulting colour back.
 EffectRun runEffect(ResourceManager& resources, const Composite& input, const FrameView& view,
                     const AddEffect& add) {
     const Extent size = input.size;
     FrameGraph graph;
     const EffectFrame frame{view, size, resources, glm::vec3(0.0f)};
-    const FrameResource colour =
-        test::addUploadPass(graph, "colour", {size, TextureFormat::RGBA16F}, input.colour);
-    const FrameResource depth =
-        test::addUploadPass(graph, "depth", {size, TextureFormat::R32F}, input.depth);
+    const auto [colour, depth] = uploadComposite(graph, input);
     const FrameResource result = add(graph, frame, colour, depth);
 
     EffectRun run;
@@ -625,10 +634,7 @@ Presented present(ResourceManager& resources, const Composite& input, const Fram
         resources.renderTarget("test/presented", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
     FrameGraph graph;
     const EffectFrame frame{view, size, resources, glm::vec3(0.0f)};
-    const FrameResource colour =
-        test::addUploadPass(graph, "colour", {size, TextureFormat::RGBA16F}, input.colour);
-    const FrameResource depth =
-        test::addUploadPass(graph, "depth", {size, TextureFormat::R32F}, input.depth);
+    const auto [colour, depth] = uploadComposite(graph, input);
     const PresentTarget target{
         graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id()),
         {0.2f, 0.3f, 0.5f}};
