@@ -38,7 +38,7 @@ import load  # noqa: E402  (start_server, connect, receive_answer)
 
 PROJECT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
 PRESENT = os.path.join("composite", "present.frag")
-ORIGINAL_LINE = "    outColour = vec4(linearToSrgb(linear), 1.0);"
+ORIGINAL_LINE = "    outColour = finish(texelFetch(uColour, ivec2(gl_FragCoord.xy), 0));"
 RED_LINE = "    outColour = vec4(1.0, 0.0, 0.0, 1.0);"
 
 

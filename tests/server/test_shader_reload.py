@@ -18,7 +18,7 @@ from marion_server import ServerTestCase
 
 PROJECT_SHADERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shaders")
 PRESENT = os.path.join("composite", "present.frag")
-ORIGINAL_LINE = "    outColour = vec4(linearToSrgb(linear), 1.0);"
+ORIGINAL_LINE = "    outColour = finish(texelFetch(uColour, ivec2(gl_FragCoord.xy), 0));"
 RED_LINE = "    outColour = vec4(1.0, 0.0, 0.0, 1.0);"
 
 
