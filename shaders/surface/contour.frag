@@ -60,8 +60,11 @@ float contourWeight(ivec2 p, float centre) {
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    float centre = depthAt(p);
-    float edge = centre < EMPTY ? contourWeight(p, centre) : 0.0;
+    float centre = texelFetch(uDepth, p, 0).r;
+    if (!(centre < EMPTY)) {
+        discard; // outside the layer
+    }
+    float edge = contourWeight(p, centre);
     if (!(edge > 0.0)) {
         discard; // the layer stays as it is
     }
