@@ -24,6 +24,13 @@ glm::dvec3 safeNormalize(glm::dvec3 v) noexcept {
     return v / glm::length(v);
 }
 
+// Six times the signed volume of the tetrahedron of triangle abc and the
+// origin the corners are relative to (positive for a counter-clockwise
+// triangle seen from outside); summed over a closed surface, its volume x 6.
+double sixTimesSignedVolume(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c) {
+    return glm::dot(a, glm::cross(b, c));
+}
+
 glm::dvec3 centroidOf(const Mesh& mesh) {
     glm::dvec3 sum(0.0);
     mesh.positions.forEachBlock([&sum](std::span<const glm::vec3> block, std::size_t) {
@@ -53,7 +60,7 @@ MeshMeasures measureMesh(const Mesh& mesh) {
         const glm::dvec3 c = glm::dvec3(mesh.positions[ic]) - reference;
         const double twiceArea = glm::length(glm::cross(b - a, c - a));
         area += 0.5 * twiceArea;
-        volume += glm::dot(a, glm::cross(b, c)) / 6.0;
+        volume += sixTimesSignedVolume(a, b, c) / 6.0;
         const double longest =
             std::max({glm::dot(b - a, b - a), glm::dot(c - b, c - b), glm::dot(a - c, a - c)});
         // A triangle whose height is below 1e-12 of its longest side is a
@@ -89,41 +96,33 @@ MeshWinding closedWinding(const Mesh& mesh) {
     if (faceCount == 0) {
         return MeshWinding::Unknown;
     }
-    // Every directed edge once: a repeat means two triangles run along it
-    // the same way (inconsistent winding or a non-manifold edge), and a
-    // missing reverse an open boundary. The edges out of each vertex are
-    // listed together (counting sort by source), so each check looks at a
-    // handful of neighbours.
-    const std::size_t vertexCount = mesh.vertexCount();
-    std::vector<std::uint32_t> firstEdge(vertexCount + 1, 0);
-    for (std::size_t i = 0; i < 3 * faceCount; ++i) {
-        ++firstEdge[mesh.indices[i] + 1];
-    }
-    for (std::size_t v = 0; v < vertexCount; ++v) {
-        firstEdge[v + 1] += firstEdge[v];
-    }
-    std::vector<std::uint32_t> targets(3 * faceCount);
-    std::vector<std::uint32_t> filled(firstEdge.begin(), firstEdge.end() - 1);
-    for (std::size_t f = 0; f < faceCount; ++f) {
-        for (std::size_t k = 0; k < 3; ++k) {
-            const std::uint32_t from = mesh.indices[3 * f + k];
-            const std::uint32_t to = mesh.indices[3 * f + (k + 1) % 3];
-            if (from == to) {
-                return MeshWinding::Unknown; // a degenerate triangle
-            }
-            targets[filled[from]++] = to;
+    for (std::size_t i = 0; i < 3 * faceCount; i += 3) {
+        const std::uint32_t a = mesh.indices[i];
+        const std::uint32_t b = mesh.indices[i + 1];
+        const std::uint32_t c = mesh.indices[i + 2];
+        if (a == b || b == c || c == a) {
+            return MeshWinding::Unknown; // a degenerate triangle
         }
     }
-    const auto outOf = [&](std::uint32_t v) {
-        return std::span<const std::uint32_t>(targets.data() + firstEdge[v],
-                                              targets.data() + firstEdge[v + 1]);
+    // Every directed edge once: a repeat means two triangles run along it
+    // the same way (inconsistent winding or a non-manifold edge), and a
+    // missing reverse an open boundary. The edges out of vertex v are those
+    // to the vertex after v in each face around it.
+    const detail::VertexFaces faces = detail::buildVertexFaces(mesh);
+    const auto after = [&mesh](std::uint32_t face, std::uint32_t v) {
+        const std::size_t first = 3 * static_cast<std::size_t>(face);
+        const std::size_t k = mesh.indices[first] == v ? 0 : mesh.indices[first + 1] == v ? 1 : 2;
+        return mesh.indices[first + (k + 1) % 3];
     };
+    const auto edgesFrom = [&](std::uint32_t from, std::uint32_t to) {
+        return std::ranges::count_if(faces.of(from),
+                                     [&](std::uint32_t f) { return after(f, from) == to; });
+    };
+    const std::size_t vertexCount = mesh.vertexCount();
     for (std::uint32_t from = 0; from < vertexCount; ++from) {
-        const std::span<const std::uint32_t> out = outOf(from);
-        for (std::size_t i = 0; i < out.size(); ++i) {
-            if (std::find(out.begin() + static_cast<std::ptrdiff_t>(i) + 1, out.end(), out[i]) !=
-                    out.end() ||
-                std::ranges::find(outOf(out[i]), from) == outOf(out[i]).end()) {
+        for (const std::uint32_t face : faces.of(from)) {
+            const std::uint32_t to = after(face, from);
+            if (edgesFrom(from, to) != 1 || edgesFrom(to, from) != 1) {
                 return MeshWinding::Unknown;
             }
         }
@@ -156,7 +155,7 @@ MeshWinding closedWinding(const Mesh& mesh) {
         const glm::dvec3 b = glm::dvec3(mesh.positions[mesh.indices[3 * f + 1]]) - reference;
         const glm::dvec3 c = glm::dvec3(mesh.positions[mesh.indices[3 * f + 2]]) - reference;
         const std::uint32_t piece = root(ia);
-        volumes[piece] += glm::dot(a, glm::cross(b, c));
+        volumes[piece] += sixTimesSignedVolume(a, b, c);
         pieces[piece] = true;
     }
     bool positive = false;

@@ -38,7 +38,7 @@ enum ContourUniform : GLint {
 
 FaceCulling SurfaceRenderer::hiddenFaces(MeshWinding winding, const Bounds& bounds,
                                          const FrameView& view) noexcept {
-    if (winding == MeshWinding::Unknown || !(bounds.max.x >= bounds.min.x)) {
+    if (winding == MeshWinding::Unknown) {
         return FaceCulling::None;
     }
     for (int corner = 0; corner < 8; ++corner) {
