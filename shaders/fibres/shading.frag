@@ -46,6 +46,13 @@ vec3 turnHue(vec3 c, float angle) {
 }
 
 void main() {
+#ifdef FILL
+    // The pixels no impostor reached (the host draws this where the
+    // impostors' z-buffer is still at the far plane): no fibre. A draw rather
+    // than a clear of the target, because clearing a half-float target
+    // stalled the next passes on llvmpipe (bench/README.md).
+    outColour = vec4(0.0);
+#else
     ivec2 p = ivec2(gl_FragCoord.xy);
     uvec4 texel = texelFetch(uSurface, p, 0);
     if (texel.z == 0u) {
@@ -65,4 +72,5 @@ void main() {
     vec3 linear = albedo * (AMBIENT + 0.8 * key + fill) + mix(albedo, vec3(1.0), 0.5) * rim +
                   vec3(highlight);
     outColour = vec4(linear * uOpacity, uOpacity);
+#endif
 }

@@ -18,6 +18,8 @@
 #include <cstring>
 #include <set>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace marion {
 namespace {
@@ -270,6 +272,42 @@ TEST_F(CellPipelineGLTest, FibresOfOneVertexRender) {
     const Image withSingles = render(scene, onlyFibres(scene), {256, 192});
     const Image ringsOnly = render(rings, onlyFibres(rings), {256, 192});
     EXPECT_GT(test::differingPixels(withSingles, ringsOnly), 10u);
+}
+
+// Frame textures are pooled from frame to frame, so a pass that leaves any
+// pixel unwritten (a skipped clear, a draw limited to some pixels) would show
+// the frame before through it: each layer alone (whose targets then come
+// back to it) and everything on, after a frame from another side.
+TEST_F(CellPipelineGLTest, AFrameKeepsNothingOfTheFrameBefore) {
+    const Extent size{128, 96};
+    const auto cases = [](const CellScene& scene) {
+        std::vector<std::pair<std::string, ParameterSet>> made{{"everything", everything(scene)}};
+        for (const std::string layer : {"membrane", "nucleus", "mitochondria", "dna"}) {
+            ParameterSet alone = scene.defaults();
+            for (const std::string other : {"membrane", "nucleus", "mitochondria", "dna"}) {
+                alone.set(other + ".visible", other == layer);
+            }
+            made.emplace_back(layer + " alone", alone);
+        }
+        return made;
+    };
+    CellScene used(resources, test::makeTestCell());
+    const Camera framing = used.framingCamera(40.0f, float(size.width) / float(size.height));
+    Camera turned = framing;
+    const glm::vec3 offset = framing.eye - framing.target;
+    turned.eye = framing.target + glm::vec3(-offset.y, offset.x, offset.z);
+    const auto usedCases = cases(used);
+    for (std::size_t i = 0; i < usedCases.size(); ++i) {
+        const auto& [name, parameters] = usedCases[i];
+        CellScene fresh(resources, test::makeTestCell());
+        const ParameterSet freshParameters = cases(fresh)[i].second;
+        // Both scenes render the same frames but the first.
+        (void)readColour(used.render({size, framing}, parameters));
+        (void)readColour(fresh.render({size, turned}, freshParameters));
+        const Image afterAnother = readColour(used.render({size, turned}, parameters));
+        const Image afterItself = readColour(fresh.render({size, turned}, freshParameters));
+        EXPECT_EQ(test::differingPixels(afterAnother, afterItself), 0u) << name;
+    }
 }
 
 TEST_F(CellPipelineGLTest, EverythingOnIsDeterministicAtExtremeAspectsAndInside) {

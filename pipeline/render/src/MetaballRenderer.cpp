@@ -16,6 +16,8 @@ namespace {
 const ProgramDesc IMPOSTORS{"fibres/impostor.vert", "fibres/impostor.frag", "", {}};
 const ProgramDesc BLUR{"common/fullscreen.vert", "fibres/blur.frag", "", {}};
 const ProgramDesc SHADING{"common/fullscreen.vert", "fibres/shading.frag", "", {}};
+const ProgramDesc SHADING_FILL{
+    "common/fullscreen.vert", "fibres/shading.frag", "", {{"FILL", "1"}}};
 
 // Uniform locations fixed by layout(location) in shaders/fibres/.
 enum ImpostorUniform : GLint {
@@ -212,28 +214,40 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
     graph.addPass({shadingName, layer, ""}, [&](FrameGraph::Builder& builder) {
         builder.read(surface);
         builder.read(targets.radius);
+        builder.write(targets.zBuffer);
         shaded = builder.create(layer + ".colour", {size, TextureFormat::RGBA16F});
-        return [&resources, in = surface, radius = targets.radius, out = shaded, view, size, colour,
-                opacity, blur, slopeY, setBlur](const FrameGraph::Resources& r) {
-            const gl::Program& program = resources.program("fibres/shading", SHADING);
-            r.bindTargets({out});
-            glDisable(GL_DEPTH_TEST);
-            glDisable(GL_BLEND);
-            glDisable(GL_CULL_FACE);
-            const GLuint id = program.id();
-            setBlur(id, false, blur, slopeY);
-            const glm::mat4& p = view.projection;
-            glProgramUniform3fv(id, SHADING_COLOUR, 1, glm::value_ptr(colour));
-            glProgramUniform1f(id, SHADING_OPACITY, opacity);
-            glProgramUniform2f(id, SHADING_VIEWPORT, static_cast<float>(size.width),
-                               static_cast<float>(size.height));
-            glProgramUniform4f(id, SHADING_PROJECTION, p[0][0], p[1][1], p[2][0], p[2][1]);
-            glBindTextureUnit(0, r.texture(in));
-            glBindTextureUnit(1, r.texture(radius));
-            glUseProgram(id);
-            drawFullscreenTriangle(resources);
-            glUseProgram(0);
-        };
+        return
+            [&resources, in = surface, radius = targets.radius, z = targets.zBuffer, out = shaded,
+             view, size, colour, opacity, blur, slopeY, setBlur](const FrameGraph::Resources& r) {
+                const gl::Program& program = resources.program("fibres/shading", SHADING);
+                // Two draws against the impostors' z-buffer, each pixel written
+                // once: the shading where a fibre is, then "no fibre" where none
+                // is (see the FILL case of fibres/shading.frag).
+                r.bindTargets({out}, z);
+                glEnable(GL_DEPTH_TEST);
+                glDepthMask(GL_FALSE);
+                glDepthFunc(GL_LESS);
+                glDisable(GL_BLEND);
+                glDisable(GL_CULL_FACE);
+                const GLuint id = program.id();
+                setBlur(id, false, blur, slopeY);
+                const glm::mat4& p = view.projection;
+                glProgramUniform3fv(id, SHADING_COLOUR, 1, glm::value_ptr(colour));
+                glProgramUniform1f(id, SHADING_OPACITY, opacity);
+                glProgramUniform2f(id, SHADING_VIEWPORT, static_cast<float>(size.width),
+                                   static_cast<float>(size.height));
+                glProgramUniform4f(id, SHADING_PROJECTION, p[0][0], p[1][1], p[2][0], p[2][1]);
+                glBindTextureUnit(0, r.texture(in));
+                glBindTextureUnit(1, r.texture(radius));
+                glUseProgram(id);
+                drawFullscreenTriangle(resources);
+                glDepthFunc(GL_EQUAL);
+                glUseProgram(resources.program("fibres/shading-fill", SHADING_FILL).id());
+                drawFullscreenTriangle(resources);
+                glUseProgram(0);
+                glDepthMask(GL_TRUE);
+                glDisable(GL_DEPTH_TEST);
+            };
     });
     return {shaded, targets.depth};
 }
