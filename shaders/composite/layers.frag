@@ -47,21 +47,76 @@ const float EMPTY = 1.0e30;
 // Fragments at least this opaque define the composite's depth for effects.
 const float DEPTH_ALPHA = 0.2;
 
+// Every layer takes part, an empty one (alpha 0) as transparent black at
+// EMPTY, which "over" leaves as it is: nothing is compacted into an array by
+// a per-pixel count, whose indexing a driver running shaders as SIMD lanes
+// (llvmpipe) turns into per-lane memory gathers. The layers are then sorted
+// far to near on registers by odd-even transposition: compare-exchanges of
+// neighbours only, each a strict comparison, so equal depths keep layer
+// order and the result does not depend on the driver.
+#define TAKE(i)                                \
+    vec4 c##i = texelFetch(uColour##i, p, 0);  \
+    float d##i = texelFetch(uDepth##i, p, 0).r; \
+    d##i = c##i.a > 0.0 ? d##i : EMPTY;        \
+    c##i = c##i.a > 0.0 ? c##i : vec4(0.0);
+
+// Layer b (= a + 1) before layer a when it lies farther.
+#define EXCHANGE(a, b)                \
+    {                                 \
+        bool farther = d##a < d##b;   \
+        vec4 c = c##a;                \
+        float d = d##a;               \
+        c##a = farther ? c##b : c##a; \
+        d##a = farther ? d##b : d##a; \
+        c##b = farther ? c : c##b;    \
+        d##b = farther ? d : d##b;    \
+    }
+
+#if LAYERS > 1
+#define X01 EXCHANGE(0, 1)
+#else
+#define X01
+#endif
+#if LAYERS > 2
+#define X12 EXCHANGE(1, 2)
+#else
+#define X12
+#endif
+#if LAYERS > 3
+#define X23 EXCHANGE(2, 3)
+#else
+#define X23
+#endif
+#if LAYERS > 4
+#define X34 EXCHANGE(3, 4)
+#else
+#define X34
+#endif
+#if LAYERS > 5
+#define X45 EXCHANGE(4, 5)
+#else
+#define X45
+#endif
+#if LAYERS > 6
+#define X56 EXCHANGE(5, 6)
+#else
+#define X56
+#endif
+#if LAYERS > 7
+#define X67 EXCHANGE(6, 7)
+#else
+#define X67
+#endif
+// n rounds sort n layers; the rounds go in pairs.
+#define EVEN_ROUND X01 X23 X45 X67
+#define ODD_ROUND X12 X34 X56
+
+#define BLEND(i)                                 \
+    result = c##i + (1.0 - c##i.a) * result;     \
+    nearest = c##i.a >= DEPTH_ALPHA ? min(nearest, d##i) : nearest;
+
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    vec4 colour[LAYERS + 1];
-    float depth[LAYERS + 1];
-    int n = 0;
-#define TAKE(i)                                         \
-    {                                                   \
-        vec4 c = texelFetch(uColour##i, p, 0);          \
-        float d = texelFetch(uDepth##i, p, 0).r;        \
-        if (c.a > 0.0) {                                \
-            colour[n] = c;                              \
-            depth[n] = d;                               \
-            ++n;                                        \
-        }                                               \
-    }
 #if LAYERS > 0
     TAKE(0)
 #endif
@@ -86,28 +141,46 @@ void main() {
 #if LAYERS > 7
     TAKE(7)
 #endif
-    // Insertion sort, far to near (at most 8 fragments). Equal depths keep
-    // layer order, so the result does not depend on the driver's sort.
-    for (int i = 1; i < n; ++i) {
-        vec4 c = colour[i];
-        float d = depth[i];
-        int j = i - 1;
-        while (j >= 0 && depth[j] < d) {
-            colour[j + 1] = colour[j];
-            depth[j + 1] = depth[j];
-            --j;
-        }
-        colour[j + 1] = c;
-        depth[j + 1] = d;
-    }
+    EVEN_ROUND
+    ODD_ROUND
+#if LAYERS > 2
+    EVEN_ROUND
+    ODD_ROUND
+#endif
+#if LAYERS > 4
+    EVEN_ROUND
+    ODD_ROUND
+#endif
+#if LAYERS > 6
+    EVEN_ROUND
+    ODD_ROUND
+#endif
     vec4 result = vec4(0.0);
     float nearest = EMPTY;
-    for (int i = 0; i < n; ++i) {
-        result = colour[i] + (1.0 - colour[i].a) * result;
-        if (colour[i].a >= DEPTH_ALPHA) {
-            nearest = min(nearest, depth[i]);
-        }
-    }
+#if LAYERS > 0
+    BLEND(0)
+#endif
+#if LAYERS > 1
+    BLEND(1)
+#endif
+#if LAYERS > 2
+    BLEND(2)
+#endif
+#if LAYERS > 3
+    BLEND(3)
+#endif
+#if LAYERS > 4
+    BLEND(4)
+#endif
+#if LAYERS > 5
+    BLEND(5)
+#endif
+#if LAYERS > 6
+    BLEND(6)
+#endif
+#if LAYERS > 7
+    BLEND(7)
+#endif
     outColour = result;
     outDepth = nearest;
 }
