@@ -41,6 +41,7 @@ struct FrameWaiter {
     std::shared_ptr<RenderMailbox> mailbox;
     RenderMessage message; // to answer with its id, or to render if the leader's fails
     std::chrono::steady_clock::time_point received;
+    std::uint64_t submission = 0; // its mailbox's count of renders when it joined
 };
 
 struct FrameCacheStats {

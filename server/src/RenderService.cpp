@@ -442,6 +442,11 @@ void RenderService::buildCostTable(bool readCache) {
 }
 
 SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job) {
+    return enqueue(mailbox, std::move(job), std::nullopt);
+}
+
+SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
+                                    std::optional<std::uint64_t> rejoining) {
     const std::uint64_t id = job.message.id;
     if (draining()) {
         return {false, std::nullopt,
@@ -476,6 +481,16 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
     std::optional<RenderJob> orphan;
     SubmitResult result = [&]() -> SubmitResult {
         const std::lock_guard lock(mailbox->mMutex);
+        if (rejoining && *rejoining != mailbox->mSubmissions) {
+            // The connection sent a newer render after this one joined (and
+            // after its leader's waiters were taken, or leave() would have
+            // answered it): the newer one stands; queueing this one would
+            // replace it.
+            SubmitResult superseded;
+            superseded.supersededBy = mailbox->mLatestId;
+            return superseded;
+        }
+        const std::uint64_t submission = rejoining ? *rejoining : ++mailbox->mSubmissions;
         mailbox->mLatestId = id;
         // A newer render replaces the one this connection waits for, its own
         // or another's in flight. (When the render it joined has just ended,
@@ -497,7 +512,8 @@ SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox
             }
         };
         if (!key.empty()) {
-            FrameCache::Lookup found = mCache->lookup(key, {mailbox, job.message, job.received});
+            FrameCache::Lookup found =
+                mCache->lookup(key, {mailbox, job.message, job.received, submission});
             if (found.outcome != FrameCache::Outcome::Lead) {
                 dropWaiting();
                 if (replaced) {
@@ -620,9 +636,18 @@ void RenderService::shareFailure(const std::string& key,
             continue;
         }
         // The leader went without an answer for the others: the first of
-        // them leads now, the rest join it.
-        SubmitResult again = submit(waiter.mailbox, {waiter.message, waiter.received, {}});
-        if (again.cached) {
+        // them leads now, the rest join it, each only while it is still its
+        // connection's latest render (a newer one may have come since the
+        // lock above was let go).
+        SubmitResult again =
+            enqueue(waiter.mailbox, {waiter.message, waiter.received, {}}, waiter.submission);
+        if (again.replaced) {
+            sink->sendText(droppedJson(*again.replaced, waiter.message.id));
+        }
+        if (again.supersededBy) {
+            mMetrics.dropped.fetch_add(1);
+            sink->sendText(droppedJson(waiter.message.id, *again.supersededBy));
+        } else if (again.cached) {
             sink->sendFrame(frameJson(again.cached->info), again.cached->jpeg);
         } else if (again.error) {
             mMetrics.countError(again.error->code);

@@ -71,6 +71,9 @@ private:
     std::string mJoinedKey;
     std::uint64_t mJoinedId = 0; // the render that joined it
     std::uint64_t mLatestId = 0; // the last render submitted on this connection
+    // Renders this connection has sent (a waiter queued again is not one),
+    // so a waiter knows whether a newer render came since it joined.
+    std::uint64_t mSubmissions = 0;
 };
 
 struct RenderServiceConfig {
@@ -134,6 +137,9 @@ struct SubmitResult {
     // An exact hit of the frame cache: the answer, with this render's id and
     // "cache":"hit"; nothing was queued.
     std::optional<CachedFrame> cached;
+    // A waiter not queued again because its connection sent a newer render
+    // meanwhile: that render's id (this one is answered "dropped").
+    std::optional<std::uint64_t> supersededBy;
 };
 
 class RenderService {
@@ -209,6 +215,11 @@ private:
     void shareFrame(const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
                     bool keep);
     void shareFailure(const std::string& key, const std::optional<ProtocolError>& error);
+    // submit() for a connection's render (`rejoining` empty) or for a waiter
+    // whose leader went without an answer, queued again only while it is
+    // still its connection's latest (`rejoining`: the waiter's submission).
+    SubmitResult enqueue(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
+                         std::optional<std::uint64_t> rejoining);
     // Drops every cached frame: the data, scene or shaders changed. After the
     // workers were told, so no frame rendered before the change is kept.
     void invalidateCache();
