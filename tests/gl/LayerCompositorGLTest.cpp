@@ -119,21 +119,8 @@ Composited composite(ResourceManager& resources, const std::vector<Layer>& layer
         builder.read(result.depth);
         builder.sideEffect();
         return [&out, result](const FrameGraph::Resources& r) {
-            std::vector<float> colour(PIXELS * 4);
-            std::vector<float> depth(PIXELS);
-            glPixelStorei(GL_PACK_ALIGNMENT, 4);
-            glGetTextureImage(r.texture(result.colour), 0, GL_RGBA, GL_FLOAT,
-                              static_cast<GLsizei>(colour.size() * sizeof(float)), colour.data());
-            glGetTextureImage(r.texture(result.depth), 0, GL_RED, GL_FLOAT,
-                              static_cast<GLsizei>(depth.size() * sizeof(float)), depth.data());
-            // Rows bottom-up in GL; the uploads take rows from the top.
-            const auto width = static_cast<std::size_t>(SIZE.width);
-            for (std::size_t y = 0; y < static_cast<std::size_t>(SIZE.height); ++y) {
-                const std::size_t from = static_cast<std::size_t>(SIZE.height) - 1 - y;
-                std::copy_n(colour.data() + from * width * 4, width * 4,
-                            out.colour.data() + y * width * 4);
-                std::copy_n(depth.data() + from * width, width, out.depth.data() + y * width);
-            }
+            out.colour = test::readTexels(r.texture(result.colour), SIZE, 4);
+            out.depth = test::readTexels(r.texture(result.depth), SIZE, 1);
         };
     });
     graph.compile();

@@ -116,21 +116,11 @@ EffectRun runEffect(ResourceManager& resources, const Composite& input, const Fr
 
     EffectRun run;
     run.size = size;
-    run.rgba.resize(input.pixels() * 4);
     graph.addPass({"test.read-colour", "", ""}, [&](FrameGraph::Builder& builder) {
         builder.read(result);
         builder.sideEffect();
         return [&run, result, size](const FrameGraph::Resources& r) {
-            std::vector<float> bottomUp(run.rgba.size());
-            glPixelStorei(GL_PACK_ALIGNMENT, 4);
-            glGetTextureImage(r.texture(result), 0, GL_RGBA, GL_FLOAT,
-                              static_cast<GLsizei>(bottomUp.size() * sizeof(float)),
-                              bottomUp.data());
-            const auto row = static_cast<std::size_t>(size.width) * 4;
-            for (int y = 0; y < size.height; ++y) {
-                std::copy_n(bottomUp.data() + static_cast<std::size_t>(size.height - 1 - y) * row,
-                            row, run.rgba.data() + static_cast<std::size_t>(y) * row);
-            }
+            run.rgba = test::readTexels(r.texture(result), size, 4);
         };
     });
     graph.compile();

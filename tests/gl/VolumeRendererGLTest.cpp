@@ -193,8 +193,6 @@ VolumeRender renderVolume(ResourceManager& resources, Extent size, const FrameVi
                           const std::string& key = "test") {
     VolumeRender result;
     result.size = size;
-    result.colour.assign(
-        static_cast<std::size_t>(size.width) * static_cast<std::size_t>(size.height) * 4, 0.0f);
     result.layer =
         test::renderLayer(resources, size, view, [&](FrameGraph& graph, const LayerFrame& frame) {
             const LayerOutput output =
@@ -203,17 +201,7 @@ VolumeRender renderVolume(ResourceManager& resources, Extent size, const FrameVi
                 builder.read(output.colour);
                 builder.sideEffect();
                 return [&result, colour = output.colour, size](const FrameGraph::Resources& r) {
-                    std::vector<float> bottomUp(result.colour.size());
-                    glPixelStorei(GL_PACK_ALIGNMENT, 4);
-                    glGetTextureImage(r.texture(colour), 0, GL_RGBA, GL_FLOAT,
-                                      static_cast<GLsizei>(bottomUp.size() * sizeof(float)),
-                                      bottomUp.data());
-                    const auto row = static_cast<std::size_t>(size.width) * 4;
-                    for (int y = 0; y < size.height; ++y) {
-                        std::copy_n(bottomUp.data() +
-                                        static_cast<std::size_t>(size.height - 1 - y) * row,
-                                    row, result.colour.data() + static_cast<std::size_t>(y) * row);
-                    }
+                    result.colour = test::readTexels(r.texture(colour), size, 4);
                 };
             });
             return output;

@@ -29,24 +29,11 @@ LayerRender renderLayer(ResourceManager& resources, Extent size, const FrameView
     addPresentPass(graph, resources, layer.colour, {output, backgroundSrgb});
 
     LayerRender result;
-    result.depth.assign(
-        static_cast<std::size_t>(size.width) * static_cast<std::size_t>(size.height), 0.0f);
     graph.addPass({"test.read-depth", "", ""}, [&](FrameGraph::Builder& builder) {
         builder.read(layer.depth);
         builder.sideEffect();
         return [&result, depth = layer.depth, size](const FrameGraph::Resources& r) {
-            std::vector<float> bottomUp(result.depth.size());
-            glPixelStorei(GL_PACK_ALIGNMENT, 4);
-            glGetTextureImage(r.texture(depth), 0, GL_RED, GL_FLOAT,
-                              static_cast<GLsizei>(bottomUp.size() * sizeof(float)),
-                              bottomUp.data());
-            for (int y = 0; y < size.height; ++y) {
-                std::copy_n(bottomUp.data() + static_cast<std::size_t>(size.height - 1 - y) *
-                                                  static_cast<std::size_t>(size.width),
-                            size.width,
-                            result.depth.data() +
-                                static_cast<std::size_t>(y) * static_cast<std::size_t>(size.width));
-            }
+            result.depth = readTexels(r.texture(depth), size, 1);
         };
     });
     graph.compile();
@@ -58,6 +45,20 @@ LayerRender renderLayer(ResourceManager& resources, Extent size, const FrameView
     result.image = readColour(target);
     result.passes = graph.executedPasses(backend);
     return result;
+}
+
+std::vector<float> readTexels(std::uint32_t texture, Extent size, int channels) {
+    const auto row = static_cast<std::size_t>(size.width) * static_cast<std::size_t>(channels);
+    std::vector<float> bottomUp(row * static_cast<std::size_t>(size.height));
+    glPixelStorei(GL_PACK_ALIGNMENT, 4);
+    glGetTextureImage(texture, 0, channels == 1 ? GL_RED : GL_RGBA, GL_FLOAT,
+                      static_cast<GLsizei>(bottomUp.size() * sizeof(float)), bottomUp.data());
+    std::vector<float> topDown(bottomUp.size());
+    for (int y = 0; y < size.height; ++y) {
+        std::copy_n(bottomUp.data() + static_cast<std::size_t>(size.height - 1 - y) * row, row,
+                    topDown.data() + static_cast<std::size_t>(y) * row);
+    }
+    return topDown;
 }
 
 FrameResource addUploadPass(FrameGraph& graph, const std::string& name,

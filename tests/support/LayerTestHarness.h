@@ -33,6 +33,10 @@ using AddLayer = std::function<LayerOutput(FrameGraph&, const LayerFrame&)>;
                                       const FrameView& view, const AddLayer& add,
                                       glm::vec3 backgroundSrgb = {0.105f, 0.118f, 0.149f});
 
+// The float texels of `texture` (`channels` 4 for RGBA or 1), rows from the
+// top: for a test's reading pass, with the texture's frame-graph pass done.
+[[nodiscard]] std::vector<float> readTexels(std::uint32_t texture, Extent size, int channels);
+
 // A pass that creates a texture of `desc` from CPU texels (RGBA for
 // four-channel formats, one value per pixel for R32F), rows from the top.
 [[nodiscard]] FrameResource addUploadPass(FrameGraph& graph, const std::string& name,

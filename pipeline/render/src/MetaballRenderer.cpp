@@ -74,6 +74,22 @@ float sanitised(float value, float low, float high) {
     return std::clamp(value, low, high);
 }
 
+// For a full-frame pass over the impostors' z-buffer (bound, not written):
+// the full-frame triangle lies at the far plane (0 in reversed Z), so
+// GL_LESS passes only where an impostor was drawn.
+void testOnlyFibrePixels() {
+    glEnable(GL_DEPTH_TEST);
+    glDepthMask(GL_FALSE);
+    glDepthFunc(GL_LESS);
+    glDisable(GL_BLEND);
+    glDisable(GL_CULL_FACE);
+}
+
+void endFibrePixelTest() {
+    glDepthMask(GL_TRUE);
+    glDisable(GL_DEPTH_TEST);
+}
+
 } // namespace
 
 LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame,
@@ -184,17 +200,11 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
             return [&resources, in = surface, radius = targets.radius, z = targets.zBuffer,
                     out = blurred, blur, slopeX, setBlur](const FrameGraph::Resources& r) {
                 const gl::Program& program = resources.program("fibres/blur", BLUR);
-                // Only where a fibre is: the full-frame triangle lies at the
-                // far plane (0 in reversed Z), so GL_LESS passes where an
-                // impostor was drawn, over an output cleared to "no fibre".
+                // Only where a fibre is, over an output cleared to "no fibre".
                 r.bindTargets({out}, z);
                 const GLuint noFibre[4] = {0u, 0u, 0u, 0u};
                 glClearBufferuiv(GL_COLOR, 0, noFibre);
-                glEnable(GL_DEPTH_TEST);
-                glDepthMask(GL_FALSE);
-                glDepthFunc(GL_LESS);
-                glDisable(GL_BLEND);
-                glDisable(GL_CULL_FACE);
+                testOnlyFibrePixels();
                 const GLuint id = program.id();
                 setBlur(id, true, blur, slopeX);
                 glBindTextureUnit(0, r.texture(in));
@@ -202,8 +212,7 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 glUseProgram(id);
                 drawFullscreenTriangle(resources);
                 glUseProgram(0);
-                glDepthMask(GL_TRUE);
-                glDisable(GL_DEPTH_TEST);
+                endFibrePixelTest();
             };
         });
         surface = blurred;
@@ -224,11 +233,7 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 // once: the shading where a fibre is, then "no fibre" where none
                 // is (see the FILL case of fibres/shading.frag).
                 r.bindTargets({out}, z);
-                glEnable(GL_DEPTH_TEST);
-                glDepthMask(GL_FALSE);
-                glDepthFunc(GL_LESS);
-                glDisable(GL_BLEND);
-                glDisable(GL_CULL_FACE);
+                testOnlyFibrePixels();
                 const GLuint id = program.id();
                 setBlur(id, false, blur, slopeY);
                 const glm::mat4& p = view.projection;
@@ -241,12 +246,11 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 glBindTextureUnit(1, r.texture(radius));
                 glUseProgram(id);
                 drawFullscreenTriangle(resources);
-                glDepthFunc(GL_EQUAL);
+                glDepthFunc(GL_EQUAL); // the rest
                 glUseProgram(resources.program("fibres/shading-fill", SHADING_FILL).id());
                 drawFullscreenTriangle(resources);
                 glUseProgram(0);
-                glDepthMask(GL_TRUE);
-                glDisable(GL_DEPTH_TEST);
+                endFibrePixelTest();
             };
     });
     return {shaded, targets.depth};
