@@ -678,12 +678,15 @@ void RenderWorker::encoderMain() {
             mFrames.fetch_add(1);
             const SharedJpeg bytes =
                 std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
+            // Into the cache first: once the frame is sent, its client may
+            // ask for the same state again, which must then be a hit, not a
+            // join of a render that is over.
+            if (shared) {
+                mHooks.shared(job->cacheKey, job->frame, bytes, job->keep);
+            }
             if (sink) {
                 mMetrics.frameBytes.fetch_add(bytes->size());
                 sink->sendFrame(frameJson(job->frame), bytes);
-            }
-            if (shared) {
-                mHooks.shared(job->cacheKey, job->frame, bytes, job->keep);
             }
         }
         // The table learns GL time to pixels in memory, what it sampled.
