@@ -11,6 +11,7 @@
 #include <marion/render/Camera.h>
 #include <marion/render/GpuFibres.h>
 #include <marion/render/MetaballRenderer.h>
+#include <marion/render/SphereRuns.h>
 
 #include <glm/geometric.hpp>
 #include <glm/gtc/constants.hpp>
@@ -20,6 +21,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <string>
@@ -194,6 +196,46 @@ TEST_F(MetaballRendererGLTest, OffAxisSpheresWithRadiiFormTheirUnionAsRayCast) {
 
     const auto render = renderFibres(resources, size, view, set, style, "union");
     EXPECT_GT(expectMatchesRayCast(render, spheres, view, size), 1500);
+}
+
+// The impostors are drawn a run of spheres per quad (SphereRuns.h): a
+// rectangle along the run where that is smaller than the box of its
+// spheres. Runs in every screen direction, with spheres that overlap, that
+// stand apart, that differ in radius and depth, and with a fibre's last
+// vertex off the stride, must still be their spheres' union as ray-cast.
+TEST_F(MetaballRendererGLTest, RunsOfSpheresInEveryDirectionFormTheirUnionAsRayCast) {
+    ResourceManager resources(projectShaders());
+    const Extent size{160, 120};
+    const FrameView view =
+        viewOf(Camera{{0.3f, -0.2f, 3.5f}, {0.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, 40.0f}, size);
+    std::vector<Sphere> spheres;
+    FibreSet set;
+    for (std::uint32_t f = 0; f < 8; ++f) {
+        const float angle = glm::pi<float>() * static_cast<float>(f) / 8.0f;
+        const glm::vec3 direction{std::cos(angle), std::sin(angle), 0.4f * std::sin(3.0f * angle)};
+        const glm::vec3 start = -1.2f * direction + glm::vec3(0.1f * static_cast<float>(f), 0.0f,
+                                                              -0.3f * static_cast<float>(f));
+        // Close spheres, then wider and wider gaps: 11 vertices leave the
+        // end off the stride at levels 1 and 2.
+        std::vector<glm::vec3> points;
+        std::vector<float> radii;
+        float along = 0.0f;
+        for (int i = 0; i < 11; ++i) {
+            along += 0.03f * static_cast<float>(i * i) / 10.0f;
+            points.push_back(start + along * direction);
+            radii.push_back(0.06f +
+                            0.1f * static_cast<float>((i * 7 + static_cast<int>(f)) % 5) / 4.0f);
+            spheres.push_back({points.back(), radii.back()});
+        }
+        set.addFibre(f, points, radii);
+    }
+    FibreStyle style;
+    style.blurRadiusPx = 0.0f;
+    style.lodTolerancePx = 0.0f; // every sphere, so the union is the reference's
+    const auto render = renderFibres(resources, size, view, set, style, "runs");
+    const int covered = expectMatchesRayCast(render, spheres, view, size);
+    RecordProperty("covered", covered);
+    EXPECT_GT(covered, 2000);
 }
 
 // Two parallel fibres whose tubes overlap, so the visible surface has a
@@ -705,7 +747,7 @@ std::vector<T> readBuffer(const gl::Buffer& buffer, std::size_t first, std::size
     return out;
 }
 
-TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOneAndArcLengths) {
+TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithRadiiArcLengthsAndRuns) {
     // Enough points to span two 4 MiB pages of centres (2^18 vec3 each).
     FibreSet set;
     const std::size_t perPage = set.points().elementsPerBlock();
@@ -726,79 +768,37 @@ TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithIdsPlusOneAndArcLengths) {
     EXPECT_EQ(gpu.vertexCount(), total);
     EXPECT_TRUE(gpu.hasRadii());
     const std::size_t from = perPage - 20;
-    const auto centres = readBuffer<glm::vec3>(gpu.centres(), from, 40);
-    const auto gpuRadii = readBuffer<float>(gpu.radii(), from, 40);
-    const auto ids = readBuffer<std::uint32_t>(gpu.fibreIds(), from, 40);
+    const auto spheres = readBuffer<glm::vec4>(gpu.spheres(), from, 40);
     const auto arcs = readBuffer<float>(gpu.arcLengths(), from, 40);
     for (std::size_t i = 0; i < 40; ++i) {
-        EXPECT_EQ(centres[i], points[from + i]) << from + i;
-        EXPECT_EQ(gpuRadii[i], radii[from + i]) << from + i;
-        EXPECT_EQ(ids[i], from + i < split ? 8u : UINT32_MAX) << "the last id saturates";
+        EXPECT_EQ(glm::vec3(spheres[i]), points[from + i]) << from + i;
+        EXPECT_EQ(spheres[i].w, radii[from + i]) << from + i;
         // Consecutive points are (1, -1, 0.5) apart, 1.5 µm; each polyline
         // starts again at 0.
         const std::size_t along = from + i < split ? from + i : from + i - split;
         EXPECT_FLOAT_EQ(arcs[i], static_cast<float>(1.5 * static_cast<double>(along))) << from + i;
     }
-    const auto last = readBuffer<glm::vec3>(gpu.centres(), total - 1, 1);
-    EXPECT_EQ(last[0], points.back());
-}
+    EXPECT_EQ(glm::vec3(readBuffer<glm::vec4>(gpu.spheres(), total - 1, 1)[0]), points.back());
 
-// The level-of-detail spacings: both ends of every fibre always drawn, the
-// interior as a binary hierarchy on the longest segment, so that for any
-// allowed spacing the drawn vertices lie at most that far apart (or one
-// segment, when that is longer).
-TEST_F(GpuFibresGLTest, LodSpacingsKeepTheEndsAndBoundEveryGap) {
-    FibreSet set;
-    set.addFibre(1, std::vector<glm::vec3>{{0.0f, 0.0f, 0.0f}});
-    set.addFibre(2, std::vector<glm::vec3>{{0.0f, 0.0f, 0.0f}, {1.0f, 0.0f, 0.0f}});
-    std::vector<glm::vec3> uneven{{0.0f, 0.0f, 0.0f}};
-    for (int i = 1; i < 37; ++i) {
-        uneven.push_back(uneven.back() + glm::vec3(0.0f, i % 2 == 1 ? 0.1f : 0.3f, 0.0f));
-    }
-    set.addFibre(3, uneven);
-    set.addFibre(4, std::vector<glm::vec3>(5, glm::vec3(2.0f))); // zero length
-    const GpuFibres gpu(set);
-    const auto lod = readBuffer<float>(gpu.lodSpacings(), 0, gpu.vertexCount());
-    constexpr float ALWAYS = std::numeric_limits<float>::max();
-    EXPECT_EQ(lod[0], ALWAYS) << "a fibre of one vertex";
-    EXPECT_EQ(lod[1], ALWAYS);
-    EXPECT_EQ(lod[2], ALWAYS) << "both ends of a fibre of two";
-    const std::size_t first = 3;
-    EXPECT_EQ(lod[first], ALWAYS);
-    EXPECT_EQ(lod[first + 36], ALWAYS);
-    EXPECT_NEAR(lod[first + 1], 0.6f, 1e-5f);  // 0.3 x 2^1
-    EXPECT_NEAR(lod[first + 2], 1.2f, 1e-5f);  // 0.3 x 2^2
-    EXPECT_NEAR(lod[first + 12], 2.4f, 1e-5f); // 0.3 x 2^3
-    EXPECT_NEAR(lod[first + 32], 19.2f, 1e-4f);
-    for (std::size_t i = first + 37; i < first + 42; ++i) {
-        EXPECT_EQ(lod[i], ALWAYS) << "no spacing to skip on a fibre of zero length";
-    }
-    for (const float allowed : {0.05f, 0.3f, 0.6f, 0.61f, 1.3f, 5.0f, 100.0f}) {
-        float arc = 0.0f;
-        float lastDrawn = 0.0f;
-        for (std::size_t i = 0; i < uneven.size(); ++i) {
-            if (i > 0) {
-                arc += glm::distance(uneven[i], uneven[i - 1]);
-            }
-            if (lod[first + i] > allowed) {
-                EXPECT_LE(arc - lastDrawn, std::max(allowed, 0.3f) + 1e-5f)
-                    << "vertex " << i << " at spacing " << allowed;
-                lastDrawn = arc;
-            }
-        }
-        EXPECT_FLOAT_EQ(lastDrawn, arc) << "the last vertex is drawn";
-    }
+    // The runs as built on the CPU (tests/unit/SphereRunsTest.cpp), byte for byte.
+    const std::vector<SphereRun> expected = buildSphereRuns(set);
+    ASSERT_EQ(gpu.runCount(), expected.size());
+    const auto runs = readBuffer<SphereRun>(gpu.runs(), 0, expected.size());
+    EXPECT_EQ(std::memcmp(runs.data(), expected.data(), expected.size() * sizeof(SphereRun)), 0);
 }
 
 TEST_F(GpuFibresGLTest, EmptySetAndSetWithoutRadiiMakeOnlyWhatTheyNeed) {
     const GpuFibres empty{FibreSet{}};
     EXPECT_EQ(empty.vertexCount(), 0u);
-    EXPECT_FALSE(empty.centres());
-    empty.drawImpostors(); // draws nothing, needs nothing bound
+    EXPECT_EQ(empty.runCount(), 0u);
+    EXPECT_FALSE(empty.spheres());
+    EXPECT_FALSE(empty.runs());
+    empty.drawImpostors(0); // draws nothing, needs nothing bound
     const GpuFibres plain(oneSphere({1.0f, 2.0f, 3.0f}));
     EXPECT_FALSE(plain.hasRadii());
-    EXPECT_FALSE(plain.radii());
-    EXPECT_EQ(readBuffer<glm::vec3>(plain.centres(), 0, 1)[0], glm::vec3(1.0f, 2.0f, 3.0f));
+    EXPECT_EQ(plain.runCount(), 1u);
+    EXPECT_EQ(readBuffer<glm::vec4>(plain.spheres(), 0, 1)[0], glm::vec4(1.0f, 2.0f, 3.0f, 0.0f))
+        << "radius 0: the style's applies";
 }
 
 } // namespace

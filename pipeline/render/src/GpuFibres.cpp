@@ -1,16 +1,16 @@
 #include <marion/core/Error.h>
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuFibres.h>
+#include <marion/render/SphereRuns.h>
 
 #include <glm/geometric.hpp>
+#include <glm/vec4.hpp>
 
 #include <algorithm>
-#include <bit>
-#include <cmath>
 #include <cstdint>
-#include <limits>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace marion {
 namespace {
@@ -27,41 +27,6 @@ void* mapForWriting(GLuint buffer, std::size_t bytes) {
     return mapped;
 }
 
-// Writes `array` into a new immutable buffer, one paged block at a time.
-template <class T> gl::Buffer uploadPaged(const PagedArray<T>& array) {
-    gl::Buffer buffer;
-    auto* out = static_cast<T*>(mapForWriting(buffer.id(), array.byteSize()));
-    array.forEachBlock([out](std::span<const T> block, std::size_t first) {
-        std::copy(block.begin(), block.end(), out + first);
-    });
-    glUnmapNamedBuffer(buffer.id());
-    return buffer;
-}
-
-// The level-of-detail spacing of each vertex of one fibre (see GpuFibres.h):
-// FLT_MAX at both ends, else 2^(t + 1) x the fibre's longest segment, t the
-// trailing zero bits of the vertex's index in the fibre. The longest
-// segment, not the mean, so that the bound holds for unevenly spaced
-// centre-lines too.
-void writeLodSpacings(const PagedArray<glm::vec3>& points, const FibreRange& range,
-                      std::span<float> out) {
-    double longest = 0.0;
-    for (std::uint32_t i = 1; i < range.count; ++i) {
-        const std::size_t at = std::size_t{range.first} + i;
-        longest =
-            std::max(longest, glm::distance(glm::dvec3(points[at]), glm::dvec3(points[at - 1])));
-    }
-    for (std::uint32_t i = 0; i < range.count; ++i) {
-        if (i == 0 || i + 1 == range.count || !(longest > 0.0)) {
-            out[i] = std::numeric_limits<float>::max();
-            continue;
-        }
-        const double spacing = std::ldexp(longest, std::countr_zero(i) + 1);
-        out[i] = static_cast<float>(
-            std::min(spacing, static_cast<double>(std::numeric_limits<float>::max())));
-    }
-}
-
 // Instances per draw call: instance counts are GLsizei, and a set may hold
 // up to 2^32 vertices.
 constexpr std::size_t MAX_INSTANCES_PER_DRAW = std::size_t{1} << 24;
@@ -74,23 +39,25 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     if (mVertexCount == 0) {
         return; // GL refuses zero-sized storage; drawImpostors() draws nothing
     }
-    mCentres = uploadPaged(fibres.points());
-    if (mHasRadii) {
-        mRadii = uploadPaged(fibres.radii());
-    }
 
-    // The fibres tile the points in order, so the ids are written range by
-    // range. Stored + 1 so that 0 marks an empty pixel in the id target; the
-    // largest id saturates rather than wrapping to "empty".
-    mFibreIds = gl::Buffer{};
-    auto* ids = static_cast<std::uint32_t*>(
-        mapForWriting(mFibreIds.id(), mVertexCount * sizeof(std::uint32_t)));
-    for (const FibreRange& range : fibres.fibres()) {
-        const std::uint32_t stored =
-            range.id == std::numeric_limits<std::uint32_t>::max() ? range.id : range.id + 1;
-        std::fill_n(ids + range.first, range.count, stored);
+    // Centre and radius side by side: the impostor shader reads both of
+    // each sphere of a run (a vec3 array would be padded to 16 bytes anyway).
+    mSpheres = gl::Buffer{};
+    auto* spheres =
+        static_cast<glm::vec4*>(mapForWriting(mSpheres.id(), mVertexCount * sizeof(glm::vec4)));
+    fibres.points().forEachBlock([&](std::span<const glm::vec3> block, std::size_t first) {
+        for (std::size_t i = 0; i < block.size(); ++i) {
+            spheres[first + i] = glm::vec4(block[i], 0.0f);
+        }
+    });
+    if (mHasRadii) {
+        fibres.radii().forEachBlock([&](std::span<const float> block, std::size_t first) {
+            for (std::size_t i = 0; i < block.size(); ++i) {
+                spheres[first + i].w = block[i];
+            }
+        });
     }
-    glUnmapNamedBuffer(mFibreIds.id());
+    glUnmapNamedBuffer(mSpheres.id());
 
     // Arc length along each polyline, so that the normal blur can tell a
     // fibre's neighbouring parts from parts that only meet on screen. Summed
@@ -110,55 +77,34 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     }
     glUnmapNamedBuffer(mArcLengths.id());
 
-    mLodSpacings = gl::Buffer{};
-    auto* lod = static_cast<float*>(mapForWriting(mLodSpacings.id(), mVertexCount * sizeof(float)));
-    for (const FibreRange& range : fibres.fibres()) {
-        writeLodSpacings(points, range, std::span<float>(lod + range.first, range.count));
-    }
-    glUnmapNamedBuffer(mLodSpacings.id());
+    const std::vector<SphereRun> runs = buildSphereRuns(fibres);
+    mRunCount = runs.size();
+    mRuns = gl::Buffer{};
+    glNamedBufferStorage(mRuns.id(), static_cast<GLsizeiptr>(runs.size() * sizeof(SphereRun)),
+                         runs.data(), 0);
 
+    // The impostors fetch everything from the storage buffers; core
+    // profiles still draw only with a vertex array bound.
     mVertexArray = gl::VertexArray{};
-    const GLuint vao = mVertexArray.id();
-    glVertexArrayVertexBuffer(vao, 0, mCentres.id(), 0, sizeof(glm::vec3));
-    glVertexArrayBindingDivisor(vao, 0, 1);
-    glEnableVertexArrayAttrib(vao, 0);
-    glVertexArrayAttribFormat(vao, 0, 3, GL_FLOAT, GL_FALSE, 0);
-    glVertexArrayAttribBinding(vao, 0, 0);
-    if (mHasRadii) {
-        glVertexArrayVertexBuffer(vao, 1, mRadii.id(), 0, sizeof(float));
-        glVertexArrayBindingDivisor(vao, 1, 1);
-        glEnableVertexArrayAttrib(vao, 1);
-        glVertexArrayAttribFormat(vao, 1, 1, GL_FLOAT, GL_FALSE, 0);
-        glVertexArrayAttribBinding(vao, 1, 1);
-    }
-    glVertexArrayVertexBuffer(vao, 2, mFibreIds.id(), 0, sizeof(std::uint32_t));
-    glVertexArrayBindingDivisor(vao, 2, 1);
-    glEnableVertexArrayAttrib(vao, 2);
-    glVertexArrayAttribIFormat(vao, 2, 1, GL_UNSIGNED_INT, 0);
-    glVertexArrayAttribBinding(vao, 2, 2);
-    glVertexArrayVertexBuffer(vao, 3, mArcLengths.id(), 0, sizeof(float));
-    glVertexArrayBindingDivisor(vao, 3, 1);
-    glEnableVertexArrayAttrib(vao, 3);
-    glVertexArrayAttribFormat(vao, 3, 1, GL_FLOAT, GL_FALSE, 0);
-    glVertexArrayAttribBinding(vao, 3, 3);
-    glVertexArrayVertexBuffer(vao, 4, mLodSpacings.id(), 0, sizeof(float));
-    glVertexArrayBindingDivisor(vao, 4, 1);
-    glEnableVertexArrayAttrib(vao, 4);
-    glVertexArrayAttribFormat(vao, 4, 1, GL_FLOAT, GL_FALSE, 0);
-    glVertexArrayAttribBinding(vao, 4, 4);
 }
 
-void GpuFibres::drawImpostors() const {
-    if (mVertexCount == 0) {
+void GpuFibres::drawImpostors(int firstRunLocation) const {
+    if (mRunCount == 0) {
         return;
     }
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, SPHERES_BINDING, mSpheres.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, ARC_LENGTHS_BINDING, mArcLengths.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, RUNS_BINDING, mRuns.id());
     glBindVertexArray(mVertexArray.id());
-    for (std::size_t first = 0; first < mVertexCount; first += MAX_INSTANCES_PER_DRAW) {
-        const std::size_t count = std::min(MAX_INSTANCES_PER_DRAW, mVertexCount - first);
-        glDrawArraysInstancedBaseInstance(GL_TRIANGLE_STRIP, 0, 4, static_cast<GLsizei>(count),
-                                          static_cast<GLuint>(first));
+    for (std::size_t first = 0; first < mRunCount; first += MAX_INSTANCES_PER_DRAW) {
+        const std::size_t count = std::min(MAX_INSTANCES_PER_DRAW, mRunCount - first);
+        glUniform1ui(firstRunLocation, static_cast<GLuint>(first));
+        glDrawArraysInstanced(GL_TRIANGLE_STRIP, 0, 4, static_cast<GLsizei>(count));
     }
     glBindVertexArray(0);
+    for (const GLuint binding : {SPHERES_BINDING, ARC_LENGTHS_BINDING, RUNS_BINDING}) {
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, binding, 0);
+    }
 }
 
 } // namespace marion

@@ -3,17 +3,22 @@
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuFibres.h>
 #include <marion/render/MetaballRenderer.h>
+#include <marion/render/SphereRuns.h>
 
 #include <glm/gtc/type_ptr.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <string>
 
 namespace marion {
 namespace {
 
-const ProgramDesc IMPOSTORS{"fibres/impostor.vert", "fibres/impostor.frag", "", {}};
+const ProgramDesc IMPOSTORS{"fibres/impostor.vert",
+                            "fibres/impostor.frag",
+                            "",
+                            {{"RUN_LENGTH", std::to_string(SPHERES_PER_RUN)}}};
 const ProgramDesc BLUR{"common/fullscreen.vert", "fibres/blur.frag", "", {}};
 const ProgramDesc SHADING{"common/fullscreen.vert", "fibres/shading.frag", "", {}};
 const ProgramDesc SHADING_FILL{
@@ -30,6 +35,7 @@ enum ImpostorUniform : GLint {
     IMPOSTOR_HAS_RADII = 6,
     IMPOSTOR_LOD_TOLERANCE = 7,
     IMPOSTOR_PIXEL_SLOPE = 8,
+    IMPOSTOR_FIRST_RUN = 9,
 };
 enum BlurUniform : GLint {
     BLUR_DIRECTION = 0,
@@ -162,7 +168,7 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
             glProgramUniform1f(id, IMPOSTOR_LOD_TOLERANCE, lodTolerance);
             glProgramUniform1f(id, IMPOSTOR_PIXEL_SLOPE, pixelSlope);
             glUseProgram(id);
-            gpu->drawImpostors();
+            gpu->drawImpostors(IMPOSTOR_FIRST_RUN);
             glUseProgram(0);
         };
     });

@@ -1,7 +1,8 @@
 #pragma once
 // Fibre layers (mitochondria, microtubules) as screen-space metaballs (paper
 // §5.2, Fig. 8-9): a sphere impostor per centre-line vertex (those closer
-// than the frame needs left out, GpuFibres.h), ray-cast into a G-buffer of
+// than the frame needs left out), drawn a run of a few spheres per quad
+// (SphereRuns.h) and ray-cast into a G-buffer of
 // normal, linear depth, fibre id and arc length, so overlapping spheres form
 // their union; a separable trilateral blur of the normals
 // (spatial Gaussian x depth similarity x same fibre, and nearness along the
