@@ -215,8 +215,7 @@ TEST_F(MetaballRendererGLTest, RunsOfSpheresInEveryDirectionFormTheirUnionAsRayC
         const glm::vec3 direction{std::cos(angle), std::sin(angle), 0.4f * std::sin(3.0f * angle)};
         const glm::vec3 start = -1.2f * direction + glm::vec3(0.1f * static_cast<float>(f), 0.0f,
                                                               -0.3f * static_cast<float>(f));
-        // Close spheres, then wider and wider gaps: 11 vertices leave the
-        // end off the stride at levels 1 and 2.
+        // Close spheres, then wider and wider gaps.
         std::vector<glm::vec3> points;
         std::vector<float> radii;
         float along = 0.0f;
@@ -540,11 +539,14 @@ TEST_F(MetaballRendererGLTest, LevelOfDetailLeavesOutSpheresButNotTheOutline) {
         base;
 
     // About 60 px per µm here: r = 6 px allows sqrt(8 x 6 x 0.25) = 3.5 px
-    // = 0.057 µm, so every 16th vertex (0.042 µm apart) is drawn; each
-    // sphere's fragments pass the depth test where it is the nearest yet.
+    // = 0.057 µm, so every 16th vertex (0.042 µm apart) is drawn. A run's
+    // quad passes the depth test where one of its spheres is the nearest
+    // yet: at full detail the 150 runs of 8 spheres 0.0026 µm apart overlap
+    // each other nearly whole, with the level of detail ~10 runs of 8
+    // spheres 0.042 µm apart hardly do (8112 -> 2045 samples when written).
     RecordProperty("impostorSamples",
                    std::to_string(allSamples) + " -> " + std::to_string(lodSamples));
-    EXPECT_LT(lodSamples, allSamples / 4) << "most impostors are left out";
+    EXPECT_LT(lodSamples, allSamples / 3) << "most impostors are left out";
 
     const auto covered = [](const test::LayerRender& render, int x, int y) {
         return render.depthAt(x, y) != EMPTY_DEPTH;

@@ -251,23 +251,25 @@ TEST(SphereRunsTest, AnyAllowedLevelsAtAllLeaveNoVertexOutsideADrawnRun) {
 TEST(SphereRunsTest, ShortFibresAndSetsWithoutRadii) {
     FibreSet set;
     set.addFibre(1, std::vector<glm::vec3>{{0.0f, 0.0f, 0.0f}});
-    set.addFibre(2, wiggle(6, 0.1f, 0.0f));
+    constexpr std::uint32_t N = SPHERES_PER_RUN + 2;
+    set.addFibre(2, wiggle(static_cast<int>(N), 0.1f, 0.0f));
     const std::vector<SphereRun> runs = buildSphereRuns(set);
-    // One vertex: one run. Six: level-0 runs of 4 and 2, and a top run of
-    // every second vertex (0, 2, 4) with the end (5) off its stride.
+    // One vertex: one run. SPHERES_PER_RUN + 2: level-0 runs of
+    // SPHERES_PER_RUN and 2 vertices, and a top run of every second vertex
+    // with the last one (odd) off its stride.
     ASSERT_EQ(runs.size(), 4u);
     EXPECT_EQ(runs[0].count, 1u);
     EXPECT_EQ(runs[0].parent, NO_RUN);
     EXPECT_EQ(runs[0].bound.w, std::nextafter(0.0f, 1.0f)) << "a point, rounded outwards";
     EXPECT_EQ(runs[0].longestSegment, 0.0f);
-    EXPECT_EQ(runs[1].count, 4u);
+    EXPECT_EQ(runs[1].count, SPHERES_PER_RUN);
     EXPECT_EQ(runs[2].count, 2u);
     EXPECT_EQ(runs[1].parent, 3u);
     EXPECT_EQ(runs[2].parent, 3u);
     EXPECT_EQ(runs[3].level, 1u);
     EXPECT_EQ(runs[3].first, 1u);
-    EXPECT_EQ(runs[3].count, 3u);
-    EXPECT_EQ(runs[3].endOffset, 5u);
+    EXPECT_EQ(runs[3].count, N / 2);
+    EXPECT_EQ(runs[3].endOffset, N - 1);
     for (const SphereRun& run : runs) {
         EXPECT_EQ(run.minRadius, 0.0f) << "no radii: the style's radius applies";
     }

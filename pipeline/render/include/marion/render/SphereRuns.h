@@ -34,7 +34,7 @@
 namespace marion {
 
 // Spheres on a run's stride; a run draws one more where it ends its fibre.
-constexpr std::uint32_t SPHERES_PER_RUN = 4;
+constexpr std::uint32_t SPHERES_PER_RUN = 8;
 // A run's parent at the top of its fibre's tree.
 constexpr std::uint32_t NO_RUN = UINT32_MAX;
 
