@@ -81,7 +81,9 @@ int allowedLevel(SphereRun run) {
     if (!(allowed >= run.longestSegment)) {
         return 0;
     }
-    int level = min(int(log2(allowed / run.longestSegment)), 30);
+    // A denormal segment makes the ratio infinite, and int(inf) undefined:
+    // 2^30 is past any fibre's tree.
+    int level = int(log2(min(allowed / run.longestSegment, 1.0e9)));
     // log2 may round across a power of two: settle it exactly.
     if (ldexp(run.longestSegment, level) > allowed) {
         --level;

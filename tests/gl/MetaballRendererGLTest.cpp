@@ -667,6 +667,30 @@ TEST_F(MetaballRendererGLTest, ZeroRadiusOrNoFibresGiveBackgroundOnly) {
     }
 }
 
+// Segments far below a pixel, down to denormal floats (the level of detail
+// divides by the longest one): the fibre is one sphere, at its coarsest.
+TEST_F(MetaballRendererGLTest, VanishingSegmentsGiveOneSphere) {
+    ResourceManager resources(projectShaders());
+    const Extent size{64, 48};
+    const Camera camera{{0.0f, 0.0f, 6.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, 30.0f};
+    const FrameView view = viewOf(camera, size);
+    FibreStyle style;
+    style.sphereRadiusUm = 0.5f;
+    style.lodTolerancePx = 4.0f;
+    for (const float step : {1.0e-30f, 1.0e-44f}) {
+        FibreSet set;
+        std::vector<glm::vec3> points;
+        for (int i = 0; i < 100; ++i) {
+            points.emplace_back(step * static_cast<float>(i), 0.0f, 0.0f);
+        }
+        set.addFibre(1, points);
+        const auto render =
+            renderFibres(resources, size, view, set, style, "vanishing-" + std::to_string(step));
+        EXPECT_GT(expectMatchesRayCast(render, {{{0.0f, 0.0f, 0.0f}, 0.5f}}, view, size), 100)
+            << "segments of " << step << " µm";
+    }
+}
+
 TEST_F(MetaballRendererGLTest, ExtremeAspectsAndDepthRangesGiveFiniteDepths) {
     ResourceManager resources(projectShaders());
     const Camera camera{{0.3f, 0.2f, 10.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, 30.0f};
