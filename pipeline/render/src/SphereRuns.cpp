@@ -78,6 +78,11 @@ glm::vec4 stored(const Ball& ball) {
     return {glm::vec3(ball.centre), static_cast<float>(ball.radius)};
 }
 
+// The ball of a run's bound: exact, the bound being a ball of float precision.
+Ball ballOf(const SphereRun& run) {
+    return {glm::dvec3(glm::vec3(run.bound)), static_cast<double>(run.bound.w)};
+}
+
 void addFibre(const FibreSet& fibres, const FibreRange& range, std::vector<SphereRun>& runs) {
     const PagedArray<glm::vec3>& points = fibres.points();
     const std::size_t n = range.count;
@@ -89,59 +94,47 @@ void addFibre(const FibreSet& fibres, const FibreRange& range, std::vector<Spher
         longest =
             std::max(longest, glm::distance(glm::dvec3(points[i]), glm::dvec3(points[i - 1])));
     }
-    const std::uint32_t fibre =
+    SphereRun fibreRun;
+    fibreRun.fibre =
         range.id == std::numeric_limits<std::uint32_t>::max() ? range.id : range.id + 1;
+    fibreRun.longestSegment = static_cast<float>(longest);
 
     // Level 0: SPHERES_PER_RUN consecutive vertices each.
-    std::vector<Ball> balls;
-    std::vector<float> minRadii;
     std::size_t levelStart = runs.size();
     for (std::size_t start = 0; start < n; start += SPHERES_PER_RUN) {
         const std::size_t count = std::min<std::size_t>(SPHERES_PER_RUN, n - start);
         const std::size_t first = range.first + start;
-        float minRadius = 0.0f;
-        if (fibres.hasRadii()) {
-            minRadius = std::numeric_limits<float>::max();
-            for (std::size_t i = first; i < first + count; ++i) {
-                minRadius = std::min(minRadius, fibres.radii()[i]);
-            }
-        }
-        balls.push_back(boundOf(points, first, count));
-        minRadii.push_back(minRadius);
-        SphereRun run;
-        run.bound = stored(balls.back());
+        SphereRun run = fibreRun;
+        run.bound = stored(boundOf(points, first, count));
         run.first = static_cast<std::uint32_t>(first);
         run.count = static_cast<std::uint32_t>(count);
-        run.fibre = fibre;
-        run.minRadius = minRadius;
-        run.longestSegment = static_cast<float>(longest);
+        if (fibres.hasRadii()) {
+            run.minRadius = std::numeric_limits<float>::max();
+            for (std::size_t i = first; i < first + count; ++i) {
+                run.minRadius = std::min(run.minRadius, fibres.radii()[i]);
+            }
+        }
         runs.push_back(run);
     }
 
     // Level L + 1 from pairs of level L, until one run holds the fibre.
     for (std::uint32_t level = 1; runs.size() - levelStart > 1; ++level) {
         const std::size_t childStart = levelStart;
-        const std::size_t children = runs.size() - childStart;
-        levelStart = runs.size();
+        const std::size_t childEnd = runs.size();
+        levelStart = childEnd;
         const std::size_t stride = std::size_t{1} << level;
         const std::size_t span = std::size_t{SPHERES_PER_RUN} << level;
-        std::vector<Ball> parentBalls;
-        std::vector<float> parentRadii;
-        for (std::size_t c = 0; c < children; c += 2) {
-            const std::size_t start = (c / 2) * span;
-            Ball ball = balls[c];
-            float minRadius = minRadii[c];
-            if (c + 1 < children) {
-                ball = boundOf(ball, balls[c + 1]);
-                minRadius = std::min(minRadius, minRadii[c + 1]);
+        for (std::size_t c = childStart; c < childEnd; c += 2) {
+            const std::size_t start = ((c - childStart) / 2) * span;
+            SphereRun run = fibreRun;
+            run.bound = runs[c].bound;
+            run.minRadius = runs[c].minRadius;
+            runs[c].parent = static_cast<std::uint32_t>(runs.size());
+            if (c + 1 < childEnd) {
+                run.bound = stored(boundOf(ballOf(runs[c]), ballOf(runs[c + 1])));
+                run.minRadius = std::min(run.minRadius, runs[c + 1].minRadius);
+                runs[c + 1].parent = static_cast<std::uint32_t>(runs.size());
             }
-            const std::size_t parent = runs.size();
-            runs[childStart + c].parent = static_cast<std::uint32_t>(parent);
-            if (c + 1 < children) {
-                runs[childStart + c + 1].parent = static_cast<std::uint32_t>(parent);
-            }
-            SphereRun run;
-            run.bound = stored(ball);
             run.first = static_cast<std::uint32_t>(range.first + start);
             run.count = static_cast<std::uint32_t>(
                 std::min<std::size_t>(SPHERES_PER_RUN, (n - start + stride - 1) / stride));
@@ -149,16 +142,9 @@ void addFibre(const FibreSet& fibres, const FibreRange& range, std::vector<Spher
             if (last < start + span && (last - start) % stride != 0) {
                 run.endOffset = static_cast<std::uint32_t>(last - start);
             }
-            run.fibre = fibre;
             run.level = level;
-            run.minRadius = minRadius;
-            run.longestSegment = static_cast<float>(longest);
             runs.push_back(run);
-            parentBalls.push_back(ball);
-            parentRadii.push_back(minRadius);
         }
-        balls = std::move(parentBalls);
-        minRadii = std::move(parentRadii);
     }
 }
 
