@@ -13,6 +13,7 @@
 // pass (4x4 too) averages away.
 
 #include "view_depth.glsl"
+#include "include/render_area.glsl"
 
 layout(binding = 0) uniform sampler2D uDepth;   // R32F linear µm
 layout(location = 0) uniform mat4 uProjection;
@@ -45,7 +46,7 @@ vec3 tangent(ivec2 pixel, ivec2 size, vec3 centre, ivec2 axis) {
     float bestStep = 3.0e38;
     for (int side = -1; side <= 1; side += 2) {
         ivec2 q = pixel + side * axis;
-        if (!insideFrame(q, size)) {
+        if (!insideRenderArea(q)) {
             continue;
         }
         float depth = texelFetch(uDepth, q, 0).r;
@@ -91,7 +92,7 @@ void main() {
         float angle = float(i) * GOLDEN_ANGLE + rotation;
         float distancePx = radiusPx * sqrt((float(i) + 0.5) / float(uSamples));
         ivec2 q = ivec2(floor(vec2(pixel) + 0.5 + distancePx * vec2(cos(angle), sin(angle))));
-        if (!insideFrame(q, size) || q == pixel) {
+        if (!insideRenderArea(q) || q == pixel) {
             continue;
         }
         float tapDepth = texelFetch(uDepth, q, 0).r;

@@ -8,6 +8,7 @@
 // frame is presented (finish.glsl).
 
 #include "view_depth.glsl"
+#include "include/render_area.glsl"
 #include "fog.glsl"
 #include "composite/finish.glsl"
 
@@ -21,12 +22,12 @@ layout(location = 0) out vec4 outColour;
 
 // The flatter of the forward and backward depth differences along `axis`
 // (0 when neither neighbour is covered).
-float depthGradient(ivec2 pixel, ivec2 size, float depth, ivec2 axis) {
+float depthGradient(ivec2 pixel, float depth, ivec2 axis) {
     float best = 0.0;
     float bestMagnitude = 3.0e38;
     for (int side = -1; side <= 1; side += 2) {
         ivec2 q = pixel + side * axis;
-        if (!insideFrame(q, size)) {
+        if (!insideRenderArea(q)) {
             continue;
         }
         float neighbour = texelFetch(uObscuranceDepth, q, 0).g;
@@ -43,7 +44,6 @@ float depthGradient(ivec2 pixel, ivec2 size, float depth, ivec2 axis) {
 }
 
 void main() {
-    ivec2 size = textureSize(uObscuranceDepth, 0);
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 colour = texelFetch(uColour, pixel, 0);
     float depth = texelFetch(uObscuranceDepth, pixel, 0).g;
@@ -51,8 +51,8 @@ void main() {
     if (isEmptyDepth(depth)) {
         return;
     }
-    vec2 gradient = vec2(depthGradient(pixel, size, depth, ivec2(1, 0)),
-                         depthGradient(pixel, size, depth, ivec2(0, 1)));
+    vec2 gradient = vec2(depthGradient(pixel, depth, ivec2(1, 0)),
+                         depthGradient(pixel, depth, ivec2(0, 1)));
     // Off the surface by a tenth of the AO radius counts as another surface;
     // the relative floor keeps float rounding at large depths from splitting one.
     float sigma = max(0.1 * uRadius, 1.0e-5 * depth);
@@ -61,7 +61,7 @@ void main() {
     for (int y = -2; y <= 1; ++y) {
         for (int x = -2; x <= 1; ++x) {
             ivec2 q = pixel + ivec2(x, y);
-            if (!insideFrame(q, size)) {
+            if (!insideRenderArea(q)) {
                 continue;
             }
             vec2 tap = texelFetch(uObscuranceDepth, q, 0).rg;

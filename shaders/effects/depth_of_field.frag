@@ -10,6 +10,7 @@
 // with PRESENT defined the frame is presented in the same pass (finish.glsl).
 
 #include "view_depth.glsl"
+#include "include/render_area.glsl"
 #include "composite/finish.glsl"
 
 layout(binding = 0) uniform sampler2D uColour; // RGBA16F premultiplied linear
@@ -36,7 +37,6 @@ float circleOfConfusion(float depth) {
 }
 
 void main() {
-    ivec2 size = textureSize(uColour, 0);
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 centre = texelFetch(uColour, pixel, 0);
     float centreDepth = texelFetch(uDepth, pixel, 0).r;
@@ -54,7 +54,7 @@ void main() {
         float angle = float(i) * GOLDEN_ANGLE;
         float distancePx = uMaxCoc * sqrt((float(i) + 0.5) / float(uSamples));
         ivec2 q = ivec2(floor(vec2(pixel) + 0.5 + distancePx * vec2(cos(angle), sin(angle))));
-        if (!insideFrame(q, size)) {
+        if (!insideRenderArea(q)) {
             continue;
         }
         float tapDepth = texelFetch(uDepth, q, 0).r;

@@ -9,10 +9,6 @@ bool isEmptyDepth(float depth) {
     return !(depth < EMPTY_DEPTH_FROM) || !(depth > 0.0);
 }
 
-bool insideFrame(ivec2 pixel, ivec2 size) {
-    return all(greaterThanEqual(pixel, ivec2(0))) && all(lessThan(pixel, size));
-}
-
 // Clip w of a view-space point at `depth`, for a projection whose w depends
 // on z only: `depth` for a perspective one, 1 for an orthographic one.
 float clipW(mat4 projection, float depth) {

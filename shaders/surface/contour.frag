@@ -19,6 +19,8 @@ layout(location = 2) uniform float uOpacity;    // the layer's
 layout(location = 3) uniform float uHaloWidth;  // px; 0 = no halo
 layout(location = 4) uniform vec3 uHaloColour;
 
+#include "include/render_area.glsl"
+
 #ifdef IN_PLACE
 layout(location = 0, index = 0) out vec4 outColour; // the line's colour x its weight
 layout(location = 0, index = 1) out vec4 outKeep;   // 1 - weight: what stays of the layer
@@ -30,9 +32,10 @@ layout(location = 1) out float outDepth;
 const float EMPTY = 1.0e29;
 const int HALO_TAPS = 16;
 
+// Taps beyond the render area read its border, which holds nothing of the
+// layer (its footprint lies inside), as the frame's border did before.
 float depthAt(ivec2 p) {
-    ivec2 size = textureSize(uDepth, 0);
-    return texelFetch(uDepth, clamp(p, ivec2(0), size - 1), 0).r;
+    return texelFetch(uDepth, clampToRenderArea(p), 0).r;
 }
 
 // 0..1: how much of a line pixel p (of depth `centre`, inside the layer) is.

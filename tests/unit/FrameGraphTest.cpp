@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <map>
 
 namespace marion {
@@ -30,9 +31,10 @@ public:
         log.push_back("release " + std::to_string(texture));
         --live;
     }
-    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
-                     Extent size) override {
-        bound.push_back({std::vector<std::uint32_t>(colour.begin(), colour.end()), depth, size});
+    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth, Extent size,
+                     PixelRect area) override {
+        bound.push_back(
+            {std::vector<std::uint32_t>(colour.begin(), colour.end()), depth, size, area});
     }
     void beginPass(std::size_t ordinal) override {
         log.push_back("begin " + std::to_string(ordinal));
@@ -46,6 +48,7 @@ public:
         std::vector<std::uint32_t> colour;
         std::uint32_t depth;
         Extent size;
+        PixelRect area;
     };
     std::vector<std::string> log;
     std::vector<Binding> bound;
@@ -159,6 +162,46 @@ TEST(FrameGraphTest, TransientTexturesLiveFromFirstToLastUseAndAreReused) {
     EXPECT_EQ(backend.log[1], "begin 0");
     ASSERT_EQ(backend.bound.size(), 4u);
     EXPECT_EQ(backend.bound[0].size, (Extent{64, 32}));
+}
+
+TEST(FrameGraphTest, EveryTargetIsBoundWithTheRenderAreaCutToIt) {
+    for (const bool withArea : {false, true}) {
+        FrameGraph graph;
+        std::vector<std::string> ran;
+        FrameResource r = addStep(graph, "a", {}, ran);
+        addOutput(graph, addStep(graph, "b", {r}, ran), ran);
+        if (withArea) {
+            // Reaches past the 64x32 targets on the right and at the top.
+            graph.setRenderArea({10, 5, 100, 100});
+        }
+        graph.compile();
+        RecordingBackend backend;
+        graph.execute(backend);
+        ASSERT_EQ(backend.bound.size(), 2u) << "a and b; the output step binds nothing";
+        for (const auto& binding : backend.bound) {
+            EXPECT_EQ(binding.area,
+                      withArea ? (PixelRect{10, 5, 54, 27}) : (PixelRect{0, 0, 64, 32}));
+        }
+    }
+}
+
+TEST(PixelRectTest, UniteHoldsBothAndIgnoresEmptyRectangles) {
+    EXPECT_EQ(unite({1, 2, 3, 4}, {10, 0, 2, 2}), (PixelRect{1, 0, 11, 6}));
+    EXPECT_EQ(unite({}, {10, 0, 2, 2}), (PixelRect{10, 0, 2, 2}));
+    EXPECT_EQ(unite({5, 5, 0, 9}, {1, 1, 1, 1}), (PixelRect{1, 1, 1, 1})) << "zero width is empty";
+    EXPECT_TRUE(unite({}, {}).empty());
+}
+
+TEST(PixelRectTest, GrowStaysWithinTheTargetAndCannotOverflow) {
+    EXPECT_EQ(grow({10, 10, 5, 5}, 3, {100, 100}), (PixelRect{7, 7, 11, 11}));
+    EXPECT_EQ(grow({1, 98, 5, 5}, 3, {100, 100}), (PixelRect{0, 95, 9, 5}));
+    EXPECT_EQ(grow({0, 0, 1, 1}, INT32_MAX, {640, 480}), (PixelRect{0, 0, 640, 480}));
+    EXPECT_EQ(grow({INT32_MAX - 1, 0, INT32_MAX, 1}, INT32_MAX, {640, 480}),
+              (PixelRect{0, 0, 640, 480}));
+    EXPECT_TRUE(grow({200, 200, 5, 5}, 2, {100, 100}).empty()) << "wholly outside";
+    EXPECT_TRUE(grow({}, 10, {100, 100}).empty()) << "nothing grows from nothing";
+    EXPECT_EQ(grow({10, 10, 5, 5}, -4, {100, 100}), (PixelRect{10, 10, 5, 5}))
+        << "a negative margin is none";
 }
 
 TEST(FrameGraphTest, ImportedTargetsAreNeverAcquiredOrReleased) {

@@ -13,6 +13,9 @@ LayerOutput LayerCompositor::addPass(FrameGraph& graph, ResourceManager& resourc
     MARION_ASSERT(layers.size() <= MAX_LAYERS, "LayerCompositor::addPass(): too many layers");
     const std::vector<LayerOutput> inputs(layers.begin(), layers.end());
     LayerOutput composite;
+    for (const LayerOutput& layer : inputs) {
+        composite.footprint = unite(composite.footprint, layer.footprint);
+    }
     graph.addPass({"composite", "", ""}, [&](FrameGraph::Builder& builder) {
         for (const LayerOutput& layer : inputs) {
             builder.read(layer.colour);

@@ -16,6 +16,16 @@ void bindPresentTarget(const FrameGraph::Resources& resources, const PresentTarg
                        std::uint32_t program) {
     resources.bindTargets({target.output});
     glProgramUniform3fv(program, BACKGROUND, 1, glm::value_ptr(target.backgroundSrgb));
+    const Extent size = resources.desc(target.output).size;
+    if (resources.renderArea(size) != PixelRect::of(size)) {
+        // No layer shows outside the render area, so the frame there is the
+        // background, which finish.glsl lays under a transparent pixel.
+        const glm::vec3& b = target.backgroundSrgb;
+        const GLfloat background[4] = {b.r, b.g, b.b, 1.0f};
+        glDisable(GL_SCISSOR_TEST);
+        glClearBufferfv(GL_COLOR, 0, background);
+        glEnable(GL_SCISSOR_TEST);
+    }
 }
 
 void addPresentPass(FrameGraph& graph, ResourceManager& resources, FrameResource colour,

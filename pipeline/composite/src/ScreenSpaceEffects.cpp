@@ -153,8 +153,8 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
         builder.read(depth);
         obscurance =
             builder.create("effects.ambient_occlusion.obscurance", {size, TextureFormat::RG32F});
-        return [&resources, depth, obscurance, projection, samples,
-                radiusUm](const FrameGraph::Resources& r) {
+        return [&resources, depth, obscurance, projection, samples, radiusUm,
+                size](const FrameGraph::Resources& r) {
             const GLuint program =
                 resources.program("effects/ambient_occlusion", AMBIENT_OCCLUSION).id();
             r.bindTargets({obscurance});
@@ -163,6 +163,7 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
             glProgramUniform1f(program, AO_RADIUS, radiusUm);
             glProgramUniform1i(program, AO_SAMPLES, samples);
             glBindTextureUnit(0, r.texture(depth));
+            setRenderAreaUniform(program, r.renderArea(size));
             drawEffect(resources, program);
         };
     });
@@ -177,8 +178,8 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
         builder.read(colour);
         builder.read(obscurance); // with the depth beside it
         output = createOutput(builder, "effects.ambient_occlusion.colour", size, present);
-        return [&resources, colour, obscurance, output, strength, radiusUm, fogUniforms,
-                present](const FrameGraph::Resources& r) {
+        return [&resources, colour, obscurance, output, strength, radiusUm, fogUniforms, present,
+                size](const FrameGraph::Resources& r) {
             const GLuint program = effectProgram(resources, "ambient_occlusion_blur",
                                                  fogUniforms.has_value(), present.has_value())
                                        .id();
@@ -190,6 +191,7 @@ FrameResource addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, F
             }
             glBindTextureUnit(0, r.texture(colour));
             glBindTextureUnit(2, r.texture(obscurance));
+            setRenderAreaUniform(program, r.renderArea(size));
             drawEffect(resources, program);
         };
     });
@@ -211,6 +213,11 @@ FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, Frame
     const float focus = std::max(focusUm > 0.0f ? focusUm : viewDepth(frame.view, frame.focusUm),
                                  std::max(frame.view.depth.nearPlane, 1.0e-30f));
     const float maxCoc = strength * MAX_COC_FRACTION * static_cast<float>(size.height);
+    // The blur spreads a near object's colour up to the largest circle of
+    // confusion beyond where it is.
+    if (const std::optional<PixelRect> area = graph.renderArea()) {
+        graph.setRenderArea(grow(*area, static_cast<int>(std::ceil(maxCoc)) + 1, size));
+    }
 
     FrameResource output;
     const PassInfo pass{passName("effects.depth_of_field", false, present.has_value()), "",
@@ -219,8 +226,8 @@ FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, Frame
         builder.read(colour);
         builder.read(depth);
         output = createOutput(builder, "effects.depth_of_field.colour", size, present);
-        return [&resources, colour, depth, output, focus, maxCoc, samples,
-                present](const FrameGraph::Resources& r) {
+        return [&resources, colour, depth, output, focus, maxCoc, samples, present,
+                size](const FrameGraph::Resources& r) {
             const GLuint program =
                 effectProgram(resources, "depth_of_field", false, present.has_value()).id();
             bindOutput(r, output, present, program);
@@ -229,6 +236,7 @@ FrameResource addDepthOfField(FrameGraph& graph, const EffectFrame& frame, Frame
             glProgramUniform1i(program, DOF_SAMPLES, samples);
             glBindTextureUnit(0, r.texture(colour));
             glBindTextureUnit(1, r.texture(depth));
+            setRenderAreaUniform(program, r.renderArea(size));
             drawEffect(resources, program);
         };
     });

@@ -86,7 +86,16 @@ void FrameGraph::Resources::bindTargets(std::initializer_list<FrameResource> col
         depthName = mGraph.mResources[depth.index].texture;
         size = size.empty() ? mGraph.mResources[depth.index].desc.size : size;
     }
-    mBackend.bindTargets(names, depthName, size);
+    mBackend.bindTargets(names, depthName, size, renderArea(size));
+}
+
+PixelRect FrameGraph::Resources::renderArea(Extent size) const {
+    const PixelRect whole = PixelRect::of(size);
+    if (!mGraph.mRenderArea) {
+        return whole;
+    }
+    // The area cut to the target: grown by nothing, cut to `size`.
+    return grow(*mGraph.mRenderArea, 0, size);
 }
 
 FrameResource FrameGraph::importTexture(std::string name, const FrameTextureDesc& desc,

@@ -19,4 +19,9 @@ void drawFullscreenTriangle(ResourceManager& resources) {
     glBindVertexArray(0);
 }
 
+void setRenderAreaUniform(std::uint32_t program, PixelRect area) {
+    glProgramUniform4i(program, RENDER_AREA_LOCATION, area.x, area.y, area.x + area.width,
+                       area.y + area.height);
+}
+
 } // namespace marion

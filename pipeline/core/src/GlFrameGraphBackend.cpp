@@ -55,7 +55,7 @@ void GlFrameGraphBackend::release(std::uint32_t texture, const FrameTextureDesc&
 }
 
 void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
-                                      Extent size) {
+                                      Extent size, PixelRect area) {
     std::vector<std::uint32_t> key(colour.begin(), colour.end());
     key.push_back(depth);
     auto it = mFramebuffers.find(key);
@@ -86,6 +86,12 @@ void GlFrameGraphBackend::bindTargets(std::span<const std::uint32_t> colour, std
     }
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, it->second.id());
     glViewport(0, 0, size.width, size.height);
+    if (area == PixelRect::of(size)) {
+        glDisable(GL_SCISSOR_TEST);
+    } else {
+        glEnable(GL_SCISSOR_TEST);
+        glScissor(area.x, area.y, area.width, area.height);
+    }
 }
 
 void GlFrameGraphBackend::beginPass(std::size_t ordinal) {
@@ -99,6 +105,9 @@ void GlFrameGraphBackend::beginPass(std::size_t ordinal) {
 }
 
 void GlFrameGraphBackend::endPass(std::size_t) {
+    // A pass's render area ends with it: what runs next (a read-back, a
+    // blit, a pass without targets of its own) sees the whole target.
+    glDisable(GL_SCISSOR_TEST);
     if (mTiming) {
         glEndQuery(GL_TIME_ELAPSED);
     }

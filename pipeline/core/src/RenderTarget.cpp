@@ -12,6 +12,39 @@
 
 namespace marion {
 
+PixelRect unite(PixelRect a, PixelRect b) noexcept {
+    if (a.empty()) {
+        return b.empty() ? PixelRect{} : b;
+    }
+    if (b.empty()) {
+        return a;
+    }
+    const int x0 = std::min(a.x, b.x);
+    const int y0 = std::min(a.y, b.y);
+    const int x1 = std::max(a.x + a.width, b.x + b.width);
+    const int y1 = std::max(a.y + a.height, b.y + b.height);
+    return {x0, y0, x1 - x0, y1 - y0};
+}
+
+PixelRect grow(PixelRect rect, int pixels, Extent size) noexcept {
+    if (rect.empty()) {
+        return {};
+    }
+    // In 64 bits: a rectangle near INT_MAX grown by a large margin cannot wrap.
+    const auto cut = [](std::int64_t v, int length) {
+        return static_cast<int>(std::clamp<std::int64_t>(v, 0, std::max(length, 0)));
+    };
+    const std::int64_t margin = std::max(pixels, 0);
+    const int x0 = cut(std::int64_t{rect.x} - margin, size.width);
+    const int y0 = cut(std::int64_t{rect.y} - margin, size.height);
+    const int x1 = cut(std::int64_t{rect.x} + rect.width + margin, size.width);
+    const int y1 = cut(std::int64_t{rect.y} + rect.height + margin, size.height);
+    if (x1 <= x0 || y1 <= y0) {
+        return {};
+    }
+    return {x0, y0, x1 - x0, y1 - y0};
+}
+
 Extent RenderTargetDesc::sizeFor(Extent output) const noexcept {
     const auto scaled = [this](int length) {
         return std::max(1, static_cast<int>(std::lround(static_cast<double>(length) *

@@ -1,6 +1,7 @@
 #include <marion/core/Error.h>
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuFibres.h>
+#include <marion/render/ScreenFootprint.h>
 #include <marion/render/SphereRuns.h>
 
 #include <glm/geometric.hpp>
@@ -39,6 +40,7 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
     if (mVertexCount == 0) {
         return; // GL refuses zero-sized storage; drawImpostors() draws nothing
     }
+    mCentreBounds = clusterBounds(fibres.points());
 
     // Centre and radius side by side: the impostor shader reads both of
     // each sphere of a run (a vec3 array would be padded to 16 bytes anyway).
@@ -54,6 +56,7 @@ GpuFibres::GpuFibres(const FibreSet& fibres)
         fibres.radii().forEachBlock([&](std::span<const float> block, std::size_t first) {
             for (std::size_t i = 0; i < block.size(); ++i) {
                 spheres[first + i].w = block[i];
+                mMaxRadius = std::max(mMaxRadius, block[i]);
             }
         });
     }

@@ -1,6 +1,7 @@
 #include <marion/core/Error.h>
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuMesh.h>
+#include <marion/render/ScreenFootprint.h>
 
 #include <algorithm>
 #include <cstddef>
@@ -25,7 +26,8 @@ void* mapForWriting(GLuint buffer, std::size_t bytes) {
 
 GpuMesh::GpuMesh(const Mesh& mesh)
     : mIndexCount(mesh.indices.size())
-    , mBounds(mesh.bounds()) {
+    , mBounds(mesh.bounds())
+    , mClusterBounds(marion::clusterBounds(mesh.positions)) {
     mesh.validate();
     if (mesh.normals.empty()) {
         throw DataError("mesh has no normals; compute them before uploading");

@@ -3,6 +3,7 @@
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuFibres.h>
 #include <marion/render/MetaballRenderer.h>
+#include <marion/render/ScreenFootprint.h>
 #include <marion/render/SphereRuns.h>
 
 #include <glm/gtc/type_ptr.hpp>
@@ -138,7 +139,6 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 t = targets](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("fibres/impostors", IMPOSTORS);
             r.bindTargets({t.surface, t.depth, t.radius}, t.zBuffer);
-            glDisable(GL_SCISSOR_TEST);
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
             glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
@@ -259,7 +259,11 @@ LayerOutput MetaballRenderer::addPasses(FrameGraph& graph, const LayerFrame& fra
                 endFibrePixelTest();
             };
     });
-    return {shaded, targets.depth};
+    // Every sphere lies in the centres' boxes grown by the largest radius;
+    // the blur reads up to its taps beyond a fibre pixel.
+    const float reachUm = gpu->hasRadii() ? gpu->maxRadius() : styleRadius;
+    const PixelRect spheres = screenFootprint(view, size, gpu->centreBounds(), reachUm);
+    return {shaded, targets.depth, grow(spheres, blur.taps + 1, size)};
 }
 
 } // namespace marion

@@ -1,12 +1,15 @@
 #include <marion/core/Fullscreen.h>
 #include <marion/core/OpenGL.h>
 #include <marion/render/GpuMesh.h>
+#include <marion/render/ScreenFootprint.h>
 #include <marion/render/SurfaceRenderer.h>
 
 #include <glm/gtc/type_ptr.hpp>
 #include <glm/mat3x3.hpp>
 #include <glm/matrix.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <memory>
 
 namespace marion {
@@ -70,6 +73,20 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
     LayerOutput surface;
     FrameResource depthBuffer;
     const FrameView view = frame.view;
+    if (gpu != nullptr) {
+        // The triangles, with what the contour pass reads and writes around
+        // them: its Sobel taps lie round(width) pixels apart (contour.frag),
+        // its halo reaches out by the halo's width.
+        const int taps =
+            style.contourWidthPx > 0.0f
+                ? std::max(1, static_cast<int>(std::lround(std::min(style.contourWidthPx, 1.0e6f))))
+                : 0;
+        const int halo = style.haloWidthPx > 0.0f
+                             ? static_cast<int>(std::ceil(std::min(style.haloWidthPx, 1.0e6f)))
+                             : 0;
+        surface.footprint = grow(screenFootprint(view, frame.size, gpu->clusterBounds()),
+                                 std::max(taps, halo) + 1, frame.size);
+    }
     graph.addPass({layer + ".surface", layer, ""}, [&](FrameGraph::Builder& builder) {
         surface.colour = builder.create(layer + ".colour", {frame.size, TextureFormat::RGBA16F});
         surface.depth = builder.create(layer + ".depth", {frame.size, TextureFormat::R32F});
@@ -132,11 +149,13 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
         graph.addPass({layer + ".contour", layer, ""}, [&](FrameGraph::Builder& builder) {
             builder.read(surface.depth);
             builder.write(surface.colour);
-            return [&resources, setContourUniforms, out = surface](const FrameGraph::Resources& r) {
+            return [&resources, setContourUniforms, out = surface,
+                    size = frame.size](const FrameGraph::Resources& r) {
                 const gl::Program& program =
                     resources.program("surface/contour/in-place", CONTOUR_IN_PLACE);
                 const GLuint id = program.id();
                 setContourUniforms(id);
+                setRenderAreaUniform(id, r.renderArea(size));
                 r.bindTargets({out.colour});
                 glDisable(GL_DEPTH_TEST);
                 glEnable(GL_BLEND);
@@ -155,17 +174,19 @@ LayerOutput SurfaceRenderer::addPasses(FrameGraph& graph, const LayerFrame& fram
         return surface;
     }
     LayerOutput outlined;
+    outlined.footprint = surface.footprint;
     graph.addPass({layer + ".contour", layer, ""}, [&](FrameGraph::Builder& builder) {
         builder.read(surface.colour);
         builder.read(surface.depth);
         outlined.colour = builder.create(layer + ".outlined", {frame.size, TextureFormat::RGBA16F});
         outlined.depth =
             builder.create(layer + ".outlined-depth", {frame.size, TextureFormat::R32F});
-        return [&resources, setContourUniforms, in = surface,
-                out = outlined](const FrameGraph::Resources& r) {
+        return [&resources, setContourUniforms, in = surface, out = outlined,
+                size = frame.size](const FrameGraph::Resources& r) {
             const gl::Program& program = resources.program("surface/contour", CONTOUR);
             const GLuint id = program.id();
             setContourUniforms(id);
+            setRenderAreaUniform(id, r.renderArea(size));
             r.bindTargets({out.colour, out.depth});
             glDisable(GL_DEPTH_TEST);
             glDisable(GL_BLEND);

@@ -2,6 +2,7 @@
 #include <marion/core/OpenGL.h>
 #include <marion/processing/Resample.h>
 #include <marion/render/GpuVolume.h>
+#include <marion/render/ScreenFootprint.h>
 #include <marion/render/VolumeRenderer.h>
 
 #include <glm/common.hpp>
@@ -181,6 +182,9 @@ LayerOutput VolumeRenderer::addPasses(FrameGraph& graph, const LayerFrame& frame
     LayerOutput output;
     ResourceManager& resources = frame.resources;
     const Extent size = frame.size;
+    // The rays that meet the box; every other pixel of the area is written
+    // empty.
+    output.footprint = screenFootprint(frame.view, size, gpu.boxMinUm(), gpu.boxMaxUm());
     graph.addPass({layer + ".raycast", layer, ""}, [&](FrameGraph::Builder& builder) {
         output.colour = builder.create(layer + ".colour", {size, TextureFormat::RGBA16F});
         output.depth = builder.create(layer + ".depth", {size, TextureFormat::R32F});

@@ -21,7 +21,12 @@ std::string FrameReport::toJson() const {
              // A timer the driver could not read is null, never a guess.
              {"gpu_ms", pass.gpuMs >= 0.0 ? nlohmann::json(pass.gpuMs) : nlohmann::json(nullptr)}});
     }
-    return nlohmann::json({{"passes", list}, {"total_ms", totalGpuMs}}).dump(2);
+    nlohmann::json area(nullptr);
+    if (renderArea) {
+        area = {renderArea->x, renderArea->y, renderArea->width, renderArea->height};
+    }
+    return nlohmann::json({{"passes", list}, {"total_ms", totalGpuMs}, {"render_area", area}})
+        .dump(2);
 }
 
 } // namespace marion

@@ -363,6 +363,10 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
         }
     }
     const LayerOutput composite = LayerCompositor::addPass(graph, mResources, size, layers);
+    // Every pass of the frame draws only where a layer can show, which for a
+    // cell framed whole is a fraction of the frame; the effects grow the area
+    // by what they spread (depth of field), presenting fills the rest.
+    graph.setRenderArea(composite.footprint);
     const PresentTarget target{
         graph.importTexture("output", {size, TextureFormat::RGBA8}, output.colour(0).id()),
         parameters.colour("effects.background")};
@@ -383,6 +387,7 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
             report->totalGpuMs += std::max(0.0, pass.gpuMs);
         }
         report->culled = graph.culledPasses();
+        report->renderArea = graph.renderArea();
         report->graphviz = graph.graphviz();
     }
     return output;

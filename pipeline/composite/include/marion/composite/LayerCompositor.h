@@ -23,7 +23,8 @@ public:
     // Adds the pass "composite" over `layers` (0..MAX_LAYERS). Returns the
     // composite's premultiplied colour and, as its depth, the nearest layer
     // depth whose alpha reaches 0.2 (EMPTY_DEPTH where none does), for the
-    // screen-space effects. Aborts for more than MAX_LAYERS layers.
+    // screen-space effects; its footprint is that of all the layers.
+    // Aborts for more than MAX_LAYERS layers.
     [[nodiscard]] static LayerOutput addPass(FrameGraph& graph, ResourceManager& resources,
                                              Extent size, std::span<const LayerOutput> layers);
 };

@@ -25,7 +25,8 @@ MARION_EXPORT void addPresentPass(FrameGraph& graph, ResourceManager& resources,
 
 // For a pass that presents: binds the output as its only draw target and
 // sets the background of shaders/composite/finish.glsl in `program` (built
-// with PRESENT defined).
+// with PRESENT defined). When the frame has a render area, the output
+// outside it is cleared to the background: the pass draws only inside.
 MARION_EXPORT void bindPresentTarget(const FrameGraph::Resources& resources,
                                      const PresentTarget& target, std::uint32_t program);
 

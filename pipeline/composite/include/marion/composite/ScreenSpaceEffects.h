@@ -61,7 +61,9 @@ addAmbientOcclusion(FrameGraph& graph, const EffectFrame& frame, FrameResource c
 // (thin lens, scaled by `strength` in (0, 1]) reaches the pixel. Focuses at
 // view-axis depth `focusUm`, or at the depth of frame.focusUm when
 // `focusUm` <= 0. With `present` it presents the frame. Returns the new
-// colour (invalid when presented). Aborts on arguments outside those ranges.
+// colour (invalid when presented). When `graph` has a render area, it grows
+// that by the blur's reach, so add it after the area is set. Aborts on
+// arguments outside those ranges.
 [[nodiscard]] MARION_EXPORT FrameResource
 addDepthOfField(FrameGraph& graph, const EffectFrame& frame, FrameResource colour,
                 FrameResource depth, float strength, int samples, float focusUm,

@@ -8,6 +8,13 @@
 // the backend's pool. The graph itself knows no GL: a backend does the
 // allocation, target binding and timing (GlFrameGraphBackend, or a recording
 // fake in tests).
+//
+// A frame may have a render area (setRenderArea()): the pixels where any of
+// its layers can show, which is often a small part of the frame. Every pass
+// then draws only inside it, clears included (the backend scissors the
+// targets), and pixels outside it are never written: so no pass may read
+// there, and the pass that presents the frame fills the rest with the
+// background. Without one the area is every target's whole size.
 
 #include <marion/core/Export.h>
 #include <marion/core/RenderTarget.h>
@@ -58,9 +65,10 @@ public:
     // Gives a texture back to the pool; later passes may reuse it.
     virtual void release(std::uint32_t texture, const FrameTextureDesc& desc) = 0;
     // Makes `colour` (in order) and `depth` (0 for none) the draw targets,
-    // with the viewport set to `size`.
+    // with the viewport set to `size` and drawing (clears too) limited to
+    // `area`, which lies within `size`.
     virtual void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
-                             Extent size) = 0;
+                             Extent size, PixelRect area) = 0;
     // Brackets the execution of executed pass `ordinal` (for timer queries).
     virtual void beginPass(std::size_t ordinal) = 0;
     virtual void endPass(std::size_t ordinal) = 0;
@@ -100,9 +108,13 @@ public:
         [[nodiscard]] std::uint32_t texture(FrameResource resource) const;
         [[nodiscard]] const FrameTextureDesc& desc(FrameResource resource) const;
         // Binds `colour` and `depth` (invalid: none) as the draw targets,
-        // sized to the first of them. Every resource must be one this pass writes.
+        // sized to the first of them and limited to the render area. Every
+        // resource must be one this pass writes.
         void bindTargets(std::initializer_list<FrameResource> colour,
                          FrameResource depth = {}) const;
+        // The frame's render area on a target of `size`: where this pass may
+        // draw and read (the whole target when the frame has none).
+        [[nodiscard]] PixelRect renderArea(Extent size) const;
 
     private:
         friend class FrameGraph;
@@ -130,6 +142,12 @@ public:
     // Adds a pass: `setup` declares its resources now and returns what runs
     // at execute() if the pass survives culling.
     void addPass(PassInfo info, const Setup& setup);
+
+    // Limits every pass to `area` (see above): set before execute(), by
+    // whoever knows where the frame's layers can show and how far its
+    // effects reach; it need not lie within the targets (it is cut to each).
+    void setRenderArea(PixelRect area) noexcept { mRenderArea = area; }
+    [[nodiscard]] std::optional<PixelRect> renderArea() const noexcept { return mRenderArea; }
 
     // Culls passes nobody consumes and computes resource lifetimes. Aborts
     // when called twice or when a pass reads a resource nobody writes first.
@@ -171,6 +189,7 @@ private:
     std::vector<Resource> mResources;
     std::vector<Pass> mPasses;
     std::vector<std::size_t> mExecuted; // pass indices, in execution order
+    std::optional<PixelRect> mRenderArea;
     bool mCompiled = false;
 };
 

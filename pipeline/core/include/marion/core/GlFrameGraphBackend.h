@@ -2,8 +2,8 @@
 // The OpenGL side of the frame graph, one per context: a pool of transient
 // textures kept across frames (a texture of the same size and format is
 // reused, by passes of one frame whose lifetimes do not overlap and by the
-// next frame), framebuffers cached per attachment set, and a GL_TIME_ELAPSED
-// query around every executed pass.
+// next frame), framebuffers cached per attachment set, the frame's render
+// area as the scissor, and a GL_TIME_ELAPSED query around every executed pass.
 
 #include <marion/core/Export.h>
 #include <marion/core/FrameGraph.h>
@@ -23,8 +23,10 @@ public:
 
     std::uint32_t acquire(const FrameTextureDesc& desc) override;
     void release(std::uint32_t texture, const FrameTextureDesc& desc) override;
-    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth,
-                     Extent size) override;
+    // The scissor test is on while a pass's targets are bound with an area
+    // smaller than them, and off again after every pass.
+    void bindTargets(std::span<const std::uint32_t> colour, std::uint32_t depth, Extent size,
+                     PixelRect area) override;
     void beginPass(std::size_t ordinal) override;
     void endPass(std::size_t ordinal) override;
     [[nodiscard]] double passMilliseconds(std::size_t ordinal) override;

@@ -21,6 +21,28 @@ struct Extent {
     [[nodiscard]] constexpr bool empty() const noexcept { return width <= 0 || height <= 0; }
 };
 
+// A rectangle of pixels in window coordinates (origin at the bottom left,
+// as glViewport and glScissor take it): columns x .. x + width - 1, rows
+// y .. y + height - 1.
+struct PixelRect {
+    int x = 0;
+    int y = 0;
+    int width = 0;
+    int height = 0;
+    [[nodiscard]] constexpr bool operator==(const PixelRect&) const noexcept = default;
+    [[nodiscard]] constexpr bool empty() const noexcept { return width <= 0 || height <= 0; }
+    // The whole of a target of `size`.
+    [[nodiscard]] static constexpr PixelRect of(Extent size) noexcept {
+        return {0, 0, size.width, size.height};
+    }
+};
+
+// The smallest rectangle holding `a` and `b`; an empty one adds nothing.
+[[nodiscard]] MARION_EXPORT PixelRect unite(PixelRect a, PixelRect b) noexcept;
+// `rect` grown by `pixels` on every side and cut to a target of `size`; an
+// empty rectangle stays empty.
+[[nodiscard]] MARION_EXPORT PixelRect grow(PixelRect rect, int pixels, Extent size) noexcept;
+
 enum class TextureFormat : std::uint8_t {
     RGBA8,
     SRGB8_ALPHA8,

@@ -12,6 +12,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace marion {
 
@@ -39,6 +40,11 @@ public:
     // Whether the spheres carry radii; without them the style's radius
     // applies and the buffer holds 0.
     [[nodiscard]] bool hasRadii() const noexcept { return mHasRadii; }
+    // Boxes that hold the sphere centres tightly (clusterBounds(); none for
+    // an empty set) and the largest radius the spheres carry (0 without
+    // radii), for the layer's footprint on screen.
+    [[nodiscard]] const std::vector<Bounds>& centreBounds() const noexcept { return mCentreBounds; }
+    [[nodiscard]] float maxRadius() const noexcept { return mMaxRadius; }
     // The buffers, empty for an empty set.
     [[nodiscard]] const gl::Buffer& spheres() const noexcept { return mSpheres; }
     [[nodiscard]] const gl::Buffer& arcLengths() const noexcept { return mArcLengths; }
@@ -51,6 +57,8 @@ private:
     gl::VertexArray mVertexArray{gl::NoCreate};
     std::size_t mVertexCount = 0;
     std::size_t mRunCount = 0;
+    std::vector<Bounds> mCentreBounds;
+    float mMaxRadius = 0.0f;
     bool mHasRadii = false;
 };
 

@@ -8,6 +8,7 @@
 #include <marion/processing/MeshMeasures.h>
 
 #include <cstddef>
+#include <vector>
 
 namespace marion {
 
@@ -26,6 +27,11 @@ public:
 
     [[nodiscard]] std::size_t indexCount() const noexcept { return mIndexCount; }
     [[nodiscard]] const Bounds& bounds() const noexcept { return mBounds; }
+    // Boxes that hold the positions tightly (clusterBounds(), at upload),
+    // for the layer's footprint on screen.
+    [[nodiscard]] const std::vector<Bounds>& clusterBounds() const noexcept {
+        return mClusterBounds;
+    }
 
 private:
     gl::Buffer mVertices{gl::NoCreate};
@@ -33,6 +39,7 @@ private:
     gl::VertexArray mVertexArray{gl::NoCreate};
     std::size_t mIndexCount = 0;
     Bounds mBounds;
+    std::vector<Bounds> mClusterBounds;
     MeshWinding mWinding = MeshWinding::Unknown;
 };
 

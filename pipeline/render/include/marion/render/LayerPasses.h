@@ -30,6 +30,10 @@ struct LayerFrame {
 struct LayerOutput {
     FrameResource colour; // RGBA16F, linear, premultiplied by alpha
     FrameResource depth;  // R32F linear depth in µm
+    // Where the layer can show, with the reach of its passes' reads around
+    // it: a frame's render area (FrameGraph::setRenderArea) must hold it.
+    // Outside it the layer is empty (transparent, EMPTY_DEPTH).
+    PixelRect footprint;
 };
 
 struct SurfaceStyle {

@@ -43,10 +43,14 @@ struct FrameReport {
     std::vector<std::string> culled;
     double totalGpuMs = 0.0;
     std::string graphviz;
+    // The pixels the frame's passes drew (FrameGraph::setRenderArea); the
+    // whole frame for a scene that does not limit them.
+    std::optional<PixelRect> renderArea;
 
-    // {"passes": [{"name", "layer", "effect", "gpu_ms"}], "total_ms": ...}
-    // with null for a missing layer or effect and for a GPU time the driver
-    // could not measure (gpuMs < 0).
+    // {"passes": [{"name", "layer", "effect", "gpu_ms"}], "total_ms": ...,
+    // "render_area": [x, y, width, height] or null} with null for a missing
+    // layer or effect and for a GPU time the driver could not measure
+    // (gpuMs < 0); the area's origin is the frame's bottom left.
     [[nodiscard]] MARION_EXPORT std::string toJson() const;
 };
 
