@@ -49,6 +49,14 @@ class ShaderReload(ServerTestCase):
     def worker_status(self):
         return self.server.get_json("/api/status")["workers"][0]
 
+    def assert_red(self, frame):
+        # The present pass draws the frame's render area (where the cell can
+        # show); the output around it is cleared to the background, so the
+        # red shader turns that area red, not the whole frame.
+        red = (frame[..., 0] > 240) & (frame[..., 1] < 15) & (frame[..., 2] < 15)
+        self.assertGreater(red.mean(), 0.25)
+        marion_server.verbose(f"red: {red.mean() * 100:.0f} % of the frame")
+
     async def test_a_change_reaches_the_next_frames_and_a_broken_shader_does_not(self):
         with open(os.path.join(self._shaders.name, PRESENT)) as source:
             original = source.read()
@@ -65,8 +73,7 @@ class ShaderReload(ServerTestCase):
         _, red, _ = await client.frame(self.next_id())
         marion_server.verbose(f"shader change to the first new frame: "
                               f"{(time.monotonic() - changed) * 1000:.0f} ms")
-        self.assertGreater(red[..., 0].mean(), 240)
-        self.assertLess(red[..., 1:].mean(), 15)
+        self.assert_red(red)
         self.assertIsNone(self.server.get_json("/api/status")["shader_error"])
 
         # A broken shader: the red program serves on, and the error is shown.
@@ -78,7 +85,7 @@ class ShaderReload(ServerTestCase):
         self.assertEqual(status["shader_error"], status["workers"][0]["shader_error"])
         self.assertEqual(self.worker_status()["shader_reloads"], reloads + 1)
         _, still, _ = await client.frame(self.next_id())
-        self.assertGreater(still[..., 0].mean(), 240)  # the same connection, the old program
+        self.assert_red(still)  # the same connection, the old program
         self.assertEqual(self.server.http("GET", "/readyz")[0], 200)
 
         # Fixed: the original program is back and the error gone.
