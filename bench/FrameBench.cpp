@@ -111,12 +111,14 @@ BENCHMARK(BM_JpegEncode)
 // `interval` ms with the thread asleep in between, as the server's encoder
 // thread is between frames: caches, TLB and branch predictors go cold, and the
 // per-call cost rises over what a benchmark loop such as tjbench reports.
+// `threads` > 1 cuts the frame into strips encoded at once, as the server's
+// --encode-threads does; CPU is the whole process's (every strip's thread).
 void BM_JpegEncodeEvery(benchmark::State& state) {
     const auto interval = std::chrono::milliseconds(state.range(0));
     const marion::Extent size{static_cast<int>(state.range(1)),
                               static_cast<int>(state.range(1) * 9 / 16)};
     const marion::Image frame = renderedFrame(size);
-    marion::JpegEncoder encoder;
+    marion::JpegEncoder encoder(static_cast<int>(state.range(2)));
     std::vector<std::uint8_t> jpeg;
     for (auto _ : state) {
         if (interval.count() > 0) {
@@ -131,8 +133,10 @@ void BM_JpegEncodeEvery(benchmark::State& state) {
                             size.height * 4);
 }
 BENCHMARK(BM_JpegEncodeEvery)
-    ->ArgsProduct({{0, 5, 50, 250}, {640, 1280}})
-    ->ArgNames({"interval_ms", "width"})
+    ->ArgsProduct({{0, 5, 50, 250}, {640, 1280}, {1, 2, 4}})
+    ->ArgNames({"interval_ms", "width", "threads"})
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(40)
     ->Repetitions(3)
     ->ReportAggregatesOnly(true)

@@ -25,6 +25,9 @@ pkg_check_modules(XXHash REQUIRED IMPORTED_TARGET libxxhash>=0.8)
 
 if(MARION_BUILD_TESTS)
     find_package(GTest REQUIRED)
+    # libjpeg-turbo's libjpeg API: its own restart-interval encoder is what
+    # JpegStripTest checks the server's strip joining against, byte for byte.
+    find_package(JPEG REQUIRED)
 endif()
 if(MARION_BUILD_BENCH)
     find_package(benchmark REQUIRED)

@@ -11,8 +11,9 @@ packages=(
     # libraries
     libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev
     nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
-    # tests and benchmarks (the sanitizer runtimes come with clang)
-    libgtest-dev libgmock-dev libbenchmark-dev
+    # tests and benchmarks (the sanitizer runtimes come with clang); libjpeg's
+    # own API is the reference encoder JpegStripTest checks strips against
+    libgtest-dev libgmock-dev libbenchmark-dev libjpeg62-turbo-dev
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy

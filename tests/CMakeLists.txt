@@ -47,7 +47,7 @@ target_compile_definitions(marion_test_support PUBLIC
 # Suites pick their sources by folder, so adding a test file needs no edit here.
 file(GLOB marion_unit_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.cpp)
-marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render)
+marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG)
 marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
 add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
 add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)

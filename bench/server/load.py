@@ -39,9 +39,12 @@ import websockets
 from PIL import Image
 
 # Options for a server this script starts: no per-connection rate limit and
-# a queue long enough for 64 clients, so that the limits do not shape the curve.
+# a queue long enough for 64 clients, so that the limits do not shape the curve;
+# no frame cache, so that every frame is rendered and encoded (the tjbench
+# comparison asks for the same view nine times; --server-args may turn it on).
 SERVER_BENCH_ARGS = ["--max-render-rate", "10000", "--max-queue", "1024",
-                     "--max-connections", "1024", "--idle-timeout", "3600"]
+                     "--max-connections", "1024", "--idle-timeout", "3600",
+                     "--frame-cache-mb", "0"]
 
 
 # Render parameters sent with every request (--params).
@@ -353,6 +356,9 @@ async def run(args, url):
                   file=sys.stderr)
     jpeg_rows = []
     if args.tjbench:
+        status_url = url.replace("ws://", "http://", 1).rsplit("/", 1)[0] + "/api/status"
+        with urllib.request.urlopen(status_url, timeout=5) as answer:
+            threads = json.load(answer)["workers"][0].get("encode_threads", 1)
         for width, height in args.sizes:
             # The same picture on both sides: the framing view, encoded by the
             # server (median of 9) and, losslessly rendered, by tjbench.
@@ -362,6 +368,7 @@ async def run(args, url):
                 reference = tjbench_mpixels(args.tjbench_path, jpeg, args.quality, exact)
             server = width * height / 1e6 / (encode_ms / 1000)
             jpeg_rows.append({"size": f"{width}x{height}", "quality": args.quality,
+                              "encode_threads": threads,
                               "tjbench_image": "exact" if exact is not None else "decoded JPEG",
                               "server_encode_ms": encode_ms, "server_mpixels_s": server,
                               "tjbench_mpixels_s": reference, "server_over_tjbench":
@@ -404,11 +411,12 @@ def main():
     if jpeg_rows:
         print()
         print(markdown(
-            [(r["size"], r["tjbench_image"], r["server_encode_ms"], r["server_mpixels_s"],
-              r["tjbench_mpixels_s"], r["server_over_tjbench"]) for r in jpeg_rows],
-            ["frame", "tjbench image", "server encode (ms)", "server Mpixels/s",
-             "tjbench Mpixels/s", "server / tjbench"],
-            [None, None, ".2f", ".0f", ".0f", ".2f"]))
+            [(r["size"], r["encode_threads"], r["tjbench_image"], r["server_encode_ms"],
+              r["server_mpixels_s"], r["tjbench_mpixels_s"], r["server_over_tjbench"])
+             for r in jpeg_rows],
+            ["frame", "encode threads", "tjbench image", "server encode (ms)",
+             "server Mpixels/s", "tjbench Mpixels/s (1 thread)", "server / tjbench"],
+            [None, "d", None, ".2f", ".0f", ".0f", ".2f"]))
 
 
 if __name__ == "__main__":

@@ -124,6 +124,7 @@ json statusJson(const ServerState& state) {
                  {"frames", worker.frames},
                  {"errors", worker.errors},
                  {"warmup_ms", worker.warmupMs},
+                 {"encode_threads", worker.encodeThreads},
                  {"shader_error",
                   worker.shaderError.empty() ? json(nullptr) : json(worker.shaderError)},
                  {"shader_reloads", worker.shaderReloads},

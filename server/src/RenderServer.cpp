@@ -39,6 +39,9 @@ void ServerConfig::validate() const {
             "--io-threads must be 1..64, not " + std::to_string(ioThreads));
     require(jpegQuality >= 1 && jpegQuality <= 100,
             "--jpeg-quality must be 1..100, not " + std::to_string(jpegQuality));
+    require(encodeThreads >= 0 && encodeThreads <= 64,
+            "--encode-threads must be 0..64 (0: the cores shared among the workers), not " +
+                std::to_string(encodeThreads));
     require(maxWidth >= 16 && maxWidth <= 16384,
             "--max-width must be 16..16384, not " + std::to_string(maxWidth));
     require(maxHeight >= 16 && maxHeight <= 16384,
@@ -274,6 +277,19 @@ FileStamp stampOf(const std::filesystem::path& file) {
     stamp.time = std::filesystem::last_write_time(file, error);
     stamp.exists = !error;
     return stamp;
+}
+
+// Threads per worker for the JPEG stage when --encode-threads is 0: twice
+// the machine's cores shared among the workers, 1..4. Twice, because a
+// woken helper is not always put on an idle core at once (measured on a
+// 2-core VM: 2 threads gave 0.74-0.77 of tjbench's throughput at 640x360, 4
+// gave 1.09-1.26); strips are claimed as threads come, so a late helper
+// costs the frame nothing. At most 4: more strips add set-up for little
+// (bench/README.md, "The JPEG stage against tjbench").
+int defaultEncodeThreads(int workers) {
+    const unsigned cores = std::max(1U, std::thread::hardware_concurrency());
+    const auto share = static_cast<int>(2 * cores / static_cast<unsigned>(std::max(1, workers)));
+    return std::clamp(share, 1, 4);
 }
 
 // A GPU was given (the NVIDIA container runtime or the Kubernetes device
@@ -712,6 +728,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     }
     serviceConfig.shaders = config.shaders.empty() ? ShaderLibrary::defaultRoot() : config.shaders;
     serviceConfig.defaultQuality = config.jpegQuality;
+    serviceConfig.encodeThreads =
+        config.encodeThreads > 0 ? config.encodeThreads : defaultEncodeThreads(workerCount);
     serviceConfig.maxLoadPerWorker = config.maxQueuePerWorker;
     serviceConfig.policy = *balancer::parsePolicy(config.balancer);
     serviceConfig.sampleViewpoints = config.sampleViews;

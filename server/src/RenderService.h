@@ -80,6 +80,7 @@ struct RenderServiceConfig {
     std::vector<int> devices;      // EGL device index per worker
     std::filesystem::path shaders; // GLSL root
     int defaultQuality = 85;       // JPEG quality when a request names none
+    int encodeThreads = 1;         // threads encoding one frame, per worker (JpegEncoder)
     std::size_t maxLoadPerWorker = 64;
     balancer::Policy policy = balancer::Policy::Cost;
     // Start-up sampling of the cost table (cost policy only).
@@ -113,6 +114,7 @@ struct WorkerStatus {
     std::uint64_t frames = 0;
     std::uint64_t errors = 0;
     double warmupMs = 0.0;
+    int encodeThreads = 1;           // threads its JPEG stage encodes a frame with
     std::string shaderError;         // the last shader reload's error, or empty
     std::uint64_t shaderReloads = 0; // successful shader reloads
     std::string sceneError;          // why the last render-scene reload failed here, or empty

@@ -213,6 +213,7 @@ WorkerStatus RenderWorker::status() const {
     status.device = mDeviceName;
     status.error = mError;
     status.warmupMs = mWarmupMs;
+    status.encodeThreads = mConfig.encodeThreads;
     status.framing = mFraming;
     status.shaderError = mShaderError;
     status.shaderReloads = mShaderReloads;
@@ -248,12 +249,12 @@ void RenderWorker::glMain() {
         }
         const DeviceInfo& device = gl->context.device();
         mResetNotification.store(gl->context.resetNotification());
-        spdlog::info("worker {} on device {}: EGL vendor \"{}\", renderer \"{}\"{}{}; ready after "
-                     "{:.0f} ms",
+        spdlog::info("worker {} on device {}: EGL vendor \"{}\", renderer \"{}\"{}{}; JPEG on {} "
+                     "thread(s); ready after {:.0f} ms",
                      mIndex, mDevice, device.eglVendor, device.renderer,
                      device.software ? " (software rasteriser)" : "",
                      gl->context.resetNotification() ? "" : ", no GPU-reset notification",
-                     millisecondsSince(start));
+                     mConfig.encodeThreads, millisecondsSince(start));
         mReady.store(true);
     } catch (const std::exception& error) {
         spdlog::error("worker {} on device {} could not start: {}", mIndex, mDevice, error.what());
@@ -631,7 +632,8 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
 }
 
 void RenderWorker::encoderMain() {
-    JpegEncoder encoder;
+    // Large frames are cut into strips encoded at once (JpegEncoder).
+    JpegEncoder encoder(mConfig.encodeThreads);
     for (;;) {
         std::unique_ptr<EncodeJob> job;
         {

@@ -114,6 +114,7 @@ int main(int argc, char** argv) {
         ("no-cache", "process the data without the cache (and keep no cost table)")
         ("cost-cache-dir", po::value(&costCacheDir), "where cost tables persist (default: costs/ in the cache folder)")
         ("jpeg-quality", po::value(&config.jpegQuality)->default_value(config.jpegQuality), "JPEG quality when a request names none, 1..100")
+        ("encode-threads", po::value(&config.encodeThreads)->default_value(config.encodeThreads), "threads each worker encodes one frame with, in strips joined by restart markers; 0: twice the machine's cores shared among the workers, 1..4")
         ("max-width", po::value(&config.maxWidth)->default_value(config.maxWidth), "largest frame width a client may ask for")
         ("max-height", po::value(&config.maxHeight)->default_value(config.maxHeight), "largest frame height a client may ask for")
         ("max-message-bytes", po::value(&config.maxMessageBytes)->default_value(config.maxMessageBytes), "largest client message; larger ones close the connection with 1009")

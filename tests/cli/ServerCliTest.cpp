@@ -42,6 +42,8 @@ TEST(ServerCliTest, BadLogLevelIsRefused) {
 TEST(ServerCliTest, BadSettingsAreRefusedBeforeThePortIsTaken) {
     const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
         {{"--jpeg-quality", "0"}, "--jpeg-quality must be 1..100"},
+        {{"--encode-threads", "65"}, "--encode-threads must be 0..64"},
+        {{"--encode-threads", "-1"}, "--encode-threads must be 0..64"},
         {{"--max-width", "5"}, "--max-width"},
         {{"--workers", "-1"}, "--workers"},
         {{"--host", "not an address"}, "not an IP address"},

@@ -104,6 +104,22 @@ class Frames(Protocol):
                 self.assertNotIn("estimate_ms", message)
                 self.assertTrue(jpeg.startswith(b"\xff\xd8") and jpeg.endswith(b"\xff\xd9"))
 
+    async def test_large_frames_are_encoded_in_strips_and_decode_whole(self):
+        # The server's default --encode-threads follows the cores and the
+        # workers (one here); a frame of 48 Ki pixels or more is cut into up
+        # to that many strips, joined by restart markers (docs/protocol.md).
+        threads = self.server.get_json("/api/status")["workers"][0]["encode_threads"]
+        self.assertGreaterEqual(threads, 1)
+        client = await self.connect()
+        for width, height, strips in [(640, 360, min(threads, 4)), (160, 90, 1)]:
+            with self.subTest(size=f"{width}x{height}"):
+                _, _, jpeg = await client.frame(self.next_id(), width, height)
+                scan = jpeg[jpeg.index(b"\xff\xda"):]
+                markers = sum(scan.count(bytes([0xFF, 0xD0 + n])) for n in range(8))
+                self.assertEqual(markers, strips - 1)
+                self.assertEqual((b"\xff\xdd" in jpeg[:jpeg.index(b"\xff\xda")]), strips > 1)
+                self.assertEqual(decode_jpeg(jpeg).shape[:2], (height, width))
+
     async def test_the_jpeg_follows_its_frame_at_once(self):
         # A closed loop, as a client dragging the camera runs it. A gap of
         # ~40 ms between the two messages is Nagle's algorithm waiting for

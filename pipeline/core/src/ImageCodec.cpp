@@ -1,3 +1,5 @@
+#include "JpegStrips.h"
+
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
 #include <marion/core/ImageCodec.h>
@@ -6,8 +8,14 @@
 #include <turbojpeg.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <span>
 #include <string>
+#include <thread>
 #include <utility>
 
 namespace marion {
@@ -56,53 +64,295 @@ int turboSubsampling(ChromaSubsampling subsampling) {
     return TJSAMP_420;
 }
 
-struct TurboBuffer {
-    unsigned char* data = nullptr;
-    unsigned long capacity = 0;
+// The MCU (minimum coded unit) of a subsampling: the block of pixels whose
+// chroma is sampled together, and the unit strips are cut in.
+struct McuSize {
+    int width;
+    int height;
 };
 
-// Per-thread output buffer reused between frames: TurboJPEG writes into it
-// without reallocating (TJFLAG_NOREALLOC), then the compressed bytes (tens of
-// kilobytes, not a frame) are copied to the caller's vector.
-TurboBuffer& threadBuffer(unsigned long needed) {
-    struct Owner {
-        TurboBuffer buffer;
-        ~Owner() { tjFree(buffer.data); }
-    };
-    thread_local Owner owner;
-    if (owner.buffer.capacity < needed) {
-        tjFree(owner.buffer.data);
-        owner.buffer.data = tjAlloc(static_cast<int>(needed));
-        owner.buffer.capacity = owner.buffer.data != nullptr ? needed : 0;
-        if (owner.buffer.data == nullptr) {
+McuSize mcuSize(int subsampling) {
+    switch (subsampling) {
+    case TJSAMP_420:
+        return {16, 16};
+    case TJSAMP_422:
+        return {16, 8};
+    default:
+        return {8, 8}; // 4:4:4 and grey
+    }
+}
+
+struct TurboFree {
+    void operator()(unsigned char* data) const noexcept { tjFree(data); }
+};
+
+// An output buffer TurboJPEG writes into without reallocating
+// (TJFLAG_NOREALLOC), kept from frame to frame.
+struct TurboBuffer {
+    std::unique_ptr<unsigned char, TurboFree> data;
+    unsigned long capacity = 0;
+    unsigned long size = 0; // of the last encode
+
+    void reserve(unsigned long needed) {
+        if (capacity >= needed) {
+            return;
+        }
+        data.reset();
+        capacity = 0;
+        data.reset(tjAlloc(static_cast<int>(needed)));
+        if (data == nullptr) {
             throw ImageError("cannot allocate " + std::to_string(needed) + " bytes for a JPEG");
         }
+        capacity = needed;
     }
-    return owner.buffer;
+};
+
+struct TurboHandle {
+    tjhandle handle = tjInitCompress();
+    TurboHandle() {
+        if (handle == nullptr) {
+            throw ImageError(std::string("cannot initialise the TurboJPEG encoder: ") +
+                             tjGetErrorStr2(nullptr));
+        }
+    }
+    ~TurboHandle() { tjDestroy(handle); }
+    TurboHandle(const TurboHandle&) = delete;
+    TurboHandle& operator=(const TurboHandle&) = delete;
+};
+
+// Rows [top, top + rows) of the picture (top counted from its top), as a
+// view of the same memory and row order.
+ImageView rowsOf(const ImageView& image, int top, int rows) {
+    ImageView part = image;
+    part.height = rows;
+    // The first stored row of the block: its top row when stored top-down,
+    // its bottom row when stored bottom-up.
+    part.data = image.row(image.rowOrder == RowOrder::TopDown ? top : top + rows - 1);
+    return part;
 }
 
 } // namespace
 
-JpegEncoder::JpegEncoder()
-    : mHandle(tjInitCompress()) {
-    if (mHandle == nullptr) {
-        throw ImageError(std::string("cannot initialise the TurboJPEG encoder: ") +
-                         tjGetErrorStr2(nullptr));
+// One frame's work: the image, how it is cut, and each strip's result.
+// Strips are claimed one at a time, by the calling thread and the helpers
+// alike, so a helper that wakes late (its core was asleep, or the scheduler
+// queued it behind the caller) takes what is left or nothing, and the
+// frame ends when its last strip does, never waiting for a helper that
+// claimed none.
+struct JpegEncoder::Impl {
+    explicit Impl(int threadCount)
+        : handles(static_cast<std::size_t>(threadCount)) {
+        helpers.reserve(handles.size() - 1);
+        for (std::size_t i = 1; i < handles.size(); ++i) {
+            helpers.emplace_back([this, i] { helperMain(i); });
+        }
     }
+
+    ~Impl() {
+        {
+            const std::lock_guard lock(mutex);
+            stopping = true;
+        }
+        wake.notify_all();
+        for (std::thread& helper : helpers) {
+            helper.join();
+        }
+    }
+
+    Impl(const Impl&) = delete;
+    Impl& operator=(const Impl&) = delete;
+
+    // The claim word: the frame (32 bits), its strip count and the next
+    // strip to take (16 bits each), swapped as one, so that a helper still
+    // holding an earlier frame's number can claim nothing of this one.
+    static constexpr std::uint64_t claimWord(std::uint32_t frame, std::uint32_t count,
+                                             std::uint32_t next) {
+        return (std::uint64_t{frame} << 32U) | (std::uint64_t{count} << 16U) | next;
+    }
+    static constexpr std::uint32_t frameOf(std::uint64_t word) {
+        return static_cast<std::uint32_t>(word >> 32U);
+    }
+    static constexpr std::uint32_t countOf(std::uint64_t word) {
+        return static_cast<std::uint32_t>((word >> 16U) & 0xFFFFU);
+    }
+    static constexpr std::uint32_t nextOf(std::uint64_t word) {
+        return static_cast<std::uint32_t>(word & 0xFFFFU);
+    }
+
+    void encodeStrip(std::size_t participant, std::size_t strip) noexcept {
+        TurboBuffer& buffer = outputs[strip];
+        const int top = static_cast<int>(strip) * plan.height;
+        const ImageView part = rowsOf(image, top, std::min(plan.height, image.height - top));
+        unsigned char* destination = buffer.data.get();
+        unsigned long size = buffer.capacity;
+        if (tjCompress2(handles[participant].handle, part.data, part.width,
+                        static_cast<int>(part.stride), part.height, format, &destination, &size,
+                        subsampling, quality, flags) != 0) {
+            errors[strip] = tjGetErrorStr2(handles[participant].handle);
+            buffer.size = 0;
+            return;
+        }
+        buffer.size = size;
+    }
+
+    // Takes strips of frame `frame` until none is left.
+    void runStrips(std::size_t participant, std::uint32_t frame) noexcept {
+        std::uint64_t word = claim.load();
+        for (;;) {
+            if (frameOf(word) != frame || nextOf(word) >= countOf(word)) {
+                return;
+            }
+            if (!claim.compare_exchange_weak(word, word + 1)) {
+                continue; // `word` now holds the claim word as it is
+            }
+            encodeStrip(participant, nextOf(word));
+            if (stripsDone.fetch_add(1) + 1 == countOf(word) && participant != 0) {
+                // The last strip: wake the caller if it stopped yielding.
+                // Only then, as a wake-up would pull it onto this helper's
+                // core (the scheduler's wake affinity) for the next frame.
+                bool asleep = false;
+                {
+                    const std::lock_guard lock(mutex);
+                    asleep = callerWaiting;
+                }
+                if (asleep) {
+                    finished.notify_one();
+                }
+            }
+            word = claim.load();
+        }
+    }
+
+    void helperMain(std::size_t participant) {
+        std::uint32_t seen = 0;
+        for (;;) {
+            {
+                std::unique_lock lock(mutex);
+                wake.wait(lock, [&] { return stopping || frameNumber != seen; });
+                if (stopping) {
+                    return;
+                }
+                seen = frameNumber;
+            }
+            runStrips(participant, seen);
+        }
+    }
+
+    // After the caller's own strips, until the helpers' are done: yielding
+    // at first (a helper queued on this core then runs), asleep after
+    // kYieldFor (helpers slowed down by other work on the machine).
+    void waitForStrips(std::uint32_t count) {
+        constexpr auto kYieldFor = std::chrono::milliseconds(2);
+        const auto until = std::chrono::steady_clock::now() + kYieldFor;
+        while (stripsDone.load() < count) {
+            if (std::chrono::steady_clock::now() > until) {
+                std::unique_lock lock(mutex);
+                callerWaiting = true;
+                finished.wait(lock, [&] { return stripsDone.load() >= count; });
+                callerWaiting = false;
+                return;
+            }
+            std::this_thread::yield();
+        }
+    }
+
+    void encode(const ImageView& picture, const JpegSettings& settings,
+                std::vector<std::uint8_t>& out) {
+        image = picture;
+        format = turboFormat(picture.format);
+        subsampling = picture.format == PixelFormat::Gray8 ? TJSAMP_GRAY
+                                                           : turboSubsampling(settings.subsampling);
+        quality = settings.quality;
+        flags = TJFLAG_NOREALLOC;
+        if (picture.rowOrder == RowOrder::BottomUp) {
+            flags |= TJFLAG_BOTTOMUP; // TurboJPEG walks the rows upward: no flip copy
+        }
+        if (settings.accurateDct) {
+            flags |= TJFLAG_ACCURATEDCT;
+        }
+        const McuSize mcu = mcuSize(subsampling);
+        plan = jpeg_strips::planStrips(picture.width, picture.height, mcu.width, mcu.height,
+                                       static_cast<int>(handles.size()), kMinStripPixels);
+        const auto count = static_cast<std::size_t>(plan.count);
+        if (outputs.size() < count) {
+            outputs.resize(count);
+        }
+        for (std::size_t strip = 0; strip < count; ++strip) {
+            const int rows =
+                std::min(plan.height, picture.height - static_cast<int>(strip) * plan.height);
+            outputs[strip].reserve(tjBufSize(picture.width, rows, subsampling));
+        }
+        errors.assign(count, {});
+        if (count == 1) {
+            encodeStrip(0, 0);
+        } else {
+            std::uint32_t frame = 0;
+            {
+                const std::lock_guard lock(mutex);
+                frame = ++frameNumber;
+                stripsDone.store(0);
+                // Published last: a helper that claims a strip sees the
+                // frame written above.
+                claim.store(claimWord(frame, static_cast<std::uint32_t>(count), 0));
+            }
+            wake.notify_all();
+            runStrips(0, frame);
+            waitForStrips(static_cast<std::uint32_t>(count));
+        }
+        for (std::size_t strip = 0; strip < count; ++strip) {
+            if (!errors[strip].empty()) {
+                throw ImageError("JPEG encoding failed: " + errors[strip]);
+            }
+        }
+        if (count == 1) {
+            out.assign(outputs[0].data.get(), outputs[0].data.get() + outputs[0].size);
+            return;
+        }
+        std::vector<std::span<const std::uint8_t>> strips;
+        strips.reserve(count);
+        for (std::size_t strip = 0; strip < count; ++strip) {
+            strips.emplace_back(outputs[strip].data.get(), outputs[strip].size);
+        }
+        jpeg_strips::joinStrips(strips, picture.height, plan.restartMcus, out);
+    }
+
+    std::vector<TurboHandle> handles; // [0]: the calling thread's
+    std::vector<std::thread> helpers; // helper i - 1 uses handles[i]
+    std::vector<TurboBuffer> outputs; // one per strip
+    std::vector<std::string> errors;  // one per strip; empty: it encoded
+
+    // The frame in hand; written by the calling thread before it publishes
+    // the claim word, read by whoever claims a strip of it.
+    ImageView image;
+    TJPF format = TJPF_RGBX;
+    int subsampling = TJSAMP_420;
+    int quality = 85;
+    int flags = 0;
+    jpeg_strips::StripPlan plan;
+    std::atomic<std::uint64_t> claim{0};
+    std::atomic<std::uint32_t> stripsDone{0};
+
+    std::mutex mutex;
+    std::condition_variable wake;
+    std::condition_variable finished;
+    std::uint32_t frameNumber = 0; // the frame helpers are woken for
+    bool callerWaiting = false;    // asleep on `finished`
+    bool stopping = false;
+};
+
+JpegEncoder::JpegEncoder(int threads) {
+    if (threads < 1 || threads > 64) {
+        throw ImageError("a JPEG encoder runs on 1..64 threads, not " + std::to_string(threads));
+    }
+    mImpl = std::make_unique<Impl>(threads);
 }
 
-JpegEncoder::~JpegEncoder() {
-    if (mHandle != nullptr) {
-        tjDestroy(mHandle);
-    }
-}
+JpegEncoder::~JpegEncoder() = default;
+JpegEncoder::JpegEncoder(JpegEncoder&&) noexcept = default;
+JpegEncoder& JpegEncoder::operator=(JpegEncoder&&) noexcept = default;
 
-JpegEncoder::JpegEncoder(JpegEncoder&& other) noexcept
-    : mHandle(std::exchange(other.mHandle, nullptr)) {}
-
-JpegEncoder& JpegEncoder::operator=(JpegEncoder&& other) noexcept {
-    std::swap(mHandle, other.mHandle);
-    return *this;
+int JpegEncoder::threads() const noexcept {
+    return mImpl != nullptr ? static_cast<int>(mImpl->handles.size()) : 0;
 }
 
 void JpegEncoder::encode(const ImageView& image, const JpegSettings& settings,
@@ -111,24 +361,10 @@ void JpegEncoder::encode(const ImageView& image, const JpegSettings& settings,
     if (settings.quality < 1 || settings.quality > 100) {
         throw ImageError("JPEG quality must be 1..100, not " + std::to_string(settings.quality));
     }
-    const int subsampling =
-        image.format == PixelFormat::Gray8 ? TJSAMP_GRAY : turboSubsampling(settings.subsampling);
-    TurboBuffer& buffer = threadBuffer(tjBufSize(image.width, image.height, subsampling));
-    unsigned char* destination = buffer.data;
-    unsigned long size = buffer.capacity;
-    int flags = TJFLAG_NOREALLOC;
-    if (image.rowOrder == RowOrder::BottomUp) {
-        flags |= TJFLAG_BOTTOMUP; // TurboJPEG walks the rows upward: no flip copy
+    if (mImpl == nullptr) {
+        throw ImageError("cannot encode with a JPEG encoder that was moved from");
     }
-    if (settings.accurateDct) {
-        flags |= TJFLAG_ACCURATEDCT;
-    }
-    if (tjCompress2(mHandle, image.data, image.width, static_cast<int>(image.stride), image.height,
-                    turboFormat(image.format), &destination, &size, subsampling, settings.quality,
-                    flags) != 0) {
-        throw ImageError(std::string("JPEG encoding failed: ") + tjGetErrorStr2(mHandle));
-    }
-    out.assign(destination, destination + size);
+    mImpl->encode(image, settings, out);
 }
 
 std::vector<std::uint8_t> JpegEncoder::encode(const ImageView& image,

@@ -26,6 +26,7 @@ struct ServerConfig {
     std::filesystem::path cache;     // processed-data cache; empty: none
     std::filesystem::path costCache; // cost tables; empty: not kept
     int jpegQuality = 85;
+    int encodeThreads = 0; // threads encoding one frame per worker; 0: 2 x cores / workers, 1..4
     int maxWidth = 4096;
     int maxHeight = 4096;
     std::size_t maxMessageBytes = 64 * 1024;

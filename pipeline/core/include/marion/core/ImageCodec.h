@@ -24,11 +24,21 @@ struct JpegSettings {
     bool accurateDct = true;
 };
 
-// Reusable JPEG encoder; one per thread (TurboJPEG handles are not shared).
+// Reusable JPEG encoder, used by one thread at a time. With `threads` > 1
+// it cuts a frame into horizontal strips of whole MCU rows, encodes them at
+// once (the calling thread and threads - 1 helper threads of its own, each
+// with its own TurboJPEG handle) and joins them into one baseline JPEG with
+// a restart marker between strips: its pixels decode exactly as a one-piece
+// encode's. Frames too small to gain stay in one piece (kMinStripPixels).
 class MARION_EXPORT JpegEncoder {
 public:
-    // Throws ImageError when TurboJPEG cannot be initialised.
-    JpegEncoder();
+    // Below this many pixels a strip costs more in per-call set-up than its
+    // share of the encode (bench/README.md, "The JPEG stage").
+    static constexpr long kMinStripPixels = 48 * 1024;
+
+    // Throws ImageError when TurboJPEG cannot be initialised or threads is
+    // outside 1..64.
+    explicit JpegEncoder(int threads = 1);
     ~JpegEncoder();
     JpegEncoder(const JpegEncoder&) = delete;
     JpegEncoder& operator=(const JpegEncoder&) = delete;
@@ -44,8 +54,12 @@ public:
     [[nodiscard]] std::vector<std::uint8_t> encode(const ImageView& image,
                                                    const JpegSettings& settings = {});
 
+    // Threads that encode one frame, the caller included.
+    [[nodiscard]] int threads() const noexcept;
+
 private:
-    void* mHandle = nullptr;
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
 };
 
 // Decodes a JPEG into an RGBA8 image; throws ImageError naming what is wrong.
