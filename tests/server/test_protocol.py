@@ -106,8 +106,8 @@ class Frames(Protocol):
 
     async def test_large_frames_are_encoded_in_strips_and_decode_whole(self):
         # The server's default --encode-threads follows the cores and the
-        # workers (one here); a frame of 48 Ki pixels or more is cut into up
-        # to that many strips, joined by restart markers (docs/protocol.md).
+        # workers (one here); a frame is cut into up to that many strips of
+        # at least 48 Ki pixels, joined by restart markers (docs/protocol.md).
         threads = self.server.get_json("/api/status")["workers"][0]["encode_threads"]
         self.assertGreaterEqual(threads, 1)
         client = await self.connect()
