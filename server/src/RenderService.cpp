@@ -5,6 +5,7 @@
 #include <marion/core/ContentHash.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
+#include <marion/core/ShaderSource.h>
 #include <marion/scene/QualityPreset.h>
 
 #include <nlohmann/json.hpp>
@@ -52,8 +53,10 @@ std::vector<balancer::CostSetting> costSettingsOf(const ParameterSchema& schema,
     return settings;
 }
 
-// The parameter schema (defaults and hints) and every file under the shader
-// root, by relative path: what renders the frames besides the data.
+// The parameter schema (defaults and hints) and every GLSL source under the
+// shader root, by relative path: what renders the frames besides the data.
+// Other files there (an editor's temporary, swap and backup files) are not
+// hashed: one written beside a shader changes no version and reloads nothing.
 std::string hashScene(const ParameterSchema& schema, const std::string& build,
                       const std::filesystem::path& shaders) {
     std::string text = "build:" + build + "|" + schema.toJson();
@@ -67,7 +70,7 @@ std::string hashScene(const ParameterSchema& schema, const std::string& build,
     std::error_code error;
     for (auto it = std::filesystem::recursive_directory_iterator(shaders, error);
          !error && it != std::filesystem::recursive_directory_iterator(); it.increment(error)) {
-        if (it->is_regular_file(error)) {
+        if (it->is_regular_file(error) && ShaderLibrary::isSource(it->path())) {
             files.push_back(it->path());
         }
     }

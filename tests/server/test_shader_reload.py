@@ -97,6 +97,32 @@ class ShaderReload(ServerTestCase):
         difference = numpy.abs(after.astype(int) - before.astype(int))
         self.assertLessEqual(difference.max(), 2)
 
+    async def test_files_beside_the_shaders_that_are_not_sources_change_nothing(self):
+        # What an editor leaves beside a shader while saving (a temporary
+        # file before the rename, a swap file, a backup) and a note: not
+        # GLSL sources, so neither the scene version nor the programs change.
+        # (Before, a poll that fell between write_present's write of the
+        # temporary file and its rename counted a reload of its own.)
+        before = self.server.get_json("/api/status")
+        folder = os.path.join(self._shaders.name, "composite")
+        junk = [os.path.join(folder, name) for name in
+                ("present.frag.tmp", ".present.frag.swp", "present.frag~")]
+        junk.append(os.path.join(self._shaders.name, "NOTES.txt"))
+        for path in junk:
+            with open(path, "w") as out:
+                out.write("this is not glsl;\n")
+        time.sleep(1.0)  # ten polls of the watcher
+        written = self.server.get_json("/api/status")
+        for path in junk:
+            os.remove(path)
+        time.sleep(1.0)
+        removed = self.server.get_json("/api/status")
+        for status in (written, removed):
+            self.assertEqual(status["scene"]["version"], before["scene"]["version"])
+            self.assertEqual(status["workers"][0]["shader_reloads"],
+                             before["workers"][0]["shader_reloads"])
+            self.assertIsNone(status["shader_error"])
+
 
 if __name__ == "__main__":
     marion_server.main()

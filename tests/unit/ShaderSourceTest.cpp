@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <sstream>
 
 namespace marion {
@@ -154,6 +155,25 @@ TEST(ShaderInfoLogTest, DriverLocationsAreMappedToFiles) {
                       "9:900001(1): error: file 9 does not exist");
     EXPECT_EQ(first.file, "surface/shaded.frag");
     EXPECT_EQ(first.line, 12);
+}
+
+TEST(ShaderLibraryTest, SourcesAreTheGlslFilesAndNotWhatEditorsLeaveBeside) {
+    for (const char* source : {"composite/present.frag", "a.vert", "x/y.geom", "c.comp", "t.tesc",
+                               "t.tese", "include/lighting.glsl"}) {
+        EXPECT_TRUE(ShaderLibrary::isSource(source)) << source;
+    }
+    for (const char* other :
+         {"composite/present.frag.tmp", "composite/.present.frag.swp", "present.frag~",
+          "#present.frag#", "NOTES.txt", "frag", ".frag.orig", "present.FRAG.bak", ""}) {
+        EXPECT_FALSE(ShaderLibrary::isSource(other)) << other;
+    }
+    // Every file the project ships is one.
+    for (const auto& entry :
+         std::filesystem::recursive_directory_iterator(ShaderLibrary::defaultRoot())) {
+        if (entry.is_regular_file()) {
+            EXPECT_TRUE(ShaderLibrary::isSource(entry.path())) << entry.path();
+        }
+    }
 }
 
 TEST(ShaderLibraryTest, DefaultRootHonoursTheEnvironment) {

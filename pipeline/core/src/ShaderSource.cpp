@@ -332,6 +332,14 @@ ShaderSource ShaderLibrary::load(std::string_view path,
     return source;
 }
 
+bool ShaderLibrary::isSource(const fs::path& path) {
+    static constexpr std::string_view kExtensions[] = {".vert", ".frag", ".geom", ".comp",
+                                                       ".tesc", ".tese", ".glsl"};
+    const std::string extension = path.extension().string();
+    return std::find(std::begin(kExtensions), std::end(kExtensions), extension) !=
+           std::end(kExtensions);
+}
+
 fs::path ShaderLibrary::defaultRoot() {
     return shippedFolder("MARION_SHADER_DIR", "share/marion/shaders", MARION_SOURCE_SHADER_DIR);
 }

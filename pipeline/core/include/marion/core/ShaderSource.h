@@ -66,6 +66,12 @@ public:
 
     [[nodiscard]] const std::filesystem::path& root() const noexcept { return mRoot; }
 
+    // Whether `path` names a GLSL source a program may load or include (.vert,
+    // .frag, .geom, .comp, .tesc, .tese, .glsl): what a hot-reload watcher
+    // watches, and not an editor's temporary, swap or backup file beside it
+    // (present.frag.tmp, .present.frag.swp, present.frag~).
+    [[nodiscard]] static bool isSource(const std::filesystem::path& path);
+
     // The shader folder used when none is given: $MARION_SHADER_DIR, else
     // <prefix>/share/marion/shaders next to the installed executable, else the
     // source tree's shaders/ this build was configured from.
