@@ -40,7 +40,7 @@ void ServerConfig::validate() const {
     require(jpegQuality >= 1 && jpegQuality <= 100,
             "--jpeg-quality must be 1..100, not " + std::to_string(jpegQuality));
     require(encodeThreads >= 0 && encodeThreads <= 64,
-            "--encode-threads must be 0..64 (0: the cores shared among the workers), not " +
+            "--encode-threads must be 0..64 (0: twice the cores per worker, at most 4), not " +
                 std::to_string(encodeThreads));
     require(maxWidth >= 16 && maxWidth <= 16384,
             "--max-width must be 16..16384, not " + std::to_string(maxWidth));

@@ -64,24 +64,6 @@ int turboSubsampling(ChromaSubsampling subsampling) {
     return TJSAMP_420;
 }
 
-// The MCU (minimum coded unit) of a subsampling: the block of pixels whose
-// chroma is sampled together, and the unit strips are cut in.
-struct McuSize {
-    int width;
-    int height;
-};
-
-McuSize mcuSize(int subsampling) {
-    switch (subsampling) {
-    case TJSAMP_420:
-        return {16, 16};
-    case TJSAMP_422:
-        return {16, 8};
-    default:
-        return {8, 8}; // 4:4:4 and grey
-    }
-}
-
 struct TurboFree {
     void operator()(unsigned char* data) const noexcept { tjFree(data); }
 };
@@ -179,10 +161,16 @@ struct JpegEncoder::Impl {
         return static_cast<std::uint32_t>(word & 0xFFFFU);
     }
 
+    // Rows of strip `strip` of the frame in hand: the plan's height, less
+    // for the last.
+    [[nodiscard]] int stripRows(std::size_t strip) const noexcept {
+        return std::min(plan.height, image.height - static_cast<int>(strip) * plan.height);
+    }
+
     void encodeStrip(std::size_t participant, std::size_t strip) noexcept {
         TurboBuffer& buffer = outputs[strip];
-        const int top = static_cast<int>(strip) * plan.height;
-        const ImageView part = rowsOf(image, top, std::min(plan.height, image.height - top));
+        const ImageView part =
+            rowsOf(image, static_cast<int>(strip) * plan.height, stripRows(strip));
         unsigned char* destination = buffer.data.get();
         unsigned long size = buffer.capacity;
         if (tjCompress2(handles[participant].handle, part.data, part.width,
@@ -270,17 +258,17 @@ struct JpegEncoder::Impl {
         if (settings.accurateDct) {
             flags |= TJFLAG_ACCURATEDCT;
         }
-        const McuSize mcu = mcuSize(subsampling);
-        plan = jpeg_strips::planStrips(picture.width, picture.height, mcu.width, mcu.height,
-                                       static_cast<int>(handles.size()), kMinStripPixels);
+        // Strips are cut in whole MCUs (minimum coded units: the blocks whose
+        // chroma is sampled together).
+        plan = jpeg_strips::planStrips(picture.width, picture.height, tjMCUWidth[subsampling],
+                                       tjMCUHeight[subsampling], static_cast<int>(handles.size()),
+                                       kMinStripPixels);
         const auto count = static_cast<std::size_t>(plan.count);
         if (outputs.size() < count) {
             outputs.resize(count);
         }
         for (std::size_t strip = 0; strip < count; ++strip) {
-            const int rows =
-                std::min(plan.height, picture.height - static_cast<int>(strip) * plan.height);
-            outputs[strip].reserve(tjBufSize(picture.width, rows, subsampling));
+            outputs[strip].reserve(tjBufSize(picture.width, stripRows(strip), subsampling));
         }
         errors.assign(count, {});
         if (count == 1) {
@@ -308,18 +296,18 @@ struct JpegEncoder::Impl {
             out.assign(outputs[0].data.get(), outputs[0].data.get() + outputs[0].size);
             return;
         }
-        std::vector<std::span<const std::uint8_t>> strips;
-        strips.reserve(count);
+        scans.clear();
         for (std::size_t strip = 0; strip < count; ++strip) {
-            strips.emplace_back(outputs[strip].data.get(), outputs[strip].size);
+            scans.emplace_back(outputs[strip].data.get(), outputs[strip].size);
         }
-        jpeg_strips::joinStrips(strips, picture.height, plan.restartMcus, out);
+        jpeg_strips::joinStrips(scans, picture.height, plan.restartMcus, out);
     }
 
-    std::vector<TurboHandle> handles; // [0]: the calling thread's
-    std::vector<std::thread> helpers; // helper i - 1 uses handles[i]
-    std::vector<TurboBuffer> outputs; // one per strip
-    std::vector<std::string> errors;  // one per strip; empty: it encoded
+    std::vector<TurboHandle> handles;                 // [0]: the calling thread's
+    std::vector<std::thread> helpers;                 // helper i - 1 uses handles[i]
+    std::vector<TurboBuffer> outputs;                 // one per strip
+    std::vector<std::string> errors;                  // one per strip; empty: it encoded
+    std::vector<std::span<const std::uint8_t>> scans; // the strips' JPEGs, to join
 
     // The frame in hand; written by the calling thread before it publishes
     // the claim word, read by whoever claims a strip of it.

@@ -39,8 +39,7 @@ Layout layoutOf(std::span<const std::uint8_t> jpeg, std::size_t strip) {
     if (jpeg.size() < 4 || jpeg[0] != kMarker || jpeg[1] != kSoi) {
         malformed(strip, "it does not start with SOI");
     }
-    Layout layout;
-    bool frameHeader = false;
+    Layout layout; // sofHeight stays 0 until a frame header is found
     std::size_t at = 2;
     for (;;) {
         if (at + 4 > jpeg.size() || jpeg[at] != kMarker) {
@@ -57,7 +56,6 @@ Layout layoutOf(std::span<const std::uint8_t> jpeg, std::size_t strip) {
                 malformed(strip, "its frame header is too short");
             }
             layout.sofHeight = at + 5; // length (2), precision (1), then rows
-            frameHeader = true;
         } else if (marker >= 0xC2 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 &&
                    marker != 0xCC) {
             malformed(strip, "it is not a sequential Huffman JPEG");
@@ -70,7 +68,7 @@ Layout layoutOf(std::span<const std::uint8_t> jpeg, std::size_t strip) {
         }
         at += 2 + length;
     }
-    if (!frameHeader) {
+    if (layout.sofHeight == 0) {
         malformed(strip, "it has no frame header before its scan");
     }
     if (jpeg.size() < layout.scan + 2 || jpeg[jpeg.size() - 2] != kMarker ||
