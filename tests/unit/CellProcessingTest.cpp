@@ -14,8 +14,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
 #include <fstream>
+#include <mutex>
 #include <set>
 #include <thread>
 
@@ -262,6 +265,80 @@ TEST_F(CellProcessingTest, LiveCellWatcherPicksUpChangesInTheBackground) {
     }
     EXPECT_EQ(live.current()->version, 2u);
     EXPECT_EQ(live.current()->find("tubes")->fibres->fibreCount(), 1u);
+}
+
+TEST_F(CellProcessingTest, LiveCellTakesTheHostsProcessingAndVersions) {
+    // A host with its own data scene and its own version counter (the
+    // server's operator reloads number versions too).
+    std::uint64_t hostVersion = 10;
+    std::vector<std::uint64_t> suggested;
+    LiveCellOptions options;
+    options.process = [&](const std::filesystem::path& manifest, std::uint64_t version) {
+        suggested.push_back(version);
+        std::shared_ptr<CellData> cell = processCell(readManifest(manifest));
+        cell->version = hostVersion++;
+        return std::shared_ptr<const CellData>(std::move(cell));
+    };
+    LiveCell live(scratch.path() / "cell.json", std::move(options));
+    EXPECT_EQ(live.current()->version, 10u) << "the host's stamp is kept";
+    std::vector<std::string> errors;
+    live.onError([&errors](const std::string& why) { errors.push_back(why); });
+
+    writeText(scratch.path() / "tubes.txt", "0 0 0\n5 0 0\n\n1 1 1\n1 2 1\n\n2 2 2\n2 3 2\n");
+    ASSERT_TRUE(live.refresh());
+    EXPECT_EQ(live.current()->version, 11u);
+    EXPECT_EQ(live.current()->find("tubes")->fibres->fibreCount(), 3u);
+    EXPECT_EQ(live.updates(), 1u);
+
+    // A host stamp that does not go up is replaced by the next version.
+    hostVersion = 3;
+    writeText(scratch.path() / "tubes.txt", "0 0 0\n1 0 0\n");
+    ASSERT_TRUE(live.refresh());
+    EXPECT_EQ(live.current()->version, 12u);
+    EXPECT_EQ(suggested, (std::vector<std::uint64_t>{1, 11, 12}));
+
+    // A manifest that does not parse never reaches the host.
+    writeText(scratch.path() / "cell.json", "{\"name\": ");
+    EXPECT_FALSE(live.refresh());
+    EXPECT_EQ(suggested.size(), 3u);
+    ASSERT_EQ(errors.size(), 1u);
+    EXPECT_NE(errors[0].find("cell.json"), std::string::npos) << errors[0];
+    EXPECT_EQ(live.failures(), 1u);
+    EXPECT_EQ(live.current()->version, 12u);
+}
+
+TEST_F(CellProcessingTest, LiveCellWaitsForAReprocessingUnderWayWhenDestroyed) {
+    std::mutex mutex;
+    std::condition_variable entered;
+    bool inside = false;
+    std::atomic<bool> finished{false};
+    LiveCellOptions options;
+    options.pollInterval = std::chrono::milliseconds(20);
+    options.process = [&](const std::filesystem::path& manifest, std::uint64_t version) {
+        std::shared_ptr<CellData> cell = processCell(readManifest(manifest));
+        cell->version = version;
+        if (version > 1) {
+            {
+                const std::lock_guard lock(mutex);
+                inside = true;
+            }
+            entered.notify_all();
+            // A slow re-processing: the destructor must wait for it.
+            std::this_thread::sleep_for(std::chrono::milliseconds(200));
+            finished.store(true);
+        }
+        return std::shared_ptr<const CellData>(std::move(cell));
+    };
+    {
+        LiveCell live(scratch.path() / "cell.json", std::move(options));
+        live.startWatching();
+        writeText(scratch.path() / "tubes.txt", "0 0 0\n2 0 0\n");
+        std::unique_lock lock(mutex);
+        ASSERT_TRUE(entered.wait_for(lock, std::chrono::seconds(10), [&] { return inside; }));
+        lock.unlock();
+        live.stopWatching(); // returns at once; the destructor joins
+    }
+    EXPECT_TRUE(finished.load());
 }
 
 } // namespace

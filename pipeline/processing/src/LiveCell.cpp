@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <map>
 #include <mutex>
+#include <stop_token>
 #include <thread>
 #include <vector>
 
@@ -13,7 +14,8 @@ namespace marion {
 namespace {
 
 // What the watcher compares: size and modification time of every watched
-// path, and of every file inside a watched folder.
+// path, and of every file below a watched folder (slice folders, multiscale
+// stores).
 using Stamps =
     std::map<std::filesystem::path, std::pair<std::uintmax_t, std::filesystem::file_time_type>>;
 
@@ -25,9 +27,10 @@ void stamp(const std::filesystem::path& path, Stamps& stamps) {
         return;
     }
     if (std::filesystem::is_directory(status)) {
-        for (const auto& entry : std::filesystem::directory_iterator(path, ec)) {
-            if (entry.is_regular_file(ec)) {
-                stamp(entry.path(), stamps);
+        for (auto it = std::filesystem::recursive_directory_iterator(path, ec);
+             !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+            if (it->is_regular_file(ec)) {
+                stamps[it->path()] = {it->file_size(ec), it->last_write_time(ec)};
             }
         }
         stamps[path] = {0, std::filesystem::last_write_time(path, ec)};
@@ -37,11 +40,12 @@ void stamp(const std::filesystem::path& path, Stamps& stamps) {
                     std::filesystem::last_write_time(path, ec)};
 }
 
+using Clock = std::chrono::steady_clock;
+
 } // namespace
 
 struct LiveCell::State {
     std::filesystem::path manifestFile; // empty: built in code, nothing to watch
-    Manifest manifest;
     std::unique_ptr<ProcessedCache> cache;
     LiveCellOptions options;
 
@@ -49,21 +53,27 @@ struct LiveCell::State {
     std::shared_ptr<const CellData> data;
     std::optional<std::string> lastError;
     std::vector<std::function<void(const std::shared_ptr<const CellData>&)>> callbacks;
+    std::vector<std::function<void(const std::string&)>> errorCallbacks;
+    std::uint64_t updates = 0;
+    std::uint64_t failures = 0;
+    double lastProcessMs = 0.0;
 
-    std::mutex refreshMutex; // one re-processing at a time
-    Stamps stamps;
+    // One (re-)processing at a time; guards the three below.
+    std::mutex refreshMutex;
+    Manifest manifest;
+    Stamps loaded; // of the version serving, or of the last attempt that failed
 
     std::mutex watchMutex;
-    std::condition_variable wake;
-    bool stopping = false;
-    std::thread watcher;
+    std::condition_variable_any wake;
+    bool stopped = false; // stopWatching() was called: startWatching() starts nothing
+    std::jthread watcher; // last: joined before the rest goes
 
-    [[nodiscard]] Stamps currentStamps() const {
+    [[nodiscard]] Stamps stampsOf(const Manifest& of) const {
         Stamps now;
         if (!manifestFile.empty()) {
             stamp(manifestFile, now);
         }
-        for (const LayerSpec& layer : manifest.layers) {
+        for (const LayerSpec& layer : of.layers) {
             if (layer.source.kind != SourceKind::Memory) {
                 stamp(layer.source.path, now);
             }
@@ -71,19 +81,130 @@ struct LiveCell::State {
         return now;
     }
 
-    void install(std::unique_ptr<CellData> next) {
+    // Under refreshMutex: reads the manifest again, processes it and
+    // installs the result. The stamps are taken before the files are read,
+    // so a change made while processing runs is seen at the next poll.
+    bool reprocess(const Stamps& seen) {
+        // Whatever happens next, what was seen counts as handled: a broken
+        // file is reported once, and tried again only when it changes again.
+        loaded = seen;
+        const auto start = Clock::now();
+        const auto elapsedMs = [start] {
+            return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+        };
+        try {
+            Manifest next = manifestFile.empty() ? manifest : readManifest(manifestFile);
+            loaded = stampsOf(next); // the manifest may name other files now
+            const std::shared_ptr<const CellData> current = currentData();
+            const std::uint64_t version = current ? current->version + 1 : 1;
+            std::shared_ptr<const CellData> cell;
+            if (options.process) {
+                cell = options.process(manifestFile, version);
+            } else {
+                std::unique_ptr<CellData> made = processCell(next, cache.get());
+                made->version = version;
+                cell = std::move(made);
+            }
+            if (!current || cell->version <= current->version) {
+                // A hook that stamped nothing (or too little): the layers are
+                // shared, so the copy costs nothing.
+                auto stamped = std::make_shared<CellData>(*cell);
+                stamped->version = version;
+                cell = std::move(stamped);
+            }
+            manifest = std::move(next);
+            const double ms = elapsedMs();
+            spdlog::info("cell \"{}\" updated to version {} in {:.0f} ms", cell->name,
+                         cell->version, ms);
+            install(std::move(cell), ms);
+            return true;
+        } catch (const std::exception& error) {
+            // Error from processing, or whatever a host's hook throws: the
+            // watcher's thread must not end with it.
+            fail(error.what(), elapsedMs());
+            return false;
+        }
+    }
+
+    [[nodiscard]] std::shared_ptr<const CellData> currentData() const {
+        const std::lock_guard lock(dataMutex);
+        return data;
+    }
+
+    void install(std::shared_ptr<const CellData> next, double ms) {
         std::vector<std::function<void(const std::shared_ptr<const CellData>&)>> notify;
-        std::shared_ptr<const CellData> installed;
         {
             const std::lock_guard lock(dataMutex);
-            next->version = data ? data->version + 1 : 1;
-            data = std::move(next);
-            installed = data;
+            const bool first = !data;
+            data = next;
             lastError.reset();
+            lastProcessMs = ms;
+            updates += first ? 0 : 1;
             notify = callbacks;
         }
         for (const auto& callback : notify) {
-            callback(installed);
+            callback(next);
+        }
+    }
+
+    void fail(const std::string& why, double ms) {
+        std::vector<std::function<void(const std::string&)>> notify;
+        std::uint64_t keeping = 0;
+        {
+            const std::lock_guard lock(dataMutex);
+            lastError = why;
+            lastProcessMs = ms;
+            ++failures;
+            keeping = data ? data->version : 0;
+            notify = errorCallbacks;
+        }
+        spdlog::error("cell update rejected, keeping version {}: {}", keeping, why);
+        for (const auto& callback : notify) {
+            callback(why);
+        }
+    }
+
+    // The first version; throws what processing throws.
+    void processFirst() {
+        const auto start = Clock::now();
+        loaded = stampsOf(manifest);
+        std::shared_ptr<const CellData> cell;
+        if (options.process) {
+            cell = options.process(manifestFile, 1);
+        } else {
+            std::unique_ptr<CellData> made = processCell(manifest, cache.get());
+            made->version = 1;
+            cell = std::move(made);
+        }
+        install(std::move(cell),
+                std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+    }
+
+    // Polls every pollInterval; a change is re-processed once two polls in
+    // a row saw the same stamps (it has settled for a whole interval).
+    void watch(const std::stop_token& stop) {
+        Stamps previous;
+        {
+            const std::lock_guard lock(refreshMutex);
+            previous = stampsOf(manifest);
+        }
+        std::unique_lock lock(watchMutex);
+        while (true) {
+            // Woken early only by a stop request.
+            (void)wake.wait_for(lock, stop, options.pollInterval, [] { return false; });
+            if (stop.stop_requested()) {
+                break;
+            }
+            lock.unlock();
+            {
+                const std::lock_guard refreshing(refreshMutex);
+                Stamps now = stampsOf(manifest);
+                if (now == previous && now != loaded && !stop.stop_requested()) {
+                    (void)reprocess(now);
+                }
+                previous = std::move(now);
+            }
+            lock.lock();
         }
     }
 };
@@ -96,8 +217,7 @@ LiveCell::LiveCell(std::filesystem::path manifestFile, LiveCellOptions options)
         mState->cache = std::make_unique<ProcessedCache>(mState->options.cacheDirectory);
     }
     mState->manifest = readManifest(mState->manifestFile);
-    mState->stamps = mState->currentStamps();
-    mState->install(processCell(mState->manifest, mState->cache.get()));
+    mState->processFirst();
 }
 
 LiveCell::LiveCell(Manifest manifest, LiveCellOptions options)
@@ -107,24 +227,18 @@ LiveCell::LiveCell(Manifest manifest, LiveCellOptions options)
         mState->cache = std::make_unique<ProcessedCache>(mState->options.cacheDirectory);
     }
     mState->manifest = std::move(manifest);
-    mState->stamps = mState->currentStamps();
-    mState->install(processCell(mState->manifest, mState->cache.get()));
+    mState->processFirst();
 }
 
 LiveCell::~LiveCell() {
-    {
-        const std::lock_guard lock(mState->watchMutex);
-        mState->stopping = true;
-    }
-    mState->wake.notify_all();
     if (mState->watcher.joinable()) {
+        mState->watcher.request_stop();
         mState->watcher.join();
     }
 }
 
 std::shared_ptr<const CellData> LiveCell::current() const {
-    const std::lock_guard lock(mState->dataMutex);
-    return mState->data;
+    return mState->currentData();
 }
 
 std::optional<std::string> LiveCell::lastError() const {
@@ -132,55 +246,53 @@ std::optional<std::string> LiveCell::lastError() const {
     return mState->lastError;
 }
 
+std::uint64_t LiveCell::updates() const {
+    const std::lock_guard lock(mState->dataMutex);
+    return mState->updates;
+}
+
+std::uint64_t LiveCell::failures() const {
+    const std::lock_guard lock(mState->dataMutex);
+    return mState->failures;
+}
+
+double LiveCell::lastProcessMs() const {
+    const std::lock_guard lock(mState->dataMutex);
+    return mState->lastProcessMs;
+}
+
 void LiveCell::onUpdate(std::function<void(const std::shared_ptr<const CellData>&)> callback) {
     const std::lock_guard lock(mState->dataMutex);
     mState->callbacks.push_back(std::move(callback));
 }
 
+void LiveCell::onError(std::function<void(const std::string&)> callback) {
+    const std::lock_guard lock(mState->dataMutex);
+    mState->errorCallbacks.push_back(std::move(callback));
+}
+
 bool LiveCell::refresh() {
     const std::lock_guard lock(mState->refreshMutex);
-    State& s = *mState;
-    Stamps now = s.currentStamps();
-    if (now == s.stamps) {
+    Stamps now = mState->stampsOf(mState->manifest);
+    if (now == mState->loaded) {
         return false;
     }
-    // Remember what was seen whatever happens next: a broken file is
-    // reported once, and tried again only when it changes again.
-    s.stamps = now;
-    try {
-        Manifest manifest = s.manifestFile.empty() ? s.manifest : readManifest(s.manifestFile);
-        std::unique_ptr<CellData> cell = processCell(manifest, s.cache.get());
-        s.manifest = std::move(manifest);
-        s.stamps = s.currentStamps(); // the manifest may name other files now
-        s.install(std::move(cell));
-        spdlog::info("cell \"{}\" updated to version {}", s.manifest.name, current()->version);
-        return true;
-    } catch (const Error& error) {
-        spdlog::error("cell update rejected, keeping version {}: {}", current()->version,
-                      error.what());
-        const std::lock_guard dataLock(s.dataMutex);
-        s.lastError = error.what();
-        return false;
-    }
+    return mState->reprocess(now);
 }
 
 void LiveCell::startWatching() {
-    if (mState->watcher.joinable()) {
+    const std::lock_guard lock(mState->watchMutex);
+    if (mState->watcher.joinable() || mState->stopped) {
         return;
     }
-    mState->watcher = std::thread([this] {
-        std::unique_lock lock(mState->watchMutex);
-        while (!mState->stopping) {
-            mState->wake.wait_for(lock, mState->options.pollInterval,
-                                  [this] { return mState->stopping; });
-            if (mState->stopping) {
-                break;
-            }
-            lock.unlock();
-            (void)refresh();
-            lock.lock();
-        }
-    });
+    mState->watcher =
+        std::jthread([state = mState.get()](const std::stop_token& stop) { state->watch(stop); });
+}
+
+void LiveCell::stopWatching() {
+    const std::lock_guard lock(mState->watchMutex);
+    mState->stopped = true;
+    mState->watcher.request_stop();
 }
 
 std::unique_ptr<LiveCell> makeBuiltinLiveCell(const BuiltinCellOptions& cell,
