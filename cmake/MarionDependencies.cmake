@@ -22,6 +22,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(TurboJPEG REQUIRED IMPORTED_TARGET libturbojpeg>=2.0)
 # Content hashes and checksums of the processed-data cache (XXH3, ~10 GB/s).
 pkg_check_modules(XXHash REQUIRED IMPORTED_TARGET libxxhash>=0.8)
+# OME-Zarr chunks (pipeline/data/src/ZarrCodecs.cpp): Debian packages no
+# C++ Zarr library, so the reader is written on the codecs' own libraries.
+pkg_check_modules(Blosc REQUIRED IMPORTED_TARGET blosc>=1.14)
+pkg_check_modules(Zstd REQUIRED IMPORTED_TARGET libzstd>=1.4)
+find_package(ZLIB REQUIRED)
 
 if(MARION_BUILD_TESTS)
     find_package(GTest REQUIRED)

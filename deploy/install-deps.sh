@@ -11,12 +11,16 @@ packages=(
     # libraries
     libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev
     nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
+    # OME-Zarr chunks: blosc, zstd, zlib/gzip (no C++ Zarr library is packaged)
+    libblosc-dev libzstd-dev zlib1g-dev
     # tests and benchmarks (the sanitizer runtimes come with clang); libjpeg's
     # own API is the reference encoder JpegStripTest checks strips against
     libgtest-dev libgmock-dev libbenchmark-dev libjpeg62-turbo-dev
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy
+    # Zarr v2 test images (zarr 2.13) and the codecs of tests/data/zarr/write_zarr.py
+    python3-zarr python3-numcodecs
     # the web client's tests: Debian's Chromium, driven by npm's playwright-core
     chromium nodejs
     # marion-render --story makes an MP4 of the frames with it

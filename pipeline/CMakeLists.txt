@@ -45,6 +45,9 @@ target_link_libraries(marion_pipeline
         PNG::PNG
         TIFF::TIFF
         PkgConfig::XXHash
+        PkgConfig::Blosc
+        PkgConfig::Zstd
+        ZLIB::ZLIB
         pugixml::pugixml
         nlohmann_json::nlohmann_json
         spdlog::spdlog

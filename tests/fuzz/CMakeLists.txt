@@ -43,7 +43,9 @@ set(marion_fuzz_loader_sources
     data/src/TiffReader.cpp
     data/src/Volume.cpp
     data/src/VolumeFile.cpp
-    data/src/VtkReader.cpp)
+    data/src/VtkReader.cpp
+    data/src/ZarrCodecs.cpp
+    data/src/ZarrReader.cpp)
 list(TRANSFORM marion_fuzz_loader_sources PREPEND ${PROJECT_SOURCE_DIR}/pipeline/)
 add_library(marion_fuzz_loaders STATIC ${marion_fuzz_loader_sources})
 target_include_directories(marion_fuzz_loaders
@@ -54,7 +56,7 @@ target_compile_definitions(marion_fuzz_loaders
 target_link_libraries(marion_fuzz_loaders
     PUBLIC glm::glm
     PRIVATE TIFF::TIFF PNG::PNG pugixml::pugixml nlohmann_json::nlohmann_json spdlog::spdlog
-            Threads::Threads)
+            PkgConfig::Blosc PkgConfig::Zstd ZLIB::ZLIB Threads::Threads)
 marion_target_settings(marion_fuzz_loaders)
 target_compile_options(marion_fuzz_loaders PRIVATE -fsanitize=fuzzer-no-link)
 
