@@ -106,9 +106,30 @@ json viewsStatus(const ServerState& state) {
             {"errors", errors}};
 }
 
+// The dataset serving, why the last update was refused, and the data
+// watcher's figures (null without --watch-data).
+json datasetStatus(const ServerState& state) {
+    const auto dataset = state.dataset();
+    if (!dataset) {
+        return nullptr;
+    }
+    const std::string error = state.dataError();
+    json watch = nullptr;
+    if (const auto live = state.liveCell()) {
+        watch = {{"manifest", state.config.manifest.string()},
+                 {"seconds", state.config.watchData.value_or(0.0)},
+                 {"updates", live->updates()},
+                 {"failures", live->failures()},
+                 {"process_ms", live->lastProcessMs()}};
+    }
+    return {{"name", dataset->name},
+            {"version", dataset->version},
+            {"error", error.empty() ? json(nullptr) : json(error)},
+            {"watch", std::move(watch)}};
+}
+
 json statusJson(const ServerState& state) {
     const TourStats tours = state.tours.stats();
-    const auto dataset = state.dataset();
     const auto service = state.service();
     json workers = json::array();
     std::string shaderError; // the first worker's, when a shader reload failed
@@ -155,14 +176,13 @@ json statusJson(const ServerState& state) {
     };
     return {
         {"protocol", PROTOCOL_VERSION},
-        {"dataset",
-         dataset ? json{{"name", dataset->name}, {"version", dataset->version}} : json(nullptr)},
+        {"dataset", datasetStatus(state)},
         // The schema and shaders the frames are rendered with, hashed.
         {"scene", service ? json{{"version", service->sceneVersion()}} : json(nullptr)},
         {"scenes", {{"data", sceneStatus(loaded.data)}, {"render", sceneStatus(loaded.render)}}},
         {"ready", state.notReadyReason().empty()},
         {"draining", state.draining.load()},
-        {"reloading", state.reloading.load()},
+        {"reloading", state.reloading.load() || state.dataUpdating.load()},
         {"connections", state.sessionCount()},
         {"frame_cache", cacheStatus(service)},
         {"views", viewsStatus(state)},

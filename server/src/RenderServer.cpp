@@ -18,6 +18,7 @@
 #include <condition_variable>
 #include <thread>
 #include <unistd.h>
+#include <utility>
 
 namespace marion::server {
 
@@ -66,6 +67,12 @@ void ServerConfig::validate() const {
             "--watch-scenes must be 0..3600 seconds, not " + std::to_string(watchScenes));
     require(std::isfinite(watchPresets) && watchPresets >= 0.0 && watchPresets <= 3600.0,
             "--watch-presets must be 0..3600 seconds, not " + std::to_string(watchPresets));
+    if (watchData) {
+        require(std::isfinite(*watchData) && *watchData >= 0.05 && *watchData <= 3600.0,
+                "--watch-data must be 0.05..3600 seconds, not " + std::to_string(*watchData));
+        require(!manifest.empty(), "--watch-data needs --manifest: the built-in cell is made in "
+                                   "code and has no files to watch");
+    }
     require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
             "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
     if (!presets.empty()) {
@@ -228,6 +235,31 @@ std::string ServerState::lastError() const {
     return mLastError;
 }
 
+void ServerState::setDataError(std::string error) {
+    const std::lock_guard lock(mMutex);
+    mDataError = std::move(error);
+}
+
+std::string ServerState::dataError() const {
+    const std::lock_guard lock(mMutex);
+    return mDataError;
+}
+
+std::shared_ptr<LiveCell> ServerState::liveCell() const {
+    const std::lock_guard lock(mMutex);
+    return mLiveCell;
+}
+
+void ServerState::setLiveCell(std::shared_ptr<LiveCell> cell) {
+    std::shared_ptr<LiveCell> previous;
+    {
+        const std::lock_guard lock(mMutex);
+        previous = std::exchange(mLiveCell, std::move(cell));
+    }
+    // Destroyed (its watcher joined) outside the lock: the watcher may be
+    // in the middle of serving a version, which takes the lock.
+}
+
 // ---- RenderServer ----------------------------------------------------------
 
 namespace {
@@ -257,6 +289,17 @@ std::shared_ptr<const Dataset> describeDataset(const CellData& cell, std::uint64
     dataset->layersJson = layers.dump();
     dataset->sceneJson = std::move(sceneJson);
     return dataset;
+}
+
+// The unasked "schema" message: the dataset and render scene serving now,
+// their layers and parameter schema (docs/protocol.md).
+std::string schemaMessageOf(const Dataset& dataset) {
+    return json{{"type", "schema"},
+                {"dataset", {{"name", dataset.name}, {"version", dataset.version}}},
+                {"layers", json::parse(dataset.layersJson)},
+                {"scene", json::parse(dataset.sceneJson)},
+                {"schema", json::parse(dataset.schemaJson)}}
+        .dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 // A file's size and modification time: what the scene watcher compares.
@@ -379,7 +422,12 @@ struct RenderServer::State : ServerState {
     std::thread loader;
     std::unique_ptr<net::steady_timer> shutdownTimer;
     std::atomic<bool> stopping{false};
-    std::uint64_t nextVersion = 2;
+    // The next version of the dataset, taken under dataMutex by whoever
+    // processes one (the first load, an operator's reload, a new data
+    // scene, the data watcher) once it processed, so versions are served in
+    // the order they are numbered, one apart.
+    std::uint64_t nextVersion = 1;
+    std::mutex dataMutex;
     std::mutex reloadMutex;
     std::thread reloader;
     // Scene plugins: where they are, where their private copies go, and the
@@ -397,6 +445,42 @@ struct RenderServer::State : ServerState {
 
     std::shared_ptr<const CellData> process(const DataScene& scene, std::uint64_t version) const {
         return scene.load({config.manifest, config.cache, version});
+    }
+
+    // Under dataMutex, with the service running: the workers swap to `cell`
+    // between frames (and drop the frame cache's generation), clients see
+    // its version, layers and schema, and the presets are checked again.
+    void serve(const std::shared_ptr<const CellData>& cell) {
+        const std::shared_ptr<RenderService> running = service();
+        running->reload(cell);
+        const std::shared_ptr<const Dataset> next =
+            describe(*cell, cell->version, running->schema());
+        setDataset(next);
+        setDataError({});
+        broadcast(schemaMessageOf(*next));
+        loadViews(true);
+    }
+
+    // The data watcher's way to make a version (LiveCellOptions::process):
+    // processed through the data scene and the processed-data cache (layers
+    // whose inputs did not change are read back from it), then served when
+    // the service runs. Runs on the watcher's thread; throws what processing
+    // throws, and the old data serve on.
+    std::shared_ptr<const CellData> processWatched() {
+        const std::lock_guard lock(dataMutex);
+        dataUpdating.store(true);
+        struct Done {
+            std::atomic<bool>& flag;
+            ~Done() { flag.store(false); }
+        } done{dataUpdating};
+        const std::uint64_t version = nextVersion;
+        std::shared_ptr<const CellData> cell = process(*dataScene(), version);
+        ++nextVersion; // only once it processed: a refused change takes no number
+        if (service()) {
+            serve(cell);
+            spdlog::info("data changed: \"{}\" version {} serving", cell->name, version);
+        }
+        return cell;
     }
 
     // The dataset record of `cell` under the current render scene.
@@ -513,10 +597,7 @@ void RenderServer::State::reloadRenderScene() {
     next->schemaJson = next->schema->toJson();
     next->sceneJson = sceneJsonOf(*plugin, *scene);
     setDataset(next);
-    broadcast(json{{"type", "schema"},
-                   {"scene", json::parse(next->sceneJson)},
-                   {"schema", json::parse(next->schemaJson)}}
-                  .dump(-1, ' ', false, json::error_handler_t::replace));
+    broadcast(schemaMessageOf(*next));
     loadViews(true); // checked against the new schema
     spdlog::info("render scene \"{}\" build {} swapped in on every worker in {:.0f} ms",
                  plugin->name(), plugin->contentHash(),
@@ -539,27 +620,28 @@ void RenderServer::State::reloadDataScene() {
             failed("a dataset reload was running; touch the file again once it is done");
             return;
         }
-        version = nextVersion++;
     }
     try {
+        const std::lock_guard processing(dataMutex);
+        version = nextVersion;
         const auto start = std::chrono::steady_clock::now();
         std::shared_ptr<const ScenePlugin> plugin = ScenePlugin::load(dataSceneFile, sceneCopies);
         const auto loaded = std::chrono::steady_clock::now();
         std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
+        ++nextVersion;
         const auto processed = std::chrono::steady_clock::now();
-        const std::shared_ptr<RenderService> running = service();
-        running->reload(cell);
-        setDataset(describe(*cell, version, running->schema()));
-        // Counted once the new dataset is what clients see: a status that
-        // shows the reload shows its version too.
+        // The new scene first: serve() describes the cell with it, and the
+        // data watcher processes with it from now on.
         updateScenes([&](LoadedScenes& s) {
             s.data.plugin = plugin;
             s.data.error.clear();
-            ++s.data.reloads;
             s.data.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
             s.data.swapMs = std::chrono::duration<double, std::milli>(processed - loaded).count();
         });
-        loadViews(true);
+        serve(cell);
+        // Counted once the new dataset is what clients see: a status that
+        // shows the reload shows its version too.
+        updateScenes([&](LoadedScenes& s) { ++s.data.reloads; });
         spdlog::info("data scene \"{}\" build {} swapped in: \"{}\" version {}", plugin->name(),
                      plugin->contentHash(), cell->name, version);
     } catch (const std::exception& error) {
@@ -630,6 +712,7 @@ RenderServer::RenderServer(ServerConfig config) {
 
 RenderServer::~RenderServer() {
     mState->stopWatchingScenes();
+    mState->setLiveCell(nullptr);
     if (mState->loader.joinable()) {
         mState->loader.join();
     }
@@ -646,6 +729,9 @@ void RenderServer::requestStop() {
         }
         spdlog::info("stopping: no new connections or renders; finishing queued work");
         state.draining.store(true);
+        if (const auto live = state.liveCell()) {
+            live->stopWatching(); // a re-processing under way ends; run() waits for it
+        }
         net::post(state.acceptor->get_executor(), [&state] {
             boost::beast::error_code ignored;
             state.acceptor->close(ignored);
@@ -825,19 +911,20 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         if (state.reloader.joinable()) {
             state.reloader.join();
         }
-        const std::uint64_t version = state.nextVersion++;
-        state.reloader = std::thread([&state, version] {
+        state.reloader = std::thread([&state] {
             try {
+                const std::lock_guard processing(state.dataMutex);
+                const std::uint64_t version = state.nextVersion;
                 std::shared_ptr<const CellData> cell = state.process(*state.dataScene(), version);
-                if (const auto service = state.service()) {
-                    service->reload(cell);
-                    state.setDataset(state.describe(*cell, version, service->schema()));
-                    state.loadViews(true);
+                ++state.nextVersion;
+                if (state.service()) {
+                    state.serve(cell);
                 }
                 spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
             } catch (const std::exception& e) {
                 spdlog::error("reload failed, keeping the current dataset: {}", e.what());
                 state.setLastError(std::string("reload failed: ") + e.what());
+                state.setDataError(e.what());
             }
             state.reloading.store(false);
         });
@@ -851,7 +938,24 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     state.loader = std::thread([this, &state, serviceConfig = std::move(serviceConfig)]() mutable {
         try {
             const auto start = std::chrono::steady_clock::now();
-            std::shared_ptr<const CellData> cell = state.process(*state.dataScene(), 1);
+            std::shared_ptr<const CellData> cell;
+            std::shared_ptr<LiveCell> live;
+            if (state.config.watchData) {
+                // The first version through the watcher's own path, so that
+                // it knows the files as they were when they were read.
+                LiveCellOptions options;
+                options.pollInterval = std::chrono::milliseconds(
+                    static_cast<std::int64_t>(std::lround(*state.config.watchData * 1000.0)));
+                options.process = [&state](const std::filesystem::path&, std::uint64_t) {
+                    return state.processWatched();
+                };
+                live = std::make_shared<LiveCell>(state.config.manifest, std::move(options));
+                live->onError([&state](const std::string& why) { state.setDataError(why); });
+                cell = live->current();
+            } else {
+                const std::lock_guard processing(state.dataMutex);
+                cell = state.process(*state.dataScene(), state.nextVersion++);
+            }
             spdlog::info(
                 "dataset \"{}\" processed in {:.1f} s", cell->name,
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
@@ -860,7 +964,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 std::move(serviceConfig),
                 ServiceScene{render->renderScene(), render->name(), render->contentHash()}, cell,
                 state.metrics);
-            state.setDataset(state.describe(*cell, 1, service->schema()));
+            state.setDataset(state.describe(*cell, cell->version, service->schema()));
             state.setService(service);
             state.loadViews(false); // against the schema of the processed cell
             while (!service->ready() && !service->failed()) {
@@ -890,6 +994,14 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                     state.viewWatcher = std::thread([&state] { state.watchViews(); });
                 }
             }
+            if (live) {
+                state.setLiveCell(live);
+                if (!state.stopping.load()) {
+                    live->startWatching();
+                    spdlog::info("watching {} and the files it names every {} s",
+                                 state.config.manifest.string(), *state.config.watchData);
+                }
+            }
         } catch (const std::exception& e) {
             spdlog::error("the dataset could not be loaded: {}", e.what());
             state.setLastError(std::string("the dataset could not be loaded: ") + e.what());
@@ -910,6 +1022,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         state.loader.join();
     }
     state.stopWatchingScenes();
+    state.setLiveCell(nullptr); // joins the data watcher
     if (state.reloader.joinable()) {
         state.reloader.join();
     }

@@ -10,6 +10,7 @@
 #include "Tours.h"
 #include "ViewLibrary.h"
 
+#include <marion/processing/LiveCell.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 
@@ -104,8 +105,20 @@ struct ServerState {
     void setLastError(std::string error);
     [[nodiscard]] std::string lastError() const;
 
+    // Why the last data update was refused (a changed file that does not
+    // process, an operator's reload), naming the layer and file; empty once
+    // a later one succeeded. The old data serve meanwhile.
+    void setDataError(std::string error);
+    [[nodiscard]] std::string dataError() const;
+
+    // With --watch-data: the cell that follows its files (null otherwise,
+    // and before the first version is processed).
+    [[nodiscard]] std::shared_ptr<LiveCell> liveCell() const;
+    void setLiveCell(std::shared_ptr<LiveCell> cell);
+
     std::atomic<bool> draining{false};
     std::atomic<bool> reloading{false};
+    std::atomic<bool> dataUpdating{false}; // the data watcher is re-processing
     std::atomic<std::uint64_t> viewReloads{0}; // the presets folder read again after a change
     std::atomic<int> exitCode{0};
     std::string url;
@@ -122,6 +135,8 @@ private:
     std::shared_ptr<const ViewLibrary> mViews;
     std::unordered_map<WebSocketSession*, std::weak_ptr<WebSocketSession>> mSessions;
     std::string mLastError;
+    std::string mDataError;
+    std::shared_ptr<LiveCell> mLiveCell;
     LoadedScenes mScenes;
 };
 

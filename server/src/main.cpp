@@ -92,6 +92,7 @@ int main(int argc, char** argv) {
     }
     long idleSeconds = config.idleTimeout.count();
     long drainSeconds = config.drainTimeout.count();
+    double watchData = 0.0;
     po::options_description description(
         "marion-server: remote rendering of illustrated cells over WebSocket\n\n"
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
@@ -136,6 +137,7 @@ int main(int argc, char** argv) {
         ("presets", po::value(&presets), "folder of view presets and stories (docs/stories.md), listed in the welcome and rendered by name; hot-reloaded")
         ("watch-presets", po::value(&config.watchPresets)->default_value(config.watchPresets), "seconds between checks of the presets folder; 0: read once")
         ("frame-cache-mb", po::value(&config.frameCacheMb)->default_value(config.frameCacheMb), "frame cache in MiB: an exact repeat of a render state is answered without rendering, and renders of one state in flight are shared; 0: off")
+        ("watch-data", po::value(&watchData), "seconds between checks of the manifest and every file it names (0.05..3600; needs --manifest); a change that has stayed the same for one check is re-processed through the cache (unchanged layers are read back), off the render threads, and swapped in on every worker between frames; a file that does not process leaves the old data serving (see /api/status dataset.error); default: not watched")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
     po::variables_map values;
@@ -175,6 +177,9 @@ int main(int argc, char** argv) {
         config.dataScene = dataScene;
         config.presets = presets;
         config.renderScene = renderScene;
+        if (values.count("watch-data") != 0) {
+            config.watchData = watchData;
+        }
         config.webRoot = webRoot;
         config.shaders = shaderDir;
         config.allowedOrigins = splitList(origins);

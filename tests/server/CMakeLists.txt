@@ -30,7 +30,7 @@ if(MARION_SANITIZE STREQUAL "thread")
     set(marion_server_test_sanitizer_env
         ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
 endif()
-foreach(module protocol http limits shutdown balancer shader_reload scene_reload views
+foreach(module protocol http limits shutdown balancer shader_reload scene_reload watch_data views
         frame_cache tours nginx conformance faults load)
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py

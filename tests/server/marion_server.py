@@ -37,6 +37,8 @@ from PIL import Image
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "protocol"
 SERVER_MESSAGE_TYPES = ("welcome", "schema", "views", "tour", "frame", "dropped", "error")
+# Sent by the server on its own after a reload, between any two answers.
+UNASKED_MESSAGE_TYPES = ("schema", "views")
 CLIENT_MESSAGE_TYPES = ("hello", "render", "tour-request")
 
 SERVER = None  # the binary under test, set by main()
@@ -370,6 +372,10 @@ class Client:
 
     def __init__(self, ws):
         self.ws = ws
+        # Unasked "schema" and "views" messages that arrived while render()
+        # or hello() waited for their answer (a reload may push them at any
+        # time, docs/protocol.md), oldest first; take_pushed() hands them out.
+        self.pushed = []
 
     @classmethod
     async def connect(cls, url, origin=None, max_size=2 ** 26, **kwargs):
@@ -411,7 +417,7 @@ class Client:
         answer must carry the render's id."""
         await self.send_json({"type": "render", "id": id, "width": width, "height": height,
                               **fields})
-        message, jpeg = await self.recv_message(timeout)
+        message, jpeg = await self.recv_answer(timeout)
         if message.get("id") != id:
             raise AssertionError(f"render {id}: answer for id {message.get('id')}: {message}")
         return message, jpeg
@@ -425,9 +431,24 @@ class Client:
             raise AssertionError(f"render {id}: frame is {message['width']}x{message['height']}")
         return message, decode_jpeg(jpeg, width, height), jpeg
 
+    async def recv_answer(self, timeout=ANSWER_TIMEOUT_S):
+        """recv_message(), keeping unasked schema and views messages aside."""
+        while True:
+            message, jpeg = await self.recv_message(timeout)
+            if message["type"] not in UNASKED_MESSAGE_TYPES:
+                return message, jpeg
+            self.pushed.append(message)
+
+    def take_pushed(self, kind):
+        """The oldest unasked message of type `kind` kept aside, or None."""
+        for index, message in enumerate(self.pushed):
+            if message["type"] == kind:
+                return self.pushed.pop(index)
+        return None
+
     async def hello(self):
         await self.send_json({"type": "hello"})
-        message, _ = await self.recv_message()
+        message, _ = await self.recv_answer()
         if message["type"] != "welcome":
             raise AssertionError(f"hello: expected welcome, got {message}")
         return message

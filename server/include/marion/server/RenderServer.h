@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,9 @@ struct ServerConfig {
     std::filesystem::path presets; // view presets and stories; empty: none
     double watchPresets = 1.0;     // seconds between checks of the presets folder; 0: read once
     double frameCacheMb = 256.0;   // frame cache in MiB; 0: off (no sharing either)
+    // Seconds between checks of the manifest and the files it names; a
+    // settled change is re-processed and swapped in. Unset: not watched.
+    std::optional<double> watchData;
 
     // Throws ConfigError naming the first setting out of range.
     void validate() const;
