@@ -745,7 +745,9 @@ export class MarionView {
     }
 
     _onSchema(message) {
-        this._takeSchema(message.schema, message.scene, null);
+        // After a data update the layers may have changed too (their
+        // switches follow); a scene reload sends the same list again.
+        this._takeSchema(message.schema, message.scene, message.layers || null);
         this._renderFinal(true);
     }
 
