@@ -1,0 +1,353 @@
+#include <marion/core/Error.h>
+#include <marion/processing/CellBound.h>
+#include <marion/processing/DistanceTransform.h>
+#include <marion/processing/MeshMeasures.h>
+
+#include <glm/geometric.hpp>
+#include <glm/vec2.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+#include <vector>
+
+namespace marion {
+namespace {
+
+struct Crossing {
+    std::size_t column;
+    float z;
+    int sign; // +1 entering (the face looks down), -1 leaving
+    bool operator<(const Crossing& other) const noexcept {
+        return column != other.column ? column < other.column : z < other.z;
+    }
+};
+
+// Pieces of a mesh joined through shared vertices: a label per vertex.
+std::vector<std::uint32_t> vertexPieces(const Mesh& mesh, std::uint32_t& count) {
+    std::vector<std::uint32_t> parent(mesh.vertexCount());
+    std::iota(parent.begin(), parent.end(), 0u);
+    const auto find = [&](std::uint32_t x) {
+        while (parent[x] != x) {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        return x;
+    };
+    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+        const std::uint32_t a = find(mesh.indices[t]);
+        for (int k = 1; k < 3; ++k) {
+            const std::uint32_t b = find(mesh.indices[t + std::size_t(k)]);
+            if (a != b) {
+                parent[std::max(a, b)] = std::min(a, b);
+            }
+        }
+    }
+    std::vector<std::uint32_t> label(parent.size());
+    std::vector<std::uint32_t> rootLabel(parent.size(), UINT32_MAX);
+    count = 0;
+    for (std::uint32_t v = 0; v < parent.size(); ++v) {
+        const std::uint32_t r = find(v);
+        if (rootLabel[r] == UINT32_MAX) {
+            rootLabel[r] = count++;
+        }
+        label[v] = rootLabel[r];
+    }
+    return label;
+}
+
+} // namespace
+
+CellBound::CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels) {
+    if (surface.triangleCount() == 0) {
+        throw DataError("the bound has no surface to be inside of");
+    }
+    if (!std::isfinite(marginUm) || marginUm < 0.0f) {
+        throw DataError("the bound's margin must be finite and at least 0, not " +
+                        std::to_string(marginUm));
+    }
+    mBoundaryEdges = measureMesh(surface).boundaryEdges;
+    const Bounds b = surface.bounds();
+    const glm::vec3 extent = b.max - b.min + 2.0f * marginUm;
+    // A third of the margin resolves it; 0.05 µm is finer than any stack.
+    float h = std::max(0.05f, marginUm / 3.0f);
+    const auto voxels = [&](float s) {
+        const glm::dvec3 n = glm::ceil(glm::dvec3(extent) / double(s)) + 3.0;
+        return n.x * n.y * n.z;
+    };
+    while (voxels(h) > double(maxVoxels)) {
+        h *= 1.25f;
+    }
+    mSpacing = h;
+    const glm::vec3 origin = b.min - marginUm - h;
+    const glm::ivec3 dims = glm::ivec3(glm::ceil(extent / h)) + 3;
+    Volume solid(dims, VoxelType::UInt8, glm::vec3(h), origin);
+
+    // Column (i, j) samples x = origin.x + i h (+ a tiny offset, so that a
+    // column through a shared edge or vertex is not counted twice).
+    const double jitterX = 1.0e-4 * std::numbers::sqrt2, jitterY = 1.0e-4 * std::numbers::pi / 3.0;
+    std::vector<Crossing> crossings;
+    for (std::size_t t = 0; t + 2 < surface.indices.size(); t += 3) {
+        const glm::dvec3 p0(surface.positions[surface.indices[t]]);
+        const glm::dvec3 p1(surface.positions[surface.indices[t + 1]]);
+        const glm::dvec3 p2(surface.positions[surface.indices[t + 2]]);
+        const glm::dvec3 o(origin);
+        const glm::dvec2 a = (glm::dvec2(p0) - glm::dvec2(o)) / double(h);
+        const glm::dvec2 bb = (glm::dvec2(p1) - glm::dvec2(o)) / double(h);
+        const glm::dvec2 c = (glm::dvec2(p2) - glm::dvec2(o)) / double(h);
+        const double area = (bb.x - a.x) * (c.y - a.y) - (c.x - a.x) * (bb.y - a.y);
+        if (area == 0.0) {
+            continue; // seen edge-on from the columns
+        }
+        const int i0 = std::max(0, int(std::floor(std::min({a.x, bb.x, c.x}))));
+        const int i1 = std::min(dims.x - 1, int(std::ceil(std::max({a.x, bb.x, c.x}))));
+        const int j0 = std::max(0, int(std::floor(std::min({a.y, bb.y, c.y}))));
+        const int j1 = std::min(dims.y - 1, int(std::ceil(std::max({a.y, bb.y, c.y}))));
+        for (int j = j0; j <= j1; ++j) {
+            for (int i = i0; i <= i1; ++i) {
+                const glm::dvec2 q(double(i) + jitterX, double(j) + jitterY);
+                const double w0 = ((bb.x - q.x) * (c.y - q.y) - (c.x - q.x) * (bb.y - q.y)) / area;
+                const double w1 = ((c.x - q.x) * (a.y - q.y) - (a.x - q.x) * (c.y - q.y)) / area;
+                const double w2 = 1.0 - w0 - w1;
+                if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) {
+                    continue;
+                }
+                const double z = w0 * p0.z + w1 * p1.z + w2 * p2.z;
+                // area > 0: counter-clockwise seen from +z, the face looks up.
+                crossings.push_back({std::size_t(i) + std::size_t(j) * std::size_t(dims.x),
+                                     float((z - o.z) / double(h)), area > 0.0 ? -1 : 1});
+            }
+        }
+    }
+    std::sort(crossings.begin(), crossings.end());
+    PagedArray<std::uint8_t>& fill = solid.voxels<std::uint8_t>();
+    const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
+    for (std::size_t k = 0; k < crossings.size();) {
+        std::size_t end = k;
+        while (end < crossings.size() && crossings[end].column == crossings[k].column) {
+            ++end;
+        }
+        // Non-zero winding between crossings; an open surface can leave the
+        // winding unbalanced at the top, and nothing above its last crossing
+        // is filled.
+        int winding = 0;
+        for (std::size_t c = k; c + 1 < end; ++c) {
+            winding += crossings[c].sign;
+            if (winding == 0) {
+                continue;
+            }
+            const int z0 = std::max(0, int(std::ceil(crossings[c].z)));
+            const int z1 = std::min(dims.z - 1, int(std::floor(crossings[c + 1].z)));
+            for (int z = z0; z <= z1; ++z) {
+                fill[crossings[k].column + std::size_t(z) * plane] = 1;
+            }
+        }
+        k = end;
+    }
+    if (marginUm > 0.0f) {
+        const Volume distance = distanceToMask(solid);
+        const PagedArray<float>& d = distance.voxels<float>();
+        for (std::size_t i = 0; i < fill.size(); ++i) {
+            fill[i] = d[i] <= marginUm ? 1 : 0;
+        }
+    }
+    mInside = std::make_shared<const Volume>(std::move(solid));
+}
+
+bool CellBound::contains(glm::vec3 p) const noexcept {
+    const glm::vec3 index = (p - mInside->originUm()) / mSpacing;
+    if (!(std::isfinite(index.x) && std::isfinite(index.y) && std::isfinite(index.z))) {
+        return false;
+    }
+    const glm::ivec3 v(glm::round(index));
+    return mInside->contains(v.x, v.y, v.z) &&
+           mInside->voxels<std::uint8_t>()[mInside->index(v.x, v.y, v.z)] != 0;
+}
+
+FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
+    FibreSet out;
+    ClipReport local;
+    double before = 0.0;
+    for (std::size_t f = 0; f < fibres.fibreCount(); ++f) {
+        const std::vector<glm::vec3> points = fibres.fibrePoints(f);
+        const std::vector<float> radii = fibres.fibreRadii(f);
+        const std::uint32_t id = fibres.fibres()[f].id;
+        before += fibres.length(f);
+        std::vector<glm::vec3> piece;
+        std::vector<float> pieceRadii;
+        const auto flush = [&] {
+            if (piece.size() >= 2) {
+                out.addFibre(id, piece, pieceRadii);
+                ++local.piecesKept;
+            } else if (!piece.empty()) {
+                ++local.piecesDropped;
+            }
+            piece.clear();
+            pieceRadii.clear();
+        };
+        // Where the segment a (inside) -> b (outside) leaves, by bisection.
+        const auto crossing = [&](std::size_t in, std::size_t outIndex) {
+            float lo = 0.0f, hi = 1.0f;
+            const float steps = glm::length(points[outIndex] - points[in]) / (0.01f * mSpacing);
+            for (int k = 0; k < 24 && (hi - lo) * steps > 1.0f; ++k) {
+                const float mid = 0.5f * (lo + hi);
+                (contains(glm::mix(points[in], points[outIndex], mid)) ? lo : hi) = mid;
+            }
+            return lo;
+        };
+        bool wasInside = false;
+        for (std::size_t k = 0; k < points.size(); ++k) {
+            const bool inside = contains(points[k]);
+            if (inside && !wasInside && k > 0) {
+                const float t = crossing(k, k - 1);
+                piece.push_back(glm::mix(points[k], points[k - 1], t));
+                if (!radii.empty()) {
+                    pieceRadii.push_back(glm::mix(radii[k], radii[k - 1], t));
+                }
+            }
+            if (inside) {
+                piece.push_back(points[k]);
+                if (!radii.empty()) {
+                    pieceRadii.push_back(radii[k]);
+                }
+            } else if (wasInside) {
+                const float t = crossing(k - 1, k);
+                piece.push_back(glm::mix(points[k - 1], points[k], t));
+                if (!radii.empty()) {
+                    pieceRadii.push_back(glm::mix(radii[k - 1], radii[k], t));
+                }
+                flush();
+            }
+            wasInside = inside;
+        }
+        flush();
+    }
+    local.keptFraction = before > 0.0 ? out.totalLength() / before : 1.0;
+    if (report != nullptr) {
+        *report = local;
+    }
+    return out;
+}
+
+Volume CellBound::clip(const Volume& volume, ClipReport* report) const {
+    const glm::ivec3 d = volume.dims();
+    const glm::vec3 size = volume.voxelSizeUm();
+    const glm::vec3 origin = volume.originUm();
+    // The volume's voxels that the bound's grid covers.
+    const glm::vec3 lo = (mInside->originUm() - origin) / size;
+    const glm::vec3 hi =
+        (mInside->originUm() + glm::vec3(mInside->dims()) * mSpacing - origin) / size;
+    const glm::ivec3 first = glm::clamp(glm::ivec3(glm::floor(lo)), glm::ivec3(0), d - 1);
+    const glm::ivec3 last = glm::clamp(glm::ivec3(glm::ceil(hi)), glm::ivec3(0), d - 1);
+    glm::ivec3 keptMin(INT32_MAX), keptMax(INT32_MIN);
+    std::vector<std::uint8_t> inside(volume.voxelCount(), 0);
+    std::size_t kept = 0;
+    for (int z = first.z; z <= last.z; ++z) {
+        for (int y = first.y; y <= last.y; ++y) {
+            for (int x = first.x; x <= last.x; ++x) {
+                if (contains(origin + glm::vec3(x, y, z) * size)) {
+                    inside[volume.index(x, y, z)] = 1;
+                    keptMin = glm::min(keptMin, glm::ivec3(x, y, z));
+                    keptMax = glm::max(keptMax, glm::ivec3(x, y, z));
+                    ++kept;
+                }
+            }
+        }
+    }
+    if (report != nullptr) {
+        report->keptFraction = double(kept) / double(volume.voxelCount());
+        report->piecesKept = kept > 0 ? 1 : 0;
+        report->piecesDropped = kept > 0 ? 0 : 1;
+    }
+    if (kept == 0) {
+        Volume empty(glm::ivec3(1), volume.type(), size, origin);
+        empty.setName(volume.name());
+        return empty;
+    }
+    const glm::ivec3 dims = keptMax - keptMin + 1;
+    Volume out(dims, volume.type(), size, origin + glm::vec3(keptMin) * size);
+    out.setName(volume.name());
+    volume.visit([&](const auto& src) {
+        using T = typename std::decay_t<decltype(src)>::value_type;
+        PagedArray<T>& dst = out.template voxels<T>();
+        for (int z = 0; z < dims.z; ++z) {
+            for (int y = 0; y < dims.y; ++y) {
+                for (int x = 0; x < dims.x; ++x) {
+                    const std::size_t i = volume.index(x + keptMin.x, y + keptMin.y, z + keptMin.z);
+                    dst[out.index(x, y, z)] = inside[i] != 0 ? src[i] : T{};
+                }
+            }
+        }
+    });
+    return out;
+}
+
+Mesh CellBound::clip(const Mesh& mesh, ClipReport* report) const {
+    std::uint32_t pieces = 0;
+    const std::vector<std::uint32_t> piece = vertexPieces(mesh, pieces);
+    std::vector<std::size_t> inside(pieces, 0), total(pieces, 0);
+    for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
+        ++total[piece[v]];
+        inside[piece[v]] += contains(mesh.positions[v]) ? 1u : 0u;
+    }
+    std::vector<bool> keep(pieces);
+    ClipReport local;
+    std::size_t keptVertices = 0;
+    for (std::uint32_t p = 0; p < pieces; ++p) {
+        keep[p] = 2 * inside[p] >= total[p];
+        (keep[p] ? local.piecesKept : local.piecesDropped) += 1;
+        keptVertices += keep[p] ? total[p] : 0;
+    }
+    local.keptFraction =
+        mesh.vertexCount() > 0 ? double(keptVertices) / double(mesh.vertexCount()) : 1.0;
+    if (report != nullptr) {
+        *report = local;
+    }
+    if (local.piecesDropped == 0) {
+        return mesh;
+    }
+    Mesh out;
+    std::vector<std::uint32_t> remap(mesh.vertexCount(), UINT32_MAX);
+    for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
+        if (keep[piece[v]]) {
+            remap[v] = static_cast<std::uint32_t>(out.positions.size());
+            out.positions.push_back(mesh.positions[v]);
+            if (!mesh.normals.empty()) {
+                out.normals.push_back(mesh.normals[v]);
+            }
+        }
+    }
+    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+        if (remap[mesh.indices[t]] != UINT32_MAX) {
+            for (int k = 0; k < 3; ++k) {
+                out.indices.push_back(remap[mesh.indices[t + std::size_t(k)]]);
+            }
+        }
+    }
+    return out;
+}
+
+glm::vec3 solidCentroid(const Mesh& surface) {
+    glm::dvec3 sum(0.0);
+    double volume = 0.0;
+    for (std::size_t t = 0; t + 2 < surface.indices.size(); t += 3) {
+        const glm::dvec3 a(surface.positions[surface.indices[t]]);
+        const glm::dvec3 b(surface.positions[surface.indices[t + 1]]);
+        const glm::dvec3 c(surface.positions[surface.indices[t + 2]]);
+        const double v = glm::dot(a, glm::cross(b, c)) / 6.0;
+        volume += v;
+        sum += v * (a + b + c) / 4.0;
+    }
+    if (std::abs(volume) > 1e-12) {
+        return glm::vec3(sum / volume);
+    }
+    glm::dvec3 mean(0.0);
+    for (std::size_t v = 0; v < surface.vertexCount(); ++v) {
+        mean += glm::dvec3(surface.positions[v]);
+    }
+    return surface.vertexCount() > 0 ? glm::vec3(mean / double(surface.vertexCount()))
+                                     : glm::vec3(0.0f);
+}
+
+} // namespace marion
