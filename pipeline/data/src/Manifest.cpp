@@ -6,8 +6,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <initializer_list>
+#include <optional>
 #include <set>
+#include <tuple>
 
 namespace marion {
 namespace {
@@ -145,7 +148,8 @@ LayerKind parseKind(const Reader& reader, const json& value, const std::string& 
 LayerSource parseSource(const Reader& reader, const json& value, const std::string& where,
                         LayerKind kind, const std::filesystem::path& base) {
     reader.requireObject(value, where);
-    reader.allowOnly(value, where, {"volume", "slices", "mesh", "fibres", "channel", "units"});
+    reader.allowOnly(value, where,
+                     {"volume", "slices", "mesh", "fibres", "channel", "units", "level"});
     LayerSource source;
     int found = 0;
     for (const auto& [key, sourceKind] :
@@ -168,6 +172,13 @@ LayerSource parseSource(const Reader& reader, const json& value, const std::stri
                         "only volume and slices sources have channels");
         }
         source.channel = reader.integer(*it, Reader::join(where, "channel"), 0, 1023);
+    }
+    if (const auto it = value.find("level"); it != value.end()) {
+        if (source.kind != SourceKind::Volume) {
+            reader.fail(Reader::join(where, "level"),
+                        "only volume sources have pyramid levels (OME-Zarr)");
+        }
+        source.level = reader.integer(*it, Reader::join(where, "level"), 0, 63);
     }
     if (const auto it = value.find("units"); it != value.end()) {
         if (fromVolume) {
@@ -209,7 +220,7 @@ void parseRecipe(const Reader& reader, const json& value, const std::string& whe
             reader.allowOnly(value, where,
                              {"threshold", "smoothing_um", "iso_value", "resample_um",
                               "min_component_um3", "keep_largest", "surface_smoothing_iterations",
-                              "target_triangles"});
+                              "target_triangles", "watershed"});
         } else {
             reader.allowOnly(value, where, {"surface_smoothing_iterations", "target_triangles"});
         }
@@ -218,7 +229,8 @@ void parseRecipe(const Reader& reader, const json& value, const std::string& whe
         if (fromVolume) {
             reader.allowOnly(value, where,
                              {"threshold", "smoothing_um", "min_component_um3", "min_spur_um",
-                              "upsample_um", "fibre_smoothing_um", "min_length_um"});
+                              "upsample_um", "fibre_smoothing_um", "min_length_um", "tubeness_um",
+                              "tubeness_min"});
         } else {
             reader.allowOnly(value, where, {"upsample_um", "fibre_smoothing_um", "min_length_um"});
         }
@@ -290,6 +302,135 @@ void parseRecipe(const Reader& reader, const json& value, const std::string& whe
         recipe.minLengthUm =
             static_cast<float>(reader.number(*it, key("min_length_um"), 0.0, 1.0e6));
     }
+    if (const auto it = value.find("tubeness_um"); it != value.end()) {
+        recipe.tubenessUm = static_cast<float>(reader.number(*it, key("tubeness_um"), 0.0, 100.0));
+        if (recipe.tubenessUm > 0.0f && recipe.tubenessUm < 0.005f) {
+            reader.fail(key("tubeness_um"), "must be 0 (no tubeness filter) or at least 0.005 µm");
+        }
+    }
+    if (const auto it = value.find("tubeness_min"); it != value.end()) {
+        recipe.tubenessMin = static_cast<float>(reader.number(*it, key("tubeness_min"), 0.0, 1.0));
+    }
+    if (const auto it = value.find("watershed"); it != value.end()) {
+        const std::string field = it->is_string() ? it->get<std::string>() : std::string();
+        if (field == "distance") {
+            recipe.watershed = WatershedField::Distance;
+        } else if (field == "intensity") {
+            recipe.watershed = WatershedField::Intensity;
+        } else {
+            reader.fail(key("watershed"), "must be \"distance\" or \"intensity\"");
+        }
+    }
+}
+
+bool fromVolumeSource(const LayerSource& source) {
+    return source.kind == SourceKind::Volume || source.kind == SourceKind::Slices ||
+           source.kind == SourceKind::Memory;
+}
+
+// "select": "largest" | "centre" | {"label": N} | {"containing": LAYER}.
+Selection parseSelect(const Reader& reader, const json& value, const std::string& where) {
+    Selection select;
+    if (value.is_string()) {
+        const std::string mode = value.get<std::string>();
+        if (mode == "largest") {
+            select.mode = SelectMode::Largest;
+        } else if (mode == "centre") {
+            select.mode = SelectMode::Centre;
+        } else {
+            reader.fail(where, "\"" + mode +
+                                   "\" is not a selection; use \"largest\", \"centre\", "
+                                   "{\"label\": N} or {\"containing\": LAYER}");
+        }
+        return select;
+    }
+    if (!value.is_object() || value.size() != 1) {
+        reader.fail(where, "must be \"largest\", \"centre\", {\"label\": N} or "
+                           "{\"containing\": LAYER}");
+    }
+    if (const auto it = value.find("label"); it != value.end()) {
+        select.mode = SelectMode::Label;
+        select.label =
+            static_cast<std::uint32_t>(reader.integer(*it, where + ".label", 1, 2'000'000'000));
+    } else if (const auto it2 = value.find("containing"); it2 != value.end()) {
+        select.mode = SelectMode::Containing;
+        select.layer = reader.string(*it2, where + ".containing");
+    } else {
+        reader.fail(where + "." + value.begin().key(),
+                    "unknown key; allowed here: label, containing");
+    }
+    return select;
+}
+
+// The layer `name` refers to, or a DataFileError at `where`.
+std::size_t referencedLayer(const Reader& reader, const Manifest& manifest, const std::string& name,
+                            const std::string& where) {
+    for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
+        if (manifest.layers[i].name == name) {
+            return i;
+        }
+    }
+    reader.fail(where, "\"" + name + "\" names no layer of this manifest");
+}
+
+// Kahn's order of the edges (a layer after the layers it depends on); when
+// they hold a cycle, the names along one cycle ("a -> b -> a").
+struct LayerOrder {
+    std::vector<std::size_t> order;
+    std::string cycle;
+};
+
+LayerOrder orderLayers(const Manifest& manifest,
+                       const std::function<std::string(const LayerSpec&)>& dependency) {
+    const std::size_t n = manifest.layers.size();
+    std::vector<std::optional<std::size_t>> depends(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::string name = dependency(manifest.layers[i]);
+        if (!name.empty()) {
+            for (std::size_t j = 0; j < n; ++j) {
+                if (manifest.layers[j].name == name) {
+                    depends[i] = j;
+                }
+            }
+        }
+    }
+    // Every layer depends on at most one other: the graph is a functional
+    // graph, so following the dependencies from a layer either ends or loops.
+    LayerOrder result;
+    std::vector<int> state(n, 0); // 0 new, 1 on the path, 2 placed
+    for (std::size_t start = 0; start < n; ++start) {
+        std::vector<std::size_t> path;
+        std::size_t at = start;
+        while (state[at] == 0) {
+            state[at] = 1;
+            path.push_back(at);
+            if (!depends[at]) {
+                break;
+            }
+            at = *depends[at];
+        }
+        // Stopped on a layer of this very path that depends on another: a loop.
+        if (state[at] == 1 && depends[at] && result.cycle.empty()) {
+            const auto first = std::find(path.begin(), path.end(), at);
+            for (auto it = first; it != path.end(); ++it) {
+                result.cycle += manifest.layers[*it].name + " -> ";
+            }
+            result.cycle += manifest.layers[*first].name;
+        }
+        for (auto it = path.rbegin(); it != path.rend(); ++it) {
+            state[*it] = 2;
+            result.order.push_back(*it);
+        }
+    }
+    return result;
+}
+
+std::string selectionDependency(const LayerSpec& layer) {
+    return layer.select.mode == SelectMode::Containing ? layer.select.layer : std::string();
+}
+
+std::string boundDependency(const LayerSpec& layer) {
+    return layer.within;
 }
 
 } // namespace
@@ -311,6 +452,38 @@ const LayerSpec* Manifest::find(std::string_view layerName) const noexcept {
         return layer.name == layerName;
     });
     return it == layers.end() ? nullptr : &*it;
+}
+
+std::vector<std::size_t> Manifest::selectionOrder() const {
+    LayerOrder order = orderLayers(*this, &selectionDependency);
+    if (!order.cycle.empty()) {
+        throw DataError("the layers' selections form a cycle: " + order.cycle);
+    }
+    return std::move(order.order);
+}
+
+std::vector<std::size_t> Manifest::boundOrder() const {
+    LayerOrder order = orderLayers(*this, &boundDependency);
+    if (!order.cycle.empty()) {
+        throw DataError("the layers' bounds form a cycle: " + order.cycle);
+    }
+    return std::move(order.order);
+}
+
+const char* selectModeName(SelectMode mode) noexcept {
+    switch (mode) {
+    case SelectMode::All:
+        return "all";
+    case SelectMode::Largest:
+        return "largest";
+    case SelectMode::Centre:
+        return "centre";
+    case SelectMode::Label:
+        return "label";
+    case SelectMode::Containing:
+        return "containing";
+    }
+    return "?";
 }
 
 Recipe defaultRecipe(LayerKind kind, SourceKind source) noexcept {
@@ -338,6 +511,11 @@ Recipe defaultRecipe(LayerKind kind, SourceKind source) noexcept {
             recipe.minComponentUm3 = 0.01f;
             recipe.minSpurUm = 0.3f;
             recipe.minLengthUm = 0.3f;
+            // Tubeness at 0.1 µm, kept from 0.1 up: on cell06 it removes the
+            // bright plate of slices 35-37 (3.1 M mask voxels) and keeps the
+            // mitochondria (bench/README.md, "Tubeness").
+            recipe.tubenessUm = 0.1f;
+            recipe.tubenessMin = 0.1f;
         }
         // Dense enough for overlapping metaball spheres of ~0.15 µm radius.
         recipe.upsampleUm = 0.03f;
@@ -364,7 +542,8 @@ Manifest parseManifest(std::string_view text, const std::filesystem::path& baseD
         reader.fail("", std::string("not valid JSON: ") + error.what());
     }
     reader.requireObject(root, "");
-    reader.allowOnly(root, "", {"name", "voxel_size_um", "layers", "$schema", "description"});
+    reader.allowOnly(root, "",
+                     {"name", "voxel_size_um", "layers", "cell", "$schema", "description"});
     Manifest manifest;
     manifest.name = reader.string(reader.require(root, "", "name"), "name");
     if (const auto it = root.find("voxel_size_um"); it != root.end()) {
@@ -383,7 +562,9 @@ Manifest parseManifest(std::string_view text, const std::filesystem::path& baseD
         const std::string where = "layers[" + std::to_string(i) + "]";
         const json& entry = layers[i];
         reader.requireObject(entry, where);
-        reader.allowOnly(entry, where, {"name", "kind", "source", "process"});
+        reader.allowOnly(
+            entry, where,
+            {"name", "kind", "source", "process", "select", "seeds", "within", "within_margin_um"});
         LayerSpec layer;
         layer.name = reader.string(reader.require(entry, where, "name"), where + ".name");
         if (!validLayerName(layer.name)) {
@@ -405,7 +586,107 @@ Manifest parseManifest(std::string_view text, const std::filesystem::path& baseD
         if (const auto it = entry.find("process"); it != entry.end()) {
             parseRecipe(reader, *it, where + ".process", layer, layer.recipe);
         }
+        const bool surfaceFromVolume =
+            layer.kind == LayerKind::Surface && fromVolumeSource(layer.source);
+        layer.select.mode = layer.recipe.keepLargest ? SelectMode::Largest : SelectMode::All;
+        if (const auto it = entry.find("select"); it != entry.end()) {
+            if (!surfaceFromVolume) {
+                reader.fail(where + ".select", "only surface layers made from a volume select "
+                                               "an object of their mask");
+            }
+            if (const auto p = entry.find("process");
+                p != entry.end() && p->is_object() && p->contains("keep_largest")) {
+                reader.fail(where + ".select", "says the same as process.keep_largest; use one");
+            }
+            layer.select = parseSelect(reader, *it, where + ".select");
+        }
+        if (const auto it = entry.find("seeds"); it != entry.end()) {
+            if (!surfaceFromVolume) {
+                reader.fail(where + ".seeds",
+                            "only surface layers made from a volume are split by seeds");
+            }
+            layer.seeds = reader.string(*it, where + ".seeds");
+            if (layer.select.mode == SelectMode::Label) {
+                reader.fail(where + ".seeds", "a label selection takes its voxels exactly; "
+                                              "seeds would split nothing");
+            }
+        } else if (const auto p = entry.find("process");
+                   p != entry.end() && p->is_object() && p->contains("watershed")) {
+            reader.fail(where + ".process.watershed", "applies only with \"seeds\"");
+        }
         manifest.layers.push_back(std::move(layer));
+    }
+
+    // References between layers, once every name is known.
+    if (const auto it = root.find("cell"); it != root.end()) {
+        manifest.cell = reader.string(*it, "cell");
+        const std::size_t cell = referencedLayer(reader, manifest, manifest.cell, "cell");
+        if (manifest.layers[cell].kind != LayerKind::Surface) {
+            reader.fail("cell", "\"" + manifest.cell + "\" is a " +
+                                    layerKindName(manifest.layers[cell].kind) +
+                                    " layer; the cell is bounded by a surface layer");
+        }
+    }
+    for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
+        const std::string where = "layers[" + std::to_string(i) + "]";
+        const json& entry = layers[i];
+        LayerSpec& layer = manifest.layers[i];
+        if (layer.name != manifest.cell) {
+            layer.within = manifest.cell;
+        }
+        if (const auto it = entry.find("within"); it != entry.end()) {
+            if (it->is_null()) {
+                layer.within.clear();
+            } else {
+                layer.within = reader.string(*it, where + ".within");
+                const std::size_t bound =
+                    referencedLayer(reader, manifest, layer.within, where + ".within");
+                if (bound == i) {
+                    reader.fail(where + ".within", "a layer cannot be bounded by itself");
+                }
+                if (manifest.layers[bound].kind != LayerKind::Surface) {
+                    reader.fail(where + ".within", "\"" + layer.within + "\" is a " +
+                                                       layerKindName(manifest.layers[bound].kind) +
+                                                       " layer; a bound is a surface layer");
+                }
+            }
+        }
+        if (const auto it = entry.find("within_margin_um"); it != entry.end()) {
+            if (layer.within.empty()) {
+                reader.fail(where + ".within_margin_um",
+                            "the layer has no bound (no \"cell\" or \"within\")");
+            }
+            layer.withinMarginUm =
+                static_cast<float>(reader.number(*it, where + ".within_margin_um", 0.0, 100.0));
+        }
+        if (layer.select.mode == SelectMode::Containing) {
+            const std::size_t other =
+                referencedLayer(reader, manifest, layer.select.layer, where + ".select.containing");
+            if (other == i) {
+                reader.fail(where + ".select.containing", "a layer cannot contain itself");
+            }
+        }
+        if (!layer.seeds.empty()) {
+            const std::size_t seeds =
+                referencedLayer(reader, manifest, layer.seeds, where + ".seeds");
+            if (seeds == i) {
+                reader.fail(where + ".seeds", "a layer cannot seed itself");
+            }
+            if (!fromVolumeSource(manifest.layers[seeds].source)) {
+                reader.fail(where + ".seeds", "\"" + layer.seeds +
+                                                  "\" is not made from a volume, so it has no "
+                                                  "mask to seed with");
+            }
+        }
+    }
+    for (const auto& [what, key, dependency] :
+         {std::tuple{"selections", "select.containing", &selectionDependency},
+          std::tuple{"bounds", "within", &boundDependency}}) {
+        const LayerOrder order = orderLayers(manifest, dependency);
+        if (!order.cycle.empty()) {
+            reader.fail("layers", std::string("the layers' ") + what + " (" + key +
+                                      ") form a cycle: " + order.cycle);
+        }
     }
     return manifest;
 }
@@ -436,6 +717,14 @@ std::string canonicalRecipe(const LayerSpec& layer) {
         {"upsample_um", r.upsampleUm},
         {"fibre_smoothing_um", r.fibreSmoothingUm},
         {"min_length_um", r.minLengthUm},
+        {"tubeness_um", r.tubenessUm},
+        {"tubeness_min", r.tubenessMin},
+        {"watershed", r.watershed == WatershedField::Intensity ? "intensity" : "distance"},
+        {"level", layer.source.level ? json(*layer.source.level) : json(nullptr)},
+        {"select", {selectModeName(layer.select.mode), layer.select.label, layer.select.layer}},
+        {"seeds", layer.seeds},
+        {"within", layer.within},
+        {"within_margin_um", layer.within.empty() ? 0.0f : layer.withinMarginUm},
     };
     return recipe.dump();
 }

@@ -2,6 +2,7 @@
 #include <marion/data/FibreFile.h>
 #include <marion/data/MeshFile.h>
 #include <marion/data/VolumeFile.h>
+#include <marion/processing/CellBound.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/processing/ConnectedComponents.h>
 #include <marion/processing/FibreProcessing.h>
@@ -11,9 +12,12 @@
 #include <marion/processing/MeshSimplification.h>
 #include <marion/processing/MeshSmoothing.h>
 #include <marion/processing/Resample.h>
+#include <marion/processing/Segmentation.h>
 #include <marion/processing/Skeleton.h>
 #include <marion/processing/Threshold.h>
+#include <marion/processing/Tubeness.h>
 
+#include <glm/common.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -21,6 +25,8 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <optional>
+#include <set>
 
 namespace marion {
 namespace {
@@ -44,20 +50,81 @@ double threshold(const Recipe& recipe, const Volume& volume) {
     return recipe.threshold ? *recipe.threshold : otsuThreshold(volume);
 }
 
-Mesh surfaceFromVolume(const Volume& volume, const Recipe& recipe) {
-    Volume mask = binarize(volume, threshold(recipe, volume));
+// The mask a layer's recipe thresholds its volume into, before any selection:
+// what "seeds" split another layer with.
+Volume thresholdedMask(const Volume& volume, const LayerSpec& layer) {
+    const Recipe& recipe = layer.recipe;
+    const bool fibres = layer.kind == LayerKind::Fibres;
+    std::optional<Volume> field;
+    if (fibres) {
+        field = gaussianBlur(volume, recipe.smoothingUm);
+    }
+    const Volume& source = field ? *field : volume;
+    Volume mask = binarize(source, threshold(recipe, source));
     if (recipe.minComponentUm3 > 0.0f) {
         mask = removeSmallComponents(mask, voxelsIn(recipe.minComponentUm3, mask),
-                                     Connectivity::Face6);
+                                     fibres ? Connectivity::Full26 : Connectivity::Face6);
     }
-    if (recipe.keepLargest) {
-        mask = keepLargestComponent(mask, Connectivity::Face6);
+    return mask;
+}
+
+// `mask` sampled at the voxel centres of `like` (nearest voxel), or itself
+// when both share a grid.
+Volume onGridOf(const Volume& mask, const Volume& like) {
+    if (mask.dims() == like.dims() && mask.voxelSizeUm() == like.voxelSizeUm() &&
+        mask.originUm() == like.originUm()) {
+        return mask;
     }
-    Volume field = gaussianBlur(mask, recipe.smoothingUm);
-    if (recipe.resampleUm > 0.0f && field.voxelSizeUm() != glm::vec3(recipe.resampleUm)) {
-        field = resampleVolume(field, glm::vec3(recipe.resampleUm));
+    Volume out(like.dims(), VoxelType::UInt8, like.voxelSizeUm(), like.originUm());
+    PagedArray<std::uint8_t>& o = out.voxels<std::uint8_t>();
+    const glm::ivec3 d = like.dims();
+    for (int z = 0; z < d.z; ++z) {
+        for (int y = 0; y < d.y; ++y) {
+            for (int x = 0; x < d.x; ++x) {
+                const glm::vec3 p = like.originUm() + glm::vec3(x, y, z) * like.voxelSizeUm();
+                const glm::ivec3 v(glm::round((p - mask.originUm()) / mask.voxelSizeUm()));
+                o[out.index(x, y, z)] =
+                    mask.contains(v.x, v.y, v.z) && mask.valueAt(v.x, v.y, v.z) != 0.0f ? 1 : 0;
+            }
+        }
     }
-    return extractIsoSurface(field, recipe.isoValue);
+    return out;
+}
+
+// The centroid of a processed layer: of the solid a surface encloses, of a
+// fibre set's points, of a volume's intensity.
+std::optional<glm::vec3> centroidOf(const CellLayer& layer) {
+    if (layer.mesh && layer.mesh->triangleCount() > 0) {
+        return solidCentroid(*layer.mesh);
+    }
+    if (layer.fibres && layer.fibres->vertexCount() > 0) {
+        glm::dvec3 sum(0.0);
+        layer.fibres->points().forEachBlock([&](std::span<const glm::vec3> block, std::size_t) {
+            for (const glm::vec3& p : block) {
+                sum += glm::dvec3(p);
+            }
+        });
+        return glm::vec3(sum / double(layer.fibres->vertexCount()));
+    }
+    if (layer.volume) {
+        const Volume& v = *layer.volume;
+        glm::dvec3 sum(0.0);
+        double weight = 0.0;
+        const glm::ivec3 d = v.dims();
+        for (int z = 0; z < d.z; ++z) {
+            for (int y = 0; y < d.y; ++y) {
+                for (int x = 0; x < d.x; ++x) {
+                    const double w = std::max(0.0f, v.valueAt(x, y, z));
+                    sum += w * glm::dvec3(x, y, z);
+                    weight += w;
+                }
+            }
+        }
+        if (weight > 0.0) {
+            return v.originUm() + glm::vec3(sum / weight) * v.voxelSizeUm();
+        }
+    }
+    return std::nullopt;
 }
 
 void finishSurface(Mesh& mesh, const Recipe& recipe) {
@@ -72,12 +139,26 @@ void finishSurface(Mesh& mesh, const Recipe& recipe) {
     }
 }
 
-FibreSet fibresFromVolume(const Volume& volume, const Recipe& recipe) {
+FibreSet fibresFromVolume(const Volume& volume, const Recipe& recipe, const std::string& name) {
     const Volume field = gaussianBlur(volume, recipe.smoothingUm);
     Volume mask = binarize(field, threshold(recipe, field));
+    const std::size_t minVoxels = voxelsIn(recipe.minComponentUm3, mask);
     if (recipe.minComponentUm3 > 0.0f) {
-        mask = removeSmallComponents(mask, voxelsIn(recipe.minComponentUm3, mask),
-                                     Connectivity::Full26);
+        mask = removeSmallComponents(mask, minVoxels, Connectivity::Full26);
+    }
+    if (recipe.tubenessUm > 0.0f) {
+        // Plates and blobs are not tubes: only the mask near line-like
+        // voxels goes on to thinning (reach: the tube's rim and junctions).
+        const auto start = Clock::now();
+        const std::size_t before = countNonZero(mask);
+        const Volume tubes = tubeness(field, recipe.tubenessUm, &mask);
+        mask = keepTubes(mask, tubes, recipe.tubenessMin, 2.0f * recipe.tubenessUm, minVoxels);
+        if (recipe.minComponentUm3 > 0.0f) {
+            mask = removeSmallComponents(mask, minVoxels, Connectivity::Full26);
+        }
+        spdlog::info("layer \"{}\": tubeness at {} µm kept {} of {} mask voxels in {:.2f} s", name,
+                     recipe.tubenessUm, countNonZero(mask), before,
+                     std::chrono::duration<double>(Clock::now() - start).count());
     }
     return traceSkeleton(skeletonize(mask), {.minSpurLengthUm = recipe.minSpurUm});
 }
@@ -94,105 +175,312 @@ glm::vec3 voxelScale(const Manifest& manifest, const LayerSpec& layer) {
     return layer.source.units == SourceUnits::Voxel ? *manifest.voxelSizeUm : glm::vec3(1.0f);
 }
 
-// Reads the volume channels the pending layers need, one pass per file.
+// Reads the volume channels the layers need, one pass per file.
 class VolumeReads {
 public:
-    VolumeReads(const Manifest& manifest, const std::vector<const LayerSpec*>& pending)
+    explicit VolumeReads(const Manifest& manifest)
         : mManifest(manifest) {
-        for (const LayerSpec* layer : pending) {
-            if (layer->source.kind == SourceKind::Volume ||
-                layer->source.kind == SourceKind::Slices) {
-                mWanted[layer->source.path].push_back(layer->source.channel);
+        for (const LayerSpec& layer : manifest.layers) {
+            if (layer.source.kind == SourceKind::Volume ||
+                layer.source.kind == SourceKind::Slices) {
+                mWanted[fileOf(layer)].push_back(layer.source.channel);
             }
         }
     }
 
     std::shared_ptr<const Volume> get(const LayerSpec& layer) {
         if (layer.source.kind == SourceKind::Memory) {
-            return layer.source.generate();
+            if (!mMemory.contains(layer.source.memoryKey)) {
+                mMemory[layer.source.memoryKey] = layer.source.generate();
+            }
+            return mMemory[layer.source.memoryKey];
         }
-        const auto& path = layer.source.path;
-        if (!mRead.contains(path)) {
-            std::vector<int> channels = mWanted[path];
+        const File file = fileOf(layer);
+        if (!mRead.contains(file)) {
+            std::vector<int> channels = mWanted[file];
             std::sort(channels.begin(), channels.end());
             channels.erase(std::unique(channels.begin(), channels.end()), channels.end());
-            const VolumeFileInfo info = inspectVolume(path);
-            std::vector<Volume> volumes = readVolumeChannels(path, channels);
+            const VolumeReadOptions options{.level = layer.source.level};
+            const VolumeFileInfo info = inspectVolume(file.first, options);
+            std::vector<Volume> volumes = readVolumeChannels(file.first, channels, options);
             for (std::size_t i = 0; i < channels.size(); ++i) {
-                if (mManifest.voxelSizeUm) {
+                if (mManifest.voxelSizeUm && info.level == 0) {
                     volumes[i].setVoxelSizeUm(*mManifest.voxelSizeUm);
+                } else if (mManifest.voxelSizeUm) {
+                    // A coarser pyramid level: the manifest's size is the
+                    // finest level's, scaled as the file scales its levels.
+                    const VolumeFileInfo finest = inspectVolume(file.first, {.level = 0});
+                    volumes[i].setVoxelSizeUm(*mManifest.voxelSizeUm * glm::vec3(finest.dims) /
+                                              glm::vec3(info.dims));
                 } else if (!info.voxelSizeUm) {
                     spdlog::warn(
                         "{} states no voxel size and the manifest gives none; assuming 1 µm",
-                        path.string());
+                        file.first.string());
                 }
-                mRead[path][channels[i]] = std::make_shared<const Volume>(std::move(volumes[i]));
+                mRead[file][channels[i]] = std::make_shared<const Volume>(std::move(volumes[i]));
             }
         }
-        return mRead[path].at(layer.source.channel);
+        return mRead[file].at(layer.source.channel);
     }
 
 private:
+    using File = std::pair<std::filesystem::path, int>; // path, level (-1: default)
+    static File fileOf(const LayerSpec& layer) {
+        return {layer.source.path, layer.source.level.value_or(-1)};
+    }
+
     const Manifest& mManifest;
-    std::map<std::filesystem::path, std::vector<int>> mWanted;
-    std::map<std::filesystem::path, std::map<int, std::shared_ptr<const Volume>>> mRead;
+    std::map<File, std::vector<int>> mWanted;
+    std::map<File, std::map<int, std::shared_ptr<const Volume>>> mRead;
+    std::map<std::string, std::shared_ptr<const Volume>> mMemory;
 };
 
-CellLayer processLayer(const Manifest& manifest, const LayerSpec& layer, VolumeReads& volumes) {
-    CellLayer out;
-    out.name = layer.name;
-    out.kind = layer.kind;
-    const Recipe& recipe = layer.recipe;
-    switch (layer.kind) {
-    case LayerKind::Surface: {
-        Mesh mesh;
-        if (fromVolume(layer.source)) {
-            mesh = surfaceFromVolume(*volumes.get(layer), recipe);
+// One processCell run: the layers' stages, each made once and only when a
+// layer that is processed needs it.
+class CellRun {
+public:
+    CellRun(const Manifest& manifest, CellData& cell)
+        : mManifest(manifest)
+        , mCell(cell)
+        , mVolumes(manifest)
+        , mObjects(manifest.layers.size()) {}
+
+    // The layer as its recipe makes it, before its bound: "containing" asks
+    // for another layer's object, which is made first (selectionOrder).
+    const CellLayer& object(std::size_t i) {
+        if (!mObjects[i]) {
+            mObjects[i] = makeObject(i);
+        }
+        return *mObjects[i];
+    }
+
+    // The layer kept inside its bound, whose final product is `cell`'s (the
+    // bound comes first in boundOrder, from the cache or processed).
+    CellLayer finalLayer(std::size_t i) {
+        const LayerSpec& layer = mManifest.layers[i];
+        CellLayer out = object(i);
+        mObjects[i].reset(); // the object's memory is the final's now
+        if (layer.within.empty()) {
+            return out;
+        }
+        const CellLayer* boundLayer = mCell.find(layer.within);
+        const bool emptyBound =
+            boundLayer == nullptr || !boundLayer->mesh || boundLayer->mesh->triangleCount() == 0;
+        ClipReport report;
+        const auto start = Clock::now();
+        if (emptyBound) {
+            spdlog::warn("layer \"{}\": its bound \"{}\" has no surface, so nothing of it is "
+                         "inside: the layer is empty",
+                         layer.name, layer.within);
+            report.keptFraction = 0.0;
+            if (out.mesh) {
+                out.mesh = std::make_shared<const Mesh>();
+            } else if (out.fibres) {
+                out.fibres = std::make_shared<const FibreSet>();
+            } else if (out.volume) {
+                out.volume = std::make_shared<const Volume>(glm::ivec3(1), out.volume->type(),
+                                                            out.volume->voxelSizeUm(),
+                                                            out.volume->originUm());
+            }
+            return out;
+        }
+        const CellBound& bound = boundOf(layer);
+        if (out.mesh) {
+            out.mesh = std::make_shared<const Mesh>(bound.clip(*out.mesh, &report));
+        } else if (out.fibres) {
+            FibreSet clipped = bound.clip(*out.fibres, &report);
+            out.fibres = std::make_shared<const FibreSet>(
+                removeShortFibres(clipped, layer.recipe.minLengthUm));
+        } else if (out.volume) {
+            out.volume = std::make_shared<const Volume>(bound.clip(*out.volume, &report));
+        }
+        spdlog::info("layer \"{}\" kept inside \"{}\" (margin {} µm): {:.1f} % kept, {} pieces "
+                     "kept, {} dropped, in {:.2f} s",
+                     layer.name, layer.within, layer.withinMarginUm, 100.0 * report.keptFraction,
+                     report.piecesKept, report.piecesDropped,
+                     std::chrono::duration<double>(Clock::now() - start).count());
+        const bool empty = (out.mesh && out.mesh->triangleCount() == 0) ||
+                           (out.fibres && out.fibres->vertexCount() == 0) ||
+                           (out.volume && report.piecesKept == 0);
+        if (empty) {
+            spdlog::warn("layer \"{}\" lies wholly outside its bound \"{}\": it is empty",
+                         layer.name, layer.within);
+        }
+        return out;
+    }
+
+private:
+    std::unique_ptr<CellLayer> makeObject(std::size_t i) {
+        const LayerSpec& layer = mManifest.layers[i];
+        auto out = std::make_unique<CellLayer>();
+        out->name = layer.name;
+        out->kind = layer.kind;
+        const Recipe& recipe = layer.recipe;
+        switch (layer.kind) {
+        case LayerKind::Surface: {
+            Mesh mesh;
+            if (fromVolume(layer.source)) {
+                mesh = surfaceFromVolume(layer);
+            } else {
+                mesh = readMesh(layer.source.path);
+                const glm::vec3 scale = voxelScale(mManifest, layer);
+                if (scale != glm::vec3(1.0f)) {
+                    mesh.positions.forEachBlock([scale](std::span<glm::vec3> block, std::size_t) {
+                        for (glm::vec3& p : block) {
+                            p *= scale;
+                        }
+                    });
+                    mesh.normals.clear(); // a non-uniform scale bends normals: recompute them
+                }
+            }
+            finishSurface(mesh, recipe);
+            if (mesh.triangleCount() == 0) {
+                spdlog::warn("layer \"{}\" has no surface (empty mask or mesh)", layer.name);
+            }
+            out->mesh = std::make_shared<const Mesh>(std::move(mesh));
+            break;
+        }
+        case LayerKind::Fibres: {
+            FibreSet fibres =
+                fromVolume(layer.source)
+                    ? fibresFromVolume(*mVolumes.get(layer), recipe, layer.name)
+                    : transformFibres(readFibres(layer.source.path), voxelScale(mManifest, layer));
+            out->fibres = std::make_shared<const FibreSet>(finishFibres(fibres, recipe));
+            break;
+        }
+        case LayerKind::Volume: {
+            std::shared_ptr<const Volume> volume = mVolumes.get(layer);
+            if (recipe.smoothingUm != glm::vec3(0.0f)) {
+                volume = std::make_shared<const Volume>(gaussianBlur(*volume, recipe.smoothingUm));
+            }
+            out->volume = std::move(volume);
+            break;
+        }
+        }
+        return out;
+    }
+
+    Mesh surfaceFromVolume(const LayerSpec& layer) {
+        const Volume& volume = *mVolumes.get(layer);
+        const Recipe& recipe = layer.recipe;
+        const Selection& select = layer.select;
+        Volume mask(glm::ivec3(1), VoxelType::UInt8);
+        if (select.mode == SelectMode::Label) {
+            std::size_t count = 0;
+            mask = labelMask(volume, select.label, &count);
+            if (count == 0) {
+                const ValueRange range = volume.valueRange();
+                throw DataError("label " + std::to_string(select.label) + " does not occur in " +
+                                layer.source.path.filename().string() + " (its values run " +
+                                std::to_string(static_cast<long long>(range.min)) + " to " +
+                                std::to_string(static_cast<long long>(range.max)) + ")");
+            }
         } else {
-            mesh = readMesh(layer.source.path);
-            const glm::vec3 scale = voxelScale(manifest, layer);
-            if (scale != glm::vec3(1.0f)) {
-                mesh.positions.forEachBlock([scale](std::span<glm::vec3> block, std::size_t) {
-                    for (glm::vec3& p : block) {
-                        p *= scale;
-                    }
-                });
-                mesh.normals.clear(); // a non-uniform scale bends normals: recompute them
+            mask = binarize(volume, threshold(recipe, volume));
+            if (recipe.minComponentUm3 > 0.0f) {
+                mask = removeSmallComponents(mask, voxelsIn(recipe.minComponentUm3, mask),
+                                             Connectivity::Face6);
+            }
+            if (!layer.seeds.empty()) {
+                mask = splitBySeeds(layer, volume, mask);
+            } else if (select.mode == SelectMode::Largest) {
+                mask = keepLargestComponent(mask, Connectivity::Face6);
+            } else if (select.mode != SelectMode::All) {
+                const ComponentLabels regions = labelComponents(mask, Connectivity::Face6);
+                mask = pick(layer, regions, mask);
             }
         }
-        finishSurface(mesh, recipe);
-        if (mesh.triangleCount() == 0) {
-            spdlog::warn("layer \"{}\" has no surface (empty mask or mesh)", layer.name);
+        Volume field = gaussianBlur(mask, recipe.smoothingUm);
+        if (recipe.resampleUm > 0.0f && field.voxelSizeUm() != glm::vec3(recipe.resampleUm)) {
+            field = resampleVolume(field, glm::vec3(recipe.resampleUm));
         }
-        out.mesh = std::make_shared<const Mesh>(std::move(mesh));
-        break;
+        return extractIsoSurface(field, recipe.isoValue);
     }
-    case LayerKind::Fibres: {
-        FibreSet fibres = fromVolume(layer.source) ? fibresFromVolume(*volumes.get(layer), recipe)
-                                                   : transformFibres(readFibres(layer.source.path),
-                                                                     voxelScale(manifest, layer));
-        out.fibres = std::make_shared<const FibreSet>(finishFibres(fibres, recipe));
-        break;
-    }
-    case LayerKind::Volume: {
-        std::shared_ptr<const Volume> volume = volumes.get(layer);
-        if (recipe.smoothingUm != glm::vec3(0.0f)) {
-            volume = std::make_shared<const Volume>(gaussianBlur(*volume, recipe.smoothingUm));
+
+    // The seeded watershed's regions of `mask`, then the layer's selection.
+    Volume splitBySeeds(const LayerSpec& layer, const Volume& volume, const Volume& mask) {
+        const auto start = Clock::now();
+        const LayerSpec& seedLayer = *mManifest.find(layer.seeds);
+        const Volume seeds = onGridOf(thresholdedMask(*mVolumes.get(seedLayer), seedLayer), mask);
+        ComponentLabels regions;
+        try {
+            regions = seededWatershed(mask, seeds, layer.recipe.watershed, &volume);
+        } catch (const DataError& error) {
+            throw DataError("seeds from \"" + layer.seeds + "\": " + error.what());
         }
-        out.volume = std::move(volume);
-        break;
+        spdlog::info("layer \"{}\": the seeds of \"{}\" split its mask into {} regions in "
+                     "{:.2f} s",
+                     layer.name, layer.seeds, regions.count(),
+                     std::chrono::duration<double>(Clock::now() - start).count());
+        if (layer.select.mode == SelectMode::All) {
+            return allRegionsMask(regions, mask);
+        }
+        return pick(layer, regions, mask);
     }
+
+    Volume pick(const LayerSpec& layer, const ComponentLabels& regions, const Volume& mask) {
+        glm::vec3 point(0.0f);
+        if (layer.select.mode == SelectMode::Containing) {
+            const std::size_t other = static_cast<std::size_t>(mManifest.find(layer.select.layer) -
+                                                               mManifest.layers.data());
+            const std::optional<glm::vec3> centroid = centroidOf(object(other));
+            if (!centroid) {
+                throw DataError("\"" + layer.select.layer +
+                                "\" is empty, so no object of this layer contains it");
+            }
+            point = *centroid;
+        }
+        const std::optional<std::uint32_t> label =
+            pickRegion(regions, mask, layer.select.mode, point);
+        if (!label) {
+            return Volume(mask.dims(), VoxelType::UInt8, mask.voxelSizeUm(), mask.originUm());
+        }
+        return regionMask(regions, mask, *label);
     }
-    return out;
+
+    const CellBound& boundOf(const LayerSpec& layer) {
+        const auto key = std::make_pair(layer.within, layer.withinMarginUm);
+        auto it = mBounds.find(key);
+        if (it == mBounds.end()) {
+            const auto start = Clock::now();
+            const CellLayer& bound = *mCell.find(layer.within);
+            auto made = std::make_unique<CellBound>(*bound.mesh, layer.withinMarginUm);
+            if (made->boundaryEdges() > 0) {
+                spdlog::warn("bound \"{}\" is not closed ({} boundary edges): inside is filled "
+                             "only where its crossings pair up",
+                             layer.within, made->boundaryEdges());
+            }
+            spdlog::info("bound \"{}\" + {} µm filled on a {:.3f} µm grid in {:.2f} s",
+                         layer.within, layer.withinMarginUm, made->gridSpacingUm(),
+                         std::chrono::duration<double>(Clock::now() - start).count());
+            it = mBounds.emplace(key, std::move(made)).first;
+        }
+        return *it->second;
+    }
+
+    const Manifest& mManifest;
+    CellData& mCell;
+    VolumeReads mVolumes;
+    std::vector<std::unique_ptr<CellLayer>> mObjects;
+    std::map<std::pair<std::string, float>, std::unique_ptr<CellBound>> mBounds;
+};
+
+// The layers whose products `layer` depends on, transitively: its bound, the
+// layer it selects by, its seeds.
+void dependencies(const Manifest& manifest, const LayerSpec& layer, std::set<std::string>& out) {
+    for (const std::string& name :
+         {layer.within, layer.seeds,
+          layer.select.mode == SelectMode::Containing ? layer.select.layer : std::string()}) {
+        if (!name.empty() && out.insert(name).second) {
+            if (const LayerSpec* other = manifest.find(name)) {
+                dependencies(manifest, *other, out);
+            }
+        }
+    }
 }
 
-} // namespace
-
-LayerProcessingError::LayerProcessingError(std::string layer, const std::string& cause)
-    : DataError("layer \"" + layer + "\": " + cause)
-    , mLayer(std::move(layer)) {}
-
-std::string layerKey(const Manifest& manifest, const LayerSpec& layer) {
+// A layer's own inputs: its bytes, recipe and the voxel size.
+std::string inputKey(const Manifest& manifest, const LayerSpec& layer) {
     ContentHash hash;
     hash.add(PROCESSING_VERSION).add(canonicalRecipe(layer));
     if (manifest.voxelSizeUm) {
@@ -205,18 +493,41 @@ std::string layerKey(const Manifest& manifest, const LayerSpec& layer) {
     if (source.kind == SourceKind::Memory) {
         hash.add("memory").add(source.memoryKey);
     } else if (std::filesystem::is_directory(source.path)) {
+        // Slice folders, and OME-Zarr folders with their chunk trees.
         std::vector<std::filesystem::path> files;
-        for (const auto& entry : std::filesystem::directory_iterator(source.path)) {
+        for (const auto& entry : std::filesystem::recursive_directory_iterator(source.path)) {
             if (entry.is_regular_file()) {
                 files.push_back(entry.path());
             }
         }
         std::sort(files.begin(), files.end());
         for (const auto& file : files) {
-            hash.add(file.filename().string()).addFile(file);
+            hash.add(file.lexically_relative(source.path).generic_string()).addFile(file);
         }
     } else {
         hash.addFile(source.path);
+    }
+    return hash.hex();
+}
+
+} // namespace
+
+LayerProcessingError::LayerProcessingError(std::string layer, const std::string& cause)
+    : DataError("layer \"" + layer + "\": " + cause)
+    , mLayer(std::move(layer)) {}
+
+std::string layerKey(const Manifest& manifest, const LayerSpec& layer) {
+    std::set<std::string> names;
+    dependencies(manifest, layer, names);
+    if (names.empty()) {
+        return inputKey(manifest, layer);
+    }
+    ContentHash hash;
+    hash.add(inputKey(manifest, layer));
+    for (const std::string& name : names) {
+        if (const LayerSpec* other = manifest.find(name); other != nullptr && other != &layer) {
+            hash.add(name).add(inputKey(manifest, *other));
+        }
     }
     return hash.hex();
 }
@@ -226,12 +537,17 @@ std::unique_ptr<CellData> processCell(const Manifest& manifest, const ProcessedC
     const auto start = Clock::now();
     auto cell = std::make_unique<CellData>();
     cell->name = manifest.name;
+    cell->cell = manifest.cell;
     cell->layers.resize(manifest.layers.size());
+    for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
+        cell->layers[i].name = manifest.layers[i].name;
+        cell->layers[i].kind = manifest.layers[i].kind;
+    }
     CellReport local;
     local.layers.resize(manifest.layers.size());
 
     // Keys and cache first, so the files of cached layers are never decoded.
-    std::vector<const LayerSpec*> pending;
+    std::vector<bool> pending(manifest.layers.size(), false);
     std::vector<std::string> keys(manifest.layers.size());
     for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
         const LayerSpec& layer = manifest.layers[i];
@@ -249,23 +565,48 @@ std::unique_ptr<CellData> processCell(const Manifest& manifest, const ProcessedC
                 continue;
             }
         }
-        pending.push_back(&layer);
+        pending[i] = true;
     }
 
-    VolumeReads volumes(manifest, pending);
-    for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
-        if (local.layers[i].fromCache) {
+    // Objects in selection order (a layer after the one it is picked by),
+    // then each kept inside its bound in bound order (a bound before the
+    // layers inside it).
+    CellRun run(manifest, *cell);
+    std::vector<std::size_t> order;
+    std::vector<std::size_t> bounds;
+    try {
+        order = manifest.selectionOrder();
+        bounds = manifest.boundOrder();
+    } catch (const DataError& error) {
+        throw LayerProcessingError(manifest.layers.front().name, error.what());
+    }
+    std::vector<double> seconds(manifest.layers.size(), 0.0);
+    for (const std::size_t i : order) {
+        if (!pending[i]) {
+            continue;
+        }
+        const auto layerStart = Clock::now();
+        try {
+            (void)run.object(i);
+        } catch (const Error& error) {
+            throw LayerProcessingError(manifest.layers[i].name, error.what());
+        }
+        seconds[i] += std::chrono::duration<double>(Clock::now() - layerStart).count();
+    }
+    for (const std::size_t i : bounds) {
+        if (!pending[i]) {
             continue;
         }
         const LayerSpec& layer = manifest.layers[i];
         const auto layerStart = Clock::now();
         try {
-            cell->layers[i] = processLayer(manifest, layer, volumes);
+            cell->layers[i] = run.finalLayer(i);
         } catch (const Error& error) {
             throw LayerProcessingError(layer.name, error.what());
         }
         cell->layers[i].key = keys[i];
-        local.layers[i].seconds = std::chrono::duration<double>(Clock::now() - layerStart).count();
+        local.layers[i].seconds =
+            seconds[i] + std::chrono::duration<double>(Clock::now() - layerStart).count();
         spdlog::info("layer \"{}\" processed in {:.2f} s", layer.name, local.layers[i].seconds);
         if (cache != nullptr) {
             cache->store(cell->layers[i]);

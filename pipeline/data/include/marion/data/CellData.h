@@ -30,6 +30,7 @@ struct CellLayer {
 
 struct CellData {
     std::string name;
+    std::string cell; // the layer that bounds the cell (the manifest's "cell"), or empty
     std::vector<CellLayer> layers; // in manifest order
     // Increases with every data update of a live cell; part of frame-cache keys.
     std::uint64_t version = 1;

@@ -40,10 +40,11 @@ struct CellReport {
 
 // Bumped whenever a processing algorithm's output changes, so stale cache
 // entries are never reused.
-inline constexpr const char* PROCESSING_VERSION = "marion-processing/1";
+inline constexpr const char* PROCESSING_VERSION = "marion-processing/2";
 
 // The identity of a layer: a hash of its input bytes (or a memory source's
-// key), its recipe, the manifest's voxel size and PROCESSING_VERSION. Reads
+// key), its recipe, the manifest's voxel size and PROCESSING_VERSION, and the
+// same of every layer it depends on (its bound, seeds and selection). Reads
 // and hashes the input files; throws IoError when one cannot be read.
 [[nodiscard]] MARION_EXPORT std::string layerKey(const Manifest& manifest, const LayerSpec& layer);
 
