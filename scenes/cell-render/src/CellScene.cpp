@@ -9,18 +9,101 @@
 #include <marion/render/VolumeRenderer.h>
 #include <marion/scenes/CellScene.h>
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
+#include <glm/vector_relational.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <optional>
+#include <vector>
 
 namespace marion {
 namespace {
 
 constexpr int MAX_EXTENT = 8192;
+
+// The box of a cell's geometry points (mesh vertices, centre-line points)
+// without isolated outliers: per axis from the 1st to the 99th percentile,
+// grown by a tenth of that range on each side, so a cell's own extent is
+// kept and a stray fibre far from it is not. nullopt without points.
+std::optional<Bounds> robustBounds(const CellData& geometry) {
+    std::vector<glm::vec3> points;
+    std::size_t total = 0;
+    for (const CellLayer& layer : geometry.layers) {
+        total += layer.mesh ? layer.mesh->vertexCount()
+                            : (layer.fibres ? layer.fibres->vertexCount() : 0);
+    }
+    if (total == 0) {
+        return std::nullopt;
+    }
+    // Every point of up to 256 Ki, or an even sample of them.
+    const std::size_t step = std::max<std::size_t>(1, total / (std::size_t{1} << 18));
+    std::size_t index = 0;
+    const auto sample = [&](const PagedArray<glm::vec3>& from) {
+        from.forEachBlock([&](std::span<const glm::vec3> block, std::size_t) {
+            for (const glm::vec3& p : block) {
+                if (index++ % step == 0) {
+                    points.push_back(p);
+                }
+            }
+        });
+    };
+    for (const CellLayer& layer : geometry.layers) {
+        if (layer.mesh) {
+            sample(layer.mesh->positions);
+        } else if (layer.fibres) {
+            sample(layer.fibres->points());
+        }
+    }
+    Bounds bounds;
+    std::vector<float> axis(points.size());
+    for (int a = 0; a < 3; ++a) {
+        for (std::size_t i = 0; i < points.size(); ++i) {
+            axis[i] = points[i][a];
+        }
+        const auto at = [&](double q) {
+            const auto k = static_cast<std::size_t>(q * double(axis.size() - 1));
+            std::nth_element(axis.begin(), axis.begin() + std::ptrdiff_t(k), axis.end());
+            return axis[k];
+        };
+        const float lo = at(0.01);
+        const float hi = at(0.99);
+        const float grow = 0.1f * (hi - lo);
+        bounds.min[a] = lo - grow;
+        bounds.max[a] = hi + grow;
+    }
+    // The box of the points inside: a cell without outliers is framed
+    // exactly as by its plain bounds.
+    const auto inside = [&](glm::vec3 p) {
+        return glm::all(glm::greaterThanEqual(p, bounds.min)) &&
+               glm::all(glm::lessThanEqual(p, bounds.max));
+    };
+    Bounds kept{glm::vec3(std::numeric_limits<float>::max()),
+                glm::vec3(std::numeric_limits<float>::lowest())};
+    const auto keep = [&](const PagedArray<glm::vec3>& from) {
+        from.forEachBlock([&](std::span<const glm::vec3> block, std::size_t) {
+            for (const glm::vec3& p : block) {
+                if (inside(p)) {
+                    kept.min = glm::min(kept.min, p);
+                    kept.max = glm::max(kept.max, p);
+                }
+            }
+        });
+    };
+    for (const CellLayer& layer : geometry.layers) {
+        if (layer.mesh) {
+            keep(layer.mesh->positions);
+        } else if (layer.fibres) {
+            keep(layer.fibres->points());
+        }
+    }
+    return kept;
+}
 
 #ifdef MARION_CELL_RENDER_VARIANT
 // A second build of the scene that differs at a glance (the hot-reload tests
@@ -212,15 +295,23 @@ CellScene::CellScene(ResourceManager& resources, std::shared_ptr<const CellData>
     , mSchema(makeCellSchema(*mCell)) {}
 
 Camera CellScene::framingCamera(float fovDeg, float aspect) const {
-    // Frame the geometry (surfaces and fibres); a raw volume's box holds
-    // margins around the cell and would push the camera back.
+    // Frame the cell: the manifest's "cell" layer when it names one, else
+    // the geometry (surfaces and fibres) without isolated outliers. A raw
+    // volume's box holds margins around the cell and would push the camera
+    // back; so would one stray fibre far from the rest.
     CellData geometry;
-    for (const CellLayer& layer : mCell->layers) {
-        if (layer.kind != LayerKind::Volume) {
-            geometry.layers.push_back(layer);
+    if (const CellLayer* cell = mCell->find(mCell->cell);
+        cell != nullptr && cell->mesh && cell->mesh->vertexCount() > 0) {
+        geometry.layers.push_back(*cell);
+    } else {
+        for (const CellLayer& layer : mCell->layers) {
+            if (layer.kind != LayerKind::Volume) {
+                geometry.layers.push_back(layer);
+            }
         }
     }
-    const Bounds bounds = geometry.layers.empty() ? mCell->bounds() : geometry.bounds();
+    const std::optional<Bounds> robust = robustBounds(geometry);
+    const Bounds bounds = robust ? *robust : mCell->bounds();
     // Back off along the viewing direction until every point of the geometry
     // (mesh vertices, centre-line points; the box corners when there are
     // none) projects inside 90 % of the frame. The box alone would leave a
@@ -242,7 +333,10 @@ Camera CellScene::framingCamera(float fovDeg, float aspect) const {
     const auto fitAll = [&](const PagedArray<glm::vec3>& points) {
         points.forEachBlock([&](std::span<const glm::vec3> block, std::size_t) {
             for (const glm::vec3& p : block) {
-                fit(p);
+                if (glm::all(glm::greaterThanEqual(p, bounds.min)) &&
+                    glm::all(glm::lessThanEqual(p, bounds.max))) {
+                    fit(p);
+                }
             }
         });
     };
