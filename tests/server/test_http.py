@@ -46,7 +46,10 @@ class Http(ServerTestCase):
         self.assertRegex(status["scene"]["version"], "^[0-9a-f]{16}$")
         self.assertIsNone(status["shader_error"])
         self.assertEqual(status["protocol"], 1)
-        self.assertEqual(status["dataset"], welcome["dataset"])
+        self.assertEqual({k: status["dataset"][k] for k in ("name", "version")},
+                         welcome["dataset"])
+        # No data update was refused, and nothing is watched without --watch-data.
+        self.assertEqual((status["dataset"]["error"], status["dataset"]["watch"]), (None, None))
         self.assertIs(status["draining"], False)
         self.assertIs(status["ready"], True)
         self.assertIsInstance(status["connections"], int)
