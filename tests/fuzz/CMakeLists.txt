@@ -113,7 +113,8 @@ marion_fuzzer(ply DICT ply.dict SOURCES FuzzPly.cpp LIBRARIES marion_fuzz_loader
 marion_fuzzer(vtk DICT vtk.dict SOURCES FuzzVtk.cpp LIBRARIES marion_fuzz_loaders)
 marion_fuzzer(swc DICT swc.dict SOURCES FuzzSwc.cpp LIBRARIES marion_fuzz_loaders)
 marion_fuzzer(manifest DICT manifest.dict SOURCES FuzzManifest.cpp LIBRARIES marion_fuzz_loaders)
+marion_fuzzer(zarr DICT zarr.dict SOURCES FuzzZarr.cpp LIBRARIES marion_fuzz_loaders)
 
 add_custom_target(marion-fuzzers DEPENDS
     marion-fuzz-request marion-fuzz-tiff marion-fuzz-obj marion-fuzz-ply marion-fuzz-vtk
-    marion-fuzz-swc marion-fuzz-manifest)
+    marion-fuzz-swc marion-fuzz-manifest marion-fuzz-zarr)

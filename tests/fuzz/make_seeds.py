@@ -9,6 +9,7 @@ The TIFF files are written byte by byte here (no libtiff), so every layout is
 under control: byte orders, strips, tiles, pages, sample types, BigTIFF.
 """
 
+import gzip
 import json
 import struct
 import sys
@@ -482,6 +483,104 @@ def request_seeds():
     put("request", "bad-utf8.json", b'{"type":"\xff\xfe"}')
 
 
+# ---------------------------------------------------------------- Zarr
+
+# FuzzZarr.cpp's images, by the input's first byte: the v2 chunks of 2 x 3 x
+# 9 x 10 images (one 3 x 9 x 10 chunk per channel) through each compressor,
+# the v3 shards (18 inner chunks of 1 x 2 x 4 x 4), then the metadata files.
+ZARR_V2 = [(0, "none", 1), (1, "blosc", 2), (2, "zstd", 2), (3, "zlib", 4), (4, "gzip", 8)]
+ZARR_CHUNK = 3 * 9 * 10
+ZARR_INNER = 2 * 4 * 4
+ZARR_SHARD_ENTRIES = 18
+
+
+def crc32c(data):
+    crc = 0xFFFFFFFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0x82F63B78 if crc & 1 else crc >> 1
+    return crc ^ 0xFFFFFFFF
+
+
+def blosc_memcpyed(data, typesize):
+    """A c-blosc 1 buffer stored uncompressed (flags: memcpyed)."""
+    return struct.pack("<BBBBIII", 2, 1, 0x02, typesize, len(data), len(data),
+                       len(data) + 16) + data
+
+
+def zstd_raw(data):
+    """A zstd frame of one raw block: single segment, 4-byte content size."""
+    block = 1 | (len(data) << 3)
+    return (struct.pack("<IB", 0xFD2FB528, 0xA0) + struct.pack("<I", len(data)) +
+            struct.pack("<I", block)[:3] + data)
+
+
+def zarr_seeds():
+    pattern = bytes((i * 7) % 251 for i in range(8 * ZARR_CHUNK))
+    for selector, compressor, size in ZARR_V2:
+        data = pattern[:ZARR_CHUNK * size]
+        encoded = {"none": lambda d: d, "blosc": lambda d: blosc_memcpyed(d, 2),
+                   "zstd": zstd_raw, "zlib": zlib.compress,
+                   "gzip": lambda d: gzip.compress(d, mtime=0)}[compressor](data)
+        put("zarr", "v2-%s.chunk" % compressor, bytes([selector]) + encoded)
+        put("zarr", "v2-%s-truncated.chunk" % compressor,
+            bytes([selector]) + encoded[:len(encoded) // 2])
+    put("zarr", "v2-blosc-too-large.chunk", bytes([1]) + struct.pack(
+        "<BBBBIII", 2, 1, 0x02, 2, 1 << 30, 1 << 30, 48) + bytes(32))
+
+    def shard(inner_size, encode, crc, at_start, big_index=False, skip=()):
+        body = bytearray()
+        entries = []
+        index_size = 16 * ZARR_SHARD_ENTRIES + (4 if crc else 0)
+        for entry in range(ZARR_SHARD_ENTRIES):
+            if entry in skip:
+                entries.append((2 ** 64 - 1, 2 ** 64 - 1))
+                continue
+            chunk = encode(pattern[entry:entry + inner_size])
+            entries.append(((index_size if at_start else 0) + len(body), len(chunk)))
+            body += chunk
+        index = b"".join(struct.pack(">QQ" if big_index else "<QQ", o, n) for o, n in entries)
+        if crc:
+            index += struct.pack("<I", crc32c(index))
+        return bytes(index + body if at_start else body + index)
+
+    put("zarr", "v3-zstd-crc.shard",
+        bytes([5]) + shard(ZARR_INNER, zstd_raw, crc=True, at_start=False, skip=(3, 4)))
+    put("zarr", "v3-raw-start.shard",
+        bytes([6]) + shard(2 * ZARR_INNER, lambda d: d, crc=False, at_start=True, skip=(0,)))
+    put("zarr", "v3-blosc-bigindex.shard",
+        bytes([7]) + shard(4 * ZARR_INNER, lambda d: blosc_memcpyed(d, 4), crc=False,
+                           at_start=False, big_index=True))
+    put("zarr", "v3-index-outside.shard", bytes([6]) + struct.pack("<QQ", 1 << 40, 64) +
+        bytes(16 * (ZARR_SHARD_ENTRIES - 1)))
+    put("zarr", "v3-empty.shard", bytes([5]))
+
+    zarray = {"zarr_format": 2, "shape": [2, 3, 9, 10], "chunks": [1, 3, 9, 10],
+              "dtype": "|u1", "compressor": None, "fill_value": 5, "order": "F",
+              "filters": None, "dimension_separator": "/"}
+    put("zarr", "zarray.json", bytes([8]) + json.dumps(zarray).encode())
+    zarray.update(shape=[2, 3, 90000, 100000], chunks=[1, 1, 4096, 4096])
+    put("zarr", "zarray-huge.json", bytes([8]) + json.dumps(zarray).encode())
+    zattrs = {"multiscales": [{"version": "0.4", "axes": [
+        {"name": "c", "type": "channel"}, {"name": "z", "type": "space", "unit": "millimeter"},
+        {"name": "y", "type": "space", "unit": "angstrom"}, {"name": "x", "type": "space"}],
+        "coordinateTransformations": [{"type": "scale", "scale": [1, 2, 2, 2]}],
+        "datasets": [{"path": "0", "coordinateTransformations": [
+            {"type": "scale", "scale": [1, 0.001, 1, 0.5]},
+            {"type": "translation", "translation": [0, 1, 1, 1]}]}]}],
+        "omero": {"channels": [{"label": "a"}, {"label": 3}]}}
+    put("zarr", "zattrs.json", bytes([9]) + json.dumps(zattrs).encode())
+    put("zarr", "zattrs-bad.json", bytes([9]) + b'{"multiscales": [{"axes": ["x", "y"]}]}')
+    array = {"zarr_format": 3, "node_type": "array", "shape": [2, 3, 9, 10],
+             "data_type": "int16", "chunk_grid": {"name": "regular",
+                                                  "configuration": {"chunk_shape": [1, 3, 5, 5]}},
+             "chunk_key_encoding": {"name": "v2", "configuration": {"separator": "."}},
+             "fill_value": -7, "codecs": [{"name": "bytes", "configuration": {"endian": "big"}},
+                                          {"name": "gzip", "configuration": {"level": 1}}]}
+    put("zarr", "zarr-array.json", bytes([10]) + json.dumps(array).encode())
+
+
 def main():
     tiff_seeds()
     obj_seeds()
@@ -490,6 +589,7 @@ def main():
     swc_seeds()
     manifest_seeds()
     request_seeds()
+    zarr_seeds()
     for folder in sorted(CORPUS.iterdir()):
         files = sorted(folder.iterdir())
         big = [f.name for f in files if f.stat().st_size > 4096]
