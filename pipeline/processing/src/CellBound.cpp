@@ -18,11 +18,90 @@ namespace {
 struct Crossing {
     std::size_t column;
     float z;
-    int sign; // +1 entering (the face looks down), -1 leaving
+    int sign; // +1 entering (the face looks against the column), -1 leaving
     bool operator<(const Crossing& other) const noexcept {
         return column != other.column ? column < other.column : z < other.z;
     }
 };
+
+// Adds `add` to every voxel of `solid` that columns along `axis` find inside
+// `surface`: the signed crossings of each column (non-zero winding). An open
+// surface can leave a column's winding unbalanced at the top; nothing above
+// its last crossing is filled.
+void fillAlong(const Mesh& surface, const Volume& solid, int axis, PagedArray<std::uint8_t>& fill,
+               std::uint8_t add) {
+    // (u, v, w): a cyclic permutation of (x, y, z) with w along the columns,
+    // so a triangle counter-clockwise in (u, v) faces +w.
+    const int u = (axis + 1) % 3;
+    const int v = (axis + 2) % 3;
+    const int w = axis;
+    const glm::ivec3 dims = solid.dims();
+    const glm::dvec3 o(solid.originUm());
+    const double h = double(solid.voxelSizeUm().x);
+    // A tiny offset, so that a column through a shared edge or vertex is not
+    // counted twice.
+    const double jitterU = 1.0e-4 * std::numbers::sqrt2;
+    const double jitterV = 1.0e-4 * std::numbers::pi / 3.0;
+    const auto columns = std::size_t(dims[u]);
+    std::vector<Crossing> crossings;
+    for (std::size_t t = 0; t + 2 < surface.indices.size(); t += 3) {
+        glm::dvec3 p[3];
+        glm::dvec2 q[3];
+        for (int k = 0; k < 3; ++k) {
+            p[k] = (glm::dvec3(surface.positions[surface.indices[t + std::size_t(k)]]) - o) / h;
+            q[k] = glm::dvec2(p[k][u], p[k][v]);
+        }
+        const double area =
+            (q[1].x - q[0].x) * (q[2].y - q[0].y) - (q[2].x - q[0].x) * (q[1].y - q[0].y);
+        if (area == 0.0) {
+            continue; // seen edge-on from the columns
+        }
+        const int i0 = std::max(0, int(std::floor(std::min({q[0].x, q[1].x, q[2].x}))));
+        const int i1 = std::min(dims[u] - 1, int(std::ceil(std::max({q[0].x, q[1].x, q[2].x}))));
+        const int j0 = std::max(0, int(std::floor(std::min({q[0].y, q[1].y, q[2].y}))));
+        const int j1 = std::min(dims[v] - 1, int(std::ceil(std::max({q[0].y, q[1].y, q[2].y}))));
+        for (int j = j0; j <= j1; ++j) {
+            for (int i = i0; i <= i1; ++i) {
+                const glm::dvec2 c(double(i) + jitterU, double(j) + jitterV);
+                const double w0 =
+                    ((q[1].x - c.x) * (q[2].y - c.y) - (q[2].x - c.x) * (q[1].y - c.y)) / area;
+                const double w1 =
+                    ((q[2].x - c.x) * (q[0].y - c.y) - (q[0].x - c.x) * (q[2].y - c.y)) / area;
+                const double w2 = 1.0 - w0 - w1;
+                if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) {
+                    continue;
+                }
+                const double depth = w0 * p[0][w] + w1 * p[1][w] + w2 * p[2][w];
+                crossings.push_back(
+                    {std::size_t(i) + std::size_t(j) * columns, float(depth), area > 0.0 ? -1 : 1});
+            }
+        }
+    }
+    std::sort(crossings.begin(), crossings.end());
+    for (std::size_t k = 0; k < crossings.size();) {
+        std::size_t end = k;
+        while (end < crossings.size() && crossings[end].column == crossings[k].column) {
+            ++end;
+        }
+        glm::ivec3 voxel(0);
+        voxel[u] = int(crossings[k].column % columns);
+        voxel[v] = int(crossings[k].column / columns);
+        int winding = 0;
+        for (std::size_t c = k; c + 1 < end; ++c) {
+            winding += crossings[c].sign;
+            if (winding == 0) {
+                continue;
+            }
+            const int from = std::max(0, int(std::ceil(crossings[c].z)));
+            const int to = std::min(dims[w] - 1, int(std::floor(crossings[c + 1].z)));
+            for (int d = from; d <= to; ++d) {
+                voxel[w] = d;
+                fill[solid.index(voxel.x, voxel.y, voxel.z)] += add;
+            }
+        }
+        k = end;
+    }
+}
 
 // Pieces of a mesh joined through shared vertices: a label per vertex.
 std::vector<std::uint32_t> vertexPieces(const Mesh& mesh, std::uint32_t& count) {
@@ -84,66 +163,21 @@ CellBound::CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels)
     const glm::ivec3 dims = glm::ivec3(glm::ceil(extent / h)) + 3;
     Volume solid(dims, VoxelType::UInt8, glm::vec3(h), origin);
 
-    // Column (i, j) samples x = origin.x + i h (+ a tiny offset, so that a
-    // column through a shared edge or vertex is not counted twice).
-    const double jitterX = 1.0e-4 * std::numbers::sqrt2, jitterY = 1.0e-4 * std::numbers::pi / 3.0;
-    std::vector<Crossing> crossings;
-    for (std::size_t t = 0; t + 2 < surface.indices.size(); t += 3) {
-        const glm::dvec3 p0(surface.positions[surface.indices[t]]);
-        const glm::dvec3 p1(surface.positions[surface.indices[t + 1]]);
-        const glm::dvec3 p2(surface.positions[surface.indices[t + 2]]);
-        const glm::dvec3 o(origin);
-        const glm::dvec2 a = (glm::dvec2(p0) - glm::dvec2(o)) / double(h);
-        const glm::dvec2 bb = (glm::dvec2(p1) - glm::dvec2(o)) / double(h);
-        const glm::dvec2 c = (glm::dvec2(p2) - glm::dvec2(o)) / double(h);
-        const double area = (bb.x - a.x) * (c.y - a.y) - (c.x - a.x) * (bb.y - a.y);
-        if (area == 0.0) {
-            continue; // seen edge-on from the columns
-        }
-        const int i0 = std::max(0, int(std::floor(std::min({a.x, bb.x, c.x}))));
-        const int i1 = std::min(dims.x - 1, int(std::ceil(std::max({a.x, bb.x, c.x}))));
-        const int j0 = std::max(0, int(std::floor(std::min({a.y, bb.y, c.y}))));
-        const int j1 = std::min(dims.y - 1, int(std::ceil(std::max({a.y, bb.y, c.y}))));
-        for (int j = j0; j <= j1; ++j) {
-            for (int i = i0; i <= i1; ++i) {
-                const glm::dvec2 q(double(i) + jitterX, double(j) + jitterY);
-                const double w0 = ((bb.x - q.x) * (c.y - q.y) - (c.x - q.x) * (bb.y - q.y)) / area;
-                const double w1 = ((c.x - q.x) * (a.y - q.y) - (a.x - q.x) * (c.y - q.y)) / area;
-                const double w2 = 1.0 - w0 - w1;
-                if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) {
-                    continue;
-                }
-                const double z = w0 * p0.z + w1 * p1.z + w2 * p2.z;
-                // area > 0: counter-clockwise seen from +z, the face looks up.
-                crossings.push_back({std::size_t(i) + std::size_t(j) * std::size_t(dims.x),
-                                     float((z - o.z) / double(h)), area > 0.0 ? -1 : 1});
-            }
-        }
-    }
-    std::sort(crossings.begin(), crossings.end());
     PagedArray<std::uint8_t>& fill = solid.voxels<std::uint8_t>();
-    const std::size_t plane = std::size_t(dims.x) * std::size_t(dims.y);
-    for (std::size_t k = 0; k < crossings.size();) {
-        std::size_t end = k;
-        while (end < crossings.size() && crossings[end].column == crossings[k].column) {
-            ++end;
+    if (mBoundaryEdges == 0) {
+        fillAlong(surface, solid, 2, fill, 1);
+    } else {
+        // An open surface: columns along each axis vote, and a voxel that
+        // two of the three find inside is inside, so a hole on one side
+        // spoils only the columns that pass through it.
+        for (int axis = 0; axis < 3; ++axis) {
+            fillAlong(surface, solid, axis, fill, 1);
         }
-        // Non-zero winding between crossings; an open surface can leave the
-        // winding unbalanced at the top, and nothing above its last crossing
-        // is filled.
-        int winding = 0;
-        for (std::size_t c = k; c + 1 < end; ++c) {
-            winding += crossings[c].sign;
-            if (winding == 0) {
-                continue;
+        fill.forEachBlock([](std::span<std::uint8_t> block, std::size_t) {
+            for (std::uint8_t& v : block) {
+                v = v >= 2 ? 1 : 0;
             }
-            const int z0 = std::max(0, int(std::ceil(crossings[c].z)));
-            const int z1 = std::min(dims.z - 1, int(std::floor(crossings[c + 1].z)));
-            for (int z = z0; z <= z1; ++z) {
-                fill[crossings[k].column + std::size_t(z) * plane] = 1;
-            }
-        }
-        k = end;
+        });
     }
     if (marginUm > 0.0f) {
         const Volume distance = distanceToMask(solid);

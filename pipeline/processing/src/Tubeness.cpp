@@ -104,6 +104,16 @@ Volume tubeness(const Volume& volume, float scaleUm, const Volume* where) {
         return eigenvalues(hxx, hyy, hzz, hxy, hxz, hyz);
     };
 
+    // Frangi's third factor against a strength c fixed by the contrast the
+    // volume has: a line of a hundredth of the volume's range at this scale.
+    // Flat regions (noise, rounding in a constant volume) score 0.
+    const ValueRange range = volume.valueRange();
+    const double contrast = range.max - range.min;
+    if (!(contrast > 0.0)) {
+        return out;
+    }
+    const double sigma2 = double(scaleUm) * double(scaleUm);
+    const double c = 0.01 * contrast / sigma2;
     detail::parallelFor(std::size_t(n.z), [&](std::size_t z0, std::size_t z1) {
         for (int z = int(z0); z < int(z1); ++z) {
             for (int y = 0; y < n.y; ++y) {
@@ -117,8 +127,10 @@ Volume tubeness(const Volume& volume, float scaleUm, const Volume* where) {
                     }
                     const double ra = std::abs(l[1]) / std::abs(l[2]);
                     const double rb = std::abs(l[0]) / std::sqrt(std::abs(l[1] * l[2]));
-                    const double value =
-                        (1.0 - std::exp(-2.0 * ra * ra)) * std::exp(-2.0 * rb * rb);
+                    const double s2 = l[0] * l[0] + l[1] * l[1] + l[2] * l[2];
+                    const double value = (1.0 - std::exp(-2.0 * ra * ra)) *
+                                         std::exp(-2.0 * rb * rb) *
+                                         (1.0 - std::exp(-s2 / (2.0 * c * c)));
                     v[volume.index(x, y, z)] = static_cast<float>(value);
                 }
             }

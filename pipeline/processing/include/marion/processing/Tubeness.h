@@ -13,11 +13,13 @@ namespace marion {
 // Frangi's vesselness of bright tubes at scale `scaleUm` (the Gaussian sigma
 // of the Hessian), a Float32 volume in 0..1 with the volume's geometry: with
 // eigenvalues |l1| <= |l2| <= |l3|, zero unless l2 and l3 are negative, else
-// (1 - exp(-2 Ra^2)) exp(-2 Rb^2) with Ra = |l2|/|l3| (line against plate)
-// and Rb = |l1| / sqrt|l2 l3| (line against blob). Frangi's third factor, on
-// the Hessian's strength, is left out: the threshold that made the mask has
-// judged the intensity, and on cell06 that factor (with c half the largest
-// norm) removed nine tenths of the real mitochondria with the plate.
+// (1 - exp(-2 Ra^2)) exp(-2 Rb^2) (1 - exp(-S^2 / 2c^2)) with Ra = |l2|/|l3|
+// (line against plate), Rb = |l1| / sqrt|l2 l3| (line against blob), S the
+// Hessian's norm and c = 0.01 (max - min) / scale^2 of the volume:
+// a line of a hundredth of the volume's contrast is strong enough, flat
+// noise is not. (Frangi's c, half the largest norm, is set by the brightest
+// speck: on cell06 it removed nine tenths of the real mitochondria, and
+// 0.05 here three quarters.)
 // Only voxels where `where` is non-zero are evaluated (the rest are 0);
 // `where` may be null for every voxel. Throws DataError for a scale that is
 // not finite and positive, or a `where` of other dims.
