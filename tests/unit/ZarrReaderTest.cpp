@@ -448,7 +448,7 @@ TEST(ZarrReaderTest, CorruptChunksNameTheChunk) {
     image = writeZarr(dir.path() / "shard-index", config);
     const fs::path shard = image / "0" / "c" / "0" / "0" / "0" / "0";
     bytes = readBytes(shard);
-    bytes[bytes.size() - 16 * 8 + 6] = '\x10'; // entry 0's offset, high bits
+    bytes[bytes.size() - std::size_t{16 * 8} + 6] = '\x10'; // entry 0's offset, high bits
     writeBytes(shard, bytes);
     expectNamed(image, shard, "outside the shard");
 

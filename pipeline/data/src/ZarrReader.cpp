@@ -127,6 +127,7 @@ public:
             fail(where, "is not a JSON object");
         }
     }
+    // NOLINTNEXTLINE(modernize-use-nodiscard): also called to check only
     const json& array(const json& value, const std::string& where) const {
         if (!value.is_array()) {
             fail(where, "is not a JSON array");
@@ -271,7 +272,7 @@ DataType parseV2Type(const Metadata& meta, const json& value) {
     const std::string text = value.get<std::string>();
     const std::string where = "\"dtype\"";
     if (text.size() < 3 || std::string_view("<>|").find(text[0]) == std::string_view::npos) {
-        meta.fail(where, "\"" + text + "\" is not a NumPy type string such as \"<u2\"");
+        meta.fail(where, "\"" + text + R"(" is not a NumPy type string such as "<u2")");
     }
     std::string name;
     const std::string_view bytes = std::string_view(text).substr(2);
@@ -428,11 +429,11 @@ struct ZarrArray {
 
     [[nodiscard]] fs::path chunkPath(std::span<const std::int64_t> index) const {
         std::string key = keys.prefix;
-        for (std::size_t i = 0; i < index.size(); ++i) {
+        for (const std::int64_t i : index) {
             if (!key.empty()) {
                 key += keys.separator;
             }
-            key += std::to_string(index[i]);
+            key += std::to_string(i);
         }
         return dir / key;
     }
@@ -619,7 +620,7 @@ Codecs parseV3Codecs(const Metadata& meta, const json& list, const std::string& 
         codecs.bytes.push_back(*codec);
     }
     if (!arrayToBytes) {
-        meta.fail(where, "has no \"bytes\" or \"sharding_indexed\" codec");
+        meta.fail(where, R"(has no "bytes" or "sharding_indexed" codec)");
     }
     return codecs;
 }
@@ -660,7 +661,7 @@ ZarrArray readV2Array(const fs::path& dir) {
     if (const json* separator = Metadata::find(root, "dimension_separator")) {
         const std::string value = meta.string(*separator, "\"dimension_separator\"");
         if (value != "." && value != "/") {
-            meta.fail("\"dimension_separator\"", "\"" + value + "\" is not \".\" or \"/\"");
+            meta.fail("\"dimension_separator\"", "\"" + value + R"(" is not "." or "/")");
         }
         array.keys.separator = value[0];
     }
@@ -712,7 +713,7 @@ ZarrArray readV3Array(const fs::path& dir) {
             meta.string(*separator, "\"chunk_key_encoding\".configuration.separator");
         if (value != "." && value != "/") {
             meta.fail("\"chunk_key_encoding\".configuration.separator",
-                      "\"" + value + "\" is not \".\" or \"/\"");
+                      "\"" + value + R"(" is not "." or "/")");
         }
         array.keys.separator = value[0];
     }
@@ -1210,9 +1211,11 @@ std::vector<std::uint8_t> decodeChunk(const Codecs& codecs, const DataType& type
                                       std::span<const std::uint8_t> stored, std::size_t expected,
                                       const std::string& file, const std::string& where) {
     std::vector<std::uint8_t> bytes(stored.begin(), stored.end());
-    for (auto codec = codecs.bytes.rbegin(); codec != codecs.bytes.rend(); ++codec) {
-        bytes = zarr::decodeBytes(*codec, bytes, expected, file,
-                                  where + " (" + zarr::bytesCodecName(*codec) + ")");
+    // Decoding undoes the codecs last first.
+    for (std::size_t i = codecs.bytes.size(); i-- > 0;) {
+        const BytesCodec codec = codecs.bytes[i];
+        bytes = zarr::decodeBytes(codec, bytes, expected, file,
+                                  where + " (" + zarr::bytesCodecName(codec) + ")");
     }
     if (bytes.size() != expected) {
         throw DataFileError(file, where,
@@ -1351,8 +1354,9 @@ void readShard(const ZarrArray& array, const ChunkScatter& scatter,
     std::span<const std::uint8_t> indexSpan =
         sharding.indexAtEnd ? whole.last(indexBytes) : whole.first(indexBytes);
     std::vector<std::uint8_t> table(indexSpan.begin(), indexSpan.end());
-    for (auto codec = sharding.index.rbegin(); codec != sharding.index.rend(); ++codec) {
-        table = zarr::decodeBytes(*codec, table, table.size(), file, shardWhere + " index");
+    for (std::size_t i = sharding.index.size(); i-- > 0;) {
+        table =
+            zarr::decodeBytes(sharding.index[i], table, table.size(), file, shardWhere + " index");
     }
     if (table.size() != entries * 16) {
         throw DataFileError(file, shardWhere + " index",
