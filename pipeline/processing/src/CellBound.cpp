@@ -179,24 +179,28 @@ CellBound::CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels)
             }
         });
     }
-    if (marginUm > 0.0f) {
-        const Volume distance = distanceToMask(solid);
-        const PagedArray<float>& d = distance.voxels<float>();
-        for (std::size_t i = 0; i < fill.size(); ++i) {
-            fill[i] = d[i] <= marginUm ? 1 : 0;
-        }
+    // 2 in the solid, 1 in the margin around it, 0 outside.
+    const Volume distance = distanceToMask(solid);
+    const PagedArray<float>& d = distance.voxels<float>();
+    for (std::size_t i = 0; i < fill.size(); ++i) {
+        fill[i] = d[i] == 0.0f ? 2 : (d[i] <= marginUm ? 1 : 0);
     }
     mInside = std::make_shared<const Volume>(std::move(solid));
 }
 
-bool CellBound::contains(glm::vec3 p) const noexcept {
+int CellBound::depth(glm::vec3 p) const noexcept {
     const glm::vec3 index = (p - mInside->originUm()) / mSpacing;
     if (!(std::isfinite(index.x) && std::isfinite(index.y) && std::isfinite(index.z))) {
-        return false;
+        return 0;
     }
     const glm::ivec3 v(glm::round(index));
-    return mInside->contains(v.x, v.y, v.z) &&
-           mInside->voxels<std::uint8_t>()[mInside->index(v.x, v.y, v.z)] != 0;
+    return mInside->contains(v.x, v.y, v.z)
+               ? int(mInside->voxels<std::uint8_t>()[mInside->index(v.x, v.y, v.z)])
+               : 0;
+}
+
+bool CellBound::contains(glm::vec3 p) const noexcept {
+    return depth(p) != 0;
 }
 
 FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
@@ -210,8 +214,9 @@ FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
         before += fibres.length(f);
         std::vector<glm::vec3> piece;
         std::vector<float> pieceRadii;
+        bool entersSolid = false;
         const auto flush = [&] {
-            if (piece.size() >= 2) {
+            if (piece.size() >= 2 && entersSolid) {
                 out.addFibre(id, piece, pieceRadii);
                 ++local.piecesKept;
             } else if (!piece.empty()) {
@@ -219,6 +224,7 @@ FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
             }
             piece.clear();
             pieceRadii.clear();
+            entersSolid = false;
         };
         // Where the segment a (inside) -> b (outside) leaves, by bisection.
         const auto crossing = [&](std::size_t in, std::size_t outIndex) {
@@ -232,7 +238,9 @@ FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
         };
         bool wasInside = false;
         for (std::size_t k = 0; k < points.size(); ++k) {
-            const bool inside = contains(points[k]);
+            const int at = depth(points[k]);
+            const bool inside = at != 0;
+            entersSolid = entersSolid || at == 2;
             if (inside && !wasInside && k > 0) {
                 const float t = crossing(k, k - 1);
                 piece.push_back(glm::mix(points[k], points[k - 1], t));

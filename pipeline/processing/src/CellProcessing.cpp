@@ -68,6 +68,47 @@ Volume thresholdedMask(const Volume& volume, const LayerSpec& layer) {
     return mask;
 }
 
+// The non-zero box of `mask` grown by `marginUm` plus two voxels on every
+// side (within the stack), as its own volume placed where it was; the mask
+// itself when the box is most of it. A mask with no voxel on stays as is.
+Volume cropToContent(const Volume& mask, float marginUm) {
+    const glm::ivec3 d = mask.dims();
+    glm::ivec3 lo(d), hi(-1);
+    for (int z = 0; z < d.z; ++z) {
+        for (int y = 0; y < d.y; ++y) {
+            for (int x = 0; x < d.x; ++x) {
+                if (mask.valueAt(x, y, z) != 0.0f) {
+                    lo = glm::min(lo, glm::ivec3(x, y, z));
+                    hi = glm::max(hi, glm::ivec3(x, y, z));
+                }
+            }
+        }
+    }
+    if (hi.x < 0) {
+        return mask;
+    }
+    const glm::ivec3 grow = glm::ivec3(glm::ceil(glm::vec3(marginUm) / mask.voxelSizeUm())) + 2;
+    lo = glm::max(lo - grow, glm::ivec3(0));
+    hi = glm::min(hi + grow, d - 1);
+    const glm::ivec3 dims = hi - lo + 1;
+    if (double(dims.x) * dims.y * dims.z > 0.7 * double(mask.voxelCount())) {
+        return mask;
+    }
+    Volume out(dims, mask.type(), mask.voxelSizeUm(),
+               mask.originUm() + glm::vec3(lo) * mask.voxelSizeUm());
+    out.setName(mask.name());
+    const auto& src = mask.voxels<std::uint8_t>();
+    auto& dst = out.voxels<std::uint8_t>();
+    for (int z = 0; z < dims.z; ++z) {
+        for (int y = 0; y < dims.y; ++y) {
+            for (int x = 0; x < dims.x; ++x) {
+                dst[out.index(x, y, z)] = src[mask.index(x + lo.x, y + lo.y, z + lo.z)];
+            }
+        }
+    }
+    return out;
+}
+
 // `mask` sampled at the voxel centres of `like` (nearest voxel), or itself
 // when both share a grid.
 Volume onGridOf(const Volume& mask, const Volume& like) {
@@ -390,6 +431,12 @@ private:
                 mask = pick(layer, regions, mask);
             }
         }
+        // Only the object's box (grown by the blur's reach) goes on: one
+        // cell of a 30-cell field is a fiftieth of the stack.
+        const float reach =
+            4.0f * std::max({recipe.smoothingUm.x, recipe.smoothingUm.y, recipe.smoothingUm.z}) +
+            recipe.resampleUm;
+        mask = cropToContent(mask, reach);
         Volume field = gaussianBlur(mask, recipe.smoothingUm);
         if (recipe.resampleUm > 0.0f && field.voxelSizeUm() != glm::vec3(recipe.resampleUm)) {
             field = resampleVolume(field, glm::vec3(recipe.resampleUm));

@@ -79,12 +79,14 @@ ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds, Watersh
     regions.labels.resize(count, 0);
     regions.sizes.assign(1, 0);
     std::vector<std::vector<std::uint32_t>> buckets(LEVELS);
-    int current = 0;
+    std::vector<std::uint8_t> on(count);
+    mask.visit([&](const auto& voxels) {
+        for (std::size_t i = 0; i < count; ++i) {
+            on[i] = voxels[i] != 0 ? 1 : 0;
+        }
+    });
     const auto onMask = [&](std::size_t i) {
-        const int x = int(i % std::size_t(d.x));
-        const int y = int((i / std::size_t(d.x)) % std::size_t(d.y));
-        const int z = int(i / (std::size_t(d.x) * std::size_t(d.y)));
-        return mask.valueAt(x, y, z) != 0.0f;
+        return on[i] != 0;
     };
     // Seed regions: label l + 1 for marker l + 1 (only its voxels on the mask).
     std::vector<std::size_t> seedVoxels(markers.count() + 1, 0);
@@ -94,7 +96,6 @@ ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds, Watersh
             regions.labels[i] = m;
             ++seedVoxels[m];
             buckets[level[i]].push_back(static_cast<std::uint32_t>(i));
-            current = std::min(current, int(level[i]));
         }
     }
     for (std::uint32_t m = 1; m <= markers.count(); ++m) {
@@ -142,7 +143,6 @@ ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds, Watersh
         }
         std::vector<std::uint32_t>().swap(bucket);
     }
-    (void)current;
     // Mask voxels no seed reached: their own components, labelled after.
     Volume rest(d, VoxelType::UInt8, mask.voxelSizeUm(), mask.originUm());
     bool anyRest = false;

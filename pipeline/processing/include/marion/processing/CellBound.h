@@ -42,7 +42,9 @@ public:
 
     // The parts of every fibre inside the bound, each cut where it leaves (the
     // crossing found to a hundredth of the grid spacing), keeping the
-    // fibre's id; pieces of one point are dropped.
+    // fibre's id. A piece is kept only when it enters the solid itself: the
+    // margin forgives a fibre of the cell that strays out, not one that
+    // runs along the outside. Pieces of one point are dropped.
     [[nodiscard]] FibreSet clip(const FibreSet& fibres, ClipReport* report = nullptr) const;
     // The volume with every voxel outside the bound set to 0, cropped to the
     // voxels the bound covers (origin moved to match). An empty intersection
@@ -53,6 +55,9 @@ public:
     [[nodiscard]] Mesh clip(const Mesh& mesh, ClipReport* report = nullptr) const;
 
 private:
+    // 2 in the solid, 1 in the margin, 0 outside.
+    [[nodiscard]] int depth(glm::vec3 p) const noexcept;
+
     float mSpacing = 0.0f;
     std::size_t mBoundaryEdges = 0;
     std::shared_ptr<const Volume> mInside; // 1 where the dilated bound is
