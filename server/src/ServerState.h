@@ -118,7 +118,7 @@ struct ServerState {
 
     std::atomic<bool> draining{false};
     std::atomic<bool> reloading{false};
-    std::atomic<bool> dataUpdating{false}; // the data watcher is re-processing
+    std::atomic<bool> dataUpdating{false};     // the data watcher is re-processing
     std::atomic<std::uint64_t> viewReloads{0}; // the presets folder read again after a change
     std::atomic<int> exitCode{0};
     std::string url;

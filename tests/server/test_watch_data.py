@@ -150,10 +150,13 @@ class WatchData(ServerTestCase):
         self.assertEqual(schema["scene"], welcome["scene"])
         self.assertEqual(schema["schema"], welcome["schema"])
 
+        # The schema is pushed while the watcher installs the version, so
+        # its counter may follow the message by a moment.
+        self.server.wait_until(lambda: self.status()["dataset"]["watch"]["updates"] == 1, 30,
+                               "the watcher to count the update")
         status = self.status()
         self.assertEqual(status["dataset"]["version"], 2)
         self.assertIsNone(status["dataset"]["error"])
-        self.assertEqual(status["dataset"]["watch"]["updates"], 1)
         self.assertGreater(status["frame_cache"]["generation"], generation,
                            "the frame cache dropped the old data's frames")
         self.assertEqual((await client.hello())["dataset"]["version"], 2)
@@ -194,10 +197,11 @@ class WatchData(ServerTestCase):
         write_fibres(os.path.join(self.folder, "tubes.txt"), TUBES[:1])
         schema = await self.next_schema(client)
         self.assertEqual(schema["dataset"]["version"], 3)
+        self.server.wait_until(lambda: self.status()["dataset"]["watch"]["updates"] == 2, 30,
+                               "the watcher to count the second update")
         status = self.status()
         self.assertIsNone(status["dataset"]["error"])
         self.assertEqual(status["dataset"]["version"], 3)
-        self.assertEqual(status["dataset"]["watch"]["updates"], 2)
         fixed_message, _ = await self.view(client)
         self.assertEqual(fixed_message["cache"], "miss")
 
