@@ -2,18 +2,25 @@
 #include "GlTest.h"
 #include "PixelCompare.h"
 #include "SyntheticCell.h"
+#include "TestSupport.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/processing/CellBound.h>
+#include <marion/processing/CellProcessing.h>
 #include <marion/scenes/CellScene.h>
 
+#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstring>
+#include <iostream>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace marion {
 namespace {
@@ -243,6 +250,122 @@ TEST_F(CellSceneGLTest, TheSchemaIsDerivedFromTheLayers) {
     const std::string json = schema.toJson();
     EXPECT_NE(json.find("\"name\":\"nucleus.contour_width\""), std::string::npos)
         << json.substr(0, 300);
+}
+
+} // namespace
+} // namespace marion
+
+namespace marion {
+namespace {
+
+// Where `p` lands in the frame of `camera`, as a fraction of the half
+// width and height from the centre (0: the centre, 1: the edge).
+glm::vec2 frameOffset(const Camera& camera, float aspect, glm::vec3 p) {
+    const glm::vec4 clip =
+        camera.projection(aspect, 0.1f, 1000.0f) * camera.view() * glm::vec4(p, 1.0f);
+    return glm::vec2(clip) / clip.w;
+}
+
+TEST_F(CellSceneGLTest, TheDefaultViewFramesTheCellNotAStrayFibre) {
+    // A membrane ball at the origin and a fibre 200 µm away: a stray line
+    // such as a bright slice thins into.
+    auto data = std::make_shared<CellData>();
+    data->name = "stray";
+    data->layers.push_back(surface("membrane", ball(glm::vec3(0.0f), 5.0f)));
+    auto stray = std::make_shared<FibreSet>();
+    // Many points, so that the stray line is no statistical outlier of a few.
+    std::vector<glm::vec3> line;
+    for (int i = 0; i < 4000; ++i) {
+        line.emplace_back(200.0f + 0.01f * float(i), 0.0f, 0.0f);
+    }
+    stray->addFibre(0, line);
+    CellLayer fibres;
+    fibres.name = "mitochondria";
+    fibres.kind = LayerKind::Fibres;
+    fibres.fibres = stray;
+    fibres.key = "stray-v1";
+    data->layers.push_back(fibres);
+
+    const float aspect = 16.0f / 9.0f;
+    const auto offsetOfTheCell = [&](std::shared_ptr<CellData> cell) {
+        CellScene scene(resources, cell);
+        const Camera camera = scene.framingCamera(40.0f, aspect);
+        // The membrane's extent in the frame: how much of it the cell fills.
+        const glm::vec2 centre = frameOffset(camera, aspect, glm::vec3(0.0f));
+        const glm::vec2 side = frameOffset(camera, aspect, glm::vec3(0.0f, 0.0f, 5.0f));
+        return std::pair{glm::length(centre), glm::length(side - centre)};
+    };
+    // Without a "cell" the stray line holds 4000 of the points, more than
+    // an outlier box leaves out: the plain bounds frame both.
+    const auto [plainOffset, plainSize] = offsetOfTheCell(data);
+    EXPECT_GT(plainOffset, 0.3f) << "the premise: the stray line pulls the view off the cell";
+    // With the cell named, the view frames it alone, centred and large.
+    auto named = std::make_shared<CellData>(*data);
+    named->cell = "membrane";
+    const auto [offset, size] = offsetOfTheCell(named);
+    EXPECT_LT(offset, 0.05f);
+    EXPECT_GT(size, 0.5f);
+    EXPECT_GT(size, 5.0f * plainSize);
+}
+
+TEST_F(CellSceneGLTest, WithoutACellIsolatedOutliersAreLeftOutOfTheView) {
+    // The membrane's 2562 vertices and 12 stray points far away: fewer
+    // than the 1 % the robust box leaves out.
+    auto data = std::make_shared<CellData>();
+    data->name = "outliers";
+    data->layers.push_back(surface("membrane", ball(glm::vec3(0.0f), 5.0f)));
+    auto stray = std::make_shared<FibreSet>();
+    for (int i = 0; i < 6; ++i) {
+        const std::vector<glm::vec3> pair = {{300.0f, float(i), 0.0f}, {301.0f, float(i), 0.0f}};
+        stray->addFibre(std::uint32_t(i), pair);
+    }
+    CellLayer fibres;
+    fibres.name = "mitochondria";
+    fibres.kind = LayerKind::Fibres;
+    fibres.fibres = stray;
+    fibres.key = "outliers-v1";
+    data->layers.push_back(fibres);
+    CellScene scene(resources, data);
+    const float aspect = 16.0f / 9.0f;
+    const Camera camera = scene.framingCamera(40.0f, aspect);
+    EXPECT_LT(glm::length(frameOffset(camera, aspect, glm::vec3(0.0f))), 0.05f);
+    EXPECT_GT(glm::length(frameOffset(camera, aspect, glm::vec3(0.0f, 0.0f, 5.0f)) -
+                          frameOffset(camera, aspect, glm::vec3(0.0f))),
+              0.5f);
+}
+
+} // namespace
+} // namespace marion
+
+namespace marion {
+namespace {
+
+TEST_F(CellSceneGLTest, Cell06IsFramedAtTheCentreOfTheView) {
+    MARION_REQUIRE_SHARED_DATA(folder, "allen-hipsc-cell06");
+    const std::string stack = (folder / "cell06.ome.tif").string();
+    // The mitochondria without the tubeness filter: the plate's straight
+    // lines reach the corners of the stack, as they did.
+    const auto processed = processCell(parseManifest(
+        R"({"name": "cell06", "voxel_size_um": [0.0541, 0.0541, 0.29], "layers": [
+            {"name": "membrane", "kind": "surface", "source": {"volume": ")" +
+            stack + R"(", "channel": 0}},
+            {"name": "mitochondria", "kind": "fibres", "source": {"volume": ")" +
+            stack + R"(", "channel": 2}, "process": {"tubeness_um": 0}}]})",
+        folder, "cell06.json"));
+    const glm::vec3 centre = solidCentroid(*processed->find("membrane")->mesh);
+    const float aspect = 16.0f / 9.0f;
+    const auto offset = [&](const std::string& cellLayer) {
+        auto cell = std::make_shared<CellData>(*processed);
+        cell->cell = cellLayer;
+        CellScene scene(resources, cell);
+        return glm::length(frameOffset(scene.framingCamera(40.0f, aspect), aspect, centre));
+    };
+    const float unnamed = offset("");
+    const float named = offset("membrane");
+    std::cout << "[cell06] the cell's centre from the frame's: " << 100.0f * unnamed
+              << " % of the half frame without \"cell\", " << 100.0f * named << " % with it\n";
+    EXPECT_GT(unnamed, 0.05f) << "the premise: the plate's lines pull the view off the cell";
+    EXPECT_LT(named, 0.05f);
 }
 
 } // namespace
