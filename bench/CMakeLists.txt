@@ -38,3 +38,11 @@ marion_target_settings(marion-quality-study)
 add_executable(marion-balancer-sim balancer/BalancerSimulation.cpp)
 target_link_libraries(marion-balancer-sim PRIVATE marion::balancer nlohmann_json::nlohmann_json)
 marion_target_settings(marion-balancer-sim)
+
+# What the field-of-view steps cost and buy: tubeness against MitoGraph and
+# cell06's plate, the cell bound's margin, the seeded watershed's Dice.
+add_executable(marion-field-study processing-study/FieldOfViewStudy.cpp)
+target_link_libraries(marion-field-study PRIVATE marion::pipeline spdlog::spdlog)
+target_compile_definitions(marion-field-study PRIVATE
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-field-study)
