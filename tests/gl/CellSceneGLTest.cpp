@@ -8,7 +8,6 @@
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
-#include <marion/processing/CellBound.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/scenes/CellScene.h>
 
@@ -258,6 +257,15 @@ TEST_F(CellSceneGLTest, TheSchemaIsDerivedFromTheLayers) {
 namespace marion {
 namespace {
 
+CellLayer fibreLayer(const std::string& name, std::shared_ptr<const FibreSet> fibres) {
+    CellLayer layer;
+    layer.name = name;
+    layer.kind = LayerKind::Fibres;
+    layer.fibres = std::move(fibres);
+    layer.key = name + "-v1";
+    return layer;
+}
+
 // Where `p` lands in the frame of `camera`, as a fraction of the half
 // width and height from the centre (0: the centre, 1: the edge).
 glm::vec2 frameOffset(const Camera& camera, float aspect, glm::vec3 p) {
@@ -279,12 +287,7 @@ TEST_F(CellSceneGLTest, TheDefaultViewFramesTheCellNotAStrayFibre) {
         line.emplace_back(200.0f + 0.01f * float(i), 0.0f, 0.0f);
     }
     stray->addFibre(0, line);
-    CellLayer fibres;
-    fibres.name = "mitochondria";
-    fibres.kind = LayerKind::Fibres;
-    fibres.fibres = stray;
-    fibres.key = "stray-v1";
-    data->layers.push_back(fibres);
+    data->layers.push_back(fibreLayer("mitochondria", stray));
 
     const float aspect = 16.0f / 9.0f;
     const auto offsetOfTheCell = [&](std::shared_ptr<CellData> cell) {
@@ -319,12 +322,7 @@ TEST_F(CellSceneGLTest, WithoutACellIsolatedOutliersAreLeftOutOfTheView) {
         const std::vector<glm::vec3> pair = {{300.0f, float(i), 0.0f}, {301.0f, float(i), 0.0f}};
         stray->addFibre(std::uint32_t(i), pair);
     }
-    CellLayer fibres;
-    fibres.name = "mitochondria";
-    fibres.kind = LayerKind::Fibres;
-    fibres.fibres = stray;
-    fibres.key = "outliers-v1";
-    data->layers.push_back(fibres);
+    data->layers.push_back(fibreLayer("mitochondria", stray));
     CellScene scene(resources, data);
     const float aspect = 16.0f / 9.0f;
     const Camera camera = scene.framingCamera(40.0f, aspect);

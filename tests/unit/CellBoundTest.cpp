@@ -155,13 +155,5 @@ TEST(CellBoundTest, BadBoundsAreErrors) {
                 !flat.contains(glm::vec3(0.2f, 0.2f, 0.0f))); // either way, no crash
 }
 
-TEST(CellBoundTest, SolidCentroid) {
-    const glm::vec3 c = solidCentroid(ball(2.0f, glm::vec3(1.0f, -2.0f, 3.0f)));
-    EXPECT_NEAR(c.x, 1.0f, 1e-3f);
-    EXPECT_NEAR(c.y, -2.0f, 1e-3f);
-    EXPECT_NEAR(c.z, 3.0f, 1e-3f);
-    EXPECT_EQ(solidCentroid(Mesh{}), glm::vec3(0.0f));
-}
-
 } // namespace
 } // namespace marion

@@ -92,3 +92,26 @@ TEST(MeshTest, EmptyMeshHasZeroBounds) {
 
 } // namespace
 } // namespace marion
+
+namespace marion {
+namespace {
+
+TEST(MeshTest, SolidCentroid) {
+    Mesh ball = makeIcosphere(4, 2.0f);
+    for (glm::vec3& p : ball.positions) {
+        p += glm::vec3(1.0f, -2.0f, 3.0f);
+    }
+    const glm::vec3 c = solidCentroid(ball);
+    EXPECT_NEAR(c.x, 1.0f, 1e-3f);
+    EXPECT_NEAR(c.y, -2.0f, 1e-3f);
+    EXPECT_NEAR(c.z, 3.0f, 1e-3f);
+    EXPECT_EQ(solidCentroid(Mesh{}), glm::vec3(0.0f));
+    // A flat triangle encloses nothing: the mean of its vertices.
+    Mesh flat;
+    flat.positions.assign({{0, 0, 0}, {3, 0, 0}, {0, 3, 0}});
+    flat.indices.assign({0, 1, 2});
+    EXPECT_EQ(solidCentroid(flat), glm::vec3(1.0f, 1.0f, 0.0f));
+}
+
+} // namespace
+} // namespace marion

@@ -15,6 +15,31 @@ float Bounds::radius() const noexcept {
     return glm::length(max - min) * 0.5f;
 }
 
+glm::vec3 solidCentroid(const Mesh& surface) noexcept {
+    glm::dvec3 sum(0.0);
+    double volume = 0.0;
+    for (std::size_t t = 0; t + 2 < surface.indices.size(); t += 3) {
+        const glm::dvec3 a(surface.positions[surface.indices[t]]);
+        const glm::dvec3 b(surface.positions[surface.indices[t + 1]]);
+        const glm::dvec3 c(surface.positions[surface.indices[t + 2]]);
+        const double v = glm::dot(a, glm::cross(b, c)) / 6.0;
+        volume += v;
+        sum += v * (a + b + c) / 4.0;
+    }
+    if (std::abs(volume) > 1e-12) {
+        const glm::dvec3 centre = sum / volume;
+        if (std::isfinite(centre.x) && std::isfinite(centre.y) && std::isfinite(centre.z)) {
+            return glm::vec3(centre);
+        }
+    }
+    glm::dvec3 mean(0.0);
+    for (std::size_t v = 0; v < surface.vertexCount(); ++v) {
+        mean += glm::dvec3(surface.positions[v]);
+    }
+    return surface.vertexCount() > 0 ? glm::vec3(mean / double(surface.vertexCount()))
+                                     : glm::vec3(0.0f);
+}
+
 Bounds Mesh::bounds() const noexcept {
     return boundsOf(positions);
 }

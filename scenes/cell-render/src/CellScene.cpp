@@ -27,26 +27,6 @@ namespace {
 
 constexpr int MAX_EXTENT = 8192;
 
-// The centroid of the solid a surface encloses (signed tetrahedra), or of
-// its box when it encloses none.
-glm::vec3 solidCentre(const Mesh& mesh) {
-    glm::dvec3 sum(0.0);
-    double volume = 0.0;
-    for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
-        const glm::dvec3 a(mesh.positions[mesh.indices[t]]);
-        const glm::dvec3 b(mesh.positions[mesh.indices[t + 1]]);
-        const glm::dvec3 c(mesh.positions[mesh.indices[t + 2]]);
-        const double v = glm::dot(a, glm::cross(b, c)) / 6.0;
-        volume += v;
-        sum += v * (a + b + c) / 4.0;
-    }
-    const glm::vec3 centre(sum / volume);
-    return std::abs(volume) > 1e-12 && std::isfinite(centre.x) && std::isfinite(centre.y) &&
-                   std::isfinite(centre.z)
-               ? centre
-               : mesh.bounds().centre();
-}
-
 // The box of a cell's geometry points (mesh vertices, centre-line points)
 // without isolated outliers: per axis from the 1st to the 99th percentile,
 // grown by a tenth of that range on each side, so a cell's own extent is
@@ -324,7 +304,7 @@ Camera CellScene::framingCamera(float fovDeg, float aspect) const {
     if (const CellLayer* cell = mCell->find(mCell->cell);
         cell != nullptr && cell->mesh && cell->mesh->vertexCount() > 0) {
         geometry.layers.push_back(*cell);
-        cellCentre = solidCentre(*cell->mesh);
+        cellCentre = solidCentroid(*cell->mesh);
     } else {
         for (const CellLayer& layer : mCell->layers) {
             if (layer.kind != LayerKind::Volume) {

@@ -39,6 +39,10 @@ struct Mesh {
     MARION_EXPORT void validate() const;
 };
 
+// The centroid of the solid a closed surface encloses (signed tetrahedra),
+// or of its vertices when it encloses no volume; 0 for an empty mesh.
+[[nodiscard]] MARION_EXPORT glm::vec3 solidCentroid(const Mesh& surface) noexcept;
+
 // A geodesic sphere: an icosahedron whose triangles are split in four
 // `subdivisions` times (0..8), vertices pushed onto the sphere; exact normals.
 // 10 * 4^s + 2 vertices, 20 * 4^s triangles. Aborts outside 0..8.

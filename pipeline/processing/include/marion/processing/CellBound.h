@@ -63,8 +63,4 @@ private:
     std::shared_ptr<const Volume> mInside; // 1 where the dilated bound is
 };
 
-// The centroid of the solid a closed surface encloses (signed tetrahedra),
-// or of its vertices when it encloses no volume.
-[[nodiscard]] MARION_EXPORT glm::vec3 solidCentroid(const Mesh& surface);
-
 } // namespace marion
