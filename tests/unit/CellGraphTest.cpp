@@ -2,6 +2,7 @@
 // others, objects picked by label, by seeds and by the layer they contain,
 // and the hard cases (clipped to nothing, a one-voxel cell, absent labels).
 #include "TestSupport.h"
+#include "ZarrTestFiles.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/ImageCodec.h>
@@ -184,6 +185,42 @@ TEST_F(CellGraphTest, ABoundsChangeReprocessesTheLayersInsideIt) {
     const Manifest after = manifest(json);
     EXPECT_NE(layerKey(after, after.layers[1]), lineKey)
         << "the line's file is unchanged, but its bound is not";
+}
+
+} // namespace
+} // namespace marion
+
+namespace marion {
+namespace {
+
+TEST_F(CellGraphTest, AManifestLevelPicksThePyramidLevelWithItsVoxelSize) {
+    MARION_REQUIRE_ZARR_WRITER();
+    test::writeZarr(scratch.path() / "stack.ome.zarr", {{"format", 2},
+                                                        {"shape", {1, 6, 40, 36}},
+                                                        {"axes", "czyx"},
+                                                        {"compressor", "zstd"},
+                                                        {"levels", 2},
+                                                        {"scale", {1.0, 0.3, 0.1, 0.1}}});
+    const auto json = [](const std::string& top, const std::string& level) {
+        return R"({"name": "z", )" + top + R"( "layers": [{"name": "raw", "kind": "volume",
+            "source": {"volume": "stack.ome.zarr")" +
+               level + "}}]}";
+    };
+    const auto fine = processCell(manifest(json("", "")));
+    const auto coarse = processCell(manifest(json("", R"(, "level": 1)")));
+    EXPECT_EQ(fine->layers[0].volume->dims(), glm::ivec3(36, 40, 6));
+    EXPECT_EQ(coarse->layers[0].volume->dims(), glm::ivec3(18, 20, 6));
+    EXPECT_EQ(coarse->layers[0].volume->voxelSizeUm(), glm::vec3(0.2f, 0.2f, 0.3f));
+    // A manifest's voxel size is level 0's: a coarser level scales it as the
+    // file scales its levels.
+    const auto stated =
+        processCell(manifest(json(R"("voxel_size_um": [0.05, 0.05, 0.2],)", R"(, "level": 1)")));
+    EXPECT_EQ(stated->layers[0].volume->voxelSizeUm(), glm::vec3(0.1f, 0.1f, 0.2f));
+    // The level is part of the layer's identity.
+    const Manifest a = manifest(json("", ""));
+    const Manifest b = manifest(json("", R"(, "level": 1)"));
+    EXPECT_NE(layerKey(a, a.layers[0]), layerKey(b, b.layers[0]));
+    EXPECT_THROW((void)processCell(manifest(json("", R"(, "level": 5)"))), LayerProcessingError);
 }
 
 } // namespace
