@@ -12,6 +12,7 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -82,6 +83,35 @@ TEST_F(CellGraphTest, TheCellBoundsFibresAndVolumesAndDropsWhatLiesOutside) {
     EXPECT_EQ(raw.valueAt(0, 0, 0), 0.0f);
     EXPECT_EQ(raw.valueAt(raw.dims().x / 2, raw.dims().y / 2, raw.dims().z / 2), 255.0f);
     EXPECT_EQ(plain->find("raw")->volume->dims(), glm::ivec3(SIZE));
+}
+
+TEST_F(CellGraphTest, ASurfacePartlyOutsideItsCellIsCutAlongIt) {
+    writeSlices(scratch.path() / "ball", [](glm::vec3 p) { return inBall(p, CENTRE, 1.5f); });
+    // A blob whose centre lies on the cell's grown bound: half in, half out.
+    const glm::vec3 blobCentre = CENTRE + glm::vec3(1.8f, 0.0f, 0.0f);
+    writeSlices(scratch.path() / "blob", [&](glm::vec3 p) { return inBall(p, blobCentre, 1.0f); });
+    const std::string layers = R"("layers": [
+        {"name": "cell", "kind": "surface", "source": {"slices": "ball"}},
+        {"name": "blob", "kind": "surface", "source": {"slices": "blob"}}]})";
+    const auto cut = processCell(
+        manifest(R"({"name": "c", "cell": "cell", "voxel_size_um": [0.1, 0.1, 0.1], )" + layers));
+    const auto whole =
+        processCell(manifest(R"({"name": "c", "voxel_size_um": [0.1, 0.1, 0.1], )" + layers));
+    const Mesh& blob = *cut->find("blob")->mesh;
+    const MeshMeasures measures = measureMesh(blob);
+    const double full = measureMesh(*whole->find("blob")->mesh).volumeUm3;
+    EXPECT_TRUE(measures.watertight) << "cut along the bound, and closed";
+    // The lens of the blob inside the grown cell is 40 % of the ball; the
+    // smoothing takes more off a small lens with a sharp rim than a ball.
+    EXPECT_GT(measures.volumeUm3, 0.1 * full);
+    EXPECT_LT(measures.volumeUm3, 0.75 * full);
+    float farthest = 0.0f;
+    for (const glm::vec3& p : blob.positions) {
+        farthest = std::max(farthest, glm::distance(p, CENTRE));
+    }
+    // Inside the cell grown by its 0.3 µm margin (and the blur's rounding).
+    EXPECT_LT(farthest, 1.5f + 0.3f + 0.25f);
+    EXPECT_GT(glm::distance(whole->find("blob")->mesh->bounds().max, CENTRE), 2.5f);
 }
 
 TEST_F(CellGraphTest, LabelsSeedsAndContainingPickOneCell) {

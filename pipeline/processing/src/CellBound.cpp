@@ -339,6 +339,7 @@ Mesh CellBound::clip(const Mesh& mesh, ClipReport* report) const {
     for (std::uint32_t p = 0; p < pieces; ++p) {
         keep[p] = 2 * inside[p] >= total[p];
         (keep[p] ? local.piecesKept : local.piecesDropped) += 1;
+        local.piecesStraddling += inside[p] > 0 && inside[p] < total[p] ? 1u : 0u;
         keptVertices += keep[p] ? total[p] : 0;
     }
     local.keptFraction =

@@ -158,6 +158,17 @@ public:
         const CellBound& bound = boundOf(layer);
         if (out.mesh) {
             out.mesh = std::make_shared<const Mesh>(bound.clip(*out.mesh, &report));
+            if (report.piecesStraddling > 0 && fromVolume(layer.source)) {
+                // A piece lies partly outside: made again from its mask cut
+                // to the bound, a closed surface of the part inside. Only
+                // then, as it costs the surface's recipe once more.
+                Mesh cut = surfaceFromVolume(layer, &bound);
+                finishSurface(cut, layer.recipe);
+                spdlog::info("layer \"{}\": {} piece(s) lay partly outside \"{}\"; made "
+                             "again from the mask inside it",
+                             layer.name, report.piecesStraddling, layer.within);
+                out.mesh = std::make_shared<const Mesh>(std::move(cut));
+            }
         } else if (out.fibres) {
             FibreSet clipped = bound.clip(*out.fibres, &report);
             out.fibres = std::make_shared<const FibreSet>(
@@ -231,7 +242,9 @@ private:
         return out;
     }
 
-    Mesh surfaceFromVolume(const LayerSpec& layer) {
+    // The surface of a layer from its volume; with `bound`, of the part of
+    // its selected mask inside the bound.
+    Mesh surfaceFromVolume(const LayerSpec& layer, const CellBound* bound = nullptr) {
         const Volume& volume = *mVolumes.get(layer);
         const Recipe& recipe = layer.recipe;
         const Selection& select = layer.select;
@@ -259,6 +272,21 @@ private:
             } else if (select.mode != SelectMode::All) {
                 const ComponentLabels regions = labelComponents(mask, Connectivity::Face6);
                 mask = pick(layer, regions, mask);
+            }
+        }
+        if (bound != nullptr) {
+            auto& m = mask.voxels<std::uint8_t>();
+            const glm::ivec3 d = mask.dims();
+            for (int z = 0; z < d.z; ++z) {
+                for (int y = 0; y < d.y; ++y) {
+                    for (int x = 0; x < d.x; ++x) {
+                        std::uint8_t& v = m[mask.index(x, y, z)];
+                        if (v != 0 && !bound->contains(mask.originUm() +
+                                                       glm::vec3(x, y, z) * mask.voxelSizeUm())) {
+                            v = 0;
+                        }
+                    }
+                }
             }
         }
         // Only the object's box (grown by the blur's reach) goes on: one

@@ -22,6 +22,7 @@ struct ClipReport {
     double keptFraction = 1.0; // of length (fibres), voxels (volumes) or vertices (surfaces)
     std::size_t piecesKept = 0;
     std::size_t piecesDropped = 0;
+    std::size_t piecesStraddling = 0; // surfaces: pieces partly inside and partly out
 };
 
 class MARION_EXPORT CellBound {
@@ -51,7 +52,9 @@ public:
     // gives a 1 x 1 x 1 volume of 0.
     [[nodiscard]] Volume clip(const Volume& volume, ClipReport* report = nullptr) const;
     // The edge-connected pieces of `mesh` of which at least half the
-    // vertices lie inside; the others are dropped whole.
+    // vertices lie inside; the others are dropped whole. The report counts
+    // the pieces that lie partly outside (processCell makes a surface from a
+    // volume again from the part of its mask inside the bound then).
     [[nodiscard]] Mesh clip(const Mesh& mesh, ClipReport* report = nullptr) const;
 
 private:
