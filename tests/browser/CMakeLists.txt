@@ -36,6 +36,8 @@ add_test(NAME browser.web_client
     COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/web_client.test.mjs)
 set_tests_properties(browser.web_client PROPERTIES
     LABELS browser
+    # In the chain of the server tests (their lock), started first alike.
+    COST 1000
     FIXTURES_REQUIRED marion_browser_deps
     RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
     TIMEOUT 900
@@ -46,6 +48,8 @@ add_test(NAME browser.tours
     COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/tours.test.mjs)
 set_tests_properties(browser.tours PROPERTIES
     LABELS browser
+    # In the chain of the server tests (their lock), started first alike.
+    COST 1000
     FIXTURES_REQUIRED marion_browser_deps
     RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
     TIMEOUT 900

@@ -90,8 +90,10 @@ function(marion_fuzzer name)
         COMMAND ${run} -DMODE=corpus -DRSS_MB=${MARION_FUZZ_RSS_MB}
                 -P ${CMAKE_CURRENT_SOURCE_DIR}/RunFuzzer.cmake)
     math(EXPR timeout "${MARION_FUZZ_SECONDS} + 120")
+    # Each fuzzes for SECONDS on one core: started before the short tests, so
+    # none is left running alone at the end of ctest -j.
     set_tests_properties(fuzz.${name} PROPERTIES
-        LABELS fuzz ENVIRONMENT "${environment}" TIMEOUT ${timeout})
+        LABELS fuzz ENVIRONMENT "${environment}" TIMEOUT ${timeout} COST ${MARION_FUZZ_SECONDS})
     set_tests_properties(fuzz.${name}.corpus PROPERTIES
         LABELS fuzz ENVIRONMENT "${environment}" TIMEOUT 300)
 endfunction()

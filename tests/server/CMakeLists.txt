@@ -36,9 +36,14 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)
     # One server test at a time: each renders on the CPU, and the timing
-    # checks (idle timeout, replacement) assume the cores are theirs.
+    # checks (idle timeout, replacement) assume the cores are theirs. That
+    # chain (with the browser tests) is the longest path of a test run, so a
+    # high COST starts it first even on a fresh build tree, which has no
+    # Testing/Temporary/CTestCostData.txt yet; ctest -j fills the other slots
+    # with everything else meanwhile.
     set_tests_properties(server.${module} PROPERTIES
         LABELS server
+        COST 1000
         TIMEOUT ${marion_server_test_timeout}
         RESOURCE_LOCK marion_server_tests
         ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}${marion_server_test_sanitizer_env}")
