@@ -8,6 +8,11 @@ project(Marion
 option(MARION_STRICT "Build with warnings as errors (per target)" OFF)
 option(MARION_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(MARION_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
+# Unity builds of the test programs and the server library: their files share
+# heavy headers (GoogleTest, Boost.Beast, nlohmann/json) and the same template
+# instances, which a unity batch parses and compiles once instead of per file.
+# The presets turn it on; it changes how fast a clean build is, not its flags.
+option(MARION_UNITY_BUILD "Unity-build the test programs and the server library" OFF)
 set(MARION_SANITIZE "" CACHE STRING "Sanitizers for Marion's targets: '', 'address', 'thread'")
 set_property(CACHE MARION_SANITIZE PROPERTY STRINGS "" address thread)
 

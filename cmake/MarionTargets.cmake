@@ -31,3 +31,12 @@ function(marion_target_settings target)
         message(FATAL_ERROR "MARION_SANITIZE must be '', 'address' or 'thread', not '${MARION_SANITIZE}'")
     endif()
 endfunction()
+
+# marion_unity_build(TARGET): batches TARGET's sources into unity files when
+# MARION_UNITY_BUILD is on. A file whose file-local names clash with another's
+# in the same batch opts out with SKIP_UNITY_BUILD_INCLUSION.
+function(marion_unity_build target)
+    if(MARION_UNITY_BUILD)
+        set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+    endif()
+endfunction()

@@ -26,6 +26,7 @@ target_link_libraries(marion_server
     PUBLIC marion::pipeline marion::balancer Boost::headers Threads::Threads
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
 marion_target_settings(marion_server)
+marion_unity_build(marion_server)
 
 add_executable(marion-server src/main.cpp)
 target_link_libraries(marion-server PRIVATE

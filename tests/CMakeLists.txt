@@ -26,6 +26,7 @@ function(marion_test name)
     add_executable(${name} ${ARG_SOURCES})
     target_link_libraries(${name} PRIVATE marion_test_support GTest::gtest_main ${ARG_LIBRARIES})
     marion_target_settings(${name})
+    marion_unity_build(${name})
     gtest_discover_tests(${name}
         DISCOVERY_MODE PRE_TEST
         TEST_LIST ${name}_TESTS
@@ -47,6 +48,17 @@ target_compile_definitions(marion_test_support PUBLIC
 # Suites pick their sources by folder, so adding a test file needs no edit here.
 file(GLOB marion_unit_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.cpp)
+# Under MARION_UNITY_BUILD these files compile on their own: each has a
+# file-local helper or constant (contains, dataFileError, expectError,
+# readBytes, schema, VOXEL, cell, BACKGROUND, ...) that another file of its
+# suite defines too, which one unity file cannot hold twice (ScenePluginTest:
+# g++ takes its fixture in an anonymous namespace for one from a header).
+set_source_files_properties(
+    unit/MeshFileTest.cpp unit/MeshMeasuresTest.cpp unit/MeshSimplificationTest.cpp
+    unit/ProtocolTest.cpp unit/TubenessTest.cpp unit/VolumeSliceFolderTest.cpp
+    unit/ZarrReaderTest.cpp unit/ScenePluginTest.cpp gl/ScenePluginGLTest.cpp
+    gl/ScreenSpaceEffectsGLTest.cpp
+    PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG)
 marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
 add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
