@@ -5,12 +5,12 @@
 #         MARION_HOST:MARION_PORT (default 127.0.0.1:8080) until Ctrl-C or
 #         SIGTERM; extra arguments go to marion-server (--help lists them)
 #   test  run the whole test suite: the g++ release build with every ctest
-#         label; the clang++ AddressSanitizer + UBSan build with all but the
-#         browser tests (they check the web client, which is the same
-#         JavaScript either way; the server under the sanitizers is checked by
-#         the server tests) and with the fuzz targets' bounded runs; then the
-#         clang++ ThreadSanitizer build of what the unit and server tests
-#         need, running those
+#         label; the clang++ ThreadSanitizer build of what the unit and
+#         server tests need, running those; then the clang++ AddressSanitizer
+#         + UBSan build with all but the browser tests (they check the web
+#         client, which is the same JavaScript either way; the server under
+#         the sanitizers is checked by the server tests) and with the fuzz
+#         targets' bounded runs
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -34,6 +34,48 @@ build() {
     fi
 }
 
+# prebuild PRESET [TARGET...]: configure, then start the build in the
+# background at the lowest CPU priority (nice 19), its output in
+# build/PRESET.log, while the previous stage's tests run. ctest -j keeps both
+# cores busy only at first; then the server tests run one at a time (their
+# lock) and the build takes what they leave idle, never their share: a nice 19
+# process gets the CPU only when nothing else wants it.
+background=""
+background_preset=""
+stop_background() {
+    if [ -n "$background" ]; then
+        kill -- "-$background" 2>/dev/null || kill "$background" 2>/dev/null || true
+    fi
+}
+trap stop_background EXIT
+prebuild() {
+    local preset=$1
+    shift
+    cmake --preset "$preset"
+    local log="build/$preset.log"
+    echo "quickstart: building $preset in the background (output in $log)"
+    if [ $# -gt 0 ]; then
+        setsid nice -n 19 cmake --build --preset "$preset" -j "$jobs" --target "$@" >"$log" 2>&1 &
+    else
+        setsid nice -n 19 cmake --build --preset "$preset" -j "$jobs" >"$log" 2>&1 &
+    fi
+    background=$!
+    background_preset=$preset
+}
+# prebuilt: waits for the background build; its output follows when it failed.
+prebuilt() {
+    local log="build/$background_preset.log"
+    if ! wait "$background"; then
+        background=""
+        cat "$log"
+        echo "quickstart: the $background_preset build failed (output above, in $log)" >&2
+        exit 1
+    fi
+    background=""
+    tail -n 1 "$log"
+    echo "quickstart: the $background_preset build is done (output in $log)"
+}
+
 case "${1:-}" in
 run)
     shift
@@ -46,14 +88,20 @@ run)
 test)
     deploy/install-deps.sh
     build release
-    ctest --preset release -j "$jobs"
-    build asan
-    ctest --preset asan -j "$jobs"
+    # Each sanitizer build runs behind the tests before it (prebuild above):
+    # tsan's, the smaller, behind the release tests; asan's behind the tsan
+    # tests, whose server tests leave a core idle longest. The asan tests,
+    # which keep both cores busy to the end, come last.
     # Races show in the unit tests (thread pools, the dispatcher, the frame
     # cache) and the server tests (every thread of the server at work).
-    build tsan marion-unit-tests marion-server marion-server-cli-tests marion-scenes \
+    prebuild tsan marion-unit-tests marion-server marion-server-cli-tests marion-scenes \
         marion-test-plugins
+    ctest --preset release -j "$jobs"
+    prebuilt
+    prebuild asan
     ctest --preset tsan -j "$jobs"
+    prebuilt
+    ctest --preset asan -j "$jobs"
     echo "quickstart: all tests passed (release, asan and tsan)"
     ;;
 *)
