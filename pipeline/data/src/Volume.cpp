@@ -90,6 +90,21 @@ void Volume::setVoxelSizeUm(glm::vec3 size) {
     mVoxelSizeUm = size;
 }
 
+std::optional<glm::ivec3> Volume::voxelAt(glm::vec3 positionUm) const noexcept {
+    glm::ivec3 voxel(0);
+    for (int a = 0; a < 3; ++a) {
+        // In double, and compared before the conversion: a far or non-finite
+        // position must not reach int.
+        const double index =
+            std::round((double(positionUm[a]) - double(mOriginUm[a])) / double(mVoxelSizeUm[a]));
+        if (!(index >= 0.0 && index < double(mDims[a]))) {
+            return std::nullopt;
+        }
+        voxel[a] = static_cast<int>(index);
+    }
+    return voxel;
+}
+
 float Volume::valueAt(int x, int y, int z) const noexcept {
     const std::size_t i = index(x, y, z);
     return visit([i](const auto& voxels) { return static_cast<float>(voxels[i]); });

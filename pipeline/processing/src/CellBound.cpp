@@ -5,11 +5,13 @@
 
 #include <glm/geometric.hpp>
 #include <glm/vec2.hpp>
+#include <glm/vector_relational.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <numeric>
+#include <optional>
 #include <vector>
 
 namespace marion {
@@ -189,14 +191,8 @@ CellBound::CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels)
 }
 
 int CellBound::depth(glm::vec3 p) const noexcept {
-    const glm::vec3 index = (p - mInside->originUm()) / mSpacing;
-    if (!(std::isfinite(index.x) && std::isfinite(index.y) && std::isfinite(index.z))) {
-        return 0;
-    }
-    const glm::ivec3 v(glm::round(index));
-    return mInside->contains(v.x, v.y, v.z)
-               ? int(mInside->voxels<std::uint8_t>()[mInside->index(v.x, v.y, v.z)])
-               : 0;
+    const std::optional<glm::ivec3> v = mInside->voxelAt(p);
+    return v ? int(mInside->voxels<std::uint8_t>()[mInside->index(v->x, v->y, v->z)]) : 0;
 }
 
 bool CellBound::contains(glm::vec3 p) const noexcept {
@@ -280,8 +276,19 @@ Volume CellBound::clip(const Volume& volume, ClipReport* report) const {
     const glm::vec3 lo = (mInside->originUm() - origin) / size;
     const glm::vec3 hi =
         (mInside->originUm() + glm::vec3(mInside->dims()) * mSpacing - origin) / size;
-    const glm::ivec3 first = glm::clamp(glm::ivec3(glm::floor(lo)), glm::ivec3(0), d - 1);
-    const glm::ivec3 last = glm::clamp(glm::ivec3(glm::ceil(hi)), glm::ivec3(0), d - 1);
+    // Clamped as floats first: a bound far from the volume must not overflow int.
+    const glm::vec3 top(d - 1);
+    const glm::ivec3 first(glm::clamp(glm::floor(lo), glm::vec3(0.0f), top));
+    const glm::ivec3 last(glm::clamp(glm::ceil(hi), glm::vec3(0.0f), top));
+    if (!glm::all(glm::lessThan(lo, glm::vec3(d))) ||
+        !glm::all(glm::greaterThan(hi, glm::vec3(-1.0f)))) {
+        if (report != nullptr) {
+            *report = {.keptFraction = 0.0, .piecesKept = 0, .piecesDropped = 1};
+        }
+        Volume empty(glm::ivec3(1), volume.type(), size, origin);
+        empty.setName(volume.name());
+        return empty;
+    }
     glm::ivec3 keptMin(INT32_MAX), keptMax(INT32_MIN);
     std::vector<std::uint8_t> inside(volume.voxelCount(), 0);
     std::size_t kept = 0;

@@ -111,9 +111,8 @@ Volume onGridOf(const Volume& mask, const Volume& like) {
         for (int y = 0; y < d.y; ++y) {
             for (int x = 0; x < d.x; ++x) {
                 const glm::vec3 p = like.originUm() + glm::vec3(x, y, z) * like.voxelSizeUm();
-                const glm::ivec3 v(glm::round((p - mask.originUm()) / mask.voxelSizeUm()));
-                o[out.index(x, y, z)] =
-                    mask.contains(v.x, v.y, v.z) && mask.valueAt(v.x, v.y, v.z) != 0.0f ? 1 : 0;
+                const std::optional<glm::ivec3> v = mask.voxelAt(p);
+                o[out.index(x, y, z)] = v && mask.valueAt(v->x, v->y, v->z) != 0.0f ? 1 : 0;
             }
         }
     }
@@ -143,7 +142,7 @@ std::optional<glm::vec3> centroidOf(const CellLayer& layer) {
         for (int z = 0; z < d.z; ++z) {
             for (int y = 0; y < d.y; ++y) {
                 for (int x = 0; x < d.x; ++x) {
-                    const double w = std::max(0.0f, v.valueAt(x, y, z));
+                    const double w = double(std::max(0.0f, v.valueAt(x, y, z)));
                     sum += w * glm::dvec3(x, y, z);
                     weight += w;
                 }

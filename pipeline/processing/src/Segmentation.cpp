@@ -196,10 +196,8 @@ std::optional<std::uint32_t> pickRegion(const ComponentLabels& regions, const Vo
     if (mode == SelectMode::Centre) {
         target = geometry.originUm() + (glm::vec3(d) - 1.0f) * 0.5f * size;
     } else {
-        const glm::vec3 index = (pointUm - geometry.originUm()) / size;
-        const glm::ivec3 v(glm::round(index));
-        if (geometry.contains(v.x, v.y, v.z)) {
-            if (const std::uint32_t l = regions.labels[geometry.index(v.x, v.y, v.z)]; l != 0) {
+        if (const std::optional<glm::ivec3> v = geometry.voxelAt(pointUm)) {
+            if (const std::uint32_t l = regions.labels[geometry.index(v->x, v->y, v->z)]; l != 0) {
                 return l;
             }
         }

@@ -11,6 +11,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <variant>
 
@@ -72,6 +73,10 @@ public:
     [[nodiscard]] bool contains(int x, int y, int z) const noexcept {
         return x >= 0 && y >= 0 && z >= 0 && x < mDims.x && y < mDims.y && z < mDims.z;
     }
+    // The voxel whose centre is nearest `positionUm`, or nullopt when that
+    // lies outside the volume or a coordinate is not finite.
+    [[nodiscard]] MARION_EXPORT std::optional<glm::ivec3>
+    voxelAt(glm::vec3 positionUm) const noexcept;
 
     // The voxels as T; aborts when T is not the volume's type.
     template <class T> [[nodiscard]] PagedArray<T>& voxels() noexcept {
