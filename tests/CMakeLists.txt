@@ -64,6 +64,17 @@ marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES mar
 add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
 add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
 
+# Real cells from ../shared/data (skipped, saying so, without it): whole
+# cell06 and the 30-cell label field through processCell, OME-Zarr copies of
+# cell06. Minutes under the sanitizers' Debug builds (cell06's mitochondria
+# alone take 130 s under ASan), so the sanitizer presets leave the label
+# out; the synthetic unit tests run the same code there.
+file(GLOB marion_realdata_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/realdata/*.cpp)
+# Three files with helpers of the same names: no unity batch to gain.
+set_source_files_properties(${marion_realdata_sources} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+marion_test(marion-realdata-tests LABELS realdata SOURCES ${marion_realdata_sources} LIBRARIES marion_cell_render)
+add_dependencies(marion-realdata-tests marion-scenes)
+
 file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/golden/*.cpp)
 marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
 

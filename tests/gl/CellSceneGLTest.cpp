@@ -2,13 +2,11 @@
 #include "GlTest.h"
 #include "PixelCompare.h"
 #include "SyntheticCell.h"
-#include "TestSupport.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/PixelReadback.h>
 #include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
-#include <marion/processing/CellProcessing.h>
 #include <marion/scenes/CellScene.h>
 
 #include <glm/geometric.hpp>
@@ -16,7 +14,6 @@
 
 #include <algorithm>
 #include <cstring>
-#include <iostream>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -330,40 +327,6 @@ TEST_F(CellSceneGLTest, WithoutACellIsolatedOutliersAreLeftOutOfTheView) {
     EXPECT_GT(glm::length(frameOffset(camera, aspect, glm::vec3(0.0f, 0.0f, 5.0f)) -
                           frameOffset(camera, aspect, glm::vec3(0.0f))),
               0.5f);
-}
-
-} // namespace
-} // namespace marion
-
-namespace marion {
-namespace {
-
-TEST_F(CellSceneGLTest, Cell06IsFramedAtTheCentreOfTheView) {
-    MARION_REQUIRE_SHARED_DATA(folder, "allen-hipsc-cell06");
-    const std::string stack = (folder / "cell06.ome.tif").string();
-    // The mitochondria without the tubeness filter: the plate's straight
-    // lines reach the corners of the stack, as they did.
-    const auto processed = processCell(parseManifest(
-        R"({"name": "cell06", "voxel_size_um": [0.0541, 0.0541, 0.29], "layers": [
-            {"name": "membrane", "kind": "surface", "source": {"volume": ")" +
-            stack + R"(", "channel": 0}},
-            {"name": "mitochondria", "kind": "fibres", "source": {"volume": ")" +
-            stack + R"(", "channel": 2}, "process": {"tubeness_um": 0}}]})",
-        folder, "cell06.json"));
-    const glm::vec3 centre = solidCentroid(*processed->find("membrane")->mesh);
-    const float aspect = 16.0f / 9.0f;
-    const auto offset = [&](const std::string& cellLayer) {
-        auto cell = std::make_shared<CellData>(*processed);
-        cell->cell = cellLayer;
-        CellScene scene(resources, cell);
-        return glm::length(frameOffset(scene.framingCamera(40.0f, aspect), aspect, centre));
-    };
-    const float unnamed = offset("");
-    const float named = offset("membrane");
-    std::cout << "[cell06] the cell's centre from the frame's: " << 100.0f * unnamed
-              << " % of the half frame without \"cell\", " << 100.0f * named << " % with it\n";
-    EXPECT_GT(unnamed, 0.05f) << "the premise: the plate's lines pull the view off the cell";
-    EXPECT_LT(named, 0.05f);
 }
 
 } // namespace
