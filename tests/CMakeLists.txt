@@ -20,9 +20,13 @@ target_compile_definitions(marion_test_support PUBLIC
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion_test_support)
 
-# marion_test(NAME LABELS <labels> SOURCES <files> [LIBRARIES <targets>])
+# marion_test(NAME LABELS <labels> SOURCES <files> [LIBRARIES <targets>]
+#             [SLOW <regex>])
+# SLOW names the tests (a regex on their names) that take a minute or more in
+# a sanitizer build: a high COST starts them first on a fresh build tree, so
+# none is left running alone at the end of ctest -j.
 function(marion_test name)
-    cmake_parse_arguments(ARG "" "" "LABELS;SOURCES;LIBRARIES" ${ARGN})
+    cmake_parse_arguments(ARG "" "SLOW" "LABELS;SOURCES;LIBRARIES" ${ARGN})
     add_executable(${name} ${ARG_SOURCES})
     target_link_libraries(${name} PRIVATE marion_test_support GTest::gtest_main ${ARG_LIBRARIES})
     marion_target_settings(${name})
@@ -36,6 +40,14 @@ function(marion_test name)
     set(label_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
     file(WRITE "${label_file}"
         "set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${ARG_LABELS}\")\n")
+    if(ARG_SLOW)
+        file(APPEND "${label_file}"
+            "foreach(test IN LISTS ${name}_TESTS)\n"
+            "    if(test MATCHES \"${ARG_SLOW}\")\n"
+            "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
+            "    endif()\n"
+            "endforeach()\n")
+    endif()
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
 endfunction()
 
@@ -59,7 +71,8 @@ set_source_files_properties(
     unit/ZarrReaderTest.cpp unit/ScenePluginTest.cpp gl/ScenePluginGLTest.cpp
     gl/ScreenSpaceEffectsGLTest.cpp
     PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG)
+marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG
+    SLOW "^BuiltinCellProcessingTest\\.MitochondriaAreAtThePapersScale$")
 marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
 add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
 add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
@@ -79,7 +92,7 @@ file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/go
 marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
 
 marion_test(marion-render-cli-tests LABELS gl
-    SOURCES cli/RenderCliGLTest.cpp)
+    SOURCES cli/RenderCliGLTest.cpp SLOW "^RenderCliGLTest\\.RendersEveryFrameOfAStory$")
 target_compile_definitions(marion-render-cli-tests PRIVATE
     MARION_RENDER_EXE="$<TARGET_FILE:marion-render>"
     MARION_DATA_EXE="$<TARGET_FILE:marion-data>")
