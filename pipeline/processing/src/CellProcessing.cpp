@@ -74,15 +74,16 @@ public:
             const VolumeReadOptions options{.level = layer.source.level};
             const VolumeFileInfo info = inspectVolume(file.first, options);
             std::vector<Volume> volumes = readVolumeChannels(file.first, channels, options);
+            // The manifest's voxel size is the finest level's: a coarser
+            // level scales it as the file scales its levels.
+            std::optional<glm::vec3> stated = mManifest.voxelSizeUm;
+            if (stated && info.level != 0) {
+                const VolumeFileInfo finest = inspectVolume(file.first, {.level = 0});
+                *stated *= glm::vec3(finest.dims) / glm::vec3(info.dims);
+            }
             for (std::size_t i = 0; i < channels.size(); ++i) {
-                if (mManifest.voxelSizeUm && info.level == 0) {
-                    volumes[i].setVoxelSizeUm(*mManifest.voxelSizeUm);
-                } else if (mManifest.voxelSizeUm) {
-                    // A coarser pyramid level: the manifest's size is the
-                    // finest level's, scaled as the file scales its levels.
-                    const VolumeFileInfo finest = inspectVolume(file.first, {.level = 0});
-                    volumes[i].setVoxelSizeUm(*mManifest.voxelSizeUm * glm::vec3(finest.dims) /
-                                              glm::vec3(info.dims));
+                if (stated) {
+                    volumes[i].setVoxelSizeUm(*stated);
                 } else if (!info.voxelSizeUm) {
                     spdlog::warn(
                         "{} states no voxel size and the manifest gives none; assuming 1 µm",
