@@ -43,7 +43,7 @@ function(marion_test name)
     if(ARG_SLOW)
         file(APPEND "${label_file}"
             "foreach(test IN LISTS ${name}_TESTS)\n"
-            "    if(test MATCHES \"${ARG_SLOW}\")\n"
+            "    if(test MATCHES [=[${ARG_SLOW}]=])\n"
             "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
             "    endif()\n"
             "endforeach()\n")
