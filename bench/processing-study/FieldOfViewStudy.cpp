@@ -180,19 +180,28 @@ void boundStudy() {
     mito.setVoxelSizeUm({0.0541f, 0.0541f, 0.29f});
     const FibreSet lines =
         smoothFibres(resampleFibres(centreLines(mito, 0.1f, unused), 0.03f), 0.1f);
-    std::printf("\n### within_margin_um (cell06 mitochondria, membrane bound)\n\n"
-                "| margin | bound fill s | clip s | kept | outside the membrane |\n"
-                "|---:|---:|---:|---:|---:|\n");
-    for (const float margin : {0.0f, 0.1f, 0.2f, 0.3f, 0.5f}) {
-        const auto start = Clock::now();
-        const CellBound bound(*membrane->layers[0].mesh, margin);
-        const double fill = seconds(start);
-        const auto clipStart = Clock::now();
-        ClipReport report;
-        const FibreSet kept = bound.clip(lines, &report);
-        std::printf("| %.1f | %.2f | %.3f | %.1f %% | %.2f %% |\n", double(margin), fill,
-                    seconds(clipStart), 100.0 * report.keptFraction,
-                    100.0 * outsideFraction(kept, surface));
+    std::printf("\n### within_margin_um and the excursion limit (cell06 mitochondria, "
+                "membrane bound)\n\n"
+                "| margin | excursion limit | bound fill s | clip s | kept | outside the "
+                "membrane |\n|---:|---:|---:|---:|---:|---:|\n");
+    for (const float margin : {0.0f, 0.1f, 0.3f, 0.5f}) {
+        for (const float times : {1.0f, 2.0f, 3.0f, 1.0e9f}) {
+            if (margin == 0.0f && times != 1.0e9f) {
+                continue; // no margin to stray into
+            }
+            const float excursion = times * margin;
+            const auto start = Clock::now();
+            const CellBound bound(*membrane->layers[0].mesh, margin, excursion);
+            const double fill = seconds(start);
+            const auto clipStart = Clock::now();
+            ClipReport report;
+            const FibreSet kept = bound.clip(lines, &report);
+            char limit[16];
+            std::snprintf(limit, sizeof limit, times < 1.0e8f ? "%.1f" : "none", double(excursion));
+            std::printf("| %.1f | %s | %.2f | %.3f | %.1f %% | %.2f %% |\n", double(margin), limit,
+                        fill, seconds(clipStart), 100.0 * report.keptFraction,
+                        100.0 * outsideFraction(kept, surface));
+        }
     }
 }
 

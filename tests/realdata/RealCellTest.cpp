@@ -159,13 +159,11 @@ TEST(RealCellTest, Cell06KeepsItsOrganellesInsideTheMembraneAndNoPlateLines) {
     // lines, many of them outside the cell (the premise of the test).
     const auto before = processCell(parseManifest(
         cell06Manifest(folder, "", R"(, "process": {"tubeness_um": 0})"), folder, "cell06.json"));
-    // The mitochondria are bounded with a 0.1 µm margin: at the default
-    // 0.3 µm, 2.5 % of their length lies in the margin outside the
-    // membrane (0.1: 1.6 %, 0.2: 2.4 %, none: 0.17 %; bench/README.md): the
-    // membrane mask is tight around them. The microtubules keep 0.3.
-    const auto after = processCell(parseManifest(
-        cell06Manifest(folder, R"("cell": "membrane",)", R"(, "within_margin_um": 0.1)"), folder,
-        "cell06.json"));
+    // Bounded as a user would: the default 0.3 µm margin, which forgives a
+    // stray out of the membrane of up to 0.6 µm (with no such limit, 2.4 %
+    // of the mitochondria's length would lie outside; bench/README.md).
+    const auto after = processCell(
+        parseManifest(cell06Manifest(folder, R"("cell": "membrane",)"), folder, "cell06.json"));
     const MeshInside inside(*after->find("membrane")->mesh);
     const double mitoBefore = lengthOutside(*before->find("mitochondria")->fibres, inside);
     const double mitoAfter = lengthOutside(*after->find("mitochondria")->fibres, inside);

@@ -73,6 +73,43 @@ TEST(CellBoundTest, FibresAreCutWhereTheyLeave) {
     EXPECT_GT(report.keptFraction, 0.3);
 }
 
+TEST(CellBoundTest, TheMarginForgivesAShortStrayNotARunAlongTheOutside) {
+    // Margin 0.3 µm, so by default a stray of up to 0.6 µm out of the solid.
+    const CellBound bound(ball(), 0.3f);
+    const float h = bound.gridSpacingUm();
+    FibreSet fibres;
+    // An end poking 0.2 µm out of the ball along +x: kept whole.
+    fibres.addFibre(1, std::vector<glm::vec3>{{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {R + 0.2f, 0, 0}});
+    // In, then 4 µm along the outside 0.15 µm off the surface (an arc of
+    // the circle of radius R + 0.15 in the z = 0 plane), then in again.
+    std::vector<glm::vec3> along = {{0, 0, 0}};
+    for (float a = 0.0f; a <= 4.0f / (R + 0.15f); a += 0.02f) {
+        along.emplace_back((R + 0.15f) * std::cos(a), (R + 0.15f) * std::sin(a), 0.0f);
+    }
+    along.push_back(glm::vec3(0.0f));
+    fibres.addFibre(2, along);
+    // Beside the cell, in its margin only: never enters it, dropped.
+    fibres.addFibre(3, std::vector<glm::vec3>{{-0.5f, 0, R + 0.15f}, {0.5f, 0, R + 0.15f}});
+    ClipReport report;
+    const FibreSet clipped = bound.clip(fibres, &report);
+    ASSERT_EQ(clipped.fibreCount(), 3u);
+    EXPECT_EQ(clipped.fibres()[0].id, 1u);
+    EXPECT_NEAR(clipped.length(0), double(R) + 0.2, 1e-4);
+    // The run along the outside is cut where it leaves the solid, both
+    // ways: two pieces of fibre 2, each ending on the sphere.
+    EXPECT_EQ(clipped.fibres()[1].id, 2u);
+    EXPECT_EQ(clipped.fibres()[2].id, 2u);
+    EXPECT_NEAR(glm::length(clipped.fibrePoints(1).back()), R, 2.0f * h);
+    EXPECT_NEAR(glm::length(clipped.fibrePoints(2).front()), R, 2.0f * h);
+    EXPECT_EQ(report.piecesDropped, 1u + 1u); // fibre 3, and fibre 2's run outside
+    // With no limit, the margin keeps the run outside too: one piece.
+    const CellBound lenient(ball(), 0.3f, 1.0e9f);
+    const FibreSet all = lenient.clip(fibres);
+    ASSERT_EQ(all.fibreCount(), 2u);
+    EXPECT_NEAR(all.length(1), fibres.length(1), 1e-3);
+    EXPECT_THROW(CellBound(ball(), 0.3f, -1.0f), DataError);
+}
+
 TEST(CellBoundTest, VolumesAreMaskedAndCropped) {
     const CellBound bound(ball(1.0f, glm::vec3(2.0f)), 0.0f);
     Volume volume({40, 40, 20}, VoxelType::UInt16, glm::vec3(0.1f, 0.1f, 0.2f));

@@ -140,13 +140,19 @@ std::vector<std::uint32_t> vertexPieces(const Mesh& mesh, std::uint32_t& count) 
 
 } // namespace
 
-CellBound::CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels) {
+CellBound::CellBound(const Mesh& surface, float marginUm, std::optional<float> maxExcursionUm,
+                     std::size_t maxVoxels)
+    : mMaxExcursionUm(maxExcursionUm.value_or(2.0f * marginUm)) {
     if (surface.triangleCount() == 0) {
         throw DataError("the bound has no surface to be inside of");
     }
     if (!std::isfinite(marginUm) || marginUm < 0.0f) {
         throw DataError("the bound's margin must be finite and at least 0, not " +
                         std::to_string(marginUm));
+    }
+    if (!(mMaxExcursionUm >= 0.0f)) {
+        throw DataError("the bound's excursion limit must be at least 0, not " +
+                        std::to_string(mMaxExcursionUm));
     }
     mBoundaryEdges = measureMesh(surface).boundaryEdges;
     const Bounds b = surface.bounds();
@@ -203,11 +209,47 @@ FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
     FibreSet out;
     ClipReport local;
     double before = 0.0;
+    std::vector<int> depths;
+    std::vector<bool> kept;
     for (std::size_t f = 0; f < fibres.fibreCount(); ++f) {
         const std::vector<glm::vec3> points = fibres.fibrePoints(f);
         const std::vector<float> radii = fibres.fibreRadii(f);
         const std::uint32_t id = fibres.fibres()[f].id;
         before += fibres.length(f);
+        const std::size_t n = points.size();
+        depths.resize(n);
+        kept.assign(n, false);
+        for (std::size_t k = 0; k < n; ++k) {
+            depths[k] = depth(points[k]);
+            kept[k] = depths[k] == 2;
+        }
+        // A run of points in the margin is an excursion out of the solid:
+        // kept when its arc (half of each segment at its ends included) is
+        // short, cut at the solid's surface when the fibre runs along the
+        // outside for longer.
+        const auto segment = [&](std::size_t a) {
+            return glm::distance(points[a], points[a + 1]);
+        };
+        for (std::size_t a = 0; a < n;) {
+            if (depths[a] != 1) {
+                ++a;
+                continue;
+            }
+            std::size_t b = a;
+            float arc = 0.0f;
+            while (b + 1 < n && depths[b + 1] == 1) {
+                arc += segment(b);
+                ++b;
+            }
+            arc += (a > 0 ? 0.5f * segment(a - 1) : 0.0f) + (b + 1 < n ? 0.5f * segment(b) : 0.0f);
+            if (arc <= mMaxExcursionUm) {
+                std::fill(kept.begin() + std::ptrdiff_t(a), kept.begin() + std::ptrdiff_t(b + 1),
+                          true);
+            } else {
+                ++local.piecesDropped;
+            }
+            a = b + 1;
+        }
         std::vector<glm::vec3> piece;
         std::vector<float> pieceRadii;
         bool entersSolid = false;
@@ -222,42 +264,36 @@ FibreSet CellBound::clip(const FibreSet& fibres, ClipReport* report) const {
             pieceRadii.clear();
             entersSolid = false;
         };
-        // Where the segment a (inside) -> b (outside) leaves, by bisection.
+        // Where the segment from a kept point to one that is not leaves what
+        // is kept, by bisection: the solid when the other point lies in a
+        // long excursion, the margin's outer edge when it lies outside.
         const auto crossing = [&](std::size_t in, std::size_t outIndex) {
+            const int level = depths[outIndex] == 1 ? 2 : 1;
             float lo = 0.0f, hi = 1.0f;
             const float steps = glm::length(points[outIndex] - points[in]) / (0.01f * mSpacing);
             for (int k = 0; k < 24 && (hi - lo) * steps > 1.0f; ++k) {
                 const float mid = 0.5f * (lo + hi);
-                (contains(glm::mix(points[in], points[outIndex], mid)) ? lo : hi) = mid;
+                (depth(glm::mix(points[in], points[outIndex], mid)) >= level ? lo : hi) = mid;
             }
             return lo;
         };
-        bool wasInside = false;
-        for (std::size_t k = 0; k < points.size(); ++k) {
-            const int at = depth(points[k]);
-            const bool inside = at != 0;
-            entersSolid = entersSolid || at == 2;
-            if (inside && !wasInside && k > 0) {
-                const float t = crossing(k, k - 1);
-                piece.push_back(glm::mix(points[k], points[k - 1], t));
-                if (!radii.empty()) {
-                    pieceRadii.push_back(glm::mix(radii[k], radii[k - 1], t));
-                }
+        const auto push = [&](std::size_t a, std::size_t b, float t) {
+            piece.push_back(glm::mix(points[a], points[b], t));
+            if (!radii.empty()) {
+                pieceRadii.push_back(glm::mix(radii[a], radii[b], t));
             }
-            if (inside) {
-                piece.push_back(points[k]);
-                if (!radii.empty()) {
-                    pieceRadii.push_back(radii[k]);
-                }
-            } else if (wasInside) {
-                const float t = crossing(k - 1, k);
-                piece.push_back(glm::mix(points[k - 1], points[k], t));
-                if (!radii.empty()) {
-                    pieceRadii.push_back(glm::mix(radii[k - 1], radii[k], t));
-                }
+        };
+        for (std::size_t k = 0; k < n; ++k) {
+            entersSolid = entersSolid || depths[k] == 2;
+            if (kept[k] && k > 0 && !kept[k - 1]) {
+                push(k, k - 1, crossing(k, k - 1));
+            }
+            if (kept[k]) {
+                push(k, k, 0.0f);
+            } else if (k > 0 && kept[k - 1]) {
+                push(k - 1, k, crossing(k - 1, k));
                 flush();
             }
-            wasInside = inside;
         }
         flush();
     }

@@ -13,6 +13,7 @@
 
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace marion {
@@ -34,7 +35,13 @@ public:
     // either winding works; a surface with holes is filled where its
     // crossings pair up, and `boundaryEdges()` says it was open. Throws
     // DataError for an empty surface or a margin that is not finite and >= 0.
-    CellBound(const Mesh& surface, float marginUm, std::size_t maxVoxels = std::size_t{1} << 25);
+    // A fibre may stray out of the solid into the margin for at most
+    // `maxExcursionUm` of its length at a time (see clip); by default twice
+    // the margin, which forgives an end that pokes out and a crossing
+    // steeper than 30 degrees.
+    CellBound(const Mesh& surface, float marginUm,
+              std::optional<float> maxExcursionUm = std::nullopt,
+              std::size_t maxVoxels = std::size_t{1} << 25);
 
     // Whether `p` (µm) lies in the bound, margin included.
     [[nodiscard]] bool contains(glm::vec3 p) const noexcept;
@@ -43,9 +50,11 @@ public:
 
     // The parts of every fibre inside the bound, each cut where it leaves (the
     // crossing found to a hundredth of the grid spacing), keeping the
-    // fibre's id. A piece is kept only when it enters the solid itself: the
-    // margin forgives a fibre of the cell that strays out, not one that
-    // runs along the outside. Pieces of one point are dropped.
+    // fibre's id. The margin forgives a fibre of the cell that strays out
+    // briefly, not one that runs along the outside: a run in the margin
+    // longer than the excursion limit is cut where it leaves the solid, and
+    // a piece is kept only when it enters the solid itself. Pieces of one
+    // point are dropped.
     [[nodiscard]] FibreSet clip(const FibreSet& fibres, ClipReport* report = nullptr) const;
     // The volume with every voxel outside the bound set to 0, cropped to the
     // voxels the bound covers (origin moved to match). An empty intersection
@@ -62,6 +71,7 @@ private:
     [[nodiscard]] int depth(glm::vec3 p) const noexcept;
 
     float mSpacing = 0.0f;
+    float mMaxExcursionUm = 0.0f;
     std::size_t mBoundaryEdges = 0;
     std::shared_ptr<const Volume> mInside; // 1 where the dilated bound is
 };
