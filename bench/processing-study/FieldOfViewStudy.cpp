@@ -218,48 +218,55 @@ void watershedStudy() {
     labels.setVoxelSizeUm(voxel);
     nuclei.setVoxelSizeUm(voxel);
     const Volume mask = binarize(labels, 0.0);
-    const Volume seeds = binarize(nuclei, 0.0);
+    const ComponentLabels nucleusMask =
+        labelComponents(binarize(nuclei, 0.0), Connectivity::Full26);
+    const ComponentLabels nucleusLabels = instanceLabels(nuclei, mask);
     std::printf("\n### Seeded watershed on the 30-cell label field (all cells as one mask, "
-                "seeds: the nuclei)\n\n| field | seeds | s | median Dice | mean Dice | "
-                "cells with Dice > 0.9 |\n|---|---:|---:|---:|---:|---:|\n");
-    for (const WatershedField field : {WatershedField::Distance, WatershedField::Intensity}) {
-        const auto start = Clock::now();
-        const ComponentLabels regions = seededWatershed(mask, seeds, field, &labels);
-        const double time = seconds(start);
-        // Per true cell: the region it overlaps most, and their Dice.
-        std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> overlap;
-        std::map<std::uint32_t, std::size_t> truth;
-        for (std::size_t i = 0; i < regions.labels.size(); ++i) {
-            const auto t = static_cast<std::uint32_t>(labels.voxels<std::uint16_t>()[i]);
-            if (t != 0) {
-                ++truth[t];
-                ++overlap[{t, regions.labels[i]}];
-            }
-        }
-        std::vector<double> dice;
-        for (const auto& [t, size] : truth) {
-            std::size_t best = 0;
-            std::uint32_t region = 0;
-            for (const auto& [key, count] : overlap) {
-                if (key.first == t && count > best && key.second != 0) {
-                    best = count;
-                    region = key.second;
+                "seeds: the nuclei)\n\n| seeds | field | seeds | s | median Dice | mean Dice | "
+                "cells with Dice > 0.9 |\n|---|---|---:|---:|---:|---:|---:|\n");
+    for (const bool byLabel : {false, true}) {
+        for (const WatershedField field : {WatershedField::Distance, WatershedField::Intensity}) {
+            const ComponentLabels& seeds = byLabel ? nucleusLabels : nucleusMask;
+            const auto start = Clock::now();
+            // The field has no membrane channel: flooding the binary mask by
+            // "intensity" is a geodesic flood from the seeds.
+            const ComponentLabels regions = seededWatershed(mask, seeds, field, &mask);
+            const double time = seconds(start);
+            // Per true cell: the region it overlaps most, and their Dice.
+            std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> overlap;
+            std::map<std::uint32_t, std::size_t> truth;
+            for (std::size_t i = 0; i < regions.labels.size(); ++i) {
+                const auto t = static_cast<std::uint32_t>(labels.voxels<std::uint16_t>()[i]);
+                if (t != 0) {
+                    ++truth[t];
+                    ++overlap[{t, regions.labels[i]}];
                 }
             }
-            dice.push_back(region == 0 ? 0.0
-                                       : 2.0 * double(best) / double(size + regions.sizes[region]));
+            std::vector<double> dice;
+            for (const auto& [t, size] : truth) {
+                std::size_t best = 0;
+                std::uint32_t region = 0;
+                for (const auto& [key, count] : overlap) {
+                    if (key.first == t && count > best && key.second != 0) {
+                        best = count;
+                        region = key.second;
+                    }
+                }
+                dice.push_back(
+                    region == 0 ? 0.0 : 2.0 * double(best) / double(size + regions.sizes[region]));
+            }
+            std::sort(dice.begin(), dice.end());
+            double mean = 0.0;
+            std::size_t good = 0;
+            for (const double d : dice) {
+                mean += d / double(dice.size());
+                good += d > 0.9 ? 1 : 0;
+            }
+            std::printf("| %s | %s | %zu | %.1f | %.3f | %.3f | %zu of %zu |\n",
+                        byLabel ? "label objects" : "mask components",
+                        field == WatershedField::Distance ? "distance" : "geodesic", seeds.count(),
+                        time, dice[dice.size() / 2], mean, good, dice.size());
         }
-        std::sort(dice.begin(), dice.end());
-        double mean = 0.0;
-        std::size_t good = 0;
-        for (const double d : dice) {
-            mean += d / double(dice.size());
-            good += d > 0.9 ? 1 : 0;
-        }
-        std::printf("| %s | %zu | %.1f | %.3f | %.3f | %zu of %zu |\n",
-                    field == WatershedField::Distance ? "distance" : "intensity (binary: geodesic)",
-                    labelComponents(seeds, Connectivity::Full26).count(), time,
-                    dice[dice.size() / 2], mean, good, dice.size());
     }
 }
 

@@ -210,7 +210,7 @@ TEST(RealCellTest, OneCellOfTheLabelFieldIsExactlyItsVoxelsWithItsNucleusInside)
                   n + R"(", "kind": "surface", "source": {"volume": ")" + cells.string() +
                   R"("}, "seeds": "nucleus)" + n + R"(", "select": {"containing": "nucleus)" + n +
                   R"("}, "process": {"threshold": 0, "target_triangles": 0}})";
-        if (label != 3) {
+        if (label != 21) {
             // The watershed over the whole field takes 8 s a cell here.
             layers.erase(layers.rfind(",\n            {\"name\": \"split"));
         }
@@ -232,14 +232,15 @@ TEST(RealCellTest, OneCellOfTheLabelFieldIsExactlyItsVoxelsWithItsNucleusInside)
                   << " µm³ of voxels; nucleus " << measureMesh(nucleus).volumeUm3 << " µm³\n";
         EXPECT_NEAR(volume, truth, 0.02 * truth) << "cell " << n;
         // Split from the merged field by its nucleus: the same cell, within
-        // 5 % (the watershed's border between touching cells is not the
-        // segmentation's; bench/README.md has the Dice per cell).
-        if (label == 3) {
+        // 2 % (the watershed's border between touching cells is not quite
+        // the segmentation's; bench/README.md has the Dice per cell).
+        if (label == 21) {
             const double split = measureMesh(*cell->find("split" + n)->mesh).volumeUm3;
             std::cout << "[labels] cell " << n << " split by seeds: " << split << " µm³\n";
-            // Nuclei that touch make one seed (22 seeds for 30 cells), and
-            // their cells one region: cell 3's nucleus touches none.
-            EXPECT_NEAR(split, truth, 0.05 * truth) << "cell " << n;
+            // Nucleus 21 touches nuclei 22, 23 and 25: as one mask they
+            // would be one seed, and their cells one region; the seeds are
+            // the objects of the nucleus labels instead.
+            EXPECT_NEAR(split, truth, 0.02 * truth) << "cell " << n;
         }
         ASSERT_GT(nucleus.vertexCount(), 0u) << "cell " << n;
         const MeshInside inside(surface);

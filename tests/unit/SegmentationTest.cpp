@@ -4,6 +4,7 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 
 namespace marion {
@@ -70,6 +71,47 @@ TEST(SegmentationTest, TwoSeedsSplitTouchingBallsAlongThePlaneBetweenThem) {
         EXPECT_EQ(regions.sizes[1] + regions.sizes[2], onMask);
         EXPECT_NEAR(double(regions.sizes[1]) / double(regions.sizes[2]), 1.0, 0.05);
     }
+}
+
+TEST(SegmentationTest, TouchingObjectsOfALabelVolumeAreSeedsOfTheirOwn) {
+    const Volume mask = touchingBalls();
+    // Two nuclei that touch (labels 40 and 7, a box each side of x = 40):
+    // as a mask they are one component and one seed; as labels, two.
+    Volume nuclei(mask.dims(), VoxelType::UInt16, mask.voxelSizeUm());
+    for (int z = 18; z <= 26; ++z) {
+        for (int y = 18; y <= 26; ++y) {
+            for (int x = 20; x <= 60; ++x) {
+                nuclei.voxels<std::uint16_t>()[nuclei.index(x, y, z)] = x < 40 ? 40 : 7;
+            }
+        }
+    }
+    EXPECT_EQ(seededWatershed(mask, nuclei, WatershedField::Distance).count(), 1u);
+    const ComponentLabels markers = instanceLabels(nuclei, mask);
+    ASSERT_EQ(markers.count(), 2u);
+    // Numbered by value: 7 (the box right of the plane) is 1.
+    EXPECT_EQ(markers.labels[mask.index(50, 22, 22)], 1u);
+    EXPECT_EQ(markers.labels[mask.index(30, 22, 22)], 2u);
+    EXPECT_EQ(markers.sizes[1], std::size_t{21 * 9 * 9});
+    const ComponentLabels regions = seededWatershed(mask, markers, WatershedField::Distance);
+    ASSERT_EQ(regions.count(), 2u);
+    EXPECT_NEAR(double(regions.sizes[1]) / double(regions.sizes[2]), 1.0, 0.05);
+
+    // Labels on a coarser grid, read at the mask's voxel centres.
+    Volume coarse(mask.dims() / 2, VoxelType::Float32, mask.voxelSizeUm() * 2.0f);
+    coarse.voxels<float>()[coarse.index(12, 11, 11)] = 3.0f;
+    coarse.voxels<float>()[coarse.index(28, 11, 11)] = std::nanf(""); // not an object
+    const ComponentLabels sampled = instanceLabels(coarse, mask);
+    ASSERT_EQ(sampled.count(), 1u);
+    // One coarse voxel covers 2 x 2 x 2 fine ones, up to 3 x 3 x 3 with the
+    // ties of voxel centres half-way between.
+    EXPECT_GE(sampled.sizes[1], 8u);
+    EXPECT_LE(sampled.sizes[1], 27u);
+    EXPECT_EQ(sampled.labels[mask.index(24, 22, 22)], 1u);
+
+    // Markers for another grid are an error.
+    EXPECT_THROW(
+        (void)seededWatershed(mask, instanceLabels(coarse, coarse), WatershedField::Distance),
+        DataError);
 }
 
 TEST(SegmentationTest, OneSeedGivesOneRegionAndUnseededComponentsTheirOwn) {

@@ -307,9 +307,17 @@ private:
     Volume splitBySeeds(const LayerSpec& layer, const Volume& volume, const Volume& mask) {
         const auto start = Clock::now();
         const LayerSpec& seedLayer = *mManifest.find(layer.seeds);
-        const Volume seeds = onGridOf(thresholdedMask(*mVolumes.get(seedLayer), seedLayer), mask);
         ComponentLabels regions;
         try {
+            // A seed layer selected by label reads an instance-label volume:
+            // its objects are the seeds, touching nuclei too. Otherwise the
+            // seeds are the components of its thresholded mask.
+            const ComponentLabels seeds =
+                seedLayer.select.mode == SelectMode::Label
+                    ? instanceLabels(*mVolumes.get(seedLayer), mask)
+                    : labelComponents(
+                          onGridOf(thresholdedMask(*mVolumes.get(seedLayer), seedLayer), mask),
+                          Connectivity::Full26);
             regions = seededWatershed(mask, seeds, layer.recipe.watershed, &volume);
         } catch (const DataError& error) {
             throw DataError("seeds from \"" + layer.seeds + "\": " + error.what());

@@ -34,6 +34,64 @@ ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds, Watersh
     if (seeds.dims() != mask.dims()) {
         throw DataError("watershed: the seeds have other dimensions than the mask");
     }
+    return seededWatershed(mask, labelComponents(seeds, Connectivity::Full26), field, intensity);
+}
+
+ComponentLabels instanceLabels(const Volume& labels, const Volume& like) {
+    const bool sameGrid = labels.dims() == like.dims() &&
+                          labels.voxelSizeUm() == like.voxelSizeUm() &&
+                          labels.originUm() == like.originUm();
+    const glm::ivec3 d = like.dims();
+    ComponentLabels out;
+    out.dims = d;
+    out.labels.resize(like.voxelCount(), 0);
+    labels.visit([&](const auto& v) {
+        // The label under each voxel of `like`, 0 off the label volume.
+        const auto sample = [&](std::size_t i) -> double {
+            if (sameGrid) {
+                return static_cast<double>(v[i]);
+            }
+            const glm::vec3 p = voxelCentre(like, i);
+            const std::optional<glm::ivec3> at = labels.voxelAt(p);
+            return at ? static_cast<double>(v[labels.index(at->x, at->y, at->z)]) : 0.0;
+        };
+        const auto isObject = [](double x) {
+            return x != 0.0 && std::isfinite(x);
+        };
+        std::vector<double> distinct;
+        for (std::size_t i = 0; i < like.voxelCount(); ++i) {
+            const double x = sample(i);
+            // Runs of one object are long: skip repeats before sorting.
+            if (isObject(x) && (distinct.empty() || distinct.back() != x)) {
+                distinct.push_back(x);
+            }
+        }
+        std::sort(distinct.begin(), distinct.end());
+        distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+        if (distinct.size() >= std::numeric_limits<std::uint32_t>::max()) {
+            throw DataError("instance labels: more objects than a region label can index");
+        }
+        out.sizes.assign(distinct.size() + 1, 0);
+        for (std::size_t i = 0; i < like.voxelCount(); ++i) {
+            const double x = sample(i);
+            if (!isObject(x)) {
+                ++out.sizes[0];
+                continue;
+            }
+            const auto l = static_cast<std::uint32_t>(
+                std::lower_bound(distinct.begin(), distinct.end(), x) - distinct.begin() + 1);
+            out.labels[i] = l;
+            ++out.sizes[l];
+        }
+    });
+    return out;
+}
+
+ComponentLabels seededWatershed(const Volume& mask, const ComponentLabels& markers,
+                                WatershedField field, const Volume* intensity) {
+    if (markers.dims != mask.dims()) {
+        throw DataError("watershed: the seeds have other dimensions than the mask");
+    }
     if (field == WatershedField::Intensity &&
         (intensity == nullptr || intensity->dims() != mask.dims())) {
         throw DataError("watershed: flooding by intensity needs an intensity volume of the "
@@ -44,8 +102,6 @@ ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds, Watersh
     if (count > std::numeric_limits<std::uint32_t>::max()) {
         throw DataError("watershed: the mask has more voxels than a region label can index");
     }
-    const ComponentLabels markers = labelComponents(seeds, Connectivity::Full26);
-
     // Priorities 0 (first) .. LEVELS - 1.
     std::vector<std::uint16_t> level(count, 0);
     if (field == WatershedField::Distance) {

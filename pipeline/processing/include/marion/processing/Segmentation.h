@@ -28,6 +28,19 @@ namespace marion {
 [[nodiscard]] MARION_EXPORT ComponentLabels seededWatershed(const Volume& mask, const Volume& seeds,
                                                             WatershedField field,
                                                             const Volume* intensity = nullptr);
+// The same from markers already labelled (dims of the mask): instanceLabels
+// of a label volume, whose touching objects stay apart.
+[[nodiscard]] MARION_EXPORT ComponentLabels seededWatershed(const Volume& mask,
+                                                            const ComponentLabels& markers,
+                                                            WatershedField field,
+                                                            const Volume* intensity = nullptr);
+
+// The objects of an instance-label volume (Allen's *WholeIndex files) as
+// regions on `like`'s grid (nearest voxel): one per distinct non-zero value,
+// whether its voxels touch another object's or are not connected at all,
+// numbered 1..n by increasing value.
+[[nodiscard]] MARION_EXPORT ComponentLabels instanceLabels(const Volume& labels,
+                                                           const Volume& like);
 
 // The region that `mode` picks: Largest (most voxels; ties to the lower
 // label), Centre (nearest the stack's centre in µm; a region holding it has
