@@ -5,6 +5,7 @@
 #include <marion/balancer/Dispatcher.h>
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
+#include <marion/core/FileWatcher.h>
 #include <marion/scene/QualityPreset.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
@@ -15,8 +16,8 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include <condition_variable>
 #include <thread>
+#include <tuple>
 #include <unistd.h>
 #include <utility>
 
@@ -302,26 +303,6 @@ std::string schemaMessageOf(const Dataset& dataset) {
         .dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
-// A file's size and modification time: what the scene watcher compares.
-struct FileStamp {
-    std::uintmax_t size = 0;
-    std::filesystem::file_time_type time{};
-    bool exists = false;
-    bool operator==(const FileStamp&) const = default;
-};
-
-FileStamp stampOf(const std::filesystem::path& file) {
-    std::error_code error;
-    FileStamp stamp;
-    stamp.size = std::filesystem::file_size(file, error);
-    if (error) {
-        return {};
-    }
-    stamp.time = std::filesystem::last_write_time(file, error);
-    stamp.exists = !error;
-    return stamp;
-}
-
 // Threads per worker for the JPEG stage when --encode-threads is 0: twice
 // the machine's cores shared among the workers, 1..4. Twice, because a
 // woken helper is not always put on an idle core at once (measured on a
@@ -435,11 +416,11 @@ struct RenderServer::State : ServerState {
     std::filesystem::path dataSceneFile;
     std::filesystem::path renderSceneFile;
     std::filesystem::path sceneCopies;
-    std::thread sceneWatcher;
-    std::thread viewWatcher;
+    // The hot reloads (--watch-scenes, --watch-presets), started once the
+    // service is ready; none after stopWatching().
     std::mutex watchMutex;
-    std::condition_variable watchWake;
     bool watchStopping = false;
+    std::vector<std::unique_ptr<FileWatcher>> watchers;
 
     std::shared_ptr<const DataScene> dataScene() const { return scenes().data.plugin->dataScene(); }
 
@@ -497,12 +478,12 @@ struct RenderServer::State : ServerState {
     // Loads the data scene's new build and processes the dataset with it;
     // the old scene and data serve on when either fails.
     void reloadDataScene();
-    void watchScenes();
-    void stopWatchingScenes();
+    // Starts the scene and preset watchers the configuration asks for.
+    void startWatching();
+    void stopWatching();
     // Reads the presets folder against the current schema and tells every
     // open connection what it holds now (`announce`).
     void loadViews(bool announce);
-    void watchViews();
 };
 
 void RenderServer::State::loadViews(bool announce) {
@@ -523,39 +504,6 @@ void RenderServer::State::loadViews(bool announce) {
         viewReloads.fetch_add(1);
         message["type"] = "views";
         broadcast(message.dump(-1, ' ', false, json::error_handler_t::replace));
-    }
-}
-
-void RenderServer::State::watchViews() {
-    const auto poll = std::chrono::milliseconds(
-        static_cast<std::int64_t>(std::lround(config.watchPresets * 1000.0)));
-    // Every *.json's name, size and time: a change that has stayed the same
-    // for one poll is read (an editor still writing is not caught half-way).
-    const auto stamp = [this] {
-        std::vector<std::pair<std::string, FileStamp>> files;
-        std::error_code error;
-        for (const auto& entry : std::filesystem::directory_iterator(config.presets, error)) {
-            if (entry.path().extension() == ".json") {
-                files.emplace_back(entry.path().filename().string(), stampOf(entry.path()));
-            }
-        }
-        std::sort(files.begin(), files.end(),
-                  [](const auto& a, const auto& b) { return a.first < b.first; });
-        return files;
-    };
-    auto loaded = stamp();
-    auto seen = loaded;
-    std::unique_lock lock(watchMutex);
-    while (!watchWake.wait_for(lock, poll, [this] { return watchStopping; })) {
-        lock.unlock();
-        const auto now = stamp();
-        if (now == seen && now != loaded) {
-            spdlog::info("presets folder {} changed; reading it again", config.presets.string());
-            loadViews(true);
-            loaded = now;
-        }
-        seen = now;
-        lock.lock();
     }
 }
 
@@ -650,59 +598,74 @@ void RenderServer::State::reloadDataScene() {
     reloading.store(false);
 }
 
-void RenderServer::State::watchScenes() {
-    const auto poll = std::chrono::milliseconds(
-        static_cast<std::int64_t>(std::lround(config.watchScenes * 1000.0)));
-    struct Watched {
-        std::filesystem::path file;
-        FileStamp loaded; // of the build serving (or that last failed)
-        FileStamp seen;   // at the last poll
+void RenderServer::State::startWatching() {
+    const auto every = [](double seconds) {
+        return std::chrono::milliseconds(static_cast<std::int64_t>(std::lround(seconds * 1000.0)));
     };
-    Watched render{renderSceneFile, stampOf(renderSceneFile), {}};
-    Watched data{dataSceneFile, stampOf(dataSceneFile), {}};
-    render.seen = render.loaded;
-    data.seen = data.loaded;
-    // A changed file is loaded once it has stayed the same for one poll, so
-    // a linker still writing it is not caught half-way.
-    const auto settled = [](Watched& w) {
-        const FileStamp now = stampOf(w.file);
-        const bool ready = now.exists && now == w.seen && now != w.loaded;
-        w.seen = now;
-        if (ready) {
-            w.loaded = now;
-        }
-        return ready;
+    const auto stampsOf = [](std::filesystem::path file) {
+        return [file = std::move(file)] {
+            FileStamps stamps;
+            stamps.add(file);
+            return stamps;
+        };
     };
-    std::unique_lock lock(watchMutex);
-    while (!watchWake.wait_for(lock, poll, [this] { return watchStopping; })) {
-        lock.unlock();
-        if (service() && !draining.load()) {
-            if (settled(render)) {
-                spdlog::info("render scene {} changed; loading the new build",
-                             render.file.string());
-                reloadRenderScene();
+    // A scene plugin is loaded once the file has settled (a linker still
+    // writing it is not caught half-way), and only while the service runs.
+    const auto sceneReload = [this](const std::filesystem::path& file, const char* what,
+                                    void (State::*swapIn)()) {
+        return [this, file, what, swapIn](const FileStamps&) {
+            if (!service() || draining.load()) {
+                return false; // offered again at the next poll
             }
-            if (settled(data)) {
-                spdlog::info("data scene {} changed; loading the new build", data.file.string());
-                reloadDataScene();
-            }
+            spdlog::info("{} scene {} changed; loading the new build", what, file.string());
+            (this->*swapIn)();
+            return true;
+        };
+    };
+    const std::lock_guard lock(watchMutex);
+    if (watchStopping) {
+        return;
+    }
+    if (config.watchScenes > 0.0) {
+        for (const auto& [file, what, swapIn] :
+             {std::tuple{renderSceneFile, "render", &State::reloadRenderScene},
+              std::tuple{dataSceneFile, "data", &State::reloadDataScene}}) {
+            watchers.push_back(
+                std::make_unique<FileWatcher>(every(config.watchScenes), stampsOf(file),
+                                              sceneReload(file, what, swapIn), stampsOf(file)()));
         }
-        lock.lock();
+    }
+    if (!config.presets.empty() && config.watchPresets > 0.0) {
+        // Every *.json of the folder: a change that has stayed the same for
+        // one poll is read (an editor still writing is not caught half-way).
+        const auto presets = [folder = config.presets] {
+            FileStamps stamps;
+            stamps.addFiles(folder, ".json");
+            return stamps;
+        };
+        watchers.push_back(std::make_unique<FileWatcher>(
+            every(config.watchPresets), presets,
+            [this](const FileStamps&) {
+                spdlog::info("presets folder {} changed; reading it again",
+                             config.presets.string());
+                loadViews(true);
+                return true;
+            },
+            presets()));
     }
 }
 
-void RenderServer::State::stopWatchingScenes() {
+void RenderServer::State::stopWatching() {
+    std::vector<std::unique_ptr<FileWatcher>> running;
     {
         const std::lock_guard lock(watchMutex);
         watchStopping = true;
+        running = std::move(watchers);
     }
-    watchWake.notify_all();
-    if (sceneWatcher.joinable()) {
-        sceneWatcher.join();
+    for (const auto& watcher : running) {
+        watcher->requestStop();
     }
-    if (viewWatcher.joinable()) {
-        viewWatcher.join();
-    }
+    running.clear(); // joins them, after a reload under way
 }
 
 RenderServer::RenderServer(ServerConfig config) {
@@ -711,7 +674,7 @@ RenderServer::RenderServer(ServerConfig config) {
 }
 
 RenderServer::~RenderServer() {
-    mState->stopWatchingScenes();
+    mState->stopWatching();
     mState->setLiveCell(nullptr);
     if (mState->loader.joinable()) {
         mState->loader.join();
@@ -982,18 +945,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
                 return;
             }
             spdlog::info("ready: {} worker(s)", service->workerCount());
-            if (state.config.watchScenes > 0.0) {
-                const std::lock_guard lock(state.watchMutex);
-                if (!state.watchStopping) {
-                    state.sceneWatcher = std::thread([&state] { state.watchScenes(); });
-                }
-            }
-            if (!state.config.presets.empty() && state.config.watchPresets > 0.0) {
-                const std::lock_guard lock(state.watchMutex);
-                if (!state.watchStopping) {
-                    state.viewWatcher = std::thread([&state] { state.watchViews(); });
-                }
-            }
+            state.startWatching();
             if (live) {
                 state.setLiveCell(live);
                 if (!state.stopping.load()) {
@@ -1021,7 +973,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     if (state.loader.joinable()) {
         state.loader.join();
     }
-    state.stopWatchingScenes();
+    state.stopWatching();
     state.setLiveCell(nullptr); // joins the data watcher
     if (state.reloader.joinable()) {
         state.reloader.join();

@@ -137,7 +137,18 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
         mCostsReady.store(true);
     }
     if (mConfig.shaderPoll.count() > 0) {
-        mWatchThread = std::thread([this] { watchShaders(); });
+        const auto stamp = [folder = mConfig.shaders] {
+            FileStamps stamps;
+            stamps.add(folder);
+            return stamps;
+        };
+        mShaderWatcher = std::make_unique<FileWatcher>(
+            mConfig.shaderPoll, stamp,
+            [this](const FileStamps&) {
+                reloadShadersIfChanged();
+                return true;
+            },
+            stamp());
     }
 }
 
@@ -725,14 +736,7 @@ void RenderService::stop() {
     }
     // The shader watcher first (it may ask for a re-sample); sampling ends at
     // its next sample (the sampler sees the drain).
-    {
-        const std::lock_guard lock(mWatchMutex);
-        mWatchStopping = true;
-    }
-    mWatchWake.notify_all();
-    if (mWatchThread.joinable()) {
-        mWatchThread.join();
-    }
+    mShaderWatcher.reset();
     std::thread sampling;
     {
         const std::lock_guard lock(mSamplingMutex);
@@ -814,38 +818,29 @@ void RenderService::samplingLoop(bool readCache) {
     }
 }
 
-void RenderService::watchShaders() {
-    std::unique_lock lock(mWatchMutex);
-    while (!mWatchWake.wait_for(lock, mConfig.shaderPoll, [this] { return mWatchStopping; })) {
-        lock.unlock();
-        std::shared_ptr<const ParameterSchema> schema;
-        std::string build;
-        {
-            const std::lock_guard state(mMutex);
-            schema = mSchema;
-            build = mScene.build;
+void RenderService::reloadShadersIfChanged() {
+    std::shared_ptr<const ParameterSchema> schema;
+    std::string build;
+    {
+        const std::lock_guard state(mMutex);
+        schema = mSchema;
+        build = mScene.build;
+    }
+    const std::string scene = hashScene(*schema, build, mConfig.shaders);
+    {
+        const std::lock_guard state(mMutex);
+        if (scene == mSceneVersion || build != mScene.build) {
+            return; // touched, not changed; or a scene swap under way hashes it itself
         }
-        const std::string scene = hashScene(*schema, build, mConfig.shaders);
-        bool changed = false;
-        {
-            const std::lock_guard state(mMutex);
-            changed = scene != mSceneVersion && build == mScene.build;
-            if (changed) {
-                mSceneVersion = scene;
-            }
-        }
-        if (changed) {
-            spdlog::info("the shader files changed (scene version {}); reloading the programs",
-                         scene);
-            for (const auto& worker : mWorkers) {
-                worker->reloadShaders();
-            }
-            invalidateCache();
-            if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
-                resample(); // the samples queue behind the reload on each worker
-            }
-        }
-        lock.lock();
+        mSceneVersion = scene;
+    }
+    spdlog::info("the shader files changed (scene version {}); reloading the programs", scene);
+    for (const auto& worker : mWorkers) {
+        worker->reloadShaders();
+    }
+    invalidateCache();
+    if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
+        resample(); // the samples queue behind the reload on each worker
     }
 }
 

@@ -11,6 +11,7 @@
 
 #include <marion/balancer/CostSampling.h>
 #include <marion/balancer/Dispatcher.h>
+#include <marion/core/FileWatcher.h>
 #include <marion/data/CellData.h>
 #include <marion/scene/Scene.h>
 
@@ -233,7 +234,9 @@ private:
     // Times the table anew in the background (after a reload of data or
     // shaders); the old table serves meanwhile.
     void resample();
-    void watchShaders();
+    // The shader watcher's reload: when the shader sources' content (not
+    // only their stamps) changed, every worker reloads its programs.
+    void reloadShadersIfChanged();
     // The schema and cost settings of `scene` over `cell`; throws what the
     // scene throws.
     void deriveSchema(const ServiceScene& scene, const CellData& cell);
@@ -264,11 +267,8 @@ private:
     std::thread mSamplingThread;
     bool mSamplingRunning = false;
     bool mResamplePending = false;
-    // The shader watcher: polls the shader files every shaderPoll.
-    std::mutex mWatchMutex;
-    std::condition_variable mWatchWake;
-    bool mWatchStopping = false;
-    std::thread mWatchThread;
+    // Polls the shader files every shaderPoll; stopped first in stop().
+    std::unique_ptr<FileWatcher> mShaderWatcher;
 };
 
 } // namespace marion::server

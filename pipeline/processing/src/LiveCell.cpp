@@ -1,44 +1,14 @@
+#include <marion/core/FileWatcher.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/processing/LiveCell.h>
 
 #include <spdlog/spdlog.h>
 
-#include <condition_variable>
-#include <map>
 #include <mutex>
-#include <stop_token>
-#include <thread>
 #include <vector>
 
 namespace marion {
 namespace {
-
-// What the watcher compares: size and modification time of every watched
-// path, and of every file below a watched folder (slice folders, multiscale
-// stores).
-using Stamps =
-    std::map<std::filesystem::path, std::pair<std::uintmax_t, std::filesystem::file_time_type>>;
-
-void stamp(const std::filesystem::path& path, Stamps& stamps) {
-    std::error_code ec;
-    const auto status = std::filesystem::status(path, ec);
-    if (ec || !std::filesystem::exists(status)) {
-        stamps[path] = {std::uintmax_t(-1), {}};
-        return;
-    }
-    if (std::filesystem::is_directory(status)) {
-        for (auto it = std::filesystem::recursive_directory_iterator(path, ec);
-             !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
-            if (it->is_regular_file(ec)) {
-                stamps[it->path()] = {it->file_size(ec), it->last_write_time(ec)};
-            }
-        }
-        stamps[path] = {0, std::filesystem::last_write_time(path, ec)};
-        return;
-    }
-    stamps[path] = {std::filesystem::file_size(path, ec),
-                    std::filesystem::last_write_time(path, ec)};
-}
 
 using Clock = std::chrono::steady_clock;
 
@@ -61,21 +31,21 @@ struct LiveCell::State {
     // One (re-)processing at a time; guards the three below.
     std::mutex refreshMutex;
     Manifest manifest;
-    Stamps loaded; // of the version serving, or of the last attempt that failed
+    FileStamps loaded; // of the version serving, or of the last attempt that failed
 
     std::mutex watchMutex;
-    std::condition_variable_any wake;
     bool stopped = false; // stopWatching() was called: startWatching() starts nothing
-    std::jthread watcher; // last: joined before the rest goes
+    std::unique_ptr<FileWatcher> watcher; // last: stopped and joined before the rest goes
 
-    [[nodiscard]] Stamps stampsOf(const Manifest& of) const {
-        Stamps now;
+    // The manifest and every file or folder it names.
+    [[nodiscard]] FileStamps stampsOf(const Manifest& of) const {
+        FileStamps now;
         if (!manifestFile.empty()) {
-            stamp(manifestFile, now);
+            now.add(manifestFile);
         }
         for (const LayerSpec& layer : of.layers) {
             if (layer.source.kind != SourceKind::Memory) {
-                stamp(layer.source.path, now);
+                now.add(layer.source.path);
             }
         }
         return now;
@@ -84,7 +54,7 @@ struct LiveCell::State {
     // Under refreshMutex: reads the manifest again, processes it and
     // installs the result. The stamps are taken before the files are read,
     // so a change made while processing runs is seen at the next poll.
-    bool reprocess(const Stamps& seen) {
+    bool reprocess(const FileStamps& seen) {
         // Whatever happens next, what was seen counts as handled: a broken
         // file is reported once, and tried again only when it changes again.
         loaded = seen;
@@ -179,34 +149,6 @@ struct LiveCell::State {
         install(std::move(cell),
                 std::chrono::duration<double, std::milli>(Clock::now() - start).count());
     }
-
-    // Polls every pollInterval; a change is re-processed once two polls in
-    // a row saw the same stamps (it has settled for a whole interval).
-    void watch(const std::stop_token& stop) {
-        Stamps previous;
-        {
-            const std::lock_guard lock(refreshMutex);
-            previous = stampsOf(manifest);
-        }
-        std::unique_lock lock(watchMutex);
-        while (true) {
-            // Woken early only by a stop request.
-            (void)wake.wait_for(lock, stop, options.pollInterval, [] { return false; });
-            if (stop.stop_requested()) {
-                break;
-            }
-            lock.unlock();
-            {
-                const std::lock_guard refreshing(refreshMutex);
-                Stamps now = stampsOf(manifest);
-                if (now == previous && now != loaded && !stop.stop_requested()) {
-                    (void)reprocess(now);
-                }
-                previous = std::move(now);
-            }
-            lock.lock();
-        }
-    }
 };
 
 LiveCell::LiveCell(std::filesystem::path manifestFile, LiveCellOptions options)
@@ -231,10 +173,7 @@ LiveCell::LiveCell(Manifest manifest, LiveCellOptions options)
 }
 
 LiveCell::~LiveCell() {
-    if (mState->watcher.joinable()) {
-        mState->watcher.request_stop();
-        mState->watcher.join();
-    }
+    mState->watcher.reset();
 }
 
 std::shared_ptr<const CellData> LiveCell::current() const {
@@ -273,7 +212,7 @@ void LiveCell::onError(std::function<void(const std::string&)> callback) {
 
 bool LiveCell::refresh() {
     const std::lock_guard lock(mState->refreshMutex);
-    Stamps now = mState->stampsOf(mState->manifest);
+    FileStamps now = mState->stampsOf(mState->manifest);
     if (now == mState->loaded) {
         return false;
     }
@@ -282,17 +221,39 @@ bool LiveCell::refresh() {
 
 void LiveCell::startWatching() {
     const std::lock_guard lock(mState->watchMutex);
-    if (mState->watcher.joinable() || mState->stopped) {
+    if (mState->watcher || mState->stopped) {
         return;
     }
-    mState->watcher =
-        std::jthread([state = mState.get()](const std::stop_token& stop) { state->watch(stop); });
+    State& state = *mState;
+    FileStamps handled;
+    {
+        const std::lock_guard refreshing(state.refreshMutex);
+        handled = state.loaded;
+    }
+    // Each poll stamps what the manifest serving now names; a settled change
+    // that refresh() has not handled meanwhile is re-processed.
+    mState->watcher = std::make_unique<FileWatcher>(
+        state.options.pollInterval,
+        [&state] {
+            const std::lock_guard refreshing(state.refreshMutex);
+            return state.stampsOf(state.manifest);
+        },
+        [&state](const FileStamps& now) {
+            const std::lock_guard refreshing(state.refreshMutex);
+            if (now != state.loaded) {
+                (void)state.reprocess(now);
+            }
+            return true;
+        },
+        std::move(handled));
 }
 
 void LiveCell::stopWatching() {
     const std::lock_guard lock(mState->watchMutex);
     mState->stopped = true;
-    mState->watcher.request_stop();
+    if (mState->watcher) {
+        mState->watcher->requestStop();
+    }
 }
 
 std::unique_ptr<LiveCell> makeBuiltinLiveCell(const BuiltinCellOptions& cell,
