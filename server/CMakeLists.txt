@@ -8,11 +8,15 @@ add_library(marion_server STATIC
     src/FrameCache.cpp
     src/HttpRoutes.cpp
     src/HttpSession.cpp
+    src/Listener.cpp
     src/Metrics.cpp
     src/Protocol.cpp
     src/RenderServer.cpp
     src/RenderService.cpp
     src/RenderWorker.cpp
+    src/ServerConfig.cpp
+    src/ServerState.cpp
+    src/ShutdownSequence.cpp
     src/StaticFiles.cpp
     src/Tours.cpp
     src/ViewLibrary.cpp

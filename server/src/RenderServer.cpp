@@ -1,18 +1,16 @@
-#include "HttpSession.h"
+#include "Listener.h"
 #include "ServerState.h"
+#include "ShutdownSequence.h"
 #include "WebSocketSession.h"
 
 #include <marion/balancer/Dispatcher.h>
 #include <marion/core/Device.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileWatcher.h>
-#include <marion/scene/QualityPreset.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/asio/signal_set.hpp>
-#include <boost/asio/steady_timer.hpp>
-#include <boost/asio/strand.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -24,284 +22,11 @@
 namespace marion::server {
 
 namespace net = boost::asio;
-using tcp = net::ip::tcp;
 using nlohmann::json;
-
-// ---- ServerConfig ----------------------------------------------------------
-
-void ServerConfig::validate() const {
-    const auto require = [](bool ok, const std::string& message) {
-        if (!ok) {
-            throw ConfigError(message);
-        }
-    };
-    require(workers >= 0 && workers <= 256,
-            "--workers must be 0..256 (0: one per device), not " + std::to_string(workers));
-    require(ioThreads >= 1 && ioThreads <= 64,
-            "--io-threads must be 1..64, not " + std::to_string(ioThreads));
-    require(jpegQuality >= 1 && jpegQuality <= 100,
-            "--jpeg-quality must be 1..100, not " + std::to_string(jpegQuality));
-    require(encodeThreads >= 0 && encodeThreads <= 64,
-            "--encode-threads must be 0..64 (0: twice the cores per worker, at most 4), not " +
-                std::to_string(encodeThreads));
-    require(maxWidth >= 16 && maxWidth <= 16384,
-            "--max-width must be 16..16384, not " + std::to_string(maxWidth));
-    require(maxHeight >= 16 && maxHeight <= 16384,
-            "--max-height must be 16..16384, not " + std::to_string(maxHeight));
-    require(maxMessageBytes >= 1024 && maxMessageBytes <= 16u * 1024u * 1024u,
-            "--max-message-bytes must be 1024..16777216, not " + std::to_string(maxMessageBytes));
-    require(maxRenderRate > 0.0 && maxRenderRate <= 10000.0,
-            "--max-render-rate must be in (0, 10000], not " + std::to_string(maxRenderRate));
-    require(maxConnections >= 1, "--max-connections must be at least 1");
-    require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
-    require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
-    require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
-    require(balancer::parsePolicy(balancer).has_value(),
-            "--balancer must be cost, least-queue or round-robin, not \"" + balancer + "\"");
-    require(sampleViews >= 1 && sampleViews <= 64,
-            "--sample-views must be 1..64, not " + std::to_string(sampleViews));
-    require(sampleRepeats >= 1 && sampleRepeats <= 64,
-            "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
-    require(std::isfinite(watchShaders) && watchShaders >= 0.0 && watchShaders <= 3600.0,
-            "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
-    require(std::isfinite(watchScenes) && watchScenes >= 0.0 && watchScenes <= 3600.0,
-            "--watch-scenes must be 0..3600 seconds, not " + std::to_string(watchScenes));
-    require(std::isfinite(watchPresets) && watchPresets >= 0.0 && watchPresets <= 3600.0,
-            "--watch-presets must be 0..3600 seconds, not " + std::to_string(watchPresets));
-    if (watchData) {
-        require(std::isfinite(*watchData) && *watchData >= 0.05 && *watchData <= 3600.0,
-                "--watch-data must be 0.05..3600 seconds, not " + std::to_string(*watchData));
-        require(!manifest.empty(), "--watch-data needs --manifest: the built-in cell is made in "
-                                   "code and has no files to watch");
-    }
-    require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
-            "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
-    if (!presets.empty()) {
-        std::error_code error;
-        require(std::filesystem::is_directory(presets, error),
-                "--presets " + presets.string() + " is not a folder" +
-                    (error ? " (" + error.message() + ")" : std::string()));
-    }
-    require(costSettings == "on" || costSettings == "off",
-            "--cost-settings must be on or off, not \"" + costSettings + "\"");
-    for (const std::string& origin : allowedOrigins) {
-        require(origin.find("://") != std::string::npos,
-                "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
-                    origin + "\"");
-    }
-}
-
-// ---- ServerState -----------------------------------------------------------
-
-ServerState::ServerState(ServerConfig c)
-    : config(std::move(c))
-    , staticFiles(config.webRoot)
-    , limits{config.maxWidth, config.maxHeight} {}
-
-std::shared_ptr<RenderService> ServerState::service() const {
-    const std::lock_guard lock(mMutex);
-    return mService;
-}
-
-void ServerState::setService(std::shared_ptr<RenderService> service) {
-    const std::lock_guard lock(mMutex);
-    mService = std::move(service);
-}
-
-std::shared_ptr<const Dataset> ServerState::dataset() const {
-    const std::lock_guard lock(mMutex);
-    return mDataset;
-}
-
-void ServerState::setDataset(std::shared_ptr<const Dataset> dataset) {
-    const std::lock_guard lock(mMutex);
-    mDataset = std::move(dataset);
-}
-
-std::shared_ptr<const ViewLibrary> ServerState::views() const {
-    const std::lock_guard lock(mMutex);
-    return mViews;
-}
-
-void ServerState::setViews(std::shared_ptr<const ViewLibrary> views) {
-    const std::lock_guard lock(mMutex);
-    mViews = std::move(views);
-}
-
-std::string ServerState::welcomeJson() const {
-    const auto set = dataset();
-    json presets = json::array();
-    for (const QualityPreset preset :
-         {QualityPreset::Low, QualityPreset::Medium, QualityPreset::High}) {
-        const QualitySettings s = qualitySettings(preset);
-        presets.push_back({{"name", qualityPresetName(preset)},
-                           {"resolution_scale", s.resolutionScale},
-                           {"ao_samples", s.aoSamples},
-                           {"dof_samples", s.dofSamples},
-                           {"volume_step_um", s.volumeStepUm},
-                           {"jpeg_quality", s.jpegQuality}});
-    }
-    json welcome = {{"type", "welcome"},
-                    {"protocol", PROTOCOL_VERSION},
-                    {"dataset", {{"name", set->name}, {"version", set->version}}},
-                    {"layers", json::parse(set->layersJson)},
-                    {"scene", json::parse(set->sceneJson)},
-                    {"schema", json::parse(set->schemaJson)},
-                    {"presets", presets},
-                    {"view_presets", json::array()},
-                    {"stories", json::array()},
-                    {"limits",
-                     {{"max_width", config.maxWidth},
-                      {"max_height", config.maxHeight},
-                      {"max_message_bytes", config.maxMessageBytes},
-                      {"max_renders_per_second", config.maxRenderRate},
-                      {"idle_timeout_s", config.idleTimeout.count()}}}};
-    if (const auto library = views()) {
-        const json listed = json::parse(library->listJson());
-        welcome["view_presets"] = listed["view_presets"];
-        welcome["stories"] = listed["stories"];
-    }
-    if (const auto running = service()) {
-        for (const WorkerStatus& worker : running->status()) {
-            if (worker.framing) {
-                welcome["camera"] = json::parse(cameraJson(*worker.framing));
-                break;
-            }
-        }
-    }
-    return welcome.dump(-1, ' ', false, json::error_handler_t::replace);
-}
-
-std::string ServerState::notReadyReason() const {
-    if (draining.load()) {
-        return "draining: the server takes no more renders";
-    }
-    const auto running = service();
-    if (!running) {
-        return "loading and processing the dataset";
-    }
-    return running->notReadyReason();
-}
-
-void ServerState::addSession(WebSocketSession* key,
-                             const std::shared_ptr<WebSocketSession>& session) {
-    const std::lock_guard lock(mMutex);
-    mSessions[key] = session;
-}
-
-void ServerState::removeSession(WebSocketSession* key) {
-    const std::lock_guard lock(mMutex);
-    mSessions.erase(key);
-}
-
-std::size_t ServerState::sessionCount() const {
-    const std::lock_guard lock(mMutex);
-    return mSessions.size();
-}
-
-std::vector<std::shared_ptr<WebSocketSession>> ServerState::sessions() const {
-    const std::lock_guard lock(mMutex);
-    std::vector<std::shared_ptr<WebSocketSession>> result;
-    for (const auto& [key, weak] : mSessions) {
-        if (auto session = weak.lock()) {
-            result.push_back(std::move(session));
-        }
-    }
-    return result;
-}
-
-LoadedScenes ServerState::scenes() const {
-    const std::lock_guard lock(mMutex);
-    return mScenes;
-}
-
-void ServerState::updateScenes(const std::function<void(LoadedScenes&)>& change) {
-    const std::lock_guard lock(mMutex);
-    change(mScenes);
-}
-
-void ServerState::broadcast(const std::string& text) const {
-    for (const auto& session : sessions()) {
-        session->sendText(text);
-    }
-}
-
-void ServerState::setLastError(std::string error) {
-    const std::lock_guard lock(mMutex);
-    mLastError = std::move(error);
-}
-
-std::string ServerState::lastError() const {
-    const std::lock_guard lock(mMutex);
-    return mLastError;
-}
-
-void ServerState::setDataError(std::string error) {
-    const std::lock_guard lock(mMutex);
-    mDataError = std::move(error);
-}
-
-std::string ServerState::dataError() const {
-    const std::lock_guard lock(mMutex);
-    return mDataError;
-}
-
-std::shared_ptr<LiveCell> ServerState::liveCell() const {
-    const std::lock_guard lock(mMutex);
-    return mLiveCell;
-}
-
-void ServerState::setLiveCell(std::shared_ptr<LiveCell> cell) {
-    std::shared_ptr<LiveCell> previous;
-    {
-        const std::lock_guard lock(mMutex);
-        previous = std::exchange(mLiveCell, std::move(cell));
-    }
-    // Destroyed (its watcher joined) outside the lock: the watcher may be
-    // in the middle of serving a version, which takes the lock.
-}
 
 // ---- RenderServer ----------------------------------------------------------
 
 namespace {
-
-// The render scene as clients see it: its name, which build, its timeline.
-std::string sceneJsonOf(const ScenePlugin& plugin, const RenderScene& scene) {
-    json timeline = nullptr;
-    if (const std::optional<SceneTimeline> t = scene.timeline()) {
-        timeline = {{"start", t->start}, {"duration", t->duration}};
-    }
-    return json{{"name", plugin.name()}, {"build", plugin.contentHash()}, {"timeline", timeline}}
-        .dump();
-}
-
-std::shared_ptr<const Dataset> describeDataset(const CellData& cell, std::uint64_t version,
-                                               std::shared_ptr<const ParameterSchema> schema,
-                                               std::string sceneJson) {
-    auto dataset = std::make_shared<Dataset>();
-    dataset->name = cell.name;
-    dataset->version = version;
-    dataset->schema = std::move(schema);
-    dataset->schemaJson = dataset->schema->toJson();
-    json layers = json::array();
-    for (const CellLayer& layer : cell.layers) {
-        layers.push_back({{"name", layer.name}, {"kind", layerKindName(layer.kind)}});
-    }
-    dataset->layersJson = layers.dump();
-    dataset->sceneJson = std::move(sceneJson);
-    return dataset;
-}
-
-// The unasked "schema" message: the dataset and render scene serving now,
-// their layers and parameter schema (docs/protocol.md).
-std::string schemaMessageOf(const Dataset& dataset) {
-    return json{{"type", "schema"},
-                {"dataset", {{"name", dataset.name}, {"version", dataset.version}}},
-                {"layers", json::parse(dataset.layersJson)},
-                {"scene", json::parse(dataset.sceneJson)},
-                {"schema", json::parse(dataset.schemaJson)}}
-        .dump(-1, ' ', false, json::error_handler_t::replace);
-}
 
 // Threads per worker for the JPEG stage when --encode-threads is 0: twice
 // the machine's cores shared among the workers, 1..4. Twice, because a
@@ -347,61 +72,12 @@ void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int
     }
 }
 
-// After a failed accept the next one waits this long: out of descriptors
-// (EMFILE), the connection stays queued and would fail again at once, and an
-// accept loop without a pause spins a core and floods the log.
-constexpr auto ACCEPT_RETRY = std::chrono::milliseconds(100);
-
-void accept(ServerState& state);
-
-void acceptFailed(ServerState& state, const boost::beast::error_code& error) {
-    ++state.acceptFailures;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - state.lastAcceptWarning >= std::chrono::seconds(10)) {
-        spdlog::warn("accept failed: {} ({} time(s) in the last 10 s; retrying every {} ms){}",
-                     error.message(), state.acceptFailures, ACCEPT_RETRY.count(),
-                     error == net::error::no_descriptors
-                         ? "; raise the open-files limit (ulimit -n) or lower --max-connections"
-                         : "");
-        state.lastAcceptWarning = now;
-        state.acceptFailures = 0;
-    }
-    auto timer = std::make_shared<net::steady_timer>(state.io, ACCEPT_RETRY);
-    timer->async_wait([&state, timer](boost::beast::error_code) {
-        if (state.acceptor && state.acceptor->is_open()) {
-            accept(state);
-        }
-    });
-}
-
-void accept(ServerState& state) {
-    state.acceptor->async_accept(
-        net::make_strand(state.io), [&state](boost::beast::error_code error, tcp::socket socket) {
-            if (!state.acceptor->is_open()) {
-                return; // stopping
-            }
-            if (error) {
-                if (error != net::error::operation_aborted) {
-                    acceptFailed(state, error);
-                    return;
-                }
-            } else {
-                // Small messages (a frame's header before its JPEG) go out at
-                // once instead of waiting for the client's ACK (Nagle).
-                boost::beast::error_code ignored;
-                socket.set_option(tcp::no_delay(true), ignored);
-                std::make_shared<HttpSession>(std::move(socket), state)->start();
-            }
-            accept(state);
-        });
-}
-
 } // namespace
 
 struct RenderServer::State : ServerState {
     using ServerState::ServerState;
+    std::unique_ptr<Listener> listener;
     std::thread loader;
-    std::unique_ptr<net::steady_timer> shutdownTimer;
     std::atomic<bool> stopping{false};
     // The next version of the dataset, taken under dataMutex by whoever
     // processes one (the first load, an operator's reload, a new data
@@ -695,58 +371,13 @@ void RenderServer::requestStop() {
         if (const auto live = state.liveCell()) {
             live->stopWatching(); // a re-processing under way ends; run() waits for it
         }
-        net::post(state.acceptor->get_executor(), [&state] {
-            boost::beast::error_code ignored;
-            state.acceptor->close(ignored);
-        });
+        state.listener->close();
         if (const auto service = state.service()) {
             service->drain();
         }
-        // Phase 1: wait until the workers are idle (or the drain timeout),
-        // then stop them; phase 2: close every WebSocket with 1001 once its
-        // answers are written, and stop when all are closed (or 5 s later).
-        const auto deadline = std::chrono::steady_clock::now() + state.config.drainTimeout;
-        state.shutdownTimer = std::make_unique<net::steady_timer>(state.io);
-        auto phase = std::make_shared<int>(1);
-        auto closeDeadline = std::make_shared<std::chrono::steady_clock::time_point>();
-        auto tick = std::make_shared<std::function<void()>>();
-        // The function holds itself weakly; a pending timer wait holds it
-        // strongly, so it lives exactly as long as it is scheduled.
-        const std::weak_ptr<std::function<void()>> weakTick = tick;
-        const auto again = [&state, weakTick] {
-            state.shutdownTimer->expires_after(std::chrono::milliseconds(20));
-            state.shutdownTimer->async_wait([self = weakTick.lock()](boost::beast::error_code e) {
-                if (!e && self) {
-                    (*self)();
-                }
-            });
-        };
-        *tick = [&state, deadline, phase, closeDeadline, again] {
-            const auto now = std::chrono::steady_clock::now();
-            if (*phase == 1) {
-                const auto service = state.service();
-                const bool loading =
-                    !service && state.loader.joinable() && state.exitCode == 0 && now < deadline;
-                if (loading || (service && !service->idle() && now < deadline)) {
-                    again();
-                    return;
-                }
-                if (service) {
-                    service->stop(); // answers what is still waiting with shutting_down
-                }
-                for (const auto& session : state.sessions()) {
-                    session->shutdown();
-                }
-                *phase = 2;
-                *closeDeadline = now + std::chrono::seconds(6);
-            }
-            if (state.sessionCount() > 0 && now < *closeDeadline) {
-                again();
-                return;
-            }
-            state.io.stop();
-        };
-        (*tick)();
+        std::make_shared<ShutdownSequence>(state, state.config.drainTimeout, [&state] {
+            return state.loader.joinable() && state.exitCode.load() == 0;
+        })->start();
     });
 }
 
@@ -818,33 +449,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         state.loadViews(false);
     }
 
-    boost::beast::error_code error;
-    const auto address = net::ip::make_address(config.host, error);
-    if (error) {
-        throw ConfigError("--host \"" + config.host +
-                          "\" is not an IP address: " + error.message());
-    }
-    // On its own strand: closed from the stop sequence, used by accept().
-    state.acceptor = std::make_unique<tcp::acceptor>(net::make_strand(state.io));
-    const tcp::endpoint endpoint(address, config.port);
-    state.acceptor->open(endpoint.protocol(), error);
-    if (!error) {
-        state.acceptor->set_option(net::socket_base::reuse_address(true), error);
-    }
-    if (!error) {
-        state.acceptor->bind(endpoint, error);
-    }
-    if (!error) {
-        state.acceptor->listen(net::socket_base::max_listen_connections, error);
-    }
-    if (error) {
-        throw Error("cannot listen on " + config.host + ":" + std::to_string(config.port) + ": " +
-                    error.message());
-    }
-    const tcp::endpoint bound = state.acceptor->local_endpoint();
-    const std::string host = bound.address().is_v6() ? "[" + bound.address().to_string() + "]"
-                                                     : bound.address().to_string();
-    state.url = "http://" + host + ":" + std::to_string(bound.port());
+    state.listener = std::make_unique<Listener>(state);
+    state.url = state.listener->listen(config.host, config.port);
 
     net::signal_set signals(state.io, SIGINT, SIGTERM);
     signals.async_wait([this](boost::beast::error_code e, int signal) {
@@ -894,7 +500,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         return {};
     };
 
-    accept(state);
+    state.listener->start();
     onListening(state.url);
 
     // The data load in the background, so /healthz and /readyz answer at once.

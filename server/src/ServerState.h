@@ -15,7 +15,6 @@
 #include <marion/server/RenderServer.h>
 
 #include <boost/asio/io_context.hpp>
-#include <boost/asio/ip/tcp.hpp>
 
 #include <atomic>
 #include <chrono>
@@ -40,6 +39,16 @@ struct Dataset {
     std::string sceneJson;  // the render scene: {"name", "build", "timeline"}
 };
 
+// The render scene as clients see it: its name, which build, its timeline.
+[[nodiscard]] std::string sceneJsonOf(const ScenePlugin& plugin, const RenderScene& scene);
+// The record of `cell` as version `version` under `schema` and a scene.
+[[nodiscard]] std::shared_ptr<const Dataset>
+describeDataset(const CellData& cell, std::uint64_t version,
+                std::shared_ptr<const ParameterSchema> schema, std::string sceneJson);
+// The unasked "schema" message: the dataset and render scene serving now,
+// their layers and parameter schema (docs/protocol.md).
+[[nodiscard]] std::string schemaMessageOf(const Dataset& dataset);
+
 // The scene plugins loaded, and how their reloads went.
 struct LoadedScenes {
     struct Slot {
@@ -62,11 +71,6 @@ struct ServerState {
     StaticFiles staticFiles;
     ProtocolLimits limits;
     boost::asio::io_context io;
-    std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor;
-    // Accept errors since the last warning, and when it was (one accept is
-    // outstanding at a time, so only its handler touches these).
-    std::uint64_t acceptFailures = 0;
-    std::chrono::steady_clock::time_point lastAcceptWarning{};
 
     explicit ServerState(ServerConfig c);
 

@@ -1,0 +1,75 @@
+// The server's configuration checked whole before anything starts: every
+// flag a typo can break says which flag and what it must be.
+#include <marion/balancer/Dispatcher.h>
+#include <marion/core/Error.h>
+#include <marion/server/RenderServer.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+namespace marion::server {
+
+void ServerConfig::validate() const {
+    const auto require = [](bool ok, const std::string& message) {
+        if (!ok) {
+            throw ConfigError(message);
+        }
+    };
+    require(workers >= 0 && workers <= 256,
+            "--workers must be 0..256 (0: one per device), not " + std::to_string(workers));
+    require(ioThreads >= 1 && ioThreads <= 64,
+            "--io-threads must be 1..64, not " + std::to_string(ioThreads));
+    require(jpegQuality >= 1 && jpegQuality <= 100,
+            "--jpeg-quality must be 1..100, not " + std::to_string(jpegQuality));
+    require(encodeThreads >= 0 && encodeThreads <= 64,
+            "--encode-threads must be 0..64 (0: twice the cores per worker, at most 4), not " +
+                std::to_string(encodeThreads));
+    require(maxWidth >= 16 && maxWidth <= 16384,
+            "--max-width must be 16..16384, not " + std::to_string(maxWidth));
+    require(maxHeight >= 16 && maxHeight <= 16384,
+            "--max-height must be 16..16384, not " + std::to_string(maxHeight));
+    require(maxMessageBytes >= 1024 && maxMessageBytes <= 16u * 1024u * 1024u,
+            "--max-message-bytes must be 1024..16777216, not " + std::to_string(maxMessageBytes));
+    require(maxRenderRate > 0.0 && maxRenderRate <= 10000.0,
+            "--max-render-rate must be in (0, 10000], not " + std::to_string(maxRenderRate));
+    require(maxConnections >= 1, "--max-connections must be at least 1");
+    require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
+    require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
+    require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
+    require(balancer::parsePolicy(balancer).has_value(),
+            "--balancer must be cost, least-queue or round-robin, not \"" + balancer + "\"");
+    require(sampleViews >= 1 && sampleViews <= 64,
+            "--sample-views must be 1..64, not " + std::to_string(sampleViews));
+    require(sampleRepeats >= 1 && sampleRepeats <= 64,
+            "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
+    require(std::isfinite(watchShaders) && watchShaders >= 0.0 && watchShaders <= 3600.0,
+            "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
+    require(std::isfinite(watchScenes) && watchScenes >= 0.0 && watchScenes <= 3600.0,
+            "--watch-scenes must be 0..3600 seconds, not " + std::to_string(watchScenes));
+    require(std::isfinite(watchPresets) && watchPresets >= 0.0 && watchPresets <= 3600.0,
+            "--watch-presets must be 0..3600 seconds, not " + std::to_string(watchPresets));
+    if (watchData) {
+        require(std::isfinite(*watchData) && *watchData >= 0.05 && *watchData <= 3600.0,
+                "--watch-data must be 0.05..3600 seconds, not " + std::to_string(*watchData));
+        require(!manifest.empty(), "--watch-data needs --manifest: the built-in cell is made in "
+                                   "code and has no files to watch");
+    }
+    require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
+            "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
+    if (!presets.empty()) {
+        std::error_code error;
+        require(std::filesystem::is_directory(presets, error),
+                "--presets " + presets.string() + " is not a folder" +
+                    (error ? " (" + error.message() + ")" : std::string()));
+    }
+    require(costSettings == "on" || costSettings == "off",
+            "--cost-settings must be on or off, not \"" + costSettings + "\"");
+    for (const std::string& origin : allowedOrigins) {
+        require(origin.find("://") != std::string::npos,
+                "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
+                    origin + "\"");
+    }
+}
+
+} // namespace marion::server
