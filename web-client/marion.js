@@ -33,88 +33,6 @@ const FRAMING_ASPECT = 16 / 9;  // the welcome camera frames a 16:9 image
 const STORY_TICK_MS = 40;       // a playing story looks for a free moment this often
 const TOUR_NOTICE_MS = 8000;
 
-const BASE_CSS = `
-.marion-view { position: relative; overflow: hidden; min-height: 120px;
-  background: var(--marion-background, #1b1e26); color: #e6e8ee; }
-.marion-canvas { position: absolute; inset: 0; display: block; width: 100%; height: 100%;
-  touch-action: none;
-  user-select: none; -webkit-user-select: none; -webkit-touch-callout: none;
-  -webkit-tap-highlight-color: transparent; cursor: grab; }
-.marion-canvas:active { cursor: grabbing; }
-.marion-canvas:focus-visible { outline: 3px solid #7fb2ff; outline-offset: -3px; }
-.marion-sr-only { position: absolute; width: 1px; height: 1px; margin: -1px; padding: 0;
-  overflow: hidden; clip: rect(0 0 0 0); white-space: nowrap; border: 0; }
-.marion-overlay { position: absolute; left: 8px; bottom: 8px; z-index: 2; pointer-events: none;
-  padding: 4px 8px; border-radius: 4px; background: rgba(15, 17, 22, 0.72); color: #e6e8ee;
-  font: 12px/1.35 ui-monospace, SFMono-Regular, Menlo, Consolas, monospace; white-space: pre; }
-.marion-status { position: absolute; top: 8px; left: 8px; right: 8px; width: fit-content;
-  margin: 0 auto; z-index: 3; display: flex; gap: 8px; align-items: center; box-sizing: border-box;
-  padding: 6px 12px; border-radius: 6px; background: rgba(15, 17, 22, 0.9); color: #e6e8ee;
-  font: 14px/1.4 system-ui, sans-serif; box-shadow: 0 2px 8px rgba(0, 0, 0, 0.4); }
-.marion-status[data-kind="error"] { background: rgba(120, 28, 36, 0.95); }
-.marion-status[data-kind="warn"] { background: rgba(110, 82, 20, 0.95); }
-.marion-status[data-kind="ok"] { background: rgba(28, 90, 52, 0.95); }
-.marion-status-retry { min-height: 44px; min-width: 44px; padding: 0 12px; font: inherit;
-  color: inherit; background: rgba(255, 255, 255, 0.14); border: 1px solid rgba(255, 255, 255, 0.4);
-  border-radius: 6px; cursor: pointer; }
-.marion-overlay[hidden], .marion-status[hidden], .marion-status-retry[hidden] { display: none; }
-.marion-panel { position: absolute; top: 8px; right: 8px; z-index: 2; max-width: min(320px, 80%);
-  max-height: calc(100% - 16px); overflow: auto; box-sizing: border-box; border-radius: 6px;
-  background: rgba(15, 17, 22, 0.88); font: 14px/1.4 system-ui, sans-serif; }
-.marion-panel > summary { min-height: 44px; display: flex; align-items: center; padding: 0 12px;
-  cursor: pointer; }
-.marion-controls { display: flex; flex-direction: column; gap: 8px; padding: 8px; }
-.marion-controls fieldset { border: 0; margin: 0; padding: 0; }
-.marion-layer-list { display: flex; flex-wrap: wrap; gap: 4px 12px; }
-.marion-switch { display: inline-flex; align-items: center; gap: 8px; min-height: 44px; cursor: pointer; }
-.marion-switch input { width: 22px; height: 22px; margin: 0; }
-.marion-group > summary { min-height: 44px; display: flex; align-items: center; cursor: pointer; }
-.marion-row { display: flex; flex-direction: column; gap: 2px; padding: 4px 0; }
-.marion-range, .marion-colour { display: flex; align-items: center; gap: 8px; }
-.marion-range input[type="range"] { flex: 1; min-width: 0; min-height: 44px; margin: 0; }
-.marion-readout { width: 6.5em; min-height: 44px; box-sizing: border-box; font: inherit; }
-.marion-colour input[type="color"] { width: 60px; height: 44px; padding: 2px; }
-.marion-help { margin: 0; font-size: 12px; opacity: 0.7; }
-.marion-restore { min-height: 44px; font: inherit; cursor: pointer; }
-.marion-views, .marion-tour { display: flex; flex-direction: column; gap: 8px; padding: 8px; }
-.marion-views[hidden], .marion-tour [hidden], .marion-views [hidden] { display: none; }
-.marion-section-title { margin: 0; font-size: 14px; font-weight: 600; }
-.marion-view-list { display: flex; flex-wrap: wrap; gap: 6px; }
-.marion-view-button, .marion-story-play, .marion-story-stop, .marion-tour-button,
-.marion-tour-badge-button { min-height: 44px; min-width: 44px; padding: 0 12px; font: inherit;
-  cursor: pointer; }
-.marion-story { display: flex; flex-direction: column; gap: 6px; }
-.marion-story-select, .marion-tour-input { min-height: 44px; min-width: 0; box-sizing: border-box;
-  font: inherit; }
-.marion-story-bar, .marion-story-options, .marion-tour-row { display: flex; align-items: center;
-  gap: 8px; }
-.marion-story-options { justify-content: space-between; }
-.marion-story-time { flex: 1; min-width: 0; min-height: 44px; margin: 0; }
-.marion-story-clock { flex: none; font-variant-numeric: tabular-nums; font-size: 12px; }
-.marion-tour-row .marion-tour-input { flex: 1; }
-.marion-tour-idle, .marion-tour-presenting, .marion-tour-viewing, .marion-tour-join {
-  display: flex; flex-direction: column; gap: 6px; }
-.marion-tour-status { margin: 0; overflow-wrap: anywhere; }
-.marion-tour-badge { position: absolute; left: 8px; top: 8px; z-index: 2; display: flex;
-  align-items: center; gap: 8px; max-width: calc(100% - 16px); box-sizing: border-box;
-  padding: 0 0 0 10px; border-radius: 6px; background: rgba(120, 28, 36, 0.9); color: #fff;
-  font: 13px/1.3 system-ui, sans-serif; }
-.marion-tour-badge[hidden] { display: none; }
-.marion-tour-badge-text::before { content: "● "; }
-.marion-view[data-tour-role="viewer"] .marion-canvas { object-fit: contain; cursor: default; }
-`;
-
-function injectBaseStyles() {
-    if (document.querySelector("style[data-marion-base]")) {
-        return;
-    }
-    const style = document.createElement("style");
-    style.dataset.marionBase = "";
-    style.textContent = BASE_CSS;
-    // First in <head>, so that the page's own styles win at equal specificity.
-    document.head.insertBefore(style, document.head.firstChild);
-}
-
 function defaultUrl() {
     const secure = location.protocol === "https:";
     return `${secure ? "wss" : "ws"}://${location.host}/ws`;
@@ -169,7 +87,6 @@ export class MarionView {
         if (!(element instanceof HTMLElement)) {
             throw new TypeError("MarionView needs an element");
         }
-        injectBaseStyles();
         this.element = element;
         this._options = {
             url: options.url || defaultUrl(),
