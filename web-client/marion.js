@@ -2,15 +2,15 @@
 // modules together: the connection (connection.js) brings the welcome, the
 // schema and the frames; the camera (arcball.js) moved by the gestures
 // (input.js) and the generated controls (controls.js) make each render
-// request; frames are decoded and drawn on a canvas sized to the element in
-// device pixels; the overlay (overlay.js) and the banner (status.js) show
-// how it goes. While the user drags, pinches or scrolls it asks for the
-// "low" preset, and about 300 ms after the last input once more at full
-// quality. The server's view presets and stories (views.js, story.js) and
-// guided tours (tour.js, tourpanel.js) come on top: a preset is taken over
-// into the view's own state, a story is played by asking for its frames by
-// name and time, and a tour either sends this view's frames to others or
-// shows another's frames instead of its own.
+// request, at the size the viewport (viewport.js) gives; frames are drawn
+// on the canvas (display.js); the overlay (overlay.js) and the banner
+// (status.js) show how it goes. While the user drags, pinches or scrolls it
+// asks for the "low" preset, and about 300 ms after the last input once
+// more at full quality. The server's view presets and stories (views.js,
+// story.js) and guided tours (tour.js, tourpanel.js) come on top: a preset
+// is taken over into the view's own state, a story is played by asking for
+// its frames by name and time, and a tour either sends this view's frames
+// to others or shows another's frames instead of its own.
 //
 //     import {MarionView} from "/marion.js";
 //     const view = new MarionView(element, {url: "wss://example.org/ws"});
@@ -19,17 +19,17 @@
 import {ArcBall} from "./arcball.js";
 import {Connection} from "./connection.js";
 import {ParameterControls} from "./controls.js";
+import {FrameDisplay} from "./display.js";
 import {CameraInput} from "./input.js";
 import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StatusBanner} from "./status.js";
 import {StoryPlayer, isValidStory} from "./story.js";
 import {TourSession} from "./tour.js";
 import {TourPanel} from "./tourpanel.js";
+import {Viewport} from "./viewport.js";
 import {ViewsPanel} from "./views.js";
 
 const SETTLE_MS = 300;
-const MIN_SIZE = 16;
-const FRAMING_ASPECT = 16 / 9;  // the welcome camera frames a 16:9 image
 const STORY_TICK_MS = 40;       // a playing story looks for a free moment this often
 const TOUR_NOTICE_MS = 8000;
 
@@ -44,6 +44,18 @@ function defaultTourLink(id) {
     url.hash = "";
     url.searchParams.set("tour", id);
     return url.href;
+}
+
+// The collapsible "Settings" panel inside the view, for a page that gives
+// the controls no place of their own.
+function settingsPanel(element) {
+    const panel = document.createElement("details");
+    panel.className = "marion-panel";
+    const summary = document.createElement("summary");
+    summary.textContent = "Settings";
+    panel.appendChild(summary);
+    element.appendChild(panel);
+    return panel;
 }
 
 /**
@@ -98,12 +110,8 @@ export class MarionView {
             tourLink: typeof options.tourLink === "function" ? options.tourLink : defaultTourLink,
         };
         this._destroyed = false;
-        this._created = [];
         this._settleTimer = 0;
-        this._lastDrawnId = -1;
         this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
-        this._dprWatch = null;
-        this._decoding = 0;
         /** @type {Array<{name: string, camera: object, parameters: object}>} */
         this._viewPresets = [];
         /** @type {import("./story.js").StoryInfo[]} */
@@ -113,10 +121,6 @@ export class MarionView {
         this._storyTimer = 0;
         this._resumeAfterScrub = false;
 
-        /** The number of frames drawn. */
-        this.framesDrawn = 0;
-        /** The last frame message drawn, or null. */
-        this.lastFrame = null;
         /** The last welcome message, or null. */
         this.welcome = null;
         /** The parameter schema in force ({parameters}), or null. */
@@ -139,47 +143,25 @@ export class MarionView {
 
         element.classList.add("marion-view");
 
-        /** The canvas the frames are drawn on. */
-        this.canvas = document.createElement("canvas");
-        this.canvas.className = "marion-canvas";
-        this.canvas.tabIndex = 0;
-        this.canvas.style.touchAction = "none";
-        // Transparent (showing the element's background) until the first frame.
-        this.canvas.style.opacity = "0";
-        this.canvas.setAttribute("role", "application");
-        this.canvas.setAttribute("aria-roledescription", "3D view");
-        this.canvas.setAttribute("aria-label", "Rendered view");
-        const help = document.createElement("p");
-        help.className = "marion-sr-only";
-        help.id = `marion-help-${Math.random().toString(36).slice(2, 10)}`;
-        help.textContent = "Drag to rotate, right-drag, shift-drag or two fingers to pan, " +
-            "scroll or pinch to zoom, double-tap to reset. Keys: arrows rotate, " +
-            "plus and minus zoom, 0 resets the view.";
-        this.canvas.setAttribute("aria-describedby", help.id);
-        this._context = this.canvas.getContext("2d", {alpha: false});
-        element.append(this.canvas, help);
-        this._created.push(this.canvas, help);
-
+        this._display = new FrameDisplay(element, {
+            wanted: (frame) => this._wanted(frame),
+            onDrawn: (frame) => this._onDrawn(frame),
+        });
         this._stats = new FrameStats();
         this._overlay = new StatsOverlay(element, this._stats, {visible: options.stats !== false});
         this._status = new StatusBanner(element, {onRetry: () => this._connection.reconnectNow()});
 
         // The controls: the caller's container, a panel of our own, or none.
+        // Views and the tour first, then the parameters. Without a place for
+        // controls they live in a detached element, so that the code is one.
+        this._settingsPanel = null;
         let controlsHost = null;
         if (options.controls instanceof HTMLElement) {
             controlsHost = options.controls;
         } else if (options.controls !== false) {
-            const panel = document.createElement("details");
-            panel.className = "marion-panel";
-            const summary = document.createElement("summary");
-            summary.textContent = "Settings";
-            panel.appendChild(summary);
-            element.appendChild(panel);
-            this._created.push(panel);
-            controlsHost = panel;
+            this._settingsPanel = settingsPanel(element);
+            controlsHost = this._settingsPanel;
         }
-        // Views and the tour first, then the parameters. Without a place for
-        // controls they live in a detached element, so that the code is one.
         const host = controlsHost || document.createElement("div");
         this._views = new ViewsPanel(host, {
             onView: (name) => this.showView(name),
@@ -222,18 +204,10 @@ export class MarionView {
         });
         this._watching = false;
 
-        // Size in device pixels, from a ResizeObserver and DPR changes.
-        this._cssSize = {width: 0, height: 0};
-        this._pixelSize = null; // from devicePixelContentBoxSize where the browser has it
-        this._resizeObserver = new ResizeObserver((entries) => this._guard(() => {
-            this._observed(entries[entries.length - 1]);
-        }));
-        try {
-            this._resizeObserver.observe(this.canvas, {box: "device-pixel-content-box"});
-        } catch {
-            this._resizeObserver.observe(this.canvas);
-        }
-        this._watchPixelRatio();
+        this._viewport = new Viewport(this.canvas, {
+            maxPixelRatio: this._options.maxPixelRatio,
+            onResize: () => this._resized(),
+        });
 
         this._onVisibility = () => this._guard(() => {
             if (document.visibilityState === "visible" && this._connection.state === "closed") {
@@ -265,6 +239,21 @@ export class MarionView {
     }
 
     // --- public API ---------------------------------------------------------
+
+    /** The canvas the frames are drawn on. */
+    get canvas() {
+        return this._display.canvas;
+    }
+
+    /** The number of frames drawn. */
+    get framesDrawn() {
+        return this._display.framesDrawn;
+    }
+
+    /** The last frame message drawn, or null. */
+    get lastFrame() {
+        return this._display.lastFrame;
+    }
 
     /** @returns {import("./arcball.js").Camera} the camera of the next render */
     get camera() {
@@ -525,7 +514,7 @@ export class MarionView {
      */
     get busy() {
         return !this._destroyed && this.connectionState === "open" &&
-            (this._settleTimer !== 0 || this._connection.busy || this._decoding > 0 ||
+            (this._settleTimer !== 0 || this._connection.busy || this._display.decoding ||
              this._story.playing);
     }
 
@@ -558,16 +547,16 @@ export class MarionView {
         this._tour.destroy();
         this._connection.destroy();
         this._input.destroy();
-        this._resizeObserver.disconnect();
-        this._unwatchPixelRatio();
+        this._viewport.destroy();
         document.removeEventListener("visibilitychange", this._onVisibility);
         this._overlay.destroy();
         this._status.destroy();
         this._controls.destroy();
         this._views.destroy();
         this._tourPanel.destroy();
-        for (const node of this._created) {
-            node.remove();
+        this._display.destroy();
+        if (this._settingsPanel) {
+            this._settingsPanel.remove();
         }
         this.element.classList.remove("marion-view");
         this.element.style.removeProperty("--marion-background");
@@ -703,7 +692,7 @@ export class MarionView {
         if (watching) {
             // The presenter's frames from now on, with the presenter's ids.
             if (!was || action === "join") {
-                this._lastDrawnId = -1;
+                this._display.restart();
             }
             this._leaveStory(true);
             clearTimeout(this._settleTimer);
@@ -726,7 +715,7 @@ export class MarionView {
         }
         if (was && !watching) {
             // This view's own frames again: ids of its own.
-            this._lastDrawnId = -1;
+            this._display.restart();
             this._renderFinal(true);
         } else if (action === "started") {
             // A frame for the tour at once: late viewers are sent the last one.
@@ -749,67 +738,10 @@ export class MarionView {
         this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
         // A playing story asks for its next frame as soon as this one is in.
         this._storyTick();
-        if (!this._wanted(frame) || frame.id <= this._lastDrawnId) {
-            return; // an older frame than the one on screen, or not ours to show
-        }
-        this._decoding += 1;
-        this._decode(jpeg).then((image) => {
-            this._decoding -= 1;
-            if (this._destroyed || frame.id <= this._lastDrawnId || !this._wanted(frame)) {
-                release(image);
-                return;
-            }
-            this._draw(frame, image);
-        }, (error) => {
-            this._decoding -= 1;
-            console.warn(`marion: frame ${frame.id} could not be decoded:`, error);
-        });
+        this._display.show(frame, jpeg);
     }
 
-    async _decode(buffer) {
-        const blob = new Blob([buffer], {type: "image/jpeg"});
-        if (typeof createImageBitmap === "function") {
-            return createImageBitmap(blob);
-        }
-        const url = URL.createObjectURL(blob);
-        try {
-            const image = new Image();
-            image.src = url;
-            if (typeof image.decode === "function") {
-                await image.decode();
-            } else {
-                await new Promise((resolve, reject) => {
-                    image.onload = resolve;
-                    image.onerror = () => reject(new Error("the JPEG does not decode"));
-                });
-            }
-            return image;
-        } finally {
-            URL.revokeObjectURL(url);
-        }
-    }
-
-    _draw(frame, image) {
-        try {
-            const width = image.naturalWidth || image.width || frame.width;
-            const height = image.naturalHeight || image.height || frame.height;
-            if (this.canvas.width !== width || this.canvas.height !== height) {
-                this.canvas.width = width;
-                this.canvas.height = height;
-            }
-            this._context.drawImage(image, 0, 0, width, height);
-        } catch (error) {
-            console.warn(`marion: frame ${frame.id} could not be drawn:`, error);
-            return;
-        } finally {
-            release(image);
-        }
-        this._lastDrawnId = frame.id;
-        if (this.framesDrawn === 0) {
-            this.canvas.style.opacity = "";
-        }
-        this.framesDrawn += 1;
-        this.lastFrame = frame;
+    _onDrawn(frame) {
         this._stats.frameDrawn();
         this._resolveReady(frame);
         this._dispatch("marion-frame", frame);
@@ -858,7 +790,7 @@ export class MarionView {
         if (this._destroyed || !this.welcome || this._arcball.home === null || this._watching) {
             return;
         }
-        const size = this._requestSize();
+        const size = this._viewport.requestSize(this.welcome.limits || {});
         if (!size) {
             return;
         }
@@ -1052,94 +984,8 @@ export class MarionView {
         this._request(true);
     }
 
-    // The canvas's size in device pixels, within the server's limits, or
-    // null while the canvas has no size (hidden).
-    _requestSize() {
-        let width;
-        let height;
-        const dpr = window.devicePixelRatio || 1;
-        const cap = this._options.maxPixelRatio;
-        if (this._pixelSize && dpr <= cap) {
-            ({width, height} = this._pixelSize);
-        } else {
-            const ratio = Math.min(dpr, cap);
-            width = Math.round(this._cssSize.width * ratio);
-            height = Math.round(this._cssSize.height * ratio);
-        }
-        if (!(width > 0 && height > 0)) {
-            return null;
-        }
-        const limits = (this.welcome && this.welcome.limits) || {};
-        const maxWidth = Number.isFinite(limits.max_width) ? limits.max_width : 4096;
-        const maxHeight = Number.isFinite(limits.max_height) ? limits.max_height : 4096;
-        // Shrink both sides alike so that the aspect stays.
-        const s = Math.min(1, maxWidth / width, maxHeight / height);
-        width = Math.min(maxWidth, Math.max(MIN_SIZE, Math.round(width * s)));
-        height = Math.min(maxHeight, Math.max(MIN_SIZE, Math.round(height * s)));
-        return {width, height};
-    }
-
-    _aspect() {
-        const {width, height} = this._cssSize;
-        return width > 0 && height > 0 ? width / height : FRAMING_ASPECT;
-    }
-
-    _resetCamera() {
-        const aspect = this._aspect();
-        const scale = this._options.fitAspect && aspect < FRAMING_ASPECT
-            ? FRAMING_ASPECT / aspect : 1;
-        this._arcball.reset(scale);
-    }
-
-    _observed(entry) {
-        if (!entry) {
-            return;
-        }
-        const box = entry.contentBoxSize && entry.contentBoxSize[0];
-        this._cssSize = box
-            ? {width: box.inlineSize, height: box.blockSize}
-            : {width: entry.contentRect.width, height: entry.contentRect.height};
-        const device = entry.devicePixelContentBoxSize && entry.devicePixelContentBoxSize[0];
-        this._pixelSize = device ? {width: device.inlineSize, height: device.blockSize} : null;
-        this._resized();
-    }
-
-    _resized() {
-        // While nobody has moved the camera, keep the home view fitted to the
-        // new aspect (a phone turned from portrait to landscape).
-        if (this._arcball.atHome) {
-            this._resetCamera();
-        }
-        if (this.welcome) {
-            this._interacted();
-        }
-    }
-
-    // devicePixelRatio changes (zoom, a window moved to another screen) with
-    // no resize where devicePixelContentBoxSize is missing (Safari).
-    _watchPixelRatio() {
-        this._unwatchPixelRatio();
-        if (typeof window.matchMedia !== "function") {
-            return;
-        }
-        const query = window.matchMedia(`(resolution: ${window.devicePixelRatio || 1}dppx)`);
-        const listener = () => this._guard(() => {
-            this._watchPixelRatio();
-            if (!this._pixelSize) {
-                this._resized();
-            }
-        });
-        query.addEventListener("change", listener, {once: true});
-        this._dprWatch = {query, listener};
-    }
-
-    _unwatchPixelRatio() {
-        if (this._dprWatch) {
-            this._dprWatch.query.removeEventListener("change", this._dprWatch.listener);
-            this._dprWatch = null;
-        }
-    }
-
+    // The element's background (around and before the frames) follows the
+    // background parameter.
     _applyBackground() {
         const name = this._options.backgroundParameter;
         if (!name) {
@@ -1152,10 +998,21 @@ export class MarionView {
             this.element.style.removeProperty("--marion-background");
         }
     }
-}
 
-function release(image) {
-    if (image && typeof image.close === "function") {
-        image.close();
+    // --- the canvas's size --------------------------------------------------
+
+    _resetCamera() {
+        this._arcball.reset(this._options.fitAspect ? this._viewport.framingScale() : 1);
+    }
+
+    _resized() {
+        // While nobody has moved the camera, keep the home view fitted to the
+        // new aspect (a phone turned from portrait to landscape).
+        if (this._arcball.atHome) {
+            this._resetCamera();
+        }
+        if (this.welcome) {
+            this._interacted();
+        }
     }
 }
