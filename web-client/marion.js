@@ -2,15 +2,16 @@
 // modules together: the connection (connection.js) brings the welcome, the
 // schema and the frames; the camera (arcball.js) moved by the gestures
 // (input.js) and the generated controls (controls.js) make each render
-// request, at the size the viewport (viewport.js) gives; frames are drawn
-// on the canvas (display.js); the overlay (overlay.js) and the banner
-// (status.js) show how it goes. While the user drags, pinches or scrolls it
-// asks for the "low" preset, and about 300 ms after the last input once
-// more at full quality. The server's view presets and stories (views.js,
-// story.js) and guided tours (tour.js, tourpanel.js) come on top: a preset
-// is taken over into the view's own state, a story is played by asking for
-// its frames by name and time, and a tour either sends this view's frames
-// to others or shows another's frames instead of its own.
+// request, at the size the viewport (viewport.js) gives and the quality
+// quality.js picks: "low" while the user drags, pinches or scrolls, and
+// about 300 ms after the last input once more at full quality; frames are
+// drawn on the canvas (display.js); the overlay (overlay.js) and the banner
+// (status.js) show how it goes. The server's view presets and stories
+// (viewlibrary.js, shown by views.js, played by playback.js) and guided
+// tours (tour.js, tourpanel.js) come on top: a preset is taken over into the
+// view's own state, a story is played by asking for its frames by name and
+// time, and a tour either sends this view's frames to others or shows
+// another's frames instead of its own.
 //
 //     import {MarionView} from "/marion.js";
 //     const view = new MarionView(element, {url: "wss://example.org/ws"});
@@ -22,15 +23,16 @@ import {ParameterControls} from "./controls.js";
 import {FrameDisplay} from "./display.js";
 import {CameraInput} from "./input.js";
 import {FrameStats, StatsOverlay} from "./overlay.js";
+import {StoryPlayback} from "./playback.js";
+import {QualitySchedule, qualityPreset} from "./quality.js";
 import {StatusBanner} from "./status.js";
-import {StoryPlayer, isValidStory} from "./story.js";
 import {TourSession} from "./tour.js";
 import {TourPanel} from "./tourpanel.js";
+import {ViewLibrary} from "./viewlibrary.js";
 import {Viewport} from "./viewport.js";
 import {ViewsPanel} from "./views.js";
 
 const SETTLE_MS = 300;
-const STORY_TICK_MS = 40;       // a playing story looks for a free moment this often
 const TOUR_NOTICE_MS = 8000;
 
 function defaultUrl() {
@@ -110,16 +112,10 @@ export class MarionView {
             tourLink: typeof options.tourLink === "function" ? options.tourLink : defaultTourLink,
         };
         this._destroyed = false;
-        this._settleTimer = 0;
         this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
-        /** @type {Array<{name: string, camera: object, parameters: object}>} */
-        this._viewPresets = [];
-        /** @type {import("./story.js").StoryInfo[]} */
-        this._stories = [];
-        this._currentView = null;      // the preset taken over last, until the user moves on
-        this._story = new StoryPlayer();
-        this._storyTimer = 0;
-        this._resumeAfterScrub = false;
+        this._library = new ViewLibrary();
+        this._currentView = null; // the preset taken over last, until the user moves on
+        this._watching = false;   // a tour's viewer: the presenter's frames, no renders of ours
 
         /** The last welcome message, or null. */
         this.welcome = null;
@@ -168,10 +164,7 @@ export class MarionView {
             onPlay: (name) => this._playFromPanel(name),
             onPause: () => this.pauseStory(),
             onSeek: (name, t, final) => this._scrub(name, t, final),
-            onLoop: (loop) => {
-                this._story.loop = loop;
-                this._storyChanged();
-            },
+            onLoop: (loop) => this._playback.setLoop(loop),
             onStop: () => this.stopStory(),
         });
         this._tourPanel = new TourPanel(host, element, {
@@ -198,11 +191,27 @@ export class MarionView {
             onBegin: () => this._takeOver(),
         });
 
+        this._quality = new QualitySchedule({
+            settleMs: this._options.settleMs,
+            render: (interactive, force) => this._request(interactive, force),
+        });
+        this._playback = new StoryPlayback({
+            canRequest: () => this.connectionState === "open" && !this._connection.busy &&
+                !this._watching,
+            request: () => this._request(true),
+            requestFinal: () => this._quality.final(),
+            interacted: () => this._interacted(),
+            progress: (state) => this._views.showStory(state),
+            changed: (state) => {
+                this._views.showStory(state);
+                this._dispatch("marion-story", state);
+            },
+        });
+
         this._tour = new TourSession({
             send: (message) => this._connection.send(message),
             onChange: (state, action) => this._onTourChange(state, action),
         });
-        this._watching = false;
 
         this._viewport = new Viewport(this.canvas, {
             maxPixelRatio: this._options.maxPixelRatio,
@@ -273,7 +282,7 @@ export class MarionView {
         const ok = this._arcball.setCamera(
             camera && camera.fov_deg === undefined ? {...camera, fov_deg: fov} : camera);
         if (ok) {
-            this._renderFinal();
+            this._quality.final();
         }
         return ok;
     }
@@ -283,7 +292,7 @@ export class MarionView {
         this._takeOver();
         this._setCurrentView(null);
         this._resetCamera();
-        this._renderFinal();
+        this._quality.final();
     }
 
     /**
@@ -298,7 +307,7 @@ export class MarionView {
         this._takeOver({[name]: normalized});
         this._setCurrentView(null);
         this._applyBackground();
-        this._renderFinal();
+        this._quality.final();
         return normalized;
     }
 
@@ -327,7 +336,7 @@ export class MarionView {
      * Renders now at full quality, even when nothing changed.
      */
     render() {
-        this._renderFinal(true);
+        this._quality.final(true);
     }
 
     // --- views, stories, tours ----------------------------------------------
@@ -337,12 +346,12 @@ export class MarionView {
      * [r, g, b] in 0..1), from the welcome and every `views` message; a copy.
      */
     get views() {
-        return structuredClone(this._viewPresets);
+        return structuredClone(this._library.views);
     }
 
     /** The server's stories ({name, duration, steps}); a copy. */
     get stories() {
-        return structuredClone(this._stories);
+        return structuredClone(this._library.stories);
     }
 
     /** The view preset the view shows as it was chosen, or null once the user moved on. */
@@ -368,14 +377,10 @@ export class MarionView {
      * @throws {RangeError} for a name the server does not list
      */
     showView(name) {
-        const preset = this._viewPresets.find((p) => p.name === name);
-        if (!preset) {
-            throw new RangeError(`no view preset ${JSON.stringify(name)} (known: ` +
-                `${this._viewPresets.map((p) => p.name).join(", ") || "none"})`);
-        }
-        this._leaveStory(false);
+        const preset = this._library.viewNamed(name);
+        this._playback.leave();
         this._adopt(preset);
-        this._renderFinal();
+        this._quality.final();
     }
 
     /**
@@ -384,7 +389,7 @@ export class MarionView {
      * @returns {import("./story.js").StoryState|null}
      */
     get storyState() {
-        return this._story.state;
+        return this._playback.state;
     }
 
     /**
@@ -400,28 +405,18 @@ export class MarionView {
      * @throws {Error} while the view watches a tour
      */
     playStory(name, options = {}) {
-        const story = this._storyNamed(name);
+        const story = this._library.storyNamed(name);
         if (this._watching) {
             throw new Error("the view shows a guided tour: leave it to play a story");
         }
         this._setCurrentView(null);
-        clearTimeout(this._settleTimer);
-        this._settleTimer = 0;
-        this._story.open(story, {from: options.from, loop: options.loop, playing: true});
-        this._startStoryClock();
-        this._storyChanged();
-        this._storyTick();
+        this._quality.cancel();
+        this._playback.play(story, options);
     }
 
     /** Pauses the story on the frame shown, and renders it at full quality. */
     pauseStory() {
-        if (!this._story.playing) {
-            return;
-        }
-        this._story.pause();
-        this._stopStoryClock();
-        this._storyChanged();
-        this._renderFinal();
+        this._playback.pause();
     }
 
     /**
@@ -430,15 +425,10 @@ export class MarionView {
      * @returns {boolean} false when no story is shown
      */
     seekStory(t) {
-        if (!this._story.active || this._watching) {
+        if (this._watching) {
             return false;
         }
-        this._story.seek(Number(t));
-        this._storyChanged();
-        if (!this._story.playing) {
-            this._renderFinal();
-        }
-        return true;
+        return this._playback.seek(Number(t));
     }
 
     /**
@@ -447,11 +437,11 @@ export class MarionView {
      * view's own) and renders.
      */
     stopStory() {
-        if (!this._story.active) {
+        if (!this._playback.active) {
             return;
         }
-        this._leaveStory(true);
-        this._renderFinal();
+        this._leaveStory();
+        this._quality.final();
     }
 
     /**
@@ -488,7 +478,7 @@ export class MarionView {
      */
     joinTour(id) {
         if (typeof id === "string" && id.trim() && !this._tour.presenting) {
-            this._leaveStory(true);
+            this._leaveStory();
         }
         return this._tour.join(id);
     }
@@ -514,8 +504,8 @@ export class MarionView {
      */
     get busy() {
         return !this._destroyed && this.connectionState === "open" &&
-            (this._settleTimer !== 0 || this._connection.busy || this._display.decoding ||
-             this._story.playing);
+            (this._quality.settling || this._connection.busy || this._display.decoding ||
+             this._playback.playing);
     }
 
     /** Whether the statistics overlay shows. */
@@ -541,9 +531,8 @@ export class MarionView {
             return;
         }
         this._destroyed = true;
-        clearTimeout(this._settleTimer);
-        this._settleTimer = 0;
-        this._stopStoryClock();
+        this._quality.cancel();
+        this._playback.destroy();
         this._tour.destroy();
         this._connection.destroy();
         this._input.destroy();
@@ -616,37 +605,34 @@ export class MarionView {
         // A tour to start or join (again, after a reconnection) goes first:
         // a viewer's render would be refused.
         this._tour.connected();
-        this._renderFinal(true);
+        this._quality.final(true);
     }
 
     _onViews(message) {
         this._takeViews(message.view_presets, message.stories);
-        if (this._story.active) {
-            this._renderFinal(true); // the story may have changed under the frame shown
+        if (this._playback.active) {
+            this._quality.final(true); // the story may have changed under the frame shown
         }
     }
 
     // The presets folder's lists; a story shown that is gone is left (its
     // presets may be gone too: back to the view's own state).
     _takeViews(presets, stories) {
-        this._viewPresets = (Array.isArray(presets) ? presets : []).filter((p) =>
-            p && typeof p.name === "string" && p.name !== "" && ArcBall.sanitize(p.camera) &&
-            p.parameters && typeof p.parameters === "object" && !Array.isArray(p.parameters));
-        this._stories = (Array.isArray(stories) ? stories : []).filter(isValidStory);
-        if (this._story.active) {
-            const story = this._stories.find((st) => st.name === this._story.story.name);
+        this._library.update(presets, stories);
+        if (this._playback.active) {
+            const story = this._library.story(this._playback.storyName);
             if (story) {
-                this._story.update(story);
+                this._playback.update(story);
             } else {
-                this._leaveStory(false);
+                this._playback.leave();
             }
         }
-        if (this._currentView && !this._viewPresets.some((p) => p.name === this._currentView)) {
+        if (this._currentView && !this._library.view(this._currentView)) {
             this._setCurrentView(null);
         }
-        this._views.setLists(this._viewPresets, this._stories);
+        this._views.setLists(this._library.views, this._library.stories);
         this._views.current = this._currentView;
-        this._views.showStory(this._story.state);
+        this._views.showStory(this._playback.state);
         this._dispatch("marion-views", {view_presets: this.views, stories: this.stories});
     }
 
@@ -654,7 +640,7 @@ export class MarionView {
         // After a data update the layers may have changed too (their
         // switches follow); a scene reload sends the same list again.
         this._takeSchema(message.schema, message.scene, message.layers || null);
-        this._renderFinal(true);
+        this._quality.final(true);
     }
 
     _takeSchema(schema, scene, layers) {
@@ -694,9 +680,8 @@ export class MarionView {
             if (!was || action === "join") {
                 this._display.restart();
             }
-            this._leaveStory(true);
-            clearTimeout(this._settleTimer);
-            this._settleTimer = 0;
+            this._leaveStory();
+            this._quality.cancel();
             this._connection.cancelPending();
             this.element.dataset.tourRole = "viewer";
         } else if (state.role === "presenter") {
@@ -716,10 +701,10 @@ export class MarionView {
         if (was && !watching) {
             // This view's own frames again: ids of its own.
             this._display.restart();
-            this._renderFinal(true);
+            this._quality.final(true);
         } else if (action === "started") {
             // A frame for the tour at once: late viewers are sent the last one.
-            this._renderFinal(true);
+            this._quality.final(true);
         }
         this._dispatch("marion-tour", {...state, action});
     }
@@ -737,7 +722,7 @@ export class MarionView {
     _onFrame(frame, jpeg, timing) {
         this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
         // A playing story asks for its next frame as soon as this one is in.
-        this._storyTick();
+        this._playback.tick();
         this._display.show(frame, jpeg);
     }
 
@@ -750,37 +735,23 @@ export class MarionView {
     // --- render requests ----------------------------------------------------
 
     // A camera gesture (or a resize) is under way: a fast frame now, the
-    // full one when it has settled.
+    // full one when it has settled; a story playing asks for its frames
+    // itself, the last one at full quality.
     _interacted() {
-        this._request(true);
-        if (this._story.playing) {
-            return; // the story asks for its frames, the last one at full quality
+        if (this._playback.playing) {
+            this._request(true);
+        } else {
+            this._quality.interacted();
         }
-        clearTimeout(this._settleTimer);
-        this._settleTimer = setTimeout(() => {
-            this._settleTimer = 0;
-            this._guard(() => this._request(false));
-        }, this._options.settleMs);
-    }
-
-    _renderFinal(force = false) {
-        clearTimeout(this._settleTimer);
-        this._settleTimer = 0;
-        this._request(false, force);
     }
 
     _parameterChanged(final) {
         this._applyBackground();
         if (final) {
-            this._renderFinal();
+            this._quality.final();
         } else {
             this._interacted();
         }
-    }
-
-    _presetNames() {
-        const presets = this.welcome && Array.isArray(this.welcome.presets) ? this.welcome.presets : [];
-        return new Set(presets.map((p) => p && p.name));
     }
 
     // Every render is self-contained: the camera and the parameters set, or
@@ -794,18 +765,13 @@ export class MarionView {
         if (!size) {
             return;
         }
-        const presets = this._presetNames();
         const body = {width: size.width, height: size.height};
-        if (interactive && presets.has("low")) {
-            body.preset = "low";
-        } else if (!interactive && presets.has("high")) {
-            body.preset = "high";
+        const preset = qualityPreset(this.welcome, interactive);
+        if (preset) {
+            body.preset = preset;
         }
-        if (this._story.active) {
-            const duration = this._story.duration;
-            body.story = this._story.story.name;
-            // Milliseconds are plenty, and never past the end after rounding.
-            body.t = Math.min(duration, Math.max(0, Math.round(this._story.now() * 1000) / 1000));
+        if (this._playback.active) {
+            Object.assign(body, this._playback.renderFields());
         } else {
             body.camera = this._arcball.camera;
             body.params = this._controls.values;
@@ -824,8 +790,8 @@ export class MarionView {
 
     // "Restore defaults" (the controls are at their defaults already).
     _controlsRestored() {
-        if (this._story.active) {
-            this._leaveStory(true);
+        if (this._playback.active) {
+            this._leaveStory();
             this._controls.restoreDefaults();
         }
         this._setCurrentView(null);
@@ -836,13 +802,26 @@ export class MarionView {
     // view back, going on from its preset in force (with `keep`, the values
     // just set, on top of it). Called before the change is made.
     _takeOver(keep = null) {
-        if (!this._story.active) {
+        if (!this._playback.active) {
             return;
         }
-        this._leaveStory(true);
+        this._leaveStory();
         if (keep) {
             this._controls.assign(keep);
         }
+    }
+
+    // Leaves the story shown, if any, with no render, going on from its
+    // preset in force (the frame on screen at a hold, the nearer end during
+    // a transition; the story's state between two presets is the server's
+    // to compute).
+    _leaveStory() {
+        this._playback.leave((name) => {
+            const preset = this._library.view(name);
+            if (preset) {
+                this._adopt(preset);
+            }
+        });
     }
 
     // The preset's camera and parameters become the view's own.
@@ -866,122 +845,26 @@ export class MarionView {
         }
     }
 
-    _storyNamed(name) {
-        const story = this._stories.find((s) => s.name === name);
-        if (!story) {
-            throw new RangeError(`no story ${JSON.stringify(name)} (known: ` +
-                `${this._stories.map((s) => s.name).join(", ") || "none"})`);
-        }
-        return story;
-    }
-
-    // Leaves the story shown, if any, with no render: `adopt` goes on from
-    // its preset in force (the frame on screen at a hold, the nearer end
-    // during a transition; the story's state between two presets is the
-    // server's to compute), else back to the view's own state.
-    _leaveStory(adopt) {
-        if (!this._story.active) {
-            return;
-        }
-        const name = adopt ? this._story.presetNow() : null;
-        this._story.close();
-        this._stopStoryClock();
-        this._resumeAfterScrub = false;
-        const preset = name && this._viewPresets.find((p) => p.name === name);
-        if (preset) {
-            this._adopt(preset);
-        }
-        this._storyChanged();
-    }
-
     // The panel's Play: on from where a paused story is, else from the start.
     _playFromPanel(name) {
-        if (this._story.active && this._story.story.name === name) {
-            if (!this._story.playing) {
-                this._story.play();
-                this._startStoryClock();
-                this._storyChanged();
-                this._storyTick();
-            }
-            return;
+        if (this._playback.storyName === name) {
+            this._playback.resume();
+        } else {
+            this.playStory(name);
         }
-        this.playStory(name);
     }
 
     // The scrubber: the story follows it at the low preset; let go, at full
     // quality, or playing on when it played before.
     _scrub(name, t, final) {
-        if (this._watching) {
+        const story = this._library.story(name);
+        if (this._watching || !story) {
             return;
         }
-        if (!this._story.active || this._story.story.name !== name) {
-            const story = this._stories.find((s) => s.name === name);
-            if (!story) {
-                return;
-            }
+        if (this._playback.storyName !== name) {
             this._setCurrentView(null);
-            this._story.open(story, {from: t});
         }
-        if (this._story.playing && !final) {
-            this._resumeAfterScrub = true;
-            this._story.pause();
-            this._stopStoryClock();
-        }
-        this._story.seek(t);
-        if (!final) {
-            this._interacted();
-            this._views.showStory(this._story.state);
-            return;
-        }
-        if (this._resumeAfterScrub) {
-            this._resumeAfterScrub = false;
-            this._story.play();
-            this._startStoryClock();
-            this._storyTick();
-        } else {
-            this._renderFinal();
-        }
-        this._storyChanged();
-    }
-
-    _storyChanged() {
-        this._views.showStory(this._story.state);
-        this._dispatch("marion-story", this._story.state);
-    }
-
-    _startStoryClock() {
-        if (!this._storyTimer) {
-            this._storyTimer = setInterval(() => this._guard(() => this._storyTick()),
-                STORY_TICK_MS);
-        }
-    }
-
-    _stopStoryClock() {
-        clearInterval(this._storyTimer);
-        this._storyTimer = 0;
-    }
-
-    // While a story plays: when nothing is in flight, pending or being
-    // retried, ask for the frame at the clock's time, so that at most one
-    // render is in flight and playback goes as fast as frames come back;
-    // at the end (not looping), the last frame at full quality, and pause.
-    _storyTick() {
-        if (!this._story.playing || this._destroyed) {
-            this._stopStoryClock();
-            return;
-        }
-        this._views.showStory(this._story.state);
-        if (this.connectionState !== "open" || this._connection.busy || this._watching) {
-            return;
-        }
-        if (this._story.atEnd) {
-            this._story.pause();
-            this._stopStoryClock();
-            this._renderFinal();
-            this._storyChanged();
-            return;
-        }
-        this._request(true);
+        this._playback.scrub(story, t, final);
     }
 
     // The element's background (around and before the frames) follows the

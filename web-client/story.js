@@ -4,8 +4,8 @@
 // time: playing, paused or being scrubbed, from 0 to the story's duration,
 // looping or stopping at the end. It also knows which of the story's presets
 // is in force at t, so that a view taken over mid-story can go on from it.
-// No DOM: the view (marion.js) asks for the frames, the panel (views.js)
-// shows the controls.
+// No DOM: playback.js asks for the frames, the panel (views.js) shows the
+// controls.
 
 const EASINGS = new Set(["linear", "ease-in", "ease-out", "ease-in-out", "step"]);
 
