@@ -536,8 +536,8 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
             state.setDataset(state.describe(*cell, cell->version, service->schema()));
             state.setService(service);
             state.loadViews(false); // against the schema of the processed cell
-            while (!service->ready() && !service->failed()) {
-                std::this_thread::sleep_for(std::chrono::milliseconds(10));
+            if (!service->waitUntilReady() && !service->failed()) {
+                return; // stopped before it was ready: nothing to start
             }
             if (service->failed()) {
                 std::string why;

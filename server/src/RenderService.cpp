@@ -134,7 +134,7 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
         mSamplingRunning = true;
         mSamplingThread = std::thread([this] { samplingLoop(true); });
     } else {
-        mCostsReady.store(true);
+        markCostsReady();
     }
     if (mConfig.shaderPoll.count() > 0) {
         const auto stamp = [folder = mConfig.shaders] {
@@ -311,10 +311,7 @@ std::string RenderService::sceneVersion() const {
 }
 
 void RenderService::buildCostTable(bool readCache) {
-    while (!std::all_of(mWorkers.begin(), mWorkers.end(),
-                        [](const auto& w) { return w->ready() || w->failed(); })) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
+    waitUntilStarted();
     std::shared_ptr<const CellData> cell;
     {
         const std::lock_guard lock(mMutex);
@@ -370,7 +367,7 @@ void RenderService::buildCostTable(bool readCache) {
                     mCostsFromCache = true;
                 }
                 mTableGeneration.fetch_add(1);
-                mCostsReady.store(true);
+                markCostsReady();
                 spdlog::info("cost table read from {}", file.string());
                 return;
             }
@@ -412,7 +409,7 @@ void RenderService::buildCostTable(bool readCache) {
     const auto install = [this](balancer::CostTable built) {
         mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(built)));
         mTableGeneration.fetch_add(1);
-        mCostsReady.store(true);
+        markCostsReady();
     };
     if (!plan.settings.empty()) {
         // Then the settings, in the background of serving (the workers take
@@ -701,6 +698,36 @@ std::string RenderService::notReadyReason() const {
     return {};
 }
 
+void RenderService::waitUntilStarted() const {
+    for (const auto& worker : mWorkers) {
+        worker->waitUntilStarted();
+    }
+}
+
+bool RenderService::waitUntilReady() const {
+    waitUntilStarted();
+    if (failed()) {
+        return false;
+    }
+    std::unique_lock lock(mReadyMutex);
+    mReadyWake.wait(lock, [this] {
+        if (mCostsReady.load()) {
+            return true;
+        }
+        const std::lock_guard state(mMutex);
+        return mStopped;
+    });
+    return mCostsReady.load();
+}
+
+void RenderService::markCostsReady() {
+    {
+        const std::lock_guard lock(mReadyMutex);
+        mCostsReady.store(true);
+    }
+    mReadyWake.notify_all();
+}
+
 bool RenderService::failed() const {
     return !mWorkers.empty() &&
            std::all_of(mWorkers.begin(), mWorkers.end(), [](const auto& w) { return w->failed(); });
@@ -734,6 +761,10 @@ void RenderService::stop() {
         }
         mStopped = true;
     }
+    {
+        const std::lock_guard lock(mReadyMutex); // waitUntilReady() returns
+    }
+    mReadyWake.notify_all();
     // The shader watcher first (it may ask for a re-sample); sampling ends at
     // its next sample (the sampler sees the drain).
     mShaderWatcher.reset();

@@ -167,6 +167,11 @@ public:
     [[nodiscard]] std::string notReadyReason() const;
     // Every worker failed to start.
     [[nodiscard]] bool failed() const;
+    // Blocks until every worker's start-up ended, ready or failed.
+    void waitUntilStarted() const;
+    // Blocks until ready() (true), or until every worker failed or the
+    // service stopped first (false).
+    [[nodiscard]] bool waitUntilReady() const;
     // Renders neither queued nor in flight.
     [[nodiscard]] bool idle() const;
     // Refuses new renders with shutting_down from now on; queued ones finish.
@@ -240,6 +245,8 @@ private:
     // The schema and cost settings of `scene` over `cell`; throws what the
     // scene throws.
     void deriveSchema(const ServiceScene& scene, const CellData& cell);
+    // A table serves: ready() may turn true, waitUntilReady() returns.
+    void markCostsReady();
 
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
@@ -258,7 +265,9 @@ private:
     mutable std::mutex mMutex;
     bool mDraining = false;
     bool mStopped = false;
-    std::atomic<bool> mCostsReady{false};
+    std::atomic<bool> mCostsReady{false}; // set by markCostsReady()
+    mutable std::mutex mReadyMutex;       // waitUntilReady() sleeps on mReadyWake
+    mutable std::condition_variable mReadyWake;
     std::atomic<int> mTableGeneration{0}; // tables built or read so far
     balancer::SamplingReport mSampling;
     bool mCostsFromCache = false;

@@ -265,6 +265,8 @@ void RenderWorker::glMain() {
         mFailed.store(true);
         gl.reset();
     }
+    mStarted.store(true);
+    mStarted.notify_all();
 
     for (;;) {
         std::shared_ptr<RenderMailbox> mailbox;

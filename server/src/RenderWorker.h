@@ -74,6 +74,8 @@ public:
 
     [[nodiscard]] bool ready() const noexcept { return mReady.load(); }
     [[nodiscard]] bool failed() const noexcept { return mFailed.load(); }
+    // Blocks until the worker's start-up ended, ready or failed.
+    void waitUntilStarted() const noexcept { mStarted.wait(false); }
     // Everything but load, which the dispatcher knows.
     [[nodiscard]] WorkerStatus status() const;
 
@@ -152,6 +154,7 @@ private:
 
     std::atomic<bool> mReady{false};
     std::atomic<bool> mFailed{false};
+    std::atomic<bool> mStarted{false}; // start-up over (ready or failed); waited on
     std::atomic<std::uint64_t> mFrames{0};
     std::atomic<std::uint64_t> mErrors{0};
     std::atomic<std::uint64_t> mRebuilds{0};
