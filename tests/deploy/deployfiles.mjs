@@ -139,13 +139,13 @@ export function defaultDrainSeconds() {
 }
 
 // How long the graceful stop's second phase (closing the WebSockets with
-// 1001) may take after the drain, from RenderServer::requestStop.
+// 1001) may take after the drain, from ShutdownSequence.
 export function closePhaseSeconds() {
-    const source = read("server/src/RenderServer.cpp");
-    const match = /closeDeadline\s*=\s*now\s*\+\s*std::chrono::seconds\((\d+)\)/.exec(source);
+    const source = read("server/src/ShutdownSequence.cpp");
+    const match = /CLOSE_TIMEOUT\s*=\s*std::chrono::seconds\((\d+)\)/.exec(source);
     if (!match) {
-        throw new Error("the close phase's deadline (closeDeadline = now + std::chrono::seconds(N)) " +
-                        "is not in server/src/RenderServer.cpp: update tests/deploy/deployfiles.mjs " +
+        throw new Error("the close phase's deadline (CLOSE_TIMEOUT = std::chrono::seconds(N)) " +
+                        "is not in server/src/ShutdownSequence.cpp: update tests/deploy/deployfiles.mjs " +
                         "and check the grace periods of deploy/ still cover the graceful stop");
     }
     return Number(match[1]);
