@@ -55,6 +55,11 @@ std::shared_ptr<const CostTable> Dispatcher::table() const {
     return mTable;
 }
 
+std::shared_ptr<const CostTable> Dispatcher::tableSnapshot() const {
+    const std::lock_guard lock(mMutex);
+    return mTable ? std::make_shared<const CostTable>(*mTable) : nullptr;
+}
+
 double Dispatcher::estimateLocked(std::size_t worker, const RequestShape& request) const {
     return mTable ? mTable->estimateMs(worker, request) : 0.0;
 }

@@ -889,7 +889,8 @@ std::string RenderService::costsJson() const {
     json out = {{"policy", balancer::policyName(mConfig.policy)},
                 {"ready", mCostsReady.load()},
                 {"generation", mTableGeneration.load()}};
-    const std::shared_ptr<const balancer::CostTable> table = mDispatcher->table();
+    const std::shared_ptr<const balancer::CostTable> table =
+        mDispatcher->tableSnapshot(); // refined as renders complete
     const json parsed = table ? json::parse(table->toJson()) : json();
     if (table) {
         out["model"] = parsed["model"];

@@ -50,7 +50,11 @@ public:
     // Installs (or swaps, after a reload) the cost table; queued estimates
     // keep the values they were given.
     void setTable(std::shared_ptr<CostTable> table);
+    // The table in use. completed() refines its estimates under the
+    // dispatcher's lock, so read only what that leaves alone (settings,
+    // layers, model) from it; tableSnapshot() is a copy to read whole.
     [[nodiscard]] std::shared_ptr<const CostTable> table() const;
+    [[nodiscard]] std::shared_ptr<const CostTable> tableSnapshot() const;
 
     // Picks a worker for `request` and counts it there, unless every worker
     // already has `maxQueued` requests or more (then empty: "overloaded").
