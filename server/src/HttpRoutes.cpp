@@ -243,9 +243,9 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
                 state.drain();
                 return jsonResponse(request, {{"draining", true}});
             }
-            const std::string why = state.reload();
-            if (!why.empty()) {
-                return jsonResponse(request, {{"reloading", false}, {"error", why}},
+            const ReloadResult reload = state.reload();
+            if (!reload.ok()) {
+                return jsonResponse(request, {{"reloading", false}, {"error", reload.why()}},
                                     http::status::conflict);
             }
             spdlog::info("operator: reload");
@@ -293,9 +293,9 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
                 return response(request, http::status::ok, service->costsJson() + "\n",
                                 "application/json");
             }
-            return jsonResponse(
-                request,
-                {{"policy", state.config.balancer}, {"ready", false}, {"workers", json::array()}});
+            return jsonResponse(request, {{"policy", balancer::policyName(state.config.balancer)},
+                                          {"ready", false},
+                                          {"workers", json::array()}});
         }
         if (path == "/ws") {
             return textResponse(request, http::status::bad_request,

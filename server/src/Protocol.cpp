@@ -442,6 +442,20 @@ std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy) {
     return json{{"type", "dropped"}, {"id", id}, {"replaced_by", replacedBy}}.dump();
 }
 
+const char* frameSourceName(FrameSource source) noexcept {
+    switch (source) {
+    case FrameSource::Uncached:
+        return nullptr;
+    case FrameSource::Miss:
+        return "miss";
+    case FrameSource::Hit:
+        return "hit";
+    case FrameSource::Shared:
+        return "shared";
+    }
+    return nullptr;
+}
+
 std::string frameJson(const FrameInfo& frame) {
     // Times rounded to microseconds: enough for any client, short on the wire.
     const auto ms = [](double v) {
@@ -460,8 +474,8 @@ std::string frameJson(const FrameInfo& frame) {
     if (frame.estimateMs && std::isfinite(*frame.estimateMs)) {
         out["estimate_ms"] = ms(std::max(0.0, *frame.estimateMs));
     }
-    if (!frame.cache.empty()) {
-        out["cache"] = frame.cache;
+    if (const char* source = frameSourceName(frame.cache)) {
+        out["cache"] = source;
     }
     if (!frame.tour.empty()) {
         out["tour"] = frame.tour;

@@ -92,6 +92,11 @@ using ClientMessage = std::variant<HelloMessage, RenderMessage, TourMessage, Pro
 // {"type":"dropped","id":...,"replaced_by":...}
 [[nodiscard]] std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy);
 
+// Where a frame came from, with the frame cache on (Uncached: the cache is off).
+enum class FrameSource : std::uint8_t { Uncached, Miss, Hit, Shared };
+// "miss", "hit", "shared"; nullptr for Uncached (no "cache" field).
+[[nodiscard]] const char* frameSourceName(FrameSource source) noexcept;
+
 struct FrameInfo {
     std::uint64_t id = 0;
     int width = 0;
@@ -105,10 +110,10 @@ struct FrameInfo {
     // The cost balancer's estimate of renderMs when the render was queued
     // (absent with the other policies).
     std::optional<double> estimateMs;
-    // With the frame cache on: "miss" (rendered for this request), "hit"
-    // (from the cache, not rendered) or "shared" (another connection's render
-    // of the same state, in flight when this one came).
-    std::string cache;
+    // With the frame cache on: rendered for this request, from the cache,
+    // or another connection's render of the same state, in flight when this
+    // one came ("miss", "hit", "shared" on the wire).
+    FrameSource cache = FrameSource::Uncached;
     // The tour this frame was presented in, for its viewers; else empty.
     std::string tour;
 };

@@ -200,10 +200,10 @@ void RenderServer::State::reloadRenderScene() {
         return;
     }
     const auto loaded = std::chrono::steady_clock::now();
-    const std::string why = running->reloadScene({scene, plugin->name(), plugin->contentHash()});
+    const ReloadResult swap = running->reloadScene({scene, plugin->name(), plugin->contentHash()});
     const auto swapped = std::chrono::steady_clock::now();
-    if (!why.empty()) {
-        failed("scene plugin " + renderSceneFile.string() + ": " + why);
+    if (!swap.ok()) {
+        failed("scene plugin " + renderSceneFile.string() + ": " + swap.why());
         return;
     }
     updateScenes([&](LoadedScenes& s) {
@@ -411,10 +411,10 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.encodeThreads =
         config.encodeThreads > 0 ? config.encodeThreads : defaultEncodeThreads(workerCount);
     serviceConfig.maxLoadPerWorker = config.maxQueuePerWorker;
-    serviceConfig.policy = *balancer::parsePolicy(config.balancer);
+    serviceConfig.policy = config.balancer;
     serviceConfig.sampleViewpoints = config.sampleViews;
     serviceConfig.sampleRepetitions = config.sampleRepeats;
-    serviceConfig.sampleSettings = config.costSettings == "on";
+    serviceConfig.sampleSettings = config.sampleCostSettings;
     serviceConfig.shaderPoll = std::chrono::milliseconds(
         static_cast<std::int64_t>(std::lround(config.watchShaders * 1000.0)));
     serviceConfig.costCache = config.costCache;
@@ -466,16 +466,16 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
             service->drain();
         }
     };
-    state.reload = [&state]() -> std::string {
+    state.reload = [&state] {
         const std::lock_guard lock(state.reloadMutex);
         if (state.draining.load()) {
-            return "the server is draining";
+            return ReloadResult::refused("the server is draining");
         }
         if (!state.service()) {
-            return "the dataset is still loading";
+            return ReloadResult::refused("the dataset is still loading");
         }
         if (state.reloading.exchange(true)) {
-            return "a reload is already running";
+            return ReloadResult::refused("a reload is already running");
         }
         if (state.reloader.joinable()) {
             state.reloader.join();
@@ -497,7 +497,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
             }
             state.reloading.store(false);
         });
-        return {};
+        return ReloadResult::done();
     };
 
     state.listener->start();

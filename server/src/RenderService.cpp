@@ -189,10 +189,10 @@ std::vector<balancer::CostSetting> RenderService::costSettings() const {
     return mCostSettings;
 }
 
-std::string RenderService::reloadScene(ServiceScene scene) {
+ReloadResult RenderService::reloadScene(ServiceScene scene) {
     const std::lock_guard one(mSceneMutex);
     if (draining()) {
-        return "the server is draining";
+        return ReloadResult::refused("the server is draining");
     }
     std::shared_ptr<const CellData> cell;
     {
@@ -204,27 +204,27 @@ std::string RenderService::reloadScene(ServiceScene scene) {
     try {
         schema = scene.scene->schema(*cell);
     } catch (const std::exception& error) {
-        return "its schema() failed: " + std::string(error.what());
+        return ReloadResult::refused("its schema() failed: " + std::string(error.what()));
     }
     if (!schema) {
-        return "it declared no parameter schema";
+        return ReloadResult::refused("it declared no parameter schema");
     }
-    std::vector<std::future<std::string>> prepared;
+    std::vector<std::future<ReloadResult>> prepared;
     for (const auto& worker : mWorkers) {
         prepared.push_back(worker->prepareScene(scene.scene));
     }
     std::string why;
     for (std::size_t i = 0; i < prepared.size(); ++i) {
-        const std::string error = prepared[i].get();
-        if (!error.empty() && why.empty()) {
-            why = "worker " + std::to_string(i) + ": " + error;
+        const ReloadResult built = prepared[i].get();
+        if (!built.ok() && why.empty()) {
+            why = "worker " + std::to_string(i) + ": " + built.why();
         }
     }
     if (!why.empty()) {
         for (const auto& worker : mWorkers) {
             worker->finishScene(false);
         }
-        return why;
+        return ReloadResult::refused(why);
     }
     try {
         deriveSchema(scene, *cell);
@@ -232,7 +232,7 @@ std::string RenderService::reloadScene(ServiceScene scene) {
         for (const auto& worker : mWorkers) {
             worker->finishScene(false);
         }
-        return "its schema() failed: " + std::string(error.what());
+        return ReloadResult::refused("its schema() failed: " + std::string(error.what()));
     }
     {
         const std::lock_guard lock(mMutex);
@@ -245,7 +245,7 @@ std::string RenderService::reloadScene(ServiceScene scene) {
     if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
         resample(); // the samples queue behind the swap on each worker
     }
-    return {};
+    return ReloadResult::done();
 }
 
 balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) const {
@@ -540,7 +540,7 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
                 found.frame.info.renderMs = 0.0;
                 found.frame.info.encodeMs = 0.0;
                 found.frame.info.estimateMs.reset();
-                found.frame.info.cache = "hit";
+                found.frame.info.cache = FrameSource::Hit;
                 return {true, replaced, std::nullopt, std::move(found.frame)};
             }
             job.cacheKey = key;
@@ -589,7 +589,7 @@ void RenderService::shareFrame(const std::string& key, const FrameInfo& frame,
     }
     const auto now = std::chrono::steady_clock::now();
     CachedFrame cached{frame, jpeg};
-    cached.info.cache.clear();
+    cached.info.cache = FrameSource::Uncached;
     for (const FrameWaiter& waiter : mCache->complete(key, cached, keep)) {
         std::shared_ptr<FrameSink> sink;
         {
@@ -605,7 +605,7 @@ void RenderService::shareFrame(const std::string& key, const FrameInfo& frame,
             info.id = waiter.message.id;
             info.queueMs = std::chrono::duration<double, std::milli>(now - waiter.received).count();
             info.estimateMs.reset();
-            info.cache = "shared";
+            info.cache = FrameSource::Shared;
             sink->sendFrame(frameJson(info), jpeg);
         }
     }

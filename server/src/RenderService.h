@@ -8,6 +8,7 @@
 
 #include "FrameCache.h"
 #include "Protocol.h"
+#include "ReloadResult.h"
 
 #include <marion/balancer/CostSampling.h>
 #include <marion/balancer/Dispatcher.h>
@@ -189,7 +190,7 @@ public:
     // frames in flight finish with the old code) and the cost table is timed
     // again; otherwise the old scene serves on. Returns why it failed, or
     // empty. Blocks until the workers have answered.
-    [[nodiscard]] std::string reloadScene(ServiceScene scene);
+    ReloadResult reloadScene(ServiceScene scene);
     // The schema of the scene and cell the workers render.
     [[nodiscard]] std::shared_ptr<const ParameterSchema> schema() const;
 

@@ -147,14 +147,14 @@ void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
     mWake.notify_one();
 }
 
-std::future<std::string> RenderWorker::prepareScene(std::shared_ptr<const RenderScene> scene) {
-    std::future<std::string> answer;
+std::future<ReloadResult> RenderWorker::prepareScene(std::shared_ptr<const RenderScene> scene) {
+    std::future<ReloadResult> answer;
     {
         const std::lock_guard lock(mMutex);
-        mPrepared = std::promise<std::string>();
+        mPrepared = std::promise<ReloadResult>();
         answer = mPrepared.get_future();
         if (mStopping) {
-            mPrepared.set_value("the worker is stopping");
+            mPrepared.set_value(ReloadResult::refused("the worker is stopping"));
             return answer;
         }
         mPendingScene = std::move(scene);
@@ -296,7 +296,7 @@ void RenderWorker::glMain() {
             mSceneDecision.reset();
             if (mStopping) {
                 if (scene) {
-                    mPrepared.set_value("the worker is stopping");
+                    mPrepared.set_value(ReloadResult::refused("the worker is stopping"));
                 }
                 break;
             }
@@ -328,7 +328,8 @@ void RenderWorker::glMain() {
             }
             const std::lock_guard lock(mMutex);
             mSceneError = error;
-            mPrepared.set_value(error);
+            mPrepared.set_value(error.empty() ? ReloadResult::done()
+                                              : ReloadResult::refused(error));
         }
         if (decision && gl && gl->next) {
             // Phase two, between two frames: the frames before were rendered
@@ -487,7 +488,7 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
     int quality = message.quality.value_or(mConfig.defaultQuality);
     bool keep = false;
     if (!job.cacheKey.empty()) {
-        frame.cache = "miss";
+        frame.cache = FrameSource::Miss;
         // A swap asked for but not yet made renders the old state under the
         // new state's key: shared with those waiting, never kept.
         const std::lock_guard lock(mMutex);

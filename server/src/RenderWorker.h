@@ -5,6 +5,7 @@
 // buffers, so the GL thread renders the next frame while the last one is
 // encoded.
 
+#include "ReloadResult.h"
 #include "RenderService.h"
 
 #include <marion/core/PixelReadback.h>
@@ -58,9 +59,9 @@ public:
     void reload(std::shared_ptr<const CellData> cell);
     // Phase one of a render-scene reload, at the next frame boundary: builds
     // a renderer of `scene` (its own GL resources) beside the current one
-    // and renders a warm-up frame with it. The future says why it failed, or
-    // is empty; the current renderer serves on either way.
-    [[nodiscard]] std::future<std::string> prepareScene(std::shared_ptr<const RenderScene> scene);
+    // and renders a warm-up frame with it. The future says whether it
+    // built; the current renderer serves on either way.
+    [[nodiscard]] std::future<ReloadResult> prepareScene(std::shared_ptr<const RenderScene> scene);
     // Phase two: the prepared renderer replaces the current one (commit) at
     // the next frame boundary, or is dropped.
     void finishScene(bool commit);
@@ -133,7 +134,7 @@ private:
     // A render-scene reload: the scene to prepare and its answer, then the
     // decision.
     std::shared_ptr<const RenderScene> mPendingScene;
-    std::promise<std::string> mPrepared;
+    std::promise<ReloadResult> mPrepared;
     std::optional<bool> mSceneDecision;
     std::string mSceneError;
     std::uint64_t mSceneReloads = 0;

@@ -1,6 +1,5 @@
 // The server's configuration checked whole before anything starts: every
 // flag a typo can break says which flag and what it must be.
-#include <marion/balancer/Dispatcher.h>
 #include <marion/core/Error.h>
 #include <marion/server/RenderServer.h>
 
@@ -37,8 +36,6 @@ void ServerConfig::validate() const {
     require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
     require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
     require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
-    require(balancer::parsePolicy(balancer).has_value(),
-            "--balancer must be cost, least-queue or round-robin, not \"" + balancer + "\"");
     require(sampleViews >= 1 && sampleViews <= 64,
             "--sample-views must be 1..64, not " + std::to_string(sampleViews));
     require(sampleRepeats >= 1 && sampleRepeats <= 64,
@@ -63,8 +60,6 @@ void ServerConfig::validate() const {
                 "--presets " + presets.string() + " is not a folder" +
                     (error ? " (" + error.message() + ")" : std::string()));
     }
-    require(costSettings == "on" || costSettings == "off",
-            "--cost-settings must be on or off, not \"" + costSettings + "\"");
     for (const std::string& origin : allowedOrigins) {
         require(origin.find("://") != std::string::npos,
                 "--allowed-origins entries are origins such as https://cells.example.org, not \"" +

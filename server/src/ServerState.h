@@ -5,6 +5,7 @@
 
 #include "Metrics.h"
 #include "Protocol.h"
+#include "ReloadResult.h"
 #include "RenderService.h"
 #include "StaticFiles.h"
 #include "Tours.h"
@@ -130,7 +131,7 @@ struct ServerState {
     // Operator actions, set by the server: drain stops taking renders;
     // reload starts loading the dataset again and says why it cannot.
     std::function<void()> drain;
-    std::function<std::string()> reload;
+    std::function<ReloadResult()> reload;
 
 private:
     mutable std::mutex mMutex;

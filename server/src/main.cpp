@@ -14,6 +14,7 @@
 
 #include <cstdlib>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <sys/resource.h>
@@ -93,6 +94,8 @@ int main(int argc, char** argv) {
     long idleSeconds = config.idleTimeout.count();
     long drainSeconds = config.drainTimeout.count();
     double watchData = 0.0;
+    std::string balancerName = "cost";
+    std::string costSettings = "on";
     po::options_description description(
         "marion-server: remote rendering of illustrated cells over WebSocket\n\n"
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
@@ -126,10 +129,10 @@ int main(int argc, char** argv) {
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
         ("allowed-origins", po::value(&origins), "comma-separated Origins allowed to open a WebSocket (default: any)")
-        ("balancer", po::value(&config.balancer)->default_value(config.balancer), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
+        ("balancer", po::value(&balancerName)->default_value(balancerName), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
-        ("cost-settings", po::value(&config.costSettings)->default_value(config.costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
+        ("cost-settings", po::value(&costSettings)->default_value(costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
         ("data-scene", po::value(&dataScene), "data scene plugin (loading and processing); default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
         ("render-scene", po::value(&renderScene), "render scene plugin (parameters, rendering, compositing); default marion-cell-render.so there")
         ("watch-scenes", po::value(&config.watchScenes)->default_value(config.watchScenes), "seconds between checks of the scene plugin files; a new build is loaded from a private copy and swapped in on every worker between frames, one that fails leaves the old serving (see /api/status); 0: no hot reload")
@@ -170,6 +173,19 @@ int main(int argc, char** argv) {
             spdlog::warn("fault injection is on (MARION_FAULTS={}): this server fails on purpose",
                          marion::faults::describe());
         }
+        const std::optional<marion::balancer::Policy> policy =
+            marion::balancer::parsePolicy(balancerName);
+        if (!policy) {
+            throw marion::ConfigError(
+                "--balancer must be cost, least-queue or round-robin, not \"" + balancerName +
+                "\"");
+        }
+        config.balancer = *policy;
+        if (costSettings != "on" && costSettings != "off") {
+            throw marion::ConfigError("--cost-settings must be on or off, not \"" + costSettings +
+                                      "\"");
+        }
+        config.sampleCostSettings = costSettings == "on";
         config.port = static_cast<std::uint16_t>(port);
         config.idleTimeout = std::chrono::seconds(idleSeconds);
         config.drainTimeout = std::chrono::seconds(drainSeconds);

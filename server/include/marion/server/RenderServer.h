@@ -3,6 +3,8 @@
 // render workers behind it, and a graceful stop. docs/protocol.md is the
 // contract with clients.
 
+#include <marion/balancer/Dispatcher.h>
+
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -39,10 +41,10 @@ struct ServerConfig {
     std::chrono::seconds drainTimeout{30};
     std::vector<std::string> allowedOrigins; // empty: any
     std::string operatorToken;               // empty: operator actions disabled
-    std::string balancer = "cost";           // cost, least-queue or round-robin
-    int sampleViews = 2;                     // cost-table sampling: viewpoints
-    int sampleRepeats = 2;                   // and repetitions per mask
-    std::string costSettings = "on";         // on: also time effects etc.; off
+    balancer::Policy balancer = balancer::Policy::Cost;
+    int sampleViews = 2;             // cost-table sampling: viewpoints
+    int sampleRepeats = 2;           // and repetitions per mask
+    bool sampleCostSettings = true;  // also time the settings that change frame time
     double watchShaders = 1.0;       // seconds between checks of the shader files; 0: no hot reload
     std::filesystem::path dataScene; // data scene plugin; empty: the cell's, built in
     std::filesystem::path renderScene; // render scene plugin; empty: the cell's
