@@ -5,6 +5,7 @@
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
 add_library(marion_server STATIC
+    src/CostTableStore.cpp
     src/FrameCache.cpp
     src/HttpRoutes.cpp
     src/HttpSession.cpp
@@ -14,6 +15,7 @@ add_library(marion_server STATIC
     src/RenderServer.cpp
     src/RenderService.cpp
     src/RenderWorker.cpp
+    src/SceneVersion.cpp
     src/ServerConfig.cpp
     src/ServerState.cpp
     src/ShutdownSequence.cpp

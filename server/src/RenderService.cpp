@@ -1,11 +1,10 @@
+#include "CostTableStore.h"
 #include "Metrics.h"
 #include "RenderService.h"
 #include "RenderWorker.h"
+#include "SceneVersion.h"
 
-#include <marion/core/ContentHash.h>
 #include <marion/core/Error.h>
-#include <marion/core/FileIo.h>
-#include <marion/core/ShaderSource.h>
 #include <marion/scene/QualityPreset.h>
 
 #include <nlohmann/json.hpp>
@@ -17,80 +16,6 @@
 namespace marion::server {
 
 using nlohmann::json;
-
-namespace {
-
-// Bumped when what the table measures changes (sampling, renderer).
-constexpr const char* COST_TABLE_VERSION = "marion-costs/2";
-
-// The schema's frame-cost hints as the balancer's settings: a setting of a
-// layer's group matters only while that layer is visible.
-std::vector<balancer::CostSetting> costSettingsOf(const ParameterSchema& schema,
-                                                  const std::vector<std::string>& layers) {
-    std::vector<balancer::CostSetting> settings;
-    std::vector<std::string> gates;
-    for (const ParameterSpec& spec : schema.specs()) {
-        if (spec.cost.samples.empty()) {
-            continue;
-        }
-        balancer::CostSetting setting;
-        setting.name = spec.name;
-        setting.baseline = std::get<double>(spec.defaultValue);
-        setting.samples = spec.cost.samples;
-        setting.off = spec.cost.off;
-        const auto layer = std::find(layers.begin(), layers.end(), spec.group);
-        setting.layer = layer == layers.end() ? -1 : static_cast<int>(layer - layers.begin());
-        settings.push_back(std::move(setting));
-        gates.push_back(spec.cost.gate);
-    }
-    for (std::size_t i = 0; i < settings.size(); ++i) {
-        for (std::size_t j = 0; j < settings.size() && !gates[i].empty(); ++j) {
-            if (settings[j].name == gates[i]) {
-                settings[i].gate = static_cast<int>(j);
-            }
-        }
-    }
-    return settings;
-}
-
-// The parameter schema (defaults and hints) and every GLSL source under the
-// shader root, by relative path: what renders the frames besides the data.
-// Other files there (an editor's temporary, swap and backup files) are not
-// hashed: one written beside a shader changes no version and reloads nothing.
-std::string hashScene(const ParameterSchema& schema, const std::string& build,
-                      const std::filesystem::path& shaders) {
-    std::string text = "build:" + build + "|" + schema.toJson();
-    for (const ParameterSpec& spec : schema.specs()) {
-        if (!spec.cost.samples.empty()) {
-            text += "|" + spec.name + ":" + json(spec.cost.samples).dump() + ":" +
-                    (spec.cost.off ? std::to_string(*spec.cost.off) : "-") + ":" + spec.cost.gate;
-        }
-    }
-    std::vector<std::filesystem::path> files;
-    std::error_code error;
-    for (auto it = std::filesystem::recursive_directory_iterator(shaders, error);
-         !error && it != std::filesystem::recursive_directory_iterator(); it.increment(error)) {
-        if (it->is_regular_file(error) && ShaderLibrary::isSource(it->path())) {
-            files.push_back(it->path());
-        }
-    }
-    std::sort(files.begin(), files.end());
-    for (const std::filesystem::path& file : files) {
-        text += "|" + file.lexically_relative(shaders).generic_string() + "\n";
-        try {
-            text += readFileText(file);
-        } catch (const std::exception& unreadable) {
-            text += unreadable.what();
-        }
-    }
-    char hex[17];
-    std::snprintf(hex, sizeof hex, "%016llx",
-                  static_cast<unsigned long long>(checksum64(
-                      {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()})));
-    return hex;
-}
-
-} // namespace
 
 RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
                              std::shared_ptr<const CellData> cell, Metrics& metrics)
@@ -335,46 +260,21 @@ void RenderService::buildCostTable(bool readCache) {
         mSceneVersion = hashScene(*mSchema, mScene.build, mConfig.shaders);
         scene = mSceneVersion;
     }
-    // The table persists per device, dataset version (the layers' content
-    // keys), scene version and what it measures.
-    std::string identity = std::string(COST_TABLE_VERSION) + "|" + cell->name + "|scene:" + scene;
-    for (const CellLayer& layer : cell->layers) {
-        identity += "|" + layer.name + ":" + layer.key;
-    }
-    for (const balancer::CostSetting& setting : plan.settings) {
-        identity += "|" + setting.name;
-    }
+    std::vector<std::string> devices;
     for (const auto& worker : mWorkers) {
-        identity += "|" + worker->status().device;
+        devices.push_back(worker->status().device);
     }
-    identity += "|" + std::to_string(plan.viewpoints) + "x" + std::to_string(plan.repetitions) +
-                "|" + std::to_string(plan.width) + "x" + std::to_string(plan.height);
-    char name[32];
-    std::snprintf(name, sizeof name, "%016llx.json",
-                  static_cast<unsigned long long>(checksum64(
-                      {reinterpret_cast<const std::uint8_t*>(identity.data()), identity.size()})));
-    const std::filesystem::path file =
-        mConfig.costCache.empty() ? std::filesystem::path() : mConfig.costCache / name;
-    if (readCache && !file.empty() && std::filesystem::exists(file)) {
-        try {
-            std::optional<balancer::CostTable> table =
-                balancer::CostTable::fromJson(readFileText(file));
-            if (table && table->workerCount() == mWorkers.size() && table->layers() == mLayers &&
-                table->settings().size() == plan.settings.size()) {
-                mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
-                {
-                    const std::lock_guard lock(mMutex);
-                    mCostsFromCache = true;
-                }
-                mTableGeneration.fetch_add(1);
-                markCostsReady();
-                spdlog::info("cost table read from {}", file.string());
-                return;
+    const CostTableStore store(mConfig.costCache, *cell, scene, plan, devices);
+    if (readCache) {
+        if (std::optional<balancer::CostTable> table = store.read(mLayers)) {
+            mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
+            {
+                const std::lock_guard lock(mMutex);
+                mCostsFromCache = true;
             }
-            spdlog::warn("cost table {} does not fit this server; sampling again", file.string());
-        } catch (const std::exception& error) {
-            spdlog::warn("cost table {} unreadable ({}); sampling again", file.string(),
-                         error.what());
+            mTableGeneration.fetch_add(1);
+            markCostsReady();
+            return;
         }
     }
     std::size_t settingValues = 0;
@@ -439,15 +339,8 @@ void RenderService::buildCostTable(bool readCache) {
         report.failed += settings.failed;
         table = std::move(full);
     }
-    if (!file.empty() && report.failed == 0) {
-        try {
-            const std::string text = table.toJson();
-            std::filesystem::create_directories(file.parent_path());
-            writeFileAtomically(file,
-                                {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
-        } catch (const std::exception& error) {
-            spdlog::warn("cost table not saved: {}", error.what());
-        }
+    if (report.failed == 0) {
+        store.save(table);
     }
     install(std::move(table));
 }
