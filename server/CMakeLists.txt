@@ -11,6 +11,7 @@ add_library(marion_server STATIC
     src/HttpSession.cpp
     src/Listener.cpp
     src/Metrics.cpp
+    src/OutgoingQueue.cpp
     src/Protocol.cpp
     src/RenderServer.cpp
     src/RenderService.cpp

@@ -20,7 +20,9 @@ WebSocketSession::WebSocketSession(net::ip::tcp::socket&& socket, ServerState& s
     : mSocket(std::move(socket))
     , mState(state)
     , mIdleTimer(mSocket.get_executor())
-    , mCloseTimer(mSocket.get_executor()) {}
+    , mCloseTimer(mSocket.get_executor())
+    , mOutgoing(state.config.maxPendingBytes)
+    , mRateLimit(state.config.maxRenderRate, std::chrono::steady_clock::now()) {}
 
 WebSocketSession::~WebSocketSession() = default;
 
@@ -36,8 +38,6 @@ void WebSocketSession::start(beast::http::request<beast::http::string_body> requ
         [](websocket::response_type& res) { res.set(beast::http::field::server, "marion"); }));
     mSocket.read_message_max(mState.config.maxMessageBytes);
     mSocket.auto_fragment(false);
-    mRateTokens = mState.config.maxRenderRate;
-    mRateTime = std::chrono::steady_clock::now();
     mSocket.async_accept(
         request, beast::bind_front_handler(&WebSocketSession::onAccept, shared_from_this()));
 }
@@ -200,19 +200,6 @@ void WebSocketSession::leaveTour(const std::string& reason) {
     mTour.clear();
 }
 
-bool WebSocketSession::takeRateToken() {
-    const auto now = std::chrono::steady_clock::now();
-    const double rate = mState.config.maxRenderRate;
-    mRateTokens =
-        std::min(rate, mRateTokens + std::chrono::duration<double>(now - mRateTime).count() * rate);
-    mRateTime = now;
-    if (mRateTokens < 1.0) {
-        return false;
-    }
-    mRateTokens -= 1.0;
-    return true;
-}
-
 void WebSocketSession::handleRender(RenderMessage message) {
     const std::uint64_t id = message.id;
     std::optional<ProtocolError> error;
@@ -220,7 +207,7 @@ void WebSocketSession::handleRender(RenderMessage message) {
         error = ProtocolError{id, ErrorCode::InTour,
                               "this connection watches tour " + mTour +
                                   " and gets its frames; leave the tour to render your own views"};
-    } else if (!takeRateToken()) {
+    } else if (!mRateLimit.take(std::chrono::steady_clock::now())) {
         error = ProtocolError{id, ErrorCode::RateLimited,
                               "more than " +
                                   std::to_string(static_cast<int>(mState.config.maxRenderRate)) +
@@ -275,21 +262,17 @@ void WebSocketSession::showTourFrame(std::shared_ptr<const std::string> header, 
         }
         // The unsent tour frame, if one waits behind what is being written,
         // is replaced: a slow viewer skips frames, it never queues them.
-        auto& queue = self->mOutgoing;
-        for (std::size_t i = self->mWriting ? 1 : 0; i + 1 < queue.size(); ++i) {
-            if (queue[i].tourFrame) {
-                self->mOutgoingBytes -= queue[i].size() + queue[i + 1].size();
-                queue[i].text = *header;
-                queue[i + 1].bytes = jpeg;
-                self->mOutgoingBytes += queue[i].size() + queue[i + 1].size();
-                self->mState.metrics.tourFramesSkipped.fetch_add(1);
-                return;
-            }
+        switch (self->mOutgoing.pushTourFrame(*header, std::move(jpeg), self->mWriting ? 1 : 0)) {
+        case OutgoingQueue::TourPush::Replaced:
+            self->mState.metrics.tourFramesSkipped.fetch_add(1);
+            break;
+        case OutgoingQueue::TourPush::Queued:
+            self->writeIfIdle();
+            break;
+        case OutgoingQueue::TourPush::OverBudget:
+            self->closeNotReading();
+            break;
         }
-        Outgoing text{false, *header, {}};
-        text.tourFrame = true;
-        self->enqueue(std::move(text));
-        self->enqueue({true, {}, std::move(jpeg)});
     });
 }
 
@@ -318,23 +301,29 @@ void WebSocketSession::reply(std::string text) {
     enqueue({false, std::move(text), {}});
 }
 
-void WebSocketSession::enqueue(Outgoing message) {
+void WebSocketSession::enqueue(OutgoingQueue::Message message) {
     if (mClosing || mFinished) {
         return;
     }
-    if (mOutgoingBytes + message.size() > mState.config.maxPendingBytes) {
-        spdlog::info("closing a WebSocket that does not read its frames ({} bytes unsent)",
-                     mOutgoingBytes);
-        closeWith(websocket::close_code::policy_error,
-                  "the client does not read: more than " +
-                      std::to_string(mState.config.maxPendingBytes) + " bytes wait to be sent");
+    if (!mOutgoing.push(std::move(message))) {
+        closeNotReading();
         return;
     }
-    mOutgoingBytes += message.size();
-    mOutgoing.push_back(std::move(message));
+    writeIfIdle();
+}
+
+void WebSocketSession::writeIfIdle() {
     if (!mWriting) {
         writeNext();
     }
+}
+
+void WebSocketSession::closeNotReading() {
+    spdlog::info("closing a WebSocket that does not read its frames ({} bytes unsent)",
+                 mOutgoing.bytes());
+    closeWith(websocket::close_code::policy_error, "the client does not read: more than " +
+                                                       std::to_string(mOutgoing.maxBytes()) +
+                                                       " bytes wait to be sent");
 }
 
 void WebSocketSession::writeNext() {
@@ -349,7 +338,7 @@ void WebSocketSession::writeNext() {
         return;
     }
     mWriting = true;
-    const Outgoing& next = mOutgoing.front();
+    const OutgoingQueue::Message& next = mOutgoing.front();
     mSocket.binary(next.binary);
     const net::const_buffer buffer =
         next.binary ? net::buffer(*next.bytes) : net::buffer(next.text);
@@ -363,8 +352,7 @@ void WebSocketSession::onWrite(beast::error_code error, std::size_t) {
         finish();
         return;
     }
-    mOutgoingBytes -= mOutgoing.front().size();
-    mOutgoing.pop_front();
+    mOutgoing.pop();
     writeNext();
 }
 

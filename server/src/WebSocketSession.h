@@ -4,6 +4,7 @@
 // header and its JPEG back to back). All state lives on the connection's
 // strand; workers hand answers over by posting to it.
 
+#include "OutgoingQueue.h"
 #include "RenderService.h"
 #include "ServerState.h"
 #include "Tours.h"
@@ -41,16 +42,6 @@ public:
     void shutdown();
 
 private:
-    struct Outgoing {
-        bool binary = false;
-        std::string text;
-        SharedJpeg bytes;
-        // A tour frame's header (and the JPEG after it): a newer one replaces
-        // both while they wait.
-        bool tourFrame = false;
-        [[nodiscard]] std::size_t size() const { return binary ? bytes->size() : text.size(); }
-    };
-
     void onAccept(boost::beast::error_code error);
     void read();
     void onRead(boost::beast::error_code error, std::size_t bytes);
@@ -62,9 +53,11 @@ private:
     // A frame for this connection (rendered or cached): queued, and shown to
     // the viewers of the tour it presents. On the strand.
     void deliverFrame(std::string header, SharedJpeg jpeg);
-    bool takeRateToken();
     void reply(std::string text); // on the strand
-    void enqueue(Outgoing message);
+    void enqueue(OutgoingQueue::Message message);
+    void writeIfIdle();
+    // Closes with 1008: the answers waiting went over --max-pending-bytes.
+    void closeNotReading();
     void writeNext();
     void onWrite(boost::beast::error_code error, std::size_t bytes);
     void closeWith(boost::beast::websocket::close_code code, std::string reason);
@@ -77,8 +70,7 @@ private:
     boost::asio::steady_timer mIdleTimer;
     boost::asio::steady_timer mCloseTimer;
     std::shared_ptr<RenderMailbox> mMailbox;
-    std::deque<Outgoing> mOutgoing;
-    std::size_t mOutgoingBytes = 0;
+    OutgoingQueue mOutgoing;
     bool mWriting = false;
     bool mClosing = false;  // a close was started or is due
     bool mFinished = false; // unregistered
@@ -88,8 +80,7 @@ private:
     TourRole mTourRole = TourRole::None;
     std::string mTour;                    // the tour's id while presenting or viewing
     std::atomic<bool> mPresenting{false}; // read by workers' threads
-    double mRateTokens = 0.0;
-    std::chrono::steady_clock::time_point mRateTime;
+    RenderRateLimit mRateLimit;
 };
 
 } // namespace marion::server
