@@ -46,3 +46,12 @@ target_link_libraries(marion-field-study PRIVATE marion::pipeline spdlog::spdlog
 target_compile_definitions(marion-field-study PRIVATE
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-field-study)
+
+# Marion's OBJ reader and simplification against tinyobjloader and
+# meshoptimizer, and meshoptimizer's vertex-cache order, on cell06's meshes.
+add_executable(marion-mesh-study mesh-study/MeshLibraryStudy.cpp)
+target_link_libraries(marion-mesh-study PRIVATE
+    marion::pipeline spdlog::spdlog tinyobjloader::tinyobjloader meshoptimizer::meshoptimizer)
+target_compile_definitions(marion-mesh-study PRIVATE
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-mesh-study)

@@ -36,4 +36,8 @@ if(MARION_BUILD_TESTS)
 endif()
 if(MARION_BUILD_BENCH)
     find_package(benchmark REQUIRED)
+    # bench/mesh-study compares Marion's OBJ reader and simplification with
+    # tinyobjloader and meshoptimizer (both ship CMake config files).
+    find_package(tinyobjloader REQUIRED) # its config says version "2rc10"
+    find_package(meshoptimizer 0.18 REQUIRED)
 endif()

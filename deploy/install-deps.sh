@@ -16,6 +16,9 @@ packages=(
     # tests and benchmarks (the sanitizer runtimes come with clang); libjpeg's
     # own API is the reference encoder JpegStripTest checks strips against
     libgtest-dev libgmock-dev libbenchmark-dev libjpeg62-turbo-dev
+    # bench/mesh-study measures Marion's OBJ reader and simplification
+    # against these two
+    libtinyobjloader-dev libmeshoptimizer-dev
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy
