@@ -27,6 +27,8 @@ pkg_check_modules(XXHash REQUIRED IMPORTED_TARGET libxxhash>=0.8)
 pkg_check_modules(Blosc REQUIRED IMPORTED_TARGET blosc>=1.14)
 pkg_check_modules(Zstd REQUIRED IMPORTED_TARGET libzstd>=1.4)
 find_package(ZLIB REQUIRED)
+# The GPU order of processed surfaces (vertex cache, vertex fetch).
+find_package(meshoptimizer 0.18 REQUIRED)
 
 if(MARION_BUILD_TESTS)
     find_package(GTest REQUIRED)
@@ -39,5 +41,4 @@ if(MARION_BUILD_BENCH)
     # bench/mesh-study compares Marion's OBJ reader and simplification with
     # tinyobjloader and meshoptimizer (both ship CMake config files).
     find_package(tinyobjloader REQUIRED) # its config says version "2rc10"
-    find_package(meshoptimizer 0.18 REQUIRED)
 endif()

@@ -13,12 +13,13 @@ packages=(
     nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
     # OME-Zarr chunks: blosc, zstd, zlib/gzip (no C++ Zarr library is packaged)
     libblosc-dev libzstd-dev zlib1g-dev
+    # the GPU order of processed surfaces (vertex cache, vertex fetch)
+    libmeshoptimizer-dev
     # tests and benchmarks (the sanitizer runtimes come with clang); libjpeg's
     # own API is the reference encoder JpegStripTest checks strips against
     libgtest-dev libgmock-dev libbenchmark-dev libjpeg62-turbo-dev
-    # bench/mesh-study measures Marion's OBJ reader and simplification
-    # against these two
-    libtinyobjloader-dev libmeshoptimizer-dev
+    # bench/mesh-study measures Marion's OBJ reader against it
+    libtinyobjloader-dev
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy

@@ -49,6 +49,7 @@ target_link_libraries(marion_pipeline
         PkgConfig::Zstd
         ZLIB::ZLIB
         pugixml::pugixml
+        meshoptimizer::meshoptimizer
         nlohmann_json::nlohmann_json
         spdlog::spdlog
         Threads::Threads

@@ -1,7 +1,8 @@
 // Marion's own mesh code against the libraries Debian packages for the same
 // jobs (bench/README.md, "Mesh libraries"): readObj against tinyobjloader,
 // simplifyMesh against meshopt_simplify, and meshoptimizer's vertex-cache,
-// overdraw and vertex-fetch order, all on cell06's real meshes. Reads
+// overdraw and vertex-fetch order (which surface processing now ends with,
+// optimizeVertexOrder), all on cell06's real meshes. Reads
 // ../shared/data (skips, saying so, without it); prints Markdown tables.
 //
 //   marion-mesh-study [obj|simplify|order|all]
@@ -13,6 +14,7 @@
 #include <marion/processing/Gaussian.h>
 #include <marion/processing/IsoSurface.h>
 #include <marion/processing/MeshMeasures.h>
+#include <marion/processing/MeshOrder.h>
 #include <marion/processing/MeshSimplification.h>
 #include <marion/processing/MeshSmoothing.h>
 #include <marion/processing/Resample.h>
@@ -65,11 +67,13 @@ double fastest(int runs, const std::function<void()>& f) {
 struct Cell06Surfaces {
     Mesh membrane; // iso-surface, normals and Taubin smoothing: what simplifyMesh gets
     Mesh nucleus;
-    double membraneSeconds = 0.0;
+    Mesh finished;                // the membrane by the whole default recipe
+    double finishedSeconds = 0.0; // and what that took
 };
 
 // cell06's membrane and nucleus as the default recipe makes them, but not
-// simplified (target_triangles 0): the input of the pipeline's simplifyMesh.
+// simplified (target_triangles 0): the input of the pipeline's simplifyMesh;
+// and the membrane by the whole default recipe.
 Cell06Surfaces cell06Surfaces() {
     const std::string stack = (CELL06 / "cell06.ome.tif").string();
     const Manifest manifest = parseManifest(
@@ -79,11 +83,14 @@ Cell06Surfaces cell06Surfaces() {
             stack + R"(", "channel": 0}},
             {"name": "nucleus", "kind": "surface", "process": {"target_triangles": 0},
              "source": {"volume": ")" +
-            stack + R"(", "channel": 1}}]})",
+            stack + R"(", "channel": 1}},
+            {"name": "finished", "kind": "surface", "source": {"volume": ")" +
+            stack + R"(", "channel": 0}}]})",
         CELL06, "study.json");
     CellReport report;
     const auto cell = processCell(manifest, nullptr, &report);
-    return {*cell->find("membrane")->mesh, *cell->find("nucleus")->mesh, report.layers[0].seconds};
+    return {*cell->find("membrane")->mesh, *cell->find("nucleus")->mesh,
+            *cell->find("finished")->mesh, report.layers[2].seconds};
 }
 
 // Channel `channel` of cell06 through the default surface recipe's steps
@@ -671,6 +678,27 @@ OrderFigures orderFigures(const std::vector<unsigned int>& indices, const std::v
     return out;
 }
 
+struct GpuBuffers {
+    std::vector<float> xyz;      // positions alone, for the overdraw analysis
+    std::vector<float> vertices; // position and normal interleaved, as GpuMesh uploads them
+    std::vector<unsigned int> indices;
+};
+
+GpuBuffers buffersOf(const Mesh& mesh) {
+    GpuBuffers out;
+    out.xyz.resize(3 * mesh.vertexCount());
+    out.vertices.resize(6 * mesh.vertexCount());
+    for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
+        for (std::size_t a = 0; a < 3; ++a) {
+            out.xyz[3 * v + a] = mesh.positions[v][static_cast<int>(a)];
+            out.vertices[6 * v + a] = out.xyz[3 * v + a];
+            out.vertices[6 * v + 3 + a] = mesh.normals[v][static_cast<int>(a)];
+        }
+    }
+    out.indices.assign(mesh.indices.begin(), mesh.indices.end());
+    return out;
+}
+
 void orderStudy(const Cell06Surfaces& surfaces) {
     const Mesh membrane = stepByStep(0);
     const Mesh nucleus = stepByStep(1);
@@ -689,16 +717,10 @@ void orderStudy(const Cell06Surfaces& surfaces) {
     };
     for (const auto& [name, mesh] : meshes) {
         const std::size_t n = mesh->vertexCount();
-        std::vector<float> xyz(3 * n);
-        std::vector<float> vertices(6 * n); // interleaved as GpuMesh uploads them
-        for (std::size_t v = 0; v < n; ++v) {
-            for (std::size_t a = 0; a < 3; ++a) {
-                xyz[3 * v + a] = mesh->positions[v][static_cast<int>(a)];
-                vertices[6 * v + a] = xyz[3 * v + a];
-                vertices[6 * v + 3 + a] = mesh->normals[v][static_cast<int>(a)];
-            }
-        }
-        const std::vector<unsigned int> indices(mesh->indices.begin(), mesh->indices.end());
+        const GpuBuffers buffers = buffersOf(*mesh);
+        const std::vector<float>& xyz = buffers.xyz;
+        const std::vector<float>& vertices = buffers.vertices;
+        const std::vector<unsigned int>& indices = buffers.indices;
         const OrderFigures asIs = orderFigures(indices, xyz, n, 24);
         std::printf("| %s | %zu | as made | %.3f | %.3f | %.2f | %.3f | |\n", name,
                     mesh->triangleCount(), double(asIs.acmr), double(asIs.atvr),
@@ -730,9 +752,26 @@ void orderStudy(const Cell06Surfaces& surfaces) {
                         double(after.overdraw), 1e3 * seconds);
         }
     }
-    std::printf("\nFor scale: processCell's membrane layer without simplification (cold, no "
-                "cache) takes %.2f s.\n",
-                surfaces.membraneSeconds);
+    // What the pipeline leaves now, and what its last step costs there.
+    const GpuBuffers finished = buffersOf(surfaces.finished);
+    const OrderFigures now =
+        orderFigures(finished.indices, finished.xyz, surfaces.finished.vertexCount(), 24);
+    double reorderSeconds = 0.0;
+    for (int run = 0; run < 5; ++run) {
+        Mesh copy = membrane;
+        const auto start = Clock::now();
+        optimizeVertexOrder(copy);
+        const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+        reorderSeconds = run == 0 ? seconds : std::min(reorderSeconds, seconds);
+    }
+    std::printf("| membrane, processCell | %zu | as the pipeline leaves it | %.3f | %.3f | %.2f | "
+                "%.3f | %.1f |\n",
+                surfaces.finished.triangleCount(), double(now.acmr), double(now.atvr),
+                double(now.overfetch), double(now.overdraw), 1e3 * reorderSeconds);
+    std::printf("\nms in the last row: optimizeVertexOrder, the pipeline's last surface step, "
+                "on the membrane above. For scale: processCell's membrane layer by the default "
+                "recipe takes %.2f s (no cache; its volume already read for the layers above).\n",
+                surfaces.finishedSeconds);
 }
 
 } // namespace

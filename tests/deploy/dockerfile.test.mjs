@@ -54,8 +54,7 @@ test("the build stage installs every build package of deploy/install-deps.sh", (
         .split("\n").map((line) => line.replace(/#.*/, "")).join(" ").split(/\s+/).filter(Boolean);
     // The tests and benchmarks are not built in the image.
     const testOnly = new Set(["libgtest-dev", "libgmock-dev", "libbenchmark-dev",
-                              "libjpeg62-turbo-dev", "libtinyobjloader-dev",
-                              "libmeshoptimizer-dev"]);
+                              "libjpeg62-turbo-dev", "libtinyobjloader-dev"]);
     const needed = list.filter((name) => name.endsWith("-dev") && !testOnly.has(name));
     needed.push("cmake", "ninja-build", "pkg-config", "g++");
     assert.ok(needed.length > 10, `install-deps.sh's packages not read: ${list.join(" ")}`);

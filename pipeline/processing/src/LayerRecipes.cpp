@@ -4,6 +4,7 @@
 #include <marion/processing/FibreProcessing.h>
 #include <marion/processing/Gaussian.h>
 #include <marion/processing/MeshMeasures.h>
+#include <marion/processing/MeshOrder.h>
 #include <marion/processing/MeshSimplification.h>
 #include <marion/processing/MeshSmoothing.h>
 #include <marion/processing/Skeleton.h>
@@ -165,6 +166,9 @@ void finishSurface(Mesh& mesh, const Recipe& recipe) {
     if (recipe.targetTriangles > 0 && mesh.triangleCount() > recipe.targetTriangles) {
         mesh = simplifyMesh(mesh, recipe.targetTriangles);
     }
+    // Last, as it changes no triangle: the order the GPU draws them in
+    // fastest (a third fewer vertex-shader runs, bench/README.md).
+    optimizeVertexOrder(mesh);
 }
 
 FibreSet fibresFromVolume(const Volume& volume, const Recipe& recipe, const std::string& name) {

@@ -43,7 +43,7 @@ namespace marion::detail {
 // fibre set's points, of a volume's intensity; nullopt when it is empty.
 [[nodiscard]] std::optional<glm::vec3> centroidOf(const CellLayer& layer);
 
-// Normals, Taubin smoothing and simplification of a surface.
+// Normals, Taubin smoothing, simplification and GPU order of a surface.
 void finishSurface(Mesh& mesh, const Recipe& recipe);
 
 // Centre-lines from a volume: smoothing, threshold, components, the tubeness

@@ -40,7 +40,7 @@ struct CellReport {
 
 // Bumped whenever a processing algorithm's output changes, so stale cache
 // entries are never reused.
-inline constexpr const char* PROCESSING_VERSION = "marion-processing/3";
+inline constexpr const char* PROCESSING_VERSION = "marion-processing/4";
 
 // The identity of a layer: a hash of its input bytes (or a memory source's
 // key), its recipe, the manifest's voxel size and PROCESSING_VERSION, and the
