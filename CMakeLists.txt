@@ -29,6 +29,14 @@ endif()
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
+# lld links the test and sanitizer programs three to four times faster than
+# ld.bfd (deploy/install-deps.sh installs it); without it the default links.
+include(CheckLinkerFlag)
+check_linker_flag(CXX "-fuse-ld=lld" MARION_HAVE_LLD)
+if(MARION_HAVE_LLD)
+    add_link_options(-fuse-ld=lld)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(MarionDependencies)
 include(MarionTargets)

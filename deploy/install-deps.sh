@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
     # build tools
-    cmake ninja-build pkg-config g++ clang clang-format
+    cmake ninja-build pkg-config g++ clang clang-format lld
     # OpenGL and EGL through glvnd; Mesa's llvmpipe is the software device
     libegl-dev libgl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
     # libraries
