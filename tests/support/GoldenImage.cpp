@@ -1,11 +1,14 @@
 #include "GoldenImage.h"
 
+#include <marion/core/Context.h>
 #include <marion/core/Error.h>
 #include <marion/core/ImageCodec.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -29,10 +32,44 @@ void writePng(const std::filesystem::path& path, const ImageView& image) {
     writeImageFile(path, image);
 }
 
+// The renderer's first word in lower case: "llvmpipe", "nvidia".
+std::string familyOf(const std::string& driver) {
+    std::string family;
+    for (const char c : driver) {
+        if (std::isalnum(static_cast<unsigned char>(c)) == 0) {
+            break;
+        }
+        family += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    }
+    return family;
+}
+
 } // namespace
 
+std::string baselineDriver(const std::filesystem::path& baselines) {
+    std::ifstream in(baselines / "DRIVER");
+    std::string line;
+    std::getline(in, line);
+    return line;
+}
+
 GoldenPaths GoldenPaths::standard() {
-    return {MARION_GOLDEN_BASELINE_DIR, MARION_GOLDEN_OUTPUT_DIR};
+    std::string driver;
+    if (const Context* context = Context::current()) {
+        driver = context->device().renderer + " | " + context->device().driver;
+    }
+    return forDriver(MARION_GOLDEN_BASELINE_DIR, MARION_GOLDEN_OUTPUT_DIR, std::move(driver));
+}
+
+GoldenPaths GoldenPaths::forDriver(std::filesystem::path baselines, std::filesystem::path output,
+                                   std::string driver) {
+    GoldenPaths paths{std::move(baselines), std::move(output), std::move(driver)};
+    const std::string family = familyOf(paths.driver);
+    if (!family.empty() && familyOf(baselineDriver(paths.baselines)) != family &&
+        std::filesystem::is_directory(paths.baselines / family)) {
+        paths.baselines /= family;
+    }
+    return paths;
 }
 
 GoldenResult compareWithGolden(const ImageView& image, std::string_view name,
@@ -47,6 +84,9 @@ GoldenResult compareWithGolden(const ImageView& image, std::string_view name,
 
     if (!std::filesystem::exists(result.baseline)) {
         writePng(result.baseline, actual.view());
+        if (!paths.driver.empty() && baselineDriver(paths.baselines).empty()) {
+            std::ofstream(paths.baselines / "DRIVER") << paths.driver << "\n";
+        }
         result.status = GoldenResult::Status::MissingBaseline;
         result.actual = result.baseline;
         result.message = "no baseline " + result.baseline.string() +
@@ -110,6 +150,13 @@ GoldenResult compareWithGolden(const ImageView& image, std::string_view name,
     writePng(result.diff, diff.view());
     result.message =
         summary.str() + "; actual " + result.actual.string() + ", diff " + result.diff.string();
+    if (const std::string made = baselineDriver(paths.baselines);
+        !paths.driver.empty() && made != paths.driver) {
+        result.message += "; the baseline was made on " +
+                          (made.empty() ? "an unnamed driver" : made) + ", this run is on " +
+                          paths.driver + " (a driver's own baselines go in " +
+                          (paths.baselines / familyOf(paths.driver)).string() + "/)";
+    }
     return result;
 }
 

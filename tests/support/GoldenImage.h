@@ -6,6 +6,12 @@
 // image next to the build. MARION_GOLDEN_VERBOSE=1 prints the deltas even on
 // a pass, so thresholds can be seen not to be too loose; MARION_GOLDEN_UPDATE=1
 // rewrites mismatching baselines after an intended change.
+//
+// Baselines say which driver made them: baselines/DRIVER holds its
+// GL_RENDERER and driver. A run on another renderer compares with
+// baselines/<family>/ when that folder exists (the renderer's first word in
+// lower case: "nvidia", "llvmpipe"), else with the default baselines, and a
+// mismatch then names both drivers: rasterisers differ in the last bits.
 
 #include <marion/core/Image.h>
 
@@ -26,9 +32,21 @@ struct GoldenTolerance {
 struct GoldenPaths {
     std::filesystem::path baselines; // committed PNGs
     std::filesystem::path output;    // actual and diff images of failures
-    // The project's tests/golden/baselines and the build's golden output folder.
+    // This run's renderer and driver ("GL_RENDERER | driver"), empty when
+    // unknown: which baselines apply, and what a mismatch says.
+    std::string driver;
+    // The project's tests/golden/baselines and the build's golden output
+    // folder, for the Marion context current on this thread.
     static GoldenPaths standard();
+    // `baselines`, or its <family>/ folder when `driver` is of another
+    // family than the one that made `baselines` and that folder exists.
+    static GoldenPaths forDriver(std::filesystem::path baselines, std::filesystem::path output,
+                                 std::string driver);
 };
+
+// The driver line a baselines folder was made with (its DRIVER file), empty
+// when it has none.
+[[nodiscard]] std::string baselineDriver(const std::filesystem::path& baselines);
 
 struct GoldenResult {
     enum class Status { Match, Mismatch, MissingBaseline, SizeMismatch };

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 namespace marion::test {
 namespace {
 
@@ -76,6 +78,37 @@ TEST_F(GoldenImageTest, FailingFractionIsBounded) {
     EXPECT_EQ(diff.view().pixel(60, 60)[0], 0); // black where equal
     const Image actual = readImageFile(result.actual);
     EXPECT_EQ(actual.view().pixel(10, 50)[2], 0);
+}
+
+TEST_F(GoldenImageTest, BaselinesSayWhichDriverMadeThem) {
+    const std::string llvmpipe = "llvmpipe (LLVM 15.0.6, 256 bits) | Mesa 22.3.6";
+    const std::string nvidia = "NVIDIA H100 PCIe/PCIe/SSE2 | 550.54.15";
+    GoldenPaths made = GoldenPaths::forDriver(paths.baselines, paths.output, llvmpipe);
+    Image image = gradient(20, 20);
+    ASSERT_EQ(compareWithGolden(image.view(), "d", {}, made).status,
+              GoldenResult::Status::MissingBaseline);
+    EXPECT_EQ(baselineDriver(paths.baselines), llvmpipe) << "the first baseline records it";
+
+    // Another driver's mismatch names both.
+    for (int x = 0; x < 20; ++x) {
+        image.pixel(x, 3)[0] = 0;
+    }
+    const GoldenPaths other = GoldenPaths::forDriver(paths.baselines, paths.output, nvidia);
+    EXPECT_EQ(other.baselines, paths.baselines) << "no nvidia/ folder: the default baselines";
+    const GoldenResult mismatch = compareWithGolden(image.view(), "d", {}, other);
+    ASSERT_EQ(mismatch.status, GoldenResult::Status::Mismatch);
+    EXPECT_NE(mismatch.message.find("made on " + llvmpipe), std::string::npos) << mismatch.message;
+    EXPECT_NE(mismatch.message.find("this run is on " + nvidia), std::string::npos);
+    // The same driver's mismatch does not blame the driver.
+    EXPECT_EQ(compareWithGolden(image.view(), "d", {}, made).message.find("made on"),
+              std::string::npos);
+
+    // With its own folder, a driver compares with its own baselines.
+    std::filesystem::create_directories(paths.baselines / "nvidia");
+    const GoldenPaths own = GoldenPaths::forDriver(paths.baselines, paths.output, nvidia);
+    EXPECT_EQ(own.baselines, paths.baselines / "nvidia");
+    EXPECT_EQ(GoldenPaths::forDriver(paths.baselines, paths.output, llvmpipe).baselines,
+              paths.baselines);
 }
 
 TEST_F(GoldenImageTest, SizeChangeIsAMismatch) {
