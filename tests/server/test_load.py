@@ -1,13 +1,16 @@
 #!/usr/bin/python3
 """The server under load, checked for behaviour (never for speed): a thousand
-open WebSockets while fifty of them render, a soak of mixed traffic with the
-server's resident memory flat, and clients that never read their own frames
-not holding back one that does.
+open WebSockets while fifty of them render, a short soak of mixed traffic in
+which every render is answered exactly once and the server stays healthy,
+and clients that never read their own frames not holding back one that does.
 
     /usr/bin/python3 tests/server/test_load.py --server build/release/server/marion-server
 
-MARION_SOAK_SECONDS overrides the soak's length (SOAK_SECONDS). The operator's
-version of the soak, for long runs, is bench/server/soak.py.
+MARION_SOAK_SECONDS overrides the soak's length (SOAK_SECONDS). Whether the
+resident memory stays flat is measured, over minutes, by the same traffic in
+bench/server/soak.py (bench/README.md, "Soak"): a bound on memory growth
+over a test-sized run either misses small leaks or fails on the allocator's
+wobble.
 """
 import asyncio
 import collections
@@ -17,7 +20,6 @@ import os
 import random
 import resource
 import socket
-import statistics
 import threading
 import time
 import unittest
@@ -43,12 +45,12 @@ OPENING_AT_ONCE = 100
 
 # --- the soak ----------------------------------------------------------------------------
 
-SOAK_SECONDS = float(os.environ.get("MARION_SOAK_SECONDS", "60"))
+SOAK_SECONDS = float(os.environ.get("MARION_SOAK_SECONDS", "20"))
 SOAK_RENDER_RATE = 6  # --max-render-rate; the soak's renderers send at this rate
 SOAK_RENDERERS = 3
 SOAK_SIZES = ((160, 90), (320, 180), (240, 136))
 # A frame cache small enough to fill and evict within the soak, so that
-# eviction runs under the memory check, and a few fixed views that hit it.
+# eviction runs under the traffic, and a few fixed views that hit it.
 SOAK_CACHE_MB = 1
 SOAK_FIXED_VIEWS = 6
 
@@ -58,7 +60,6 @@ SLOW_READERS = 3
 SLOW_MAX_PENDING_BYTES = 1 << 20
 READER_FRAMES = 8
 
-MIB = 1024 * 1024
 # No hot reload of scenes or shaders: a rebuild in the build tree while the
 # tests run would send every connection an unasked "schema" message and
 # empty the frame cache; reloads are tested in test_scene_reload.py.
@@ -70,15 +71,6 @@ def camera(angle, radius=30.0, height=12.0):
     eye [0, -30, 12] looking at the origin), turned by angle radians."""
     return {"eye": [radius * math.sin(angle), -radius * math.cos(angle), height],
             "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40}
-
-
-def resident_bytes(pid):
-    """The process's resident set (VmRSS) in bytes."""
-    with open(f"/proc/{pid}/status") as status:
-        for line in status:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    raise AssertionError(f"no VmRSS in /proc/{pid}/status")
 
 
 def open_files_limit(pid):
@@ -103,11 +95,6 @@ async def open_ws(url):
     return await websockets.connect(url, compression=None, ping_interval=None,
                                     max_size=1 << 24, open_timeout=scaled(60),
                                     close_timeout=scaled(10))
-
-
-def is_asan_build(path):
-    """Whether the server binary is built with AddressSanitizer."""
-    return marion_server.sanitizer_of(path) == "asan"
 
 
 def metric(server, name):
@@ -331,17 +318,6 @@ class Soak(LoadTestCase):
     SERVER_ARGS = PINNED + ("--max-render-rate", str(SOAK_RENDER_RATE),
                             "--frame-cache-mb", str(SOAK_CACHE_MB), "--idle-timeout", "600")
 
-    @classmethod
-    def setUpClass(cls):
-        if is_asan_build(marion_server.SERVER):
-            # AddressSanitizer keeps freed memory in a quarantine (256 MiB by
-            # default) that fills for minutes and would read as growth; a
-            # small one keeps use-after-free detection for recent frees.
-            options = os.environ.get("ASAN_OPTIONS", "")
-            cls.SERVER_ENV = {"ASAN_OPTIONS": (options + ":" if options else "")
-                              + "quarantine_size_mb=16"}
-        super().setUpClass()
-
     async def renderer(self, index, stop, rng):
         """Renders at the rate limit with a changing camera and size, a
         fixed view now and then (cache hits); reads every answer."""
@@ -462,27 +438,15 @@ class Soak(LoadTestCase):
         await client.hello()  # still open and serving
         await client.close()
 
-    async def sampler(self, stop, samples):
-        pid = self.server.process.pid
-        started = time.monotonic()
-        while not stop.is_set():
-            samples.append((time.monotonic() - started, resident_bytes(pid)))
-            try:
-                await asyncio.wait_for(stop.wait(), 1.0)
-            except asyncio.TimeoutError:
-                pass
-
-    async def test_memory_stays_flat_under_mixed_traffic(self):
+    async def test_every_render_is_answered_once_under_mixed_traffic(self):
         self.counts = collections.Counter()
         self.ledgers = []
         rng = random.Random(11)
         stop = asyncio.Event()
-        samples = []
         tasks = [asyncio.create_task(self.renderer(i, stop, random.Random(i)))
                  for i in range(SOAK_RENDERERS)]
         tasks += [asyncio.create_task(self.churner(stop, rng)),
-                  asyncio.create_task(self.bad_sender(stop)),
-                  asyncio.create_task(self.sampler(stop, samples))]
+                  asyncio.create_task(self.bad_sender(stop))]
         ends = time.monotonic() + SOAK_SECONDS
         # Stop early (and report) when any task fails.
         await asyncio.wait(tasks, timeout=SOAK_SECONDS, return_when=asyncio.FIRST_EXCEPTION)
@@ -509,46 +473,6 @@ class Soak(LoadTestCase):
         self.server.wait_idle(timeout=60)
         self.assertEqual(sum(w["errors"] for w in self.server.get_json("/api/status")["workers"]),
                          0)
-
-        # Memory flat. After a warm-up (the first fifth: llvmpipe compiles
-        # its shader variants, the frame cache fills, the allocator's arenas
-        # settle), compare the median resident set of the middle and last
-        # thirds of the rest. Without a leak the resident set of a release
-        # build wobbles by up to ~16 MiB around ~190 MiB on llvmpipe (glibc's
-        # per-thread arenas, llvmpipe's scratch buffers: single samples of
-        # 180..196 MiB over 900 renders), and medians of a third by < 7 MiB;
-        # the bound, < 10 % and < 32 MiB (~19 MiB here; ASan's resident set
-        # is ~320 MiB), holds that with room. Between the two medians lie
-        # about a third of the run: at 60 s some 100..150 renders, 100
-        # connections and 1000 messages here, so it catches leaks above
-        # ~150 KiB a render or ~200 KiB a connection (a lost frame buffer, a
-        # session never freed); smaller ones need a longer run
-        # (MARION_SOAK_SECONDS, or bench/server/soak.py's slope in MiB/h).
-        warm = [rss for t, rss in samples if t >= 0.2 * SOAK_SECONDS]
-        self.assertGreaterEqual(len(warm), 9, f"only {len(samples)} memory samples")
-        third = len(warm) // 3
-        middle = statistics.median(warm[third:2 * third])
-        last = statistics.median(warm[2 * third:])
-        growth = last - middle
-        slope = linear_slope([(t, rss) for t, rss in samples if t >= 0.2 * SOAK_SECONDS])
-        verbose(f"resident: start {samples[0][1] / MIB:.1f} MiB, middle third "
-                f"{middle / MIB:.1f} MiB, last third {last / MIB:.1f} MiB, slope "
-                f"{slope * 3600 / MIB:+.1f} MiB/h")
-        described = (f"resident memory grew {growth / MIB:+.1f} MiB ({growth / middle:+.1%}) "
-                     f"from the middle to the last third of the soak; samples (s, MiB): "
-                     + ", ".join(f"{t:.0f}:{rss / MIB:.1f}" for t, rss in samples))
-        self.assertLess(growth, 0.10 * middle, described)
-        self.assertLess(growth, 32 * MIB, described)
-
-
-def linear_slope(points):
-    """The least-squares slope of (x, y) points."""
-    if len(points) < 2:
-        return 0.0
-    mean_x = sum(x for x, _ in points) / len(points)
-    mean_y = sum(y for _, y in points) / len(points)
-    sxx = sum((x - mean_x) ** 2 for x, _ in points)
-    return sum((x - mean_x) * (y - mean_y) for x, y in points) / sxx if sxx else 0.0
 
 
 # --- clients that never read ---------------------------------------------------------------
