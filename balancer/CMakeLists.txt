@@ -2,7 +2,7 @@
 # knows workers and request estimates only: no GL, no network.
 
 add_library(marion_balancer STATIC
-    src/CostSampling.cpp src/CostTable.cpp src/Dispatcher.cpp src/LeastQueueDispatcher.cpp)
+    src/CostSampling.cpp src/CostTable.cpp src/Dispatcher.cpp)
 add_library(marion::balancer ALIAS marion_balancer)
 target_include_directories(marion_balancer PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
