@@ -9,12 +9,12 @@
 //   BM_ReadbackClient   glReadPixels into client memory, the baseline
 // Run: build/release/bench/marion-frame-bench --benchmark_counters_tabular=true
 
-#include <marion/core/Context.h>
-#include <marion/core/ImageCodec.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/codec/ImageCodec.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/SphereScene.h>
 
 #include <benchmark/benchmark.h>

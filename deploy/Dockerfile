@@ -41,10 +41,10 @@ COPY server/ server/
 COPY shaders/ shaders/
 COPY web-client/ web-client/
 # cmake --install puts the programs in bin/ (RUNPATH $ORIGIN/../lib),
-# libmarion-pipeline in lib/, the scene plugins in lib/marion/scenes/, the GLSL
-# sources in share/marion/shaders/ and the web client in
-# share/marion/web-client/, where the programs look for them next to
-# themselves.
+# libmarion-core and libmarion-pipeline in lib/, the scene plugins in
+# lib/marion/scenes/, the GLSL sources in share/marion/shaders/ and the web
+# client in share/marion/web-client/, where the programs look for them next
+# to themselves.
 RUN cmake --preset release -DMARION_BUILD_TESTS=OFF -DMARION_BUILD_BENCH=OFF \
     && cmake --build --preset release \
     && cmake --install build/release --prefix /opt/marion --strip

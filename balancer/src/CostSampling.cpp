@@ -1,7 +1,7 @@
-#include "Require.h"
 #include "Robust.h"
 
 #include <marion/balancer/CostSampling.h>
+#include <marion/core/Assert.h>
 
 #include <algorithm>
 #include <array>
@@ -118,7 +118,7 @@ SettingCosts timeSetting(const SamplingPlan& plan, const CostSetting& setting,
 } // namespace
 
 std::vector<std::uint64_t> sampledMasks(std::size_t layerCount) {
-    require(layerCount <= CostTable::MAX_LAYERS, "sampledMasks(): more than 63 layers");
+    MARION_ASSERT(layerCount <= CostTable::MAX_LAYERS, "sampledMasks(): more than 63 layers");
     const std::uint64_t count = std::uint64_t{1} << layerCount;
     std::vector<std::uint64_t> masks;
     if (count <= CostTable::FULL_TABLE_LIMIT) {
@@ -136,14 +136,15 @@ std::vector<std::uint64_t> sampledMasks(std::size_t layerCount) {
 }
 
 CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler, SamplingReport* report) {
-    require(plan.workers >= 1 && plan.viewpoints >= 1 && plan.repetitions >= 1,
-            "sampleCosts(): a plan needs workers, viewpoints and repetitions");
-    require(plan.width >= 1 && plan.height >= 1 && plan.secondWidth >= 1 && plan.secondHeight >= 1,
-            "sampleCosts(): sizes must be positive");
+    MARION_ASSERT(plan.workers >= 1 && plan.viewpoints >= 1 && plan.repetitions >= 1,
+                  "sampleCosts(): a plan needs workers, viewpoints and repetitions");
+    MARION_ASSERT(plan.width >= 1 && plan.height >= 1 && plan.secondWidth >= 1 &&
+                      plan.secondHeight >= 1,
+                  "sampleCosts(): sizes must be positive");
     const auto start = std::chrono::steady_clock::now();
     const double referencePixels = static_cast<double>(plan.width) * plan.height;
-    require(checkCostSettings(plan.settings, plan.layers.size()).empty(),
-            "sampleCosts(): invalid cost settings (checkCostSettings() says why)");
+    MARION_ASSERT(checkCostSettings(plan.settings, plan.layers.size()).empty(),
+                  "sampleCosts(): invalid cost settings (checkCostSettings() says why)");
     CostTable table(plan.layers, plan.workers, referencePixels, plan.settings);
     const std::vector<std::uint64_t> masks = sampledMasks(plan.layers.size());
     const std::uint64_t all = table.maskCount() - 1;
@@ -239,16 +240,16 @@ CostTable sampleCosts(const SamplingPlan& plan, const Sampler& sampler, Sampling
 
 void sampleSettingCosts(CostTable& table, const SamplingPlan& plan, const Sampler& sampler,
                         SamplingReport* report) {
-    require(plan.workers == table.workerCount() && plan.layers == table.layers(),
-            "sampleSettingCosts(): the plan is for another table");
-    require(plan.settings.size() == table.settings().size(),
-            "sampleSettingCosts(): the table has other settings than the plan");
+    MARION_ASSERT(plan.workers == table.workerCount() && plan.layers == table.layers(),
+                  "sampleSettingCosts(): the plan is for another table");
+    MARION_ASSERT(plan.settings.size() == table.settings().size(),
+                  "sampleSettingCosts(): the table has other settings than the plan");
     for (std::size_t s = 0; s < plan.settings.size(); ++s) {
-        require(plan.settings[s].name == table.settings()[s].name,
-                "sampleSettingCosts(): the table has other settings than the plan");
+        MARION_ASSERT(plan.settings[s].name == table.settings()[s].name,
+                      "sampleSettingCosts(): the table has other settings than the plan");
     }
-    require(plan.viewpoints >= 1 && plan.repetitions >= 1,
-            "sampleSettingCosts(): a plan needs viewpoints and repetitions");
+    MARION_ASSERT(plan.viewpoints >= 1 && plan.repetitions >= 1,
+                  "sampleSettingCosts(): a plan needs viewpoints and repetitions");
     const auto start = std::chrono::steady_clock::now();
     const std::uint64_t all = table.maskCount() - 1;
     std::atomic<std::size_t> renders{0};

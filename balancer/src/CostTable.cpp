@@ -1,7 +1,7 @@
-#include "Require.h"
 #include "Robust.h"
 
 #include <marion/balancer/CostTable.h>
+#include <marion/core/Assert.h>
 
 #include <nlohmann/json.hpp>
 
@@ -95,12 +95,12 @@ CostTable::CostTable(std::vector<std::string> layers, std::size_t workers, doubl
     , mSettings(std::move(settings))
     , mWorkers(workers)
     , mReferencePixels(referencePixels) {
-    require(mLayers.size() <= MAX_LAYERS, "CostTable: more than 63 layers");
-    require(checkCostSettings(mSettings, mLayers.size()).empty(),
-            "CostTable: invalid cost settings");
-    require(workers >= 1, "CostTable: no workers");
-    require(referencePixels >= 1.0 && std::isfinite(referencePixels),
-            "CostTable: reference pixels must be at least 1");
+    MARION_ASSERT(mLayers.size() <= MAX_LAYERS, "CostTable: more than 63 layers");
+    MARION_ASSERT(checkCostSettings(mSettings, mLayers.size()).empty(),
+                  "CostTable: invalid cost settings");
+    MARION_ASSERT(workers >= 1, "CostTable: no workers");
+    MARION_ASSERT(referencePixels >= 1.0 && std::isfinite(referencePixels),
+                  "CostTable: reference pixels must be at least 1");
     mModel = maskCount() <= FULL_TABLE_LIMIT ? CostModel::Full : CostModel::Additive;
     for (Worker& worker : mWorkers) {
         if (mModel == CostModel::Full) {
@@ -135,21 +135,21 @@ CostTable CostTable::withSettings(std::vector<CostSetting> settings) const {
 }
 
 void CostTable::setEntry(std::size_t worker, std::uint64_t mask, CostStats stats) {
-    require(worker < mWorkers.size(), "CostTable::setEntry(): no such worker");
-    require(mModel == CostModel::Full && mask < maskCount(),
-            "CostTable::setEntry(): the table holds no such mask");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::setEntry(): no such worker");
+    MARION_ASSERT(mModel == CostModel::Full && mask < maskCount(),
+                  "CostTable::setEntry(): the table holds no such mask");
     mWorkers[worker].entries[static_cast<std::size_t>(mask)] = stats;
 }
 
 void CostTable::setAdditive(std::size_t worker, double baseMs, std::vector<double> layerMs) {
-    require(worker < mWorkers.size(), "CostTable::setAdditive(): no such worker");
-    require(layerMs.size() == mLayers.size(), "CostTable::setAdditive(): one cost per layer");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::setAdditive(): no such worker");
+    MARION_ASSERT(layerMs.size() == mLayers.size(), "CostTable::setAdditive(): one cost per layer");
     mWorkers[worker].baseMs = baseMs;
     mWorkers[worker].layerMs = std::move(layerMs);
 }
 
 void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
-    require(worker < mWorkers.size(), "CostTable::setResolutionExponent(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::setResolutionExponent(): no such worker");
     // Outside [0, 2] a fit is noise, not a frame-time law.
     mWorkers[worker].exponent = std::isfinite(exponent) ? std::clamp(exponent, 0.0, 2.0) : 1.0;
     mWorkers[worker].lawPixels.clear();
@@ -158,13 +158,13 @@ void CostTable::setResolutionExponent(std::size_t worker, double exponent) {
 
 void CostTable::setResolutionLaw(std::size_t worker, std::vector<double> larger,
                                  std::vector<double> exponents) {
-    require(worker < mWorkers.size(), "CostTable::setResolutionLaw(): no such worker");
-    require(exponents.size() == larger.size() + 1,
-            "CostTable::setResolutionLaw(): one exponent more than sizes");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::setResolutionLaw(): no such worker");
+    MARION_ASSERT(exponents.size() == larger.size() + 1,
+                  "CostTable::setResolutionLaw(): one exponent more than sizes");
     double below = mReferencePixels;
     for (const double pixels : larger) {
-        require(std::isfinite(pixels) && pixels > below,
-                "CostTable::setResolutionLaw(): sizes must rise from above the reference");
+        MARION_ASSERT(std::isfinite(pixels) && pixels > below,
+                      "CostTable::setResolutionLaw(): sizes must rise from above the reference");
         below = pixels;
     }
     for (double& exponent : exponents) {
@@ -191,16 +191,16 @@ double CostTable::scaleOf(const Worker& worker, double pixels) const {
 }
 
 double CostTable::resolutionScale(std::size_t worker, double pixels) const {
-    require(worker < mWorkers.size(), "CostTable::resolutionScale(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::resolutionScale(): no such worker");
     return scaleOf(mWorkers[worker], pixels);
 }
 
 void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
                                 std::vector<double> deltaMs, double exponent) {
-    require(worker < mWorkers.size() && setting < mSettings.size(),
-            "CostTable::setSettingCosts(): no such worker or setting");
-    require(deltaMs.size() == mSettings[setting].samples.size(),
-            "CostTable::setSettingCosts(): one cost per sample");
+    MARION_ASSERT(worker < mWorkers.size() && setting < mSettings.size(),
+                  "CostTable::setSettingCosts(): no such worker or setting");
+    MARION_ASSERT(deltaMs.size() == mSettings[setting].samples.size(),
+                  "CostTable::setSettingCosts(): one cost per sample");
     for (double& ms : deltaMs) {
         ms = std::isfinite(ms) ? ms : 0.0;
     }
@@ -210,14 +210,14 @@ void CostTable::setSettingCosts(std::size_t worker, std::size_t setting,
 }
 
 double CostTable::settingExponent(std::size_t worker, std::size_t setting) const {
-    require(worker < mWorkers.size() && setting < mSettings.size(),
-            "CostTable::settingExponent(): no such worker or setting");
+    MARION_ASSERT(worker < mWorkers.size() && setting < mSettings.size(),
+                  "CostTable::settingExponent(): no such worker or setting");
     return mWorkers[worker].settingExponent[setting];
 }
 
 const std::vector<double>& CostTable::settingCosts(std::size_t worker, std::size_t setting) const {
-    require(worker < mWorkers.size() && setting < mSettings.size(),
-            "CostTable::settingCosts(): no such worker or setting");
+    MARION_ASSERT(worker < mWorkers.size() && setting < mSettings.size(),
+                  "CostTable::settingCosts(): no such worker or setting");
     return mWorkers[worker].settingMs[setting];
 }
 
@@ -260,7 +260,7 @@ double CostTable::settingMs(const Worker& worker, std::size_t setting, double va
 }
 
 double CostTable::settingsMs(std::size_t worker, const RequestShape& request) const {
-    require(worker < mWorkers.size(), "CostTable::settingsMs(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::settingsMs(): no such worker");
     const auto valueOf = [&](std::size_t i) {
         const double v = i < request.settings.size() ? request.settings[i] : mSettings[i].baseline;
         return std::isfinite(v) ? v : mSettings[i].baseline;
@@ -314,7 +314,7 @@ double CostTable::layerShare(const Worker& worker, int layer, std::uint64_t mask
 }
 
 std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask) const {
-    require(worker < mWorkers.size(), "CostTable::entry(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::entry(): no such worker");
     if (mask >= maskCount()) {
         return std::nullopt;
     }
@@ -326,7 +326,7 @@ std::optional<CostStats> CostTable::entry(std::size_t worker, std::uint64_t mask
 }
 
 double CostTable::resolutionExponent(std::size_t worker) const {
-    require(worker < mWorkers.size(), "CostTable::resolutionExponent(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::resolutionExponent(): no such worker");
     return mWorkers[worker].exponent;
 }
 
@@ -358,7 +358,7 @@ double CostTable::referenceMs(const Worker& worker, std::uint64_t mask) const {
 }
 
 double CostTable::estimateMs(std::size_t worker, const RequestShape& request) const {
-    require(worker < mWorkers.size(), "CostTable::estimateMs(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::estimateMs(): no such worker");
     const Worker& w = mWorkers[worker];
     const double pixels = std::isfinite(request.pixels) ? std::max(request.pixels, 1.0) : 1.0;
     const double scale = scaleOf(w, pixels);
@@ -368,13 +368,13 @@ double CostTable::estimateMs(std::size_t worker, const RequestShape& request) co
 }
 
 double CostTable::drift(std::size_t worker) const {
-    require(worker < mWorkers.size(), "CostTable::drift(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::drift(): no such worker");
     return mWorkers[worker].drift;
 }
 
 void CostTable::refine(std::size_t worker, const RequestShape& request, double measuredMs,
                        double alpha) {
-    require(worker < mWorkers.size(), "CostTable::refine(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "CostTable::refine(): no such worker");
     if (!std::isfinite(measuredMs) || measuredMs < 0.0 || !(alpha > 0.0 && alpha <= 1.0)) {
         return;
     }

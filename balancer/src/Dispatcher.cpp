@@ -1,6 +1,5 @@
-#include "Require.h"
-
 #include <marion/balancer/Dispatcher.h>
+#include <marion/core/Assert.h>
 
 #include <algorithm>
 #include <chrono>
@@ -33,7 +32,7 @@ Dispatcher::Dispatcher(Policy policy, std::size_t workers, Clock clock)
     : mPolicy(policy)
     , mClock(std::move(clock))
     , mWorkers(workers) {
-    require(workers >= 1, "Dispatcher: no workers");
+    MARION_ASSERT(workers >= 1, "Dispatcher: no workers");
     if (!mClock) {
         mClock = [] {
             return std::chrono::duration<double, std::milli>(
@@ -44,8 +43,8 @@ Dispatcher::Dispatcher(Policy policy, std::size_t workers, Clock clock)
 }
 
 void Dispatcher::setTable(std::shared_ptr<CostTable> table) {
-    require(!table || table->workerCount() == mWorkers.size(),
-            "Dispatcher::setTable(): the table has another number of workers");
+    MARION_ASSERT(!table || table->workerCount() == mWorkers.size(),
+                  "Dispatcher::setTable(): the table has another number of workers");
     const std::lock_guard lock(mMutex);
     mTable = std::move(table);
 }
@@ -136,7 +135,7 @@ std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request
 Dispatcher::Ticket Dispatcher::replace(const Ticket& ticket, const RequestShape& request) {
     const std::lock_guard lock(mMutex);
     const auto it = mOpen.find(ticket.serial);
-    require(it != mOpen.end(), "Dispatcher::replace(): unknown ticket");
+    MARION_ASSERT(it != mOpen.end(), "Dispatcher::replace(): unknown ticket");
     it->second.estimateMs = estimateLocked(ticket.worker, request);
     return {ticket.serial, ticket.worker, it->second.estimateMs};
 }
@@ -144,7 +143,7 @@ Dispatcher::Ticket Dispatcher::replace(const Ticket& ticket, const RequestShape&
 void Dispatcher::started(const Ticket& ticket) {
     const std::lock_guard lock(mMutex);
     const auto it = mOpen.find(ticket.serial);
-    require(it != mOpen.end(), "Dispatcher::started(): unknown ticket");
+    MARION_ASSERT(it != mOpen.end(), "Dispatcher::started(): unknown ticket");
     it->second.running = true;
     it->second.startedMs = mClock();
 }
@@ -152,8 +151,8 @@ void Dispatcher::started(const Ticket& ticket) {
 void Dispatcher::completed(const Ticket& ticket, const RequestShape& request, double measuredMs) {
     const std::lock_guard lock(mMutex);
     const auto it = mOpen.find(ticket.serial);
-    require(it != mOpen.end(), "Dispatcher::completed(): unknown or finished ticket");
-    require(mWorkers[it->second.worker].open > 0, "Dispatcher::completed(): worker had none");
+    MARION_ASSERT(it != mOpen.end(), "Dispatcher::completed(): unknown or finished ticket");
+    MARION_ASSERT(mWorkers[it->second.worker].open > 0, "Dispatcher::completed(): worker had none");
     --mWorkers[it->second.worker].open;
     mOpen.erase(it);
     if (mPolicy == Policy::Cost && mTable && measuredMs >= 0.0) {
@@ -163,7 +162,7 @@ void Dispatcher::completed(const Ticket& ticket, const RequestShape& request, do
 
 std::vector<Dispatcher::Ticket> Dispatcher::exclude(std::size_t worker) {
     const std::lock_guard lock(mMutex);
-    require(worker < mWorkers.size(), "Dispatcher::exclude(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "Dispatcher::exclude(): no such worker");
     mWorkers[worker].excluded = true;
     std::vector<Ticket> orphans;
     for (auto it = mOpen.begin(); it != mOpen.end();) {
@@ -182,13 +181,13 @@ std::vector<Dispatcher::Ticket> Dispatcher::exclude(std::size_t worker) {
 
 double Dispatcher::load(std::size_t worker) const {
     const std::lock_guard lock(mMutex);
-    require(worker < mWorkers.size(), "Dispatcher::load(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "Dispatcher::load(): no such worker");
     return loadLocked(worker, mClock());
 }
 
 std::size_t Dispatcher::queued(std::size_t worker) const {
     const std::lock_guard lock(mMutex);
-    require(worker < mWorkers.size(), "Dispatcher::queued(): no such worker");
+    MARION_ASSERT(worker < mWorkers.size(), "Dispatcher::queued(): no such worker");
     return mWorkers[worker].open;
 }
 

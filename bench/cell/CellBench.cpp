@@ -14,11 +14,11 @@
 // run pays for processing.
 // Run: build/release/bench/marion-cell-bench --benchmark_counters_tabular=true
 
-#include <marion/core/Context.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/BuiltinCell.h>
 #include <marion/data/ProcessedCache.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/scenes/CellScene.h>
 

@@ -12,15 +12,15 @@
 //                        [--width 1280 --height 720] [--repeats 5] [--views 3]
 //                        [--only KNOB]
 
-#include <marion/core/Context.h>
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
 #include <marion/core/Image.h>
-#include <marion/core/ImageCodec.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/BuiltinCell.h>
 #include <marion/data/ProcessedCache.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/scene/QualityPreset.h>
 #include <marion/scenes/CellScene.h>

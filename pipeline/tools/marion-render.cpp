@@ -3,14 +3,14 @@
 // renders the built-in cell. It is a scene host: the data scene loads and
 // processes the cell, the render scene renders it (both plugins, scenes/).
 
-#include <marion/core/Context.h>
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ImageCodec.h>
 #include <marion/core/Logging.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/ProcessedCache.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/scene/SphereScene.h>
 #include <marion/scene/Story.h>

@@ -4,9 +4,9 @@
 #include "WebSocketSession.h"
 
 #include <marion/balancer/Dispatcher.h>
-#include <marion/core/Device.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileWatcher.h>
+#include <marion/gl/Device.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 

@@ -1,13 +1,13 @@
 #include "Metrics.h"
 #include "RenderWorker.h"
 
-#include <marion/core/Context.h>
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FaultInjection.h>
-#include <marion/core/ImageCodec.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/QualityPreset.h>
 
 #include <spdlog/spdlog.h>

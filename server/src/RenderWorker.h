@@ -8,7 +8,7 @@
 #include "ReloadResult.h"
 #include "RenderService.h"
 
-#include <marion/core/PixelReadback.h>
+#include <marion/gl/PixelReadback.h>
 #include <marion/scene/Scene.h>
 
 #include <atomic>

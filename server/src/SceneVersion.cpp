@@ -2,7 +2,7 @@
 
 #include <marion/core/ContentHash.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <nlohmann/json.hpp>
 

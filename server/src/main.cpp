@@ -1,12 +1,12 @@
 // marion-server: the remote-rendering server (paper §5.4.2). HTTP and
 // WebSocket on one port (docs/protocol.md), a render worker per EGL context.
 
-#include <marion/core/Device.h>
 #include <marion/core/Error.h>
 #include <marion/core/FaultInjection.h>
 #include <marion/core/FileIo.h>
 #include <marion/core/Logging.h>
 #include <marion/data/ProcessedCache.h>
+#include <marion/gl/Device.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/program_options.hpp>

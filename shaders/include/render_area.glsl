@@ -2,7 +2,7 @@
 // draw. Pixels outside it are never written in this frame, so a tap that
 // could reach there asks insideRenderArea() first, or is clamped into it,
 // where the area's border holds nothing of any layer. Set by the host
-// (setRenderAreaUniform, RENDER_AREA_LOCATION in marion/core/Fullscreen.h).
+// (setRenderAreaUniform, RENDER_AREA_LOCATION in marion/gl/Fullscreen.h).
 
 layout(location = 14) uniform ivec4 uRenderArea; // x0, y0, x1, y1; x1 and y1 excluded
 

@@ -1,8 +1,8 @@
 // marion-render and marion-data as a user runs them.
 #include "TestSupport.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ImageCodec.h>
 
 #include <gtest/gtest.h>
 

@@ -52,7 +52,7 @@ set_tests_properties(deploy.setup PROPERTIES
 # stage must provide (dockerfile.test.mjs).
 set(deploy_binaries
     $<TARGET_FILE:marion-server> $<TARGET_FILE:marion-render> $<TARGET_FILE:marion-data>
-    $<TARGET_FILE:marion_pipeline> $<TARGET_FILE:marion-cell-render> $<TARGET_FILE:marion-cell-data>)
+    $<TARGET_FILE:marion_core> $<TARGET_FILE:marion_pipeline> $<TARGET_FILE:marion-cell-render> $<TARGET_FILE:marion-cell-data>)
 string(JOIN ":" deploy_binaries ${deploy_binaries})
 add_test(NAME deploy.manifests
     COMMAND ${MARION_NODE} --test

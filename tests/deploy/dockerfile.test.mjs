@@ -131,7 +131,7 @@ test("the runtime stage runs as a non-root user with the cache as a volume", () 
     assert.equal(env.MARION_SCENE_DIR, "/opt/marion/lib/marion/scenes");
     assert.match(read("CMakeLists.txt"), /install\(DIRECTORY shaders\/ DESTINATION \$\{CMAKE_INSTALL_DATADIR\}\/marion\/shaders\)/);
     assert.match(read("scenes/CMakeLists.txt"), /LIBRARY DESTINATION lib\/marion\/scenes/);
-    // libmarion-pipeline is found through the programs' RUNPATH.
+    // libmarion-core and libmarion-pipeline are found through the programs' RUNPATH.
     assert.match(read("CMakeLists.txt"), /set\(CMAKE_INSTALL_RPATH "\$ORIGIN\/\.\.\/\$\{CMAKE_INSTALL_LIBDIR\}"\)/,
                  "the installed programs have no RUNPATH to their lib/");
 });
@@ -172,7 +172,8 @@ function builtBinaries() {
     }
     const release = path.join(ROOT, "build/release");
     const files = ["server/marion-server", "pipeline/tools/marion-render", "pipeline/tools/marion-data",
-                   "pipeline/libmarion-pipeline.so.0"].map((name) => path.join(release, name));
+                   "pipeline/libmarion-core.so.0", "pipeline/libmarion-pipeline.so.0"]
+        .map((name) => path.join(release, name));
     const scenes = path.join(release, "scenes");
     if (fs.existsSync(scenes)) {
         files.push(...fs.readdirSync(scenes).filter((n) => n.endsWith(".so")).map((n) => path.join(scenes, n)));

@@ -5,9 +5,9 @@
 #include "PixelCompare.h"
 #include "SyntheticCell.h"
 
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scenes/CellScene.h>
 
 #include <glm/trigonometric.hpp>

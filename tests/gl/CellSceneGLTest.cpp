@@ -4,9 +4,9 @@
 #include "SyntheticCell.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scenes/CellScene.h>
 
 #include <glm/geometric.hpp>

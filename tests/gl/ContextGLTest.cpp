@@ -1,10 +1,10 @@
 // One context per worker thread (paper §5.4.2): contexts on separate threads
 // render independently and identically.
-#include <marion/core/Context.h>
-#include <marion/core/GlObject.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/SphereScene.h>
 
 #include <gtest/gtest.h>

@@ -1,8 +1,8 @@
 #include "GlTest.h"
 
-#include <marion/core/Device.h>
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Device.h>
+#include <marion/gl/OpenGL.h>
 
 #include <gtest/gtest.h>
 

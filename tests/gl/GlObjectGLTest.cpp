@@ -1,7 +1,7 @@
 #include "GlTest.h"
 
-#include <marion/core/GlObject.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/OpenGL.h>
 
 #include <gtest/gtest.h>
 

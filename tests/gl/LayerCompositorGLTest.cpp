@@ -7,10 +7,10 @@
 #include "LayerTestHarness.h"
 
 #include <marion/composite/LayerCompositor.h>
-#include <marion/core/GlFrameGraphBackend.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/ResourceManager.h>
-#include <marion/core/ReversedZ.h>
+#include <marion/gl/GlFrameGraphBackend.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ResourceManager.h>
+#include <marion/gl/ReversedZ.h>
 #include <marion/render/LayerPasses.h>
 
 #include <glm/vec4.hpp>

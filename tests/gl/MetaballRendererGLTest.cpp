@@ -5,9 +5,9 @@
 #include "GlTest.h"
 #include "LayerTestHarness.h"
 
-#include <marion/core/OpenGL.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/FibreSet.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 #include <marion/render/GpuFibres.h>
 #include <marion/render/MetaballRenderer.h>

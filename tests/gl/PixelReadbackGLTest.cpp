@@ -2,10 +2,10 @@
 // every image Marion produces, whatever GL's storage order.
 #include "GlTest.h"
 
-#include <marion/core/ImageCodec.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/RenderTarget.h>
+#include <marion/codec/ImageCodec.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/RenderTarget.h>
 
 #include <gtest/gtest.h>
 

@@ -3,7 +3,7 @@
 #include "GlTest.h"
 #include "LayerTestHarness.h"
 
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <gtest/gtest.h>
 

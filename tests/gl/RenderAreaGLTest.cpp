@@ -12,11 +12,11 @@
 #include <marion/composite/LayerCompositor.h>
 #include <marion/composite/Present.h>
 #include <marion/composite/ScreenSpaceEffects.h>
-#include <marion/core/GlFrameGraphBackend.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
-#include <marion/core/ReversedZ.h>
+#include <marion/gl/GlFrameGraphBackend.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
+#include <marion/gl/ReversedZ.h>
 #include <marion/render/MetaballRenderer.h>
 #include <marion/render/SurfaceRenderer.h>
 #include <marion/render/VolumeRenderer.h>

@@ -2,8 +2,8 @@
 #include "TestSupport.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <gtest/gtest.h>
 

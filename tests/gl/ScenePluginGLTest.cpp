@@ -6,8 +6,8 @@
 #include "PixelCompare.h"
 #include "SyntheticCell.h"
 
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/scenes/CellScene.h>
 

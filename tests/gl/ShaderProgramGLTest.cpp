@@ -3,9 +3,9 @@
 #include "TestSupport.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/ResourceManager.h>
-#include <marion/core/ShaderProgram.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ResourceManager.h>
+#include <marion/gl/ShaderProgram.h>
 
 #include <gtest/gtest.h>
 

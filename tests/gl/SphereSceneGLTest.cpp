@@ -3,8 +3,8 @@
 #include "TestSupport.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/SphereScene.h>
 
 #include <gtest/gtest.h>

@@ -2,8 +2,8 @@
 #include "LayerTestHarness.h"
 #include "PixelCompare.h"
 
-#include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/SurfaceRenderer.h>
 
 #include <glm/geometric.hpp>

@@ -7,8 +7,8 @@
 #include "SyntheticVolume.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/GpuVolume.h>
 #include <marion/render/VolumeRenderer.h>
 

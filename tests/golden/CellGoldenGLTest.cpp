@@ -4,8 +4,8 @@
 #include "GoldenImage.h"
 #include "SyntheticCell.h"
 
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scenes/CellScene.h>
 
 #include <gtest/gtest.h>

@@ -6,7 +6,7 @@
 #include "LayerTestHarness.h"
 
 #include <marion/composite/ScreenSpaceEffects.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/LayerPasses.h>
 
 #include <glm/trigonometric.hpp>

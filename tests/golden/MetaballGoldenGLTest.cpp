@@ -6,8 +6,8 @@
 #include "GoldenImage.h"
 #include "LayerTestHarness.h"
 
-#include <marion/core/ResourceManager.h>
 #include <marion/data/FibreSet.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 #include <marion/render/MetaballRenderer.h>
 

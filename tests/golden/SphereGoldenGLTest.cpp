@@ -2,8 +2,8 @@
 #include "GlTest.h"
 #include "GoldenImage.h"
 
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/scene/SphereScene.h>
 
 #include <gtest/gtest.h>

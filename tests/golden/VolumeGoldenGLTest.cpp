@@ -5,7 +5,7 @@
 #include "LayerTestHarness.h"
 #include "SyntheticVolume.h"
 
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/VolumeRenderer.h>
 
 #include <glm/geometric.hpp>

@@ -4,7 +4,7 @@
 #include "GlTest.h"
 #include "TestSupport.h"
 
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/scenes/CellScene.h>
 

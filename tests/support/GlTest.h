@@ -2,8 +2,8 @@
 // Fixture for tests that need an EGL context: one context on the default
 // device per test suite, current on the test thread.
 
-#include <marion/core/Context.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <gtest/gtest.h>
 

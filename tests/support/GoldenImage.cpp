@@ -1,8 +1,8 @@
 #include "GoldenImage.h"
 
-#include <marion/core/Context.h>
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
-#include <marion/core/ImageCodec.h>
+#include <marion/gl/Context.h>
 
 #include <algorithm>
 #include <cctype>

@@ -1,10 +1,10 @@
 #include "LayerTestHarness.h"
 
 #include <marion/composite/Present.h>
-#include <marion/core/GlFrameGraphBackend.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
-#include <marion/core/ReversedZ.h>
+#include <marion/gl/GlFrameGraphBackend.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
+#include <marion/gl/ReversedZ.h>
 
 #include <algorithm>
 

@@ -3,9 +3,9 @@
 // through a real frame graph and the present pass into an 8-bit image, so
 // layer renderers and effects can be tested and goldened on their own.
 
-#include <marion/core/FrameGraph.h>
 #include <marion/core/Image.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/LayerPasses.h>
 
 #include <functional>

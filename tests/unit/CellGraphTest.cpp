@@ -4,8 +4,8 @@
 #include "TestSupport.h"
 #include "ZarrTestFiles.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
-#include <marion/core/ImageCodec.h>
 #include <marion/processing/CellProcessing.h>
 #include <marion/processing/MeshMeasures.h>
 

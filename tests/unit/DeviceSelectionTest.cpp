@@ -1,5 +1,5 @@
-#include <marion/core/Device.h>
 #include <marion/core/Error.h>
+#include <marion/gl/Device.h>
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // The frame graph with a recording backend and no GL (Filament's
 // SimplePassCulling): what runs, in which order, with which textures.
-#include <marion/core/FrameGraph.h>
+#include <marion/gl/FrameGraph.h>
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // GL object owners in the states that need no context at all.
-#include <marion/core/GlObject.h>
+#include <marion/gl/GlObject.h>
 
 #include <gtest/gtest.h>
 

@@ -2,8 +2,8 @@
 #include "GoldenImage.h"
 #include "TestSupport.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Image.h>
-#include <marion/core/ImageCodec.h>
 
 #include <gtest/gtest.h>
 

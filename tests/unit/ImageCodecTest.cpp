@@ -1,8 +1,8 @@
 #include "TestSupport.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ImageCodec.h>
 
 #include <gtest/gtest.h>
 

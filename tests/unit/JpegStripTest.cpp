@@ -3,8 +3,8 @@
 // with that restart interval, and decodes to exactly the pixels of a
 // one-piece encode.
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
-#include <marion/core/ImageCodec.h>
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 #include "TestSupport.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <gtest/gtest.h>
 

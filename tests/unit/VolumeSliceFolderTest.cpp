@@ -4,9 +4,9 @@
 #include "TestSupport.h"
 #include "VolumeTestFiles.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/Image.h>
-#include <marion/core/ImageCodec.h>
 #include <marion/data/VolumeFile.h>
 
 #include <gtest/gtest.h>

@@ -1,6 +1,6 @@
 #include <marion/composite/Present.h>
-#include <marion/core/Fullscreen.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Fullscreen.h>
+#include <marion/gl/OpenGL.h>
 
 #include <glm/gtc/type_ptr.hpp>
 

@@ -1,7 +1,7 @@
 #include <marion/composite/ScreenSpaceEffects.h>
 #include <marion/core/Assert.h>
-#include <marion/core/Fullscreen.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Fullscreen.h>
+#include <marion/gl/OpenGL.h>
 
 #include <glm/gtc/type_ptr.hpp>
 #include <glm/vec4.hpp>

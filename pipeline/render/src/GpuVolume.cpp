@@ -1,5 +1,5 @@
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/OpenGL.h>
 #include <marion/render/GpuVolume.h>
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-#include <marion/core/OpenGL.h>
+#include <marion/gl/OpenGL.h>
 #include <marion/render/MeshRenderer.h>
 
 #include <glm/gtc/type_ptr.hpp>

@@ -1,6 +1,6 @@
 #include <marion/core/Assert.h>
-#include <marion/core/Fullscreen.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Fullscreen.h>
+#include <marion/gl/OpenGL.h>
 #include <marion/render/GpuFibres.h>
 #include <marion/render/MetaballRenderer.h>
 #include <marion/render/ScreenFootprint.h>

@@ -1,6 +1,6 @@
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/OpenGL.h>
 #include <marion/render/GpuMesh.h>
 #include <marion/scene/SphereScene.h>
 

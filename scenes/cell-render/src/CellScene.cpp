@@ -2,7 +2,7 @@
 #include <marion/composite/Present.h>
 #include <marion/composite/ScreenSpaceEffects.h>
 #include <marion/core/Error.h>
-#include <marion/core/ReversedZ.h>
+#include <marion/gl/ReversedZ.h>
 #include <marion/render/LayerPasses.h>
 #include <marion/render/MetaballRenderer.h>
 #include <marion/render/SurfaceRenderer.h>

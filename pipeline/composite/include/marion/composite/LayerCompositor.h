@@ -7,8 +7,8 @@
 // sorted like the rest when the camera is inside.
 
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/LayerPasses.h>
 
 #include <span>

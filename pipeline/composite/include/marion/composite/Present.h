@@ -4,8 +4,8 @@
 // own, or fused into the frame's last effect pass (ScreenSpaceEffects.h).
 
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <glm/vec3.hpp>
 

@@ -18,8 +18,8 @@
 
 #include <marion/composite/Present.h>
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 
 #include <glm/vec3.hpp>

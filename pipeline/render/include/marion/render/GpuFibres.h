@@ -6,9 +6,9 @@
 // drawn by (SphereRuns.h: a quad per run, the runs a binary tree per fibre
 // for the level of detail).
 
-#include <marion/core/GlObject.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/FibreSet.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <cstddef>
 #include <cstdint>

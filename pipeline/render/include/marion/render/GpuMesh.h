@@ -2,9 +2,9 @@
 // The GPU copy of a Mesh in one context: interleaved position + normal
 // vertices, 32-bit indices and a vertex array that binds them.
 
-#include <marion/core/GlObject.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/processing/MeshMeasures.h>
 
 #include <cstddef>

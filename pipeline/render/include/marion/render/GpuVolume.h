@@ -4,9 +4,9 @@
 // 0..1 of the volume's value range, with trilinear filtering and clamping to
 // the edge, so a ray caster reads normalised intensity straight from it.
 
-#include <marion/core/GlObject.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/Volume.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <glm/vec3.hpp>
 

@@ -7,8 +7,8 @@
 // from the scene's parameters, so renderers know nothing of the schema.
 
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 
 #include <glm/vec3.hpp>

@@ -11,8 +11,8 @@
 // the fibre, into each other; then deferred illustrative shading.
 
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
 #include <marion/data/FibreSet.h>
+#include <marion/gl/FrameGraph.h>
 #include <marion/render/LayerPasses.h>
 
 #include <string>

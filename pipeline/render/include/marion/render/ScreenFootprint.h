@@ -8,9 +8,9 @@
 // hold one grid cell's points tightly.
 
 #include <marion/core/Export.h>
-#include <marion/core/RenderTarget.h>
 #include <marion/data/Mesh.h>
 #include <marion/data/PagedArray.h>
+#include <marion/gl/RenderTarget.h>
 #include <marion/render/Camera.h>
 
 #include <glm/vec3.hpp>

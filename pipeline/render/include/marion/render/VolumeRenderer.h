@@ -6,8 +6,8 @@
 // style's surface threshold, so the compositor sorts the volume like a
 // surface (§3.4).
 
-#include <marion/core/FrameGraph.h>
 #include <marion/data/Volume.h>
+#include <marion/gl/FrameGraph.h>
 #include <marion/render/LayerPasses.h>
 
 #include <string>

@@ -8,9 +8,9 @@
 // scenes/ on top of this library, so a running server can swap them.
 
 #include <marion/core/Export.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/CellData.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 #include <marion/scene/Parameters.h>
 

@@ -4,8 +4,8 @@
 // render target, read-back) before there is a cell.
 
 #include <marion/core/Export.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 #include <marion/render/MeshRenderer.h>
 

@@ -4,11 +4,11 @@
 // visible layer, the order-independent compositor, the screen-space effects
 // that are on, the present pass — and only what the frame needs runs.
 
-#include <marion/core/FrameGraph.h>
-#include <marion/core/GlFrameGraphBackend.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ResourceManager.h>
 #include <marion/data/CellData.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/GlFrameGraphBackend.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ResourceManager.h>
 #include <marion/render/Camera.h>
 #include <marion/scene/Parameters.h>
 #include <marion/scene/Scene.h>

@@ -1,5 +1,5 @@
-#include <marion/core/OpenGL.h>
-#include <marion/core/ReversedZ.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ReversedZ.h>
 
 namespace marion {
 

@@ -2,8 +2,8 @@
 // Compiling and linking expanded GLSL sources into a program object.
 
 #include <marion/core/Export.h>
-#include <marion/core/GlObject.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <cstdint>
 #include <span>

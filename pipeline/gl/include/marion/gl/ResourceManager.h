@@ -8,9 +8,9 @@
 
 #include <marion/core/Error.h>
 #include <marion/core/Export.h>
-#include <marion/core/GlObject.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <cstddef>
 #include <functional>

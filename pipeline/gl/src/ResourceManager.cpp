@@ -1,6 +1,6 @@
 #include <marion/core/Assert.h>
-#include <marion/core/ResourceManager.h>
-#include <marion/core/ShaderProgram.h>
+#include <marion/gl/ResourceManager.h>
+#include <marion/gl/ShaderProgram.h>
 
 namespace marion {
 

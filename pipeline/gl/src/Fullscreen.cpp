@@ -1,5 +1,5 @@
-#include <marion/core/Fullscreen.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Fullscreen.h>
+#include <marion/gl/OpenGL.h>
 
 #include <memory>
 

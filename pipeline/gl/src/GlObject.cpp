@@ -1,7 +1,7 @@
 #include <marion/core/Assert.h>
-#include <marion/core/Context.h>
-#include <marion/core/GlObject.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/OpenGL.h>
 
 #include <cstdio>
 #include <cstdlib>

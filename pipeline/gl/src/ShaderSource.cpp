@@ -1,6 +1,6 @@
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ShaderSource.h>
+#include <marion/gl/ShaderSource.h>
 
 #include <algorithm>
 #include <cctype>

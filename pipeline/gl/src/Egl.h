@@ -2,7 +2,7 @@
 // EGL plumbing shared by device enumeration and contexts. Private to the
 // pipeline library.
 
-#include <marion/core/Context.h>
+#include <marion/gl/Context.h>
 
 #include <EGL/egl.h>
 #include <EGL/eglext.h>

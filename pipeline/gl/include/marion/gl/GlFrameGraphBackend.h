@@ -6,8 +6,8 @@
 // area as the scissor, and a GL_TIME_ELAPSED query around every executed pass.
 
 #include <marion/core/Export.h>
-#include <marion/core/FrameGraph.h>
-#include <marion/core/GlObject.h>
+#include <marion/gl/FrameGraph.h>
+#include <marion/gl/GlObject.h>
 
 #include <cstdint>
 #include <map>

@@ -3,7 +3,7 @@
 // layer and effect draws into.
 
 #include <marion/core/Export.h>
-#include <marion/core/GlObject.h>
+#include <marion/gl/GlObject.h>
 
 #include <cstddef>
 #include <cstdint>

@@ -2,8 +2,8 @@
 // Full-screen passes: one triangle covering the viewport.
 
 #include <marion/core/Export.h>
-#include <marion/core/RenderTarget.h>
-#include <marion/core/ResourceManager.h>
+#include <marion/gl/RenderTarget.h>
+#include <marion/gl/ResourceManager.h>
 
 #include <cstdint>
 

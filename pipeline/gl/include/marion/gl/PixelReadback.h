@@ -7,9 +7,9 @@
 // writes it, and says so; encoders read it upright.
 
 #include <marion/core/Export.h>
-#include <marion/core/GlObject.h>
 #include <marion/core/Image.h>
-#include <marion/core/RenderTarget.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/RenderTarget.h>
 
 #include <chrono>
 #include <cstddef>

@@ -2,8 +2,8 @@
 
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
-#include <marion/core/GlFrameGraphBackend.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/GlFrameGraphBackend.h>
+#include <marion/gl/OpenGL.h>
 
 #include <algorithm>
 #include <string>

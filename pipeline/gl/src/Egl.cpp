@@ -1,7 +1,7 @@
 #include "Egl.h"
 
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/OpenGL.h>
 
 #include <spdlog/spdlog.h>
 

@@ -1,7 +1,7 @@
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/ShaderProgram.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/ShaderProgram.h>
 
 #include <algorithm>
 #include <cstring>

@@ -1,9 +1,9 @@
 #include "Egl.h"
 
 #include <marion/core/Assert.h>
-#include <marion/core/Context.h>
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
+#include <marion/gl/Context.h>
+#include <marion/gl/OpenGL.h>
 
 #include <spdlog/spdlog.h>
 

@@ -1,8 +1,8 @@
 #include "JpegStrips.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
-#include <marion/core/ImageCodec.h>
 
 #include <png.h>
 #include <turbojpeg.h>

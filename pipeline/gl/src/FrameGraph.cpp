@@ -1,5 +1,5 @@
 #include <marion/core/Assert.h>
-#include <marion/core/FrameGraph.h>
+#include <marion/gl/FrameGraph.h>
 
 #include <algorithm>
 #include <sstream>

@@ -2,8 +2,8 @@
 
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/RenderTarget.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/RenderTarget.h>
 
 #include <algorithm>
 #include <cmath>

@@ -17,7 +17,7 @@
 // background. Without one the area is every target's whole size.
 
 #include <marion/core/Export.h>
-#include <marion/core/RenderTarget.h>
+#include <marion/gl/RenderTarget.h>
 
 #include <cstdint>
 #include <functional>

@@ -3,9 +3,9 @@
 // one place for the GL format of a TextureFormat, the sampling state, and the
 // name of an incomplete framebuffer's status.
 
-#include <marion/core/GlObject.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/RenderTarget.h>
+#include <marion/gl/GlObject.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/RenderTarget.h>
 
 #include <string>
 

@@ -1,7 +1,7 @@
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
-#include <marion/core/OpenGL.h>
-#include <marion/core/PixelReadback.h>
+#include <marion/gl/OpenGL.h>
+#include <marion/gl/PixelReadback.h>
 
 #include <algorithm>
 #include <string>

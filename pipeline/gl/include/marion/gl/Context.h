@@ -4,8 +4,8 @@
 // current on the calling thread, which owns it from then on; GL objects made
 // while it is current must be destroyed on that thread too.
 
-#include <marion/core/Device.h>
 #include <marion/core/Export.h>
+#include <marion/gl/Device.h>
 
 #include <memory>
 #include <optional>
