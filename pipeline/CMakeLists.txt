@@ -1,7 +1,9 @@
 # The visualization layer (paper §4.1), one target per stage. Each stage
 # folder holds include/marion/<stage>/ (what other stages may use) and src/
-# (its own); a stage target sees the include/ folders of the stages it
-# declares and no others, so an undeclared dependency does not compile.
+# (its own, never an include directory: its headers are included by quoted
+# name from beside them). A stage target sees the include/ folders of the
+# stages it declares and no others, so an undeclared dependency does not
+# compile.
 #
 #   core        CPU-only base: errors, contract checks, file I/O, hashes,
 #               parallel loops, fault injection, logging, file watching,
@@ -82,13 +84,10 @@ marion_stage(data
     PRIVATE TIFF::TIFF PNG::PNG PkgConfig::Blosc PkgConfig::Zstd ZLIB::ZLIB pugixml::pugixml
             nlohmann_json::nlohmann_json spdlog::spdlog)
 
-# Parallel.h is still core's private header, reached from data and processing.
-target_include_directories(marion_data PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/core/src)
 
 marion_stage(processing
     STAGES data
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog meshoptimizer::meshoptimizer)
-target_include_directories(marion_processing PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/core/src)
 
 marion_stage(render
     STAGES gl data processing

@@ -50,8 +50,7 @@ list(TRANSFORM marion_fuzz_loader_sources PREPEND ${PROJECT_SOURCE_DIR}/pipeline
 add_library(marion_fuzz_loaders STATIC ${marion_fuzz_loader_sources})
 target_include_directories(marion_fuzz_loaders
     PUBLIC $<TARGET_PROPERTY:marion_core,INTERFACE_INCLUDE_DIRECTORIES>
-           $<TARGET_PROPERTY:marion_pipeline,INTERFACE_INCLUDE_DIRECTORIES>
-    PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/core/src)
+           $<TARGET_PROPERTY:marion_pipeline,INTERFACE_INCLUDE_DIRECTORIES>)
 target_compile_definitions(marion_fuzz_loaders
     PUBLIC $<TARGET_PROPERTY:marion_pipeline,INTERFACE_COMPILE_DEFINITIONS>)
 target_link_libraries(marion_fuzz_loaders

@@ -1,6 +1,5 @@
-#include "Parallel.h"
-
 #include <marion/core/Error.h>
+#include <marion/core/Parallel.h>
 #include <marion/data/BuiltinCell.h>
 #include <marion/data/Volume.h>
 

@@ -1,10 +1,10 @@
-#include "Parallel.h"
 #include "VoxelRows.h"
 #include "ZarrCodecs.h"
 #include "ZarrReader.h"
 
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
+#include <marion/core/Parallel.h>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>

@@ -1,5 +1,4 @@
-#include "Parallel.h"
-
+#include <marion/core/Parallel.h>
 #include <marion/processing/DistanceTransform.h>
 
 #include <cmath>

@@ -1,6 +1,5 @@
-#include "Parallel.h"
-
 #include <marion/core/Error.h>
+#include <marion/core/Parallel.h>
 #include <marion/processing/Resample.h>
 
 #include <algorithm>
