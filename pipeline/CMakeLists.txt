@@ -16,6 +16,8 @@
 #   render      the layers' renderers                (gl, data, processing)
 #   composite   layer compositing, screen-space effects, present  (gl, render)
 #   scene       scenes, parameters, stories, scene plugins  (gl, data, render)
+#
+# tests/layout/check_layout.py checks the same order on the #include lines.
 
 # marion::core — its own shared library: the balancer and the server use it
 # without the GL stages.

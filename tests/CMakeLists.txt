@@ -130,6 +130,16 @@ if(MARION_SYSTEM_PYTHON)
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema/check_manifest_schema.py
                 ${PROJECT_SOURCE_DIR})
     set_tests_properties(schema.manifest PROPERTIES LABELS unit)
+
+    # The folders' layout on the #include lines (tests/layout/check_layout.py):
+    # no include from a lower stage to a higher one or into another's src/,
+    # no include cycle; the self-test shows that each rule catches a bad tree.
+    add_test(NAME layout.includes
+        COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_layout.py
+                ${PROJECT_SOURCE_DIR})
+    add_test(NAME layout.self-test
+        COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_layout.py --self-test)
+    set_tests_properties(layout.includes layout.self-test PROPERTIES LABELS unit)
 endif()
 
 # The server over loopback with a real WebSocket client (Python), label server.
