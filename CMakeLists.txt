@@ -49,6 +49,7 @@ add_subdirectory(balancer)
 add_subdirectory(pipeline)
 add_subdirectory(scenes)
 add_subdirectory(server)
+add_subdirectory(tools)
 
 if(MARION_BUILD_TESTS)
     enable_testing()

@@ -39,6 +39,7 @@ COPY pipeline/ pipeline/
 COPY scenes/ scenes/
 COPY server/ server/
 COPY shaders/ shaders/
+COPY tools/ tools/
 COPY web-client/ web-client/
 # cmake --install puts the programs in bin/ (RUNPATH $ORIGIN/../lib),
 # libmarion-core and libmarion-pipeline in lib/, the scene plugins in

@@ -107,7 +107,7 @@ target_compile_definitions(marion_scene
     PRIVATE MARION_BUILD_SCENE_DIR="${CMAKE_BINARY_DIR}/scenes")
 
 # marion::pipeline — every stage but core as one shared library that host
-# applications (marion-server, the programs in tools/, scenes) link. The
+# applications (marion-server, the programs in tools/, the scenes) link. The
 # stages are linked privately, so their own libraries (libtiff, libpng, ...)
 # stay the library's; what a host sees is every stage's include/ and
 # compile definitions, core, GL and glm.
@@ -128,8 +128,6 @@ foreach(stage IN LISTS MARION_PIPELINE_STAGES)
 endforeach()
 target_link_libraries(marion_pipeline PUBLIC marion::core OpenGL::OpenGL glm::glm)
 marion_target_settings(marion_pipeline)
-
-add_subdirectory(tools)
 
 include(GNUInstallDirs)
 install(TARGETS marion_core marion_pipeline LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

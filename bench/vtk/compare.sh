@@ -31,8 +31,8 @@ out=$2
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
 build=${3:-$root/build/release}
-data=$build/pipeline/tools/marion-data
-render=$build/pipeline/tools/marion-render
+data=$build/tools/marion-data
+render=$build/tools/marion-render
 bench=$build/bench/marion-cell-bench
 [[ -x $data && -x $render && -x $bench ]] || die "build $build first (cmake --preset release && cmake --build --preset release)"
 mkdir -p "$out"

@@ -171,7 +171,7 @@ function builtBinaries() {
         return process.env.MARION_DEPLOY_BINARIES.split(":").filter(Boolean);
     }
     const release = path.join(ROOT, "build/release");
-    const files = ["server/marion-server", "pipeline/tools/marion-render", "pipeline/tools/marion-data",
+    const files = ["server/marion-server", "tools/marion-render", "tools/marion-data",
                    "pipeline/libmarion-core.so.0", "pipeline/libmarion-pipeline.so.0"]
         .map((name) => path.join(release, name));
     const scenes = path.join(release, "scenes");

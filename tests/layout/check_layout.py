@@ -36,7 +36,7 @@ COMPONENTS = {
     "balancer": ["balancer"],
     "scenes": ["scenes"],
     "server": ["server"],
-    "tools": ["pipeline/tools"],
+    "tools": ["tools"],
 }
 
 # Component: the components directly below it (what it may include, with
