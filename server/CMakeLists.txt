@@ -25,10 +25,10 @@ add_library(marion_server STATIC
     src/ViewLibrary.cpp
     src/WebSocketSession.cpp)
 add_library(marion::server ALIAS marion_server)
-target_include_directories(marion_server
-    PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-    # The unit tests reach the internal modules (protocol, metrics, files).
-    INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
+# src/ is the server's own: the unit tests that check its modules add it
+# for themselves (tests/CMakeLists.txt).
+target_include_directories(marion_server PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(marion_server
     PUBLIC marion::pipeline marion::balancer Boost::headers Threads::Threads
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)

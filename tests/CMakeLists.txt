@@ -74,6 +74,10 @@ set_source_files_properties(
 marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG
     SLOW "^BuiltinCellProcessingTest\\.MitochondriaAreAtThePapersScale$")
 marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
+# The server's modules (protocol, metrics, frame cache, write queue, ...) are
+# checked from inside: server/src for these tests only, as no production
+# target sees it.
+target_include_directories(marion-unit-tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
 add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
 
