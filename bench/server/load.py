@@ -12,7 +12,7 @@ shows what the network path and the protocol add.
 
 With --tjbench it also compares the server's JPEG stage with TurboJPEG's
 tjbench on a frame of each size at the same quality and settings (4:2:0,
-RGBX bottom-up rows, accurate DCT, as pipeline/core/src/ImageCodec.cpp does).
+RGBX bottom-up rows, accurate DCT, as pipeline/codec/src/ImageCodec.cpp does).
 
     /usr/bin/python3 bench/server/load.py --server build/release/server/marion-server \
         --clients 1,4,16,64 --sizes 640x360,1280x720 --seconds 10 --out /tmp/load.csv --tjbench
