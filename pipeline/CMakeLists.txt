@@ -104,7 +104,10 @@ marion_stage(scene
 target_compile_definitions(marion_scene
     # Scene plugins record the version they were built against (ScenePlugin.h).
     PUBLIC MARION_PIPELINE_VERSION="${PROJECT_VERSION}"
-    PRIVATE MARION_BUILD_SCENE_DIR="${CMAKE_BINARY_DIR}/scenes")
+    PRIVATE MARION_BUILD_SCENE_DIR="${CMAKE_BINARY_DIR}/scenes"
+        # The cell's plugins, named once: by their targets in scenes/.
+        MARION_DATA_SCENE_FILE="$<TARGET_FILE_NAME:marion-cell-data>"
+        MARION_RENDER_SCENE_FILE="$<TARGET_FILE_NAME:marion-cell-render>")
 
 # marion::pipeline — every stage but core as one shared library that host
 # applications (marion-server, the programs in tools/, the scenes) link. The

@@ -414,8 +414,8 @@ int main(int argc, char** argv) {
          "render the frame N times; the report is the mean of all but the first (uploads, compiles)")
         ("cache-dir", po::value(&cacheDir), "processed-data cache; default $MARION_CACHE_DIR or ~/.cache/marion")
         ("no-cache", "process the cell without reading or writing the cache")
-        ("data-scene", po::value(&dataScene), "data scene plugin; default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
-        ("render-scene", po::value(&renderScene), "render scene plugin; default marion-cell-render.so there")
+        ("data-scene", po::value(&dataScene), ("data scene plugin; default: " + marion::ScenePlugin::defaultDataScene().string() + " ($MARION_SCENE_DIR names another folder)").c_str())
+        ("render-scene", po::value(&renderScene), ("render scene plugin; default: " + marion::ScenePlugin::defaultRenderScene().string()).c_str())
         ("story", po::value(&story), "render every frame of a story script (JSON, docs/stories.md) into the folder --out, and an MP4 of them through ffmpeg when it is installed")
         ("presets", po::value(&presets), "the story's view presets (*.json); default: the story's folder")
         ("fps", po::value(&options.fps)->default_value(options.fps), "story frames per second")
@@ -453,10 +453,9 @@ int main(int argc, char** argv) {
         options.story = story;
         options.presets = presets;
         options.video = values.count("no-video") == 0;
-        const std::filesystem::path scenes = marion::ScenePlugin::defaultDirectory();
-        options.dataScene =
-            dataScene.empty() ? scenes / "marion-cell-data.so" : std::filesystem::path(dataScene);
-        options.renderScene = renderScene.empty() ? scenes / "marion-cell-render.so"
+        options.dataScene = dataScene.empty() ? marion::ScenePlugin::defaultDataScene()
+                                              : std::filesystem::path(dataScene);
+        options.renderScene = renderScene.empty() ? marion::ScenePlugin::defaultRenderScene()
                                                   : std::filesystem::path(renderScene);
         if (out.empty() && !options.listParameters) {
             throw po::error("the option '--out' is required");

@@ -421,11 +421,10 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     serviceConfig.frameCacheBytes = static_cast<std::size_t>(config.frameCacheMb * 1024.0 * 1024.0);
     // The scenes: loaded (from private copies, so the files can be rebuilt
     // while they serve) and checked before the port is taken.
-    const std::filesystem::path sceneDirectory = ScenePlugin::defaultDirectory();
     state.dataSceneFile =
-        config.dataScene.empty() ? sceneDirectory / "marion-cell-data.so" : config.dataScene;
+        config.dataScene.empty() ? ScenePlugin::defaultDataScene() : config.dataScene;
     state.renderSceneFile =
-        config.renderScene.empty() ? sceneDirectory / "marion-cell-render.so" : config.renderScene;
+        config.renderScene.empty() ? ScenePlugin::defaultRenderScene() : config.renderScene;
     state.sceneCopies =
         std::filesystem::temp_directory_path() / ("marion-scenes-" + std::to_string(getpid()));
     {

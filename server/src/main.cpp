@@ -7,6 +7,7 @@
 #include <marion/core/Logging.h>
 #include <marion/data/ProcessedCache.h>
 #include <marion/gl/Device.h>
+#include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
 
 #include <boost/program_options.hpp>
@@ -133,8 +134,8 @@ int main(int argc, char** argv) {
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
         ("cost-settings", po::value(&costSettings)->default_value(costSettings), "cost table: on also times the settings that change frame time (effects, blur radii, volume steps) so estimates follow them; off times visibility and size only")
-        ("data-scene", po::value(&dataScene), "data scene plugin (loading and processing); default marion-cell-data.so in $MARION_SCENE_DIR or the built-in scene folder")
-        ("render-scene", po::value(&renderScene), "render scene plugin (parameters, rendering, compositing); default marion-cell-render.so there")
+        ("data-scene", po::value(&dataScene), ("data scene plugin (loading and processing); default: " + marion::ScenePlugin::defaultDataScene().string() + " ($MARION_SCENE_DIR names another folder)").c_str())
+        ("render-scene", po::value(&renderScene), ("render scene plugin (parameters, rendering, compositing); default: " + marion::ScenePlugin::defaultRenderScene().string()).c_str())
         ("watch-scenes", po::value(&config.watchScenes)->default_value(config.watchScenes), "seconds between checks of the scene plugin files; a new build is loaded from a private copy and swapped in on every worker between frames, one that fails leaves the old serving (see /api/status); 0: no hot reload")
         ("watch-shaders", po::value(&config.watchShaders)->default_value(config.watchShaders), "seconds between checks of the shader files; a change recompiles every program between frames, a program that does not build leaves the old ones serving (see /api/status); 0: no hot reload")
         ("presets", po::value(&presets), "folder of view presets and stories (docs/stories.md), listed in the welcome and rendered by name; hot-reloaded")

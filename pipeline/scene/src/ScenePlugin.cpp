@@ -272,4 +272,12 @@ fs::path ScenePlugin::defaultDirectory() {
     return shippedFolder("MARION_SCENE_DIR", "lib/marion/scenes", MARION_BUILD_SCENE_DIR);
 }
 
+fs::path ScenePlugin::defaultDataScene() {
+    return defaultDirectory() / MARION_DATA_SCENE_FILE;
+}
+
+fs::path ScenePlugin::defaultRenderScene() {
+    return defaultDirectory() / MARION_RENDER_SCENE_FILE;
+}
+
 } // namespace marion

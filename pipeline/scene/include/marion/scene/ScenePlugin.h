@@ -108,6 +108,10 @@ public:
     // lib/marion/scenes beside the executable's bin/ when it exists, else the
     // build tree's scenes/.
     [[nodiscard]] static std::filesystem::path defaultDirectory();
+    // The cell's scenes there: the data scene (loading and processing) and
+    // the render scene (parameters, rendering, compositing).
+    [[nodiscard]] static std::filesystem::path defaultDataScene();
+    [[nodiscard]] static std::filesystem::path defaultRenderScene();
 
 private:
     struct Library;
