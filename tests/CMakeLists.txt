@@ -1,8 +1,11 @@
-# Test tiers, selected with ctest labels:
+# Tests mirror the modules: tests/<module>/ holds the tests of one module
+# (pipeline/<stage>, scenes, balancer, server) and builds one binary,
+# marion-<module>-tests. The tiers are ctest labels, set per test:
 #   unit    CPU only (FooTest)
 #   gl      needs an EGL context (FooGLTest)
-#   golden  compares rendered images with reviewed baselines
-#   server  runs the server programs
+#   golden  compares rendered images with reviewed baselines (tests/golden)
+#   realdata  the real cells of ../shared/data (tests/realdata)
+#   server  runs the server programs (tests/server/*.py, tests/cli)
 #   browser drives the web client in headless Chromium (with the web client)
 include(GoogleTest)
 
@@ -20,13 +23,20 @@ target_compile_definitions(marion_test_support PUBLIC
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion_test_support)
 
-# marion_test(NAME LABELS <labels> SOURCES <files> [LIBRARIES <targets>]
-#             [SLOW <regex>])
-# SLOW names the tests (a regex on their names) that take a minute or more in
-# a sanitizer build: a high COST starts them first on a fresh build tree, so
-# none is left running alone at the end of ctest -j.
+# marion_test(NAME [LABELS <labels>] [GL_LABELS <labels>] SOURCES <files>
+#             [LIBRARIES <targets>] [SLOW <regex>])
+# LABELS go to the CPU tests, GL_LABELS to suites named *GLTest or *GL*Test (default:
+# gl). SLOW names the tests (a regex on their names) that take a minute or
+# more in a sanitizer build: a high COST starts them first on a fresh build
+# tree, so none is left running alone at the end of ctest -j.
 function(marion_test name)
-    cmake_parse_arguments(ARG "" "SLOW" "LABELS;SOURCES;LIBRARIES" ${ARGN})
+    cmake_parse_arguments(ARG "" "SLOW" "LABELS;GL_LABELS;SOURCES;LIBRARIES" ${ARGN})
+    if(NOT ARG_LABELS)
+        set(ARG_LABELS unit)
+    endif()
+    if(NOT ARG_GL_LABELS)
+        set(ARG_GL_LABELS gl)
+    endif()
     add_executable(${name} ${ARG_SOURCES})
     target_link_libraries(${name} PRIVATE marion_test_support GTest::gtest_main ${ARG_LIBRARIES})
     marion_target_settings(${name})
@@ -39,17 +49,33 @@ function(marion_test name)
     # loses its semicolons in GoogleTestAddTests.
     set(label_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
     file(WRITE "${label_file}"
-        "set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${ARG_LABELS}\")\n")
+        "foreach(test IN LISTS ${name}_TESTS)\n"
+        "    if(test MATCHES [=[GL[A-Za-z]*Test\\.]=])\n"
+        "        set_tests_properties(\${test} PROPERTIES LABELS \"${ARG_GL_LABELS}\")\n"
+        "    else()\n"
+        "        set_tests_properties(\${test} PROPERTIES LABELS \"${ARG_LABELS}\")\n"
+        "    endif()\n")
     if(ARG_SLOW)
         file(APPEND "${label_file}"
-            "foreach(test IN LISTS ${name}_TESTS)\n"
             "    if(test MATCHES [=[${ARG_SLOW}]=])\n"
             "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
-            "    endif()\n"
-            "endforeach()\n")
+            "    endif()\n")
     endif()
+    file(APPEND "${label_file}" "endforeach()\n")
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
+    # marion-cpu-tests builds every binary with unit or server tests on the
+    # CPU: what the ThreadSanitizer tier runs (deploy/quickstart.sh).
+    if(ARG_LABELS MATCHES "^(unit|server)$")
+        foreach(source IN LISTS ARG_SOURCES)
+            get_filename_component(stem "${source}" NAME_WE)
+            if(NOT stem MATCHES "GLTest$")
+                add_dependencies(marion-cpu-tests ${name})
+                break()
+            endif()
+        endforeach()
+    endif()
 endfunction()
+add_custom_target(marion-cpu-tests)
 
 add_subdirectory(plugins)
 # Where the tests find the scene plugins (ScenePluginTest, the server tests).
@@ -57,29 +83,46 @@ target_compile_definitions(marion_test_support PUBLIC
     MARION_TEST_SCENE_DIR="${MARION_SCENE_DIR}"
     MARION_TEST_PLUGIN_DIR="${MARION_TEST_PLUGIN_DIR}")
 
-# Suites pick their sources by folder, so adding a test file needs no edit here.
-file(GLOB marion_unit_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
-file(GLOB marion_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gl/*.cpp)
 # Under MARION_UNITY_BUILD these files compile on their own: each has a
 # file-local helper or constant (contains, dataFileError, expectError,
 # readBytes, schema, VOXEL, cell, BACKGROUND, ...) that another file of its
-# suite defines too, which one unity file cannot hold twice (ScenePluginTest:
+# module defines too, which one unity file cannot hold twice (ScenePluginTest:
 # g++ takes its fixture in an anonymous namespace for one from a header).
 set_source_files_properties(
-    unit/MeshFileTest.cpp unit/MeshMeasuresTest.cpp unit/MeshSimplificationTest.cpp
-    unit/ProtocolTest.cpp unit/TubenessTest.cpp unit/VolumeSliceFolderTest.cpp
-    unit/ZarrReaderTest.cpp unit/ScenePluginTest.cpp gl/ScenePluginGLTest.cpp
-    gl/ScreenSpaceEffectsGLTest.cpp
+    data/MeshFileTest.cpp processing/MeshMeasuresTest.cpp processing/MeshSimplificationTest.cpp
+    server/ProtocolTest.cpp processing/TubenessTest.cpp data/VolumeSliceFolderTest.cpp
+    data/ZarrReaderTest.cpp scene/ScenePluginTest.cpp scene/ScenePluginGLTest.cpp
+    composite/ScreenSpaceEffectsGLTest.cpp
     PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-marion_test(marion-unit-tests LABELS unit SOURCES ${marion_unit_sources} LIBRARIES marion::balancer marion::server marion_cell_render JPEG::JPEG
+
+# marion_module_tests(MODULE [...]): marion-MODULE-tests from tests/MODULE/*Test.cpp;
+# the rest as marion_test takes it. Adding a test file needs no edit here.
+function(marion_module_tests module)
+    file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*Test.cpp)
+    marion_test(marion-${module}-tests SOURCES ${sources} ${ARGN})
+endfunction()
+
+marion_module_tests(support) # the tests' own helpers (golden-image comparison)
+marion_module_tests(core)
+marion_module_tests(codec LIBRARIES JPEG::JPEG)
+marion_module_tests(data)
+marion_module_tests(processing
     SLOW "^BuiltinCellProcessingTest\\.MitochondriaAreAtThePapersScale$")
-marion_test(marion-gl-tests LABELS gl SOURCES ${marion_gl_sources} LIBRARIES marion_cell_render)
+marion_module_tests(gl)
+marion_module_tests(render)
+marion_module_tests(composite)
+marion_module_tests(scene LIBRARIES marion_cell_render)
+marion_module_tests(scenes LIBRARIES marion_cell_render)
+marion_module_tests(balancer LIBRARIES marion::balancer)
+marion_module_tests(server LIBRARIES marion::server marion_cell_render)
 # The server's modules (protocol, metrics, frame cache, write queue, ...) are
 # checked from inside: server/src for these tests only, as no production
 # target sees it.
-target_include_directories(marion-unit-tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
-add_dependencies(marion-unit-tests marion-scenes marion-test-plugins)
-add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
+target_include_directories(marion-server-tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+# Plugins the scene tests load (ScenePluginTest, the server tests).
+add_dependencies(marion-scene-tests marion-scenes marion-test-plugins)
+add_dependencies(marion-scenes-tests marion-scenes)
+add_dependencies(marion-server-tests marion-scenes)
 
 # Real cells from ../shared/data (skipped, saying so, without it): whole
 # cell06 and the 30-cell label field through processCell, OME-Zarr copies of
@@ -89,13 +132,13 @@ add_dependencies(marion-gl-tests marion-scenes marion-test-plugins)
 file(GLOB marion_realdata_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/realdata/*.cpp)
 # Three files with helpers of the same names: no unity batch to gain.
 set_source_files_properties(${marion_realdata_sources} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-marion_test(marion-realdata-tests LABELS realdata SOURCES ${marion_realdata_sources} LIBRARIES marion_cell_render)
+marion_test(marion-realdata-tests LABELS realdata GL_LABELS realdata SOURCES ${marion_realdata_sources} LIBRARIES marion_cell_render)
 add_dependencies(marion-realdata-tests marion-scenes)
 
 file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/golden/*.cpp)
-marion_test(marion-golden-tests LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
+marion_test(marion-golden-tests GL_LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
 
-marion_test(marion-render-cli-tests LABELS gl
+marion_test(marion-render-cli-tests
     SOURCES cli/RenderCliGLTest.cpp SLOW "^RenderCliGLTest\\.RendersEveryFrameOfAStory$")
 target_compile_definitions(marion-render-cli-tests PRIVATE
     MARION_RENDER_EXE="$<TARGET_FILE:marion-render>"

@@ -806,7 +806,7 @@ TEST_F(GpuFibresGLTest, UploadsEveryPageInOrderWithRadiiArcLengthsAndRuns) {
     }
     EXPECT_EQ(glm::vec3(readBuffer<glm::vec4>(gpu.spheres(), total - 1, 1)[0]), points.back());
 
-    // The runs as built on the CPU (tests/unit/SphereRunsTest.cpp), byte for byte.
+    // The runs as built on the CPU (SphereRunsTest.cpp), byte for byte.
     const std::vector<SphereRun> expected = buildSphereRuns(set);
     ASSERT_EQ(gpu.runCount(), expected.size());
     const auto runs = readBuffer<SphereRun>(gpu.runs(), 0, expected.size());
