@@ -99,6 +99,10 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
                std::string("{code=\"") + errorCodeName(static_cast<ErrorCode>(i)) + "\"}",
                mErrors[i].load(std::memory_order_relaxed));
     }
+    header(out, "marion_render_requests_total", "counter",
+           "Render messages read from clients (each is answered with a frame, dropped or an "
+           "error).");
+    sample(out, "marion_render_requests_total", "", renderRequests.load(std::memory_order_relaxed));
     header(out, "marion_dropped_total", "counter",
            "Renders replaced by a newer one from the same connection while queued.");
     sample(out, "marion_dropped_total", "", dropped.load(std::memory_order_relaxed));

@@ -40,6 +40,8 @@ struct WorkerSample {
 class Metrics {
 public:
     void countError(ErrorCode code) noexcept;
+    // Render messages read from clients, answered or not.
+    std::atomic<std::uint64_t> renderRequests{0};
     std::atomic<std::uint64_t> dropped{0};
     std::atomic<std::uint64_t> frameBytes{0};
     // Full-frame pixel copies on the host between the GPU and the socket;

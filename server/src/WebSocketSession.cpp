@@ -201,6 +201,7 @@ void WebSocketSession::leaveTour(const std::string& reason) {
 }
 
 void WebSocketSession::handleRender(RenderMessage message) {
+    mState.metrics.renderRequests.fetch_add(1, std::memory_order_relaxed);
     const std::uint64_t id = message.id;
     std::optional<ProtocolError> error;
     if (mTourRole == TourRole::Viewing) {

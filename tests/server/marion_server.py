@@ -353,6 +353,18 @@ class MarionServer:
                 raise AssertionError(f"timed out waiting for {what}" + self.output())
             time.sleep(0.05)
 
+    def render_requests(self):
+        """Render messages the server has read so far (/metrics)."""
+        families, _ = self.metrics()
+        return families["marion_render_requests_total"].value()
+
+    def wait_until_read(self, count, since, timeout=30):
+        """Waits until the server has read count render messages more than
+        since (an earlier render_requests()): they are queued, not in flight
+        on the wire."""
+        self.wait_until(lambda: self.render_requests() >= since + count, timeout,
+                        f"the server to read {count} render message(s)")
+
     def wait_idle(self, timeout=30):
         """Waits until no WebSocket is open and no render is queued or running
         (per /api/status), so that counters read by the next test are its own."""

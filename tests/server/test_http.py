@@ -82,6 +82,7 @@ class Http(ServerTestCase):
         expected = {
             "marion_frames_total": ("counter", {"worker"}),
             "marion_errors_total": ("counter", {"code"}),
+            "marion_render_requests_total": ("counter", set()),
             "marion_dropped_total": ("counter", set()),
             "marion_render_seconds": ("histogram", set()),
             "marion_encode_seconds": ("histogram", set()),
@@ -152,6 +153,8 @@ class Http(ServerTestCase):
             after, _ = self.server.metrics()
             self.assertEqual(after["marion_dropped_total"].value()
                              - families["marion_dropped_total"].value(), dropped)
+            self.assertEqual(after["marion_render_requests_total"].value()
+                             - families["marion_render_requests_total"].value(), len(ids))
 
         self.eventually(check)
 

@@ -491,8 +491,9 @@ class Failover(NginxTestCase):
 
         # A render queued when SIGTERM arrives is answered before the close.
         queued = self.next_id()
+        read = stopping.render_requests()
         await ours[0].send_json({"type": "render", "id": queued, "width": 640, "height": 360})
-        await asyncio.sleep(0.1)  # let the server read it
+        await asyncio.to_thread(stopping.wait_until_read, 1, read)
         stopping.signal(signal.SIGTERM)
         closes = await asyncio.gather(*(client.wait_closed(timeout=60) for client in ours))
         for n, (code, reason, messages) in enumerate(closes):

@@ -79,9 +79,10 @@ class Sigterm(ServerTestCase):
         await idle.hello()
         busy = await self.connect()
         ids = [self.next_id() for _ in range(3)]
+        read = self.server.render_requests()
         for id in ids:
             await busy.send_json({"type": "render", "id": id, "width": 640, "height": 360})
-        await asyncio.sleep(0.1)  # let the server read them
+        await asyncio.to_thread(self.server.wait_until_read, len(ids), read)
         self.server.signal(signal.SIGTERM)
         (answers, code, reason), (_, idle_code, idle_reason) = await asyncio.gather(
             answers_until_closed(busy, ids), answers_until_closed(idle, []))
