@@ -7,6 +7,7 @@ find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 add_library(marion_server STATIC
     src/CostTableStore.cpp
     src/FrameCache.cpp
+    src/HotReload.cpp
     src/HttpRoutes.cpp
     src/HttpSession.cpp
     src/Listener.cpp

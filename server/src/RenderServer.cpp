@@ -1,21 +1,20 @@
-#include "Listener.h"
-#include "ServerState.h"
-#include "ShutdownSequence.h"
-#include "WebSocketSession.h"
+// marion-server's start-up and stop: everything a typo can break is checked
+// before the port is taken, the dataset loads in the background while
+// /healthz answers, and a signal starts the graceful stop.
 
-#include <marion/balancer/Dispatcher.h>
+#include "RenderServerState.h"
+#include "ShutdownSequence.h"
+
 #include <marion/core/Error.h>
-#include <marion/core/FileWatcher.h>
 #include <marion/gl/Device.h>
 #include <marion/scene/ScenePlugin.h>
-#include <marion/server/RenderServer.h>
 
 #include <boost/asio/signal_set.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <cmath>
 #include <thread>
-#include <tuple>
 #include <unistd.h>
 #include <utility>
 
@@ -74,274 +73,81 @@ void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int
 
 } // namespace
 
-struct RenderServer::State : ServerState {
-    using ServerState::ServerState;
-    std::unique_ptr<Listener> listener;
-    std::thread loader;
-    std::atomic<bool> stopping{false};
-    // The next version of the dataset, taken under dataMutex by whoever
-    // processes one (the first load, an operator's reload, a new data
-    // scene, the data watcher) once it processed, so versions are served in
-    // the order they are numbered, one apart.
-    std::uint64_t nextVersion = 1;
-    std::mutex dataMutex;
-    std::mutex reloadMutex;
-    std::thread reloader;
-    // Scene plugins: where they are, where their private copies go, and the
-    // watcher that swaps in new builds.
-    std::filesystem::path dataSceneFile;
-    std::filesystem::path renderSceneFile;
-    std::filesystem::path sceneCopies;
-    // The hot reloads (--watch-scenes, --watch-presets), started once the
-    // service is ready; none after stopWatching().
-    std::mutex watchMutex;
-    bool watchStopping = false;
-    std::vector<std::unique_ptr<FileWatcher>> watchers;
-
-    std::shared_ptr<const DataScene> dataScene() const { return scenes().data.plugin->dataScene(); }
-
-    std::shared_ptr<const CellData> process(const DataScene& scene, std::uint64_t version) const {
-        return scene.load({config.manifest, config.cache, version});
-    }
-
-    // Under dataMutex, with the service running: the workers swap to `cell`
-    // between frames (and drop the frame cache's generation), clients see
-    // its version, layers and schema, and the presets are checked again.
-    void serve(const std::shared_ptr<const CellData>& cell) {
-        const std::shared_ptr<RenderService> running = service();
-        running->reload(cell);
-        const std::shared_ptr<const Dataset> next =
-            describe(*cell, cell->version, running->schema());
-        setDataset(next);
-        setDataError({});
-        broadcast(schemaMessageOf(*next));
-        loadViews(true);
-    }
-
-    // The data watcher's way to make a version (LiveCellOptions::process):
-    // processed through the data scene and the processed-data cache (layers
-    // whose inputs did not change are read back from it), then served when
-    // the service runs. Runs on the watcher's thread; throws what processing
-    // throws, and the old data serve on.
-    std::shared_ptr<const CellData> processWatched() {
-        const std::lock_guard lock(dataMutex);
-        dataUpdating.store(true);
-        struct Done {
-            std::atomic<bool>& flag;
-            ~Done() { flag.store(false); }
-        } done{dataUpdating};
-        const std::uint64_t version = nextVersion;
-        std::shared_ptr<const CellData> cell = process(*dataScene(), version);
-        ++nextVersion; // only once it processed: a refused change takes no number
-        if (service()) {
-            serve(cell);
-            spdlog::info("data changed: \"{}\" version {} serving", cell->name, version);
-        }
-        return cell;
-    }
-
-    // The dataset record of `cell` under the current render scene.
-    std::shared_ptr<const Dataset> describe(const CellData& cell, std::uint64_t version,
-                                            std::shared_ptr<const ParameterSchema> schema) const {
-        const std::shared_ptr<const ScenePlugin> plugin = scenes().render.plugin;
-        return describeDataset(cell, version, std::move(schema),
-                               sceneJsonOf(*plugin, *plugin->renderScene()));
-    }
-
-    // Loads the render scene's new build and swaps it in on every worker;
-    // the old one serves on when it fails. Runs on the watcher thread.
-    void reloadRenderScene();
-    // Loads the data scene's new build and processes the dataset with it;
-    // the old scene and data serve on when either fails.
-    void reloadDataScene();
-    // Starts the scene and preset watchers the configuration asks for.
-    void startWatching();
-    void stopWatching();
-    // Reads the presets folder against the current schema and tells every
-    // open connection what it holds now (`announce`).
-    void loadViews(bool announce);
-};
-
-void RenderServer::State::loadViews(bool announce) {
-    if (config.presets.empty()) {
-        return;
-    }
-    const std::shared_ptr<const ViewLibrary> previous = views();
-    std::shared_ptr<const ViewLibrary> next =
-        ViewLibrary::load(config.presets, dataset()->schema, previous.get());
-    for (const ViewLibrary::FileError& error : next->errors()) {
-        spdlog::error("presets: {}", error.error);
-    }
-    spdlog::info("presets {}: {} view preset(s), {} story(ies)", config.presets.string(),
-                 next->viewCount(), next->storyCount());
-    json message = json::parse(next->listJson());
-    setViews(std::move(next));
-    if (announce) {
-        viewReloads.fetch_add(1);
-        message["type"] = "views";
-        broadcast(message.dump(-1, ' ', false, json::error_handler_t::replace));
-    }
+std::shared_ptr<const CellData> RenderServer::State::process(const DataScene& scene,
+                                                             std::uint64_t version) const {
+    return scene.load({config.manifest, config.cache, version});
 }
 
-void RenderServer::State::reloadRenderScene() {
-    const std::shared_ptr<RenderService> running = service();
-    const auto start = std::chrono::steady_clock::now();
-    const auto failed = [this](const std::string& why) {
-        spdlog::error("render scene not swapped in, the previous version serves on: {}", why);
-        updateScenes([&](LoadedScenes& s) { s.render.error = why; });
-    };
-    std::shared_ptr<const ScenePlugin> plugin;
-    std::shared_ptr<const RenderScene> scene;
+std::shared_ptr<const Dataset>
+RenderServer::State::describe(const CellData& cell, std::uint64_t version,
+                              std::shared_ptr<const ParameterSchema> schema) const {
+    const std::shared_ptr<const ScenePlugin> plugin = scenes().render.plugin;
+    return describeDataset(cell, version, std::move(schema),
+                           sceneJsonOf(*plugin, *plugin->renderScene()));
+}
+
+void RenderServer::State::loadDataset(RenderServiceConfig serviceConfig) {
     try {
-        plugin = ScenePlugin::load(renderSceneFile, sceneCopies);
-        scene = plugin->renderScene();
-    } catch (const std::exception& error) {
-        failed(error.what());
-        return;
-    }
-    const auto loaded = std::chrono::steady_clock::now();
-    const ReloadResult swap = running->reloadScene({scene, plugin->name(), plugin->contentHash()});
-    const auto swapped = std::chrono::steady_clock::now();
-    if (!swap.ok()) {
-        failed("scene plugin " + renderSceneFile.string() + ": " + swap.why());
-        return;
-    }
-    updateScenes([&](LoadedScenes& s) {
-        s.render.plugin = plugin;
-        s.render.error.clear();
-        ++s.render.reloads;
-        s.render.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
-        s.render.swapMs = std::chrono::duration<double, std::milli>(swapped - loaded).count();
-    });
-    // The clients' schema follows: the next requests are checked against
-    // it, and every open connection is told.
-    const std::shared_ptr<const Dataset> old = dataset();
-    auto next = std::make_shared<Dataset>(*old);
-    next->schema = running->schema();
-    next->schemaJson = next->schema->toJson();
-    next->sceneJson = sceneJsonOf(*plugin, *scene);
-    setDataset(next);
-    broadcast(schemaMessageOf(*next));
-    loadViews(true); // checked against the new schema
-    spdlog::info("render scene \"{}\" build {} swapped in on every worker in {:.0f} ms",
-                 plugin->name(), plugin->contentHash(),
-                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                     .count());
-}
-
-void RenderServer::State::reloadDataScene() {
-    const auto failed = [this](const std::string& why) {
-        spdlog::error("data scene not swapped in, the previous version and its data serve on: {}",
-                      why);
-        updateScenes([&](LoadedScenes& s) { s.data.error = why; });
-    };
-    std::uint64_t version = 0;
-    {
-        // Held only to claim the reload: processing takes a while, and the
-        // operator's /api/reload must be answered meanwhile.
-        const std::lock_guard lock(reloadMutex);
-        if (reloading.exchange(true)) {
-            failed("a dataset reload was running; touch the file again once it is done");
+        const auto start = std::chrono::steady_clock::now();
+        std::shared_ptr<const CellData> cell;
+        std::shared_ptr<LiveCell> live;
+        if (config.watchData) {
+            // The first version through the watcher's own path, so that
+            // it knows the files as they were when they were read.
+            LiveCellOptions options;
+            options.pollInterval = std::chrono::milliseconds(
+                static_cast<std::int64_t>(std::lround(*config.watchData * 1000.0)));
+            options.process = [this](const std::filesystem::path&, std::uint64_t) {
+                return processWatched();
+            };
+            live = std::make_shared<LiveCell>(config.manifest, std::move(options));
+            live->onError([this](const std::string& why) { setDataError(why); });
+            cell = live->current();
+        } else {
+            const std::lock_guard processing(dataMutex);
+            cell = process(*dataScene(), nextVersion++);
+        }
+        spdlog::info(
+            "dataset \"{}\" processed in {:.1f} s", cell->name,
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+        const std::shared_ptr<const ScenePlugin> render = scenes().render.plugin;
+        auto service = std::make_shared<RenderService>(
+            std::move(serviceConfig),
+            ServiceScene{render->renderScene(), render->name(), render->contentHash()}, cell,
+            metrics);
+        setDataset(describe(*cell, cell->version, service->schema()));
+        setService(service);
+        loadViews(false); // against the schema of the processed cell
+        if (!service->waitUntilReady() && !service->failed()) {
+            return; // stopped before it was ready: nothing to start
+        }
+        if (service->failed()) {
+            std::string why;
+            for (const WorkerStatus& worker : service->status()) {
+                why += "\n  worker " + std::to_string(worker.worker) + ": " + worker.error;
+            }
+            spdlog::error("no render worker could start:{}", why);
+            setLastError("no render worker could start:" + why);
+            exitCode.store(1);
+            requestStop();
             return;
         }
-    }
-    try {
-        const std::lock_guard processing(dataMutex);
-        version = nextVersion;
-        const auto start = std::chrono::steady_clock::now();
-        std::shared_ptr<const ScenePlugin> plugin = ScenePlugin::load(dataSceneFile, sceneCopies);
-        const auto loaded = std::chrono::steady_clock::now();
-        std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
-        ++nextVersion;
-        const auto processed = std::chrono::steady_clock::now();
-        // The new scene first: serve() describes the cell with it, and the
-        // data watcher processes with it from now on.
-        updateScenes([&](LoadedScenes& s) {
-            s.data.plugin = plugin;
-            s.data.error.clear();
-            s.data.loadMs = std::chrono::duration<double, std::milli>(loaded - start).count();
-            s.data.swapMs = std::chrono::duration<double, std::milli>(processed - loaded).count();
-        });
-        serve(cell);
-        // Counted once the new dataset is what clients see: a status that
-        // shows the reload shows its version too.
-        updateScenes([&](LoadedScenes& s) { ++s.data.reloads; });
-        spdlog::info("data scene \"{}\" build {} swapped in: \"{}\" version {}", plugin->name(),
-                     plugin->contentHash(), cell->name, version);
-    } catch (const std::exception& error) {
-        failed(error.what());
-    }
-    reloading.store(false);
-}
-
-void RenderServer::State::startWatching() {
-    const auto every = [](double seconds) {
-        return std::chrono::milliseconds(static_cast<std::int64_t>(std::lround(seconds * 1000.0)));
-    };
-    const auto stampsOf = [](std::filesystem::path file) {
-        return [file = std::move(file)] {
-            FileStamps stamps;
-            stamps.add(file);
-            return stamps;
-        };
-    };
-    // A scene plugin is loaded once the file has settled (a linker still
-    // writing it is not caught half-way), and only while the service runs.
-    const auto sceneReload = [this](const std::filesystem::path& file, const char* what,
-                                    void (State::*swapIn)()) {
-        return [this, file, what, swapIn](const FileStamps&) {
-            if (!service() || draining.load()) {
-                return false; // offered again at the next poll
+        spdlog::info("ready: {} worker(s)", service->workerCount());
+        startWatching();
+        if (live) {
+            setLiveCell(live);
+            if (!stopping.load()) {
+                live->startWatching();
+                spdlog::info("watching {} and the files it names every {} s",
+                             config.manifest.string(), *config.watchData);
             }
-            spdlog::info("{} scene {} changed; loading the new build", what, file.string());
-            (this->*swapIn)();
-            return true;
-        };
-    };
-    const std::lock_guard lock(watchMutex);
-    if (watchStopping) {
-        return;
-    }
-    if (config.watchScenes > 0.0) {
-        for (const auto& [file, what, swapIn] :
-             {std::tuple{renderSceneFile, "render", &State::reloadRenderScene},
-              std::tuple{dataSceneFile, "data", &State::reloadDataScene}}) {
-            watchers.push_back(
-                std::make_unique<FileWatcher>(every(config.watchScenes), stampsOf(file),
-                                              sceneReload(file, what, swapIn), stampsOf(file)()));
         }
+    } catch (const std::exception& e) {
+        spdlog::error("the dataset could not be loaded: {}", e.what());
+        setLastError(std::string("the dataset could not be loaded: ") + e.what());
+        exitCode.store(1);
+        requestStop();
     }
-    if (!config.presets.empty() && config.watchPresets > 0.0) {
-        // Every *.json of the folder: a change that has stayed the same for
-        // one poll is read (an editor still writing is not caught half-way).
-        const auto presets = [folder = config.presets] {
-            FileStamps stamps;
-            stamps.addFiles(folder, ".json");
-            return stamps;
-        };
-        watchers.push_back(std::make_unique<FileWatcher>(
-            every(config.watchPresets), presets,
-            [this](const FileStamps&) {
-                spdlog::info("presets folder {} changed; reading it again",
-                             config.presets.string());
-                loadViews(true);
-                return true;
-            },
-            presets()));
-    }
-}
-
-void RenderServer::State::stopWatching() {
-    std::vector<std::unique_ptr<FileWatcher>> running;
-    {
-        const std::lock_guard lock(watchMutex);
-        watchStopping = true;
-        running = std::move(watchers);
-    }
-    for (const auto& watcher : running) {
-        watcher->requestStop();
-    }
-    running.clear(); // joins them, after a reload under way
 }
 
 RenderServer::RenderServer(ServerConfig config) {
@@ -352,31 +158,30 @@ RenderServer::RenderServer(ServerConfig config) {
 RenderServer::~RenderServer() {
     mState->stopWatching();
     mState->setLiveCell(nullptr);
-    if (mState->loader.joinable()) {
-        mState->loader.join();
-    }
-    if (mState->reloader.joinable()) {
-        mState->reloader.join();
-    }
+    mState->loader = {}; // joined
+    mState->reloader = {};
 }
 
 void RenderServer::requestStop() {
-    State& state = *mState;
-    net::post(state.io, [&state] {
-        if (state.stopping.exchange(true)) {
+    mState->requestStop();
+}
+
+void RenderServer::State::requestStop() {
+    net::post(io, [this] {
+        if (stopping.exchange(true)) {
             return;
         }
         spdlog::info("stopping: no new connections or renders; finishing queued work");
-        state.draining.store(true);
-        if (const auto live = state.liveCell()) {
+        draining.store(true);
+        if (const auto live = liveCell()) {
             live->stopWatching(); // a re-processing under way ends; run() waits for it
         }
-        state.listener->close();
-        if (const auto service = state.service()) {
-            service->drain();
+        listener->close();
+        if (const auto running = service()) {
+            running->drain();
         }
-        std::make_shared<ShutdownSequence>(state, state.config.drainTimeout, [&state] {
-            return state.loader.joinable() && state.exitCode.load() == 0;
+        std::make_shared<ShutdownSequence>(*this, config.drainTimeout, [this] {
+            return loader.joinable() && exitCode.load() == 0;
         })->start();
     });
 }
@@ -466,123 +271,28 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         }
     };
     state.reload = [&state] {
-        const std::lock_guard lock(state.reloadMutex);
-        if (state.draining.load()) {
-            return ReloadResult::refused("the server is draining");
-        }
-        if (!state.service()) {
-            return ReloadResult::refused("the dataset is still loading");
-        }
-        if (state.reloading.exchange(true)) {
-            return ReloadResult::refused("a reload is already running");
-        }
-        if (state.reloader.joinable()) {
-            state.reloader.join();
-        }
-        state.reloader = std::thread([&state] {
-            try {
-                const std::lock_guard processing(state.dataMutex);
-                const std::uint64_t version = state.nextVersion;
-                std::shared_ptr<const CellData> cell = state.process(*state.dataScene(), version);
-                ++state.nextVersion;
-                if (state.service()) {
-                    state.serve(cell);
-                }
-                spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
-            } catch (const std::exception& e) {
-                spdlog::error("reload failed, keeping the current dataset: {}", e.what());
-                state.setLastError(std::string("reload failed: ") + e.what());
-                state.setDataError(e.what());
-            }
-            state.reloading.store(false);
-        });
-        return ReloadResult::done();
+        return state.reloadData();
     };
 
     state.listener->start();
     onListening(state.url);
 
     // The data load in the background, so /healthz and /readyz answer at once.
-    state.loader = std::thread([this, &state, serviceConfig = std::move(serviceConfig)]() mutable {
-        try {
-            const auto start = std::chrono::steady_clock::now();
-            std::shared_ptr<const CellData> cell;
-            std::shared_ptr<LiveCell> live;
-            if (state.config.watchData) {
-                // The first version through the watcher's own path, so that
-                // it knows the files as they were when they were read.
-                LiveCellOptions options;
-                options.pollInterval = std::chrono::milliseconds(
-                    static_cast<std::int64_t>(std::lround(*state.config.watchData * 1000.0)));
-                options.process = [&state](const std::filesystem::path&, std::uint64_t) {
-                    return state.processWatched();
-                };
-                live = std::make_shared<LiveCell>(state.config.manifest, std::move(options));
-                live->onError([&state](const std::string& why) { state.setDataError(why); });
-                cell = live->current();
-            } else {
-                const std::lock_guard processing(state.dataMutex);
-                cell = state.process(*state.dataScene(), state.nextVersion++);
-            }
-            spdlog::info(
-                "dataset \"{}\" processed in {:.1f} s", cell->name,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-            const std::shared_ptr<const ScenePlugin> render = state.scenes().render.plugin;
-            auto service = std::make_shared<RenderService>(
-                std::move(serviceConfig),
-                ServiceScene{render->renderScene(), render->name(), render->contentHash()}, cell,
-                state.metrics);
-            state.setDataset(state.describe(*cell, cell->version, service->schema()));
-            state.setService(service);
-            state.loadViews(false); // against the schema of the processed cell
-            if (!service->waitUntilReady() && !service->failed()) {
-                return; // stopped before it was ready: nothing to start
-            }
-            if (service->failed()) {
-                std::string why;
-                for (const WorkerStatus& worker : service->status()) {
-                    why += "\n  worker " + std::to_string(worker.worker) + ": " + worker.error;
-                }
-                spdlog::error("no render worker could start:{}", why);
-                state.setLastError("no render worker could start:" + why);
-                state.exitCode.store(1);
-                requestStop();
-                return;
-            }
-            spdlog::info("ready: {} worker(s)", service->workerCount());
-            state.startWatching();
-            if (live) {
-                state.setLiveCell(live);
-                if (!state.stopping.load()) {
-                    live->startWatching();
-                    spdlog::info("watching {} and the files it names every {} s",
-                                 state.config.manifest.string(), *state.config.watchData);
-                }
-            }
-        } catch (const std::exception& e) {
-            spdlog::error("the dataset could not be loaded: {}", e.what());
-            state.setLastError(std::string("the dataset could not be loaded: ") + e.what());
-            state.exitCode.store(1);
-            requestStop();
-        }
+    state.loader = std::jthread([&state, serviceConfig = std::move(serviceConfig)]() mutable {
+        state.loadDataset(std::move(serviceConfig));
     });
 
-    std::vector<std::thread> threads;
-    for (int i = 1; i < config.ioThreads; ++i) {
-        threads.emplace_back([&state] { state.io.run(); });
-    }
-    state.io.run();
-    for (std::thread& thread : threads) {
-        thread.join();
-    }
-    if (state.loader.joinable()) {
-        state.loader.join();
-    }
+    {
+        std::vector<std::jthread> threads;
+        for (int i = 1; i < config.ioThreads; ++i) {
+            threads.emplace_back([&state] { state.io.run(); });
+        }
+        state.io.run();
+    }                  // joins the other network threads
+    state.loader = {}; // joined
     state.stopWatching();
     state.setLiveCell(nullptr); // joins the data watcher
-    if (state.reloader.joinable()) {
-        state.reloader.join();
-    }
+    state.reloader = {};
     if (const auto service = state.service()) {
         service->stop();
     }
