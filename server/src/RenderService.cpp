@@ -420,9 +420,6 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
                 mCache->lookup(key, {mailbox, job.message, job.received, submission});
             if (found.outcome != FrameCache::Outcome::Lead) {
                 dropWaiting();
-                if (replaced) {
-                    mMetrics.dropped.fetch_add(1);
-                }
                 if (found.outcome == FrameCache::Outcome::Joined) {
                     mailbox->mJoinedKey = key;
                     mailbox->mJoinedId = id;
@@ -445,9 +442,6 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
             mailbox->mWaiting = std::move(job);
             mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
             mailbox->mShape = shape;
-            if (replaced) {
-                mMetrics.dropped.fetch_add(1);
-            }
             return {true, replaced, std::nullopt, std::nullopt};
         }
         const std::optional<balancer::Dispatcher::Ticket> ticket =
@@ -469,6 +463,10 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
         mWorkers[ticket->worker]->push(mailbox);
         return {true, replaced, std::nullopt, std::nullopt};
     }();
+    if (result.replaced) {
+        // Answered "dropped" by whoever submitted this one, on every path.
+        mMetrics.dropped.fetch_add(1);
+    }
     if (orphan) {
         shareFailure(orphan->cacheKey, result.error);
     }
