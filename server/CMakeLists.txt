@@ -14,6 +14,7 @@ add_library(marion_server STATIC
     src/Metrics.cpp
     src/OutgoingQueue.cpp
     src/Protocol.cpp
+    src/RenderMailbox.cpp
     src/RenderServer.cpp
     src/RenderService.cpp
     src/RenderWorker.cpp
@@ -21,6 +22,7 @@ add_library(marion_server STATIC
     src/ServerConfig.cpp
     src/ServerState.cpp
     src/ShutdownSequence.cpp
+    src/SingleFlight.cpp
     src/StaticFiles.cpp
     src/Tours.cpp
     src/ViewLibrary.cpp

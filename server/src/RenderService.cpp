@@ -3,6 +3,7 @@
 #include "RenderService.h"
 #include "RenderWorker.h"
 #include "SceneVersion.h"
+#include "SingleFlight.h"
 
 #include <marion/core/Error.h>
 #include <marion/scene/QualityPreset.h>
@@ -11,11 +12,45 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <cstdio>
 
 namespace marion::server {
 
 using nlohmann::json;
+
+namespace {
+
+// The workers' queues as a mailbox places renders on them.
+class WorkerQueues final : public RenderQueues {
+public:
+    WorkerQueues(balancer::Dispatcher& dispatcher,
+                 const std::vector<std::unique_ptr<RenderWorker>>& workers, std::size_t maxLoad)
+        : mDispatcher(dispatcher)
+        , mWorkers(workers)
+        , mMaxLoad(maxLoad) {}
+
+    std::optional<balancer::Dispatcher::Ticket> push(std::shared_ptr<RenderMailbox> mailbox,
+                                                     const balancer::RequestShape& shape) override {
+        std::optional<balancer::Dispatcher::Ticket> ticket = mDispatcher.assign(shape, mMaxLoad);
+        if (ticket) {
+            mWorkers[ticket->worker]->push(std::move(mailbox));
+        }
+        return ticket;
+    }
+    balancer::Dispatcher::Ticket replace(const balancer::Dispatcher::Ticket& ticket,
+                                         const balancer::RequestShape& shape) override {
+        return mDispatcher.replace(ticket, shape);
+    }
+    [[nodiscard]] std::string whyFull() const override {
+        return "every worker has " + std::to_string(mMaxLoad) + " renders queued; try again later";
+    }
+
+private:
+    balancer::Dispatcher& mDispatcher;
+    const std::vector<std::unique_ptr<RenderWorker>>& mWorkers;
+    std::size_t mMaxLoad;
+};
+
+} // namespace
 
 RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
                              std::shared_ptr<const CellData> cell, Metrics& metrics)
@@ -34,7 +69,12 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
     mCell = cell;
     mCellSize = std::max(1e-3f, cell->bounds().radius() * 2.0f);
     if (mConfig.frameCacheBytes > 0) {
-        mCache = std::make_unique<FrameCache>(mConfig.frameCacheBytes);
+        mFlight = std::make_unique<SingleFlight>(
+            mConfig.frameCacheBytes, mConfig.defaultQuality, mMetrics,
+            [this](const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
+                   std::uint64_t submission) {
+                return enqueue(mailbox, std::move(job), submission);
+            });
     }
     RenderWorker::Hooks hooks;
     hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
@@ -46,10 +86,14 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
     };
     hooks.shared = [this](const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
                           bool keep) {
-        shareFrame(key, frame, jpeg, keep);
+        if (mFlight) {
+            mFlight->complete(key, frame, jpeg, keep);
+        }
     };
     hooks.unshared = [this](const std::string& key, const std::optional<ProtocolError>& error) {
-        shareFailure(key, error);
+        if (mFlight) {
+            mFlight->abandon(key, error);
+        }
     };
     for (std::size_t i = 0; i < mConfig.devices.size(); ++i) {
         mWorkers.push_back(std::make_unique<RenderWorker>(
@@ -368,9 +412,9 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
             (void)mDispatcher->exclude(i);
         }
     }
-    const balancer::RequestShape shape = shapeOf(job.message);
-    std::string key;
-    if (mCache) {
+    WorkerQueues queues(*mDispatcher, mWorkers, mConfig.maxLoadPerWorker);
+    RenderMailbox::Route route{queues, shapeOf(job.message), mFlight.get(), {}};
+    if (mFlight) {
         std::shared_ptr<const ParameterSchema> schema;
         float cellSize = 1.0f;
         {
@@ -378,194 +422,24 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
             schema = mSchema;
             cellSize = mCellSize;
         }
-        key = frameKey(job.message, schema, cellSize, mConfig.defaultQuality, mCache->generation());
+        route.key = mFlight->keyOf(job.message, schema, cellSize);
     }
-    // A leader replaced before it was rendered: its waiters are queued
-    // again, after the mailbox's lock is let go.
-    std::optional<RenderJob> orphan;
-    SubmitResult result = [&]() -> SubmitResult {
-        const std::lock_guard lock(mailbox->mMutex);
-        if (rejoining && *rejoining != mailbox->mSubmissions) {
-            // The connection sent a newer render after this one joined (and
-            // after its leader's waiters were taken, or leave() would have
-            // answered it): the newer one stands; queueing this one would
-            // replace it.
-            SubmitResult superseded;
-            superseded.supersededBy = mailbox->mLatestId;
-            return superseded;
-        }
-        const std::uint64_t submission = rejoining ? *rejoining : ++mailbox->mSubmissions;
-        mailbox->mLatestId = id;
-        // A newer render replaces the one this connection waits for, its own
-        // or another's in flight. (When the render it joined has just ended,
-        // leave() finds nothing: shareFrame or shareFailure answers it.)
-        std::optional<std::uint64_t> replaced;
-        if (!mailbox->mJoinedKey.empty()) {
-            replaced = mCache->leave(mailbox->mJoinedKey, mailbox.get());
-            mailbox->mJoinedKey.clear();
-        }
-        const auto dropWaiting = [&] {
-            if (mailbox->mWaiting) {
-                replaced = mailbox->mWaiting->message.id;
-                if (!mailbox->mWaiting->cacheKey.empty()) {
-                    orphan = std::move(mailbox->mWaiting);
-                }
-                // Still in a worker's queue: the worker finds it empty and
-                // lets its ticket go.
-                mailbox->mWaiting.reset();
-            }
-        };
-        if (!key.empty()) {
-            FrameCache::Lookup found =
-                mCache->lookup(key, {mailbox, job.message, job.received, submission});
-            if (found.outcome != FrameCache::Outcome::Lead) {
-                dropWaiting();
-                if (found.outcome == FrameCache::Outcome::Joined) {
-                    mailbox->mJoinedKey = key;
-                    mailbox->mJoinedId = id;
-                    return {true, replaced, std::nullopt, std::nullopt};
-                }
-                found.frame.info.id = id;
-                found.frame.info.queueMs = 0.0;
-                found.frame.info.renderMs = 0.0;
-                found.frame.info.encodeMs = 0.0;
-                found.frame.info.estimateMs.reset();
-                found.frame.info.cache = FrameSource::Hit;
-                return {true, replaced, std::nullopt, std::move(found.frame)};
-            }
-            job.cacheKey = key;
-        }
-        if (mailbox->mQueued) {
-            // Still in a worker's queue (its render may have been dropped for
-            // a cached one): the new render takes its place and ticket.
-            dropWaiting();
-            mailbox->mWaiting = std::move(job);
-            mailbox->mTicket = mDispatcher->replace(mailbox->mTicket, shape);
-            mailbox->mShape = shape;
-            return {true, replaced, std::nullopt, std::nullopt};
-        }
-        const std::optional<balancer::Dispatcher::Ticket> ticket =
-            mDispatcher->assign(shape, mConfig.maxLoadPerWorker);
-        if (!ticket) {
-            if (!job.cacheKey.empty()) {
-                orphan = std::move(job);
-            }
-            return {false, replaced,
-                    ProtocolError{id, ErrorCode::Overloaded,
-                                  "every worker has " + std::to_string(mConfig.maxLoadPerWorker) +
-                                      " renders queued; try again later"},
-                    std::nullopt};
-        }
-        mailbox->mWaiting = std::move(job);
-        mailbox->mQueued = true;
-        mailbox->mTicket = *ticket;
-        mailbox->mShape = shape;
-        mWorkers[ticket->worker]->push(mailbox);
-        return {true, replaced, std::nullopt, std::nullopt};
-    }();
+    SubmitResult result = mailbox->submit(std::move(job), route, rejoining);
     if (result.replaced) {
         // Answered "dropped" by whoever submitted this one, on every path.
         mMetrics.dropped.fetch_add(1);
     }
-    if (orphan) {
-        shareFailure(orphan->cacheKey, result.error);
-    }
     return result;
 }
 
-void RenderService::shareFrame(const std::string& key, const FrameInfo& frame,
-                               const SharedJpeg& jpeg, bool keep) {
-    if (!mCache) {
-        return;
-    }
-    const auto now = std::chrono::steady_clock::now();
-    CachedFrame cached{frame, jpeg};
-    cached.info.cache = FrameSource::Uncached;
-    for (const FrameWaiter& waiter : mCache->complete(key, cached, keep)) {
-        std::shared_ptr<FrameSink> sink;
-        {
-            const std::lock_guard lock(waiter.mailbox->mMutex);
-            if (waiter.mailbox->mJoinedKey == key &&
-                waiter.mailbox->mJoinedId == waiter.message.id) {
-                waiter.mailbox->mJoinedKey.clear();
-            }
-            sink = waiter.mailbox->mSink.lock();
-        }
-        if (sink) {
-            FrameInfo info = frame;
-            info.id = waiter.message.id;
-            info.queueMs = std::chrono::duration<double, std::milli>(now - waiter.received).count();
-            info.estimateMs.reset();
-            info.cache = FrameSource::Shared;
-            sink->sendFrame(frameJson(info), jpeg);
-        }
-    }
-}
-
-void RenderService::shareFailure(const std::string& key,
-                                 const std::optional<ProtocolError>& error) {
-    if (!mCache) {
-        return;
-    }
-    for (const FrameWaiter& waiter : mCache->abandon(key)) {
-        std::shared_ptr<FrameSink> sink;
-        std::optional<std::uint64_t> replacedBy;
-        {
-            const std::lock_guard lock(waiter.mailbox->mMutex);
-            if (waiter.mailbox->mJoinedKey == key &&
-                waiter.mailbox->mJoinedId == waiter.message.id) {
-                waiter.mailbox->mJoinedKey.clear();
-            } else {
-                // The connection sent a newer render after this list was
-                // taken, so its leave() found nothing to answer: the answer
-                // is this render's, here (found by the soak under TSan).
-                replacedBy = waiter.mailbox->mLatestId;
-            }
-            sink = waiter.mailbox->mSink.lock();
-        }
-        if (!sink) {
-            continue;
-        }
-        if (replacedBy) {
-            mMetrics.dropped.fetch_add(1);
-            sink->sendText(droppedJson(waiter.message.id, *replacedBy));
-            continue;
-        }
-        if (error) {
-            ProtocolError mine = *error;
-            mine.id = waiter.message.id;
-            sink->sendText(errorJson(mine));
-            continue;
-        }
-        // The leader went without an answer for the others: the first of
-        // them leads now, the rest join it, each only while it is still its
-        // connection's latest render (a newer one may have come since the
-        // lock above was let go).
-        SubmitResult again =
-            enqueue(waiter.mailbox, {waiter.message, waiter.received, {}}, waiter.submission);
-        if (again.replaced) {
-            sink->sendText(droppedJson(*again.replaced, waiter.message.id));
-        }
-        if (again.supersededBy) {
-            mMetrics.dropped.fetch_add(1);
-            sink->sendText(droppedJson(waiter.message.id, *again.supersededBy));
-        } else if (again.cached) {
-            sink->sendFrame(frameJson(again.cached->info), again.cached->jpeg);
-        } else if (again.error) {
-            mMetrics.countError(again.error->code);
-            sink->sendText(errorJson(*again.error));
-        }
-    }
-}
-
 void RenderService::invalidateCache() {
-    if (mCache) {
-        mCache->invalidate();
+    if (mFlight) {
+        mFlight->invalidate();
     }
 }
 
 FrameCacheStats RenderService::cacheStats() const {
-    return mCache ? mCache->stats() : FrameCacheStats{};
+    return mFlight ? mFlight->stats() : FrameCacheStats{};
 }
 
 bool RenderService::ready() const {

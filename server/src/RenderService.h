@@ -2,13 +2,14 @@
 // The render workers and the queues in front of them (paper §5.4.2): one
 // worker thread per EGL context, spread round-robin over the devices, each
 // with its own GPU copy of the shared, read-only CellData. A request is
-// queued on the worker the dispatcher picks; each connection has at most one
-// render waiting (a newer one replaces it), so a client dragging the camera
-// gets the newest view, not a backlog.
+// queued on the worker the dispatcher picks, through its connection's
+// RenderMailbox (at most one render waiting); with the frame cache, renders
+// of one state are shared (SingleFlight).
 
 #include "FrameCache.h"
 #include "Protocol.h"
 #include "ReloadResult.h"
+#include "RenderMailbox.h"
 
 #include <marion/balancer/CostSampling.h>
 #include <marion/balancer/Dispatcher.h>
@@ -32,51 +33,7 @@ namespace marion::server {
 
 class Metrics;
 class RenderWorker;
-
-// Where a worker's answers go (a WebSocket session). Called from worker
-// threads; implementations hand the messages to their own executor.
-class FrameSink {
-public:
-    virtual ~FrameSink() = default;
-    // A "frame" text message and the JPEG that must follow it at once.
-    virtual void sendFrame(std::string header, SharedJpeg jpeg) = 0;
-    // An "error" (or other text) answer.
-    virtual void sendText(std::string message) = 0;
-};
-
-struct RenderJob {
-    RenderMessage message;
-    std::chrono::steady_clock::time_point received;
-    // With the frame cache: the render state's key, when this job leads its
-    // render (others with the same state wait for it).
-    std::string cacheKey;
-};
-
-// One connection's place in the queues: at most one render waiting.
-class RenderMailbox {
-public:
-    explicit RenderMailbox(std::weak_ptr<FrameSink> sink)
-        : mSink(std::move(sink)) {}
-
-private:
-    friend class RenderService;
-    friend class RenderWorker;
-    std::mutex mMutex;
-    std::optional<RenderJob> mWaiting;
-    bool mQueued = false;                 // the mailbox sits in a worker's queue
-    balancer::Dispatcher::Ticket mTicket; // of the waiting render, while queued
-    balancer::RequestShape mShape;
-    std::weak_ptr<FrameSink> mSink;
-    // The key whose render in flight this connection waits for instead of
-    // its own (the frame cache's single flight), or empty. Exclusive with
-    // mWaiting: a connection waits for one render either way.
-    std::string mJoinedKey;
-    std::uint64_t mJoinedId = 0; // the render that joined it
-    std::uint64_t mLatestId = 0; // the last render submitted on this connection
-    // Renders this connection has sent (a waiter queued again is not one),
-    // so a waiter knows whether a newer render came since it joined.
-    std::uint64_t mSubmissions = 0;
-};
+class SingleFlight;
 
 struct RenderServiceConfig {
     std::vector<int> devices;      // EGL device index per worker
@@ -132,18 +89,6 @@ struct ServiceScene {
     std::shared_ptr<const RenderScene> scene;
     std::string name;
     std::string build;
-};
-
-struct SubmitResult {
-    bool accepted = false;
-    std::optional<std::uint64_t> replaced; // the id answered "dropped"
-    std::optional<ProtocolError> error;    // when not accepted
-    // An exact hit of the frame cache: the answer, with this render's id and
-    // "cache":"hit"; nothing was queued.
-    std::optional<CachedFrame> cached;
-    // A waiter not queued again because its connection sent a newer render
-    // meanwhile: that render's id (this one is answered "dropped").
-    std::optional<std::uint64_t> supersededBy;
 };
 
 class RenderService {
@@ -214,18 +159,11 @@ public:
 
     // The frame cache's figures (all zero when it is off).
     [[nodiscard]] FrameCacheStats cacheStats() const;
-    [[nodiscard]] bool cacheEnabled() const noexcept { return mCache != nullptr; }
+    [[nodiscard]] bool cacheEnabled() const noexcept { return mFlight != nullptr; }
 
 private:
-    // A render that led its state's render is done: the frame goes to every
-    // connection that waited for it (and into the cache when `keep`); or it
-    // failed (`error`) or never came, and the waiters get the error or are
-    // queued again.
-    void shareFrame(const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
-                    bool keep);
-    void shareFailure(const std::string& key, const std::optional<ProtocolError>& error);
     // submit() for a connection's render (`rejoining` empty) or for a waiter
-    // whose leader went without an answer, queued again only while it is
+    // whose leader went without an answer, placed again only while it is
     // still its connection's latest (`rejoining`: the waiter's submission).
     SubmitResult enqueue(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
                          std::optional<std::uint64_t> rejoining);
@@ -259,8 +197,8 @@ private:
     std::string mSceneVersion;
     std::mutex mSceneMutex; // one render-scene reload at a time
     std::vector<std::string> mLayers;
-    float mCellSize = 1.0f;             // the cell's bounding-box diagonal: camera quantisation
-    std::unique_ptr<FrameCache> mCache; // null when off
+    float mCellSize = 1.0f;                // the cell's bounding-box diagonal: camera quantisation
+    std::unique_ptr<SingleFlight> mFlight; // the frame cache; null when off
     std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
     mutable std::mutex mMutex;

@@ -465,11 +465,7 @@ void RenderWorker::glMain() {
 }
 
 RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
-    const std::lock_guard lock(mailbox.mMutex);
-    Taken taken{std::move(mailbox.mWaiting), mailbox.mTicket, mailbox.mShape, mailbox.mSink.lock()};
-    mailbox.mWaiting.reset();
-    mailbox.mQueued = false;
-    return taken;
+    return mailbox.take();
 }
 
 bool RenderWorker::renderOne(GlState& gl, Taken taken) {

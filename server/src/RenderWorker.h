@@ -89,12 +89,7 @@ private:
     void encoderMain();
     // What a mailbox held when the worker took it (job empty when a
     // replacement raced it), and where the answer goes (null: client gone).
-    struct Taken {
-        std::optional<RenderJob> job;
-        balancer::Dispatcher::Ticket ticket;
-        balancer::RequestShape shape;
-        std::shared_ptr<FrameSink> sink;
-    };
+    using Taken = RenderMailbox::Taken;
     struct SampleJob;
     [[nodiscard]] static Taken take(RenderMailbox& mailbox);
     // Renders and hands the frame to the encoder, or answers with an error;
