@@ -5,6 +5,7 @@
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
 add_library(marion_server STATIC
+    src/CostTableBuilder.cpp
     src/CostTableStore.cpp
     src/FrameCache.cpp
     src/HotReload.cpp

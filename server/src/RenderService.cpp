@@ -1,4 +1,4 @@
-#include "CostTableStore.h"
+#include "CostTableBuilder.h"
 #include "Metrics.h"
 #include "RenderService.h"
 #include "RenderWorker.h"
@@ -8,14 +8,11 @@
 #include <marion/core/Error.h>
 #include <marion/scene/QualityPreset.h>
 
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 
 namespace marion::server {
-
-using nlohmann::json;
 
 namespace {
 
@@ -99,12 +96,12 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
         mWorkers.push_back(std::make_unique<RenderWorker>(
             static_cast<int>(i), mConfig.devices[i], mConfig, scene.scene, cell, mMetrics, hooks));
     }
-    if (mConfig.policy == balancer::Policy::Cost) {
-        mSamplingRunning = true;
-        mSamplingThread = std::thread([this] { samplingLoop(true); });
-    } else {
-        markCostsReady();
-    }
+    mCosts = std::make_unique<CostTableBuilder>(mConfig, mLayers, mWorkers, *mDispatcher, [this] {
+        const std::lock_guard lock(mMutex);
+        mSceneVersion = hashScene(*mSchema, mScene.build, mConfig.shaders);
+        return CostTableBuilder::Subject{mCell, mCostSettings, mSceneVersion};
+    });
+    mCosts->start();
     if (mConfig.shaderPoll.count() > 0) {
         const auto stamp = [folder = mConfig.shaders] {
             FileStamps stamps;
@@ -211,8 +208,8 @@ ReloadResult RenderService::reloadScene(ServiceScene scene) {
         worker->finishScene(true);
     }
     invalidateCache();
-    if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
-        resample(); // the samples queue behind the swap on each worker
+    if (mConfig.policy == balancer::Policy::Cost && mCosts->ready()) {
+        mCosts->resample(); // the samples queue behind the swap on each worker
     }
     return ReloadResult::done();
 }
@@ -277,116 +274,6 @@ balancer::RequestShape RenderService::shapeOf(const RenderMessage& message) cons
 std::string RenderService::sceneVersion() const {
     const std::lock_guard lock(mMutex);
     return mSceneVersion;
-}
-
-void RenderService::buildCostTable(bool readCache) {
-    waitUntilStarted();
-    std::shared_ptr<const CellData> cell;
-    {
-        const std::lock_guard lock(mMutex);
-        cell = mCell;
-    }
-    balancer::SamplingPlan plan;
-    plan.layers = mLayers;
-    plan.workers = mWorkers.size();
-    plan.viewpoints = mConfig.sampleViewpoints;
-    plan.repetitions = mConfig.sampleRepetitions;
-    plan.width = mConfig.sampleWidth;
-    plan.height = mConfig.sampleHeight;
-    plan.secondWidth = 2 * mConfig.sampleWidth;
-    plan.secondHeight = 2 * mConfig.sampleHeight;
-    plan.thirdWidth = 4 * mConfig.sampleWidth;
-    plan.thirdHeight = 4 * mConfig.sampleHeight;
-    std::string scene;
-    {
-        const std::lock_guard lock(mMutex);
-        plan.settings = mCostSettings;
-        mSceneVersion = hashScene(*mSchema, mScene.build, mConfig.shaders);
-        scene = mSceneVersion;
-    }
-    std::vector<std::string> devices;
-    for (const auto& worker : mWorkers) {
-        devices.push_back(worker->status().device);
-    }
-    const CostTableStore store(mConfig.costCache, *cell, scene, plan, devices);
-    if (readCache) {
-        if (std::optional<balancer::CostTable> table = store.read(mLayers)) {
-            mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(*table)));
-            {
-                const std::lock_guard lock(mMutex);
-                mCostsFromCache = true;
-            }
-            mTableGeneration.fetch_add(1);
-            markCostsReady();
-            return;
-        }
-    }
-    std::size_t settingValues = 0;
-    for (const balancer::CostSetting& setting : plan.settings) {
-        settingValues += setting.samples.size();
-    }
-    spdlog::info("sampling the cost table: {} visibility masks and {} values of {} cost "
-                 "settings, x {} views x {} repetitions on {} worker(s)",
-                 balancer::sampledMasks(mLayers.size()).size(), settingValues, plan.settings.size(),
-                 plan.viewpoints, plan.repetitions, plan.workers);
-    const balancer::Sampler sampler = [this, &plan](const balancer::SampleRequest& request) {
-        if (draining()) {
-            return -1.0;
-        }
-        return mWorkers[request.worker]->sample(request.mask, request.viewpoint, plan.viewpoints,
-                                                request.width, request.height, request.settings);
-    };
-    // First the masks and sizes: the server is ready once they are timed.
-    balancer::SamplingPlan masks = plan;
-    masks.settings.clear();
-    balancer::SamplingReport report;
-    balancer::CostTable table = balancer::sampleCosts(masks, sampler, &report);
-    spdlog::info("cost table of {} masks sampled in {:.1f} s: {} renders, {} failed, {} model",
-                 balancer::sampledMasks(mLayers.size()).size(), report.seconds, report.renders,
-                 report.failed, report.model == balancer::CostModel::Full ? "full" : "additive");
-    {
-        const std::lock_guard lock(mMutex);
-        mSampling = report;
-        mCostsFromCache = false;
-        mSettingsPending = !plan.settings.empty();
-    }
-    const auto install = [this](balancer::CostTable built) {
-        mDispatcher->setTable(std::make_shared<balancer::CostTable>(std::move(built)));
-        mTableGeneration.fetch_add(1);
-        markCostsReady();
-    };
-    if (!plan.settings.empty()) {
-        // Then the settings, in the background of serving (the workers take
-        // the samples between frames); the table of masks serves meanwhile,
-        // and the finished table replaces it. After a reload the old table
-        // serves until the new one is finished.
-        if (!mCostsReady.load()) {
-            install(table);
-        }
-        balancer::CostTable full = table.withSettings(plan.settings);
-        balancer::SamplingReport settings;
-        balancer::sampleSettingCosts(full, plan, sampler, &settings);
-        if (draining()) {
-            return;
-        }
-        spdlog::info("cost settings sampled in {:.1f} s: {} renders, {} failed", settings.seconds,
-                     settings.renders, settings.failed);
-        {
-            const std::lock_guard lock(mMutex);
-            mSampling.seconds += settings.seconds;
-            mSampling.renders += settings.renders;
-            mSampling.failed += settings.failed;
-            mSampling.settingSeconds = settings.seconds;
-            mSampling.settingRenders = settings.renders;
-            mSettingsPending = false;
-        }
-        report.failed += settings.failed;
-        table = std::move(full);
-    }
-    if (report.failed == 0) {
-        store.save(table);
-    }
-    install(std::move(table));
 }
 
 SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job) {
@@ -457,7 +344,7 @@ std::string RenderService::notReadyReason() const {
     if (!any) {
         return "no render worker could start (see /api/status)";
     }
-    if (!mCostsReady.load()) {
+    if (!mCosts->ready()) {
         return "the balancer is timing the visibility permutations (the cost table)";
     }
     return {};
@@ -474,23 +361,7 @@ bool RenderService::waitUntilReady() const {
     if (failed()) {
         return false;
     }
-    std::unique_lock lock(mReadyMutex);
-    mReadyWake.wait(lock, [this] {
-        if (mCostsReady.load()) {
-            return true;
-        }
-        const std::lock_guard state(mMutex);
-        return mStopped;
-    });
-    return mCostsReady.load();
-}
-
-void RenderService::markCostsReady() {
-    {
-        const std::lock_guard lock(mReadyMutex);
-        mCostsReady.store(true);
-    }
-    mReadyWake.notify_all();
+    return mCosts->waitUntilReady();
 }
 
 bool RenderService::failed() const {
@@ -508,8 +379,11 @@ bool RenderService::idle() const {
 }
 
 void RenderService::drain() {
-    const std::lock_guard lock(mMutex);
-    mDraining = true;
+    {
+        const std::lock_guard lock(mMutex);
+        mDraining = true;
+    }
+    mCosts->cancel();
 }
 
 bool RenderService::draining() const {
@@ -526,21 +400,10 @@ void RenderService::stop() {
         }
         mStopped = true;
     }
-    {
-        const std::lock_guard lock(mReadyMutex); // waitUntilReady() returns
-    }
-    mReadyWake.notify_all();
     // The shader watcher first (it may ask for a re-sample); sampling ends at
-    // its next sample (the sampler sees the drain).
+    // its next sample, and waitUntilReady() returns.
     mShaderWatcher.reset();
-    std::thread sampling;
-    {
-        const std::lock_guard lock(mSamplingMutex);
-        sampling = std::move(mSamplingThread);
-    }
-    if (sampling.joinable()) {
-        sampling.join();
-    }
+    mCosts->stop();
     for (const auto& worker : mWorkers) {
         worker->stop();
     }
@@ -580,38 +443,7 @@ void RenderService::reload(std::shared_ptr<const CellData> cell) {
         spdlog::warn("the reloaded cell has other layers; the cost table is kept as it was");
         return;
     }
-    resample();
-}
-
-void RenderService::resample() {
-    const std::lock_guard sampling(mSamplingMutex);
-    if (draining()) {
-        return;
-    }
-    if (mSamplingRunning) {
-        // The running build starts over when it ends: what it timed so far
-        // may be of the old data or shaders.
-        mResamplePending = true;
-        return;
-    }
-    if (mSamplingThread.joinable()) {
-        mSamplingThread.join();
-    }
-    mSamplingRunning = true;
-    mSamplingThread = std::thread([this] { samplingLoop(false); });
-}
-
-void RenderService::samplingLoop(bool readCache) {
-    for (;;) {
-        buildCostTable(readCache);
-        readCache = false;
-        const std::lock_guard sampling(mSamplingMutex);
-        if (!mResamplePending || draining()) {
-            mSamplingRunning = false;
-            return;
-        }
-        mResamplePending = false;
-    }
+    mCosts->resample();
 }
 
 void RenderService::reloadShadersIfChanged() {
@@ -635,8 +467,8 @@ void RenderService::reloadShadersIfChanged() {
         worker->reloadShaders();
     }
     invalidateCache();
-    if (mConfig.policy == balancer::Policy::Cost && mCostsReady.load()) {
-        resample(); // the samples queue behind the reload on each worker
+    if (mConfig.policy == balancer::Policy::Cost && mCosts->ready()) {
+        mCosts->resample(); // the samples queue behind the reload on each worker
     }
 }
 
@@ -651,49 +483,7 @@ std::vector<WorkerStatus> RenderService::status() const {
 }
 
 std::string RenderService::costsJson() const {
-    json out = {{"policy", balancer::policyName(mConfig.policy)},
-                {"ready", mCostsReady.load()},
-                {"generation", mTableGeneration.load()}};
-    const std::shared_ptr<const balancer::CostTable> table =
-        mDispatcher->tableSnapshot(); // refined as renders complete
-    const json parsed = table ? json::parse(table->toJson()) : json();
-    if (table) {
-        out["model"] = parsed["model"];
-        out["reference_pixels"] = parsed["reference_pixels"];
-        out["layers"] = parsed["layers"];
-        out["settings"] = parsed["settings"];
-        const std::lock_guard lock(mMutex);
-        out["scene_version"] = mSceneVersion;
-        out["sampling"] = {{"seconds", mSampling.seconds},
-                           {"setting_seconds", mSampling.settingSeconds},
-                           {"renders", mSampling.renders},
-                           {"setting_renders", mSampling.settingRenders},
-                           {"failed", mSampling.failed},
-                           {"from_cache", mCostsFromCache},
-                           // The settings are timed after the masks, while the server serves.
-                           {"settings_pending", mSettingsPending}};
-    }
-    json workers = json::array();
-    for (std::size_t i = 0; i < mWorkers.size(); ++i) {
-        const WorkerStatus status = mWorkers[i]->status();
-        json worker = {{"id", i},
-                       {"device", status.device},
-                       {"queued", mDispatcher->queued(i)},
-                       {"load", mDispatcher->load(i)}};
-        if (table) {
-            worker["resolution_exponent"] = parsed["workers"][i]["resolution_exponent"];
-            worker["entries"] = parsed["workers"][i]["entries"];
-            // The additive model's terms (no entries then).
-            worker["base_ms"] = parsed["workers"][i]["base_ms"];
-            worker["layer_ms"] = parsed["workers"][i]["layer_ms"];
-            // What each setting adds at each of its samples (settings[]).
-            worker["setting_ms"] = parsed["workers"][i]["setting_ms"];
-            worker["setting_exponent"] = parsed["workers"][i]["setting_exponent"];
-        }
-        workers.push_back(std::move(worker));
-    }
-    out["workers"] = std::move(workers);
-    return out.dump();
+    return mCosts->toJson(sceneVersion());
 }
 
 } // namespace marion::server

@@ -4,7 +4,8 @@
 // with its own GPU copy of the shared, read-only CellData. A request is
 // queued on the worker the dispatcher picks, through its connection's
 // RenderMailbox (at most one render waiting); with the frame cache, renders
-// of one state are shared (SingleFlight).
+// of one state are shared (SingleFlight). CostTableBuilder times the table
+// the dispatcher estimates with.
 
 #include "FrameCache.h"
 #include "Protocol.h"
@@ -17,20 +18,18 @@
 #include <marion/data/CellData.h>
 #include <marion/scene/Scene.h>
 
-#include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 namespace marion::server {
 
+class CostTableBuilder;
 class Metrics;
 class RenderWorker;
 class SingleFlight;
@@ -170,22 +169,12 @@ private:
     // Drops every cached frame: the data, scene or shaders changed. After the
     // workers were told, so no frame rendered before the change is kept.
     void invalidateCache();
-    // Reads the persisted table when `readCache` and one fits, else samples
-    // (and persists) a new one; a reload always samples.
-    void buildCostTable(bool readCache);
-    // Builds the table, and again while a re-sample was asked for meanwhile.
-    void samplingLoop(bool readCache);
-    // Times the table anew in the background (after a reload of data or
-    // shaders); the old table serves meanwhile.
-    void resample();
     // The shader watcher's reload: when the shader sources' content (not
     // only their stamps) changed, every worker reloads its programs.
     void reloadShadersIfChanged();
     // The schema and cost settings of `scene` over `cell`; throws what the
     // scene throws.
     void deriveSchema(const ServiceScene& scene, const CellData& cell);
-    // A table serves: ready() may turn true, waitUntilReady() returns.
-    void markCostsReady();
 
     RenderServiceConfig mConfig;
     Metrics& mMetrics;
@@ -201,20 +190,10 @@ private:
     std::unique_ptr<SingleFlight> mFlight; // the frame cache; null when off
     std::unique_ptr<balancer::Dispatcher> mDispatcher;
     std::vector<std::unique_ptr<RenderWorker>> mWorkers;
+    std::unique_ptr<CostTableBuilder> mCosts; // after the workers it samples on
     mutable std::mutex mMutex;
     bool mDraining = false;
     bool mStopped = false;
-    std::atomic<bool> mCostsReady{false}; // set by markCostsReady()
-    mutable std::mutex mReadyMutex;       // waitUntilReady() sleeps on mReadyWake
-    mutable std::condition_variable mReadyWake;
-    std::atomic<int> mTableGeneration{0}; // tables built or read so far
-    balancer::SamplingReport mSampling;
-    bool mCostsFromCache = false;
-    bool mSettingsPending = false; // the masks' table serves until they are timed
-    std::mutex mSamplingMutex;     // guards the three below (reloads against stop)
-    std::thread mSamplingThread;
-    bool mSamplingRunning = false;
-    bool mResamplePending = false;
     // Polls the shader files every shaderPoll; stopped first in stop().
     std::unique_ptr<FileWatcher> mShaderWatcher;
 };
