@@ -100,10 +100,18 @@ def parse_args():
 # --- a server of our own -----------------------------------------------------
 
 
+def bench_args_without(extra):
+    """SERVER_BENCH_ARGS less the options that extra gives itself (the server
+    refuses an option given twice)."""
+    named = {word.split("=", 1)[0] for word in extra if word.startswith("--")}
+    pairs = zip(SERVER_BENCH_ARGS[::2], SERVER_BENCH_ARGS[1::2])
+    return [word for option, value in pairs if option not in named for word in (option, value)]
+
+
 def start_server(binary, extra):
     process = subprocess.Popen(
         [binary, "--port", "0", "--host", "127.0.0.1", "--log-level", "warn",
-         *SERVER_BENCH_ARGS, *extra],
+         *bench_args_without(extra), *extra],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300  # the cost balancer times its table first
     for line in process.stdout:
