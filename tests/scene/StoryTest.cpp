@@ -246,4 +246,11 @@ TEST(StoryTest, PresetsAndStoriesParseAndBadOnesSayWhatAndWhy) {
                   .find("easing must be linear"),
               std::string::npos);
     EXPECT_NE(storyRefusal(R"([1, 2])").find("tour.json"), std::string::npos);
+    for (const char* name : {"3", "\"\"", "null", "[\"tour\"]"}) {
+        EXPECT_NE(
+            storyRefusal(std::string(R"({"name": )") + name + R"(, "steps": [{"preset": "a"}]})")
+                .find("tour.json: \"name\" must be a non-empty string"),
+            std::string::npos)
+            << name;
+    }
 }

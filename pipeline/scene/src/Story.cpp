@@ -242,6 +242,10 @@ Story Story::parse(std::string_view text, std::vector<ViewPreset> presets,
     if (!root.is_object() || !root.contains("steps") || !root["steps"].is_array()) {
         fail(source, "a story is a JSON object {\"name\", \"steps\": [...]}");
     }
+    if (root.contains("name") &&
+        (!root["name"].is_string() || root["name"].get<std::string>().empty())) {
+        fail(source, "\"name\" must be a non-empty string");
+    }
     const std::string name = root.value("name", std::string("story"));
     std::vector<Step> steps;
     for (std::size_t i = 0; i < root["steps"].size(); ++i) {

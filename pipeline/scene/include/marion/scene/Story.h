@@ -77,7 +77,8 @@ public:
     Story(std::string name, std::vector<Step> steps, std::vector<ViewPreset> presets,
           std::shared_ptr<const ParameterSchema> schema);
 
-    // Parses {"name", "steps": [{"preset", "transition", "easing", "hold"}]}.
+    // Parses {"name", "steps": [{"preset", "transition", "easing", "hold"}]}
+    // ("name" defaults to "story"). Throws ConfigError naming `source`.
     [[nodiscard]] static Story parse(std::string_view json, std::vector<ViewPreset> presets,
                                      std::shared_ptr<const ParameterSchema> schema,
                                      const std::string& source = "story");
