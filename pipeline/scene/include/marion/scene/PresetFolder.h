@@ -1,0 +1,71 @@
+#pragma once
+// A presets folder (paper §5.4.1, docs/stories.md): one JSON file per view
+// preset or story, read by every host (marion-server's library, marion-render
+// --story) with one rule. Every regular file named *.json directly in the
+// folder is read, in file-name order; a JSON object with "steps" is a story,
+// any other object with a "camera" a view preset, and anything else an error
+// of that file. The presets are read first, then the stories over them, so a
+// story names presets of the same folder; names are unique among the presets
+// and among the stories (the first file in name order keeps a name).
+
+#include <marion/core/Export.h>
+#include <marion/scene/Story.h>
+
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace marion {
+
+class MARION_EXPORT PresetFolder {
+public:
+    // A file that did not load, or the folder when it cannot be listed.
+    struct FileError {
+        std::string file;  // the file's name in the folder, or the folder's path
+        std::string error; // a sentence for a person: "FILE: why"
+    };
+
+    // Reads `folder` against `schema`. A bad file is left out and named in
+    // errors(); with `previous` (the folder read before, for hot reload) the
+    // last version of that file which loaded there serves on instead, and
+    // its error says so. Throws nothing for bad files or a folder that
+    // cannot be listed (then the result is empty but for the error).
+    [[nodiscard]] static PresetFolder read(const std::filesystem::path& folder,
+                                           const std::shared_ptr<const ParameterSchema>& schema,
+                                           const PresetFolder* previous = nullptr);
+
+    // The folder as given to read().
+    [[nodiscard]] const std::filesystem::path& folder() const noexcept { return mFolder; }
+    // The view presets, in file-name order.
+    [[nodiscard]] const std::vector<ViewPreset>& views() const noexcept { return mViews; }
+    // The stories, in file-name order.
+    [[nodiscard]] const std::vector<Story>& stories() const noexcept { return mStories; }
+    // The view preset or story of that name, or null.
+    [[nodiscard]] const ViewPreset* view(std::string_view name) const;
+    [[nodiscard]] const Story* story(std::string_view name) const;
+    // The story read from the file of that name in the folder, or null.
+    [[nodiscard]] const Story* storyOfFile(std::string_view file) const;
+    // Every file that did not load as it is now, in file-name order.
+    [[nodiscard]] const std::vector<FileError>& errors() const noexcept { return mErrors; }
+
+    // Throws ConfigError naming the folder and every error, when there is
+    // one: for a host that refuses a folder with a bad file.
+    void throwOnErrors() const;
+
+private:
+    PresetFolder() = default;
+
+    std::filesystem::path mFolder;
+    std::vector<ViewPreset> mViews;
+    std::vector<Story> mStories;
+    std::vector<std::string> mStoryFiles; // the file of each story
+    std::vector<FileError> mErrors;
+    // The text each file loaded from (its last good version, for the next
+    // read), by file name.
+    std::map<std::string, std::string, std::less<>> mLoadedText;
+};
+
+} // namespace marion
