@@ -1,8 +1,5 @@
 #include "ViewLibrary.h"
 
-#include <marion/core/Error.h>
-#include <marion/core/FileIo.h>
-
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -79,116 +76,14 @@ std::shared_ptr<const ViewLibrary>
 ViewLibrary::load(const std::filesystem::path& folder,
                   const std::shared_ptr<const ParameterSchema>& schema,
                   const ViewLibrary* previous) {
-    auto library = std::make_shared<ViewLibrary>();
-    std::vector<std::filesystem::path> files;
-    std::error_code error;
-    for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
-        if (entry.path().extension() == ".json" && entry.is_regular_file(error)) {
-            files.push_back(entry.path());
-        }
-    }
-    if (error) {
-        library->mErrors.push_back(
-            {folder.string(), "cannot list the presets folder: " + error.message()});
-        files.clear();
-    }
-    std::sort(files.begin(), files.end());
+    return std::shared_ptr<const ViewLibrary>(new ViewLibrary(
+        PresetFolder::read(folder, schema, previous != nullptr ? &previous->mFolder : nullptr)));
+}
 
-    // The text of every file: this version, else the last one that loaded.
-    struct Source {
-        std::string file;
-        std::string text;
-        bool story = false;
-    };
-    std::vector<Source> sources;
-    const auto fallBack = [&](const std::string& file, const std::string& why) {
-        const std::string kept = previous != nullptr && previous->mGoodText.contains(file)
-                                     ? " (its last good version serves on)"
-                                     : "";
-        library->mErrors.push_back({file, why + kept});
-        if (!kept.empty()) {
-            return std::optional<std::string>(previous->mGoodText.at(file));
-        }
-        return std::optional<std::string>();
-    };
-    for (const std::filesystem::path& path : files) {
-        const std::string file = path.filename().string();
-        std::optional<std::string> text;
-        try {
-            text = readFileText(path);
-            const json parsed = json::parse(*text);
-            if (!parsed.is_object()) {
-                throw ConfigError(file + ": a preset or story is a JSON object");
-            }
-            sources.push_back({file, *text, parsed.contains("steps")});
-        } catch (const json::exception& e) {
-            if (auto kept = fallBack(file, file + ": not valid JSON: " + e.what())) {
-                sources.push_back({file, *kept, json::parse(*kept).contains("steps")});
-            }
-        } catch (const std::exception& e) {
-            if (auto kept = fallBack(file, e.what())) {
-                sources.push_back({file, *kept, json::parse(*kept).contains("steps")});
-            }
-        }
-    }
-
-    // Presets first: stories refer to them by name.
-    const auto parsePreset = [&](const Source& source) {
-        ViewPreset preset = parseViewPreset(source.text, *schema, source.file);
-        if (std::any_of(library->mViews.begin(), library->mViews.end(),
-                        [&](const ViewPreset& p) { return p.name == preset.name; })) {
-            throw ConfigError(source.file + ": another file already names a preset \"" +
-                              preset.name + "\"");
-        }
-        return preset;
-    };
-    for (const Source& source : sources) {
-        if (source.story) {
-            continue;
-        }
-        try {
-            library->mViews.push_back(parsePreset(source));
-            library->mGoodText[source.file] = source.text;
-        } catch (const std::exception& e) {
-            if (auto kept = fallBack(source.file, e.what()); kept && *kept != source.text) {
-                try {
-                    library->mViews.push_back(parsePreset({source.file, *kept, false}));
-                    library->mGoodText[source.file] = *kept;
-                } catch (const std::exception&) {
-                    // The old version does not fit the new schema either.
-                }
-            }
-        }
-    }
-    for (const Source& source : sources) {
-        if (!source.story) {
-            continue;
-        }
-        const auto parseStory = [&](const std::string& text) {
-            Story story = Story::parse(text, library->mViews, schema, source.file);
-            if (library->mStories.contains(story.name())) {
-                throw ConfigError(source.file + ": another file already names a story \"" +
-                                  story.name() + "\"");
-            }
-            const std::string name = story.name();
-            library->mStories.emplace(name, std::move(story));
-        };
-        try {
-            parseStory(source.text);
-            library->mGoodText[source.file] = source.text;
-        } catch (const std::exception& e) {
-            if (auto kept = fallBack(source.file, e.what()); kept && *kept != source.text) {
-                try {
-                    parseStory(*kept);
-                    library->mGoodText[source.file] = *kept;
-                } catch (const std::exception&) {
-                }
-            }
-        }
-    }
-
+ViewLibrary::ViewLibrary(PresetFolder folder)
+    : mFolder(std::move(folder)) {
     json views = json::array();
-    for (const ViewPreset& preset : library->mViews) {
+    for (const ViewPreset& preset : mFolder.views()) {
         json parameters = json::object();
         for (const auto& [name, value] : preset.parameters) {
             parameters[name] = valueOf(value);
@@ -197,8 +92,13 @@ ViewLibrary::load(const std::filesystem::path& folder,
                          {"camera", cameraOf(preset.camera)},
                          {"parameters", parameters}});
     }
+    for (const Story& story : mFolder.stories()) {
+        mStoryNames.push_back(story.name());
+    }
+    std::sort(mStoryNames.begin(), mStoryNames.end());
     json stories = json::array();
-    for (const auto& [name, story] : library->mStories) {
+    for (const std::string& name : mStoryNames) {
+        const Story& story = *mFolder.story(name);
         json steps = json::array();
         for (const Story::Step& step : story.steps()) {
             steps.push_back({{"preset", step.preset},
@@ -208,20 +108,8 @@ ViewLibrary::load(const std::filesystem::path& folder,
         }
         stories.push_back({{"name", name}, {"duration", story.duration()}, {"steps", steps}});
     }
-    library->mJson = json{{"view_presets", views}, {"stories", stories}}.dump(
+    mJson = json{{"view_presets", views}, {"stories", stories}}.dump(
         -1, ' ', false, json::error_handler_t::replace);
-    return library;
-}
-
-const ViewPreset* ViewLibrary::view(std::string_view name) const {
-    const auto it = std::find_if(mViews.begin(), mViews.end(),
-                                 [&](const ViewPreset& p) { return p.name == name; });
-    return it == mViews.end() ? nullptr : &*it;
-}
-
-const Story* ViewLibrary::story(std::string_view name) const {
-    const auto it = mStories.find(name);
-    return it == mStories.end() ? nullptr : &it->second;
 }
 
 std::optional<ProtocolError> ViewLibrary::resolve(RenderMessage& message) const {
@@ -229,7 +117,7 @@ std::optional<ProtocolError> ViewLibrary::resolve(RenderMessage& message) const 
         const ViewPreset* preset = view(*message.view);
         if (preset == nullptr) {
             std::vector<std::string> names;
-            for (const ViewPreset& p : mViews) {
+            for (const ViewPreset& p : mFolder.views()) {
                 names.push_back(p.name);
             }
             return ProtocolError{message.id, ErrorCode::UnknownView,
@@ -243,13 +131,9 @@ std::optional<ProtocolError> ViewLibrary::resolve(RenderMessage& message) const 
     if (message.story) {
         const Story* found = story(*message.story);
         if (found == nullptr) {
-            std::vector<std::string> names;
-            for (const auto& [name, s] : mStories) {
-                names.push_back(name);
-            }
             return ProtocolError{message.id, ErrorCode::UnknownView,
                                  "render.story: no story \"" + *message.story +
-                                     "\" (known: " + namesOf(names) + ")"};
+                                     "\" (known: " + namesOf(mStoryNames) + ")"};
         }
         const double t = message.t.value_or(0.0);
         // A client stepping at 1/fps may land a rounding error past the end.

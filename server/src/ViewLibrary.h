@@ -1,17 +1,16 @@
 #pragma once
 // The server's presets folder (paper §5.4.1): view presets and the stories
-// that time them, one JSON file each (docs/stories.md; a file with "steps"
-// is a story). Loaded against the scene's parameter schema and replaced as a
-// whole when a file changes; a file that no longer parses keeps its last
-// good version serving and says why in /api/status. Clients see the list in
-// the welcome and render a preset or a story frame by name.
+// that time them, one JSON file each, read by PresetFolder (docs/stories.md).
+// Loaded against the scene's parameter schema and replaced as a whole when a
+// file changes; a file that no longer parses keeps its last good version
+// serving and says why in /api/status. Clients see the list in the welcome
+// and render a preset or a story frame by name.
 
 #include "Protocol.h"
 
-#include <marion/scene/Story.h>
+#include <marion/scene/PresetFolder.h>
 
 #include <filesystem>
-#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -21,23 +20,21 @@ namespace marion::server {
 
 class ViewLibrary {
 public:
-    struct FileError {
-        std::string file;
-        std::string error;
-    };
+    using FileError = PresetFolder::FileError;
 
-    // Every *.json in `folder` over `schema`; `previous` supplies the last
-    // good text of a file that fails now. A folder that cannot be listed is
-    // an error of its own; the library is then empty (or the previous one's).
+    // Every preset and story in `folder` over `schema` (PresetFolder::read);
+    // `previous` supplies the last good text of a file that fails now. A
+    // folder that cannot be listed is an error of its own; the library is
+    // then empty.
     [[nodiscard]] static std::shared_ptr<const ViewLibrary>
     load(const std::filesystem::path& folder, const std::shared_ptr<const ParameterSchema>& schema,
          const ViewLibrary* previous);
 
-    [[nodiscard]] const ViewPreset* view(std::string_view name) const;
-    [[nodiscard]] const Story* story(std::string_view name) const;
-    [[nodiscard]] const std::vector<FileError>& errors() const noexcept { return mErrors; }
-    [[nodiscard]] std::size_t viewCount() const noexcept { return mViews.size(); }
-    [[nodiscard]] std::size_t storyCount() const noexcept { return mStories.size(); }
+    [[nodiscard]] const ViewPreset* view(std::string_view name) const { return mFolder.view(name); }
+    [[nodiscard]] const Story* story(std::string_view name) const { return mFolder.story(name); }
+    [[nodiscard]] const std::vector<FileError>& errors() const noexcept { return mFolder.errors(); }
+    [[nodiscard]] std::size_t viewCount() const noexcept { return mFolder.views().size(); }
+    [[nodiscard]] std::size_t storyCount() const noexcept { return mFolder.stories().size(); }
 
     // What clients see: {"view_presets": [{"name", "camera", "parameters"}],
     // "stories": [{"name", "duration", "steps": [{"preset", "transition",
@@ -50,10 +47,10 @@ public:
     [[nodiscard]] std::optional<ProtocolError> resolve(RenderMessage& message) const;
 
 private:
-    std::vector<ViewPreset> mViews;
-    std::map<std::string, Story, std::less<>> mStories;
-    std::vector<FileError> mErrors;
-    std::map<std::string, std::string> mGoodText; // file name -> last text that loaded
+    explicit ViewLibrary(PresetFolder folder);
+
+    PresetFolder mFolder;
+    std::vector<std::string> mStoryNames; // sorted: the order clients see them in
     std::string mJson;
 };
 
