@@ -11,6 +11,7 @@
 #include <marion/gl/Context.h>
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
+#include <marion/scene/PresetFolder.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/scene/SphereScene.h>
 #include <marion/scene/Story.h>
@@ -103,28 +104,27 @@ bool onPath(const std::string& program) {
     return false;
 }
 
-// The story of `options` over the presets in its folder, checked against
-// `schema`.
+// The story of `options`, read with the presets folder it belongs to
+// (PresetFolder: its view presets, and any other stories there), checked
+// against `schema`; a folder with a file that does not load is refused.
 marion::Story readStory(const Options& options,
                         const std::shared_ptr<const marion::ParameterSchema>& schema) {
-    std::filesystem::path folder =
-        options.presets.empty() ? options.story.parent_path() : options.presets;
-    if (folder.empty()) {
-        folder = ".";
+    std::filesystem::path storyFolder = options.story.parent_path();
+    if (storyFolder.empty()) {
+        storyFolder = ".";
     }
-    std::vector<marion::ViewPreset> presets;
+    const std::filesystem::path folder = options.presets.empty() ? storyFolder : options.presets;
+    const marion::PresetFolder presets = marion::PresetFolder::read(folder, schema);
+    presets.throwOnErrors();
     std::error_code error;
-    for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
-        if (entry.path().extension() == ".json" &&
-            !std::filesystem::equivalent(entry.path(), options.story, error)) {
-            presets.push_back(marion::readViewPreset(entry.path(), *schema));
+    if (std::filesystem::equivalent(storyFolder, folder, error)) {
+        if (const marion::Story* story = presets.storyOfFile(options.story.filename().string())) {
+            return *story;
         }
     }
-    if (error) {
-        throw marion::IoError("cannot list the presets in " + folder.string() + ": " +
-                              error.message());
-    }
-    return marion::Story::parse(marion::readFileText(options.story), std::move(presets), schema,
+    // A story kept outside its presets' folder (--presets), or a file of it
+    // that is not a story: parsed here, saying why.
+    return marion::Story::parse(marion::readFileText(options.story), presets.views(), schema,
                                 options.story.string());
 }
 

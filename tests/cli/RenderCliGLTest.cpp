@@ -91,6 +91,9 @@ TEST(RenderCliGLTest, RendersEveryFrameOfAStory) {
         "parameters": {"membrane.visible": false, "effects.background": "#ffffff"}})");
     const auto story = scratch.write("tour.json", R"({"name": "tour", "steps": [
         {"preset": "wide"}, {"preset": "close", "transition": 0.5, "easing": "linear"}]})");
+    // Another story in the same folder is read as a story, not as a preset.
+    (void)scratch.write("back.json", R"({"name": "back", "steps": [
+        {"preset": "close"}, {"preset": "wide", "transition": 2}]})");
     const auto out = scratch.path() / "frames";
     const auto result =
         test::runProcess({MARION_RENDER_EXE, "--story", story.string(), "--fps", "4", "--width",
