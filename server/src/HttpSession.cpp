@@ -104,7 +104,8 @@ void HttpSession::upgrade(http::request<http::string_body> request) {
             return;
         }
     }
-    std::make_shared<WebSocketSession>(mStream.release_socket(), mState)->start(std::move(request));
+    std::make_shared<TcpWebSocketSession>(beast::tcp_stream(mStream.release_socket()), mState)
+        ->start(std::move(request));
 }
 
 void HttpSession::send(http::response<http::string_body> response) {

@@ -3,6 +3,12 @@
 // queues renders through its mailbox, and writes answers in order (a frame's
 // header and its JPEG back to back). All state lives on the connection's
 // strand; workers hand answers over by posting to it.
+//
+// The session is written once over any transport under the WebSocket stream
+// (Beast's NextLayer, as websocket::stream itself is): the server runs it
+// over beast::tcp_stream, instantiated in WebSocketSession.cpp, and the
+// unit tests run the same code over beast::test::stream by instantiating
+// WebSocketSessionImpl.h, which holds the definitions.
 
 #include "OutgoingQueue.h"
 #include "RenderService.h"
@@ -14,18 +20,30 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 
-#include <deque>
+#include <atomic>
+#include <chrono>
 #include <memory>
 #include <optional>
+#include <string>
 
 namespace marion::server {
 
+// A session as the rest of the server holds it: ServerState's registry,
+// the tours and the workers see this, whatever the transport.
 class WebSocketSession : public FrameSink,
                          public TourViewer,
                          public std::enable_shared_from_this<WebSocketSession> {
 public:
-    WebSocketSession(boost::asio::ip::tcp::socket&& socket, ServerState& state);
-    ~WebSocketSession() override;
+    // Graceful stop: once every answer queued so far is written, close with
+    // 1001. From any thread.
+    virtual void shutdown() = 0;
+};
+
+template <class NextLayer> class BasicWebSocketSession final : public WebSocketSession {
+public:
+    // A session on `transport`, connected but not yet upgraded.
+    BasicWebSocketSession(NextLayer transport, ServerState& state);
+    ~BasicWebSocketSession() override;
 
     // Completes the upgrade of `request` and starts reading.
     void start(boost::beast::http::request<boost::beast::http::string_body> request);
@@ -37,9 +55,7 @@ public:
     void showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) override;
     void sendTourText(std::string message) override;
 
-    // Graceful stop: once every answer queued so far is written, close with
-    // 1001. From any thread.
-    void shutdown();
+    void shutdown() override;
 
 private:
     void onAccept(boost::beast::error_code error);
@@ -63,8 +79,14 @@ private:
     void closeWith(boost::beast::websocket::close_code code, std::string reason);
     void armIdleTimer();
     void finish();
+    // shared_from_this() as this class, for the handlers that reach into it.
+    [[nodiscard]] std::shared_ptr<BasicWebSocketSession> sharedThis();
 
-    boost::beast::websocket::stream<boost::beast::tcp_stream> mSocket;
+    // How long a close handshake may take before the transport is simply
+    // shut.
+    static constexpr std::chrono::seconds CLOSE_GRACE{5};
+
+    boost::beast::websocket::stream<NextLayer> mSocket;
     ServerState& mState;
     boost::beast::flat_buffer mBuffer;
     boost::asio::steady_timer mIdleTimer;
@@ -82,5 +104,9 @@ private:
     std::atomic<bool> mPresenting{false}; // read by workers' threads
     RenderRateLimit mRateLimit;
 };
+
+// The server's session, over TCP.
+using TcpWebSocketSession = BasicWebSocketSession<boost::beast::tcp_stream>;
+extern template class BasicWebSocketSession<boost::beast::tcp_stream>;
 
 } // namespace marion::server

@@ -1,0 +1,444 @@
+#pragma once
+// The definitions of BasicWebSocketSession (WebSocketSession.h), for an
+// explicit instantiation: WebSocketSession.cpp's over beast::tcp_stream, a
+// test's over beast::test::stream. What differs between transports is
+// asked of the transport's type, not of a flag.
+
+#include "WebSocketSession.h"
+
+#include <boost/asio/bind_executor.hpp>
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/post.hpp>
+#include <spdlog/spdlog.h>
+
+namespace marion::server {
+
+namespace beast = boost::beast;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+
+template <class NextLayer>
+BasicWebSocketSession<NextLayer>::BasicWebSocketSession(NextLayer transport, ServerState& state)
+    : mSocket(std::move(transport))
+    , mState(state)
+    , mIdleTimer(mSocket.get_executor())
+    , mCloseTimer(mSocket.get_executor())
+    , mOutgoing(state.config.maxPendingBytes)
+    , mRateLimit(state.config.maxRenderRate, std::chrono::steady_clock::now()) {}
+
+template <class NextLayer> BasicWebSocketSession<NextLayer>::~BasicWebSocketSession() = default;
+
+template <class NextLayer>
+std::shared_ptr<BasicWebSocketSession<NextLayer>> BasicWebSocketSession<NextLayer>::sharedThis() {
+    return std::static_pointer_cast<BasicWebSocketSession>(shared_from_this());
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::start(
+    beast::http::request<beast::http::string_body> request) {
+    mMailbox = std::make_shared<RenderMailbox>(std::weak_ptr<FrameSink>(sharedThis()));
+    // A TCP transport's own timeout is off: the handshake timeout and the
+    // idle timer below end a connection, each saying why.
+    if constexpr (requires { beast::get_lowest_layer(mSocket).expires_never(); }) {
+        beast::get_lowest_layer(mSocket).expires_never();
+    }
+    websocket::stream_base::timeout timeouts{};
+    timeouts.handshake_timeout = std::chrono::seconds(30);
+    timeouts.idle_timeout = websocket::stream_base::none(); // our own idle timer says why
+    timeouts.keep_alive_pings = false;
+    mSocket.set_option(timeouts);
+    mSocket.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(beast::http::field::server, "marion"); }));
+    mSocket.read_message_max(mState.config.maxMessageBytes);
+    mSocket.auto_fragment(false);
+    mSocket.async_accept(request,
+                         beast::bind_front_handler(&BasicWebSocketSession::onAccept, sharedThis()));
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::onAccept(beast::error_code error) {
+    if (error) {
+        spdlog::debug("WebSocket handshake failed: {}", error.message());
+        return;
+    }
+    if (mState.draining.load()) {
+        closeWith(websocket::close_code::going_away, "the server is shutting down");
+        return;
+    }
+    if (mState.sessionCount() >= mState.config.maxConnections) {
+        closeWith(websocket::close_code::try_again_later,
+                  "connection limit reached (" + std::to_string(mState.config.maxConnections) +
+                      " open); try again later");
+        return;
+    }
+    mState.addSession(this, sharedThis());
+    mRegistered = true;
+    mState.metrics.connectionsTotal.fetch_add(1);
+    mState.metrics.connections.fetch_add(1);
+    armIdleTimer();
+    read();
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::armIdleTimer() {
+    mIdleTimer.expires_after(mState.config.idleTimeout);
+    mIdleTimer.async_wait([self = sharedThis()](beast::error_code error) {
+        if (error || self->mClosing) {
+            return; // re-armed or closing
+        }
+        self->closeWith(websocket::close_code::normal,
+                        "idle: nothing received for " +
+                            std::to_string(self->mState.config.idleTimeout.count()) + " s");
+    });
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::read() {
+    mSocket.async_read(mBuffer,
+                       beast::bind_front_handler(&BasicWebSocketSession::onRead, sharedThis()));
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::onRead(beast::error_code error, std::size_t) {
+    if (error) {
+        // Closed by the client, by us (then the close frame was exchanged),
+        // too big (Beast has sent 1009) or a broken connection.
+        if (error == websocket::error::message_too_big) {
+            spdlog::debug("WebSocket message over {} bytes: closed with 1009",
+                          mState.config.maxMessageBytes);
+        }
+        finish();
+        return;
+    }
+    if (!mClosing) {
+        armIdleTimer();
+    }
+    if (!mSocket.got_text()) {
+        mState.metrics.countError(ErrorCode::BadType);
+        reply(errorJson({std::nullopt, ErrorCode::BadType,
+                         "binary messages are not part of the protocol; send JSON text"}));
+    } else {
+        const auto data = mBuffer.cdata();
+        handleText(std::string_view(static_cast<const char*>(data.data()), data.size()));
+    }
+    mBuffer.consume(mBuffer.size());
+    read();
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::handleText(std::string_view text) {
+    const std::shared_ptr<const Dataset> dataset = mState.dataset();
+    ClientMessage message = parseClientMessage(text, dataset->schema, mState.limits);
+    if (auto* error = std::get_if<ProtocolError>(&message)) {
+        mState.metrics.countError(error->code);
+        reply(errorJson(*error));
+    } else if (std::holds_alternative<HelloMessage>(message)) {
+        reply(mState.welcomeJson());
+    } else if (const auto* tour = std::get_if<TourMessage>(&message)) {
+        handleTour(*tour);
+    } else {
+        handleRender(std::move(std::get<RenderMessage>(message)));
+    }
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
+    const auto refuse = [this](ErrorCode code, std::string why) {
+        mState.metrics.countError(code);
+        reply(errorJson({std::nullopt, code, std::move(why)}));
+    };
+    switch (message.action) {
+    case TourMessage::Action::Start:
+        if (mTourRole == TourRole::Viewing) {
+            refuse(ErrorCode::InTour, "this connection watches tour " + mTour +
+                                          "; leave it ({\"type\":\"tour\",\"action\":\"leave\"}) "
+                                          "before presenting one");
+            return;
+        }
+        {
+            // A second start (a keep-alive) answers the same id; the count of a
+            // tour already running comes with "viewers" messages.
+            const bool again = mTourRole == TourRole::Presenting;
+            mTour = mState.tours.start(sharedThis());
+            mTourRole = TourRole::Presenting;
+            mPresenting.store(true);
+            reply(TourRegistry::message("started", mTour,
+                                        again ? std::nullopt : std::optional<std::size_t>(0)));
+        }
+        return;
+    case TourMessage::Action::Join: {
+        if (mTourRole == TourRole::Presenting) {
+            refuse(ErrorCode::InTour, "this connection presents tour " + mTour +
+                                          "; leave it (which ends it) before joining another");
+            return;
+        }
+        if (mTourRole == TourRole::Viewing) {
+            if (mTour == message.tour) {
+                reply(TourRegistry::message("joined", mTour));
+                return;
+            }
+            leaveTour({});
+        }
+        // The answer first: the tour's last frame may follow at once.
+        const std::optional<std::size_t> viewers = mState.tours.join(message.tour, sharedThis());
+        if (!viewers) {
+            refuse(ErrorCode::UnknownTour,
+                   "no tour \"" + message.tour.substr(0, 64) +
+                       "\" is being presented (it ended, or the id is wrong)");
+            return;
+        }
+        mTour = message.tour;
+        mTourRole = TourRole::Viewing;
+        reply(TourRegistry::message("joined", mTour, *viewers));
+        return;
+    }
+    case TourMessage::Action::Leave:
+        if (mTourRole == TourRole::None) {
+            reply(TourRegistry::message("left", {}));
+            return;
+        }
+        {
+            const bool presenting = mTourRole == TourRole::Presenting;
+            const std::string tour = mTour;
+            leaveTour("the presenter ended the tour");
+            reply(TourRegistry::message(presenting ? "ended" : "left", tour));
+        }
+        return;
+    }
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::leaveTour(const std::string& reason) {
+    if (mTourRole == TourRole::Presenting) {
+        mPresenting.store(false);
+        (void)mState.tours.end(this, reason);
+    } else if (mTourRole == TourRole::Viewing) {
+        mState.tours.leave(mTour, this);
+    }
+    mTourRole = TourRole::None;
+    mTour.clear();
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::handleRender(RenderMessage message) {
+    mState.metrics.renderRequests.fetch_add(1, std::memory_order_relaxed);
+    const std::uint64_t id = message.id;
+    std::optional<ProtocolError> error;
+    if (mTourRole == TourRole::Viewing) {
+        error = ProtocolError{id, ErrorCode::InTour,
+                              "this connection watches tour " + mTour +
+                                  " and gets its frames; leave the tour to render your own views"};
+    } else if (!mRateLimit.take(std::chrono::steady_clock::now())) {
+        error = ProtocolError{id, ErrorCode::RateLimited,
+                              "more than " +
+                                  std::to_string(static_cast<int>(mState.config.maxRenderRate)) +
+                                  " renders per second on this connection"};
+    } else if (mState.draining.load()) {
+        error = ProtocolError{id, ErrorCode::ShuttingDown,
+                              "the server is shutting down and takes no more renders"};
+    } else if (auto unresolved = resolveView(message, mState.views().get())) {
+        error = std::move(unresolved);
+    } else if (const auto service = mState.service()) {
+        SubmitResult result =
+            service->submit(mMailbox, {std::move(message), std::chrono::steady_clock::now(), {}});
+        if (result.replaced) {
+            reply(droppedJson(*result.replaced, id));
+        }
+        if (result.cached) {
+            deliverFrame(frameJson(result.cached->info), std::move(result.cached->jpeg));
+        }
+        error = std::move(result.error);
+    } else {
+        error = ProtocolError{id, ErrorCode::NotReady,
+                              "the server is still loading its data; try again when /readyz "
+                              "answers 200"};
+    }
+    if (error) {
+        mState.metrics.countError(error->code);
+        reply(errorJson(*error));
+    }
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::sendFrame(std::string header, SharedJpeg jpeg) {
+    net::post(mSocket.get_executor(),
+              [self = sharedThis(), header = std::move(header), jpeg = std::move(jpeg)]() mutable {
+                  self->deliverFrame(std::move(header), std::move(jpeg));
+              });
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::deliverFrame(std::string header, SharedJpeg jpeg) {
+    if (mPresenting.load()) {
+        mState.tours.present(this, header, jpeg);
+    }
+    // Both in one step on the strand: nothing can come between them.
+    enqueue({false, std::move(header), {}});
+    enqueue({true, {}, std::move(jpeg)});
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::showTourFrame(std::shared_ptr<const std::string> header,
+                                                     SharedJpeg jpeg) {
+    net::post(mSocket.get_executor(), [self = sharedThis(), header = std::move(header),
+                                       jpeg = std::move(jpeg)]() mutable {
+        if (self->mTourRole != TourRole::Viewing || self->mClosing || self->mFinished) {
+            return;
+        }
+        // The unsent tour frame, if one waits behind what is being written,
+        // is replaced: a slow viewer skips frames, it never queues them.
+        switch (self->mOutgoing.pushTourFrame(*header, std::move(jpeg), self->mWriting ? 1 : 0)) {
+        case OutgoingQueue::TourPush::Replaced:
+            self->mState.metrics.tourFramesSkipped.fetch_add(1);
+            break;
+        case OutgoingQueue::TourPush::Queued:
+            self->writeIfIdle();
+            break;
+        case OutgoingQueue::TourPush::OverBudget:
+            self->closeNotReading();
+            break;
+        }
+    });
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::sendTourText(std::string message) {
+    net::post(mSocket.get_executor(),
+              [self = sharedThis(), message = std::move(message)]() mutable {
+                  // "ended": the tour this connection watched is over.
+                  if (self->mTourRole == TourRole::Viewing &&
+                      message.find("\"action\":\"ended\"") != std::string::npos &&
+                      message.find("\"tour\":\"" + self->mTour + "\"") != std::string::npos) {
+                      self->mTourRole = TourRole::None;
+                      self->mTour.clear();
+                  }
+                  self->enqueue({false, std::move(message), {}});
+              });
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::sendText(std::string message) {
+    net::post(mSocket.get_executor(),
+              [self = sharedThis(), message = std::move(message)]() mutable {
+                  self->enqueue({false, std::move(message), {}});
+              });
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::reply(std::string text) {
+    enqueue({false, std::move(text), {}});
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::enqueue(OutgoingQueue::Message message) {
+    if (mClosing || mFinished) {
+        return;
+    }
+    if (!mOutgoing.push(std::move(message))) {
+        closeNotReading();
+        return;
+    }
+    writeIfIdle();
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::writeIfIdle() {
+    if (!mWriting) {
+        writeNext();
+    }
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::closeNotReading() {
+    spdlog::info("closing a WebSocket that does not read its frames ({} bytes unsent)",
+                 mOutgoing.bytes());
+    closeWith(websocket::close_code::policy_error, "the client does not read: more than " +
+                                                       std::to_string(mOutgoing.maxBytes()) +
+                                                       " bytes wait to be sent");
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::writeNext() {
+    if (mOutgoing.empty()) {
+        mWriting = false;
+        if (mCloseAfterWrites) {
+            const websocket::close_reason reason = *mCloseAfterWrites;
+            mCloseAfterWrites.reset();
+            closeWith(static_cast<websocket::close_code>(reason.code),
+                      std::string(reason.reason.c_str()));
+        }
+        return;
+    }
+    mWriting = true;
+    const OutgoingQueue::Message& next = mOutgoing.front();
+    mSocket.binary(next.binary);
+    const net::const_buffer buffer =
+        next.binary ? net::buffer(*next.bytes) : net::buffer(next.text);
+    mSocket.async_write(buffer,
+                        beast::bind_front_handler(&BasicWebSocketSession::onWrite, sharedThis()));
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::onWrite(beast::error_code error, std::size_t) {
+    if (error) {
+        mWriting = false;
+        finish();
+        return;
+    }
+    mOutgoing.pop();
+    writeNext();
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::shutdown() {
+    net::post(mSocket.get_executor(), [self = sharedThis()] {
+        if (self->mClosing) {
+            return;
+        }
+        if (self->mWriting) {
+            self->mCloseAfterWrites =
+                websocket::close_reason(websocket::close_code::going_away, "server shutting down");
+        } else {
+            self->closeWith(websocket::close_code::going_away, "server shutting down");
+        }
+    });
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::closeWith(websocket::close_code code, std::string reason) {
+    if (mClosing) {
+        return;
+    }
+    mClosing = true;
+    mIdleTimer.cancel();
+    // Close reasons are at most 123 bytes.
+    if (reason.size() > 123) {
+        reason.resize(123);
+    }
+    // A client that does not read never completes the handshake: the socket
+    // is shut after a grace period.
+    mCloseTimer.expires_after(CLOSE_GRACE);
+    mCloseTimer.async_wait([self = sharedThis()](beast::error_code error) {
+        if (!error) {
+            auto& transport = beast::get_lowest_layer(self->mSocket);
+            if constexpr (requires { transport.socket(); }) {
+                beast::error_code ignored;
+                transport.socket().shutdown(net::ip::tcp::socket::shutdown_both, ignored);
+            }
+            transport.close();
+        }
+    });
+    mSocket.async_close(websocket::close_reason(code, reason),
+                        [self = sharedThis()](beast::error_code) {
+                            self->mCloseTimer.cancel();
+                            self->finish();
+                        });
+}
+
+template <class NextLayer> void BasicWebSocketSession<NextLayer>::finish() {
+    if (mFinished) {
+        return;
+    }
+    mFinished = true;
+    mIdleTimer.cancel();
+    leaveTour("the presenter left");
+    // The queue stays: a write in progress still reads its front.
+    if (mRegistered) {
+        mState.metrics.connections.fetch_sub(1);
+        mState.removeSession(this);
+    }
+}
+
+} // namespace marion::server
