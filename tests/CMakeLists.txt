@@ -114,7 +114,8 @@ marion_module_tests(composite)
 marion_module_tests(scene LIBRARIES marion_cell_render)
 marion_module_tests(scenes LIBRARIES marion_cell_render)
 marion_module_tests(balancer LIBRARIES marion::balancer)
-marion_module_tests(server LIBRARIES marion::server marion_cell_render)
+# spdlog: the WebSocket session's definitions, instantiated by its test, log.
+marion_module_tests(server LIBRARIES marion::server marion_cell_render spdlog::spdlog)
 # The server's modules (protocol, metrics, frame cache, write queue, ...) are
 # checked from inside: server/src for these tests only, as no production
 # target sees it.
