@@ -5,17 +5,15 @@
 #include <marion/core/Error.h>
 #include <marion/core/FaultInjection.h>
 #include <marion/gl/Context.h>
-#include <marion/gl/OpenGL.h>
 #include <marion/gl/RenderTarget.h>
 #include <marion/gl/ResourceManager.h>
-#include <marion/scene/QualityPreset.h>
+#include <marion/scene/FrameRenderer.h>
 
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <future>
-#include <map>
 #include <utility>
 
 namespace marion::server {
@@ -62,20 +60,30 @@ struct RenderWorker::SampleJob {
     std::promise<double> result;
 };
 
-// A renderer built and warmed up, not yet serving: its own resources, the
-// scene code it came from and the data it renders.
+// A renderer built and warmed up: the scene code it came from, the data it
+// renders, its own resources and the frame renderer over it. Members are
+// declared (so destroyed) after what they use, and replaced in the
+// reverse order for the same reason.
 struct RenderWorker::Prepared {
-    std::unique_ptr<ResourceManager> resources;
-    std::unique_ptr<SceneRenderer> renderer;
     std::shared_ptr<const RenderScene> scene;
     std::shared_ptr<const CellData> cell;
+    std::unique_ptr<ResourceManager> resources;
+    std::unique_ptr<SceneRenderer> renderer;
+    std::unique_ptr<FrameRenderer> frameRenderer; // presets, scaling, framing cameras
 
     Prepared() = default;
     Prepared(Prepared&&) noexcept = default;
-    Prepared& operator=(Prepared&&) noexcept = default;
+    Prepared& operator=(Prepared&& other) noexcept {
+        frameRenderer = std::move(other.frameRenderer);
+        renderer = std::move(other.renderer);
+        resources = std::move(other.resources);
+        cell = std::move(other.cell);
+        scene = std::move(other.scene);
+        return *this;
+    }
     Prepared(const Prepared&) = delete;
     Prepared& operator=(const Prepared&) = delete;
-    ~Prepared() { renderer.reset(); } // before the resources it used
+    ~Prepared() = default;
 };
 
 // Everything that lives in the worker's context, destroyed on its thread in
@@ -85,32 +93,13 @@ struct RenderWorker::GlState {
     Prepared current;             // the renderer serving
     std::optional<Prepared> next; // a render-scene reload's, until decided
     PixelReadback readback{READBACK_SLOTS};
-    std::unique_ptr<RenderTarget> scaled; // a preset's frame scaled up to the requested size
-    std::map<int, Camera> framing;        // framing camera per aspect (x1000)
 
     explicit GlState(int device)
         : context(ContextOptions{.device = device, .debug = {}}) {}
 
     [[nodiscard]] SceneRenderer& renderer() const { return *current.renderer; }
+    [[nodiscard]] FrameRenderer& frameRenderer() const { return *current.frameRenderer; }
     [[nodiscard]] const CellData& cell() const { return *current.cell; }
-
-    void swapIn(Prepared prepared) {
-        current = std::move(prepared);
-        framing.clear();
-    }
-
-    const Camera& framingCamera(Extent size) {
-        const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
-        const int key = static_cast<int>(std::lround(aspect * 1000.0f));
-        auto it = framing.find(key);
-        if (it == framing.end()) {
-            if (framing.size() > 64) {
-                framing.clear();
-            }
-            it = framing.emplace(key, renderer().framingCamera(40.0f, aspect)).first;
-        }
-        return it->second;
-    }
 };
 
 RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& config,
@@ -241,11 +230,11 @@ void RenderWorker::glMain() {
         }
         // A first frame compiles every shader and uploads the data, so the
         // first client does not wait for that.
-        gl->swapIn(prepare(*gl, mScene, mCell));
+        gl->current = prepare(*gl, mScene, mCell);
         {
             const std::lock_guard lock(mMutex);
             mWarmupMs = millisecondsSince(start);
-            mFraming = gl->framingCamera({1600, 900});
+            mFraming = gl->frameRenderer().framingCamera({1600, 900});
         }
         const DeviceInfo& device = gl->context.device();
         mResetNotification.store(gl->context.resetNotification());
@@ -336,7 +325,7 @@ void RenderWorker::glMain() {
             // by the old code, the next by the new; the old renderer and its
             // resources go now.
             if (*decision) {
-                gl->swapIn(std::move(*gl->next));
+                gl->current = std::move(*gl->next);
                 const std::lock_guard lock(mMutex);
                 mScene = gl->current.scene;
                 ++mSceneReloads;
@@ -345,7 +334,7 @@ void RenderWorker::glMain() {
         }
         if (cell && gl) {
             try {
-                gl->swapIn(prepare(*gl, gl->current.scene, cell));
+                gl->current = prepare(*gl, gl->current.scene, cell);
                 spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, cell->name,
                              cell->version);
             } catch (const std::exception& error) {
@@ -505,33 +494,11 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         for (const auto& [name, value] : message.params) {
             parameters.set(name, value);
         }
-        const Extent size{message.width, message.height};
-        Extent renderSize = size;
-        if (message.preset) {
-            const QualitySettings settings = qualitySettings(*message.preset);
-            applyQuality(settings, gl.cell(), parameters);
-            renderSize = {std::max(1, static_cast<int>(std::lround(static_cast<float>(size.width) *
-                                                                   settings.resolutionScale))),
-                          std::max(1, static_cast<int>(std::lround(static_cast<float>(size.height) *
-                                                                   settings.resolutionScale)))};
-            if (!message.quality) {
-                quality = settings.jpegQuality;
-            }
-        }
-        Camera camera = message.camera ? *message.camera : gl.framingCamera(size);
-        const RenderTarget* output = &gl.renderer().render({renderSize, camera}, parameters);
-        if (renderSize != size) {
-            // Scaled up on the GPU: the client gets exactly the size it asked for.
-            if (!gl.scaled || gl.scaled->size() != size) {
-                gl.scaled.reset();
-                gl.scaled = std::make_unique<RenderTarget>(
-                    RenderTargetDesc{{TextureFormat::RGBA8}, std::nullopt, 1.0f}, size,
-                    "server/scaled");
-            }
-            glBlitNamedFramebuffer(output->framebuffer().id(), gl.scaled->framebuffer().id(), 0, 0,
-                                   renderSize.width, renderSize.height, 0, 0, size.width,
-                                   size.height, GL_COLOR_BUFFER_BIT, GL_LINEAR);
-            output = gl.scaled.get();
+        const RenderedFrame rendered = gl.frameRenderer().render(
+            {{message.width, message.height}, message.camera, message.preset},
+            std::move(parameters));
+        if (!message.quality && rendered.jpegQuality) {
+            quality = *rendered.jpegQuality;
         }
         if (faults::fire("context-lost", mIndex)) {
             gl.context.markLost();
@@ -540,7 +507,7 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
             throw LostContext("the GPU context was lost while rendering");
         }
         waitForFreeSlot(gl);
-        const PixelReadback::Ticket ticket = gl.readback.start(*output);
+        const PixelReadback::Ticket ticket = gl.readback.start(*rendered.target);
         auto encode = std::make_unique<EncodeJob>();
         encode->pixels = gl.readback.wait(ticket);
         encode->ticket = ticket;
@@ -592,7 +559,7 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
     for (int attempt = 1;; ++attempt) {
         try {
             gl = std::make_unique<GlState>(mDevice);
-            gl->swapIn(prepare(*gl, scene, cell));
+            gl->current = prepare(*gl, scene, cell);
             if (next) {
                 try {
                     gl->next = prepare(*gl, next, cell);
@@ -750,7 +717,7 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
             parameters.set(setting.name, setting.value);
         }
         // Viewpoints evenly around the framing camera's target, about z.
-        Camera camera = gl->framingCamera(job.size);
+        Camera camera = gl->frameRenderer().framingCamera(job.size);
         const float angle =
             6.2831853f * static_cast<float>(job.viewpoint) / static_cast<float>(job.viewpoints);
         const glm::vec3 offset = camera.eye - camera.target;
@@ -759,7 +726,10 @@ void RenderWorker::runSample(GlState* gl, SampleJob& job) {
         camera.eye = camera.target +
                      glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
         const auto start = Clock::now();
-        const RenderTarget& frame = gl->renderer().render({job.size, camera}, parameters);
+        const RenderTarget& frame =
+            *gl->frameRenderer()
+                 .render({job.size, camera, std::nullopt}, std::move(parameters))
+                 .target;
         waitForFreeSlot(*gl); // as a frame would wait for one
         const PixelReadback::Ticket ticket = gl->readback.start(frame);
         (void)gl->readback.wait(ticket);
@@ -783,14 +753,13 @@ RenderWorker::Prepared RenderWorker::prepare(GlState& gl, std::shared_ptr<const 
     prepared.cell = std::move(cell);
     prepared.resources = std::make_unique<ResourceManager>(ShaderLibrary(mConfig.shaders));
     prepared.renderer = prepared.scene->createRenderer(*prepared.resources, prepared.cell);
-    // One small frame compiles the programs and uploads the data, so neither
-    // the first client nor the first cost sample pays for it.
-    const Extent warmup{64, 36};
-    SceneRenderer& renderer = *prepared.renderer;
-    const RenderTarget& frame =
-        renderer.render({warmup, renderer.framingCamera(40.0f, 16.0f / 9.0f)}, renderer.defaults());
+    prepared.frameRenderer = std::make_unique<FrameRenderer>(*prepared.renderer, *prepared.cell);
+    // One small 16:9 frame compiles the programs and uploads the data, so
+    // neither the first client nor the first cost sample pays for it.
+    const RenderedFrame frame = prepared.frameRenderer->render(
+        {{64, 36}, std::nullopt, std::nullopt}, prepared.renderer->defaults());
     waitForFreeSlot(gl); // the encoder may still hold every slot
-    const PixelReadback::Ticket ticket = gl.readback.start(frame);
+    const PixelReadback::Ticket ticket = gl.readback.start(*frame.target);
     (void)gl.readback.wait(ticket);
     gl.readback.release(ticket);
     return prepared;
