@@ -11,7 +11,9 @@
 #include <marion/gl/Context.h>
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
+#include <marion/scene/FrameRenderer.h>
 #include <marion/scene/PresetFolder.h>
+#include <marion/scene/QualityPreset.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/scene/SphereScene.h>
 #include <marion/scene/Story.h>
@@ -43,6 +45,8 @@ struct Options {
     int height = 360;
     std::filesystem::path out;
     int quality = 90;
+    bool qualityGiven = false; // --quality on the command line, over a preset's
+    std::optional<marion::QualityPreset> preset;
     std::optional<int> device;
     std::filesystem::path shaderDir;
     std::string logLevel;
@@ -152,10 +156,15 @@ marion::ParameterSet toRenderer(const marion::ParameterSet& values,
     return parameters;
 }
 
+// The JPEG quality of `frame`: --quality when given, else its preset's.
+int jpegQuality(const Options& options, const marion::RenderedFrame& frame) {
+    return options.qualityGiven ? options.quality : frame.jpegQuality.value_or(options.quality);
+}
+
 // Every frame of the story at --fps into the folder --out, then an MP4 of
 // them through ffmpeg when it is installed.
 void renderStory(const Options& options, const marion::Story& story,
-                 marion::SceneRenderer& renderer) {
+                 marion::SceneRenderer& renderer, marion::FrameRenderer& frameRenderer) {
     std::filesystem::create_directories(options.out);
     const auto frames = static_cast<int>(std::floor(story.duration() * options.fps + 1e-9)) + 1;
     const auto start = std::chrono::steady_clock::now();
@@ -163,13 +172,13 @@ void renderStory(const Options& options, const marion::Story& story,
     char name[32];
     for (int i = 0; i < frames; ++i) {
         const marion::StoryFrame frame = story.evaluate(i / options.fps);
-        const marion::RenderTarget& target =
-            renderer.render({{options.width, options.height}, frame.camera},
-                            toRenderer(frame.parameters, renderer));
+        const marion::RenderedFrame rendered =
+            frameRenderer.render({{options.width, options.height}, frame.camera, options.preset},
+                                 toRenderer(frame.parameters, renderer));
         std::snprintf(name, sizeof name, "frame-%05d.%s", i, options.format.c_str());
-        const auto ticket = readback.start(target);
+        const auto ticket = readback.start(*rendered.target);
         marion::writeImageFile(options.out / name, readback.wait(ticket),
-                               {.quality = options.quality});
+                               {.quality = jpegQuality(options, rendered)});
         readback.release(ticket);
         const double seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -237,10 +246,10 @@ void writeText(const std::filesystem::path& path, const std::string& text) {
                                 {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
 }
 
-void writeFrame(const Options& options, const marion::RenderTarget& frame) {
+void writeFrame(const Options& options, const marion::RenderTarget& frame, int quality) {
     marion::PixelReadback readback(1);
     const auto ticket = readback.start(frame);
-    marion::writeImageFile(options.out, readback.wait(ticket), {.quality = options.quality});
+    marion::writeImageFile(options.out, readback.wait(ticket), {.quality = quality});
     readback.release(ticket);
 }
 
@@ -262,6 +271,9 @@ int run(const Options& options) {
     if (options.quality < 1 || options.quality > 100) {
         throw marion::ConfigError("--quality must be 1..100, not " +
                                   std::to_string(options.quality));
+    }
+    if (options.sphere && options.preset) {
+        throw marion::ConfigError("--preset sets a cell's render parameters; the sphere has none");
     }
     if (!options.story.empty()) {
         if (!(std::isfinite(options.fps) && options.fps > 0.0 && options.fps <= 240.0)) {
@@ -291,16 +303,20 @@ int run(const Options& options) {
 
     if (options.sphere) {
         marion::SphereScene scene(resources, options.subdivisions);
-        writeFrame(options, scene.render({{options.width, options.height},
-                                          marion::SphereScene::defaultCamera()}));
+        writeFrame(
+            options,
+            scene.render({{options.width, options.height}, marion::SphereScene::defaultCamera()}),
+            options.quality);
     } else {
         std::shared_ptr<const marion::CellData> cell =
             scenes->data->load({options.manifest, options.cacheDir});
         const std::unique_ptr<marion::SceneRenderer> renderer =
             scenes->render->createRenderer(resources, cell);
         marion::SceneRenderer& scene = *renderer;
+        // What marion-server renders with: presets, scaling, framing.
+        marion::FrameRenderer frameRenderer(scene, *cell, options.fovDeg);
         if (story) {
-            renderStory(options, *story, scene);
+            renderStory(options, *story, scene, frameRenderer);
             return 0;
         }
         marion::ParameterSet parameters = scene.defaults();
@@ -311,9 +327,8 @@ int run(const Options& options) {
             }
             parameters.setFromString(setting.substr(0, equals), setting.substr(equals + 1));
         }
-        const float aspect =
-            static_cast<float>(options.width) / static_cast<float>(std::max(options.height, 1));
-        marion::Camera camera = scene.framingCamera(options.fovDeg, aspect);
+        const marion::Extent size{options.width, options.height};
+        marion::Camera camera = frameRenderer.framingCamera(size);
         if (options.eye) {
             camera.eye = *options.eye;
         }
@@ -328,9 +343,9 @@ int run(const Options& options) {
         marion::FrameReport report;
         std::vector<double> passMs;
         double totalMs = 0.0;
-        const marion::RenderTarget* frame = nullptr;
+        marion::RenderedFrame frame;
         for (int i = 0; i < options.frames; ++i) {
-            frame = &scene.render({{options.width, options.height}, camera}, parameters, &report);
+            frame = frameRenderer.render({size, camera, options.preset}, parameters, &report);
             if (i == 0) {
                 passMs.assign(report.passes.size(), 0.0);
                 continue;
@@ -353,7 +368,7 @@ int run(const Options& options) {
             }
             report.totalGpuMs = totalMs / n;
         }
-        writeFrame(options, *frame);
+        writeFrame(options, *frame.target, jpegQuality(options, frame));
         if (!options.report.empty()) {
             // The camera too, so another renderer can be given the same view
             // (bench/vtk/compare.sh).
@@ -394,6 +409,7 @@ int main(int argc, char** argv) {
     std::string renderScene;
     std::string story;
     std::string presets;
+    std::string preset;
     // clang-format off
     description.add_options()
         ("help,h", "show this help and exit")
@@ -401,7 +417,9 @@ int main(int argc, char** argv) {
         ("list-parameters", "print the cell's render parameters (name, type, range, default, group, description) as JSON and exit")
         ("width", po::value(&options.width)->default_value(options.width), "frame width in pixels")
         ("height", po::value(&options.height)->default_value(options.height), "frame height in pixels")
-        ("quality", po::value(&options.quality)->default_value(options.quality), "JPEG quality, 1..100")
+        ("quality", po::value(&options.quality)->default_value(options.quality), "JPEG quality, 1..100; default with --preset: the preset's")
+        ("preset", po::value(&preset),
+         "quality preset low, medium or high: render what marion-server sends for it (at the preset's resolution scale, scaled up to --width x --height, with its sample counts, volume step and JPEG quality)")
         ("manifest", po::value(&manifest), "the cell's manifest (docs/manifest.md); default: the built-in cell")
         ("set", po::value(&options.settings)->composing(),
          "NAME=VALUE for a render parameter, e.g. mitochondria.visible=false or effects.fog=0.3 (repeatable)")
@@ -446,6 +464,14 @@ int main(int argc, char** argv) {
         options.sphere = values.count("sphere") != 0;
         options.manifest = manifest;
         options.report = report;
+        options.qualityGiven = !values["quality"].defaulted();
+        if (!preset.empty()) {
+            try {
+                options.preset = marion::parseQualityPreset(preset);
+            } catch (const marion::ConfigError& error) {
+                throw po::error(std::string("--preset: ") + error.what());
+            }
+        }
         if (options.frames < 1 || options.frames > 10000) {
             throw po::error("--frames must be 1..10000, not " + std::to_string(options.frames));
         }

@@ -51,6 +51,8 @@ TEST(RenderCliGLTest, BadArgumentsSayWhatAndWhy) {
         {{"--out", (scratch.path() / "missing/x.png").string()}, 1, "missing"},
         {{"--device", "99", "--out", jpg}, 1, "device"},
         {{"--shader-dir", "/nonexistent", "--out", jpg}, 1, "/nonexistent"},
+        {{"--preset", "best", "--out", jpg}, 2, "low, medium or high"},
+        {{"--preset", "low", "--out", jpg}, 1, "the sphere has none"},
     };
     for (const auto& c : cases) {
         std::vector<std::string> command{MARION_RENDER_EXE, "--sphere"};
@@ -60,6 +62,27 @@ TEST(RenderCliGLTest, BadArgumentsSayWhatAndWhy) {
         EXPECT_NE(result.output.find(c.says), std::string::npos) << result.output;
     }
     EXPECT_FALSE(std::filesystem::exists(jpg));
+}
+
+TEST(RenderCliGLTest, APresetRendersTheAskedSizeAtItsJpegQualityUnlessOneIsGiven) {
+    test::ScratchDir scratch;
+    const auto render = [&](const std::string& name, std::vector<std::string> extra) {
+        const auto out = scratch.path() / name;
+        std::vector<std::string> command{MARION_RENDER_EXE, "--width=128", "--height=72",
+                                         "--preset=low",    "--out",       out.string()};
+        command.insert(command.end(), extra.begin(), extra.end());
+        const auto result = test::runProcess(command);
+        EXPECT_EQ(result.exitCode, 0) << result.output;
+        return readFileBytes(out);
+    };
+    const auto preset = render("low.jpg", {});
+    const auto same = render("low-75.jpg", {"--quality", "75"}); // low's JPEG quality
+    const auto given = render("low-98.jpg", {"--quality", "98"});
+    EXPECT_EQ(preset, same);
+    EXPECT_GT(given.size(), preset.size());
+    const Image image = readImageFile(scratch.path() / "low.jpg");
+    EXPECT_EQ(image.width(), 128);
+    EXPECT_EQ(image.height(), 72);
 }
 
 TEST(RenderCliGLTest, LoadsTheScenesItIsGivenAndRefusesOnesThatAreNot) {

@@ -46,5 +46,5 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
         COST 1000
         TIMEOUT ${marion_server_test_timeout}
         RESOURCE_LOCK marion_server_tests
-        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}${marion_server_test_sanitizer_env}")
+        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR};MARION_RENDER_EXE=$<TARGET_FILE:marion-render>${marion_server_test_sanitizer_env}")
 endforeach()

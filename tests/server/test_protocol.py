@@ -7,6 +7,9 @@ messages, the message size cap, clients that vanish or never read.
 """
 import asyncio
 import json
+import os
+import subprocess
+import tempfile
 import time
 
 import websockets
@@ -217,6 +220,33 @@ class Frames(Protocol):
         for preset in ("low", "medium", "high"):
             with self.subTest(preset=preset):
                 await client.frame(self.next_id(), 333, 211, preset=preset)
+
+    async def test_marion_render_preset_writes_what_the_server_sends(self):
+        # Both render through FrameRenderer (pipeline/scene): the preset's
+        # settings, scale and JPEG quality, the framing camera at fov 40.
+        render = os.environ.get("MARION_RENDER_EXE")
+        if not render:
+            self.skipTest("no MARION_RENDER_EXE (set by ctest)")
+        client = await self.connect()
+        with tempfile.TemporaryDirectory(prefix="marion-render-preset-") as folder:
+            for preset in ("low", "high"):
+                with self.subTest(preset=preset):
+                    _, served, jpeg = await client.frame(self.next_id(), 333, 211, preset=preset)
+                    out = os.path.join(folder, preset + ".jpg")
+                    result = await asyncio.to_thread(
+                        subprocess.run,
+                        [render, "--width", "333", "--height", "211", "--preset", preset,
+                         "--out", out, "--log-level", "warn"],
+                        capture_output=True, text=True, timeout=scaled(120))
+                    self.assertEqual(result.returncode, 0, result.stderr)
+                    with open(out, "rb") as written:
+                        data = written.read()
+                    # The same pixels at the same JPEG quality: the same
+                    # decoded image, to the byte.
+                    differ = pixel_difference(served, decode_jpeg(data, 333, 211), tolerance=0)
+                    verbose(f"preset {preset}: {differ:.4%} of the pixels differ, "
+                            f"{len(jpeg)} bytes served, {len(data)} written")
+                    self.assertEqual(differ, 0.0)
 
     async def test_both_colour_forms_give_the_same_colour(self):
         colour = await self.parameter_of_type("colour", ["membrane.colour", "effects.background"])
