@@ -8,6 +8,7 @@ add_library(marion_server STATIC
     src/CostTableBuilder.cpp
     src/CostTableStore.cpp
     src/FrameCache.cpp
+    src/FrameEncoder.cpp
     src/HotReload.cpp
     src/HttpRoutes.cpp
     src/HttpSession.cpp

@@ -1,7 +1,6 @@
 #include "Metrics.h"
 #include "RenderWorker.h"
 
-#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FaultInjection.h>
 #include <marion/gl/Context.h>
@@ -38,18 +37,6 @@ struct LostContext : std::runtime_error {
 };
 
 } // namespace
-
-struct RenderWorker::EncodeJob {
-    PixelReadback::Ticket ticket;
-    balancer::Dispatcher::Ticket dispatch;
-    balancer::RequestShape shape;
-    ImageView pixels;
-    std::weak_ptr<FrameSink> sink;
-    FrameInfo frame;
-    int quality = 85;
-    std::string cacheKey; // others wait for this frame (the frame cache)
-    bool keep = false;    // rendered with the state its key names: may be cached
-};
 
 struct RenderWorker::SampleJob {
     std::uint64_t mask = 0;
@@ -111,8 +98,12 @@ RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& con
     , mMetrics(metrics)
     , mHooks(std::move(hooks))
     , mScene(std::move(scene))
-    , mCell(std::move(cell)) {
-    mEncoderThread = std::thread([this] { encoderMain(); });
+    , mCell(std::move(cell))
+    , mEncoder(config.encodeThreads, index,
+               [this](EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
+                      std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
+                   deliver(job, sink, std::move(jpeg), std::move(error));
+               }) {
     mGlThread = std::thread([this] { glMain(); });
 }
 
@@ -176,17 +167,9 @@ void RenderWorker::stop() {
     }
     mWake.notify_one();
     if (mGlThread.joinable()) {
-        mGlThread.join();
+        mGlThread.join(); // it finishes the encoder
     }
-    if (mEncoderThread.joinable()) {
-        // Normally joined by the GL thread; only when it never started.
-        {
-            const std::lock_guard lock(mEncodeMutex);
-            mEncoderStopping = true;
-        }
-        mEncodeWake.notify_one();
-        mEncoderThread.join();
-    }
+    mEncoder.finish(); // in case the GL thread never ran
 }
 
 WorkerStatus RenderWorker::status() const {
@@ -437,12 +420,7 @@ void RenderWorker::glMain() {
 
     // The encoder finishes the frames it holds, then the read-back ring and
     // every GL object go with the context, on this thread.
-    {
-        const std::lock_guard lock(mEncodeMutex);
-        mEncoderStopping = true;
-    }
-    mEncodeWake.notify_one();
-    mEncoderThread.join();
+    mEncoder.finish();
     if (gl) {
         const std::lock_guard lock(mMutex);
         for (const PixelReadback::Ticket ticket : mReleased) {
@@ -523,11 +501,7 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->quality = quality;
         encode->cacheKey = job.cacheKey;
         encode->keep = keep;
-        {
-            const std::lock_guard lock(mEncodeMutex);
-            mEncodeQueue.push_back(std::move(encode));
-        }
-        mEncodeWake.notify_one();
+        mEncoder.push(std::move(encode));
     } catch (const ConfigError& error) {
         failed({message.id, ErrorCode::OutOfRange, error.what()});
     } catch (const std::exception& error) {
@@ -597,69 +571,37 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
     }
 }
 
-void RenderWorker::encoderMain() {
-    // Large frames are cut into strips encoded at once (JpegEncoder).
-    JpegEncoder encoder(mConfig.encodeThreads);
-    for (;;) {
-        std::unique_ptr<EncodeJob> job;
-        {
-            std::unique_lock lock(mEncodeMutex);
-            mEncodeWake.wait(lock, [&] { return mEncoderStopping || !mEncodeQueue.empty(); });
-            if (mEncodeQueue.empty()) {
-                return; // stopping, and nothing left
-            }
-            job = std::move(mEncodeQueue.front());
-            mEncodeQueue.pop_front();
-        }
-        std::shared_ptr<FrameSink> sink = job->sink.lock();
-        std::vector<std::uint8_t> jpeg;
-        std::optional<ProtocolError> error;
-        const bool shared = !job->cacheKey.empty();
-        if (sink || shared) {
-            const auto start = Clock::now();
-            try {
-                if (faults::fire("encode-throw", mIndex)) {
-                    throw std::runtime_error("injected fault encode-throw");
-                }
-                // Straight from the mapped pixel-buffer object, bottom-up rows
-                // read upright by the encoder: no copy of the frame.
-                encoder.encode(job->pixels, {.quality = job->quality}, jpeg);
-            } catch (const std::exception& e) {
-                error = ProtocolError{job->frame.id, ErrorCode::Internal,
-                                      std::string("JPEG encoding failed: ") + e.what()};
-            }
-            job->frame.encodeMs = millisecondsSince(start);
-        }
-        {
-            const std::lock_guard lock(mMutex);
-            mReleased.push_back(job->ticket);
-        }
-        mWake.notify_one();
-        if (error) {
-            fail(sink, *error);
-            if (shared) {
-                mHooks.unshared(job->cacheKey, *error);
-            }
-        } else if (sink || shared) {
-            mMetrics.encodeSeconds.observe(job->frame.encodeMs * 1e-3);
-            job->frame.bytes = jpeg.size();
-            mFrames.fetch_add(1);
-            const SharedJpeg bytes =
-                std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
-            // Into the cache first: once the frame is sent, its client may
-            // ask for the same state again, which must then be a hit, not a
-            // join of a render that is over.
-            if (shared) {
-                mHooks.shared(job->cacheKey, job->frame, bytes, job->keep);
-            }
-            if (sink) {
-                mMetrics.frameBytes.fetch_add(bytes->size());
-                sink->sendFrame(frameJson(job->frame), bytes);
-            }
-        }
-        // The table learns GL time to pixels in memory, what it sampled.
-        mHooks.done(job->dispatch, job->shape, error ? -1.0 : job->frame.renderMs);
+void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
+                           std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
+    {
+        const std::lock_guard lock(mMutex);
+        mReleased.push_back(job.ticket);
     }
+    mWake.notify_one();
+    const bool shared = !job.cacheKey.empty();
+    if (error) {
+        fail(sink, *error);
+        if (shared) {
+            mHooks.unshared(job.cacheKey, *error);
+        }
+    } else if (sink || shared) {
+        mMetrics.encodeSeconds.observe(job.frame.encodeMs * 1e-3);
+        job.frame.bytes = jpeg.size();
+        mFrames.fetch_add(1);
+        const SharedJpeg bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
+        // Into the cache first: once the frame is sent, its client may ask
+        // for the same state again, which must then be a hit, not a join of
+        // a render that is over.
+        if (shared) {
+            mHooks.shared(job.cacheKey, job.frame, bytes, job.keep);
+        }
+        if (sink) {
+            mMetrics.frameBytes.fetch_add(bytes->size());
+            sink->sendFrame(frameJson(job.frame), bytes);
+        }
+    }
+    // The table learns GL time to pixels in memory, what it sampled.
+    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
 }
 
 } // namespace marion::server

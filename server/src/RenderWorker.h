@@ -1,10 +1,11 @@
 #pragma once
 // One render worker: a GL thread that owns an EGL context on one device, its
 // own GPU copy of the cell and a ring of pixel-buffer objects, and an encoder
-// thread that turns read-back frames into JPEG straight from the mapped
-// buffers, so the GL thread renders the next frame while the last one is
+// thread (FrameEncoder) that turns read-back frames into JPEG straight from
+// the mapped buffers, so the GL thread renders the next frame while the last one is
 // encoded.
 
+#include "FrameEncoder.h"
 #include "ReloadResult.h"
 #include "RenderService.h"
 
@@ -81,12 +82,10 @@ public:
     [[nodiscard]] WorkerStatus status() const;
 
 private:
-    struct EncodeJob;
     struct GlState;
     struct Prepared;
 
     void glMain();
-    void encoderMain();
     // What a mailbox held when the worker took it (job empty when a
     // replacement raced it), and where the answer goes (null: client gone).
     using Taken = RenderMailbox::Taken;
@@ -108,6 +107,10 @@ private:
     // by one small frame; throws what building or rendering threw.
     Prepared prepare(GlState& gl, std::shared_ptr<const RenderScene> scene,
                      std::shared_ptr<const CellData> cell);
+    // The encoder is done with `job`: its slot goes back to the ring, its
+    // JPEG to the client and the frame cache, or its error.
+    void deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
+                 std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
 
     const int mIndex;
@@ -142,12 +145,6 @@ private:
     double mWarmupMs = 0.0;
     std::optional<Camera> mFraming;
 
-    // The encoder thread's queue.
-    std::mutex mEncodeMutex;
-    std::condition_variable mEncodeWake;
-    std::deque<std::unique_ptr<EncodeJob>> mEncodeQueue;
-    bool mEncoderStopping = false;
-
     std::atomic<bool> mReady{false};
     std::atomic<bool> mFailed{false};
     std::atomic<bool> mStarted{false}; // start-up over (ready or failed); waited on
@@ -156,7 +153,8 @@ private:
     std::atomic<std::uint64_t> mRebuilds{0};
     std::atomic<bool> mResetNotification{false};
 
-    std::thread mEncoderThread;
+    // Last: each starts once what it uses exists.
+    FrameEncoder mEncoder;
     std::thread mGlThread;
 };
 

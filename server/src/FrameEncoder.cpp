@@ -1,0 +1,74 @@
+#include "FrameEncoder.h"
+
+#include <marion/codec/ImageCodec.h>
+#include <marion/core/FaultInjection.h>
+
+#include <chrono>
+#include <stdexcept>
+#include <utility>
+
+namespace marion::server {
+
+FrameEncoder::FrameEncoder(int threads, int worker, Done done)
+    : mThreads(threads)
+    , mWorker(worker)
+    , mDone(std::move(done))
+    , mThread([this](const std::stop_token& stop) { run(stop); }) {}
+
+FrameEncoder::~FrameEncoder() {
+    finish();
+}
+
+void FrameEncoder::push(std::unique_ptr<EncodeJob> job) {
+    {
+        const std::lock_guard lock(mMutex);
+        mJobs.push_back(std::move(job));
+    }
+    mWake.notify_one();
+}
+
+void FrameEncoder::finish() {
+    if (mThread.joinable()) {
+        mThread.request_stop();
+        mThread.join();
+    }
+}
+
+void FrameEncoder::run(const std::stop_token& stop) {
+    JpegEncoder encoder(mThreads);
+    for (;;) {
+        std::unique_ptr<EncodeJob> job;
+        {
+            std::unique_lock lock(mMutex);
+            // Asked to stop, it still encodes what is queued.
+            if (!mWake.wait(lock, stop, [&] { return !mJobs.empty(); })) {
+                return;
+            }
+            job = std::move(mJobs.front());
+            mJobs.pop_front();
+        }
+        const std::shared_ptr<FrameSink> sink = job->sink.lock();
+        std::vector<std::uint8_t> jpeg;
+        std::optional<ProtocolError> error;
+        if (sink || !job->cacheKey.empty()) {
+            const auto start = std::chrono::steady_clock::now();
+            try {
+                if (faults::fire("encode-throw", mWorker)) {
+                    throw std::runtime_error("injected fault encode-throw");
+                }
+                // Straight from the mapped pixel-buffer object, bottom-up rows
+                // read upright by the encoder: no copy of the frame.
+                encoder.encode(job->pixels, {.quality = job->quality}, jpeg);
+            } catch (const std::exception& e) {
+                error = ProtocolError{job->frame.id, ErrorCode::Internal,
+                                      std::string("JPEG encoding failed: ") + e.what()};
+            }
+            job->frame.encodeMs =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                    .count();
+        }
+        mDone(*job, sink, std::move(jpeg), std::move(error));
+    }
+}
+
+} // namespace marion::server
