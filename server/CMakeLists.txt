@@ -28,7 +28,8 @@ add_library(marion_server STATIC
     src/StaticFiles.cpp
     src/Tours.cpp
     src/ViewLibrary.cpp
-    src/WebSocketSession.cpp)
+    src/WebSocketSession.cpp
+    src/WorkerCommands.cpp)
 add_library(marion::server ALIAS marion_server)
 # src/ is the server's own: the unit tests that check its modules add it
 # for themselves (tests/CMakeLists.txt).

@@ -11,22 +11,22 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
-#include <future>
+#include <string>
+#include <thread>
 #include <utility>
 
 namespace marion::server {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using WorkerClock = std::chrono::steady_clock;
 
-double millisecondsSince(Clock::time_point start, Clock::time_point end = Clock::now()) {
+[[nodiscard]] double millisecondsSince(WorkerClock::time_point start,
+                                       WorkerClock::time_point end = WorkerClock::now()) {
     return std::chrono::duration<double, std::milli>(end - start).count();
 }
-
-// Read-back ring: one slot being encoded, one being filled, one spare.
-constexpr std::size_t READBACK_SLOTS = 3;
 
 // Rebuilding a worker whose context was lost: tries before it is failed.
 constexpr int REBUILD_ATTEMPTS = 3;
@@ -37,15 +37,6 @@ struct LostContext : std::runtime_error {
 };
 
 } // namespace
-
-struct RenderWorker::SampleJob {
-    std::uint64_t mask = 0;
-    int viewpoint = 0;
-    int viewpoints = 1;
-    Extent size;
-    std::vector<balancer::SettingValue> settings;
-    std::promise<double> result;
-};
 
 // A renderer built and warmed up: the scene code it came from, the data it
 // renders, its own resources and the frame renderer over it. Members are
@@ -76,9 +67,12 @@ struct RenderWorker::Prepared {
 // Everything that lives in the worker's context, destroyed on its thread in
 // reverse order of creation.
 struct RenderWorker::GlState {
+    // Read-back ring: one slot being encoded, one being filled, one spare.
+    static constexpr std::size_t READBACK_SLOTS = 3;
+
     Context context;
     Prepared current;             // the renderer serving
-    std::optional<Prepared> next; // a render-scene reload's, until decided
+    std::optional<Prepared> next; // a render-scene swap's, until decided
     PixelReadback readback{READBACK_SLOTS};
 
     explicit GlState(int device)
@@ -103,70 +97,54 @@ RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& con
                [this](EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
                       std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
                    deliver(job, sink, std::move(jpeg), std::move(error));
-               }) {
-    mGlThread = std::thread([this] { glMain(); });
-}
+               })
+    , mGlThread([this](const std::stop_token& stop) { glMain(stop); }) {}
 
 RenderWorker::~RenderWorker() {
     stop();
 }
 
 void RenderWorker::push(std::shared_ptr<RenderMailbox> mailbox) {
-    {
-        const std::lock_guard lock(mMutex);
-        mQueue.push_back(std::move(mailbox));
-    }
-    mWake.notify_one();
+    // Refused only after stop(), when the service takes no more renders.
+    (void)mCommands.push(command::Render{std::move(mailbox)});
 }
 
 void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
-    {
-        const std::lock_guard lock(mMutex);
-        mPendingCell = std::move(cell);
-    }
-    mWake.notify_one();
+    (void)mCommands.push(command::SwapCell{std::move(cell)});
 }
 
 std::future<ReloadResult> RenderWorker::prepareScene(std::shared_ptr<const RenderScene> scene) {
-    std::future<ReloadResult> answer;
-    {
-        const std::lock_guard lock(mMutex);
-        mPrepared = std::promise<ReloadResult>();
-        answer = mPrepared.get_future();
-        if (mStopping) {
-            mPrepared.set_value(ReloadResult::refused("the worker is stopping"));
-            return answer;
-        }
-        mPendingScene = std::move(scene);
-        mSceneDecision.reset();
+    std::promise<ReloadResult> result;
+    std::future<ReloadResult> answer = result.get_future();
+    if (!mCommands.push(command::PrepareScene{std::move(scene), std::move(result)})) {
+        std::promise<ReloadResult> refused;
+        refused.set_value(ReloadResult::refused("the worker is stopping"));
+        return refused.get_future();
     }
-    mWake.notify_one();
     return answer;
 }
 
 void RenderWorker::finishScene(bool commit) {
-    {
-        const std::lock_guard lock(mMutex);
-        mSceneDecision = commit;
-    }
-    mWake.notify_one();
+    (void)mCommands.push(command::FinishScene{commit});
 }
 
 void RenderWorker::reloadShaders() {
-    {
-        const std::lock_guard lock(mMutex);
-        mPendingShaders = true;
+    (void)mCommands.push(command::ReloadShaders{});
+}
+
+double RenderWorker::sample(std::uint64_t mask, int viewpoint, int viewpoints, int width,
+                            int height, const std::vector<balancer::SettingValue>& settings) {
+    command::Sample job{mask, viewpoint, std::max(1, viewpoints), {width, height}, settings, {}};
+    std::future<double> result = job.result.get_future();
+    if (!mCommands.push(std::move(job))) {
+        return -1.0; // stopping
     }
-    mWake.notify_one();
+    return result.get();
 }
 
 void RenderWorker::stop() {
-    {
-        const std::lock_guard lock(mMutex);
-        mStopping = true;
-    }
-    mWake.notify_one();
     if (mGlThread.joinable()) {
+        mGlThread.request_stop();
         mGlThread.join(); // it finishes the encoder
     }
     mEncoder.finish(); // in case the GL thread never ran
@@ -181,11 +159,11 @@ WorkerStatus RenderWorker::status() const {
     status.errors = mErrors.load();
     status.rebuilds = mRebuilds.load();
     status.resetNotification = mResetNotification.load();
-    const std::lock_guard lock(mMutex);
+    status.encodeThreads = mConfig.encodeThreads;
+    const std::lock_guard lock(mStatusMutex);
     status.device = mDeviceName;
     status.error = mError;
     status.warmupMs = mWarmupMs;
-    status.encodeThreads = mConfig.encodeThreads;
     status.framing = mFraming;
     status.shaderError = mShaderError;
     status.shaderReloads = mShaderReloads;
@@ -202,20 +180,35 @@ void RenderWorker::fail(const std::shared_ptr<FrameSink>& sink, const ProtocolEr
     }
 }
 
-void RenderWorker::glMain() {
-    std::unique_ptr<GlState> gl;
+void RenderWorker::glMain(const std::stop_token& stop) {
+    std::unique_ptr<GlState> gl = startUp();
+    mStarted.store(true);
+    mStarted.notify_all();
+    while (std::optional<Command> command = mCommands.pop(stop)) {
+        std::visit([&](auto& what) { execute(gl, what); }, *command);
+    }
+    // Whatever is still queued gets an answer.
+    for (Command& command : mCommands.close()) {
+        refuse(command);
+    }
+    // The encoder finishes the frames it holds, then the read-back ring and
+    // every GL object go with the context, on this thread.
+    mEncoder.finish();
+}
+
+std::unique_ptr<RenderWorker::GlState> RenderWorker::startUp() {
     try {
-        const auto start = Clock::now();
-        gl = std::make_unique<GlState>(mDevice);
+        const auto start = WorkerClock::now();
+        auto gl = std::make_unique<GlState>(mDevice);
         {
-            const std::lock_guard lock(mMutex);
+            const std::lock_guard lock(mStatusMutex);
             mDeviceName = gl->context.device().renderer;
         }
         // A first frame compiles every shader and uploads the data, so the
         // first client does not wait for that.
         gl->current = prepare(*gl, mScene, mCell);
         {
-            const std::lock_guard lock(mMutex);
+            const std::lock_guard lock(mStatusMutex);
             mWarmupMs = millisecondsSince(start);
             mFraming = gl->frameRenderer().framingCamera({1600, 900});
         }
@@ -228,177 +221,21 @@ void RenderWorker::glMain() {
                      gl->context.resetNotification() ? "" : ", no GPU-reset notification",
                      mConfig.encodeThreads, millisecondsSince(start));
         mReady.store(true);
+        return gl;
     } catch (const std::exception& error) {
         spdlog::error("worker {} on device {} could not start: {}", mIndex, mDevice, error.what());
         {
-            const std::lock_guard lock(mMutex);
+            const std::lock_guard lock(mStatusMutex);
             mError = std::string("could not start: ") + error.what();
         }
         mFailed.store(true);
-        gl.reset();
+        return nullptr;
     }
-    mStarted.store(true);
-    mStarted.notify_all();
+}
 
-    for (;;) {
-        std::shared_ptr<RenderMailbox> mailbox;
-        SampleJob* sample = nullptr;
-        std::shared_ptr<const CellData> cell;
-        std::shared_ptr<const RenderScene> scene;
-        std::optional<bool> decision;
-        bool shaders = false;
-        {
-            std::unique_lock lock(mMutex);
-            mWake.wait(lock, [&] {
-                return mStopping || !mQueue.empty() || !mSamples.empty() || mPendingCell ||
-                       mPendingShaders || mPendingScene || mSceneDecision;
-            });
-            if (gl) {
-                for (const PixelReadback::Ticket ticket : mReleased) {
-                    gl->readback.release(ticket);
-                }
-            }
-            mReleased.clear();
-            cell = std::move(mPendingCell);
-            mPendingCell.reset();
-            shaders = std::exchange(mPendingShaders, false);
-            scene = std::move(mPendingScene);
-            mPendingScene.reset();
-            decision = mSceneDecision;
-            mSceneDecision.reset();
-            if (mStopping) {
-                if (scene) {
-                    mPrepared.set_value(ReloadResult::refused("the worker is stopping"));
-                }
-                break;
-            }
-            if (!mSamples.empty()) {
-                sample = mSamples.front();
-                mSamples.pop_front();
-            } else if (!mQueue.empty()) {
-                mailbox = std::move(mQueue.front());
-                mQueue.pop_front();
-            }
-        }
-        if (scene) {
-            // Phase one of a render-scene reload: the new renderer is built
-            // and warmed up beside the one serving.
-            std::string error;
-            if (gl) {
-                try {
-                    const auto start = Clock::now();
-                    gl->next = prepare(*gl, scene, gl->current.cell);
-                    spdlog::info("worker {}: new render scene built in {:.0f} ms", mIndex,
-                                 millisecondsSince(start));
-                } catch (const std::exception& failure) {
-                    error = failure.what();
-                    gl->next.reset();
-                    spdlog::error("worker {}: the new render scene does not build, the old one "
-                                  "serves on: {}",
-                                  mIndex, error);
-                }
-            }
-            const std::lock_guard lock(mMutex);
-            mSceneError = error;
-            mPrepared.set_value(error.empty() ? ReloadResult::done()
-                                              : ReloadResult::refused(error));
-        }
-        if (decision && gl && gl->next) {
-            // Phase two, between two frames: the frames before were rendered
-            // by the old code, the next by the new; the old renderer and its
-            // resources go now.
-            if (*decision) {
-                gl->current = std::move(*gl->next);
-                const std::lock_guard lock(mMutex);
-                mScene = gl->current.scene;
-                ++mSceneReloads;
-            }
-            gl->next.reset();
-        }
-        if (cell && gl) {
-            try {
-                gl->current = prepare(*gl, gl->current.scene, cell);
-                spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, cell->name,
-                             cell->version);
-            } catch (const std::exception& error) {
-                spdlog::error("worker {}: could not load the reloaded cell, the old data serve "
-                              "on: {}",
-                              mIndex, error.what());
-            }
-            if (gl->next) {
-                // A render scene prepared for the old data waits for its
-                // decision: it is rebuilt for the new data, so the swap does
-                // not bring the old data back.
-                try {
-                    gl->next = prepare(*gl, gl->next->scene, gl->current.cell);
-                } catch (const std::exception& error) {
-                    spdlog::error("worker {}: the new render scene does not build for the "
-                                  "reloaded cell; the current one serves on: {}",
-                                  mIndex, error.what());
-                    gl->next.reset();
-                }
-            }
-        }
-        if (shaders && gl && !cell) { // a new cell compiles its programs anew
-            // Between frames: the frame before used the old programs, the
-            // next uses the new ones, or the old ones if these do not build.
-            std::string error;
-            try {
-                const auto start = Clock::now();
-                const std::size_t count = gl->current.resources->reloadPrograms();
-                spdlog::info("worker {}: {} shader programs reloaded in {:.0f} ms", mIndex, count,
-                             millisecondsSince(start));
-            } catch (const std::exception& failure) {
-                error = failure.what();
-                spdlog::error("worker {}: shader reload failed, the previous programs serve on: {}",
-                              mIndex, error);
-            }
-            const std::lock_guard lock(mMutex);
-            mShaderError = error;
-            mShaderReloads += error.empty() ? 1u : 0u;
-        }
-        if (sample != nullptr) {
-            runSample(gl.get(), *sample);
-            continue;
-        }
-        if (!mailbox) {
-            continue;
-        }
-        Taken taken = take(*mailbox);
-        if (!taken.job || !taken.sink) {
-            // Nobody to answer: the client has gone (whoever waited for the
-            // same frame is queued again).
-            if (taken.job && !taken.job->cacheKey.empty()) {
-                mHooks.unshared(taken.job->cacheKey, std::nullopt);
-            }
-            mHooks.done(taken.ticket, taken.shape, -1.0);
-            continue;
-        }
-        if (!gl) {
-            const ProtocolError error{taken.job->message.id, ErrorCode::Internal,
-                                      "worker " + std::to_string(mIndex) +
-                                          " is out of service: " + mError};
-            fail(taken.sink, error);
-            if (!taken.job->cacheKey.empty()) {
-                mHooks.unshared(taken.job->cacheKey, error);
-            }
-            mHooks.done(taken.ticket, taken.shape, -1.0);
-            continue;
-        }
-        mHooks.started(taken.ticket);
-        if (!renderOne(*gl, std::move(taken))) {
-            rebuild(gl);
-        }
-    }
-
-    // Whatever is still queued gets an answer.
-    std::deque<std::shared_ptr<RenderMailbox>> rest;
-    {
-        const std::lock_guard lock(mMutex);
-        rest.swap(mQueue);
-    }
-    for (const std::shared_ptr<RenderMailbox>& mailbox : rest) {
-        const Taken taken = take(*mailbox);
+void RenderWorker::refuse(Command& command) {
+    if (auto* render = std::get_if<command::Render>(&command)) {
+        const Taken taken = take(*render->mailbox);
         if (taken.job) {
             const ProtocolError error{taken.job->message.id, ErrorCode::ShuttingDown,
                                       "the server is shutting down; the render was not started"};
@@ -408,27 +245,86 @@ void RenderWorker::glMain() {
             }
         }
         mHooks.done(taken.ticket, taken.shape, -1.0);
+    } else if (auto* timing = std::get_if<command::Sample>(&command)) {
+        timing->result.set_value(-1.0);
+    } else if (auto* scene = std::get_if<command::PrepareScene>(&command)) {
+        scene->result.set_value(ReloadResult::refused("the worker is stopping"));
     }
-    std::deque<SampleJob*> samples;
-    {
-        const std::lock_guard lock(mMutex);
-        samples.swap(mSamples);
-    }
-    for (SampleJob* job : samples) {
-        job->result.set_value(-1.0);
-    }
+    // A swap or a shader reload still waiting is not made.
+}
 
-    // The encoder finishes the frames it holds, then the read-back ring and
-    // every GL object go with the context, on this thread.
-    mEncoder.finish();
-    if (gl) {
-        const std::lock_guard lock(mMutex);
-        for (const PixelReadback::Ticket ticket : mReleased) {
-            gl->readback.release(ticket);
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Render& render) {
+    Taken taken = take(*render.mailbox);
+    if (!taken.job || !taken.sink) {
+        // Nobody to answer: the client has gone (whoever waited for the
+        // same frame is queued again).
+        if (taken.job && !taken.job->cacheKey.empty()) {
+            mHooks.unshared(taken.job->cacheKey, std::nullopt);
         }
-        mReleased.clear();
+        mHooks.done(taken.ticket, taken.shape, -1.0);
+        return;
     }
-    gl.reset();
+    if (!gl) {
+        std::string why;
+        {
+            const std::lock_guard lock(mStatusMutex);
+            why = mError;
+        }
+        const ProtocolError error{taken.job->message.id, ErrorCode::Internal,
+                                  "worker " + std::to_string(mIndex) +
+                                      " is out of service: " + why};
+        fail(taken.sink, error);
+        if (!taken.job->cacheKey.empty()) {
+            mHooks.unshared(taken.job->cacheKey, error);
+        }
+        mHooks.done(taken.ticket, taken.shape, -1.0);
+        return;
+    }
+    mHooks.started(taken.ticket);
+    if (!renderOne(*gl, std::move(taken))) {
+        rebuild(gl);
+    }
+}
+
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Sample& job) {
+    if (!gl) {
+        job.result.set_value(-1.0);
+        return;
+    }
+    try {
+        ParameterSet parameters = gl->renderer().defaults();
+        const auto& layers = gl->cell().layers;
+        for (std::size_t i = 0; i < layers.size() && i < 63; ++i) {
+            parameters.set(layers[i].name + ".visible", ((job.mask >> i) & 1u) != 0);
+        }
+        // A value the schema refuses fails the sample (ConfigError, below).
+        for (const balancer::SettingValue& setting : job.settings) {
+            parameters.set(setting.name, setting.value);
+        }
+        // Viewpoints evenly around the framing camera's target, about z.
+        Camera camera = gl->frameRenderer().framingCamera(job.size);
+        const float angle =
+            6.2831853f * static_cast<float>(job.viewpoint) / static_cast<float>(job.viewpoints);
+        const glm::vec3 offset = camera.eye - camera.target;
+        const float c = std::cos(angle);
+        const float s = std::sin(angle);
+        camera.eye = camera.target +
+                     glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
+        const auto start = WorkerClock::now();
+        const RenderTarget& frame =
+            *gl->frameRenderer()
+                 .render({job.size, camera, std::nullopt}, std::move(parameters))
+                 .target;
+        waitForFreeSlot(*gl); // as a frame would wait for one
+        const PixelReadback::Ticket ticket = gl->readback.start(frame);
+        (void)gl->readback.wait(ticket);
+        const double ms = millisecondsSince(start);
+        gl->readback.release(ticket);
+        job.result.set_value(ms);
+    } catch (const std::exception& error) {
+        spdlog::warn("worker {}: cost sample failed: {}", mIndex, error.what());
+        job.result.set_value(-1.0);
+    }
 }
 
 RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
@@ -436,7 +332,7 @@ RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
 }
 
 bool RenderWorker::renderOne(GlState& gl, Taken taken) {
-    const auto start = Clock::now();
+    const auto start = WorkerClock::now();
     RenderJob& job = *taken.job;
     const std::shared_ptr<FrameSink>& sink = taken.sink;
     const RenderMessage& message = job.message;
@@ -454,8 +350,7 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         frame.cache = FrameSource::Miss;
         // A swap asked for but not yet made renders the old state under the
         // new state's key: shared with those waiting, never kept.
-        const std::lock_guard lock(mMutex);
-        keep = !mPendingCell && !mPendingShaders && !mSceneDecision.value_or(false);
+        keep = !mCommands.swapWaiting();
     }
     const auto failed = [&](const ProtocolError& error) {
         fail(sink, error);
@@ -520,8 +415,138 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
     return true;
 }
 
+void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
+                           std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
+    mCommands.release(job.ticket);
+    const bool shared = !job.cacheKey.empty();
+    if (error) {
+        fail(sink, *error);
+        if (shared) {
+            mHooks.unshared(job.cacheKey, *error);
+        }
+    } else if (sink || shared) {
+        mMetrics.encodeSeconds.observe(job.frame.encodeMs * 1e-3);
+        job.frame.bytes = jpeg.size();
+        mFrames.fetch_add(1);
+        const SharedJpeg bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
+        // Into the cache first: once the frame is sent, its client may ask
+        // for the same state again, which must then be a hit, not a join of
+        // a render that is over.
+        if (shared) {
+            mHooks.shared(job.cacheKey, job.frame, bytes, job.keep);
+        }
+        if (sink) {
+            mMetrics.frameBytes.fetch_add(bytes->size());
+            sink->sendFrame(frameJson(job.frame), bytes);
+        }
+    }
+    // The table learns GL time to pixels in memory, what it sampled.
+    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
+}
+
+void RenderWorker::waitForSlots(GlState& gl, bool all) {
+    // A slot comes free when the encoder is done with it.
+    for (bool wait = false;; wait = true) {
+        for (const PixelReadback::Ticket ticket : mCommands.takeReleased(wait)) {
+            gl.readback.release(ticket);
+        }
+        if (all ? gl.readback.idle() : gl.readback.hasFreeSlot()) {
+            return;
+        }
+    }
+}
+
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::PrepareScene& request) {
+    // Phase one of a render-scene reload: the new renderer is built and
+    // warmed up beside the one serving.
+    std::string error;
+    if (gl) {
+        try {
+            const auto start = WorkerClock::now();
+            gl->next = prepare(*gl, request.scene, gl->current.cell);
+            spdlog::info("worker {}: new render scene built in {:.0f} ms", mIndex,
+                         millisecondsSince(start));
+        } catch (const std::exception& failure) {
+            error = failure.what();
+            gl->next.reset();
+            spdlog::error("worker {}: the new render scene does not build, the old one serves "
+                          "on: {}",
+                          mIndex, error);
+        }
+    }
+    {
+        const std::lock_guard lock(mStatusMutex);
+        mSceneError = error;
+    }
+    request.result.set_value(error.empty() ? ReloadResult::done() : ReloadResult::refused(error));
+}
+
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::FinishScene& finish) {
+    if (!gl || !gl->next) {
+        return;
+    }
+    // Phase two, between two frames: the frames before were rendered by the
+    // old code, the next by the new; the old renderer and its resources go
+    // now.
+    if (finish.commit) {
+        gl->current = std::move(*gl->next);
+        const std::lock_guard lock(mStatusMutex);
+        ++mSceneReloads;
+    }
+    gl->next.reset();
+}
+
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::SwapCell& swap) {
+    if (!gl) {
+        return;
+    }
+    try {
+        gl->current = prepare(*gl, gl->current.scene, swap.cell);
+        spdlog::info("worker {}: now rendering \"{}\" version {}", mIndex, swap.cell->name,
+                     swap.cell->version);
+    } catch (const std::exception& error) {
+        spdlog::error("worker {}: could not load the reloaded cell, the old data serve on: {}",
+                      mIndex, error.what());
+    }
+    if (gl->next) {
+        // A render scene prepared for the old data waits for its decision:
+        // it is rebuilt for the new data, so the swap does not bring the old
+        // data back.
+        try {
+            gl->next = prepare(*gl, gl->next->scene, gl->current.cell);
+        } catch (const std::exception& error) {
+            spdlog::error("worker {}: the new render scene does not build for the reloaded "
+                          "cell; the current one serves on: {}",
+                          mIndex, error.what());
+            gl->next.reset();
+        }
+    }
+}
+
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::ReloadShaders& /*reload*/) {
+    if (!gl) {
+        return;
+    }
+    // Between frames: the frame before used the old programs, the next uses
+    // the new ones, or the old ones if these do not build.
+    std::string error;
+    try {
+        const auto start = WorkerClock::now();
+        const std::size_t count = gl->current.resources->reloadPrograms();
+        spdlog::info("worker {}: {} shader programs reloaded in {:.0f} ms", mIndex, count,
+                     millisecondsSince(start));
+    } catch (const std::exception& failure) {
+        error = failure.what();
+        spdlog::error("worker {}: shader reload failed, the previous programs serve on: {}", mIndex,
+                      error);
+    }
+    const std::lock_guard lock(mStatusMutex);
+    mShaderError = error;
+    mShaderReloads += error.empty() ? 1u : 0u;
+}
+
 void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
-    const auto start = Clock::now();
+    const auto start = WorkerClock::now();
     const std::shared_ptr<const RenderScene> scene = gl->current.scene;
     const std::shared_ptr<const CellData> cell = gl->current.cell;
     // A render scene prepared and waiting for its commit is prepared again.
@@ -556,7 +581,7 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
                               "tries): {}; it takes no more renders",
                               mIndex, attempt, error.what());
                 {
-                    const std::lock_guard lock(mMutex);
+                    const std::lock_guard lock(mStatusMutex);
                     mError =
                         std::string("lost its context and could not be rebuilt: ") + error.what();
                 }
@@ -570,123 +595,6 @@ void RenderWorker::rebuild(std::unique_ptr<GlState>& gl) {
         }
     }
 }
-
-void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
-                           std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
-    {
-        const std::lock_guard lock(mMutex);
-        mReleased.push_back(job.ticket);
-    }
-    mWake.notify_one();
-    const bool shared = !job.cacheKey.empty();
-    if (error) {
-        fail(sink, *error);
-        if (shared) {
-            mHooks.unshared(job.cacheKey, *error);
-        }
-    } else if (sink || shared) {
-        mMetrics.encodeSeconds.observe(job.frame.encodeMs * 1e-3);
-        job.frame.bytes = jpeg.size();
-        mFrames.fetch_add(1);
-        const SharedJpeg bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
-        // Into the cache first: once the frame is sent, its client may ask
-        // for the same state again, which must then be a hit, not a join of
-        // a render that is over.
-        if (shared) {
-            mHooks.shared(job.cacheKey, job.frame, bytes, job.keep);
-        }
-        if (sink) {
-            mMetrics.frameBytes.fetch_add(bytes->size());
-            sink->sendFrame(frameJson(job.frame), bytes);
-        }
-    }
-    // The table learns GL time to pixels in memory, what it sampled.
-    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
-}
-
-} // namespace marion::server
-
-namespace marion::server {
-
-void RenderWorker::waitForSlots(GlState& gl, bool all) {
-    // A slot comes free when the encoder is done with it.
-    std::unique_lock lock(mMutex);
-    for (;;) {
-        for (const PixelReadback::Ticket ticket : mReleased) {
-            gl.readback.release(ticket);
-        }
-        mReleased.clear();
-        if (all ? gl.readback.idle() : gl.readback.hasFreeSlot()) {
-            return;
-        }
-        mWake.wait(lock, [&] { return !mReleased.empty(); });
-    }
-}
-
-double RenderWorker::sample(std::uint64_t mask, int viewpoint, int viewpoints, int width,
-                            int height, const std::vector<balancer::SettingValue>& settings) {
-    SampleJob job;
-    job.mask = mask;
-    job.settings = settings;
-    job.viewpoint = viewpoint;
-    job.viewpoints = std::max(1, viewpoints);
-    job.size = {width, height};
-    std::future<double> result = job.result.get_future();
-    {
-        const std::lock_guard lock(mMutex);
-        if (mStopping) {
-            return -1.0;
-        }
-        mSamples.push_back(&job);
-    }
-    mWake.notify_one();
-    return result.get();
-}
-
-void RenderWorker::runSample(GlState* gl, SampleJob& job) {
-    if (gl == nullptr) {
-        job.result.set_value(-1.0);
-        return;
-    }
-    try {
-        ParameterSet parameters = gl->renderer().defaults();
-        const auto& layers = gl->cell().layers;
-        for (std::size_t i = 0; i < layers.size() && i < 63; ++i) {
-            parameters.set(layers[i].name + ".visible", ((job.mask >> i) & 1u) != 0);
-        }
-        // A value the schema refuses fails the sample (ConfigError, below).
-        for (const balancer::SettingValue& setting : job.settings) {
-            parameters.set(setting.name, setting.value);
-        }
-        // Viewpoints evenly around the framing camera's target, about z.
-        Camera camera = gl->frameRenderer().framingCamera(job.size);
-        const float angle =
-            6.2831853f * static_cast<float>(job.viewpoint) / static_cast<float>(job.viewpoints);
-        const glm::vec3 offset = camera.eye - camera.target;
-        const float c = std::cos(angle);
-        const float s = std::sin(angle);
-        camera.eye = camera.target +
-                     glm::vec3(c * offset.x - s * offset.y, s * offset.x + c * offset.y, offset.z);
-        const auto start = Clock::now();
-        const RenderTarget& frame =
-            *gl->frameRenderer()
-                 .render({job.size, camera, std::nullopt}, std::move(parameters))
-                 .target;
-        waitForFreeSlot(*gl); // as a frame would wait for one
-        const PixelReadback::Ticket ticket = gl->readback.start(frame);
-        (void)gl->readback.wait(ticket);
-        const double ms = millisecondsSince(start);
-        gl->readback.release(ticket);
-        job.result.set_value(ms);
-    } catch (const std::exception& error) {
-        spdlog::warn("worker {}: cost sample failed: {}", mIndex, error.what());
-        job.result.set_value(-1.0);
-    }
-}
-
-} // namespace marion::server
-
-namespace marion::server {
 
 RenderWorker::Prepared RenderWorker::prepare(GlState& gl, std::shared_ptr<const RenderScene> scene,
                                              std::shared_ptr<const CellData> cell) {

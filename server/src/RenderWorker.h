@@ -2,24 +2,29 @@
 // One render worker: a GL thread that owns an EGL context on one device, its
 // own GPU copy of the cell and a ring of pixel-buffer objects, and an encoder
 // thread (FrameEncoder) that turns read-back frames into JPEG straight from
-// the mapped buffers, so the GL thread renders the next frame while the last one is
-// encoded.
+// the mapped buffers, so the GL thread renders the next frame while the last
+// one is encoded. The GL thread serves a queue of commands (WorkerCommands.h):
+// renders, cost samples, and swaps made at a frame boundary.
 
 #include "FrameEncoder.h"
 #include "ReloadResult.h"
 #include "RenderService.h"
+#include "WorkerCommands.h"
 
 #include <marion/gl/PixelReadback.h>
 #include <marion/scene/Scene.h>
 
 #include <atomic>
-#include <condition_variable>
-#include <deque>
+#include <cstdint>
 #include <functional>
 #include <future>
 #include <memory>
 #include <mutex>
+#include <optional>
+#include <stop_token>
+#include <string>
 #include <thread>
+#include <vector>
 
 namespace marion::server {
 
@@ -85,23 +90,36 @@ private:
     struct GlState;
     struct Prepared;
 
-    void glMain();
+    // The GL thread: starts up, then carries out commands until stopped.
+    void glMain(const std::stop_token& stop);
+    // The context, the renderer and its warm-up frame; null when the worker
+    // could not start (it answers renders with an error then).
+    [[nodiscard]] std::unique_ptr<GlState> startUp();
     // What a mailbox held when the worker took it (job empty when a
     // replacement raced it), and where the answer goes (null: client gone).
     using Taken = RenderMailbox::Taken;
-    struct SampleJob;
     [[nodiscard]] static Taken take(RenderMailbox& mailbox);
+
+    // One command each, on the GL thread; `gl` is null when the worker is out
+    // of service, and a render that lost the context rebuilds it.
+    void execute(std::unique_ptr<GlState>& gl, command::Render& render);
+    void execute(std::unique_ptr<GlState>& gl, command::Sample& job);
+    void execute(std::unique_ptr<GlState>& gl, command::SwapCell& swap);
+    void execute(std::unique_ptr<GlState>& gl, command::ReloadShaders& reload);
+    void execute(std::unique_ptr<GlState>& gl, command::PrepareScene& request);
+    void execute(std::unique_ptr<GlState>& gl, command::FinishScene& finish);
+    // The answer to a command still queued when the worker stops.
+    void refuse(Command& command);
+
     // Renders and hands the frame to the encoder, or answers with an error;
     // false when the context was lost doing it (the worker must rebuild).
     [[nodiscard]] bool renderOne(GlState& gl, Taken taken);
     // A new context in place of a lost one, with the same render scene and
     // data uploaded again; after a few failed tries the worker is failed.
     void rebuild(std::unique_ptr<GlState>& gl);
-    void runSample(GlState* gl, SampleJob& job);
-    // Releases what the encoder gave back and waits until a read-back slot
-    // is free; GL thread only.
+    // Gives the ring what the encoder released and waits until a read-back
+    // slot is free (all: until every slot is); GL thread only.
     void waitForFreeSlot(GlState& gl) { waitForSlots(gl, false); }
-    // The same until the encoder has given back every slot (all) or one.
     void waitForSlots(GlState& gl, bool all);
     // A renderer of `scene` over `cell` with resources of its own, warmed up
     // by one small frame; throws what building or rendering threw.
@@ -118,28 +136,16 @@ private:
     const RenderServiceConfig& mConfig;
     Metrics& mMetrics;
     Hooks mHooks;
+    // What the GL thread starts with.
+    const std::shared_ptr<const RenderScene> mScene;
+    const std::shared_ptr<const CellData> mCell;
 
-    // The GL thread's inbox: mailboxes to serve, read-back slots the encoder
-    // has finished with, a cell to swap to, and the stop flag.
-    mutable std::mutex mMutex;
-    std::condition_variable mWake;
-    std::deque<std::shared_ptr<RenderMailbox>> mQueue;
-    std::deque<SampleJob*> mSamples;
-    std::vector<PixelReadback::Ticket> mReleased;
-    std::shared_ptr<const RenderScene> mScene;
-    std::shared_ptr<const CellData> mCell;
-    std::shared_ptr<const CellData> mPendingCell;
-    // A render-scene reload: the scene to prepare and its answer, then the
-    // decision.
-    std::shared_ptr<const RenderScene> mPendingScene;
-    std::promise<ReloadResult> mPrepared;
-    std::optional<bool> mSceneDecision;
+    // What status() reports, written by the GL thread.
+    mutable std::mutex mStatusMutex;
     std::string mSceneError;
     std::uint64_t mSceneReloads = 0;
-    bool mPendingShaders = false;
     std::string mShaderError;
     std::uint64_t mShaderReloads = 0;
-    bool mStopping = false;
     std::string mDeviceName;
     std::string mError;
     double mWarmupMs = 0.0;
@@ -153,9 +159,11 @@ private:
     std::atomic<std::uint64_t> mRebuilds{0};
     std::atomic<bool> mResetNotification{false};
 
-    // Last: each starts once what it uses exists.
+    // The GL thread's inbox, then its encoder, then the thread itself: each
+    // exists before the next starts and outlives it.
+    CommandQueue mCommands;
     FrameEncoder mEncoder;
-    std::thread mGlThread;
+    std::jthread mGlThread;
 };
 
 } // namespace marion::server
