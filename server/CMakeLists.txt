@@ -20,6 +20,7 @@ add_library(marion_server STATIC
     src/RenderServer.cpp
     src/RenderService.cpp
     src/RenderWorker.cpp
+    src/RenderWorkerSwaps.cpp
     src/SceneVersion.cpp
     src/ServerConfig.cpp
     src/ServerState.cpp
