@@ -4,40 +4,53 @@
 
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
+# The server in two parts with one direction between them (docs/ARCHITECTURE.md):
+# src/service/, the GL side (render workers, single flight and the frame
+# cache, the cost table; no network), and src/network/, the Beast side
+# (listener, sessions, routes, reloads, shutdown), which drives the service.
+# Each part's src/ is its own; the network part sees the service's headers.
+add_library(marion_render_service STATIC
+    src/service/CostTableBuilder.cpp
+    src/service/CostTableStore.cpp
+    src/service/FrameCache.cpp
+    src/service/FrameEncoder.cpp
+    src/service/Metrics.cpp
+    src/service/Protocol.cpp
+    src/service/RenderMailbox.cpp
+    src/service/RenderService.cpp
+    src/service/RenderWorker.cpp
+    src/service/RenderWorkerSwaps.cpp
+    src/service/SceneVersion.cpp
+    src/service/SingleFlight.cpp
+    src/service/WorkerCommands.cpp)
+target_link_libraries(marion_render_service
+    PUBLIC marion::pipeline marion::balancer Threads::Threads
+    PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
+marion_target_settings(marion_render_service)
+marion_unity_build(marion_render_service)
+
 add_library(marion_server STATIC
-    src/CostTableBuilder.cpp
-    src/CostTableStore.cpp
-    src/FrameCache.cpp
-    src/FrameEncoder.cpp
-    src/HotReload.cpp
-    src/HttpRoutes.cpp
-    src/HttpSession.cpp
-    src/Listener.cpp
-    src/Metrics.cpp
-    src/OutgoingQueue.cpp
-    src/Protocol.cpp
-    src/RenderMailbox.cpp
-    src/RenderServer.cpp
-    src/RenderService.cpp
-    src/RenderWorker.cpp
-    src/RenderWorkerSwaps.cpp
-    src/SceneVersion.cpp
-    src/ServerConfig.cpp
-    src/ServerState.cpp
-    src/ShutdownSequence.cpp
-    src/SingleFlight.cpp
-    src/StaticFiles.cpp
-    src/Tours.cpp
-    src/ViewLibrary.cpp
-    src/WebSocketSession.cpp
-    src/WorkerCommands.cpp)
+    src/network/HotReload.cpp
+    src/network/HttpRoutes.cpp
+    src/network/HttpSession.cpp
+    src/network/Listener.cpp
+    src/network/OutgoingQueue.cpp
+    src/network/RenderServer.cpp
+    src/network/ServerConfig.cpp
+    src/network/ServerState.cpp
+    src/network/ShutdownSequence.cpp
+    src/network/StaticFiles.cpp
+    src/network/Tours.cpp
+    src/network/ViewLibrary.cpp
+    src/network/WebSocketSession.cpp)
 add_library(marion::server ALIAS marion_server)
-# src/ is the server's own: the unit tests that check its modules add it
-# for themselves (tests/CMakeLists.txt).
-target_include_directories(marion_server PUBLIC
-    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+# The unit tests that check the server's modules add src/service and
+# src/network for themselves (tests/CMakeLists.txt).
+target_include_directories(marion_server
+    PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/service)
 target_link_libraries(marion_server
-    PUBLIC marion::pipeline marion::balancer Boost::headers Threads::Threads
+    PUBLIC marion_render_service Boost::headers Threads::Threads
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
 marion_target_settings(marion_server)
 marion_unity_build(marion_server)

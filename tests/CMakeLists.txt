@@ -117,9 +117,9 @@ marion_module_tests(balancer LIBRARIES marion::balancer)
 # spdlog: the WebSocket session's definitions, instantiated by its test, log.
 marion_module_tests(server LIBRARIES marion::server marion_cell_render spdlog::spdlog)
 # The server's modules (protocol, metrics, frame cache, write queue, ...) are
-# checked from inside: server/src for these tests only, as no production
-# target sees it.
-target_include_directories(marion-server-tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+# checked from inside: the server's src/ folders for these tests only.
+target_include_directories(marion-server-tests PRIVATE
+    ${PROJECT_SOURCE_DIR}/server/src/service ${PROJECT_SOURCE_DIR}/server/src/network)
 # Plugins the scene tests load (ScenePluginTest, the server tests).
 add_dependencies(marion-scene-tests marion-scenes marion-test-plugins)
 add_dependencies(marion-scenes-tests marion-scenes)

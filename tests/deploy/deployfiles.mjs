@@ -141,11 +141,11 @@ export function defaultDrainSeconds() {
 // How long the graceful stop's second phase (closing the WebSockets with
 // 1001) may take after the drain, from ShutdownSequence.
 export function closePhaseSeconds() {
-    const source = read("server/src/ShutdownSequence.cpp");
+    const source = read("server/src/network/ShutdownSequence.cpp");
     const match = /CLOSE_TIMEOUT\s*=\s*std::chrono::seconds\((\d+)\)/.exec(source);
     if (!match) {
         throw new Error("the close phase's deadline (CLOSE_TIMEOUT = std::chrono::seconds(N)) " +
-                        "is not in server/src/ShutdownSequence.cpp: update tests/deploy/deployfiles.mjs " +
+                        "is not in server/src/network/ShutdownSequence.cpp: update tests/deploy/deployfiles.mjs " +
                         "and check the grace periods of deploy/ still cover the graceful stop");
     }
     return Number(match[1]);

@@ -166,7 +166,7 @@ test("the pod runs as the image's non-root user, with the folders it writes moun
     if (own.readOnlyRootFilesystem) {
         // Scene plugins are loaded from private copies in the temporary
         // folder (RenderServer.cpp: temp_directory_path() / marion-scenes-PID).
-        assert.match(read("server/src/RenderServer.cpp"), /temp_directory_path\(\) \/ \("marion-scenes-"/);
+        assert.match(read("server/src/network/RenderServer.cpp"), /temp_directory_path\(\) \/ \("marion-scenes-"/);
         assert.ok(mounts.has("/tmp"), "a read-only root needs a writable /tmp");
     }
     const volumes = new Set(pod.spec.volumes.map((v) => v.name));
@@ -239,9 +239,9 @@ test("the autoscaler scales the Deployment on the adapter's per-pod marion_worke
     assert.match(rule.metricsQuery, /<<\.Series>>\{<<\.LabelMatchers>>\}/);
     assert.match(rule.metricsQuery, /by \(<<\.GroupBy>>\)/);
     // ...and the server exports that gauge.
-    const metricsSource = read("server/src/Metrics.cpp");
+    const metricsSource = read("server/src/service/Metrics.cpp");
     assert.ok(metricsSource.includes(`header(out, "${series}", "gauge"`),
-              `server/src/Metrics.cpp exports no gauge ${series}`);
+              `server/src/service/Metrics.cpp exports no gauge ${series}`);
 });
 
 test("the manifests point at files that exist", () => {

@@ -102,12 +102,12 @@ endfunction()
 # instrumented here; the rest comes from marion_fuzz_loaders.
 marion_fuzzer(request DICT request.dict
     SOURCES FuzzRequest.cpp
-            ${PROJECT_SOURCE_DIR}/server/src/Protocol.cpp
+            ${PROJECT_SOURCE_DIR}/server/src/service/Protocol.cpp
             ${PROJECT_SOURCE_DIR}/pipeline/scene/src/Parameters.cpp
             ${PROJECT_SOURCE_DIR}/pipeline/scene/src/QualityPreset.cpp
             ${PROJECT_SOURCE_DIR}/pipeline/render/src/Camera.cpp
     LIBRARIES marion_fuzz_loaders nlohmann_json::nlohmann_json)
-target_include_directories(marion-fuzz-request PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_include_directories(marion-fuzz-request PRIVATE ${PROJECT_SOURCE_DIR}/server/src/service)
 
 marion_fuzzer(tiff DICT tiff.dict SOURCES FuzzTiff.cpp LIBRARIES marion_fuzz_loaders)
 marion_fuzzer(obj DICT obj.dict SOURCES FuzzObj.cpp LIBRARIES marion_fuzz_loaders)

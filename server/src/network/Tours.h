@@ -6,6 +6,7 @@
 // unsent) instead of holding the tour or the other viewers back.
 
 #include "FrameCache.h"
+#include "Metrics.h"
 
 #include <atomic>
 #include <cstdint>
@@ -27,13 +28,6 @@ public:
     virtual void showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) = 0;
     // A "tour" text message (viewers joined, tour ended).
     virtual void sendTourText(std::string message) = 0;
-};
-
-struct TourStats {
-    std::size_t tours = 0;
-    std::size_t viewers = 0;
-    std::uint64_t framesPresented = 0; // frames of presenters, each sent to all its viewers
-    std::uint64_t framesSent = 0;      // copies handed to viewers (before any skipping)
 };
 
 class TourRegistry {

@@ -4,7 +4,6 @@
 
 #include "FrameCache.h"
 #include "Protocol.h"
-#include "Tours.h"
 
 #include <array>
 #include <atomic>
@@ -35,6 +34,14 @@ struct WorkerSample {
     std::uint64_t frames = 0;
     std::size_t load = 0;
     std::uint64_t rebuilds = 0;
+};
+
+// The guided tours' figures (TourRegistry::stats(), network side).
+struct TourStats {
+    std::size_t tours = 0;
+    std::size_t viewers = 0;
+    std::uint64_t framesPresented = 0; // frames of presenters, each sent to all its viewers
+    std::uint64_t framesSent = 0;      // copies handed to viewers (before any skipping)
 };
 
 class Metrics {
