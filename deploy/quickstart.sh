@@ -94,7 +94,8 @@ test)
     # which keep both cores busy to the end, come last.
     # Races show in the unit tests (thread pools, the dispatcher, the frame
     # cache) and the server tests (every thread of the server at work).
-    prebuild tsan marion-cpu-tests marion-server marion-scenes marion-test-plugins
+    prebuild tsan marion-cpu-tests marion-server marion-render marion-scenes \
+        marion-test-plugins
     ctest --preset release -j "$jobs"
     prebuilt
     prebuild asan
