@@ -36,12 +36,10 @@ std::shared_ptr<const CellData> RenderServer::State::processWatched() {
         std::atomic<bool>& flag;
         ~Done() { flag.store(false); }
     } done{dataUpdating};
-    const std::uint64_t version = nextVersion;
-    std::shared_ptr<const CellData> cell = process(*dataScene(), version);
-    ++nextVersion; // only once it processed: a refused change takes no number
+    std::shared_ptr<const CellData> cell = processNextVersion(*dataScene());
     if (service()) {
         serve(cell);
-        spdlog::info("data changed: \"{}\" version {} serving", cell->name, version);
+        spdlog::info("data changed: \"{}\" version {} serving", cell->name, cell->version);
     }
     return cell;
 }
@@ -60,13 +58,11 @@ ReloadResult RenderServer::State::reloadData() {
     reloader = std::jthread([this] {
         try {
             const std::lock_guard processing(dataMutex);
-            const std::uint64_t version = nextVersion;
-            std::shared_ptr<const CellData> cell = process(*dataScene(), version);
-            ++nextVersion;
+            std::shared_ptr<const CellData> cell = processNextVersion(*dataScene());
             if (service()) {
                 serve(cell);
             }
-            spdlog::info("reloaded \"{}\" as version {}", cell->name, version);
+            spdlog::info("reloaded \"{}\" as version {}", cell->name, cell->version);
         } catch (const std::exception& e) {
             spdlog::error("reload failed, keeping the current dataset: {}", e.what());
             setLastError(std::string("reload failed: ") + e.what());
@@ -150,7 +146,6 @@ void RenderServer::State::reloadDataScene() {
                       why);
         updateScenes([&](LoadedScenes& s) { s.data.error = why; });
     };
-    std::uint64_t version = 0;
     {
         // Held only to claim the reload: processing takes a while, and the
         // operator's /api/reload must be answered meanwhile.
@@ -162,12 +157,10 @@ void RenderServer::State::reloadDataScene() {
     }
     try {
         const std::lock_guard processing(dataMutex);
-        version = nextVersion;
         const auto start = std::chrono::steady_clock::now();
         std::shared_ptr<const ScenePlugin> plugin = ScenePlugin::load(dataSceneFile, sceneCopies);
         const auto loaded = std::chrono::steady_clock::now();
-        std::shared_ptr<const CellData> cell = process(*plugin->dataScene(), version);
-        ++nextVersion;
+        std::shared_ptr<const CellData> cell = processNextVersion(*plugin->dataScene());
         const auto processed = std::chrono::steady_clock::now();
         // The new scene first: serve() describes the cell with it, and the
         // data watcher processes with it from now on.
@@ -182,7 +175,7 @@ void RenderServer::State::reloadDataScene() {
         // shows the reload shows its version too.
         updateScenes([&](LoadedScenes& s) { ++s.data.reloads; });
         spdlog::info("data scene \"{}\" build {} swapped in: \"{}\" version {}", plugin->name(),
-                     plugin->contentHash(), cell->name, version);
+                     plugin->contentHash(), cell->name, cell->version);
     } catch (const std::exception& error) {
         failed(error.what());
     }

@@ -73,9 +73,10 @@ void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int
 
 } // namespace
 
-std::shared_ptr<const CellData> RenderServer::State::process(const DataScene& scene,
-                                                             std::uint64_t version) const {
-    return scene.load({config.manifest, config.cache, version});
+std::shared_ptr<const CellData> RenderServer::State::processNextVersion(const DataScene& scene) {
+    std::shared_ptr<const CellData> cell = scene.load({config.manifest, config.cache, nextVersion});
+    ++nextVersion; // only once it processed: a refused change takes no number
+    return cell;
 }
 
 std::shared_ptr<const Dataset>
@@ -105,7 +106,7 @@ void RenderServer::State::loadDataset(RenderServiceConfig serviceConfig) {
             cell = live->current();
         } else {
             const std::lock_guard processing(dataMutex);
-            cell = process(*dataScene(), nextVersion++);
+            cell = processNextVersion(*dataScene());
         }
         spdlog::info(
             "dataset \"{}\" processed in {:.1f} s", cell->name,

@@ -49,9 +49,9 @@ struct RenderServer::State : ServerState {
     [[nodiscard]] std::shared_ptr<const DataScene> dataScene() const {
         return scenes().data.plugin->dataScene();
     }
-    // Version `version` of the dataset, processed by `scene`.
-    [[nodiscard]] std::shared_ptr<const CellData> process(const DataScene& scene,
-                                                          std::uint64_t version) const;
+    // Under dataMutex: the dataset processed by `scene` as version
+    // nextVersion, which counts on only once it processed.
+    [[nodiscard]] std::shared_ptr<const CellData> processNextVersion(const DataScene& scene);
     // The dataset record of `cell` under the current render scene.
     [[nodiscard]] std::shared_ptr<const Dataset>
     describe(const CellData& cell, std::uint64_t version,
