@@ -57,6 +57,23 @@ TEST_F(CostTableStoreTest, ATableThatDoesNotFitOrIsCorruptIsSampledAgain) {
     EXPECT_FALSE(store().read(mPlan.layers)) << "truncated JSON";
 }
 
+TEST_F(CostTableStoreTest, TheMasksAloneAreReadBackUntilTheSettingsAreTimed) {
+    // Saved when the masks are timed, before the settings are (a restart
+    // then times only the settings); another count of settings does not fit.
+    mPlan.settings = {{.name = "effects.ambient_occlusion", .baseline = 0.0, .samples = {1.0}},
+                      {.name = "volume.steps", .baseline = 64.0, .samples = {256.0}}};
+    store().save(table());
+    const std::optional<balancer::CostTable> masks = store().read(mPlan.layers);
+    ASSERT_TRUE(masks);
+    EXPECT_TRUE(masks->settings().empty());
+    store().save(table().withSettings(mPlan.settings));
+    const std::optional<balancer::CostTable> full = store().read(mPlan.layers);
+    ASSERT_TRUE(full);
+    EXPECT_EQ(full->settings().size(), 2U);
+    store().save(table().withSettings({mPlan.settings.front()}));
+    EXPECT_FALSE(store().read(mPlan.layers)) << "one setting of two";
+}
+
 TEST_F(CostTableStoreTest, NoFolderPersistsNothing) {
     const CostTableStore none({}, mCell, "scene-1", mPlan, {"llvmpipe"});
     EXPECT_TRUE(none.file().empty());

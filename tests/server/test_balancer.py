@@ -140,6 +140,33 @@ class CostBalancer(ServerTestCase):
         finally:
             second.assert_stops_cleanly()
 
+    async def test_a_restart_before_the_settings_are_timed_keeps_the_masks(self):
+        # The masks are saved when they are timed (at /readyz); the settings,
+        # timed after them while the server serves, take longer.
+        with tempfile.TemporaryDirectory(prefix="marion-costs-partial-") as cache:
+            first = MarionServer(sampled_args(cache)).start()
+            try:
+                pending = first.get_json("/api/costs")["sampling"]["settings_pending"]
+            finally:
+                first.assert_stops_cleanly()
+            self.assertIs(pending, True, "stopped while the settings were timed")
+            second = MarionServer(sampled_args(cache)).start()
+            try:
+                costs = second.get_json("/api/costs")
+                self.assertIs(costs["sampling"]["from_cache"], True)
+                self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
+                second.wait_until(
+                    lambda: not second.get_json("/api/costs")["sampling"]["settings_pending"],
+                    120, "the settings to be timed")
+                costs = second.get_json("/api/costs")
+                # Only the settings were timed this time.
+                self.assertEqual(costs["sampling"]["renders"],
+                                 costs["sampling"]["setting_renders"])
+                self.assertGreater(costs["sampling"]["setting_renders"], 0)
+                self.assertEqual(costs["settings"], self.server.get_json("/api/costs")["settings"])
+            finally:
+                second.assert_stops_cleanly()
+
     async def test_without_cost_settings_only_masks_and_sizes_are_timed(self):
         # Another table identity: sampled, not read back from the one above.
         third = MarionServer(sampled_args(self._cache.name) + ("--cost-settings", "off")).start()

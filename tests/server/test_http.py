@@ -61,6 +61,14 @@ class Http(ServerTestCase):
         self.assertLessEqual({"worker", "device", "ready", "load", "frames", "errors"}, set(worker))
         self.assertEqual(worker["worker"], 0)
         self.assertIs(worker["ready"], True)
+        # The EGL vendor the worker's context found ("Mesa Project" on
+        # llvmpipe), on its device only: listing the devices opens none.
+        self.assertIsInstance(worker["egl_vendor"], str)
+        self.assertNotEqual(worker["egl_vendor"], "")
+        self.assertIsInstance(worker["driver"], str)
+        vendors = {d["index"]: d["egl_vendor"] for d in status["devices"]}
+        self.assertEqual(vendors.pop(worker["device_index"]), worker["egl_vendor"])
+        self.assertEqual(set(vendors.values()) - {None}, set(), "devices no worker opened")
 
     def checked_status(self, before):
         status = self.server.get_json("/api/status")

@@ -128,6 +128,27 @@ json datasetStatus(const ServerState& state) {
             {"watch", std::move(watch)}};
 }
 
+json orNull(const std::string& text) {
+    return text.empty() ? json(nullptr) : json(text);
+}
+
+// The EGL devices as listed at start-up (no display is opened for that),
+// with the vendor a worker's context found on each: null on a device no
+// worker opened (yet).
+json devicesStatus(const ServerState& state, const json& workers) {
+    json devices = json::parse(state.devicesJson);
+    for (json& device : devices) {
+        device["egl_vendor"] = nullptr;
+        for (const json& worker : workers) {
+            if (worker["device_index"] == device["index"] && !worker["egl_vendor"].is_null()) {
+                device["egl_vendor"] = worker["egl_vendor"];
+                break;
+            }
+        }
+    }
+    return devices;
+}
+
 json statusJson(const ServerState& state) {
     const TourStats tours = state.tours.stats();
     const auto service = state.service();
@@ -139,6 +160,8 @@ json statusJson(const ServerState& state) {
                 {{"worker", worker.worker},
                  {"device_index", worker.deviceIndex},
                  {"device", worker.device},
+                 {"egl_vendor", orNull(worker.eglVendor)},
+                 {"driver", orNull(worker.driver)},
                  {"ready", worker.ready},
                  {"error", worker.error.empty() ? json(nullptr) : json(worker.error)},
                  {"load", worker.load},
@@ -159,6 +182,7 @@ json statusJson(const ServerState& state) {
             }
         }
     }
+    json devices = devicesStatus(state, workers); // before `workers` is moved below
     const std::string lastError = state.lastError();
     const LoadedScenes loaded = state.scenes();
     const auto sceneStatus = [](const LoadedScenes::Slot& slot) -> json {
@@ -189,7 +213,7 @@ json statusJson(const ServerState& state) {
         {"tours",
          {{"tours", tours.tours}, {"viewers", tours.viewers}, {"frames", tours.framesPresented}}},
         {"workers", std::move(workers)},
-        {"devices", json::parse(state.devicesJson)},
+        {"devices", std::move(devices)},
         {"last_error", lastError.empty() ? json(nullptr) : json(lastError)},
         // Why the last shader reload failed (the old programs serve on).
         {"shader_error", shaderError.empty() ? json(nullptr) : json(shaderError)}};

@@ -197,8 +197,9 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     {
         json list = json::array();
         for (const DeviceInfo& device : devices) {
+            // egl_vendor: filled in by /api/status from the workers' contexts
+            // (listing opens no display).
             list.push_back({{"index", device.index},
-                            {"egl_vendor", device.eglVendor},
                             {"drm", device.drmPath.empty() ? json(nullptr) : json(device.drmPath)},
                             {"software", device.software},
                             {"selected", std::find(selected.begin(), selected.end(),

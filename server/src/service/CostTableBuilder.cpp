@@ -111,24 +111,6 @@ void CostTableBuilder::build(const std::stop_token& stop, bool readCache) {
     }
     const CostTableStore store(mConfig.costCache, *subject.cell, subject.sceneVersion, plan,
                                devices);
-    if (readCache) {
-        if (std::optional<balancer::CostTable> table = store.read(mLayers)) {
-            {
-                const std::lock_guard lock(mMutex);
-                mFromCache = true;
-            }
-            install(std::move(*table));
-            return;
-        }
-    }
-    std::size_t settingValues = 0;
-    for (const balancer::CostSetting& setting : plan.settings) {
-        settingValues += setting.samples.size();
-    }
-    spdlog::info("sampling the cost table: {} visibility masks and {} values of {} cost "
-                 "settings, x {} views x {} repetitions on {} worker(s)",
-                 balancer::sampledMasks(mLayers.size()).size(), settingValues, plan.settings.size(),
-                 plan.viewpoints, plan.repetitions, plan.workers);
     const balancer::Sampler sampler = [this, &plan, &stop](const balancer::SampleRequest& request) {
         if (stop.stop_requested()) {
             return -1.0;
@@ -136,19 +118,52 @@ void CostTableBuilder::build(const std::stop_token& stop, bool readCache) {
         return mWorkers[request.worker]->sample(request.mask, request.viewpoint, plan.viewpoints,
                                                 request.width, request.height, request.settings);
     };
-    // First the masks and sizes: the server is ready once they are timed.
-    balancer::SamplingPlan masks = plan;
-    masks.settings.clear();
+    // First the masks and sizes (the server is ready once they are timed),
+    // read back when a table persisted; then the settings.
+    std::optional<balancer::CostTable> table;
+    if (readCache) {
+        table = store.read(mLayers);
+    }
     balancer::SamplingReport report;
-    balancer::CostTable table = balancer::sampleCosts(masks, sampler, &report);
-    spdlog::info("cost table of {} masks sampled in {:.1f} s: {} renders, {} failed, {} model",
-                 balancer::sampledMasks(mLayers.size()).size(), report.seconds, report.renders,
-                 report.failed, report.model == balancer::CostModel::Full ? "full" : "additive");
-    {
-        const std::lock_guard lock(mMutex);
-        mSampling = report;
-        mFromCache = false;
-        mSettingsPending = !plan.settings.empty();
+    if (table) {
+        const bool complete = table->settings().size() == plan.settings.size();
+        {
+            const std::lock_guard lock(mMutex);
+            mSampling = {};
+            mFromCache = true;
+            mSettingsPending = !complete;
+        }
+        if (complete) {
+            install(std::move(*table));
+            return;
+        }
+    } else {
+        std::size_t settingValues = 0;
+        for (const balancer::CostSetting& setting : plan.settings) {
+            settingValues += setting.samples.size();
+        }
+        spdlog::info("sampling the cost table: {} visibility masks and {} values of {} cost "
+                     "settings, x {} views x {} repetitions on {} worker(s)",
+                     balancer::sampledMasks(mLayers.size()).size(), settingValues,
+                     plan.settings.size(), plan.viewpoints, plan.repetitions, plan.workers);
+        balancer::SamplingPlan masks = plan;
+        masks.settings.clear();
+        table = balancer::sampleCosts(masks, sampler, &report);
+        spdlog::info("cost table of {} masks sampled in {:.1f} s: {} renders, {} failed, {} model",
+                     balancer::sampledMasks(mLayers.size()).size(), report.seconds, report.renders,
+                     report.failed,
+                     report.model == balancer::CostModel::Full ? "full" : "additive");
+        {
+            const std::lock_guard lock(mMutex);
+            mSampling = report;
+            mFromCache = false;
+            mSettingsPending = !plan.settings.empty();
+        }
+        // Saved at once: a restart before the settings are timed (they take
+        // longer than the masks) reads the masks back and times only those.
+        if (report.failed == 0 && !plan.settings.empty() && !stop.stop_requested()) {
+            store.save(*table);
+        }
     }
     if (!plan.settings.empty()) {
         // Then the settings, in the background of serving (the workers take
@@ -156,9 +171,9 @@ void CostTableBuilder::build(const std::stop_token& stop, bool readCache) {
         // and the finished table replaces it. After a reload the old table
         // serves until the new one is finished.
         if (!ready()) {
-            install(table);
+            install(*table);
         }
-        balancer::CostTable full = table.withSettings(plan.settings);
+        balancer::CostTable full = table->withSettings(plan.settings);
         balancer::SamplingReport settings;
         balancer::sampleSettingCosts(full, plan, sampler, &settings);
         if (stop.stop_requested()) {
@@ -179,9 +194,9 @@ void CostTableBuilder::build(const std::stop_token& stop, bool readCache) {
         table = std::move(full);
     }
     if (report.failed == 0) {
-        store.save(table);
+        store.save(*table);
     }
-    install(std::move(table));
+    install(std::move(*table));
 }
 
 void CostTableBuilder::install(balancer::CostTable table) {

@@ -54,9 +54,13 @@ CostTableStore::read(const std::vector<std::string>& layers) const {
     try {
         std::optional<balancer::CostTable> table =
             balancer::CostTable::fromJson(readFileText(mFile));
+        // All the settings, or none: the masks alone are saved as soon as
+        // they are timed, so a restart before the settings are keeps them.
         if (table && table->workerCount() == mWorkers && table->layers() == layers &&
-            table->settings().size() == mSettings) {
-            spdlog::info("cost table read from {}", mFile.string());
+            (table->settings().size() == mSettings || table->settings().empty())) {
+            spdlog::info(
+                "cost table read from {}{}", mFile.string(),
+                table->settings().size() == mSettings ? "" : " (masks only: timing the settings)");
             return table;
         }
         spdlog::warn("cost table {} does not fit this server; sampling again", mFile.string());

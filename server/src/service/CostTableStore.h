@@ -23,8 +23,9 @@ public:
                    const std::vector<std::string>& devices);
 
     // The table saved for this identity when it fits the plan's workers,
-    // `layers` and settings; nullopt when there is none, or it does not fit
-    // or cannot be read (said in the log: the table is sampled again).
+    // `layers` and settings (all of them, or none when only the masks were
+    // timed before the server stopped); nullopt when there is none, or it
+    // does not fit or cannot be read (said in the log: it is sampled again).
     [[nodiscard]] std::optional<balancer::CostTable>
     read(const std::vector<std::string>& layers) const;
     // Saves `table` atomically; a failure is logged, not thrown (the server

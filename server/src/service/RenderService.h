@@ -65,7 +65,9 @@ struct RenderServiceConfig {
 struct WorkerStatus {
     int worker = 0;
     int deviceIndex = 0;
-    std::string device; // GL_RENDERER, once the context exists
+    std::string device;    // GL_RENDERER, once the context exists
+    std::string eglVendor; // EGL_VENDOR of its display, once the context exists
+    std::string driver;    // driver name and version from GL_VERSION, likewise
     bool ready = false;
     std::string error; // why the worker could not start, or empty
     std::size_t load = 0;

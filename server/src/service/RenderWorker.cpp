@@ -102,6 +102,8 @@ WorkerStatus RenderWorker::status() const {
     status.encodeThreads = mConfig.encodeThreads;
     const std::lock_guard lock(mStatusMutex);
     status.device = mDeviceName;
+    status.eglVendor = mEglVendor;
+    status.driver = mDriver;
     status.error = mError;
     status.warmupMs = mWarmupMs;
     status.framing = mFraming;
@@ -143,6 +145,8 @@ std::unique_ptr<RenderWorker::GlState> RenderWorker::startUp() {
         {
             const std::lock_guard lock(mStatusMutex);
             mDeviceName = gl->context.device().renderer;
+            mEglVendor = gl->context.device().eglVendor;
+            mDriver = gl->context.device().driver;
         }
         // A first frame compiles every shader and uploads the data, so the
         // first client does not wait for that.

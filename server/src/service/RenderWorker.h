@@ -147,6 +147,8 @@ private:
     std::string mShaderError;
     std::uint64_t mShaderReloads = 0;
     std::string mDeviceName;
+    std::string mEglVendor;
+    std::string mDriver;
     std::string mError;
     double mWarmupMs = 0.0;
     std::optional<Camera> mFraming;
