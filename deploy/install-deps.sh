@@ -32,6 +32,10 @@ packages=(
     # deploy/: nginx in front of several instances (tested on loopback), and
     # the offline checks of the shipped YAML and shell scripts
     nginx-light yamllint shellcheck
+    # deploy/prometheus: promtool checks it, and Prometheus scrapes servers on
+    # loopback in a test, on a port of its own (the package's service, where
+    # an init system starts it, keeps 9090); PyYAML writes its configuration
+    prometheus python3-yaml
 )
 # npm comes with Debian's npm package, or inside another nodejs build (such
 # as NodeSource's), which Debian's npm would conflict with.

@@ -2,15 +2,17 @@
 # deploy/Dockerfile through npm's dockerfilelint, deploy/k8s/*.yaml against the
 # Kubernetes API schemas of npm's kubernetes-models, both with the properties
 # docs/operations.md relies on (tests/deploy/*.test.mjs), the YAML through
-# yamllint and the shell scripts through shellcheck. deploy/install-deps.sh
-# installs node, npm, yamllint and shellcheck; a test whose tool is missing is
-# not registered, with a message saying so.
+# yamllint, the shell scripts through shellcheck and deploy/prometheus through
+# promtool. deploy/install-deps.sh installs node, npm, yamllint, shellcheck and
+# prometheus; a test whose tool is missing is not registered, with a message
+# saying so.
 
 find_program(MARION_YAMLLINT NAMES yamllint)
 if(MARION_YAMLLINT)
     add_test(NAME deploy.yamllint
         COMMAND ${MARION_YAMLLINT} --strict -c ${PROJECT_SOURCE_DIR}/deploy/.yamllint
-                ${PROJECT_SOURCE_DIR}/deploy/k8s ${PROJECT_SOURCE_DIR}/deploy/docker-compose.yml)
+                ${PROJECT_SOURCE_DIR}/deploy/k8s ${PROJECT_SOURCE_DIR}/deploy/prometheus
+                ${PROJECT_SOURCE_DIR}/deploy/docker-compose.yml)
     set_tests_properties(deploy.yamllint PROPERTIES LABELS unit)
 else()
     message(WARNING "yamllint missing (deploy/install-deps.sh installs it): deploy.yamllint is not registered")
@@ -26,6 +28,23 @@ if(MARION_SHELLCHECK)
     set_tests_properties(deploy.shellcheck PROPERTIES LABELS unit)
 else()
     message(WARNING "shellcheck missing (deploy/install-deps.sh installs it): deploy.shellcheck is not registered")
+endif()
+
+find_program(MARION_PROMTOOL NAMES promtool)
+find_program(MARION_PROMETHEUS NAMES prometheus)
+find_program(MARION_DEPLOY_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(MARION_PROMTOOL AND MARION_PROMETHEUS AND MARION_DEPLOY_PYTHON)
+    # promtool check config / check rules / test rules over deploy/prometheus.
+    add_test(NAME deploy.promtool
+        COMMAND ${MARION_DEPLOY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_prometheus.py
+                --promtool ${MARION_PROMTOOL})
+    set_tests_properties(deploy.promtool PROPERTIES
+        LABELS unit
+        TIMEOUT 60
+        ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+else()
+    message(WARNING "promtool, prometheus or /usr/bin/python3 missing (deploy/install-deps.sh "
+                    "installs them): deploy.promtool is not registered")
 endif()
 
 find_program(MARION_NODE NAMES node nodejs)
