@@ -1,6 +1,7 @@
 ---
 # More pods when the render workers queue up: marion_worker_load (renders
-# queued or in flight per worker, from /metrics) averaged over a pod's workers,
+# queued or in flight per worker, from /metrics) averaged over a pod's workers
+# and over a minute by a recording rule (deploy/prometheus/marion.rules.yml),
 # through prometheus-adapter (prometheus-adapter-rules.yaml).
 apiVersion: autoscaling/v2
 kind: HorizontalPodAutoscaler

@@ -4,8 +4,8 @@
 // asks for a GPU, its probes reach /readyz and /healthz on its port, the grace
 // period outlasts the graceful stop, the Service, PodDisruptionBudget and
 // autoscaler find the pods, the ingress keeps WebSockets open and browsers on
-// one pod, and the autoscaler's metric is one the adapter rule makes from one
-// the server exports.
+// one pod, and the autoscaler's metric is one the adapter rule serves from a
+// series recorded from a gauge the server exports.
 
 import assert from "node:assert/strict";
 import fs from "node:fs";
@@ -230,18 +230,26 @@ test("the autoscaler scales the Deployment on the adapter's per-pod marion_worke
     assert.equal(metrics.length, 1);
     const { metric, target } = metrics[0].pods;
     assert.equal(target.type, "AverageValue");
-    // The adapter turns the server's gauge into that per-pod metric.
+    // The adapter serves a series of Prometheus as that per-pod metric...
     const rules = parse(adapter.data["config.yaml"]).rules;
     const rule = rules.find((r) => r.name?.as === metric.name);
     assert.ok(rule, `no adapter rule exposes ${metric.name}`);
-    const series = /^(\w+)\{/.exec(rule.seriesQuery)?.[1];
+    const series = /^([\w:]+)\{/.exec(rule.seriesQuery)?.[1];
+    assert.match(series ?? "", new RegExp(rule.name.matches), "the rule's name.matches misses its own series");
     assert.deepEqual(rule.resources.overrides, { namespace: { resource: "namespace" }, pod: { resource: "pod" } });
     assert.match(rule.metricsQuery, /<<\.Series>>\{<<\.LabelMatchers>>\}/);
     assert.match(rule.metricsQuery, /by \(<<\.GroupBy>>\)/);
-    // ...and the server exports that gauge.
+    // ...recorded by deploy/prometheus/marion.rules.yml, keeping the labels
+    // the overrides map (an aggregation "without" the worker, not "by")...
+    const recorded = parse(read("deploy/prometheus/marion.rules.yml")).groups
+        .flatMap((group) => group.rules).find((r) => r.record === series);
+    assert.ok(recorded, `deploy/prometheus/marion.rules.yml records no ${series}`);
+    assert.match(recorded.expr, /^\w+ without \(worker\) /);
+    // ...from a gauge the server exports.
+    const gauge = /\b(marion_\w+)\[/.exec(recorded.expr)?.[1];
     const metricsSource = read("server/src/service/Metrics.cpp");
-    assert.ok(metricsSource.includes(`header(out, "${series}", "gauge"`),
-              `server/src/service/Metrics.cpp exports no gauge ${series}`);
+    assert.ok(metricsSource.includes(`header(out, "${gauge}", "gauge"`),
+              `server/src/service/Metrics.cpp exports no gauge ${gauge}`);
 });
 
 test("the manifests point at files that exist", () => {
