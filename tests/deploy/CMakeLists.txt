@@ -78,6 +78,7 @@ add_test(NAME deploy.manifests
             ${CMAKE_CURRENT_SOURCE_DIR}/dockerfile.test.mjs
             ${CMAKE_CURRENT_SOURCE_DIR}/k8s.test.mjs
             ${CMAKE_CURRENT_SOURCE_DIR}/compose.test.mjs
+            ${CMAKE_CURRENT_SOURCE_DIR}/prometheus.test.mjs
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(deploy.manifests PROPERTIES
     LABELS unit
