@@ -3,9 +3,10 @@
 # Kubernetes API schemas of npm's kubernetes-models, both with the properties
 # docs/operations.md relies on (tests/deploy/*.test.mjs), the YAML through
 # yamllint, the shell scripts through shellcheck and deploy/prometheus through
-# promtool. deploy/install-deps.sh installs node, npm, yamllint, shellcheck and
-# prometheus; a test whose tool is missing is not registered, with a message
-# saying so.
+# promtool. deploy.prometheus runs Debian's prometheus against marion-server
+# on loopback (label deploy-live). deploy/install-deps.sh installs node, npm,
+# yamllint, shellcheck and prometheus; a test whose tool is missing is not
+# registered, with a message saying so.
 
 find_program(MARION_YAMLLINT NAMES yamllint)
 if(MARION_YAMLLINT)
@@ -42,9 +43,22 @@ if(MARION_PROMTOOL AND MARION_PROMETHEUS AND MARION_DEPLOY_PYTHON)
         LABELS unit
         TIMEOUT 60
         ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+    # Prometheus scraping two servers and recording the shipped rules, and the
+    # adapter rule run against the result (test_prometheus.py). Label
+    # deploy-live: the release tier only (the asan preset leaves the label out,
+    # tsan every deploy. test); it checks configuration files, not the C++.
+    # One at a time with the server tests, whose timings assume the cores.
+    add_test(NAME deploy.prometheus
+        COMMAND ${MARION_DEPLOY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_prometheus.py
+                --server $<TARGET_FILE:marion-server> --prometheus ${MARION_PROMETHEUS})
+    set_tests_properties(deploy.prometheus PROPERTIES
+        LABELS deploy-live
+        TIMEOUT 120
+        RESOURCE_LOCK marion_server_tests
+        ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR}")
 else()
     message(WARNING "promtool, prometheus or /usr/bin/python3 missing (deploy/install-deps.sh "
-                    "installs them): deploy.promtool is not registered")
+                    "installs them): deploy.promtool and deploy.prometheus are not registered")
 endif()
 
 find_program(MARION_NODE NAMES node nodejs)
