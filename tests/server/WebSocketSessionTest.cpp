@@ -80,14 +80,15 @@ public:
     // A client connected to a new session: the upgrade request is read off
     // the server's end as HttpSession reads it, the session started on it,
     // and the handshake completed. `session` receives the session.
-    std::unique_ptr<Client> connect(std::shared_ptr<TestSession>* session = nullptr) {
+    std::unique_ptr<Client> connect(std::shared_ptr<TestSession>* session = nullptr,
+                                    const std::string& target = "/ws") {
         beast::test::stream serverEnd(mState.io);
         auto client = std::make_unique<Client>(mState.io);
         client->next_layer().connect(serverEnd);
         bool handshaken = false;
         beast::error_code handshakeError;
         websocket::response_type response;
-        client->async_handshake(response, "localhost", "/ws", [&](beast::error_code error) {
+        client->async_handshake(response, "localhost", target, [&](beast::error_code error) {
             handshakeError = error;
             handshaken = true;
         });
@@ -381,6 +382,73 @@ TEST(WebSocketSessionTest, OverTheConnectionCapTheNewSessionIsClosedWith1013) {
     // The first one is still served.
     harness.write(*first, R"({"type": "hello"})");
     EXPECT_EQ(harness.read(*first).json()["type"], "welcome");
+}
+
+TEST(WebSocketSessionTest, TheUrlNamesItsTourStrictly) {
+    const auto id = [](std::string_view target) {
+        const auto result = tourFromTarget(target);
+        return std::holds_alternative<std::string>(result)
+                   ? std::get<std::string>(result)
+                   : "error: " + std::get<ProtocolError>(result).message;
+    };
+    EXPECT_EQ(id("/ws"), "");
+    EXPECT_EQ(id("/ws?"), "");
+    EXPECT_EQ(id("/ws?other=1"), "");
+    EXPECT_EQ(id("/ws?tour=5f0c1e9a77d2b3c4"), "5f0c1e9a77d2b3c4");
+    EXPECT_EQ(id("/ws?x=1&tour=5f0c1e9a77d2b3c4&y"), "5f0c1e9a77d2b3c4");
+    // nginx's $arg_tour matches the name case-insensitively: so does the server.
+    EXPECT_EQ(id("/ws?TOUR=5f0c1e9a77d2b3c4"), "5f0c1e9a77d2b3c4");
+    for (const char* bad :
+         {"/ws?tour=", "/ws?tour", "/ws?tour=5F0C1E9A77D2B3C4", "/ws?tour=5f0c1e9a77d2b3c",
+          "/ws?tour=5f0c1e9a77d2b3c4a", "/ws?tour=5f0c1e9a77d2b3g4", "/ws?tour=%35f0c1e9a77d2b3c4",
+          "/ws?tour=5f0c1e9a77d2b3c4&tour=5f0c1e9a77d2b3c4"}) {
+        const auto result = tourFromTarget(bad);
+        ASSERT_TRUE(std::holds_alternative<ProtocolError>(result)) << bad;
+        EXPECT_EQ(std::get<ProtocolError>(result).code, ErrorCode::OutOfRange) << bad;
+    }
+    EXPECT_NE(id("/ws?tour=abc").find("16 hex digits"), std::string::npos);
+    EXPECT_NE(id("/ws?tour=a&Tour=b").find("twice"), std::string::npos);
+}
+
+TEST(WebSocketSessionTest, AStartPresentsTheUrlsTourAndASecondPresenterIsRefused) {
+    SessionHarness harness(sessionConfig());
+    const std::string target = "/ws?tour=00000000000000aa";
+    const auto presenter = harness.connect(nullptr, target);
+    harness.write(*presenter, R"({"type": "tour", "action": "start"})");
+    const nlohmann::json started = harness.read(*presenter).json();
+    EXPECT_EQ(started["action"], "started");
+    EXPECT_EQ(started["tour"], "00000000000000aa");
+
+    // Another connection with the same id cannot present it, but can watch it.
+    const auto other = harness.connect(nullptr, target);
+    harness.write(*other, R"({"type": "tour", "action": "start"})");
+    const nlohmann::json taken = harness.read(*other).json();
+    EXPECT_EQ(taken["type"], "error");
+    EXPECT_EQ(taken["code"], "tour_taken");
+    EXPECT_NE(taken["message"].get<std::string>().find("00000000000000aa"), std::string::npos);
+    harness.write(*other, R"({"type": "tour", "action": "join", "tour": "00000000000000aa"})");
+    const nlohmann::json joined = harness.read(*other).json();
+    EXPECT_EQ(joined["action"], "joined");
+    EXPECT_EQ(joined["viewers"], 1);
+
+    // Without an id in the URL a start makes one up, as before.
+    const auto plain = harness.connect();
+    harness.write(*plain, R"({"type": "tour", "action": "start"})");
+    const nlohmann::json random = harness.read(*plain).json();
+    EXPECT_EQ(random["action"], "started");
+    EXPECT_TRUE(isTourId(random["tour"].get<std::string>())) << random;
+    EXPECT_NE(random["tour"], "00000000000000aa");
+}
+
+TEST(WebSocketSessionTest, ABadTourInTheUrlIsSaidThenClosedWith1008) {
+    SessionHarness harness(sessionConfig());
+    const auto client = harness.connect(nullptr, "/ws?tour=not-an-id");
+    std::vector<Received> before;
+    EXPECT_EQ(harness.readUntilClosed(*client, &before), websocket::close_code::policy_error);
+    ASSERT_EQ(before.size(), 1u);
+    EXPECT_EQ(before[0].json()["code"], "out_of_range");
+    EXPECT_NE(before[0].json()["message"].get<std::string>().find("not-an-id"), std::string::npos);
+    EXPECT_EQ(harness.state().sessionCount(), 0u);
 }
 
 } // namespace

@@ -69,6 +69,8 @@ VALID = [
     ("render of a story frame", "render", with_(RENDER, story="tour", t=2.5)),
     ("frame of a tour, from the cache", "frame", with_(FRAME, cache="hit", tour="0123456789abcdef")),
     ("tour left when watching none", "tour", {"type": "tour", "action": "left", "tour": None}),
+    ("a start refused for an id in use", "error",
+     {"type": "error", "id": None, "code": "tour_taken", "message": "presented elsewhere"}),
     ("error with a null id", "error",
      {"type": "error", "id": None, "code": "bad_json", "message": "not JSON"}),
 ]

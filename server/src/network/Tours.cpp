@@ -39,14 +39,24 @@ std::string TourRegistry::message(const char* action, const std::string& tour,
     return out.dump();
 }
 
-std::string TourRegistry::start(const std::shared_ptr<TourViewer>& presenter) {
+bool isTourId(std::string_view id) noexcept {
+    return id.size() == 16 && id.find_first_not_of("0123456789abcdef") == std::string_view::npos;
+}
+
+std::optional<std::string> TourRegistry::start(const std::shared_ptr<TourViewer>& presenter,
+                                               const std::string& wanted) {
     const std::lock_guard lock(mMutex);
     if (const auto it = mByPresenter.find(presenter.get()); it != mByPresenter.end()) {
         return it->second;
     }
-    std::string id = newTourId();
-    while (mTours.contains(id)) {
+    std::string id = wanted;
+    if (id.empty()) {
         id = newTourId();
+        while (mTours.contains(id)) {
+            id = newTourId();
+        }
+    } else if (mTours.contains(id)) {
+        return std::nullopt;
     }
     mTours.emplace(id, Tour{id, presenter, {}, nullptr, nullptr});
     mByPresenter.emplace(presenter.get(), id);

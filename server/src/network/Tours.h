@@ -14,6 +14,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <vector>
 
@@ -30,11 +31,18 @@ public:
     virtual void sendTourText(std::string message) = 0;
 };
 
+// Whether `id` is a tour id as the server makes them and accepts them from a
+// client: 16 lowercase hex digits.
+[[nodiscard]] bool isTourId(std::string_view id) noexcept;
+
 class TourRegistry {
 public:
-    // A new tour presented by `presenter` (one per presenter: a second start
-    // returns the same id). Its viewers get every frame sent to it.
-    [[nodiscard]] std::string start(const std::shared_ptr<TourViewer>& presenter);
+    // A tour presented by `presenter`, under `wanted` (a client's id, checked
+    // with isTourId) or, when empty, a new random id. One per presenter: a
+    // second start returns the id it presents. Its viewers get every frame
+    // sent to it. Nothing when another connection presents `wanted`.
+    [[nodiscard]] std::optional<std::string> start(const std::shared_ptr<TourViewer>& presenter,
+                                                   const std::string& wanted = {});
     // `viewer` joins tour `id`: the number of viewers now, or nothing when no
     // such tour runs. The tour's last frame, if any, is shown to it at once.
     [[nodiscard]] std::optional<std::size_t> join(const std::string& id,

@@ -25,8 +25,17 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <variant>
 
 namespace marion::server {
+
+// The tour a WebSocket URL names, /ws?tour=ID (docs/protocol.md, "Guided
+// tours"): ID, or empty when the query names none. An out_of_range error when
+// `tour` (its name matched case-insensitively, as nginx's $arg_tour does) is
+// not a tour id (isTourId; taken as sent, not percent-decoded) or is given
+// more than once. Other parameters are ignored.
+[[nodiscard]] std::variant<std::string, ProtocolError> tourFromTarget(std::string_view target);
 
 // A session as the rest of the server holds it: ServerState's registry,
 // the tours and the workers see this, whatever the transport.
@@ -100,8 +109,10 @@ private:
     std::optional<boost::beast::websocket::close_reason> mCloseAfterWrites;
     enum class TourRole : std::uint8_t { None, Presenting, Viewing };
     TourRole mTourRole = TourRole::None;
-    std::string mTour;                    // the tour's id while presenting or viewing
-    std::atomic<bool> mPresenting{false}; // read by workers' threads
+    std::string mTour;                          // the tour's id while presenting or viewing
+    std::string mUrlTour;                       // the URL's ?tour=, the id a start presents
+    std::optional<ProtocolError> mUrlTourError; // a bad ?tour=: said, then closed with 1008
+    std::atomic<bool> mPresenting{false};       // read by workers' threads
     RenderRateLimit mRateLimit;
 };
 

@@ -37,6 +37,13 @@ template <class NextLayer>
 void BasicWebSocketSession<NextLayer>::start(
     beast::http::request<beast::http::string_body> request) {
     mMailbox = std::make_shared<RenderMailbox>(std::weak_ptr<FrameSink>(sharedThis()));
+    auto urlTour =
+        tourFromTarget(std::string_view(request.target().data(), request.target().size()));
+    if (auto* error = std::get_if<ProtocolError>(&urlTour)) {
+        mUrlTourError = std::move(*error);
+    } else {
+        mUrlTour = std::move(std::get<std::string>(urlTour));
+    }
     // A TCP transport's own timeout is off: the handshake timeout and the
     // idle timer below end a connection, each saying why.
     if constexpr (requires { beast::get_lowest_layer(mSocket).expires_never(); }) {
@@ -69,6 +76,16 @@ void BasicWebSocketSession<NextLayer>::onAccept(beast::error_code error) {
         closeWith(websocket::close_code::try_again_later,
                   "connection limit reached (" + std::to_string(mState.config.maxConnections) +
                       " open); try again later");
+        return;
+    }
+    if (mUrlTourError) {
+        // Said as an error (a client reading messages sees why), then closed:
+        // the id chose the instance a proxy sent this connection to, so any
+        // other would be the wrong place (docs/protocol.md).
+        mState.metrics.countError(mUrlTourError->code);
+        mCloseAfterWrites =
+            websocket::close_reason(websocket::close_code::policy_error, "bad ?tour= in the URL");
+        reply(errorJson(*mUrlTourError));
         return;
     }
     mState.addSession(this, sharedThis());
@@ -157,7 +174,15 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
             // A second start (a keep-alive) answers the same id; the count of a
             // tour already running comes with "viewers" messages.
             const bool again = mTourRole == TourRole::Presenting;
-            mTour = mState.tours.start(sharedThis());
+            std::optional<std::string> id = mState.tours.start(sharedThis(), mUrlTour);
+            if (!id) {
+                refuse(ErrorCode::TourTaken,
+                       "tour " + mUrlTour +
+                           " (the URL's ?tour=) is presented by another connection; present "
+                           "under another id, or try again once that connection has closed");
+                return;
+            }
+            mTour = std::move(*id);
             mTourRole = TourRole::Presenting;
             mPresenting.store(true);
             reply(TourRegistry::message("started", mTour,

@@ -354,6 +354,8 @@ const char* errorCodeName(ErrorCode code) noexcept {
         return "unknown_tour";
     case ErrorCode::InTour:
         return "in_tour";
+    case ErrorCode::TourTaken:
+        return "tour_taken";
     }
     return "internal";
 }

@@ -35,8 +35,9 @@ enum class ErrorCode : std::uint8_t {
     UnknownView, // a view preset or story the presets folder has not
     UnknownTour, // a tour id nobody presents
     InTour,      // a tour viewer asked for its own render
+    TourTaken,   // start with an id another connection presents
 };
-inline constexpr std::size_t ERROR_CODE_COUNT = 14;
+inline constexpr std::size_t ERROR_CODE_COUNT = 15;
 
 // The snake_case name clients see, e.g. "bad_json".
 [[nodiscard]] const char* errorCodeName(ErrorCode code) noexcept;
