@@ -3,30 +3,41 @@
 deploy/nginx/marion.conf: WebSockets through the proxy get welcomes and
 frames, least_conn spreads them over the instances, health and the web
 client's files go through, operator actions and large bodies are refused;
-and when one instance stops (SIGTERM), its connections are closed with 1001
-through the proxy while new clients are served by the other.
+when one instance stops (SIGTERM), its connections are closed with 1001
+through the proxy while new clients are served by the other. With three
+instances behind TLS (wss://, a self-signed certificate): the connections of
+a guided tour (/ws?tour=ID) all reach one instance while different tours
+spread, a presenter and ten viewers get its frames, and when the tour's
+instance stops they reconnect, as the web client does (web-client/tour.js,
+tests/browser/tours.test.mjs), to one other instance where the tour goes on.
 
 The shipped file is an http-level include (Debian's conf.d). The test writes
 what Debian's nginx.conf would supply around it (events, http, logs and
 temporary folders under a temporary prefix) and includes the shipped file
-with only the `server` lines of `upstream marion` and the `listen` line
-replaced: the instances it started, and a free loopback port. Skipped when
+with only the `server` lines of its upstreams, the `listen` line and the
+certificate paths replaced: the instances it started, a free loopback port
+(with `ssl` or without) and a certificate made with openssl. Skipped when
 /usr/sbin/nginx is absent.
 
     /usr/bin/python3 tests/server/test_nginx.py --server build/release/server/marion-server
 """
 import asyncio
 import ctypes
+import http.client
 import os
 import pathlib
 import re
+import secrets
 import signal
 import socket
+import ssl
 import subprocess
 import sys
 import tempfile
 import time
 import unittest
+
+import websockets
 
 import marion_server
 from marion_server import ROOT, Client, MarionServer, decode_jpeg, scaled, verbose
@@ -44,30 +55,58 @@ def free_port():
 
 
 SERVER_LINE = re.compile(r"^([ \t]*)server[ \t]+\S+([^;\n]*);[ \t]*\n", re.M)
+UPSTREAM = re.compile(r"^upstream (\w+) \{\n(.*?)^\}", re.M | re.S)
+CERTIFICATE_LINE = re.compile(r"^([ \t]*)(ssl_certificate(?:_key)?)[ \t]+[^;\n]+;", re.M)
 
 
-def loopback_config(text, instances, port):
-    """The shipped configuration with the active `server` lines of `upstream
-    marion` replaced by one per instance (host, port), with the parameters
-    of the first shipped line, and its one `listen` line by 127.0.0.1:port."""
-    upstream = re.search(r"^upstream marion \{\n(.*?)^\}", text, re.M | re.S)
-    if not upstream:
-        raise AssertionError(f"{SHIPPED}: no `upstream marion {{ ... }}` block")
-    body = upstream.group(1)
-    servers = list(SERVER_LINE.finditer(body))
-    if len(servers) < 2:
-        raise AssertionError(f"{SHIPPED}: the upstream has {len(servers)} server lines, not "
-                             "one per instance")
-    indent, parameters = servers[0].group(1), servers[0].group(2)
-    lines = "".join(f"{indent}server {host}:{p}{parameters};\n" for host, p in instances)
-    first = servers[0].start()
-    body = re.sub(SERVER_LINE, lambda m: lines if m.start() == first else "", body)
-    text = text[:upstream.start(1)] + body + text[upstream.end(1):]
-    text, listens = re.subn(r"^([ \t]*)listen[ \t]+[^;\n]+;", rf"\g<1>listen 127.0.0.1:{port};",
-                            text, flags=re.M)
+def upstream_servers(text):
+    """{upstream name: [its active `server` lines' addresses]} of a configuration."""
+    return {m.group(1): [s.group(0).split()[1] for s in SERVER_LINE.finditer(m.group(2))]
+            for m in UPSTREAM.finditer(text)}
+
+
+def loopback_config(text, instances, port, certificate, key, tls=False):
+    """The shipped configuration with the active `server` lines of each
+    upstream replaced by one per instance (host, port), with the parameters
+    of the block's first shipped line; its one `listen` line by
+    127.0.0.1:port, with `ssl` when tls; and the paths of ssl_certificate and
+    ssl_certificate_key by certificate and key."""
+    blocks = list(UPSTREAM.finditer(text))
+    if not blocks:
+        raise AssertionError(f"{SHIPPED}: no `upstream NAME {{ ... }}` block")
+    for block in reversed(blocks):  # from the end: earlier offsets stay valid
+        body = block.group(2)
+        servers = list(SERVER_LINE.finditer(body))
+        if len(servers) < 2:
+            raise AssertionError(f"{SHIPPED}: upstream {block.group(1)} has {len(servers)} "
+                                 "server lines, not one per instance")
+        indent, parameters = servers[0].group(1), servers[0].group(2)
+        lines = "".join(f"{indent}server {host}:{p}{parameters};\n" for host, p in instances)
+        first = servers[0].start()
+        body = re.sub(SERVER_LINE, lambda m: lines if m.start() == first else "", body)
+        text = text[:block.start(2)] + body + text[block.end(2):]
+    listen = f"listen 127.0.0.1:{port}{' ssl' if tls else ''};"
+    text, listens = re.subn(r"^([ \t]*)listen[ \t]+[^;\n]+;", rf"\g<1>{listen}", text, flags=re.M)
     if listens != 1:
         raise AssertionError(f"{SHIPPED}: {listens} active listen lines, expected one")
+    paths = {"ssl_certificate": certificate, "ssl_certificate_key": key}
+    text, certificates = CERTIFICATE_LINE.subn(
+        lambda m: f"{m.group(1)}{m.group(2)} {paths[m.group(2)]};", text)
+    if certificates != 2:
+        raise AssertionError(f"{SHIPPED}: {certificates} ssl_certificate(_key) lines, expected 2")
     return text
+
+
+def make_certificate(folder):
+    """A self-signed certificate for 127.0.0.1 (EC P-256, valid one day):
+    (certificate path, key path)."""
+    certificate, key = folder / "marion.pem", folder / "marion.key"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt",
+                    "ec_paramgen_curve:prime256v1", "-nodes", "-days", "1",
+                    "-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1",
+                    "-keyout", str(key), "-out", str(certificate)],
+                   check=True, capture_output=True, timeout=30)
+    return certificate, key
 
 
 def nginx_lacks(module):
@@ -111,30 +150,60 @@ def die_with_parent_gracefully():
 
 class Nginx:
     """nginx from the shipped configuration on a free loopback port, in front
-    of the given MarionServers. Its HTTP helpers are MarionServer's."""
+    of the given MarionServers; with tls, clients use https:// and wss://
+    and check its self-signed certificate. Its JSON and metrics helpers are
+    MarionServer's."""
 
-    http = MarionServer.http
     get_json = MarionServer.get_json
 
-    def __init__(self, instances):
+    def __init__(self, instances, tls=False):
         self._tmp = tempfile.TemporaryDirectory(prefix="marion-nginx-test-")
         self.prefix = pathlib.Path(self._tmp.name)
         os.chmod(self.prefix, 0o755)
         self.instances = instances
+        self.tls = tls
         self.host = "127.0.0.1"
         self.port = None
         self.process = None
         self.args = None
         self.error_log = self.prefix / "error.log"
         self.stderr_path = self.prefix / "stderr.log"
+        self.certificate, self.key = make_certificate(self.prefix)
+        self.ssl_context = ssl.create_default_context(cafile=str(self.certificate))
 
     @property
     def ws_url(self):
-        return f"ws://{self.host}:{self.port}/ws"
+        return f"{'wss' if self.tls else 'ws'}://{self.host}:{self.port}/ws"
+
+    def connect_args(self):
+        """Client.connect's keyword arguments for this proxy."""
+        return {"ssl": self.ssl_context} if self.tls else {}
+
+    def http(self, method, path, headers=None, body=None, timeout=10):
+        """(status, headers with lower-case names, body bytes) of one request
+        through the proxy (MarionServer.http's, over TLS when tls)."""
+        if self.tls:
+            connection = http.client.HTTPSConnection(self.host, self.port, timeout=scaled(timeout),
+                                                     context=self.ssl_context)
+        else:
+            connection = http.client.HTTPConnection(self.host, self.port, timeout=scaled(timeout))
+        try:
+            connection.putrequest(method, path, skip_accept_encoding=True)
+            for name, value in (headers or {}).items():
+                connection.putheader(name, value)
+            if body is not None:
+                connection.putheader("Content-Length", str(len(body)))
+            connection.endheaders(body)
+            response = connection.getresponse()
+            data = response.read()
+            return (response.status, {k.lower(): v for k, v in response.getheaders()}, data)
+        finally:
+            connection.close()
 
     def configure(self, port):
         site = loopback_config(SHIPPED.read_text(),
-                               [(i.host, i.port) for i in self.instances], port)
+                               [(i.host, i.port) for i in self.instances], port,
+                               self.certificate, self.key, self.tls)
         (self.prefix / "marion.conf").write_text(site)
         (self.prefix / "nginx.conf").write_text(
             nginx_main_config(self.prefix, self.prefix / "marion.conf"))
@@ -213,6 +282,7 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
     and its logs are printed after a failed or erroneous test."""
 
     INSTANCES = 2
+    TLS = False
     SERVER_ARGS = ()
     SERVER_ENV = {}
     ORIGIN = None  # sent by every client: what a browser on the proxy's page would send
@@ -229,7 +299,7 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
             server = MarionServer(cls.SERVER_ARGS, cls.SERVER_ENV)
             cls.addClassCleanup(server.stop)
             cls.instances.append(server.start())
-        cls.nginx = Nginx(cls.instances)
+        cls.nginx = Nginx(cls.instances, cls.TLS)
         cls.addClassCleanup(cls.nginx.cleanup)
         cls.nginx.start()
 
@@ -267,9 +337,10 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
             if client.open:
                 await client.close()
 
-    async def connect(self):
-        """A WebSocket through nginx."""
-        client = await Client.connect(self.nginx.ws_url, origin=self.ORIGIN)
+    async def connect(self, query=""):
+        """A WebSocket through nginx (to /ws and the query, e.g. "?tour=ID")."""
+        client = await Client.connect(self.nginx.ws_url + query, origin=self.ORIGIN,
+                                      **self.nginx.connect_args())
         self._clients.append(client)
         return client
 
@@ -329,19 +400,45 @@ class Balancing(NginxTestCase):
             self.assertIn(directive, used)
         servers = re.findall(r"^\s*server\s+(\S+)\s[^;]*max_fails=\d+[^;]*fail_timeout=", used,
                              re.M)
-        self.assertEqual(servers, [f"{i.host}:{i.port}" for i in self.instances])
-        # Nothing else changed: the lines outside the upstream and listen are the shipped ones.
+        self.assertEqual(servers, [f"{i.host}:{i.port}" for i in self.instances] * 2)
+        # Both upstreams: the same instances, in the same order.
+        self.assertEqual(upstream_servers(used), {
+            name: [f"{i.host}:{i.port}" for i in self.instances]
+            for name in ("marion", "marion_tours")})
+        # Nothing else changed: the lines outside the upstreams, listen and
+        # the certificate paths are the shipped ones.
         def rest(text):
             return [line for line in text.splitlines()
-                    if not re.match(r"\s*(server\s+\S+:\d+|listen)\s", line)]
+                    if not re.match(r"\s*(server\s+\S+:\d+|listen|ssl_certificate(_key)?)\s",
+                                    line)]
         self.assertEqual(rest(used), rest(shipped))
 
+    def test_the_shipped_upstreams_list_the_same_instances_and_tls_is_on(self):
+        # An operator who edits one upstream and not the other sends tours
+        # and other connections to different sets of instances.
+        shipped = SHIPPED.read_text()
+        servers = upstream_servers(shipped)
+        self.assertEqual(set(servers), {"marion", "marion_tours"})
+        self.assertEqual(servers["marion"], servers["marion_tours"])
+        self.assertGreaterEqual(len(servers["marion"]), 2)
+        self.assertRegex(shipped, r"(?m)^upstream marion \{\n(?:.*\n)*?\s*least_conn;")
+        self.assertRegex(shipped,
+                         r"(?m)^upstream marion_tours \{\n(?:.*\n)*?\s*hash \$arg_tour consistent;")
+        self.assertRegex(shipped, r"(?m)^\s*listen\s+443\s+ssl;")
+        self.assertRegex(shipped, r"(?m)^\s*ssl_protocols\s+TLSv1\.2 TLSv1\.3;")
+
     def test_the_shipped_file_as_is_passes_nginx_t(self):
-        # The operator's variant: the shipped instances and port, unchanged
-        # (nginx -t parses and checks it; it does not need port 8080 free).
+        # The operator's variant: the shipped instances and port, unchanged,
+        # with the certificate paths edited (nginx -t parses and checks it,
+        # loading the certificate; it does not need port 443 free).
         prefix = self.nginx.prefix / "as-shipped"
         prefix.mkdir(exist_ok=True)
-        (prefix / "nginx.conf").write_text(nginx_main_config(prefix, SHIPPED))
+        paths = {"ssl_certificate": self.nginx.certificate, "ssl_certificate_key": self.nginx.key}
+        site, count = CERTIFICATE_LINE.subn(
+            lambda m: f"{m.group(1)}{m.group(2)} {paths[m.group(2)]};", SHIPPED.read_text())
+        self.assertEqual(count, 2)
+        (prefix / "marion.conf").write_text(site)
+        (prefix / "nginx.conf").write_text(nginx_main_config(prefix, prefix / "marion.conf"))
         check = subprocess.run(
             [str(NGINX), "-t", "-p", str(prefix), "-c", str(prefix / "nginx.conf"),
              "-g", f"pid {prefix}/nginx.pid; error_log stderr;"],
@@ -526,6 +623,219 @@ class Failover(NginxTestCase):
             for _ in range(3):
                 status, _, body = self.nginx.http("GET", path)
                 self.assertEqual(status, 200, f"{path} through nginx: {body!r}")
+
+
+
+# How the web client comes back to a tour (web-client/connection.js, tour.js),
+# mirrored here to drive ten viewers cheaply; tests/browser/tours.test.mjs runs
+# the web client's own code through the same steps.
+RECONNECT_DELAY_S = 0.5        # connection.js: MIN_BACKOFF_MS, the first reconnection
+REJOIN_BACKOFF_S = (0.25, 5.0)  # tour.js: unknown_tour retried from 250 ms, doubling to 5 s
+REJOIN_FOR_S = 60.0            # tour.js: REJOIN_FOR_MS, then the tour counts as ended
+
+
+async def next_tour_message(client, timeout=30):
+    """The next `tour` or `error` message, past frames and viewer counts."""
+    while True:
+        message, _ = await client.recv_message(timeout)
+        if message["type"] == "error" or (message["type"] == "tour"
+                                          and message["action"] != "viewers"):
+            return message
+
+
+async def next_frame(client, timeout=30):
+    """The next frame (message, jpeg), past tour messages."""
+    while True:
+        message, jpeg = await client.recv_message(timeout)
+        if message["type"] == "frame":
+            return message, jpeg
+
+
+class ToursAcrossReplicas(NginxTestCase):
+    """Three instances behind TLS: every connection of a tour reaches one
+    instance, and the tour survives that instance's stop."""
+
+    INSTANCES = 3
+    TLS = True
+
+    async def tour_client(self, tour_id):
+        client = await self.connect(f"?tour={tour_id}")
+        await client.hello()
+        return client
+
+    async def present(self, tour_id):
+        presenter = await self.tour_client(tour_id)
+        await presenter.send_json({"type": "tour", "action": "start"})
+        started = await next_tour_message(presenter)
+        self.assertEqual((started.get("action"), started.get("tour")), ("started", tour_id),
+                         started)
+        return presenter
+
+    async def join(self, viewer, tour_id, patient=False):
+        """Joins; with patient, retries unknown_tour as the web client does
+        after a reconnection. The number of unknown_tour answers."""
+        refused = 0
+        delay = REJOIN_BACKOFF_S[0]
+        deadline = time.monotonic() + REJOIN_FOR_S
+        while True:
+            await viewer.send_json({"type": "tour", "action": "join", "tour": tour_id})
+            answer = await next_tour_message(viewer)
+            if answer.get("action") == "joined":
+                self.assertEqual(answer["tour"], tour_id)
+                return refused
+            self.assertEqual(answer.get("code"), "unknown_tour", answer)
+            refused += 1
+            if not patient or time.monotonic() > deadline:
+                self.fail(f"tour {tour_id}: {answer}")
+            await asyncio.sleep(delay)
+            delay = min(delay * 2, REJOIN_BACKOFF_S[1])
+
+    def tours(self):
+        """{instance index: (tours, viewers)} of the running instances."""
+        return {n: (s["tours"]["tours"], s["tours"]["viewers"])
+                for n, s in ((n, i.get_json("/api/status")) for n, i in enumerate(self.instances)
+                             if i.process.poll() is None)}
+
+    async def test_secure_websockets_and_https_through_tls(self):
+        client = await self.connect()
+        self.assertTrue(self.nginx.ws_url.startswith("wss://"))
+        await self.hello_and_frame(client)
+        status, _, body = self.nginx.http("GET", "/healthz")
+        self.assertEqual((status, body.strip()), (200, b"ok"))
+        # The certificate is checked: without its CA the handshake fails.
+        with self.assertRaises(ssl.SSLCertVerificationError):
+            await websockets.connect(self.nginx.ws_url, open_timeout=scaled(20))
+        # Plain HTTP to the TLS port is refused by nginx.
+        plain = http.client.HTTPConnection(self.nginx.host, self.nginx.port, timeout=scaled(10))
+        try:
+            plain.request("GET", "/healthz")
+            self.assertEqual(plain.getresponse().status, 400)
+        finally:
+            plain.close()
+
+    async def test_spread_tours_over_instances_with_each_tour_on_one(self):
+        ids = [secrets.token_hex(8) for _ in range(24)]
+        presenters = [await self.present(i) for i in ids]
+        # Each viewer reaches its presenter's instance: joined, never unknown_tour.
+        viewers = []
+        for tour_id in ids:
+            viewer = await self.tour_client(tour_id)
+            self.assertEqual(await self.join(viewer, tour_id), 0)
+            viewers.append(viewer)
+        tours = self.tours()
+        verbose(f"(tours, viewers) per instance: {tours}")
+        self.assertEqual(sum(n for n, _ in tours.values()), len(ids))
+        self.assertEqual([n for n, _ in tours.values()], [v for _, v in tours.values()])
+        # 24 ids over 3 instances: all on one would mean the hash is not used.
+        self.assertGreaterEqual(sum(1 for n, _ in tours.values() if n > 0), 2, tours)
+        for client in presenters + viewers:
+            await client.close()
+
+    async def test_stopping_a_tours_instance_moves_the_whole_tour_to_another(self):
+        tour_id = secrets.token_hex(8)
+        presenter = await self.present(tour_id)
+        viewers = [await self.tour_client(tour_id) for _ in range(10)]
+        for viewer in viewers:
+            self.assertEqual(await self.join(viewer, tour_id), 0)
+        tours = self.tours()
+        hosting = [n for n, (count, _) in tours.items() if count]
+        self.assertEqual(len(hosting), 1, tours)
+        self.assertEqual(tours[hosting[0]], (1, 10))
+
+        async def frames_reach_every_viewer(count):
+            sent = []
+            for _ in range(count):
+                id = self.next_id()
+                await presenter.send_json({"type": "render", "id": id, "width": 160,
+                                           "height": 90})
+                message, jpeg = await next_frame(presenter)  # past the viewer counts
+                self.assertEqual(message["id"], id)
+                sent.append((id, jpeg))
+            for n, viewer in enumerate(viewers):
+                for id, jpeg in sent:
+                    message, got = await next_frame(viewer)
+                    self.assertEqual((message["id"], message["tour"], got), (id, tour_id, jpeg),
+                                     f"viewer {n}")
+
+        await frames_reach_every_viewer(3)
+
+        # The tour's instance stops: all eleven are closed with 1001.
+        stopping = self.instances[hosting[0]]
+        stopping.signal(signal.SIGTERM)
+        closes = await asyncio.gather(*(c.wait_closed(timeout=60) for c in [presenter] + viewers))
+        self.assertEqual([code for code, _, _ in closes], [1001] * 11, closes)
+        self.assertEqual(stopping.wait(), 0, stopping.output())
+
+        # They come back through nginx as the web client does: the viewers
+        # first (retrying unknown_tour), the presenter a second later, which
+        # starts the tour again under its id.
+        await asyncio.sleep(RECONNECT_DELAY_S)
+
+        async def rejoin():
+            viewer = await self.tour_client(tour_id)
+            return viewer, await self.join(viewer, tour_id, patient=True)
+
+        rejoining = [asyncio.create_task(rejoin()) for _ in viewers]
+        await asyncio.sleep(1.0)
+        presenter = await self.present(tour_id)
+        results = await asyncio.gather(*rejoining)
+        viewers = [viewer for viewer, _ in results]
+        refused = [n for _, n in results]
+        verbose(f"unknown_tour answers before the presenter was back: {refused}")
+        self.assertTrue(any(refused), "no viewer came back before the presenter")
+
+        # One other instance holds the whole tour, and its frames flow again.
+        tours = self.tours()
+        self.assertEqual(sorted(tours.values()), [(0, 0), (1, 10)], tours)
+        await frames_reach_every_viewer(2)
+        log = self.nginx.error_log_text()
+        self.assertIn(f"{stopping.host}:{stopping.port}", log,
+                      "nginx did not try the stopped instance (the hash did not pick it)")
+
+
+class RouteKeyNginx(Nginx):
+    """nginx with only the ingress controller's tour-routing snippet and a
+    server that answers every request with $marion_route."""
+
+    def configure(self, port):
+        import yaml  # python3-yaml, which yamllint (deploy/install-deps.sh) brings
+        routing = yaml.safe_load((ROOT / "deploy/k8s/ingress-nginx-tour-routing.yaml").read_text())
+        ingress = yaml.safe_load((ROOT / "deploy/k8s/ingress.yaml").read_text())
+        key = ingress["metadata"]["annotations"]["nginx.ingress.kubernetes.io/upstream-hash-by"]
+        site = (routing["data"]["http-snippet"] +
+                f"server {{\n    listen 127.0.0.1:{port};\n"
+                f"    location / {{\n        default_type text/plain;\n"
+                f"        return 200 \"{key}\";\n    }}\n}}\n")
+        (self.prefix / "marion.conf").write_text(site)
+        (self.prefix / "nginx.conf").write_text(
+            nginx_main_config(self.prefix, self.prefix / "marion.conf"))
+        return [str(NGINX), "-p", str(self.prefix), "-c", str(self.prefix / "nginx.conf"),
+                "-g", f"daemon off; pid {self.prefix}/nginx.pid; "
+                      f"error_log {self.error_log} info;"]
+
+
+class IngressRouteKey(unittest.TestCase):
+    """The key ingress.yaml's upstream-hash-by names, made by the snippet of
+    deploy/k8s/ingress-nginx-tour-routing.yaml, in a real nginx: a tour's
+    id for /ws?tour=ID, a key of each request's own otherwise (an empty or
+    shared one would send every such request to one pod)."""
+
+    def test_a_tour_is_its_key_and_any_other_request_has_a_key_of_its_own(self):
+        if not NGINX.exists():
+            self.skipTest(f"{NGINX} is absent")
+        nginx = RouteKeyNginx([])
+        self.addCleanup(nginx.cleanup)
+        nginx.start()
+        def key(path):
+            status, _, body = nginx.http("GET", path)
+            self.assertEqual(status, 200, nginx.output())
+            return body.decode()
+        tour = secrets.token_hex(8)
+        self.assertEqual([key(f"/ws?tour={tour}") for _ in range(3)], [tour] * 3)
+        others = [key(path) for path in ("/ws", "/ws", "/ws?tour=", "/", "/api/status")]
+        for other in others:
+            self.assertRegex(other, "^[0-9a-f]{32}$")  # $request_id
+        self.assertEqual(len(set(others)), len(others), others)
 
 
 if __name__ == "__main__":
