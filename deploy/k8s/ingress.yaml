@@ -1,6 +1,6 @@
 ---
-# ingress-nginx in front of the Service: WebSockets held open for an hour and
-# a browser kept on one pod.
+# ingress-nginx in front of the Service: WebSockets held open for an hour,
+# and every connection of a guided tour sent to one pod.
 apiVersion: networking.k8s.io/v1
 kind: Ingress
 metadata:
@@ -13,14 +13,15 @@ metadata:
     # --idle-timeout decides when an idle client is closed.
     nginx.ingress.kubernetes.io/proxy-read-timeout: "3600"
     nginx.ingress.kubernetes.io/proxy-send-timeout: "3600"
-    # A browser's page, its /api calls and its reconnects go to the pod that
-    # holds its frame cache and its tour. balanced moves cookies to new pods
-    # when the autoscaler adds some.
-    nginx.ingress.kubernetes.io/affinity: cookie
-    nginx.ingress.kubernetes.io/affinity-mode: balanced
-    nginx.ingress.kubernetes.io/session-cookie-name: marion-route
-    nginx.ingress.kubernetes.io/session-cookie-max-age: "3600"
-    nginx.ingress.kubernetes.io/session-cookie-samesite: Lax
+    # A tour lives in its presenter's pod, and the web client names it in
+    # the URL of every connection of the tour (/ws?tour=ID): a consistent
+    # hash of the id sends them all to one pod. $marion_route is the id, or
+    # for any other request its random $request_id (which spreads them over
+    # the pods): the map in ingress-nginx-tour-routing.yaml, which must be in
+    # the controller's ConfigMap. Hashing by $arg_tour alone would send
+    # every request without a tour (an empty key) to one pod. No cookie
+    # affinity: ingress-nginx uses it instead of the hash when both are set.
+    nginx.ingress.kubernetes.io/upstream-hash-by: "$marion_route"
     # Frames go out as they are made, not buffered.
     nginx.ingress.kubernetes.io/proxy-buffering: "off"
 spec:

@@ -1,6 +1,6 @@
 ---
-# One address for the pods; the ingress (ingress.yaml) keeps a browser on one
-# pod with a cookie, the Service itself balances per connection.
+# One address for the pods; the ingress (ingress.yaml) sends a guided tour's
+# connections to one pod, the Service itself balances per connection.
 apiVersion: v1
 kind: Service
 metadata:

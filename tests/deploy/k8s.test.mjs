@@ -3,9 +3,11 @@
 // lacks, and the manifests fit each other, the image and the server: the pod
 // asks for a GPU, its probes reach /readyz and /healthz on its port, the grace
 // period outlasts the graceful stop, the Service, PodDisruptionBudget and
-// autoscaler find the pods, the ingress keeps WebSockets open and browsers on
-// one pod, and the autoscaler's metric is one the adapter rule serves from a
-// series recorded from a gauge the server exports.
+// autoscaler find the pods, the ingress keeps WebSockets open and sends a
+// guided tour's connections to one pod (by a key the controller's
+// http-snippet makes: the tour's id, else one per request), and the
+// autoscaler's metric is one the adapter rule serves from a series recorded
+// from a gauge the server exports.
 
 import assert from "node:assert/strict";
 import fs from "node:fs";
@@ -51,7 +53,15 @@ const service = only("v1/Service");
 const ingress = only("networking.k8s.io/v1/Ingress");
 const hpa = only("autoscaling/v2/HorizontalPodAutoscaler");
 const pdb = only("policy/v1/PodDisruptionBudget");
-const adapter = only("v1/ConfigMap");
+// Two ConfigMaps, each for another namespace: the adapter's rules and the
+// ingress controller's tour routing.
+const configMap = (key) => {
+    const found = documents.filter((d) => d.type === "v1/ConfigMap" && d.object.data?.[key] !== undefined);
+    assert.equal(found.length, 1, `deploy/k8s holds ${found.length} ConfigMaps with ${key}, not one`);
+    return found[0].object;
+};
+const adapter = configMap("config.yaml");
+const tourRouting = configMap("http-snippet");
 const pod = deployment.spec.template;
 const container = pod.spec.containers.find((c) => c.name === "marion-server");
 
@@ -91,10 +101,13 @@ test("kustomization.yaml lists every manifest of the namespace, and only those",
     for (const name of listed) {
         assert.ok(fs.existsSync(path.join(K8S, name)), `kustomization.yaml: ${name} does not exist`);
     }
-    // The adapter rule lives in the adapter's namespace, applied on its own.
-    const adapterFile = documents.find((d) => d.object === adapter).file;
-    assert.ok(adapter.metadata.namespace, "the adapter ConfigMap names its namespace");
-    const expected = files.filter((f) => f !== "kustomization.yaml" && f !== adapterFile);
+    // The adapter rule and the controller's snippet live in those programs'
+    // namespaces, applied on their own.
+    const elsewhere = [adapter, tourRouting].map((object) => {
+        assert.ok(object.metadata.namespace, `ConfigMap ${object.metadata.name} names no namespace`);
+        return documents.find((d) => d.object === object).file;
+    });
+    const expected = files.filter((f) => f !== "kustomization.yaml" && !elsewhere.includes(f));
     assert.deepEqual(listed, expected);
     assert.ok(kustomization.images.some((image) => container.image.startsWith(image.name + ":")),
               "kustomization.yaml's images do not name the Deployment's image");
@@ -198,13 +211,27 @@ test("the Service, the PodDisruptionBudget and the Deployment select the pods", 
     }
 });
 
-test("the ingress holds WebSockets open and keeps a browser on one pod", () => {
+test("the ingress holds WebSockets open and sends a tour's connections to one pod", () => {
     const annotations = ingress.metadata.annotations;
     for (const name of ["proxy-read-timeout", "proxy-send-timeout"]) {
         const seconds = Number(annotations[`nginx.ingress.kubernetes.io/${name}`]);
         assert.ok(seconds >= 3600, `${name} ${seconds}: nginx closes quiet WebSockets after it`);
     }
-    assert.equal(annotations["nginx.ingress.kubernetes.io/affinity"], "cookie");
+    // ingress-nginx picks cookie affinity over upstream-hash-by when both are set.
+    assert.equal(annotations["nginx.ingress.kubernetes.io/affinity"], undefined);
+    assert.equal(annotations["nginx.ingress.kubernetes.io/upstream-hash-by-subset"], undefined);
+    // The hash key: one variable, which the controller's http-snippet maps
+    // from the URL's tour, falling back to the request's own random id (an
+    // empty key would send every request without a tour to one pod).
+    const key = /^\$(\w+)$/.exec(annotations["nginx.ingress.kubernetes.io/upstream-hash-by"] ?? "");
+    assert.ok(key, "upstream-hash-by is not one variable");
+    const map = new RegExp(`map\\s+\\$arg_tour\\s+\\$${key[1]}\\s*\\{([^}]*)\\}`)
+        .exec(tourRouting.data["http-snippet"]);
+    assert.ok(map, `the controller's http-snippet maps no $arg_tour to $${key[1]}`);
+    const entries = Object.fromEntries(map[1].split(";").map((e) => e.trim().split(/\s+/))
+        .filter((e) => e.length === 2));
+    assert.deepEqual(entries, { default: "$arg_tour", "''": "$request_id" });
+    assert.equal(tourRouting.metadata.namespace, "ingress-nginx");
     assert.equal(ingress.spec.ingressClassName, "nginx");
     const backends = ingress.spec.rules.flatMap((rule) => rule.http.paths.map((p) => p.backend.service));
     assert.ok(backends.length > 0);
