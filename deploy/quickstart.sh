@@ -7,9 +7,10 @@
 #   test  run the whole test suite: the g++ release build with every ctest
 #         label; the clang++ ThreadSanitizer build of what the unit and
 #         server tests need, running those; then the clang++ AddressSanitizer
-#         + UBSan build with all but the browser tests (they check the web
-#         client, which is the same JavaScript either way; the server under
-#         the sanitizers is checked by the server tests) and with the fuzz
+#         + UBSan build with all but the browser and deploy tests (they
+#         check the web client, which is the same JavaScript either way, and
+#         the proxy's configuration; the server under the sanitizers is
+#         checked by the server tests) and with the fuzz
 #         targets' bounded runs
 set -euo pipefail
 

@@ -4,7 +4,7 @@
 # docs/operations.md relies on (tests/deploy/*.test.mjs), the YAML through
 # yamllint, the shell scripts through shellcheck and deploy/prometheus through
 # promtool. deploy.prometheus runs Debian's prometheus against marion-server
-# on loopback (label deploy-live). deploy/install-deps.sh installs node, npm,
+# on loopback (label deploy). deploy/install-deps.sh installs node, npm,
 # yamllint, shellcheck and prometheus; a test whose tool is missing is not
 # registered, with a message saying so.
 
@@ -45,14 +45,14 @@ if(MARION_PROMTOOL AND MARION_PROMETHEUS AND MARION_DEPLOY_PYTHON)
         ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
     # Prometheus scraping two servers and recording the shipped rules, and the
     # adapter rule run against the result (test_prometheus.py). Label
-    # deploy-live: the release tier only (the asan preset leaves the label out,
+    # deploy: the release tier only (the asan preset leaves the label out,
     # tsan every deploy. test); it checks configuration files, not the C++.
     # One at a time with the server tests, whose timings assume the cores.
     add_test(NAME deploy.prometheus
         COMMAND ${MARION_DEPLOY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_prometheus.py
                 --server $<TARGET_FILE:marion-server> --prometheus ${MARION_PROMETHEUS})
     set_tests_properties(deploy.prometheus PROPERTIES
-        LABELS deploy-live
+        LABELS deploy
         TIMEOUT 120
         RESOURCE_LOCK marion_server_tests
         ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR}")

@@ -3,7 +3,7 @@
 the shipped configuration and records the shipped rules; the recorded series
 are read back through Prometheus's HTTP API, and prometheus-adapter's rule is
 run against them as the autoscaler's request would run it (ctest
-deploy.prometheus, label deploy-live: the release tier only).
+deploy.prometheus, label deploy: the release tier only).
 
 What is shipped and what the test changes:
 - deploy/prometheus/marion.rules.yml is loaded as it is.

@@ -31,7 +31,7 @@ if(MARION_SANITIZE STREQUAL "thread")
         ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
 endif()
 foreach(module protocol http limits shutdown balancer shader_reload scene_reload watch_data views
-        frame_cache tours nginx conformance faults load)
+        frame_cache tours conformance faults load)
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)
@@ -48,3 +48,19 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
         RESOURCE_LOCK marion_server_tests
         ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR};MARION_RENDER_EXE=$<TARGET_FILE:marion-render>${marion_server_test_sanitizer_env}")
 endforeach()
+
+# nginx in front of several instances, with the shipped deploy/nginx/marion.conf
+# (test_nginx.py: balancing, failover, guided tours across three instances,
+# TLS). It checks the proxy's configuration, not the server's C++, so it is
+# label deploy, which only the release tier runs (CMakePresets.json: tsan
+# takes the unit and server labels, asan leaves deploy out); it renders on
+# the CPU like the server tests, so it takes their lock.
+add_test(NAME deploy.nginx
+    COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_nginx.py
+            --server $<TARGET_FILE:marion-server>)
+set_tests_properties(deploy.nginx PROPERTIES
+    LABELS deploy
+    COST 1000
+    TIMEOUT ${marion_server_test_timeout}
+    RESOURCE_LOCK marion_server_tests
+    ENVIRONMENT "MARION_LOG_LEVEL=warn;PYTHONDONTWRITEBYTECODE=1;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
