@@ -4,7 +4,9 @@
 // one render in flight plus the newest pending one (a request superseded
 // before it was sent is never sent), paces renders under the server's
 // max_renders_per_second, retries a render the server was too busy for, and
-// reconnects after a lost connection with exponential backoff capped at 5 s.
+// reconnects after a lost connection with exponential backoff capped at 5 s
+// (an instance that stops closes with 1001: the proxy in front gives the
+// next connection another). setUrl() moves it to a guided tour's URL.
 // A guided tour's frames (a `frame` with `tour`, the presenter's render id)
 // are passed on too, but they answer none of this connection's renders.
 
@@ -53,6 +55,7 @@ export class Connection {
         this._retryAt = null;
         this._idleClosed = false;     // closed by the server for inactivity
         this._wasOpen = false;        // the last connection opened before it closed
+        this._wsUrl = null;           // the URL the open or opening socket went to
         this._nextId = 1;
         this._pending = null;         // {body, options}
         this._inFlight = null;        // {id, body, sentAt, timer}
@@ -81,6 +84,7 @@ export class Connection {
         this._wasOpen = false;
         let ws;
         try {
+            this._wsUrl = this.url;
             ws = new WebSocket(this.url);
         } catch (error) {
             console.warn(`marion: cannot open ${this.url}:`, error);
@@ -111,6 +115,52 @@ export class Connection {
         });
         // An error is always followed by close, which does the work.
         ws.onerror = () => {};
+    }
+
+    /**
+     * Takes another URL (a guided tour's /ws?tour=ID, or the plain one back):
+     * with `now`, a socket open or opening at another URL is closed (1000)
+     * and one opened at `url` at once, without a reconnection's wait nor a
+     * "closed" state (a render in flight is asked again once open);
+     * otherwise the next connection goes there.
+     * @param {string} url
+     * @param {{now?: boolean}} [options]
+     * @returns {boolean} whether the connection is open at `url` now
+     */
+    setUrl(url, options = {}) {
+        this.url = url;
+        if (this._destroyed) {
+            return false;
+        }
+        if (this._ws && this._wsUrl === url) {
+            return this.state === "open";
+        }
+        if (!options.now) {
+            return false;
+        }
+        const ws = this._ws;
+        if (ws) {
+            this._ws = null;
+            ws.onopen = ws.onmessage = ws.onclose = ws.onerror = null;
+            try {
+                ws.close(1000, "moving to the tour's URL");
+            } catch {
+                // already closing
+            }
+            this._expectBinary = null;
+            this._sentAt.clear();
+            clearTimeout(this._paceTimer);
+            clearTimeout(this._retryTimer);
+            this._paceTimer = this._retryTimer = 0;
+            if (this._inFlight) {
+                if (!this._pending) {
+                    this._pending = {body: this._inFlight.body, key: this._inFlight.key};
+                }
+                this._settleInFlight();
+            }
+        }
+        this.connect();
+        return false;
     }
 
     /** Reconnects at once when closed (a "Retry now" button, the network coming back). */

@@ -26,7 +26,7 @@ import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StoryPlayback} from "./playback.js";
 import {QualitySchedule, qualityPreset} from "./quality.js";
 import {StatusBanner} from "./status.js";
-import {TourSession} from "./tour.js";
+import {TOUR_ID, TourSession} from "./tour.js";
 import {TourPanel} from "./tourpanel.js";
 import {ViewLibrary} from "./viewlibrary.js";
 import {Viewport} from "./viewport.js";
@@ -38,6 +38,18 @@ const TOUR_NOTICE_MS = 8000;
 function defaultUrl() {
     const secure = location.protocol === "https:";
     return `${secure ? "wss" : "ws"}://${location.host}/ws`;
+}
+
+// The WebSocket of a tour's connections, /ws?tour=<id>: a proxy in front of
+// several server instances sends them all to the one that holds the tour
+// (docs/operations.md, "Ingress and sessions").
+function tourUrl(base, id) {
+    if (id === null) {
+        return base;
+    }
+    const url = new URL(base);
+    url.searchParams.set("tour", id);
+    return url.href;
 }
 
 // This page with ?tour=<id> (its other query parameters kept, no fragment).
@@ -210,6 +222,7 @@ export class MarionView {
 
         this._tour = new TourSession({
             send: (message) => this._connection.send(message),
+            route: (tour, now) => this._connection.setUrl(tourUrl(this._options.url, tour), {now}),
             onChange: (state, action) => this._onTourChange(state, action),
         });
 
@@ -477,10 +490,17 @@ export class MarionView {
      * @returns {Promise<{tour: string, viewers: number|null}>} once the server answered
      */
     joinTour(id) {
-        if (typeof id === "string" && id.trim() && !this._tour.presenting) {
+        const tour = typeof id === "string" ? id.trim().toLowerCase() : "";
+        if (!TOUR_ID.test(tour)) {
+            const text = `"${String(id ?? "").slice(0, 40)}" is not a tour id ` +
+                "(16 characters, 0-9 and a-f)";
+            this._status.notice(text, "warn", TOUR_NOTICE_MS);
+            return Promise.reject(new TypeError(text));
+        }
+        if (!this._tour.presenting) {
             this._leaveStory();
         }
-        return this._tour.join(id);
+        return this._tour.join(tour);
     }
 
     /** Stops watching the tour, or ends the tour presented; at once. */
@@ -665,8 +685,8 @@ export class MarionView {
             (message.code === "unknown_parameter" || message.code === "out_of_range");
         const crossed = message.code === "in_tour" && Number.isSafeInteger(message.id) &&
             this._watching;
-        const ended = tour && this._tour.state.state === "ended";
-        if (!stale && !crossed && !ended) {
+        const quiet = tour && (this._tour.state.state === "ended" || this._tour.waiting);
+        if (!stale && !crossed && !quiet) {
             this._status.error(message);
         }
     }
@@ -693,10 +713,13 @@ export class MarionView {
         this._controls.disabled = watching;
         this._views.disabled = watching;
         this._tourPanel.show(state);
-        if (state.state === "ended" && action !== "disconnected") {
-            // (A presenter's lost connection: the banner says so already.)
+        if (state.state === "ended") {
             this._status.notice(`The guided tour has ended${state.reason ? `: ${state.reason}` : ""}`,
                 "warn", TOUR_NOTICE_MS);
+        } else if (action === "waiting") {
+            this._status.notice(state.role === "viewer"
+                ? "Waiting for the presenter to come back…"
+                : "Waiting for the server to take the tour again…", "info", TOUR_NOTICE_MS);
         }
         if (was && !watching) {
             // This view's own frames again: ids of its own.

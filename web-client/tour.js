@@ -1,19 +1,27 @@
 // tour.js: this connection's part in a guided tour (docs/protocol.md, "Guided
-// tours"). One connection presents: the server answers `start` with the
-// tour's id and sends every frame the presenter gets to the viewers too.
-// Others join by that id and, while they watch, must not render (the server
-// answers `in_tour`). The session keeps the state, sends start / join / leave
-// when the connection is open (again after a reconnection: a viewer rejoins,
-// a presenter's tour ended with its connection), keeps a watched or
+// tours"). One connection presents: it picks the tour's id itself and names
+// it in its WebSocket URL (/ws?tour=ID, so that a proxy in front of several
+// server instances sends it, and every viewer of the tour, to the same one),
+// then `start` presents the tour under that id; the server sends every
+// frame the presenter gets to the viewers too. Others join by that id, over
+// a connection to /ws?tour=ID as well, and, while they watch, must not
+// render (the server answers `in_tour`). The session keeps the state, routes
+// the connection to the tour's URL and sends start / join / leave when it is
+// open, and comes back after a lost connection (an instance that stopped
+// closes with 1001; the proxy picks another): a presenter starts the same
+// tour again, a viewer joins again, retrying `unknown_tour` with backoff for
+// up to REJOIN_FOR_MS until the presenter is back. It keeps a watched or
 // presented tour's connection from being closed as idle, and turns the
 // server's answers into state changes. No DOM (tourpanel.js shows it).
 
 /**
  * @typedef {"none"|"starting"|"presenting"|"joining"|"viewing"|"ended"} TourStateName
- *   none: in no tour; starting: `start` sent or to be sent; presenting: the
- *   server answered `started`; joining: `join` sent or to be sent (also while
- *   a viewer reconnects); viewing: the server answered `joined`; ended: the
- *   tour this connection took part in is over (`reason` says why)
+ *   none: in no tour; starting: `start` sent or to be sent (also while a
+ *   presenter reconnects: `tour` is then its id); presenting: the server
+ *   answered `started`; joining: `join` sent or to be sent (also while a
+ *   viewer reconnects and waits for its presenter); viewing: the server
+ *   answered `joined`; ended: the tour this connection took part in is over
+ *   (`reason` says why)
  *
  * @typedef {object} TourState
  * @property {TourStateName} state
@@ -23,11 +31,26 @@
  * @property {string|null} reason   why the tour ended, in state "ended"
  */
 
-/** A tour id as the server makes them: 16 hex digits. */
+/** A tour id as the server makes and takes them: 16 hex digits. */
 export const TOUR_ID = /^[0-9a-f]{16}$/;
 
 const MIN_KEEPALIVE_MS = 5000;
 const MAX_KEEPALIVE_MS = 60000;
+// After a lost connection, a viewer retries `unknown_tour` (and a presenter
+// `tour_taken`: its old connection may not be closed yet) from RETRY_MIN_MS,
+// doubling up to RETRY_MAX_MS, for REJOIN_FOR_MS from the first refusal.
+export const REJOIN_FOR_MS = 60000;
+const RETRY_MIN_MS = 250;
+const RETRY_MAX_MS = 5000;
+// Fresh ids a new tour tries when the server answers `tour_taken`.
+const START_ATTEMPTS = 3;
+
+/** A new tour id: 16 hex digits from the browser's random source. */
+export function newTourId() {
+    const bytes = new Uint8Array(8);
+    crypto.getRandomValues(bytes);
+    return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+}
 
 /**
  * The tour id in what a person typed or pasted: the id itself, or a link
@@ -54,20 +77,30 @@ export function tourIdFrom(text) {
 export class TourSession {
     /**
      * @param {{send: (message: object) => boolean,
+     *          route?: (tour: string|null, now: boolean) => boolean,
      *          onChange: (state: TourState, action: string) => void}} callbacks
      *     send: false while the connection is not open (sent again at connected());
+     *     route: the connection's URL for that tour (/ws?tour=ID; null: /ws), at
+     *     once (now: reopened there when it is open elsewhere) or for the next
+     *     connection; whether it is open there already (default: always);
      *     onChange: after every change, with the server's action or a local one
-     *     ("start", "join", "leave", "disconnected", "refused")
+     *     ("start", "join", "leave", "disconnected", "waiting", "refused")
      */
     constructor(callbacks) {
         this._send = callbacks.send;
+        this._route = callbacks.route || (() => true);
         this._onChange = callbacks.onChange;
         /** @type {TourStateName} */ this._state = "none";
         this._tour = null;
         this._viewers = null;
         this._reason = null;
         this._wasViewing = false;   // joining again after a lost connection
+        this._restarting = false;   // starting again after a lost connection
+        this._startAttempts = 0;    // ids tried for a new tour
         this._sentHere = false;     // start / join sent on this connection
+        this._waitingSince = null;  // the first refusal while coming back (Date.now())
+        this._retryDelay = RETRY_MIN_MS;
+        this._retryTimer = 0;
         this._waiters = [];         // [{kind: "start"|"join", resolve, reject}]
         this._keepaliveMs = MAX_KEEPALIVE_MS;
         this._keepalive = 0;
@@ -78,8 +111,16 @@ export class TourSession {
     get state() {
         const role = this._state === "starting" || this._state === "presenting" ? "presenter"
             : this._state === "joining" || this._state === "viewing" ? "viewer" : null;
-        return {state: this._state, role, tour: this._tour, viewers: this._viewers,
+        // A new tour's id is the server's to confirm (`started`); a tour
+        // started again keeps the id its viewers know.
+        const tour = this._state === "starting" && !this._restarting ? null : this._tour;
+        return {state: this._state, role, tour, viewers: this._viewers,
             reason: this._state === "ended" ? this._reason : null};
+    }
+
+    /** True while coming back after a lost connection waits for the server to take the tour again. */
+    get waiting() {
+        return this._waitingSince !== null;
     }
 
     /** True while this connection watches a tour or is joining one: no renders of its own. */
@@ -116,8 +157,11 @@ export class TourSession {
         }
         const promise = this._wait("start");
         if (this._state !== "starting") {
-            this._set("starting", null, null);
-            this._sentHere = this._send({type: "tour", action: "start"});
+            this._restarting = false;
+            this._startAttempts = 1;
+            this._resetRetry();
+            this._set("starting", newTourId(), null);
+            this._sendStart();
             this._changed("start");
         }
         return promise;
@@ -130,8 +174,8 @@ export class TourSession {
      */
     join(id) {
         const tour = typeof id === "string" ? id.trim() : "";
-        if (!tour) {
-            return Promise.reject(new TypeError("a tour id is needed"));
+        if (!TOUR_ID.test(tour)) {
+            return Promise.reject(new TypeError("a tour id is 16 characters, 0-9 and a-f"));
         }
         if (this.presenting) {
             return Promise.reject(new Error("end the tour you present before joining one"));
@@ -150,7 +194,8 @@ export class TourSession {
         const promise = this._wait("join");
         this._set("joining", tour, null);
         this._wasViewing = false;
-        this._sentHere = this._send({type: "tour", action: "join", tour});
+        this._resetRetry();
+        this._sendJoin();
         this._changed("join");
         return promise;
     }
@@ -171,7 +216,10 @@ export class TourSession {
         this._settle(null, null, new Error("the tour was left"));
         this._set("none", null, null);
         this._wasViewing = false;
+        this._restarting = false;
         this._sentHere = false;
+        this._resetRetry();
+        this._route(null, false);
         this._changed("leave");
     }
 
@@ -181,26 +229,25 @@ export class TourSession {
             return;
         }
         if (this._state === "starting") {
-            this._sentHere = this._send({type: "tour", action: "start"});
+            this._sendStart();
         } else if (this._state === "joining") {
-            this._sentHere = this._send({type: "tour", action: "join", tour: this._tour});
+            this._sendJoin();
         }
     }
 
     /**
-     * The connection closed: a presented tour ended with it (the server ends
-     * it for its viewers); a viewer joins again once it is back.
+     * The connection closed (the server stopping closes with 1001): both
+     * sides come back once it is open again, at the tour's URL: a presenter
+     * starts its tour again under the same id (its viewers were told it
+     * ended, or lost their connection too), a viewer joins again.
      */
     disconnected() {
         this._sentHere = false;
-        if (this.presenting) {
-            const tour = this._tour;
-            this._settle("start", null, new Error("the connection to the server was lost"));
-            if (tour) {
-                this._set("ended", tour, null, "the connection to the server was lost");
-            } else {
-                this._set("none", null, null);
-            }
+        clearTimeout(this._retryTimer);
+        this._retryTimer = 0;
+        if (this._state === "presenting") {
+            this._restarting = true;
+            this._set("starting", this._tour, this._viewers);
             this._changed("disconnected");
         } else if (this._state === "viewing") {
             this._wasViewing = true;
@@ -220,7 +267,9 @@ export class TourSession {
         case "started":
             // Also the answer to a keepalive: nothing changes then.
             if (this._state === "starting" && typeof message.tour === "string") {
-                this._set("presenting", message.tour, viewers ?? 0);
+                this._set("presenting", message.tour, viewers ?? this._viewers ?? 0);
+                this._restarting = false;
+                this._resetRetry();
                 this._settle("start", message.tour, null);
                 this._changed("started");
             }
@@ -229,6 +278,7 @@ export class TourSession {
             if (ours && this._state === "joining") {
                 this._set("viewing", this._tour, viewers);
                 this._wasViewing = false;
+                this._resetRetry();
                 this._settle("join", {tour: this._tour, viewers: this._viewers}, null);
                 this._changed("joined");
             }
@@ -248,6 +298,8 @@ export class TourSession {
                 this._set("ended", this._tour, null,
                     typeof message.reason === "string" ? message.reason : "the tour ended");
                 this._wasViewing = false;
+                this._resetRetry();
+                this._route(null, false);
                 this._changed("ended");
             }
             break;
@@ -259,35 +311,57 @@ export class TourSession {
 
     /**
      * An `error` message: the answer to a start or join when it is
-     * `unknown_tour` or `in_tour` with no render id.
+     * `unknown_tour`, `tour_taken` or `in_tour` with no render id.
      * @returns {boolean} whether it was about the tour
      */
     onError(message) {
         if (message.id !== null && message.id !== undefined) {
             return false;
         }
+        const text = typeof message.message === "string" ? message.message : message.code;
         if (message.code === "unknown_tour" && this._state === "joining") {
-            const text = typeof message.message === "string" ? message.message : "no such tour";
+            // Back from a lost connection before the presenter: ask again.
+            if (this._wasViewing && this._retry(() => this._sendJoin())) {
+                return true;
+            }
             const rejoin = this._wasViewing;
             this._settle("join", null, new Error(text));
-            // Back from a lost connection to a tour that ended meanwhile: ended;
-            // a wrong or stale id: just not in a tour (the banner says why).
+            // A tour that did not come back: ended; a wrong or stale id: just
+            // not in a tour (the banner says why).
             if (rejoin) {
-                this._set("ended", this._tour, null, "the tour ended while the connection was down");
+                this._set("ended", this._tour, null,
+                    "the presenter did not come back after the connection was lost");
             } else {
                 this._set("none", null, null);
             }
-            this._wasViewing = false;
-            this._sentHere = false;
-            this._changed("refused");
+            this._refused();
+            return true;
+        }
+        if (message.code === "tour_taken" && this._state === "starting") {
+            if (this._restarting) {
+                // Our own earlier connection may still hold it on the server.
+                if (this._retry(() => this._sendStart())) {
+                    return true;
+                }
+                this._settle("start", null, new Error(text));
+                this._set("ended", this._tour, null, "the tour could not be presented again: " + text);
+            } else if (this._startAttempts < START_ATTEMPTS) {
+                this._startAttempts += 1;
+                this._tour = newTourId();
+                this._sentHere = false;
+                this._sendStart();
+                return true;
+            } else {
+                this._settle("start", null, new Error(text));
+                this._set("none", null, null);
+            }
+            this._refused();
             return true;
         }
         if (message.code === "in_tour" && (this._state === "starting" || this._state === "joining")) {
-            const text = typeof message.message === "string" ? message.message : "in another tour";
             this._settle(null, null, new Error(text));
             this._set("none", null, null);
-            this._sentHere = false;
-            this._changed("refused");
+            this._refused();
             return true;
         }
         return false;
@@ -297,11 +371,69 @@ export class TourSession {
     destroy() {
         this._destroyed = true;
         clearInterval(this._keepalive);
-        this._keepalive = 0;
+        clearTimeout(this._retryTimer);
+        this._keepalive = this._retryTimer = 0;
         this._settle(null, null, new Error("the view was destroyed"));
     }
 
     // --- internals ----------------------------------------------------------
+
+    // start / join over a connection at the tour's URL: now when it is open
+    // there, else at connected() once it is (reopened there if need be).
+    _sendStart() {
+        this._sentHere = this._route(this._tour, true) &&
+            this._send({type: "tour", action: "start"});
+    }
+
+    _sendJoin() {
+        this._sentHere = this._route(this._tour, true) &&
+            this._send({type: "tour", action: "join", tour: this._tour});
+    }
+
+    // Sends again (`resend`) after the backoff, while the window since the
+    // first refusal lasts; false once it is over.
+    _retry(resend) {
+        const now = Date.now();
+        const first = this._waitingSince === null;
+        if (first) {
+            this._waitingSince = now;
+        } else if (now - this._waitingSince > REJOIN_FOR_MS) {
+            this._resetRetry();
+            return false;
+        }
+        const delay = this._retryDelay;
+        this._retryDelay = Math.min(RETRY_MAX_MS, delay * 2);
+        this._sentHere = false;
+        clearTimeout(this._retryTimer);
+        const state = this._state;
+        this._retryTimer = setTimeout(() => {
+            this._retryTimer = 0;
+            if (this._state === state && !this._sentHere && !this._destroyed) {
+                resend();
+            }
+        }, delay);
+        if (first) {
+            this._changed("waiting");
+        }
+        return true;
+    }
+
+    _resetRetry() {
+        clearTimeout(this._retryTimer);
+        this._retryTimer = 0;
+        this._waitingSince = null;
+        this._retryDelay = RETRY_MIN_MS;
+    }
+
+    // A start or join the server refused for good: back to the page's own URL.
+    _refused() {
+        this._wasViewing = false;
+        this._restarting = false;
+        this._sentHere = false;
+        this._resetRetry();
+        this._route(null, false);
+        this._changed("refused");
+    }
 
     _set(state, tour, viewers, reason = null) {
         this._state = state;

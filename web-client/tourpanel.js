@@ -166,8 +166,11 @@ export class TourPanel {
     show(state) {
         const {tour} = state;
         const idle = state.state === "none" || state.state === "ended";
+        // A presenter coming back after a lost connection keeps its tour's
+        // id (the link stays valid) and its End button.
+        const restarting = state.state === "starting" && tour !== null;
         this._idle.hidden = !idle;
-        this._presenting.hidden = state.state !== "presenting";
+        this._presenting.hidden = state.state !== "presenting" && !restarting;
         this._viewing.hidden = state.role !== "viewer";
         this._present.disabled = state.state === "starting";
         this.root.dataset.tourState = state.state;
@@ -177,8 +180,14 @@ export class TourPanel {
         let action = "Leave";
         switch (state.state) {
         case "starting":
-            text = "Starting a tour…";
-            this._idle.hidden = false;
+            if (restarting) {
+                text = `Presenting tour ${tour} again once the connection is back…`;
+                badge = "Presenting · reconnecting…";
+                action = "End";
+            } else {
+                text = "Starting a tour…";
+                this._idle.hidden = false;
+            }
             break;
         case "presenting":
             text = `Presenting tour ${tour} · ${viewersText(state.viewers ?? 0)}`;

@@ -6,8 +6,11 @@
 // pixels change, ending on its last preset at full quality; one page
 // presents a tour and two others join it (by the shared link and by the
 // join field), draw the presenter's frames, send no renders of their own and
-// cannot move the camera, and get it back when the tour ends; on a phone,
-// the new controls keep to 44 px and the page to the screen's width.
+// cannot move the camera, and get it back when the tour ends; when the server
+// stops (1001) and another takes its place, the presenter starts the same
+// tour again and its viewer, back first, waits (retrying unknown_tour) and
+// joins it again; on a phone, the new controls keep to 44 px and the page to
+// the screen's width.
 //
 //   MARION_SERVER=build/release/server/marion-server node --test tests/browser/tours.test.mjs
 
@@ -386,6 +389,107 @@ describe("views, stories and tours against marion-server --presets", () => {
             await presenter.context.close();
             await viewerContext.close();
             await second.context.close();
+        });
+
+    test("after a server stop (1001) the presenter starts its tour again and its viewer rejoins",
+        async () => {
+            // A server of this test's own, stopped and started again on its port.
+            let own = await new Server(0, ["--presets", folder]).start();
+            const port = own.port;
+            const viewport = {viewport: {width: 800, height: 500}};
+            try {
+                // The presenter's WebSockets go through a route that can hold
+                // its reconnection back (each attempt closed at once), so that
+                // the viewer is back first, as happens when it is faster.
+                const presenterContext = await browser.newContext(viewport);
+                const presenter = await presenterContext.newPage();
+                const presenterUrls = [];
+                let hold = false;
+                await presenter.routeWebSocket(/\/ws/, (ws) => {
+                    presenterUrls.push(ws.url());
+                    if (hold) {
+                        ws.close({code: 4000, reason: "held back by the test"});
+                    } else {
+                        ws.connectToServer();
+                    }
+                });
+                const presenterProblems = [];
+                presenter.on("pageerror", (error) => presenterProblems.push(error.message));
+                await presenter.goto(own.url);
+                await presenter.waitForFunction(() => window.marion.framesDrawn > 0, null,
+                    {timeout: FIRST_FRAME_MS});
+                await presenter.locator("[data-tour-present]").click();
+                await presenter.waitForFunction(
+                    () => window.marion.tourState.state === "presenting", null, {timeout: 10000 * SCALE});
+                const {tour} = await tourState(presenter);
+                // The tour's id was the client's, in the URL of its connection.
+                assert.equal(new URL(presenterUrls.at(-1)).searchParams.get("tour"), tour);
+                const link = await presenter.locator("[data-tour-link]").inputValue();
+
+                const viewerContext = await browser.newContext(viewport);
+                const viewer = await viewerContext.newPage();
+                const viewerLog = recordSocket(viewer);
+                const viewerUrls = [];
+                viewer.on("websocket", (ws) => viewerUrls.push(ws.url()));
+                await viewer.goto(link);
+                await viewer.waitForFunction(() => window.marion.tourState.state === "viewing" &&
+                    window.marion.framesDrawn > 0, null, {timeout: FIRST_FRAME_MS});
+                assert.deepEqual(viewerUrls.map((u) => new URL(u).searchParams.get("tour")), [tour],
+                    "the viewer's page connects once, straight to the tour's URL");
+
+                // The server stops: both are closed with 1001 and wait to reconnect.
+                hold = true;
+                const closedAt = viewerLog.length;
+                await own.stop();
+                await viewer.waitForFunction(() => window.marion.tourState.state === "joining", null,
+                    {timeout: 10000 * SCALE});
+                await presenter.waitForFunction((id) => window.marion.tourState.state === "starting" &&
+                    window.marion.tourState.tour === id, tour, {timeout: 10000 * SCALE});
+                assert.ok(await presenter.locator("[data-tour-link]").isVisible(),
+                    "the link is hidden while the presenter reconnects");
+
+                // Another server on the port: the viewer is back first and waits.
+                own = await new Server(port, ["--presets", folder]).start();
+                const refused = () => viewerLog.slice(closedAt).some((e) => e.received &&
+                    e.received.type === "error" && e.received.code === "unknown_tour");
+                for (const deadline = Date.now() + 30000 * SCALE; !refused();) {
+                    assert.ok(Date.now() < deadline, "the viewer did not come back before the presenter");
+                    await sleep(100);
+                }
+                assert.equal((await tourState(viewer)).state, "joining");
+                assert.match(await viewer.evaluate(() => window.marion.statusText),
+                    /waiting for the presenter/i);
+
+                // The presenter is let through: the same tour again, the viewer in it.
+                hold = false;
+                await presenter.waitForFunction((id) => window.marion.tourState.state === "presenting" &&
+                    window.marion.tourState.tour === id, tour, {timeout: 30000 * SCALE});
+                await viewer.waitForFunction(() => window.marion.tourState.state === "viewing", null,
+                    {timeout: 30000 * SCALE});
+                const joins = viewerLog.slice(closedAt).filter((e) => e.sent && e.sent.type === "tour");
+                assert.ok(joins.length >= 2 && joins.every((e) => e.sent.action === "join" &&
+                    e.sent.tour === tour), JSON.stringify(joins));
+                await presenter.waitForFunction(() => window.marion.tourState.viewers === 1, null,
+                    {timeout: 10000 * SCALE});
+
+                // Its frames reach the viewer again.
+                const drawn = await viewer.evaluate(() => window.marion.framesDrawn);
+                const box = await canvasBox(presenter);
+                await presenter.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+                await presenter.mouse.down();
+                await presenter.mouse.move(box.x + box.width / 2 + 100, box.y + box.height / 2,
+                    {steps: 5});
+                await presenter.mouse.up();
+                await viewer.waitForFunction((n) => window.marion.framesDrawn > n, drawn,
+                    {timeout: 30000 * SCALE});
+                assert.equal((await viewer.evaluate(() => window.marion.lastFrame)).tour, tour);
+                assert.equal(renders(viewerLog.slice(closedAt)).length, 0, "a viewer sent a render");
+                assert.deepEqual(presenterProblems, []);
+                await presenterContext.close();
+                await viewerContext.close();
+            } finally {
+                await own.stop();
+            }
         });
 
     test("iPhone 13: views, story player and tour keep to 44 px and the screen", async () => {
