@@ -47,7 +47,7 @@ function tourUrl(base, id) {
     if (id === null) {
         return base;
     }
-    const url = new URL(base);
+    const url = new URL(base, location.href);
     url.searchParams.set("tour", id);
     return url.href;
 }
