@@ -126,6 +126,7 @@ int main(int argc, char** argv) {
         ("max-render-rate", po::value(&config.maxRenderRate)->default_value(config.maxRenderRate), "renders per second per connection")
         ("max-connections", po::value(&config.maxConnections)->default_value(config.maxConnections), "open WebSockets at most; more are closed with 1013")
         ("idle-timeout", po::value(&idleSeconds)->default_value(idleSeconds), "seconds without a client message before its connection is closed")
+        ("tour-grace", po::value(&config.tourGrace)->default_value(config.tourGrace), "seconds a tour started with a key waits for its presenter's connection to come back before it ends; 0: it ends at once")
         ("max-pending-bytes", po::value(&config.maxPendingBytes)->default_value(config.maxPendingBytes), "unsent bytes per connection before it is closed with 1008 (a client that does not read)")
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")

@@ -410,23 +410,41 @@ TEST(WebSocketSessionTest, TheUrlNamesItsTourStrictly) {
     EXPECT_NE(id("/ws?tour=a&Tour=b").find("twice"), std::string::npos);
 }
 
-TEST(WebSocketSessionTest, AStartPresentsTheUrlsTourAndASecondPresenterIsRefused) {
+TEST(WebSocketSessionTest, ATourIdIsTheSha256OfItsKey) {
+    // FIPS 180-4's examples: one block, two blocks of padding, and a million bytes.
+    EXPECT_EQ(sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    EXPECT_EQ(sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+    EXPECT_EQ(sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+              "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+    EXPECT_EQ(sha256Hex(std::string(1000000, 'a')),
+              "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+    EXPECT_EQ(tourIdOfKey("abc"), "ba7816bf8f01cfea");
+}
+
+TEST(WebSocketSessionTest, AStartPresentsTheUrlsTourWithItsKeyOnly) {
     SessionHarness harness(sessionConfig());
-    const std::string target = "/ws?tour=00000000000000aa";
+    const std::string key = "0123456789abcdef0123456789abcdef";
+    const std::string id = tourIdOfKey(key);
+    const std::string target = "/ws?tour=" + id;
     const auto presenter = harness.connect(nullptr, target);
-    harness.write(*presenter, R"({"type": "tour", "action": "start"})");
+    harness.write(*presenter, R"({"type": "tour", "action": "start", "key": ")" + key + R"("})");
     const nlohmann::json started = harness.read(*presenter).json();
     EXPECT_EQ(started["action"], "started");
-    EXPECT_EQ(started["tour"], "00000000000000aa");
+    EXPECT_EQ(started["tour"], id);
 
-    // Another connection with the same id cannot present it, but can watch it.
+    // Another connection with the same id cannot present it without the
+    // key, but can watch it.
     const auto other = harness.connect(nullptr, target);
-    harness.write(*other, R"({"type": "tour", "action": "start"})");
-    const nlohmann::json taken = harness.read(*other).json();
-    EXPECT_EQ(taken["type"], "error");
-    EXPECT_EQ(taken["code"], "tour_taken");
-    EXPECT_NE(taken["message"].get<std::string>().find("00000000000000aa"), std::string::npos);
-    harness.write(*other, R"({"type": "tour", "action": "join", "tour": "00000000000000aa"})");
+    for (const std::string start :
+         {R"({"type": "tour", "action": "start"})",
+          R"({"type": "tour", "action": "start", "key": "ffffffffffffffffffffffffffffffff"})"}) {
+        harness.write(*other, start);
+        const nlohmann::json refused = harness.read(*other).json();
+        EXPECT_EQ(refused["type"], "error");
+        EXPECT_EQ(refused["code"], "bad_key");
+        EXPECT_NE(refused["message"].get<std::string>().find(id), std::string::npos);
+    }
+    harness.write(*other, R"({"type": "tour", "action": "join", "tour": ")" + id + R"("})");
     const nlohmann::json joined = harness.read(*other).json();
     EXPECT_EQ(joined["action"], "joined");
     EXPECT_EQ(joined["viewers"], 1);
@@ -437,7 +455,7 @@ TEST(WebSocketSessionTest, AStartPresentsTheUrlsTourAndASecondPresenterIsRefused
     const nlohmann::json random = harness.read(*plain).json();
     EXPECT_EQ(random["action"], "started");
     EXPECT_TRUE(isTourId(random["tour"].get<std::string>())) << random;
-    EXPECT_NE(random["tour"], "00000000000000aa");
+    EXPECT_NE(random["tour"], id);
 }
 
 TEST(WebSocketSessionTest, ABadTourInTheUrlIsSaidThenClosedWith1008) {

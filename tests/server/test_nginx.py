@@ -23,6 +23,7 @@ certificate paths replaced: the instances it started, a free loopback port
 """
 import asyncio
 import ctypes
+import hashlib
 import http.client
 import os
 import pathlib
@@ -643,6 +644,18 @@ async def next_tour_message(client, timeout=30):
             return message
 
 
+# A tour's key by its id: the id is the first 16 hex digits of the key's
+# SHA-256, and only the key presents it (docs/protocol.md, "Guided tours").
+TOUR_KEYS = {}
+
+
+def new_tour_id():
+    key = secrets.token_hex(16)
+    tour_id = hashlib.sha256(key.encode()).hexdigest()[:16]
+    TOUR_KEYS[tour_id] = key
+    return tour_id
+
+
 async def next_frame(client, timeout=30):
     """The next frame (message, jpeg), past tour messages."""
     while True:
@@ -665,7 +678,7 @@ class ToursAcrossReplicas(NginxTestCase):
 
     async def present(self, tour_id):
         presenter = await self.tour_client(tour_id)
-        await presenter.send_json({"type": "tour", "action": "start"})
+        await presenter.send_json({"type": "tour", "action": "start", "key": TOUR_KEYS[tour_id]})
         started = await next_tour_message(presenter)
         self.assertEqual((started.get("action"), started.get("tour")), ("started", tour_id),
                          started)
@@ -714,7 +727,7 @@ class ToursAcrossReplicas(NginxTestCase):
             plain.close()
 
     async def test_spread_tours_over_instances_with_each_tour_on_one(self):
-        ids = [secrets.token_hex(8) for _ in range(24)]
+        ids = [new_tour_id() for _ in range(24)]
         presenters = [await self.present(i) for i in ids]
         # Each viewer reaches its presenter's instance: joined, never unknown_tour.
         viewers = []
@@ -732,7 +745,7 @@ class ToursAcrossReplicas(NginxTestCase):
             await client.close()
 
     async def test_stopping_a_tours_instance_moves_the_whole_tour_to_another(self):
-        tour_id = secrets.token_hex(8)
+        tour_id = new_tour_id()
         presenter = await self.present(tour_id)
         viewers = [await self.tour_client(tour_id) for _ in range(10)]
         for viewer in viewers:
@@ -777,6 +790,12 @@ class ToursAcrossReplicas(NginxTestCase):
 
         rejoining = [asyncio.create_task(rejoin()) for _ in viewers]
         await asyncio.sleep(1.0)
+        # Where the tour is not running, one who knows only its id cannot
+        # present it.
+        intruder = await self.tour_client(tour_id)
+        await intruder.send_json({"type": "tour", "action": "start"})
+        self.assertEqual((await next_tour_message(intruder)).get("code"), "bad_key")
+        await intruder.close()
         presenter = await self.present(tour_id)
         results = await asyncio.gather(*rejoining)
         viewers = [viewer for viewer, _ in results]

@@ -40,6 +40,8 @@ void ServerConfig::validate() const {
             "--sample-views must be 1..64, not " + std::to_string(sampleViews));
     require(sampleRepeats >= 1 && sampleRepeats <= 64,
             "--sample-repeats must be 1..64, not " + std::to_string(sampleRepeats));
+    require(std::isfinite(tourGrace) && tourGrace >= 0.0 && tourGrace <= 3600.0,
+            "--tour-grace must be 0..3600 seconds, not " + std::to_string(tourGrace));
     require(std::isfinite(watchShaders) && watchShaders >= 0.0 && watchShaders <= 3600.0,
             "--watch-shaders must be 0..3600 seconds, not " + std::to_string(watchShaders));
     require(std::isfinite(watchScenes) && watchScenes >= 0.0 && watchScenes <= 3600.0,

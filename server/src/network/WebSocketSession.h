@@ -73,8 +73,10 @@ private:
     void handleText(std::string_view text);
     void handleRender(RenderMessage message);
     void handleTour(const TourMessage& message);
-    // Leaves the tour this connection watches, or ends the one it presents.
-    void leaveTour(const std::string& reason);
+    // Leaves the tour this connection watches, or ends the one it presents
+    // (`lost`: the connection closed without a leave, so a keyed tour waits
+    // for its presenter for --tour-grace instead).
+    void leaveTour(const std::string& reason, bool lost);
     // A frame for this connection (rendered or cached): queued, and shown to
     // the viewers of the tour it presents. On the strand.
     void deliverFrame(std::string header, SharedJpeg jpeg);

@@ -170,23 +170,52 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
                                           "before presenting one");
             return;
         }
+        if (mTourRole == TourRole::Presenting) {
+            // A second start (a keep-alive) answers the same id; the count of
+            // a tour already running comes with "viewers" messages.
+            reply(TourRegistry::message("started", mTour));
+            return;
+        }
         {
-            // A second start (a keep-alive) answers the same id; the count of a
-            // tour already running comes with "viewers" messages.
-            const bool again = mTourRole == TourRole::Presenting;
-            std::optional<std::string> id = mState.tours.start(sharedThis(), mUrlTour);
-            if (!id) {
-                refuse(ErrorCode::TourTaken,
-                       "tour " + mUrlTour +
-                           " (the URL's ?tour=) is presented by another connection; present "
-                           "under another id, or try again once that connection has closed");
+            // The URL's tour needs its key: whoever knows only the id (every
+            // viewer) must not present it where it is not running.
+            std::string wanted = mUrlTour;
+            if (!message.key.empty()) {
+                std::string derived = tourIdOfKey(message.key);
+                if (!wanted.empty() && derived != wanted) {
+                    refuse(ErrorCode::BadKey,
+                           "the key is not tour " + wanted +
+                               "'s (the URL's ?tour=): a tour's id is the first 16 hex digits of "
+                               "the SHA-256 of its key");
+                    return;
+                }
+                wanted = std::move(derived);
+            } else if (!wanted.empty()) {
+                refuse(ErrorCode::BadKey,
+                       "starting tour " + wanted +
+                           " (the URL's ?tour=) needs its key: {\"type\":\"tour\",\"action\":"
+                           "\"start\",\"key\":...} with the id the first 16 hex digits of the "
+                           "key's SHA-256");
                 return;
             }
-            mTour = std::move(*id);
+            TourStart started = mState.tours.start(sharedThis(), wanted, !message.key.empty());
+            if (started.outcome == TourStart::Outcome::Taken) {
+                refuse(ErrorCode::TourTaken,
+                       "tour " + started.id +
+                           " is presented by another connection; present under another id");
+                return;
+            }
+            if (started.previous) {
+                // Its key was sent from here: the old connection (a page
+                // reloaded, a network that changed) presents it no more.
+                started.previous->sendTourText(TourRegistry::message(
+                    "ended", started.id, std::nullopt,
+                    "the tour is presented from another connection, with its key"));
+            }
+            mTour = std::move(started.id);
             mTourRole = TourRole::Presenting;
             mPresenting.store(true);
-            reply(TourRegistry::message("started", mTour,
-                                        again ? std::nullopt : std::optional<std::size_t>(0)));
+            reply(TourRegistry::message("started", mTour, started.viewers));
         }
         return;
     case TourMessage::Action::Join: {
@@ -200,7 +229,7 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
                 reply(TourRegistry::message("joined", mTour));
                 return;
             }
-            leaveTour({});
+            leaveTour({}, false);
         }
         // The answer first: the tour's last frame may follow at once.
         const std::optional<std::size_t> viewers = mState.tours.join(message.tour, sharedThis());
@@ -223,7 +252,7 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
         {
             const bool presenting = mTourRole == TourRole::Presenting;
             const std::string tour = mTour;
-            leaveTour("the presenter ended the tour");
+            leaveTour("the presenter ended the tour", false);
             reply(TourRegistry::message(presenting ? "ended" : "left", tour));
         }
         return;
@@ -231,10 +260,19 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
 }
 
 template <class NextLayer>
-void BasicWebSocketSession<NextLayer>::leaveTour(const std::string& reason) {
+void BasicWebSocketSession<NextLayer>::leaveTour(const std::string& reason, bool lost) {
     if (mTourRole == TourRole::Presenting) {
         mPresenting.store(false);
-        (void)mState.tours.end(this, reason);
+        // A lost connection (not a leave) leaves a keyed tour waiting for
+        // its presenter, unless the server stops: then its viewers are
+        // closed with 1001 too.
+        const bool waits =
+            lost && !mState.draining.load() &&
+            mState.tours.suspend(this, std::chrono::duration<double>(mState.config.tourGrace),
+                                 mSocket.get_executor());
+        if (!waits) {
+            (void)mState.tours.end(this, reason);
+        }
     } else if (mTourRole == TourRole::Viewing) {
         mState.tours.leave(mTour, this);
     }
@@ -328,12 +366,14 @@ template <class NextLayer>
 void BasicWebSocketSession<NextLayer>::sendTourText(std::string message) {
     net::post(mSocket.get_executor(),
               [self = sharedThis(), message = std::move(message)]() mutable {
-                  // "ended": the tour this connection watched is over.
-                  if (self->mTourRole == TourRole::Viewing &&
+                  // "ended": the tour this connection watched, or presented
+                  // until another connection took it over, is over.
+                  if (self->mTourRole != TourRole::None &&
                       message.find("\"action\":\"ended\"") != std::string::npos &&
                       message.find("\"tour\":\"" + self->mTour + "\"") != std::string::npos) {
                       self->mTourRole = TourRole::None;
                       self->mTour.clear();
+                      self->mPresenting.store(false);
                   }
                   self->enqueue({false, std::move(message), {}});
               });
@@ -458,7 +498,7 @@ template <class NextLayer> void BasicWebSocketSession<NextLayer>::finish() {
     }
     mFinished = true;
     mIdleTimer.cancel();
-    leaveTour("the presenter left");
+    leaveTour("the presenter left", true);
     // The queue stays: a write in progress still reads its front.
     if (mRegistered) {
         mState.metrics.connections.fetch_sub(1);

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 
@@ -299,6 +300,24 @@ ClientMessage tour(const json& message) {
     TourMessage tour;
     if (verb == "start") {
         tour.action = TourMessage::Action::Start;
+        if (const auto key = message.find("key"); key != message.end()) {
+            if (!key->is_string()) {
+                return ProtocolError{std::nullopt, ErrorCode::BadType,
+                                     std::string("tour.key must be a string, not ") +
+                                         jsonTypeName(*key)};
+            }
+            tour.key = key->get<std::string>();
+            const bool ok =
+                tour.key.size() >= 32 && tour.key.size() <= 128 &&
+                std::all_of(tour.key.begin(), tour.key.end(), [](char c) {
+                    return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '-' || c == '_';
+                });
+            if (!ok) {
+                return ProtocolError{std::nullopt, ErrorCode::OutOfRange,
+                                     "tour.key must be 32 to 128 characters, letters, digits, "
+                                     "'-' or '_' (the web client sends 32 random hex digits)"};
+            }
+        }
     } else if (verb == "leave") {
         tour.action = TourMessage::Action::Leave;
     } else if (verb == "join") {
@@ -356,6 +375,8 @@ const char* errorCodeName(ErrorCode code) noexcept {
         return "in_tour";
     case ErrorCode::TourTaken:
         return "tour_taken";
+    case ErrorCode::BadKey:
+        return "bad_key";
     }
     return "internal";
 }

@@ -36,8 +36,9 @@ enum class ErrorCode : std::uint8_t {
     UnknownTour, // a tour id nobody presents
     InTour,      // a tour viewer asked for its own render
     TourTaken,   // start with an id another connection presents
+    BadKey,      // start with a key that is not the URL's tour's, or none
 };
-inline constexpr std::size_t ERROR_CODE_COUNT = 15;
+inline constexpr std::size_t ERROR_CODE_COUNT = 16;
 
 // The snake_case name clients see, e.g. "bad_json".
 [[nodiscard]] const char* errorCodeName(ErrorCode code) noexcept;
@@ -72,12 +73,13 @@ struct RenderMessage {
     std::optional<double> t;
 };
 
-// {"type":"tour","action":"start"|"join"|"leave","tour":id}: one connection
-// presents, others join by id and receive its frames.
+// {"type":"tour","action":"start"|"join"|"leave","tour":id,"key":secret}:
+// one connection presents, others join by id and receive its frames.
 struct TourMessage {
     enum class Action : std::uint8_t { Start, Join, Leave };
     Action action = Action::Start;
     std::string tour; // the id, for join
+    std::string key;  // the presenter's secret, for start (empty: none)
 };
 
 using ClientMessage = std::variant<HelloMessage, RenderMessage, TourMessage, ProtocolError>;

@@ -36,6 +36,7 @@ struct ServerConfig {
     double maxRenderRate = 30.0; // renders per second per connection (burst: one second's worth)
     std::size_t maxConnections = 256;
     std::chrono::seconds idleTimeout{300};
+    double tourGrace = 30.0; // seconds a keyed tour waits for its presenter to come back; 0: none
     std::size_t maxPendingBytes = 32 * 1024 * 1024; // unsent bytes per connection
     std::size_t maxQueuePerWorker = 64;
     std::chrono::seconds drainTimeout{30};
