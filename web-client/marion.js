@@ -34,6 +34,14 @@ import {ViewsPanel} from "./views.js";
 
 const SETTLE_MS = 300;
 const TOUR_NOTICE_MS = 8000;
+// Where the key of the tour this page presents is kept (for this tab only),
+// so that a reload presents it again; never in a link.
+const TOUR_KEY_ITEM = "marion.tour.key";
+const tourKeys = {
+    load: () => sessionStorage.getItem(TOUR_KEY_ITEM),
+    save: (key) => key === null ? sessionStorage.removeItem(TOUR_KEY_ITEM)
+        : sessionStorage.setItem(TOUR_KEY_ITEM, key),
+};
 
 function defaultUrl() {
     const secure = location.protocol === "https:";
@@ -223,6 +231,7 @@ export class MarionView {
         this._tour = new TourSession({
             send: (message) => this._connection.send(message),
             route: (tour, now) => this._connection.setUrl(tourUrl(this._options.url, tour), {now}),
+            keys: tourKeys,
             onChange: (state, action) => this._onTourChange(state, action),
         });
 
@@ -250,6 +259,8 @@ export class MarionView {
             },
             error: (message) => this._onError(message),
         });
+        // This page presented a tour before it was reloaded: again.
+        this._tour.resume();
         // Connect once the caller has had the chance to add its listeners.
         this.connectionState = "connecting";
         this._status.connection("connecting");
@@ -720,6 +731,8 @@ export class MarionView {
             this._status.notice(state.role === "viewer"
                 ? "Waiting for the presenter to come back…"
                 : "Waiting for the server to take the tour again…", "info", TOUR_NOTICE_MS);
+        } else if (action === "resumed") {
+            this._status.notice("The presenter is back", "info", TOUR_NOTICE_MS);
         }
         if (was && !watching) {
             // This view's own frames again: ids of its own.

@@ -1,8 +1,10 @@
 // tour.js: this connection's part in a guided tour (docs/protocol.md, "Guided
-// tours"). One connection presents: it picks the tour's id itself and names
-// it in its WebSocket URL (/ws?tour=ID, so that a proxy in front of several
-// server instances sends it, and every viewer of the tour, to the same one),
-// then `start` presents the tour under that id; the server sends every
+// tours"). One connection presents: it picks a secret key, and the tour's id
+// is the first 16 hex digits of the key's SHA-256; it names the id in its
+// WebSocket URL (/ws?tour=ID, so that a proxy in front of several server
+// instances sends it, and every viewer of the tour, to the same one), then
+// `start` with the key presents the tour under that id (only the key does:
+// viewers know the id alone); the server sends every
 // frame the presenter gets to the viewers too. Others join by that id, over
 // a connection to /ws?tour=ID as well, and, while they watch, must not
 // render (the server answers `in_tour`). The session keeps the state, routes
@@ -10,7 +12,11 @@
 // open, and comes back after a lost connection (an instance that stopped
 // closes with 1001; the proxy picks another): a presenter starts the same
 // tour again, a viewer joins again, retrying `unknown_tour` with backoff for
-// up to REJOIN_FOR_MS until the presenter is back. It keeps a watched or
+// up to REJOIN_FOR_MS until the presenter is back. The key is kept in the
+// key store (the page's sessionStorage), never in a link, so that a reload
+// of the presenter's page starts the tour again too (resume()); a server
+// that keeps running keeps the tour waiting for it meanwhile (its viewers
+// are told "waiting", then "resumed"). It keeps a watched or
 // presented tour's connection from being closed as idle, and turns the
 // server's answers into state changes. No DOM (tourpanel.js shows it).
 
@@ -45,11 +51,70 @@ const RETRY_MAX_MS = 5000;
 // Fresh ids a new tour tries when the server answers `tour_taken`.
 const START_ATTEMPTS = 3;
 
-/** A new tour id: 16 hex digits from the browser's random source. */
-export function newTourId() {
-    const bytes = new Uint8Array(8);
+/** A new tour key: 32 hex digits (128 bits) from the browser's random source. */
+export function newTourKey() {
+    const bytes = new Uint8Array(16);
     crypto.getRandomValues(bytes);
     return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+}
+
+// FIPS 180-4 §4.2.2: the first 32 bits of the fractional parts of the cube
+// roots of the first 64 primes.
+const SHA256_K = new Uint32Array([
+    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
+    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
+    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
+    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
+    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
+    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
+    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2]);
+
+/**
+ * The SHA-256 of a string's UTF-8 bytes as 64 hex digits. Written out
+ * because crypto.subtle exists only on https (and localhost) pages.
+ * @param {string} text
+ * @returns {string}
+ */
+export function sha256Hex(text) {
+    const data = new TextEncoder().encode(text);
+    // The bytes, a 1 bit, zeros and the length in bits: whole 64-byte blocks.
+    const length = Math.ceil((data.length + 9) / 64) * 64;
+    const bytes = new Uint8Array(length);
+    bytes.set(data);
+    bytes[data.length] = 0x80;
+    const view = new DataView(bytes.buffer);
+    view.setUint32(length - 8, Math.floor(data.length / 0x20000000));
+    view.setUint32(length - 4, (data.length * 8) >>> 0);
+    const h = new Uint32Array([0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+        0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19]);
+    const w = new Uint32Array(64);
+    const rotr = (x, n) => (x >>> n) | (x << (32 - n));
+    for (let at = 0; at < length; at += 64) {
+        for (let i = 0; i < 16; ++i) {
+            w[i] = view.getUint32(at + 4 * i);
+        }
+        for (let i = 16; i < 64; ++i) {
+            const s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >>> 3);
+            const s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >>> 10);
+            w[i] = w[i - 16] + s0 + w[i - 7] + s1;
+        }
+        let [a, b, c, d, e, f, g, k] = h;
+        for (let i = 0; i < 64; ++i) {
+            const t1 = k + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) +
+                SHA256_K[i] + w[i];
+            const t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
+            k = g; g = f; f = e; e = (d + t1) >>> 0;
+            d = c; c = b; b = a; a = (t1 + t2) >>> 0;
+        }
+        h[0] += a; h[1] += b; h[2] += c; h[3] += d; h[4] += e; h[5] += f; h[6] += g; h[7] += k;
+    }
+    return Array.from(h, (x) => x.toString(16).padStart(8, "0")).join("");
+}
+
+/** The id of the tour a key presents: the first 16 hex digits of its SHA-256. */
+export function tourIdOfKey(key) {
+    return sha256Hex(key).slice(0, 16);
 }
 
 /**
@@ -78,17 +143,24 @@ export class TourSession {
     /**
      * @param {{send: (message: object) => boolean,
      *          route?: (tour: string|null, now: boolean) => boolean,
+     *          keys?: {load: () => string|null, save: (key: string|null) => void},
      *          onChange: (state: TourState, action: string) => void}} callbacks
      *     send: false while the connection is not open (sent again at connected());
      *     route: the connection's URL for that tour (/ws?tour=ID; null: /ws), at
      *     once (now: reopened there when it is open elsewhere) or for the next
      *     connection; whether it is open there already (default: always);
+     *     keys: where the key of the tour presented is kept for resume()
+     *     (default: nowhere);
      *     onChange: after every change, with the server's action or a local one
-     *     ("start", "join", "leave", "disconnected", "waiting", "refused")
+     *     ("start", "join", "leave", "disconnected", "waiting", "refused");
+     *     "waiting" also when the server says the presenter's connection was
+     *     lost, "resumed" when it is back
      */
     constructor(callbacks) {
         this._send = callbacks.send;
         this._route = callbacks.route || (() => true);
+        this._keys = callbacks.keys || {load: () => null, save: () => {}};
+        this._key = null;           // the key of the tour presented or being started
         this._onChange = callbacks.onChange;
         /** @type {TourStateName} */ this._state = "none";
         this._tour = null;
@@ -160,11 +232,38 @@ export class TourSession {
             this._restarting = false;
             this._startAttempts = 1;
             this._resetRetry();
-            this._set("starting", newTourId(), null);
+            this._newKey();
+            this._set("starting", tourIdOfKey(this._key), null);
             this._sendStart();
             this._changed("start");
         }
         return promise;
+    }
+
+    /**
+     * Presents again the tour whose key the key store holds (this page
+     * presented it before a reload), as after a lost connection: at the
+     * next connection. False when it holds none, or this connection is in
+     * a tour already.
+     * @returns {boolean}
+     */
+    resume() {
+        let key = null;
+        try {
+            key = this._keys.load();
+        } catch {
+            key = null;
+        }
+        if (typeof key !== "string" || !/^[0-9a-f]{32}$/.test(key) || this._state !== "none") {
+            return false;
+        }
+        this._key = key;
+        this._restarting = true;
+        this._set("starting", tourIdOfKey(key), null);
+        this._sentHere = false;
+        this._route(this._tour, false);
+        this._changed("disconnected");
+        return true;
     }
 
     /**
@@ -290,9 +389,21 @@ export class TourSession {
                 this._changed("viewers");
             }
             break;
+        case "waiting":
+            // The presenter's connection was lost; the server waits for it.
+            if (ours && this.watching) {
+                this._changed("waiting");
+            }
+            break;
+        case "resumed":
+            if (ours && this.watching) {
+                this._changed("resumed");
+            }
+            break;
         case "ended":
             // To a viewer when the presenter left; to a presenter that left
-            // (already "none" here, as leave() is at once).
+            // (already "none" here, as leave() is at once), or whose tour
+            // another connection took over with the key.
             if (ours && (this.watching || this.presenting)) {
                 this._settle(null, null, new Error("the tour ended"));
                 this._set("ended", this._tour, null,
@@ -347,7 +458,8 @@ export class TourSession {
                 this._set("ended", this._tour, null, "the tour could not be presented again: " + text);
             } else if (this._startAttempts < START_ATTEMPTS) {
                 this._startAttempts += 1;
-                this._tour = newTourId();
+                this._newKey();
+                this._tour = tourIdOfKey(this._key);
                 this._sentHere = false;
                 this._sendStart();
                 return true;
@@ -355,6 +467,14 @@ export class TourSession {
                 this._settle("start", null, new Error(text));
                 this._set("none", null, null);
             }
+            this._refused();
+            return true;
+        }
+        if (message.code === "bad_key" && this._state === "starting") {
+            // Not this tour's key: nothing to retry.
+            this._settle("start", null, new Error(text));
+            this._set(this._restarting ? "ended" : "none", this._restarting ? this._tour : null,
+                null, "the tour could not be presented again: " + text);
             this._refused();
             return true;
         }
@@ -382,7 +502,7 @@ export class TourSession {
     // there, else at connected() once it is (reopened there if need be).
     _sendStart() {
         this._sentHere = this._route(this._tour, true) &&
-            this._send({type: "tour", action: "start"});
+            this._send({type: "tour", action: "start", key: this._key});
     }
 
     _sendJoin() {
@@ -435,7 +555,26 @@ export class TourSession {
         this._changed("refused");
     }
 
+    // A new key for a new tour, kept for a reload.
+    _newKey() {
+        this._key = newTourKey();
+        this._saveKey(this._key);
+    }
+
+    _saveKey(key) {
+        try {
+            this._keys.save(key);
+        } catch (error) {
+            console.warn("marion: the tour's key could not be kept:", error);
+        }
+    }
+
     _set(state, tour, viewers, reason = null) {
+        if (this._key !== null && state !== "starting" && state !== "presenting") {
+            // Not presenting any more: the key is of no use.
+            this._key = null;
+            this._saveKey(null);
+        }
         this._state = state;
         this._tour = tour;
         this._viewers = viewers;

@@ -9,18 +9,21 @@
 // cannot move the camera, and get it back when the tour ends; when the server
 // stops (1001) and another takes its place, the presenter starts the same
 // tour again and its viewer, back first, waits (retrying unknown_tour) and
-// joins it again; on a phone, the new controls keep to 44 px and the page to
+// joins it again; a reload of the presenter's page presents its tour again
+// with the key it kept (never in the link) while its viewer stays; on a phone, the new controls keep to 44 px and the page to
 // the screen's width.
 //
 //   MARION_SERVER=build/release/server/marion-server node --test tests/browser/tours.test.mjs
 
 import assert from "node:assert/strict";
+import crypto from "node:crypto";
 import fs from "node:fs";
 import path from "node:path";
 import {after, before, describe, test} from "node:test";
 
 import {chromium, devices} from "playwright-core";
 
+import {sha256Hex, tourIdOfKey} from "../../web-client/tour.js";
 import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, canvasBox, changed, openPage,
     pixels, screenshot, settle, sleep} from "./harness.mjs";
 
@@ -90,6 +93,13 @@ function smallTargets(page) {
 }
 
 const tourState = (page) => page.evaluate(() => window.marion.tourState);
+
+test("the web client's SHA-256 is node's, over one, two and many blocks", () => {
+    for (const text of ["", "abc", "k".repeat(55), "k".repeat(56), "é".repeat(40), "x".repeat(1000)]) {
+        assert.equal(sha256Hex(text), crypto.createHash("sha256").update(text).digest("hex"));
+    }
+    assert.equal(tourIdOfKey("abc"), "ba7816bf8f01cfea");
+});
 
 describe("views, stories and tours against marion-server --presets", () => {
     let server;
@@ -491,6 +501,61 @@ describe("views, stories and tours against marion-server --presets", () => {
                 await own.stop();
             }
         });
+
+    test("a reload of the presenter's page presents its tour again; its viewer stays", async () => {
+        const viewport = {viewport: {width: 800, height: 500}};
+        const presenter = await openPage(browser, server.url, viewport);
+        const presenterLog = recordSocket(presenter.page);
+        await presenter.page.locator("[data-tour-present]").click();
+        await presenter.page.waitForFunction(
+            () => window.marion.tourState.state === "presenting", null, {timeout: 10000 * SCALE});
+        const {tour} = await tourState(presenter.page);
+        const start = presenterLog.find((e) => e.sent && e.sent.type === "tour").sent;
+        assert.equal(tourIdOfKey(start.key), tour, "the id is not the key's");
+        const link = await presenter.page.locator("[data-tour-link]").inputValue();
+        assert.ok(!link.includes(start.key), "the key is in the link");
+
+        const viewerContext = await browser.newContext(viewport);
+        const viewer = await viewerContext.newPage();
+        const viewerLog = recordSocket(viewer);
+        await viewer.goto(link);
+        await viewer.waitForFunction(() => window.marion.tourState.state === "viewing" &&
+            window.marion.framesDrawn > 0, null, {timeout: FIRST_FRAME_MS});
+        const joinedAt = viewerLog.length;
+
+        await presenter.page.reload();
+        await presenter.page.waitForFunction((id) => window.marion.tourState.state === "presenting" &&
+            window.marion.tourState.tour === id, tour, {timeout: 30000 * SCALE});
+        const actions = () => viewerLog.slice(joinedAt).filter((e) => e.received &&
+            e.received.type === "tour").map((e) => e.received.action);
+        // The old page's connection closes (1001) as it unloads: the tour
+        // waits, then resumes (had it not closed yet, the key takes over).
+        if (actions().length > 0) {
+            await viewer.waitForFunction(() => /presenter is back/i.test(window.marion.statusText),
+                null, {timeout: 10000 * SCALE});
+        }
+        assert.ok(["", "waiting,resumed"].includes(actions().join()), actions().join());
+        assert.equal((await tourState(viewer)).state, "viewing");
+        assert.equal(viewerLog.slice(joinedAt).filter((e) => e.sent && e.sent.type === "tour" &&
+            e.sent.action !== "join").length, 0, "the viewer left or started");
+        const drawn = await viewer.evaluate(() => window.marion.framesDrawn);
+        const box = await canvasBox(presenter.page);
+        await presenter.page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+        await presenter.page.mouse.down();
+        await presenter.page.mouse.move(box.x + box.width / 2 + 80, box.y + box.height / 2, {steps: 4});
+        await presenter.page.mouse.up();
+        await viewer.waitForFunction((n) => window.marion.framesDrawn > n, drawn,
+            {timeout: 30000 * SCALE});
+
+        // Ended: the key goes, and a reload presents nothing.
+        await presenter.page.locator("[data-tour-end]").click();
+        assert.equal(await presenter.page.evaluate(() => sessionStorage.length), 0);
+        await viewer.waitForFunction(() => window.marion.tourState.state === "ended", null,
+            {timeout: 10000 * SCALE});
+        assert.deepEqual(presenter.problems, []);
+        await presenter.context.close();
+        await viewerContext.close();
+    });
 
     test("iPhone 13: views, story player and tour keep to 44 px and the screen", async () => {
         const {context, page, problems} = await openPage(browser, server.url,
