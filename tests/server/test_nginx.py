@@ -709,6 +709,12 @@ class ToursAcrossReplicas(NginxTestCase):
                 for n, s in ((n, i.get_json("/api/status")) for n, i in enumerate(self.instances)
                              if i.process.poll() is None)}
 
+    def wait_for_no_tours(self):
+        """Until no running instance has a tour (each test starts with none)."""
+        self.instances[0].wait_until(
+            lambda: all(count == 0 for count, _ in self.tours().values()), 10,
+            "the tours to end")
+
     async def test_secure_websockets_and_https_through_tls(self):
         client = await self.connect()
         self.assertTrue(self.nginx.ws_url.startswith("wss://"))
@@ -741,8 +747,13 @@ class ToursAcrossReplicas(NginxTestCase):
         self.assertEqual([n for n, _ in tours.values()], [v for _, v in tours.values()])
         # 24 ids over 3 instances: all on one would mean the hash is not used.
         self.assertGreaterEqual(sum(1 for n, _ in tours.values() if n > 0), 2, tours)
+        # leave ends each tour at once (a presenter that only disconnects
+        # leaves its tour waiting --tour-grace seconds for it).
+        for presenter in presenters:
+            await presenter.send_json({"type": "tour", "action": "leave"})
         for client in presenters + viewers:
             await client.close()
+        self.wait_for_no_tours()
 
     async def test_stopping_a_tours_instance_moves_the_whole_tour_to_another(self):
         tour_id = new_tour_id()
