@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
         port = static_cast<int>(value);
     }
     long idleSeconds = config.idleTimeout.count();
+    long headerSeconds = config.headerTimeout.count();
     long drainSeconds = config.drainTimeout.count();
     double watchData = 0.0;
     std::string balancerName = "cost";
@@ -127,6 +128,7 @@ int main(int argc, char** argv) {
         ("max-connections", po::value(&config.maxConnections)->default_value(config.maxConnections), "open WebSockets at most; more are closed with 1013")
         ("idle-timeout", po::value(&idleSeconds)->default_value(idleSeconds), "seconds without a client message before its connection is closed")
         ("tour-grace", po::value(&config.tourGrace)->default_value(config.tourGrace), "seconds a tour started with a key waits for its presenter's connection to come back before it ends; 0: it ends at once")
+        ("header-timeout", po::value(&headerSeconds)->default_value(headerSeconds), "seconds a connection has for a whole request header, however it trickles in (from its opening or the previous answer); then it is closed")
         ("max-pending-bytes", po::value(&config.maxPendingBytes)->default_value(config.maxPendingBytes), "unsent bytes per connection before it is closed with 1008 (a client that does not read)")
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
@@ -190,6 +192,7 @@ int main(int argc, char** argv) {
         config.sampleCostSettings = costSettings == "on";
         config.port = static_cast<std::uint16_t>(port);
         config.idleTimeout = std::chrono::seconds(idleSeconds);
+        config.headerTimeout = std::chrono::seconds(headerSeconds);
         config.drainTimeout = std::chrono::seconds(drainSeconds);
         config.manifest = manifest;
         config.dataScene = dataScene;

@@ -51,6 +51,7 @@ TEST(ServerCliTest, BadSettingsAreRefusedBeforeThePortIsTaken) {
         {{"--manifest", "/no/such/cell.json"}, "/no/such/cell.json"},
         {{"--allowed-origins", "cells.example.org"}, "--allowed-origins"},
         {{"--port", "70000"}, "--port"},
+        {{"--header-timeout", "0"}, "--header-timeout must be 1..3600 seconds"},
         {{"--watch-shaders", "-1"}, "--watch-shaders must be 0..3600"},
         {{"--cost-settings", "maybe"}, "--cost-settings must be on or off"},
         {{"--watch-scenes", "nan"}, "--watch-scenes must be 0..3600"},

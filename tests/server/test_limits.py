@@ -1,11 +1,13 @@
 #!/usr/bin/python3
 """The server's limits (docs/protocol.md, "Closing" and "error"), on one server
 started with small ones: the connection cap (1013), the render rate
-(rate_limited), the idle timeout (1000) and the allowed origins (HTTP 403).
+(rate_limited), the idle timeout (1000), the deadline for a request's header
+(the connection closed) and a list of allowed origins (HTTP 403).
 
     /usr/bin/python3 tests/server/test_limits.py --server build/release/server/marion-server
 """
 import asyncio
+import socket
 import time
 
 import marion_server
@@ -15,12 +17,14 @@ GOOD_ORIGIN = "http://good.example"
 MAX_CONNECTIONS = 2
 MAX_RENDER_RATE = 5
 IDLE_TIMEOUT_S = 2
+HEADER_TIMEOUT_S = 1
 
 
 class Limits(ServerTestCase):
     SERVER_ARGS = ("--max-connections", str(MAX_CONNECTIONS),
                    "--max-render-rate", str(MAX_RENDER_RATE),
                    "--idle-timeout", str(IDLE_TIMEOUT_S),
+                   "--header-timeout", str(HEADER_TIMEOUT_S),
                    "--allowed-origins", GOOD_ORIGIN)
 
     async def asyncSetUp(self):
@@ -48,6 +52,41 @@ class Limits(ServerTestCase):
                 self.assertEqual(await connection_refusal(self.server.ws_url, origin=origin), 403)
         client = await self.connect()
         await client.frame(self.next_id())
+
+    def open_and_time_close(self, trickle):
+        """Seconds until the server closes a connection that sends the start
+        of a request and then, if trickle, one more header line every 0.2 s."""
+        with socket.create_connection((self.server.host, self.server.port)) as sock:
+            started = time.monotonic()
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")
+            sock.settimeout(0.2)
+            deadline = started + scaled(HEADER_TIMEOUT_S + 5)
+            line = 0
+            while time.monotonic() < deadline:
+                try:
+                    if not sock.recv(4096):
+                        return time.monotonic() - started
+                except socket.timeout:
+                    pass
+                except ConnectionResetError:
+                    return time.monotonic() - started
+                if trickle:
+                    try:
+                        sock.sendall(b"X-Trickle-%d: 1\r\n" % line)
+                    except (BrokenPipeError, ConnectionResetError):
+                        return time.monotonic() - started
+                    line += 1
+            self.fail(f"the connection is still open after {scaled(HEADER_TIMEOUT_S + 5):.0f} s")
+
+    async def test_a_header_that_trickles_in_is_cut_off_at_the_deadline_as_a_silent_one(self):
+        for trickle in (True, False):
+            with self.subTest(trickle=trickle):
+                waited = await asyncio.to_thread(self.open_and_time_close, trickle)
+                self.assertGreaterEqual(waited, HEADER_TIMEOUT_S * 0.75, "closed early")
+                self.assertLessEqual(waited, scaled(HEADER_TIMEOUT_S + 1.5), "closed late")
+        # A whole request in time is answered (the harness's own, too).
+        status, _, _ = self.server.http("GET", "/healthz")
+        self.assertEqual(status, 200)
 
     async def test_the_connection_above_the_cap_is_closed_with_1013(self):
         first, second = await self.connect(), await self.connect()

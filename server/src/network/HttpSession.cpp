@@ -15,7 +15,9 @@ namespace http = beast::http;
 namespace net = boost::asio;
 
 namespace {
-constexpr auto REQUEST_TIMEOUT = std::chrono::seconds(30);
+// The body's deadline, set once its header is in (the header has its own,
+// --header-timeout).
+constexpr auto BODY_TIMEOUT = std::chrono::seconds(30);
 constexpr std::uint32_t MAX_HEADER_BYTES = 16 * 1024;
 constexpr std::uint64_t MAX_BODY_BYTES = 64 * 1024;
 } // namespace
@@ -29,11 +31,25 @@ void HttpSession::start() {
                   beast::bind_front_handler(&HttpSession::read, shared_from_this()));
 }
 
+// One deadline for the whole header, set once and not moved by the bytes
+// that arrive: a client that trickles a header line at a time is closed as
+// a silent one is. It counts from the wait for a request (the connection's
+// start, or the previous answer), so it is the keep-alive timeout as well.
 void HttpSession::read() {
     mParser.emplace();
     mParser->header_limit(MAX_HEADER_BYTES);
     mParser->body_limit(MAX_BODY_BYTES);
-    mStream.expires_after(REQUEST_TIMEOUT);
+    mStream.expires_after(mState.config.headerTimeout);
+    http::async_read_header(mStream, mBuffer, *mParser,
+                            beast::bind_front_handler(&HttpSession::onHeader, shared_from_this()));
+}
+
+void HttpSession::onHeader(beast::error_code error, std::size_t bytes) {
+    if (error || mParser->is_done()) {
+        onRead(error, bytes);
+        return;
+    }
+    mStream.expires_after(BODY_TIMEOUT);
     http::async_read(mStream, mBuffer, *mParser,
                      beast::bind_front_handler(&HttpSession::onRead, shared_from_this()));
 }

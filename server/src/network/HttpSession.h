@@ -1,6 +1,6 @@
 #pragma once
 // One TCP connection before (or instead of) a WebSocket: reads HTTP requests
-// with size limits and a timeout, answers them through the routes, and hands
+// with size limits and deadlines, answers them through the routes, and hands
 // an upgrade on /ws to a WebSocketSession after checking its origin.
 
 #include "ServerState.h"
@@ -20,6 +20,7 @@ public:
 
 private:
     void read();
+    void onHeader(boost::beast::error_code error, std::size_t bytes);
     void onRead(boost::beast::error_code error, std::size_t bytes);
     void upgrade(boost::beast::http::request<boost::beast::http::string_body> request);
     void send(boost::beast::http::response<boost::beast::http::string_body> response);

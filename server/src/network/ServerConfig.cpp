@@ -62,6 +62,9 @@ void ServerConfig::validate() const {
                 "--presets " + presets.string() + " is not a folder" +
                     (error ? " (" + error.message() + ")" : std::string()));
     }
+    require(headerTimeout.count() >= 1 && headerTimeout.count() <= 3600,
+            "--header-timeout must be 1..3600 seconds, not " +
+                std::to_string(headerTimeout.count()));
     for (const std::string& origin : allowedOrigins) {
         require(origin.find("://") != std::string::npos,
                 "--allowed-origins entries are origins such as https://cells.example.org, not \"" +

@@ -37,6 +37,7 @@ struct ServerConfig {
     std::size_t maxConnections = 256;
     std::chrono::seconds idleTimeout{300};
     double tourGrace = 30.0; // seconds a keyed tour waits for its presenter to come back; 0: none
+    std::chrono::seconds headerTimeout{10};         // a request's whole header, from its first wait
     std::size_t maxPendingBytes = 32 * 1024 * 1024; // unsent bytes per connection
     std::size_t maxQueuePerWorker = 64;
     std::chrono::seconds drainTimeout{30};
