@@ -13,7 +13,10 @@
 #include <boost/program_options.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -60,6 +63,52 @@ void raiseDescriptorLimit(std::size_t maxConnections) {
     }
 }
 
+// The operator token: from --operator-token-file (one line; trailing white
+// space, such as the newline of `echo` or an editor, is dropped) or from
+// MARION_OPERATOR_TOKEN, never both (which one would serve is a surprise
+// waiting to happen when one is rotated). Empty: operator actions are off.
+// Errors name the file, never its contents.
+std::string operatorToken(const std::string& file) {
+    const char* variable = std::getenv("MARION_OPERATOR_TOKEN");
+    const bool fromEnvironment = variable != nullptr && *variable != '\0';
+    if (file.empty()) {
+        return fromEnvironment ? std::string(variable) : std::string();
+    }
+    if (fromEnvironment) {
+        throw marion::ConfigError("the operator token is given twice: MARION_OPERATOR_TOKEN is "
+                                  "set and --operator-token-file " +
+                                  file + " is given; unset one");
+    }
+    constexpr std::uintmax_t MAX_TOKEN_BYTES = 4096;
+    std::error_code error;
+    const std::uintmax_t size = std::filesystem::file_size(file, error);
+    if (error) {
+        throw marion::ConfigError("--operator-token-file " + file +
+                                  ": cannot read it: " + error.message());
+    }
+    if (size > MAX_TOKEN_BYTES) {
+        throw marion::ConfigError("--operator-token-file " + file + ": " + std::to_string(size) +
+                                  " bytes, not a token (at most " +
+                                  std::to_string(MAX_TOKEN_BYTES) + ")");
+    }
+    std::string token = marion::readFileText(file); // IoError names the file and why
+    while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back())) != 0) {
+        token.pop_back();
+    }
+    if (token.empty()) {
+        throw marion::ConfigError("--operator-token-file " + file +
+                                  " is empty: write the token into it (openssl rand -hex 32)");
+    }
+    // It goes into an Authorization header: one word of visible ASCII.
+    if (!std::all_of(token.begin(), token.end(),
+                     [](unsigned char c) { return c > 32 && c < 127; })) {
+        throw marion::ConfigError("--operator-token-file " + file +
+                                  ": the token must be one line of visible ASCII characters "
+                                  "without spaces");
+    }
+    return token;
+}
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -94,6 +143,7 @@ int main(int argc, char** argv) {
     }
     long idleSeconds = config.idleTimeout.count();
     long headerSeconds = config.headerTimeout.count();
+    std::string tokenFile;
     long drainSeconds = config.drainTimeout.count();
     double watchData = 0.0;
     std::string balancerName = "cost";
@@ -102,7 +152,8 @@ int main(int argc, char** argv) {
         "marion-server: remote rendering of illustrated cells over WebSocket\n\n"
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
         "  marion-server --manifest cell.json --host 0.0.0.0 --gpus all\n\n"
-        "Operator actions (POST /api/drain, /api/reload) need MARION_OPERATOR_TOKEN set.\n\n"
+        "Operator actions (POST /api/drain, /api/reload) need a token: MARION_OPERATOR_TOKEN\n"
+        "or --operator-token-file.\n\n"
         "Options");
     // clang-format off
     description.add_options()
@@ -133,6 +184,7 @@ int main(int argc, char** argv) {
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
         ("allowed-origins", po::value(&origins), "comma-separated Origins allowed to open a WebSocket (default: any)")
+        ("operator-token-file", po::value(&tokenFile), "file holding the operator token (trailing white space dropped), instead of MARION_OPERATOR_TOKEN; giving both is an error")
         ("balancer", po::value(&balancerName)->default_value(balancerName), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
@@ -210,9 +262,7 @@ int main(int argc, char** argv) {
             config.costCache =
                 costCacheDir.empty() ? config.cache / "costs" : std::filesystem::path(costCacheDir);
         }
-        if (const char* token = std::getenv("MARION_OPERATOR_TOKEN")) {
-            config.operatorToken = token;
-        }
+        config.operatorToken = operatorToken(tokenFile);
         marion::server::RenderServer server(config);
         return server.run(
             [](const std::string& url) { std::cout << "listening on " << url << std::endl; });

@@ -175,7 +175,9 @@ class MarionServer:
         self.web_root = pathlib.Path(web_root) if web_root else write_web_root(
             pathlib.Path(self._tmp.name) / "web")
         self.args = [SERVER, "--port", "0", "--host", "127.0.0.1", "--workers", str(workers),
-                     "--log-level", "warn", "--web-root", str(self.web_root)]
+                     "--web-root", str(self.web_root)]
+        if "--log-level" not in extra_args:
+            self.args += ["--log-level", "warn"]
         if "--balancer" not in extra_args:
             # The default cost balancer times a cost table at start-up (about
             # a minute on llvmpipe); with one worker there is nothing to balance.

@@ -2,12 +2,20 @@
 """marion-server's HTTP side (docs/protocol.md, "HTTP endpoints"): health and
 readiness, /metrics in the Prometheus text format, the JSON APIs, the static
 files and what must never be served, upgrades on other paths, and operator
-actions when no operator token is configured.
+actions: disabled without a token, and with one from --operator-token-file,
+which is never logged or shown.
 
     /usr/bin/python3 tests/server/test_http.py --server build/release/server/marion-server
 """
+import os
+import pathlib
+import subprocess
+import tempfile
+import unittest
+
 import marion_server
-from marion_server import VALIDATORS, ServerTestCase, connection_refusal, parse_prometheus
+from marion_server import (VALIDATORS, ServerTestCase, connection_refusal, parse_prometheus,
+                           scaled)
 
 FORBIDDEN_STATUSES = (400, 403, 404)
 SECRET = b"secret-marker-d00d"
@@ -231,6 +239,86 @@ class Http(ServerTestCase):
         self.assertEqual(status, 200, "a refused drain drained the server")
         client = await self.connect()
         await client.frame(self.next_id())
+
+
+TOKEN = "marion-file-token-" + os.urandom(8).hex()
+
+
+class OperatorTokenFile(ServerTestCase):
+    """The token from --operator-token-file, its newline dropped; neither the
+    log at its most verbose nor any answer shows it."""
+    SERVER_ARGS = ()
+
+    @classmethod
+    def setUpClass(cls):
+        cls.folder = tempfile.TemporaryDirectory(prefix="marion-token-test-")
+        path = pathlib.Path(cls.folder.name) / "token"
+        path.write_text(TOKEN + "\n")  # as `echo TOKEN > file` writes it
+        cls.SERVER_ARGS = ("--operator-token-file", str(path), "--log-level", "trace")
+        super().setUpClass()
+
+    @classmethod
+    def tearDownClass(cls):
+        try:
+            super().tearDownClass()
+        finally:
+            cls.folder.cleanup()
+
+    async def test_the_file_token_authorises_and_is_never_logged_or_shown(self):
+        for headers, expected in (({}, 401), ({"Authorization": "Bearer wrong"}, 401),
+                                  ({"Authorization": f"Bearer {TOKEN}x"}, 401)):
+            status, _, body = self.server.http("POST", "/api/drain", headers=headers, body=b"")
+            self.assertEqual(status, expected, body)
+            self.assertNotIn(TOKEN.encode(), body)
+        pages = [self.server.http("GET", path)[2] for path in ("/api/status", "/metrics")]
+        status, _, body = self.server.http(
+            "POST", "/api/drain", headers={"Authorization": f"Bearer {TOKEN}"}, body=b"")
+        self.assertEqual(status, 200, body)
+        self.assertIs(self.server.get_json("/api/status")["draining"], True)
+        for page in pages + [self.server.http("GET", "/api/status")[2]]:
+            self.assertNotIn(TOKEN.encode(), page)
+        log = "".join(self.server._stdout + self.server._stderr)
+        self.assertIn("operator: drain", log)  # the log is the server's, at trace level
+        self.assertNotIn(TOKEN, log)
+        self.assertNotIn(TOKEN[len("marion-file-token-"):], log)
+
+
+class BadOperatorTokens(unittest.TestCase):
+    """Token settings that cannot work are refused before the port opens,
+    naming the file and never the token."""
+
+    def run_server(self, args, env=None):
+        environment = {k: v for k, v in os.environ.items() if k != "MARION_OPERATOR_TOKEN"}
+        environment.update(env or {})
+        return subprocess.run([marion_server.SERVER, "--port", "0", "--log-level", "off", *args],
+                              capture_output=True, text=True, env=environment,
+                              timeout=scaled(30), stdin=subprocess.DEVNULL)
+
+    def test_unreadable_empty_or_doubled_tokens_are_refused_clearly(self):
+        with tempfile.TemporaryDirectory(prefix="marion-token-test-") as folder:
+            empty = pathlib.Path(folder) / "empty"
+            empty.write_text(" \n")
+            good = pathlib.Path(folder) / "good"
+            good.write_text(TOKEN + "\n")
+            spaced = pathlib.Path(folder) / "spaced"
+            spaced.write_text(TOKEN + " and more\n")
+            missing = pathlib.Path(folder) / "missing"
+            cases = [
+                ([str(missing)], {}, f"--operator-token-file {missing}: cannot read it"),
+                ([folder], {}, f"--operator-token-file {folder}: cannot read it"),
+                ([str(empty)], {}, f"--operator-token-file {empty} is empty"),
+                ([str(spaced)], {}, "one line of visible ASCII characters without spaces"),
+                ([str(good)], {"MARION_OPERATOR_TOKEN": "other"}, "the operator token is given "
+                                                                  "twice"),
+            ]
+            for args, env, expected in cases:
+                with self.subTest(file=args[0], env=env):
+                    result = self.run_server(["--operator-token-file", *args], env)
+                    output = result.stdout + result.stderr
+                    self.assertEqual(result.returncode, 1, output)
+                    self.assertIn(expected, output)
+                    self.assertNotIn("listening on", output)
+                    self.assertNotIn(TOKEN, output)
 
 
 class PrometheusParser(ServerTestCase):

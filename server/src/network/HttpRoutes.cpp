@@ -49,7 +49,8 @@ std::string_view pathOf(std::string_view target) {
 std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpRequest& request) {
     if (state.config.operatorToken.empty()) {
         return textResponse(request, http::status::forbidden,
-                            "operator actions are disabled: no MARION_OPERATOR_TOKEN is set\n");
+                            "operator actions are disabled: no operator token is set "
+                            "(MARION_OPERATOR_TOKEN or --operator-token-file)\n");
     }
     const auto header = request.find(http::field::authorization);
     const std::string expected = "Bearer " + state.config.operatorToken;
