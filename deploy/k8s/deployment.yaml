@@ -76,6 +76,9 @@ spec:
             # a WebSocket.
             - --allowed-origins
             - https://marion.example.org
+            # The operator token, from the Secret mounted below (never logged).
+            - --operator-token-file
+            - /etc/marion/operator/token
             # An image does not change under a running pod: no file watchers.
             - --watch-scenes
             - "0"
@@ -91,15 +94,6 @@ spec:
               value: graphics,utility
             - name: MARION_LOG_LEVEL
               value: info
-            # kubectl create secret generic marion-operator
-            #   --from-literal=token="$(openssl rand -hex 32)"
-            # Without the secret the operator actions answer 403.
-            - name: MARION_OPERATOR_TOKEN
-              valueFrom:
-                secretKeyRef:
-                  name: marion-operator
-                  key: token
-                  optional: true
           ports:
             - name: http
               containerPort: 8080
@@ -163,6 +157,9 @@ spec:
             # temporary folder.
             - name: tmp
               mountPath: /tmp
+            - name: operator-token
+              mountPath: /etc/marion/operator
+              readOnly: true
       volumes:
         # Processed data and cost tables; an emptyDir survives container
         # restarts within the pod. A PersistentVolumeClaim per pod keeps them
@@ -173,3 +170,15 @@ spec:
         - name: tmp
           emptyDir:
             sizeLimit: 1Gi
+        # kubectl create secret generic marion-operator
+        #   --from-literal=token="$(openssl rand -hex 32)"
+        # The pods wait for it (a file, not a variable: nothing that lists
+        # the environment shows it). Read at start: restart after rotating.
+        - name: operator-token
+          secret:
+            secretName: marion-operator
+            items:
+              - key: token
+                path: token
+            # 0440: readable by the pod's group (fsGroup 10001), not others.
+            defaultMode: 288

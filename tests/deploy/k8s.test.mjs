@@ -123,8 +123,32 @@ test("the pod asks for one NVIDIA GPU and the graphics driver capability", () =>
     // Set by the device plugin to the GPU it hands out; setting it here
     // would override that.
     assert.equal(env.NVIDIA_VISIBLE_DEVICES, undefined);
-    // The operator token comes from a Secret, never from the manifest.
-    assert.equal(env.MARION_OPERATOR_TOKEN?.secretKeyRef?.key, "token");
+});
+
+test("the operator token is the file --operator-token-file names, from the Secret's key token", () => {
+    const env = new Map(container.env.map((e) => [e.name, e]));
+    // Not the variable as well: the server refuses both.
+    assert.equal(env.get("MARION_OPERATOR_TOKEN"), undefined);
+    const file = optionValue(container.args ?? [], "--operator-token-file");
+    assert.ok(file?.startsWith("/"), `--operator-token-file ${file}`);
+    // A folder mount (a subPath mount would not see a rotated Secret).
+    const mount = container.volumeMounts.find((m) => !m.subPath && file.startsWith(m.mountPath.replace(/\/?$/, "/")));
+    assert.ok(mount, `no volume is mounted above ${file}`);
+    assert.equal(mount.readOnly, true, "the token's mount is writable");
+    const volume = pod.spec.volumes.find((v) => v.name === mount.name);
+    assert.equal(volume?.secret?.secretName, "marion-operator", `${mount.name} is not the Secret marion-operator`);
+    assert.notEqual(volume.secret.optional, true, "without the Secret the server would not start");
+    // Without items every key is a file of its name.
+    const name = file.slice(mount.mountPath.replace(/\/?$/, "/").length);
+    const key = volume.secret.items ? volume.secret.items.find((item) => item.path === name)?.key : name;
+    assert.equal(key, "token", `${file} is not the Secret's key token`);
+    const mode = volume.secret.items?.find((item) => item.path === name)?.mode ?? volume.secret.defaultMode ?? 0o644;
+    assert.equal(mode & 0o007, 0, `mode ${mode.toString(8)}: others may read the token`);
+    // The files are root's; the server reads them through the pod's fsGroup.
+    assert.ok((mode & 0o040) !== 0 && pod.spec.securityContext.fsGroup !== undefined,
+              `mode ${mode.toString(8)}: the pod's user cannot read the token`);
+    // The Secret the docs tell the operator to create.
+    assert.match(read("docs/operations.md"), /create secret generic marion-operator --from-literal=token=/);
 });
 
 test("the probes: startup and readiness on /readyz, liveness on /healthz, on the container's port", () => {
