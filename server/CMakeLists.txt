@@ -34,6 +34,7 @@ add_library(marion_server STATIC
     src/network/HttpRoutes.cpp
     src/network/HttpSession.cpp
     src/network/Listener.cpp
+    src/network/OriginPolicy.cpp
     src/network/OutgoingQueue.cpp
     src/network/RenderServer.cpp
     src/network/ServerConfig.cpp

@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
         ("max-pending-bytes", po::value(&config.maxPendingBytes)->default_value(config.maxPendingBytes), "unsent bytes per connection before it is closed with 1008 (a client that does not read)")
         ("max-queue", po::value(&config.maxQueuePerWorker)->default_value(config.maxQueuePerWorker), "renders queued or in flight per worker before 'overloaded'")
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
-        ("allowed-origins", po::value(&origins), "comma-separated Origins allowed to open a WebSocket (default: any)")
+        ("allowed-origins", po::value(&origins), "comma-separated origins whose pages may open a WebSocket, such as https://cells.example.org; self: the server's own (the page it serves, from Host or X-Forwarded-Host/-Proto/-Port); *: any. Default: self. Clients that send no Origin (not browsers) are let in")
         ("operator-token-file", po::value(&tokenFile), "file holding the operator token (trailing white space dropped), instead of MARION_OPERATOR_TOKEN; giving both is an error")
         ("balancer", po::value(&balancerName)->default_value(balancerName), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")

@@ -336,16 +336,37 @@ class MarionServer:
             raise AssertionError(f"GET /metrics: {status}")
         return parse_prometheus(body.decode()), headers
 
-    def upgrade_status(self, path="/ws", origin=None):
+    def upgrade_status(self, path="/ws", origin=None, headers=None, timeout=10):
         """(status, body) of a WebSocket upgrade request made by hand, so that a
-        refusal's body can be read."""
-        headers = {"Host": f"{self.host}:{self.port}", "Upgrade": "websocket",
-                   "Connection": "Upgrade", "Sec-WebSocket-Version": "13",
-                   "Sec-WebSocket-Key": base64.b64encode(os.urandom(16)).decode()}
+        refusal's body can be read (empty after a 101); headers (a Host of
+        its own, a proxy's X-Forwarded-*) are added to the upgrade's."""
+        fields = {"Host": f"{self.host}:{self.port}", "Upgrade": "websocket",
+                  "Connection": "Upgrade", "Sec-WebSocket-Version": "13",
+                  "Sec-WebSocket-Key": base64.b64encode(os.urandom(16)).decode()}
         if origin is not None:
-            headers["Origin"] = origin
-        status, _, body = self.http("GET", path, headers=headers)
-        return status, body
+            fields["Origin"] = origin
+        fields.update(headers or {})
+        request = f"GET {path} HTTP/1.1\r\n" + "".join(
+            f"{name}: {value}\r\n" for name, value in fields.items()) + "\r\n"
+        with socket.create_connection((self.host, self.port), timeout=scaled(timeout)) as sock:
+            sock.sendall(request.encode())
+            data = b""
+            while b"\r\n\r\n" not in data:
+                chunk = sock.recv(4096)
+                if not chunk:
+                    raise AssertionError(f"connection closed during the upgrade: {data!r}")
+                data += chunk
+            head, _, body = data.partition(b"\r\n\r\n")
+            status = int(head.split(b" ", 2)[1])
+            if status == 101:
+                return status, b""
+            length = re.search(rb"(?im)^content-length:\s*(\d+)", head)
+            while length and len(body) < int(length.group(1)):
+                chunk = sock.recv(4096)
+                if not chunk:
+                    break
+                body += chunk
+            return status, body
 
     def wait_until(self, predicate, timeout, what):
         """Polls predicate() until true; fails naming what after timeout seconds."""

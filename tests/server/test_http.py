@@ -1,9 +1,10 @@
 #!/usr/bin/python3
 """marion-server's HTTP side (docs/protocol.md, "HTTP endpoints"): health and
 readiness, /metrics in the Prometheus text format, the JSON APIs, the static
-files and what must never be served, upgrades on other paths, and operator
-actions: disabled without a token, and with one from --operator-token-file,
-which is never logged or shown.
+files and what must never be served, upgrades on other paths, the WebSocket
+origin check (the server's own origin by default, behind proxies too; `*`)
+and /api/origin, and operator actions: disabled without a token, and with
+one from --operator-token-file, which is never logged or shown.
 
     /usr/bin/python3 tests/server/test_http.py --server build/release/server/marion-server
 """
@@ -12,10 +13,11 @@ import pathlib
 import subprocess
 import tempfile
 import unittest
+import urllib.parse
 
 import marion_server
-from marion_server import (VALIDATORS, ServerTestCase, connection_refusal, parse_prometheus,
-                           scaled)
+from marion_server import (VALIDATORS, Client, ServerTestCase, connection_refusal,
+                           parse_prometheus, scaled)
 
 FORBIDDEN_STATUSES = (400, 403, 404)
 SECRET = b"secret-marker-d00d"
@@ -226,6 +228,88 @@ class Http(ServerTestCase):
                 self.assertEqual(await connection_refusal(base + path), 404)
         self.assertIsNone(await connection_refusal(self.server.ws_url))
 
+    # --- WebSocket origins: the default is the server's own --------------------
+
+    def own_origin(self):
+        return f"http://{self.server.host}:{self.server.port}"
+
+    async def test_the_own_origin_and_clients_without_one_open_a_websocket(self):
+        own = self.own_origin()
+        for origin in (own, own.replace("http://", "HTTP://"), None):
+            with self.subTest(origin=origin):
+                status, body = self.server.upgrade_status(origin=origin)
+                self.assertEqual(status, 101, body)
+        client = await self.connect(origin=own)  # a browser on the page this server serves
+        await client.frame(self.next_id())
+        self.assertIsNone(await connection_refusal(self.server.ws_url))  # no Origin
+
+    async def test_another_origin_is_refused_with_403_saying_why(self):
+        for origin in ("http://evil.example", f"http://{self.server.host}:{self.server.port + 1}",
+                       f"https://{self.server.host}:{self.server.port}", "null"):
+            with self.subTest(origin=origin):
+                status, body = self.server.upgrade_status(origin=origin)
+                self.assertEqual(status, 403, body)
+                self.assertIn(f'"{origin}"'.encode(), body)
+                self.assertIn(f'own origin is "{self.own_origin()}" (from Host)'.encode(), body)
+                self.assertIn(b"--allowed-origins", body)
+                self.assertEqual(await connection_refusal(self.server.ws_url, origin=origin), 403)
+
+    async def test_behind_a_proxy_the_own_origin_is_the_one_the_browser_used(self):
+        accepted = [
+            # nginx: Host $host, X-Forwarded-Proto $scheme (TLS on 443).
+            ("https://cells.example.org", {"Host": "cells.example.org",
+                                           "X-Forwarded-Proto": "https"}),
+            # ...with X-Forwarded-Host $http_host on another port.
+            ("https://cells.example.org:8443", {"Host": "127.0.0.1",
+                                                "X-Forwarded-Host": "cells.example.org:8443",
+                                                "X-Forwarded-Proto": "https"}),
+            # An ingress: X-Forwarded-Port, the Host in another case.
+            ("https://cells.example.org", {"Host": "marion-server",
+                                           "X-Forwarded-Host": "Cells.Example.org",
+                                           "X-Forwarded-Proto": "https",
+                                           "X-Forwarded-Port": "443"}),
+            ("http://[::1]:8080", {"Host": "[::1]:8080"}),
+        ]
+        for origin, headers in accepted:
+            with self.subTest(origin=origin, headers=headers):
+                status, body = self.server.upgrade_status(origin=origin, headers=headers)
+                self.assertEqual(status, 101, body)
+        refused = [
+            # A TLS proxy that does not say so: the reason shows what the server saw.
+            ("https://cells.example.org", {"Host": "cells.example.org"},
+             b'own origin is "http://cells.example.org" (from Host)'),
+            # nginx's $host drops the port: without X-Forwarded-Host or -Port it is lost.
+            ("https://cells.example.org:8443", {"Host": "cells.example.org",
+                                                "X-Forwarded-Proto": "https"},
+             b'own origin is "https://cells.example.org" (from Host and X-Forwarded-Proto)'),
+            ("https://evil.example", {"Host": "cells.example.org", "X-Forwarded-Proto": "https"},
+             b'own origin is "https://cells.example.org"'),
+        ]
+        for origin, headers, reason in refused:
+            with self.subTest(origin=origin, headers=headers):
+                status, body = self.server.upgrade_status(origin=origin, headers=headers)
+                self.assertEqual(status, 403, body)
+                self.assertIn(reason, body)
+
+    async def test_api_origin_says_why_a_page_is_refused_to_any_page(self):
+        evil = "http://evil.example"
+        status, body = self.server.upgrade_status(origin=evil)
+        self.assertEqual(status, 403)
+        query = "/api/origin?origin=" + urllib.parse.quote(evil, safe="")
+        status, headers, _ = self.server.http("GET", query)
+        self.assertEqual(headers.get("access-control-allow-origin"), "*")  # readable cross-origin
+        self.assertEqual(self.server.get_json(query), {
+            "origin": evil, "allowed": False, "reason": body.decode().strip(),
+            "own_origin": self.own_origin(), "policy": "self"})
+        # The Origin header when there is no parameter (a cross-origin fetch).
+        status, _, answer = self.server.http("GET", "/api/origin", headers={"Origin": evil})
+        self.assertIn(b'"allowed":false', answer)
+        own = self.server.get_json("/api/origin?origin=" + urllib.parse.quote(self.own_origin()))
+        self.assertEqual((own["allowed"], own["reason"]), (True, None))
+        self.assertEqual(self.server.get_json("/api/origin")["origin"], None)
+        status, _, _ = self.server.http("GET", "/api/origin?origin=%zz")
+        self.assertEqual(status, 400)
+
     # --- operator actions without a token --------------------------------------
 
     async def test_operator_actions_are_disabled_without_a_token(self):
@@ -239,6 +323,18 @@ class Http(ServerTestCase):
         self.assertEqual(status, 200, "a refused drain drained the server")
         client = await self.connect()
         await client.frame(self.next_id())
+
+
+class OpenOrigins(ServerTestCase):
+    SERVER_ARGS = ("--allowed-origins", "*")
+
+    async def test_star_lets_every_origin_in(self):
+        for origin in ("http://evil.example", "null", None):
+            with self.subTest(origin=origin):
+                status, body = self.server.upgrade_status(origin=origin)
+                self.assertEqual(status, 101, body)
+        answer = self.server.get_json("/api/origin?origin=null")
+        self.assertEqual((answer["allowed"], answer["policy"]), (True, "any"))
 
 
 TOKEN = "marion-file-token-" + os.urandom(8).hex()

@@ -9,6 +9,7 @@ started with small ones: the connection cap (1013), the render rate
 import asyncio
 import socket
 import time
+import urllib.parse
 
 import marion_server
 from marion_server import ServerTestCase, connection_refusal, scaled
@@ -52,6 +53,20 @@ class Limits(ServerTestCase):
                 self.assertEqual(await connection_refusal(self.server.ws_url, origin=origin), 403)
         client = await self.connect()
         await client.frame(self.next_id())
+        # A list is exactly what is allowed: not the server's own origin.
+        status, body = self.server.upgrade_status(origin=f"http://{self.server.host}:{self.server.port}")
+        self.assertEqual(status, 403, body)
+        self.assertIn(b"not in --allowed-origins", body)
+        # A client without Origin is no browser page: let in.
+        self.assertIsNone(await connection_refusal(self.server.ws_url))
+
+    async def test_api_origin_judges_by_the_list(self):
+        for origin, allowed in ((GOOD_ORIGIN, True), ("http://evil.example", False)):
+            with self.subTest(origin=origin):
+                answer = self.server.get_json(
+                    "/api/origin?origin=" + urllib.parse.quote(origin, safe=""))
+                self.assertEqual((answer["origin"], answer["allowed"], answer["policy"]),
+                                 (origin, allowed, "list"), answer)
 
     def open_and_time_close(self, trickle):
         """Seconds until the server closes a connection that sends the start

@@ -345,6 +345,16 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
         self._clients.append(client)
         return client
 
+    def upgrade(self, path, origin):
+        """(status, body) of a WebSocket upgrade through nginx made by hand.
+        (http.client's own Host header: the proxy's address.)"""
+        headers = {"Upgrade": "websocket", "Connection": "Upgrade",
+                   "Sec-WebSocket-Version": "13", "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}
+        if origin is not None:
+            headers["Origin"] = origin
+        status, _, body = self.nginx.http("GET", path, headers=headers)
+        return status, body
+
     async def hello_and_frame(self, client):
         welcome = await client.hello()  # validated against welcome.schema.json
         self.assertEqual(welcome["protocol"], 1)
@@ -524,24 +534,13 @@ class Balancing(NginxTestCase):
         self.assertIn(b"/ws", body)  # the server's answer, relayed
 
     async def test_the_origin_is_checked_by_the_instances_through_nginx(self):
-        for origin in ("https://elsewhere.example.test", None):
+        for origin in ("https://elsewhere.example.test", f"http://127.0.0.1:{self.nginx.port}"):
             with self.subTest(origin=origin):
                 status, body = self.upgrade("/ws", origin)
                 self.assertEqual(status, 403, body)
                 self.assertIn(b"--allowed-origins", body)  # the server's answer, relayed
         client = await self.connect()  # with the allowed one, as every client here
         await client.hello()
-
-    def upgrade(self, path, origin):
-        """(status, body) of a WebSocket upgrade through nginx made by hand.
-        (Not MarionServer.upgrade_status: it sends a second Host header,
-        which the server ignores and nginx refuses with 400.)"""
-        headers = {"Upgrade": "websocket", "Connection": "Upgrade",
-                   "Sec-WebSocket-Version": "13", "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}
-        if origin is not None:
-            headers["Origin"] = origin
-        status, _, body = self.nginx.http("GET", path, headers=headers)
-        return status, body
 
     async def test_operator_actions_and_large_bodies_are_refused_by_nginx(self):
         for path in ("/api/drain", "/api/reload"):
@@ -580,6 +579,19 @@ class DrainFailover(NginxTestCase):
 
 
 class Failover(NginxTestCase):
+    async def test_a_page_on_the_proxy_connects_and_a_page_elsewhere_is_refused(self):
+        # The instances' default: their own origin, which nginx's
+        # X-Forwarded-Proto and -Port say is the proxy's.
+        page = f"http://{self.nginx.host}:{self.nginx.port}"
+        client = await Client.connect(self.nginx.ws_url, origin=page)
+        self._clients.append(client)
+        await self.hello_and_frame(client)
+        status, body = self.upgrade("/ws", "http://elsewhere.example.test")
+        self.assertEqual(status, 403, body)
+        self.assertIn(f'own origin is "{page}"'.encode(), body)
+        status, _, body = self.nginx.http("GET", "/api/origin?origin=" + page.replace(":", "%3A"))
+        self.assertIn(b'"allowed":true', body)
+
     async def test_a_stopped_instance_closes_with_1001_and_new_clients_go_to_the_other(self):
         located = await self.connect_and_locate(4)
         stopping, staying = self.instances
@@ -719,6 +731,11 @@ class ToursAcrossReplicas(NginxTestCase):
         client = await self.connect()
         self.assertTrue(self.nginx.ws_url.startswith("wss://"))
         await self.hello_and_frame(client)
+        # A page on the proxy's https:// origin is the instances' own.
+        page = await Client.connect(self.nginx.ws_url, origin=f"https://{self.nginx.host}:"
+                                    f"{self.nginx.port}", **self.nginx.connect_args())
+        self._clients.append(page)
+        await page.hello()
         status, _, body = self.nginx.http("GET", "/healthz")
         self.assertEqual((status, body.strip()), (200, b"ok"))
         # The certificate is checked: without its CA the handshake fails.

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -43,6 +44,55 @@ HttpResponse jsonResponse(const HttpRequest& request, const json& body,
 
 std::string_view pathOf(std::string_view target) {
     return target.substr(0, target.find_first_of("?#"));
+}
+
+// The raw value of the query parameter `name` of `target`; nullopt when absent.
+std::optional<std::string_view> queryParameter(std::string_view target, std::string_view name) {
+    const std::size_t question = target.find('?');
+    if (question == std::string_view::npos) {
+        return std::nullopt;
+    }
+    std::string_view query = target.substr(question + 1);
+    query = query.substr(0, query.find('#'));
+    while (!query.empty()) {
+        const std::string_view pair = query.substr(0, query.find('&'));
+        query.remove_prefix(std::min(query.size(), pair.size() + 1));
+        if (pair.substr(0, pair.find('=')) == name) {
+            const std::size_t equals = pair.find('=');
+            return equals == std::string_view::npos ? std::string_view() : pair.substr(equals + 1);
+        }
+    }
+    return std::nullopt;
+}
+
+// GET /api/origin?origin=O: whether a page of origin O (else the request's
+// Origin) may open a WebSocket here, and why not. A browser shows a page no
+// reason for a refused upgrade, so the web client asks this after a first
+// connection that failed; any page may read the answer (CORS), which grants
+// nothing and holds only what the request itself said and the verdict.
+HttpResponse originAnswer(const ServerState& state, const HttpRequest& request) {
+    std::optional<std::string> origin;
+    if (const auto given = queryParameter(toStd(request.target()), "origin")) {
+        origin = percentDecode(*given);
+        if (!origin) {
+            return textResponse(request, http::status::bad_request,
+                                "the origin parameter has a malformed percent-escape\n");
+        }
+    } else if (const auto header = originOf(request)) {
+        origin = std::string(*header);
+    }
+    const RequestAddress address = requestAddress(request);
+    const OriginPolicy::Verdict verdict = state.origins.check(
+        origin ? std::optional<std::string_view>(*origin) : std::nullopt, address);
+    const std::optional<Origin> own = requestOrigin(address);
+    HttpResponse res =
+        jsonResponse(request, {{"origin", origin ? json(*origin) : json(nullptr)},
+                               {"allowed", verdict.allowed},
+                               {"reason", verdict.allowed ? json(nullptr) : json(verdict.reason)},
+                               {"own_origin", own ? json(own->toString()) : json(nullptr)},
+                               {"policy", std::string(toString(state.origins.kind()))}});
+    res.set(http::field::access_control_allow_origin, "*");
+    return res;
 }
 
 // Operator actions: 403 when no token is configured, 401 for a wrong one.
@@ -244,6 +294,23 @@ HttpResponse staticFile(ServerState& state, const HttpRequest& request) {
 
 } // namespace
 
+RequestAddress requestAddress(const HttpRequest& request) {
+    const auto field = [&request](std::string_view name) {
+        const auto header = request.find(boost::beast::string_view(name.data(), name.size()));
+        return header == request.end() ? std::string_view() : toStd(header->value());
+    };
+    return {field("Host"), field("X-Forwarded-Host"), field("X-Forwarded-Proto"),
+            field("X-Forwarded-Port")};
+}
+
+std::optional<std::string_view> originOf(const HttpRequest& request) {
+    const auto header = request.find(http::field::origin);
+    if (header == request.end()) {
+        return std::nullopt;
+    }
+    return toStd(header->value());
+}
+
 HttpResponse textResponse(const HttpRequest& request, http::status status, std::string body) {
     return response(request, status, std::move(body), "text/plain; charset=utf-8");
 }
@@ -309,6 +376,9 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
             return response(request, http::status::ok,
                             (dataset ? dataset->schemaJson : std::string("{}")) + "\n",
                             "application/json");
+        }
+        if (path == "/api/origin") {
+            return originAnswer(state, request);
         }
         if (path == "/api/status") {
             return jsonResponse(request, statusJson(state));

@@ -6,6 +6,9 @@
 
 #include <boost/beast/http.hpp>
 
+#include <optional>
+#include <string_view>
+
 namespace marion::server {
 
 using HttpRequest = boost::beast::http::request<boost::beast::http::string_body>;
@@ -18,6 +21,12 @@ using HttpResponse = boost::beast::http::response<boost::beast::http::string_bod
 
 // The answer to `request` (never throws: failures become 500 with a reason).
 [[nodiscard]] HttpResponse handleHttp(ServerState& state, const HttpRequest& request);
+
+// The headers of `request` that say where it was sent (views into it).
+[[nodiscard]] RequestAddress requestAddress(const HttpRequest& request);
+
+// The request's Origin header; nullopt when it has none.
+[[nodiscard]] std::optional<std::string_view> originOf(const HttpRequest& request);
 
 // A small text response, e.g. for refusals before routing.
 [[nodiscard]] HttpResponse textResponse(const HttpRequest& request,

@@ -6,8 +6,6 @@
 #include <boost/beast/websocket.hpp>
 #include <spdlog/spdlog.h>
 
-#include <algorithm>
-
 namespace marion::server {
 
 namespace beast = boost::beast;
@@ -104,21 +102,16 @@ void HttpSession::upgrade(http::request<http::string_body> request) {
         send(std::move(response));
         return;
     }
-    const auto& allowed = mState.config.allowedOrigins;
-    if (!allowed.empty()) {
-        const auto header = request.find(http::field::origin);
-        const std::string origin =
-            header == request.end() ? std::string() : std::string(header->value());
-        if (std::find(allowed.begin(), allowed.end(), origin) == allowed.end()) {
-            auto response =
-                textResponse(request, http::status::forbidden,
-                             (origin.empty() ? std::string("the upgrade has no Origin header")
-                                             : "origin \"" + origin + "\" is not allowed") +
-                                 " (--allowed-origins)\n");
-            response.keep_alive(false);
-            send(std::move(response));
-            return;
-        }
+    // A browser cannot read this answer's body: the page asks /api/origin
+    // why (HttpRoutes.cpp).
+    if (const OriginPolicy::Verdict verdict =
+            mState.origins.check(originOf(request), requestAddress(request));
+        !verdict.allowed) {
+        spdlog::debug("WebSocket upgrade refused: {}", verdict.reason);
+        auto response = textResponse(request, http::status::forbidden, verdict.reason + "\n");
+        response.keep_alive(false);
+        send(std::move(response));
+        return;
     }
     std::make_shared<TcpWebSocketSession>(beast::tcp_stream(mStream.release_socket()), mState)
         ->start(std::move(request));

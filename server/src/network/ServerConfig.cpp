@@ -1,5 +1,7 @@
 // The server's configuration checked whole before anything starts: every
 // flag a typo can break says which flag and what it must be.
+#include "OriginPolicy.h"
+
 #include <marion/core/Error.h>
 #include <marion/server/RenderServer.h>
 
@@ -65,11 +67,7 @@ void ServerConfig::validate() const {
     require(headerTimeout.count() >= 1 && headerTimeout.count() <= 3600,
             "--header-timeout must be 1..3600 seconds, not " +
                 std::to_string(headerTimeout.count()));
-    for (const std::string& origin : allowedOrigins) {
-        require(origin.find("://") != std::string::npos,
-                "--allowed-origins entries are origins such as https://cells.example.org, not \"" +
-                    origin + "\"");
-    }
+    [[maybe_unused]] const OriginPolicy origins(allowedOrigins); // throws naming a bad entry
 }
 
 } // namespace marion::server

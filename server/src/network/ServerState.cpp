@@ -48,6 +48,7 @@ std::string schemaMessageOf(const Dataset& dataset) {
 
 ServerState::ServerState(ServerConfig c)
     : config(std::move(c))
+    , origins(config.allowedOrigins)
     , staticFiles(config.webRoot)
     , limits{config.maxWidth, config.maxHeight} {}
 

@@ -4,6 +4,7 @@
 // schema and the open WebSocket sessions.
 
 #include "Metrics.h"
+#include "OriginPolicy.h"
 #include "Protocol.h"
 #include "ReloadResult.h"
 #include "RenderService.h"
@@ -68,6 +69,7 @@ struct LoadedScenes {
 
 struct ServerState {
     ServerConfig config;
+    OriginPolicy origins; // config.allowedOrigins
     Metrics metrics;
     StaticFiles staticFiles;
     ProtocolLimits limits;

@@ -26,7 +26,8 @@ int hexValue(char c) {
     return -1;
 }
 
-// Percent-decodes `text`; empty optional for a malformed escape.
+} // namespace
+
 std::optional<std::string> percentDecode(std::string_view text) {
     std::string out;
     out.reserve(text.size());
@@ -48,6 +49,8 @@ std::optional<std::string> percentDecode(std::string_view text) {
     }
     return out;
 }
+
+namespace {
 
 StaticFile refuse(int status, std::string reason) {
     StaticFile file;

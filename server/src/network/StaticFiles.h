@@ -5,6 +5,7 @@
 // refused; a folder serves its index.html or nothing (never a listing).
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -30,6 +31,9 @@ public:
 private:
     std::filesystem::path mRoot; // canonical, or empty when it does not exist
 };
+
+// `text` with its percent-escapes decoded; nullopt for a malformed escape.
+[[nodiscard]] std::optional<std::string> percentDecode(std::string_view text);
 
 // The MIME type for a file name's extension (lower-cased), or
 // "application/octet-stream".

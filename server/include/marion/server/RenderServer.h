@@ -41,8 +41,9 @@ struct ServerConfig {
     std::size_t maxPendingBytes = 32 * 1024 * 1024; // unsent bytes per connection
     std::size_t maxQueuePerWorker = 64;
     std::chrono::seconds drainTimeout{30};
-    std::vector<std::string> allowedOrigins; // empty: any
-    std::string operatorToken;               // empty: operator actions disabled
+    // WebSocket origins: empty: the server's own; origins, "self" or "*" (OriginPolicy.h)
+    std::vector<std::string> allowedOrigins;
+    std::string operatorToken; // empty: operator actions disabled
     balancer::Policy balancer = balancer::Policy::Cost;
     int sampleViews = 2;             // cost-table sampling: viewpoints
     int sampleRepeats = 2;           // and repetitions per mask
