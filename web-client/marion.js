@@ -22,6 +22,7 @@ import {Connection} from "./connection.js";
 import {ParameterControls} from "./controls.js";
 import {FrameDisplay} from "./display.js";
 import {CameraInput} from "./input.js";
+import {originRefusal} from "./origin.js";
 import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StoryPlayback} from "./playback.js";
 import {QualitySchedule, qualityPreset} from "./quality.js";
@@ -609,6 +610,7 @@ export class MarionView {
     _onState(state, info) {
         this.connectionState = state;
         this._status.connection(state, info);
+        this._checkOrigin(state, info);
         if (state === "closed") {
             this._tour.disconnected();
         }
@@ -916,6 +918,24 @@ export class MarionView {
         } else {
             this.element.style.removeProperty("--marion-background");
         }
+    }
+
+    // After a connection that never opened: ask the server whether it
+    // refuses this page's origin, and say so in the banner.
+    _checkOrigin(state, info) {
+        if (state === "open") {
+            this._status.refusal(null);
+        }
+        if (state !== "closed" || info.wasOpen || this._askingOrigin) {
+            return;
+        }
+        this._askingOrigin = true;
+        originRefusal(this._options.url).then((reason) => {
+            this._askingOrigin = false;
+            if (!this._destroyed && this.connectionState !== "open") {
+                this._status.refusal(reason);
+            }
+        });
     }
 
     // --- the canvas's size --------------------------------------------------

@@ -2,9 +2,9 @@
 // ("Connecting…", "Connected", "Connection to the server lost — reconnecting
 // in N s" with a live countdown and a "Retry now" button, "Cannot reach the
 // server — retrying in N s" before any connection opened) and the server's
-// error messages for a few seconds each, with their code, and other notices
-// (a guided tour that ended). It is a polite live region, so screen readers
-// hear it too.
+// error messages for a few seconds each, with their code, other notices
+// (a guided tour that ended), and why the server refuses this page's
+// origin. It is a polite live region, so screen readers hear it too.
 
 const CONNECTED_MS = 1500;
 const ERROR_MS = 5000;
@@ -40,6 +40,7 @@ export class StatusBanner {
         this._countdown = 0;
         this._connection = null; // the persistent connection message
         this._errorUntil = 0;
+        this._refusal = null;    // the server's reason for refusing this page
     }
 
     /** The text shown now ("" when hidden). */
@@ -72,6 +73,7 @@ export class StatusBanner {
                 const seconds = Math.max(0, Math.ceil((info.retryAt - Date.now()) / 1000));
                 const what = info.wasOpen
                     ? "Connection to the server lost — reconnecting"
+                    : this._refusal ? `The server refuses this page: ${this._refusal} — retrying`
                     : "Cannot reach the server — retrying";
                 this._connection = {kind: "error", retry: true,
                     text: seconds > 0 ? `${what} in ${seconds} s` : `${what}…`};
@@ -112,6 +114,16 @@ export class StatusBanner {
     notice(text, kind = "info", ms = ERROR_MS) {
         this._errorUntil = Date.now() + ms;
         this._show(String(text), kind, false, ms);
+    }
+
+    /**
+     * The server's reason for refusing WebSockets from this page's origin
+     * (null: none known), shown instead of "Cannot reach the server" until a
+     * connection opens.
+     * @param {string|null} reason
+     */
+    refusal(reason) {
+        this._refusal = reason || null;
     }
 
     /** Stops every timer and removes the banner. */

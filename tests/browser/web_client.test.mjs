@@ -241,6 +241,33 @@ describe("the web client against marion-server", () => {
         await context.close();
     });
 
+    test("a page of another origin is told why the server refuses its WebSocket", async () => {
+        // A view on the page at localhost connecting to the server at
+        // 127.0.0.1: two origins, and the server's default lets in only its
+        // own. The browser hides the 403's reason; the view asks /api/origin.
+        const context = await browser.newContext();
+        const page = await context.newPage();
+        const other = `http://localhost:${server.port}`;
+        await page.goto(`${other}/`);
+        await page.evaluate(async (port) => {
+            const {MarionView} = await import("/marion.js");
+            const element = document.createElement("div");
+            element.id = "elsewhere";
+            element.style.cssText = "position: fixed; inset: 0 auto auto 0; width: 480px; height: 270px";
+            document.body.appendChild(element);
+            window.elsewhere = new MarionView(element, {url: `ws://127.0.0.1:${port}/ws`, controls: false});
+        }, server.port);
+        const banner = "#elsewhere .marion-status-text";
+        await page.waitForFunction((selector) => /refuses this page/.test(
+            document.querySelector(selector)?.textContent), banner, {timeout: 20000 * SCALE});
+        const text = await page.evaluate((selector) => document.querySelector(selector).textContent, banner);
+        assert.match(text, new RegExp(`origin "${other}" may not open a WebSocket here`), text);
+        assert.match(text, /--allowed-origins/, text);
+        assert.equal(await page.evaluate(() => window.elsewhere.framesDrawn), 0);
+        await screenshot(page, "origin-refused");
+        await context.close();
+    });
+
     test("a server that goes away is reported, and reconnected to when it is back", async () => {
         const {context, page} = await openPage(browser, server.url,
             {viewport: {width: 800, height: 500}});
