@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -109,6 +110,51 @@ std::string operatorToken(const std::string& file) {
     return token;
 }
 
+// --port-file: the port listened on (--port 0 picks one), for a container
+// health check that must follow --port and MARION_PORT. Emptied before
+// anything starts (a file left by an earlier run names a port nobody may
+// listen on, and a folder that cannot be written is said at once), written
+// whole once the port is bound, removed at exit.
+class PortFile {
+public:
+    explicit PortFile(std::filesystem::path path)
+        : mPath(std::move(path)) {
+        if (!mPath.empty()) {
+            try {
+                marion::writeFileAtomically(mPath, {});
+            } catch (const marion::Error& error) {
+                throw marion::ConfigError(std::string("--port-file: ") + error.what());
+            }
+        }
+    }
+    ~PortFile() {
+        if (!mPath.empty()) {
+            std::error_code ignored;
+            std::filesystem::remove(mPath, ignored);
+        }
+    }
+    PortFile(const PortFile&) = delete;
+    PortFile& operator=(const PortFile&) = delete;
+
+    // `url` is RenderServer's "http://HOST:PORT". A failure is logged: the
+    // server serves on, only the health check that reads the file fails.
+    void write(const std::string& url) const {
+        if (mPath.empty()) {
+            return;
+        }
+        const std::string text = url.substr(url.rfind(':') + 1) + "\n";
+        try {
+            marion::writeFileAtomically(
+                mPath, {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+        } catch (const marion::Error& error) {
+            spdlog::error("--port-file: {}", error.what());
+        }
+    }
+
+private:
+    std::filesystem::path mPath;
+};
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -125,8 +171,12 @@ int main(int argc, char** argv) {
     std::string cacheDir;
     std::string costCacheDir;
     std::string origins;
-    // MARION_HOST and MARION_PORT set the defaults (a container's entry
-    // point); --host and --port still win.
+    std::string portFile;
+    // MARION_HOST, MARION_PORT and MARION_PORT_FILE set the defaults (a
+    // container's entry point); --host, --port and --port-file still win.
+    if (const char* file = std::getenv("MARION_PORT_FILE"); file != nullptr && *file != '\0') {
+        portFile = file;
+    }
     if (const char* host = std::getenv("MARION_HOST"); host != nullptr && *host != '\0') {
         config.host = host;
     }
@@ -161,6 +211,7 @@ int main(int argc, char** argv) {
         ("list-devices", "print the rendering devices, one per line, and exit")
         ("host", po::value(&config.host)->default_value(config.host), "address to listen on")
         ("port", po::value(&port)->default_value(port), "port; 0 picks a free one")
+        ("port-file", po::value(&portFile), "write the port listened on to this file once it is bound, remove it at exit (default: MARION_PORT_FILE; the container's health check reads it)")
         ("gpus", po::value(&config.gpus)->default_value(config.gpus), "devices: all, or indices such as 0,2 (see --list-devices)")
         ("workers", po::value(&config.workers)->default_value(config.workers), "render workers (one EGL context each), spread round-robin over the devices; 0: one per device")
         ("io-threads", po::value(&config.ioThreads)->default_value(config.ioThreads), "network threads")
@@ -263,9 +314,12 @@ int main(int argc, char** argv) {
                 costCacheDir.empty() ? config.cache / "costs" : std::filesystem::path(costCacheDir);
         }
         config.operatorToken = operatorToken(tokenFile);
+        const PortFile portFileWriter(portFile);
         marion::server::RenderServer server(config);
-        return server.run(
-            [](const std::string& url) { std::cout << "listening on " << url << std::endl; });
+        return server.run([&portFileWriter](const std::string& url) {
+            portFileWriter.write(url);
+            std::cout << "listening on " << url << std::endl;
+        });
     } catch (const marion::Error& error) {
         std::cerr << "marion-server: " << error.what() << "\n";
         return 1;

@@ -2,18 +2,28 @@
 """Stopping marion-server (docs/protocol.md, "Closing" and operator actions):
 POST /api/drain with and without the operator token, renders refused with
 shutting_down while draining, and SIGTERM with clients connected and renders
-queued: every render answered, every WebSocket closed with 1001, exit code 0.
-Each class starts its own server, since both end it.
+queued: every render answered, every WebSocket closed with 1001, exit code 0;
+the port file (--port-file, MARION_PORT_FILE) names the port bound and is
+removed at exit. Each class starts its own server, since both end it.
 
     /usr/bin/python3 tests/server/test_shutdown.py --server build/release/server/marion-server
 """
 import asyncio
+import os
+import pathlib
 import signal
+import subprocess
+import tempfile
+import unittest
 
 import marion_server
-from marion_server import ServerTestCase
+from marion_server import ServerTestCase, scaled
 
 TOKEN = "marion-test-token-3e1f"
+# The servers' port files (the harness starts them with --port 0).
+PORT_FILES = tempfile.TemporaryDirectory(prefix="marion-port-file-")
+DRAIN_PORT_FILE = pathlib.Path(PORT_FILES.name) / "drain.port"
+SIGTERM_PORT_FILE = pathlib.Path(PORT_FILES.name) / "sigterm.port"
 
 
 async def answers_until_closed(client, ids, timeout=60):
@@ -29,10 +39,11 @@ async def answers_until_closed(client, ids, timeout=60):
 
 
 class Drain(ServerTestCase):
-    SERVER_ENV = {"MARION_OPERATOR_TOKEN": TOKEN}
+    SERVER_ENV = {"MARION_OPERATOR_TOKEN": TOKEN, "MARION_PORT_FILE": str(DRAIN_PORT_FILE)}
 
     async def test_drain_needs_the_token_then_refuses_renders_and_sigterm_closes_with_1001(self):
         server = self.server
+        self.assertEqual(DRAIN_PORT_FILE.read_text(), f"{server.port}\n")
         for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {TOKEN}"},
                         {"Authorization": f"Bearer {TOKEN}x"}, {"Authorization": TOKEN}):
             with self.subTest(headers=headers):
@@ -71,10 +82,14 @@ class Drain(ServerTestCase):
         answers, code, reason = await answers_until_closed(client, [], timeout=30)
         self.assertEqual(code, 1001, f"closed with {code} {reason!r}")
         self.assertEqual(server.wait(), 0, server.output())
+        self.assertFalse(DRAIN_PORT_FILE.exists(), "the port file is left after the exit")
 
 
 class Sigterm(ServerTestCase):
+    SERVER_ARGS = ("--port-file", str(SIGTERM_PORT_FILE))
+
     async def test_sigterm_answers_every_queued_render_and_closes_every_connection_with_1001(self):
+        self.assertEqual(SIGTERM_PORT_FILE.read_text(), f"{self.server.port}\n")
         idle = await self.connect()
         await idle.hello()
         busy = await self.connect()
@@ -95,6 +110,7 @@ class Sigterm(ServerTestCase):
                          f"idle connection closed with {idle_code} {idle_reason!r}")
         exit_code = self.server.wait()
         self.assertEqual(exit_code, 0, self.server.output())
+        self.assertFalse(SIGTERM_PORT_FILE.exists(), "the port file is left after the exit")
 
 
 class Reload(ServerTestCase):
@@ -134,6 +150,18 @@ class Reload(ServerTestCase):
         self.assertEqual(second, 409, body)
         server.wait_until(lambda: not server.get_json("/api/status")["reloading"],
                           marion_server.scaled(60), "the reload to finish")
+
+
+class BadPortFile(unittest.TestCase):
+    def test_a_port_file_that_cannot_be_written_stops_the_start_with_a_clear_error(self):
+        missing = pathlib.Path(PORT_FILES.name) / "no-such-folder" / "port"
+        result = subprocess.run(
+            [marion_server.SERVER, "--port", "0", "--host", "127.0.0.1", "--port-file",
+             str(missing)], env=os.environ, capture_output=True, text=True, timeout=scaled(60))
+        self.assertEqual(result.returncode, 1, result.stderr)
+        self.assertIn("--port-file: ", result.stderr)
+        self.assertIn(str(missing.parent), result.stderr)
+        self.assertNotIn("listening on", result.stdout)
 
 
 if __name__ == "__main__":
