@@ -57,7 +57,7 @@ ARG DEBIAN_FRONTEND=noninteractive
 # scene plugins link (their own dependencies come with them): glvnd's EGL and
 # OpenGL dispatch, Mesa's EGL vendor and DRI drivers (llvmpipe when there is no
 # GPU), and the libraries of deploy/install-deps.sh. curl is for the health
-# check.
+# check (deploy/healthcheck.sh).
 RUN apt-get update -q \
     && apt-get install -y -q --no-install-recommends \
         libegl1 libopengl0 libglvnd0 libegl-mesa0 libgl1-mesa-dri \
@@ -75,6 +75,7 @@ RUN mkdir -p /usr/share/glvnd/egl_vendor.d \
         > /usr/share/glvnd/egl_vendor.d/10_nvidia.json
 
 COPY --from=build /opt/marion /opt/marion
+COPY deploy/healthcheck.sh /opt/marion/bin/marion-healthcheck
 
 # The user owns its home and the processed-data cache (which also keeps the
 # cost tables and the drivers' shader caches across restarts).
@@ -91,6 +92,7 @@ RUN groupadd --system --gid 10001 marion \
 ENV PATH=/opt/marion/bin:$PATH \
     MARION_HOST=0.0.0.0 \
     MARION_PORT=8080 \
+    MARION_PORT_FILE=/tmp/marion-server.port \
     NVIDIA_VISIBLE_DEVICES=all \
     NVIDIA_DRIVER_CAPABILITIES=graphics,utility \
     MARION_SHADER_DIR=/opt/marion/share/marion/shaders \
@@ -109,11 +111,13 @@ WORKDIR /var/lib/marion
 EXPOSE 8080
 
 # /healthz answers as soon as the port is open (the data load comes after);
-# /readyz is the readiness check of docs/operations.md. No --start-period:
-# three failures 10 s apart already outlast the start-up before the port opens
-# (and dockerfilelint 1.8 misreads the option).
-HEALTHCHECK --interval=10s --timeout=3s --retries=3 \
-    CMD ["curl", "--fail", "--silent", "--show-error", "--max-time", "2", "--output", "/dev/null", "http://127.0.0.1:8080/healthz"]
+# /readyz is the readiness check of docs/operations.md. marion-healthcheck
+# (deploy/healthcheck.sh) asks 127.0.0.1 on the port marion-server wrote to
+# MARION_PORT_FILE once bound, so the check follows --port and MARION_PORT
+# (/tmp is writable, an emptyDir under deploy/k8s's read-only root). No
+# --start-period: three failures 10 s apart already outlast the start-up
+# before the port opens (and dockerfilelint 1.8 misreads the option).
+HEALTHCHECK --interval=10s --timeout=3s --retries=3 CMD ["/opt/marion/bin/marion-healthcheck"]
 
 # SIGTERM: stop accepting, finish the queued renders within --drain-timeout
 # (30 s), close the WebSockets with 1001, exit 0. docker stop waits 10 s by

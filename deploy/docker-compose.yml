@@ -32,8 +32,10 @@ services:
       # to command.
       # - ./data:/data:ro
     healthcheck:
-      test: ["CMD", "curl", "--fail", "--silent", "--show-error", "--max-time", "2",
-             "--output", "/dev/null", "http://127.0.0.1:8080/healthz"]
+      # The image's check (deploy/healthcheck.sh: /healthz on the port the
+      # server wrote to MARION_PORT_FILE), given again because podman-compose
+      # builds in the OCI format, which drops the image's HEALTHCHECK.
+      test: ["CMD", "/opt/marion/bin/marion-healthcheck"]
       interval: 10s
       timeout: 3s
       retries: 3

@@ -55,10 +55,9 @@ test("stop_grace_period outlasts the drain and the closing of the WebSockets", (
 
 test("port, health check, cache volume and the operator token", () => {
     assert.ok(service.ports.some((p) => String(p).endsWith(":8080")), "the image's port 8080 is not published");
-    const check = service.healthcheck.test;
-    assert.equal(check[0], "CMD");
-    assert.ok(check.includes("--fail") && check.some((word) => /^http:\/\/127\.0\.0\.1:8080\/healthz$/.test(word)),
-              check.join(" "));
+    // The image's own check, which follows the port the server listens on.
+    const [imageCheck] = dockerfile.filter((i) => i.stage === runtime && i.keyword === "HEALTHCHECK");
+    assert.deepEqual(service.healthcheck.test, ["CMD", ...imageCheck.json]);
     const cache = stageEnv(dockerfile, runtime).MARION_CACHE_DIR;
     const mounts = service.volumes.map((v) => String(v).split(":"));
     const named = mounts.find(([, target]) => target === cache);

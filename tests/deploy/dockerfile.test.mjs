@@ -4,11 +4,15 @@
 // source folder the build reads; the runtime stage has a package for every
 // shared library the built programs and plugins link, the NVIDIA EGL vendor
 // file, a non-root user, the cache volume, the health check and the
-// entrypoint.
+// entrypoint; deploy/healthcheck.sh, run here, follows the port the server
+// wrote to MARION_PORT_FILE.
 
 import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
 import fs from "node:fs";
+import http from "node:http";
 import { createRequire } from "node:module";
+import os from "node:os";
 import path from "node:path";
 import { test } from "node:test";
 
@@ -25,6 +29,9 @@ const instructions = parseDockerfile(text);
 const stages = instructions.filter((i) => i.keyword === "FROM");
 const runtime = stages.length - 1;
 const inRuntime = (keyword) => instructions.filter((i) => i.stage === runtime && i.keyword === keyword);
+// Where the runtime stage puts deploy/healthcheck.sh.
+const HEALTHCHECK_TARGET = inRuntime("COPY").map((i) => i.args.split(" "))
+    .find((words) => words.length === 2 && words[0] === "deploy/healthcheck.sh")?.[1];
 
 test("dockerfilelint finds nothing in deploy/Dockerfile", () => {
     const items = dockerfilelint.run(DEPLOY, text);
@@ -139,11 +146,11 @@ test("the runtime stage runs as a non-root user with the cache as a volume", () 
 test("port, health check, stop signal and entrypoint", () => {
     const env = stageEnv(instructions, runtime);
     assert.deepEqual(inRuntime("EXPOSE").map((i) => i.args), ["8080"]);
+    // The health check is deploy/healthcheck.sh, which follows the port
+    // (its behaviour is tested below) and needs curl.
     const [health] = inRuntime("HEALTHCHECK");
     assert.ok(health?.json, "HEALTHCHECK ... CMD [exec form]");
-    assert.equal(health.json[0], "curl");
-    assert.ok(health.json.includes("--fail"), "curl without --fail succeeds on a 5xx");
-    assert.ok(health.json.includes("http://127.0.0.1:8080/healthz"), health.json.join(" "));
+    assert.deepEqual(health.json, [HEALTHCHECK_TARGET], "the HEALTHCHECK runs deploy/healthcheck.sh");
     assert.ok(aptPackages(instructions, runtime).has("curl"), "the health check's curl is not installed");
     assert.deepEqual(inRuntime("STOPSIGNAL").map((i) => i.args), ["SIGTERM"]);
     const [entry] = inRuntime("ENTRYPOINT");
@@ -235,4 +242,82 @@ test("the runtime stage has a package for every library the built programs link"
     assert.deepEqual(missing, [], "packages the runtime stage does not install");
     const unexplained = [...installed].filter((name) => !needed.has(name) && !loaded.has(name));
     assert.deepEqual(unexplained, [], "runtime packages nothing links (add the reason to `loaded` or drop them)");
+});
+
+test("the health check follows the port: the image sets MARION_PORT_FILE, the server writes it", () => {
+    assert.ok(HEALTHCHECK_TARGET, "the runtime stage does not COPY deploy/healthcheck.sh");
+    assert.ok(HEALTHCHECK_TARGET.startsWith("/opt/marion/bin/"), HEALTHCHECK_TARGET);
+    assert.ok(fs.statSync(path.join(DEPLOY, "healthcheck.sh")).mode & 0o111,
+              "deploy/healthcheck.sh is not executable (COPY keeps the mode)");
+    const file = stageEnv(instructions, runtime).MARION_PORT_FILE;
+    assert.ok(file, "MARION_PORT_FILE is not set in the runtime stage");
+    // /tmp: writable by uid 10001 in the image, and an emptyDir under the
+    // Deployment's read-only root filesystem.
+    assert.equal(path.posix.dirname(file), "/tmp");
+    const deployment = read("deploy/k8s/deployment.yaml");
+    assert.match(deployment, /readOnlyRootFilesystem: true/);
+    assert.match(deployment, /mountPath: \/tmp\n/, "deploy/k8s mounts nothing writable on /tmp");
+    const main = read("server/src/main.cpp");
+    assert.match(main, /getenv\("MARION_PORT_FILE"\)/);
+    assert.match(main, /\("port-file", po::value\(&portFile\)/);
+    assert.match(read("deploy/healthcheck.sh"), /MARION_PORT_FILE/);
+});
+
+// deploy/healthcheck.sh run here against a stand-in for marion-server, with
+// the port file the way the server leaves it: exit 0 only when /healthz
+// answers 200 on the port the file names.
+const haveCurl = ["/usr/bin/curl", "/bin/curl"].some((file) => fs.existsSync(file));
+
+function runHealthcheck(env) {
+    return new Promise((resolve) => {
+        const child = spawn("/bin/sh", [path.join(DEPLOY, "healthcheck.sh")],
+                            { env: { PATH: process.env.PATH, ...env }, stdio: ["ignore", "ignore", "pipe"] });
+        let stderr = "";
+        child.stderr.on("data", (chunk) => { stderr += chunk; });
+        child.on("close", (code) => resolve({ code, stderr }));
+    });
+}
+
+function listen(status) {
+    return new Promise((resolve) => {
+        const server = http.createServer((request, response) => {
+            response.writeHead(request.url === "/healthz" ? status : 404).end("ok\n");
+        });
+        server.listen(0, "127.0.0.1", () => resolve(server));
+    });
+}
+
+test("deploy/healthcheck.sh checks /healthz on the port in MARION_PORT_FILE", { skip: !haveCurl && "no curl" }, async () => {
+    const folder = fs.mkdtempSync(path.join(os.tmpdir(), "marion-healthcheck-"));
+    const healthy = await listen(200);
+    const failing = await listen(503);
+    const closed = await listen(200);
+    const closedPort = closed.address().port;
+    await new Promise((resolve) => closed.close(resolve));
+    try {
+        const file = path.join(folder, "port");
+        const check = async (content, expectOk, why) => {
+            if (content === null) {
+                fs.rmSync(file, { force: true });
+            } else {
+                fs.writeFileSync(file, content);
+            }
+            const { code, stderr } = await runHealthcheck({ MARION_PORT_FILE: file });
+            assert.equal(code === 0, expectOk, `${why}: exit ${code}, ${stderr}`);
+            return stderr;
+        };
+        await check(`${healthy.address().port}\n`, true, "the port of a server answering 200");
+        await check(`${failing.address().port}\n`, false, "a server answering 503");
+        await check(`${closedPort}\n`, false, "a port nobody listens on");
+        assert.match(await check("", false, "an empty file (before the bind)"), /not listening/);
+        assert.match(await check(null, false, "no file"), /missing/);
+        assert.match(await check("80 80\n", false, "not a number"), /not a port number/);
+        const unset = await runHealthcheck({});
+        assert.notEqual(unset.code, 0);
+        assert.match(unset.stderr, /MARION_PORT_FILE is not set/);
+    } finally {
+        healthy.close();
+        failing.close();
+        fs.rmSync(folder, { recursive: true, force: true });
+    }
 });
