@@ -6,7 +6,8 @@
 # promtool. deploy.prometheus runs Debian's prometheus against marion-server
 # on loopback (label deploy). deploy/install-deps.sh installs node, npm,
 # yamllint, shellcheck and prometheus; a test whose tool is missing is not
-# registered, with a message saying so.
+# registered, with a message saying so. With -DMARION_IMAGE_CHECK=ON,
+# deploy.image (label image, below) also builds and runs the image.
 
 find_program(MARION_YAMLLINT NAMES yamllint)
 if(MARION_YAMLLINT)
@@ -21,9 +22,11 @@ endif()
 
 find_program(MARION_SHELLCHECK NAMES shellcheck)
 if(MARION_SHELLCHECK)
-    # Every shell script of deploy/ (and its sub-folders) and the CI entry point.
+    # Every shell script of deploy/ (and its sub-folders), of this folder
+    # (image_check.sh) and the CI entry point.
     file(GLOB deploy_scripts CONFIGURE_DEPENDS
-        ${PROJECT_SOURCE_DIR}/deploy/*.sh ${PROJECT_SOURCE_DIR}/deploy/*/*.sh)
+        ${PROJECT_SOURCE_DIR}/deploy/*.sh ${PROJECT_SOURCE_DIR}/deploy/*/*.sh
+        ${CMAKE_CURRENT_SOURCE_DIR}/*.sh)
     add_test(NAME deploy.shellcheck
         COMMAND ${MARION_SHELLCHECK} ${deploy_scripts} ${PROJECT_SOURCE_DIR}/.ci/run)
     set_tests_properties(deploy.shellcheck PROPERTIES LABELS unit)
@@ -59,6 +62,23 @@ if(MARION_PROMTOOL AND MARION_PROMETHEUS AND MARION_DEPLOY_PYTHON)
 else()
     message(WARNING "promtool, prometheus or /usr/bin/python3 missing (deploy/install-deps.sh "
                     "installs them): deploy.promtool and deploy.prometheus are not registered")
+endif()
+
+# The image built from this build tree's install (image_check.sh --prebuilt:
+# the Dockerfile's runtime stage, no compiling), run with podman, rendered
+# from and stopped: 20 s to a minute with the base images present, about one
+# more to make them. Needs root and podman (and the Debian mirror), so it is
+# registered only on request, with a label of its own:
+#   cmake --preset release -DMARION_IMAGE_CHECK=ON && ctest --preset release -L image
+option(MARION_IMAGE_CHECK "register deploy.image (the container image run with podman; label image)" OFF)
+if(MARION_IMAGE_CHECK)
+    add_test(NAME deploy.image
+        COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/image_check.sh --prebuilt ${PROJECT_BINARY_DIR})
+    # It renders on the CPU like the server tests, so not beside them.
+    set_tests_properties(deploy.image PROPERTIES
+        LABELS image
+        TIMEOUT 900
+        RESOURCE_LOCK marion_server_tests)
 endif()
 
 find_program(MARION_NODE NAMES node nodejs)
