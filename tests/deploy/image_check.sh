@@ -24,7 +24,7 @@
 #    drain in the log.
 # 5. The containers and the image are removed (also on failure).
 #
-# Run as root (or rootless podman with user namespaces). On hosts where
+# Run as root (rootless podman is allowed but untried). On hosts where
 # crun refuses the cgroup layout, or where podman's default ulimits exceed
 # what the host allows, the temporary containers.conf below (CONTAINERS_CONF)
 # picks runc and the host's hard limits; /etc is never edited. The build's
@@ -99,12 +99,45 @@ if [[ -n $PREBUILT ]]; then
         die "--prebuilt $PREBUILT: no server/marion-server; build it first (cmake --build)"
 fi
 
-WORK=$(mktemp -d "${TMPDIR:-/var/tmp}/marion-image-check.XXXXXX")
 TAG=$$
 IMAGE=localhost/marion-image-check:$TAG
 BY_OPTION=marion-image-check-$TAG-port
 BY_ENV=marion-image-check-$TAG-env
 MADE_BASE=()
+WORK=""
+
+# One name per call: podman 4.3's rm -f removes nothing when one of several
+# names is missing. --volumes: the anonymous volume of the image's VOLUME.
+remove_container() {
+    podman rm --force --ignore --volumes --time 0 "$1" >/dev/null 2>&1
+}
+
+cleanup() {
+    local status=$?
+    set +e
+    if [[ $status -ne 0 ]]; then
+        for name in "$BY_OPTION" "$BY_ENV"; do
+            if podman container exists "$name" 2>/dev/null; then
+                echo "--- podman logs $name (last 40 lines) ---" >&2
+                podman logs "$name" 2>&1 | tail -n 40 >&2
+            fi
+        done
+    fi
+    remove_container "$BY_OPTION"
+    remove_container "$BY_ENV"
+    if [[ $KEEP_IMAGE -eq 0 ]]; then
+        podman rmi -f "$IMAGE" >/dev/null 2>&1
+    fi
+    if [[ $REMOVE_BASE -eq 1 && ${#MADE_BASE[@]} -gt 0 ]]; then
+        podman rmi "${MADE_BASE[@]}" >/dev/null 2>&1
+    fi
+    [[ -n $WORK ]] && rm -rf "$WORK"
+    if [[ $status -eq 0 ]]; then
+        log "passed"
+    fi
+}
+trap cleanup EXIT
+WORK=$(mktemp -d "${TMPDIR:-/var/tmp}/marion-image-check.XXXXXX")
 
 # runc, and ulimits the host allows (podman's defaults, nofile 1048576, fail
 # where the hard limit is lower; nproc at most 32768).
@@ -120,31 +153,6 @@ default_ulimits = ["nofile=$nofile:$nofile", "nproc=$nproc:$nproc"]
 runtime = "runc"
 EOF
 export CONTAINERS_CONF=$WORK/containers.conf
-
-cleanup() {
-    local status=$?
-    set +e
-    if [[ $status -ne 0 ]]; then
-        for name in "$BY_OPTION" "$BY_ENV"; do
-            if podman container exists "$name" 2>/dev/null; then
-                echo "--- podman logs $name (last 40 lines) ---" >&2
-                podman logs "$name" 2>&1 | tail -n 40 >&2
-            fi
-        done
-    fi
-    podman rm -f -t 0 "$BY_OPTION" "$BY_ENV" >/dev/null 2>&1
-    if [[ $KEEP_IMAGE -eq 0 ]]; then
-        podman rmi -f "$IMAGE" >/dev/null 2>&1
-    fi
-    if [[ $REMOVE_BASE -eq 1 && ${#MADE_BASE[@]} -gt 0 ]]; then
-        podman rmi "${MADE_BASE[@]}" >/dev/null 2>&1
-    fi
-    rm -rf "$WORK"
-    if [[ $status -eq 0 ]]; then
-        log "passed"
-    fi
-}
-trap cleanup EXIT
 
 # --- 1. base images ---------------------------------------------------------
 make_base_images() {
@@ -265,10 +273,11 @@ wait_for() {
     local seconds=$1 deadline
     shift
     deadline=$(($(date +%s) + seconds))
-    until "$@" >/dev/null 2>&1; do
+    until "$@" >"$WORK/attempt.log" 2>&1; do
         running "$CONTAINER" || die "$CONTAINER exited ($(podman inspect --format \
             '{{.State.ExitCode}}' "$CONTAINER")) while waiting for: $*"
-        [[ $(date +%s) -lt $deadline ]] || die "$CONTAINER: not within $seconds s: $*"
+        [[ $(date +%s) -lt $deadline ]] ||
+            die "$CONTAINER: not within $seconds s: $* ($(grep -v level= "$WORK/attempt.log"))"
         sleep 0.5
     done
 }
@@ -304,13 +313,13 @@ log "started $BY_OPTION (--port $port_option, on 127.0.0.1:$host_option) and" \
     "$BY_ENV (-e MARION_PORT=$port_env, on 127.0.0.1:$host_env)"
 
 CONTAINER=$BY_ENV
-wait_for 120 podman healthcheck run "$BY_ENV"
+wait_for 60 podman healthcheck run "$BY_ENV"
 log "$BY_ENV: podman healthcheck run: healthy on MARION_PORT=$port_env"
 if podman exec -e MARION_PORT_FILE=/tmp/no-such-file "$BY_ENV" /opt/marion/bin/marion-healthcheck \
     2>/dev/null; then
     die "the health check passed with no port file: it does not read the port the server bound"
 fi
-podman rm -f -t 0 "$BY_ENV" >/dev/null 2>&1
+remove_container "$BY_ENV"
 
 CONTAINER=$BY_OPTION
 wait_for 600 curl --fail --silent --max-time 2 "http://127.0.0.1:$host_option/readyz"
