@@ -27,6 +27,8 @@ pkg_check_modules(XXHash REQUIRED IMPORTED_TARGET libxxhash>=0.8)
 pkg_check_modules(Blosc REQUIRED IMPORTED_TARGET blosc>=1.14)
 pkg_check_modules(Zstd REQUIRED IMPORTED_TARGET libzstd>=1.4)
 find_package(ZLIB REQUIRED)
+# SHA-256 of a guided tour's key (its id), from OpenSSL's libcrypto.
+find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)
 # The GPU order of processed surfaces (vertex cache, vertex fetch).
 find_package(meshoptimizer 0.18 REQUIRED)
 

@@ -15,6 +15,8 @@ packages=(
     libblosc-dev libzstd-dev zlib1g-dev
     # the GPU order of processed surfaces (vertex cache, vertex fetch)
     libmeshoptimizer-dev
+    # SHA-256 of a guided tour's key (OpenSSL's libcrypto)
+    libssl-dev
     # tests and benchmarks (the sanitizer runtimes come with clang); libjpeg's
     # own API is the reference encoder JpegStripTest checks strips against
     libgtest-dev libgmock-dev libbenchmark-dev libjpeg62-turbo-dev

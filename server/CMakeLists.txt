@@ -52,7 +52,7 @@ target_include_directories(marion_server
     PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/service)
 target_link_libraries(marion_server
     PUBLIC marion_render_service Boost::headers Threads::Threads
-    PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
+    PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog OpenSSL::Crypto)
 marion_target_settings(marion_server)
 marion_unity_build(marion_server)
 

@@ -44,7 +44,7 @@ public:
 // client: 16 lowercase hex digits.
 [[nodiscard]] bool isTourId(std::string_view id) noexcept;
 
-// The SHA-256 (FIPS 180-4) of `bytes`, as 64 lowercase hex digits.
+// The SHA-256 (FIPS 180-4, OpenSSL's) of `bytes`, as 64 lowercase hex digits.
 [[nodiscard]] std::string sha256Hex(std::string_view bytes);
 // The id of the tour presented with `key`: the first 16 hex digits of the
 // SHA-256 of its text. Finding another key for an id takes some 2^64 hashes.
