@@ -26,9 +26,11 @@ marion_target_settings(marion_test_support)
 # marion_test(NAME [LABELS <labels>] [GL_LABELS <labels>] SOURCES <files>
 #             [LIBRARIES <targets>] [SLOW <regex>])
 # LABELS go to the CPU tests, GL_LABELS to suites named *GLTest or *GL*Test (default:
-# gl). SLOW names the tests (a regex on their names) that take a minute or
-# more in a sanitizer build: a high COST starts them first on a fresh build
-# tree, so none is left running alone at the end of ctest -j.
+# gl). SLOW names the tests (a regex on their names) that process the
+# full-size built-in cell where the other tests of the same code use small
+# data: minutes in a sanitizer build, so they get the label full-scale as
+# well, which the sanitizer presets leave out, and a high COST starts them
+# first on a fresh build tree, so none is left running alone at the end.
 function(marion_test name)
     cmake_parse_arguments(ARG "" "SLOW" "LABELS;GL_LABELS;SOURCES;LIBRARIES" ${ARGN})
     if(NOT ARG_LABELS)
@@ -51,16 +53,18 @@ function(marion_test name)
     file(WRITE "${label_file}"
         "foreach(test IN LISTS ${name}_TESTS)\n"
         "    if(test MATCHES [=[GL[A-Za-z]*Test\\.]=])\n"
-        "        set_tests_properties(\${test} PROPERTIES LABELS \"${ARG_GL_LABELS}\")\n"
+        "        set(labels \"${ARG_GL_LABELS}\")\n"
         "    else()\n"
-        "        set_tests_properties(\${test} PROPERTIES LABELS \"${ARG_LABELS}\")\n"
+        "        set(labels \"${ARG_LABELS}\")\n"
         "    endif()\n")
     if(ARG_SLOW)
         file(APPEND "${label_file}"
             "    if(test MATCHES [=[${ARG_SLOW}]=])\n"
+            "        list(APPEND labels full-scale)\n"
             "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
             "    endif()\n")
     endif()
+    file(APPEND "${label_file}" "    set_tests_properties(\${test} PROPERTIES LABELS \"\${labels}\")\n")
     file(APPEND "${label_file}" "endforeach()\n")
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
     # marion-cpu-tests builds every binary with unit or server tests on the
