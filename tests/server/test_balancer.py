@@ -7,6 +7,7 @@ back instead of sampling again, and a reload samples anew.
 
     /usr/bin/python3 tests/server/test_balancer.py --server build/release/server/marion-server
 """
+import shutil
 import tempfile
 
 import marion_server
@@ -32,6 +33,10 @@ class CostBalancer(ServerTestCase):
         cls._cache = tempfile.TemporaryDirectory(prefix="marion-costs-test-")
         cls.SERVER_ARGS = sampled_args(cls._cache.name)
         super().setUpClass()
+        # Ready once the masks are timed and saved: a copy of the folder now
+        # is what a restart before the settings are timed finds.
+        cls._partial = tempfile.TemporaryDirectory(prefix="marion-costs-partial-")
+        shutil.copytree(cls._cache.name, cls._partial.name, dirs_exist_ok=True)
         # Ready once the masks are timed; the settings follow while serving.
         cls.server.wait_until(
             lambda: not cls.server.get_json("/api/costs")["sampling"]["settings_pending"],
@@ -41,6 +46,7 @@ class CostBalancer(ServerTestCase):
     def tearDownClass(cls):
         super().tearDownClass()
         cls._cache.cleanup()
+        cls._partial.cleanup()
 
     async def test_the_table_has_every_visibility_mask(self):
         costs = self.server.get_json("/api/costs")
@@ -143,29 +149,24 @@ class CostBalancer(ServerTestCase):
     async def test_a_restart_before_the_settings_are_timed_keeps_the_masks(self):
         # The masks are saved when they are timed (at /readyz); the settings,
         # timed after them while the server serves, take longer.
-        with tempfile.TemporaryDirectory(prefix="marion-costs-partial-") as cache:
-            first = MarionServer(sampled_args(cache)).start()
-            try:
-                pending = first.get_json("/api/costs")["sampling"]["settings_pending"]
-            finally:
-                first.assert_stops_cleanly()
-            self.assertIs(pending, True, "stopped while the settings were timed")
-            second = MarionServer(sampled_args(cache)).start()
-            try:
-                costs = second.get_json("/api/costs")
-                self.assertIs(costs["sampling"]["from_cache"], True)
-                self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
-                second.wait_until(
-                    lambda: not second.get_json("/api/costs")["sampling"]["settings_pending"],
-                    120, "the settings to be timed")
-                costs = second.get_json("/api/costs")
-                # Only the settings were timed this time.
-                self.assertEqual(costs["sampling"]["renders"],
-                                 costs["sampling"]["setting_renders"])
-                self.assertGreater(costs["sampling"]["setting_renders"], 0)
-                self.assertEqual(costs["settings"], self.server.get_json("/api/costs")["settings"])
-            finally:
-                second.assert_stops_cleanly()
+        second = MarionServer(sampled_args(self._partial.name)).start()
+        try:
+            costs = second.get_json("/api/costs")
+            self.assertIs(costs["sampling"]["from_cache"], True)
+            self.assertIs(costs["sampling"]["settings_pending"], True, "the copy had the masks only")
+            self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
+            if marion_server.TIME_SCALE > 1:
+                return  # the settings' timing is checked in the release build, 3x as fast
+            second.wait_until(
+                lambda: not second.get_json("/api/costs")["sampling"]["settings_pending"],
+                120, "the settings to be timed")
+            costs = second.get_json("/api/costs")
+            # Only the settings were timed this time.
+            self.assertEqual(costs["sampling"]["renders"], costs["sampling"]["setting_renders"])
+            self.assertGreater(costs["sampling"]["setting_renders"], 0)
+            self.assertEqual(costs["settings"], self.server.get_json("/api/costs")["settings"])
+        finally:
+            second.assert_stops_cleanly()
 
     async def test_without_cost_settings_only_masks_and_sizes_are_timed(self):
         # Another table identity: sampled, not read back from the one above.

@@ -325,24 +325,14 @@ class Http(ServerTestCase):
         await client.frame(self.next_id())
 
 
-class OpenOrigins(ServerTestCase):
-    SERVER_ARGS = ("--allowed-origins", "*")
-
-    async def test_star_lets_every_origin_in(self):
-        for origin in ("http://evil.example", "null", None):
-            with self.subTest(origin=origin):
-                status, body = self.server.upgrade_status(origin=origin)
-                self.assertEqual(status, 101, body)
-        answer = self.server.get_json("/api/origin?origin=null")
-        self.assertEqual((answer["allowed"], answer["policy"]), (True, "any"))
-
-
 TOKEN = "marion-file-token-" + os.urandom(8).hex()
 
 
-class OperatorTokenFile(ServerTestCase):
-    """The token from --operator-token-file, its newline dropped; neither the
-    log at its most verbose nor any answer shows it."""
+class OpenOriginsAndTokenFile(ServerTestCase):
+    """One server for two settings: `--allowed-origins *`, and the token from
+    --operator-token-file, its newline dropped, which neither the log at its
+    most verbose nor any answer shows. (unittest runs the tests in name
+    order: the origins' before the drain.)"""
     SERVER_ARGS = ()
 
     @classmethod
@@ -350,7 +340,8 @@ class OperatorTokenFile(ServerTestCase):
         cls.folder = tempfile.TemporaryDirectory(prefix="marion-token-test-")
         path = pathlib.Path(cls.folder.name) / "token"
         path.write_text(TOKEN + "\n")  # as `echo TOKEN > file` writes it
-        cls.SERVER_ARGS = ("--operator-token-file", str(path), "--log-level", "trace")
+        cls.SERVER_ARGS = ("--allowed-origins", "*", "--operator-token-file", str(path),
+                           "--log-level", "trace")
         super().setUpClass()
 
     @classmethod
@@ -359,6 +350,14 @@ class OperatorTokenFile(ServerTestCase):
             super().tearDownClass()
         finally:
             cls.folder.cleanup()
+
+    async def test_a_star_lets_every_origin_in(self):
+        for origin in ("http://evil.example", "null", None):
+            with self.subTest(origin=origin):
+                status, body = self.server.upgrade_status(origin=origin)
+                self.assertEqual(status, 101, body)
+        answer = self.server.get_json("/api/origin?origin=null")
+        self.assertEqual((answer["allowed"], answer["policy"]), (True, "any"))
 
     async def test_the_file_token_authorises_and_is_never_logged_or_shown(self):
         for headers, expected in (({}, 401), ({"Authorization": "Bearer wrong"}, 401),
