@@ -31,8 +31,11 @@ marion_target_settings(marion_test_support)
 # data: minutes in a sanitizer build, so they get the label full-scale as
 # well, which the sanitizer presets leave out, and a high COST starts them
 # first on a fresh build tree, so none is left running alone at the end.
+# REAL_DATA names the tests that read whole files of ../shared/data: they get
+# the label realdata as well (the sanitizer presets leave it out; the fuzz
+# targets and the synthetic files run the same readers there).
 function(marion_test name)
-    cmake_parse_arguments(ARG "" "SLOW" "LABELS;GL_LABELS;SOURCES;LIBRARIES" ${ARGN})
+    cmake_parse_arguments(ARG "" "SLOW;REAL_DATA" "LABELS;GL_LABELS;SOURCES;LIBRARIES" ${ARGN})
     if(NOT ARG_LABELS)
         set(ARG_LABELS unit)
     endif()
@@ -62,6 +65,12 @@ function(marion_test name)
             "    if(test MATCHES [=[${ARG_SLOW}]=])\n"
             "        list(APPEND labels full-scale)\n"
             "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
+            "    endif()\n")
+    endif()
+    if(ARG_REAL_DATA)
+        file(APPEND "${label_file}"
+            "    if(test MATCHES [=[${ARG_REAL_DATA}]=])\n"
+            "        list(APPEND labels realdata)\n"
             "    endif()\n")
     endif()
     file(APPEND "${label_file}" "    set_tests_properties(\${test} PROPERTIES LABELS \"\${labels}\")\n")
@@ -109,7 +118,7 @@ endfunction()
 marion_module_tests(support) # the tests' own helpers (golden-image comparison)
 marion_module_tests(core)
 marion_module_tests(codec LIBRARIES JPEG::JPEG)
-marion_module_tests(data)
+marion_module_tests(data REAL_DATA "^[A-Za-z]+Test\\.Allen")
 marion_module_tests(processing
     SLOW "^BuiltinCellProcessingTest\\.MitochondriaAreAtThePapersScale$")
 marion_module_tests(gl)

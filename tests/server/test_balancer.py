@@ -169,6 +169,10 @@ class CostBalancer(ServerTestCase):
             second.assert_stops_cleanly()
 
     async def test_without_cost_settings_only_masks_and_sizes_are_timed(self):
+        if marion_server.TIME_SCALE > 1:
+            # The sampling plan's arithmetic; the sanitizers see the same
+            # sampling threads in the tests above (14 s more under TSan).
+            self.skipTest("checked in the release build")
         # Another table identity: sampled, not read back from the one above.
         third = MarionServer(sampled_args(self._cache.name) + ("--cost-settings", "off")).start()
         try:
