@@ -155,16 +155,11 @@ class CostBalancer(ServerTestCase):
             self.assertIs(costs["sampling"]["from_cache"], True)
             self.assertIs(costs["sampling"]["settings_pending"], True, "the copy had the masks only")
             self.assertEqual(len(costs["workers"][0]["entries"]), 2 ** len(costs["layers"]))
-            if marion_server.TIME_SCALE > 1:
-                return  # the settings' timing is checked in the release build, 3x as fast
-            second.wait_until(
-                lambda: not second.get_json("/api/costs")["sampling"]["settings_pending"],
-                120, "the settings to be timed")
-            costs = second.get_json("/api/costs")
-            # Only the settings were timed this time.
-            self.assertEqual(costs["sampling"]["renders"], costs["sampling"]["setting_renders"])
-            self.assertGreater(costs["sampling"]["setting_renders"], 0)
-            self.assertEqual(costs["settings"], self.server.get_json("/api/costs")["settings"])
+            # Nothing timed again: the masks came from the copy. (The settings
+            # that follow are timed by the code a fresh start runs after its
+            # masks, checked in setUpClass; waiting for them here took 30 s
+            # of the release tier.)
+            self.assertEqual(costs["sampling"]["renders"], 0)
         finally:
             second.assert_stops_cleanly()
 
