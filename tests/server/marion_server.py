@@ -308,19 +308,8 @@ class MarionServer:
     def http(self, method, path, headers=None, body=None, timeout=10):
         """(status, headers with lower-case names, body bytes) of one request;
         the path is sent exactly as given, without normalisation."""
-        connection = http.client.HTTPConnection(self.host, self.port, timeout=scaled(timeout))
-        try:
-            connection.putrequest(method, path, skip_accept_encoding=True)
-            for name, value in (headers or {}).items():
-                connection.putheader(name, value)
-            if body is not None:
-                connection.putheader("Content-Length", str(len(body)))
-            connection.endheaders(body)
-            response = connection.getresponse()
-            data = response.read()
-            return (response.status, {k.lower(): v for k, v in response.getheaders()}, data)
-        finally:
-            connection.close()
+        return request(http.client.HTTPConnection(self.host, self.port, timeout=scaled(timeout)),
+                       method, path, headers, body)
 
     def get_json(self, path):
         status, headers, body = self.http("GET", path)
@@ -793,6 +782,23 @@ def sanitizer_of(path):
     if b"__asan_init" in data:
         return "asan"
     return None
+
+
+def request(connection, method, path, headers=None, body=None):
+    """(status, headers with lower-case names, body bytes) of one request on
+    `connection` (closed after it); the path is sent exactly as given."""
+    try:
+        connection.putrequest(method, path, skip_accept_encoding=True)
+        for name, value in (headers or {}).items():
+            connection.putheader(name, value)
+        if body is not None:
+            connection.putheader("Content-Length", str(len(body)))
+        connection.endheaders(body)
+        response = connection.getresponse()
+        data = response.read()
+        return (response.status, {k.lower(): v for k, v in response.getheaders()}, data)
+    finally:
+        connection.close()
 
 
 # How much slower than a release build each sanitizer runs the server here.

@@ -188,29 +188,22 @@ class Nginx:
                                                      context=self.ssl_context)
         else:
             connection = http.client.HTTPConnection(self.host, self.port, timeout=scaled(timeout))
-        try:
-            connection.putrequest(method, path, skip_accept_encoding=True)
-            for name, value in (headers or {}).items():
-                connection.putheader(name, value)
-            if body is not None:
-                connection.putheader("Content-Length", str(len(body)))
-            connection.endheaders(body)
-            response = connection.getresponse()
-            data = response.read()
-            return (response.status, {k.lower(): v for k, v in response.getheaders()}, data)
-        finally:
-            connection.close()
+        return marion_server.request(connection, method, path, headers, body)
 
-    def configure(self, port):
-        site = loopback_config(SHIPPED.read_text(),
-                               [(i.host, i.port) for i in self.instances], port,
-                               self.certificate, self.key, self.tls)
+    def command_for(self, site):
+        """Writes `site` under nginx's main configuration: the command to run it."""
         (self.prefix / "marion.conf").write_text(site)
         (self.prefix / "nginx.conf").write_text(
             nginx_main_config(self.prefix, self.prefix / "marion.conf"))
         return [str(NGINX), "-p", str(self.prefix), "-c", str(self.prefix / "nginx.conf"),
                 "-g", f"daemon off; pid {self.prefix}/nginx.pid; "
                       f"error_log {self.error_log} info;"]
+
+    def configure(self, port):
+        site = loopback_config(SHIPPED.read_text(),
+                               [(i.host, i.port) for i in self.instances], port,
+                               self.certificate, self.key, self.tls)
+        return self.command_for(site)
 
     def output(self):
         """nginx's stderr and error log, and the loopback configuration, for a
@@ -853,12 +846,7 @@ class RouteKeyNginx(Nginx):
                 f"server {{\n    listen 127.0.0.1:{port};\n"
                 f"    location / {{\n        default_type text/plain;\n"
                 f"        return 200 \"{key}\";\n    }}\n}}\n")
-        (self.prefix / "marion.conf").write_text(site)
-        (self.prefix / "nginx.conf").write_text(
-            nginx_main_config(self.prefix, self.prefix / "marion.conf"))
-        return [str(NGINX), "-p", str(self.prefix), "-c", str(self.prefix / "nginx.conf"),
-                "-g", f"daemon off; pid {self.prefix}/nginx.pid; "
-                      f"error_log {self.error_log} info;"]
+        return self.command_for(site)
 
 
 class IngressRouteKey(unittest.TestCase):
