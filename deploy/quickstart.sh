@@ -35,46 +35,49 @@ build() {
     fi
 }
 
-# prebuild PRESET [TARGET...]: configure, then start the build in the
-# background at the lowest CPU priority (nice 19), its output in
-# build/PRESET.log, while the previous stage's tests run. ctest -j keeps both
-# cores busy only at first; then the server tests run one at a time (their
-# lock) and the build takes what they leave idle, never their share: a nice 19
-# process gets the CPU only when nothing else wants it.
-background=""
-background_preset=""
+# prebuild PRESET NICE [TARGET...]: configure, then start the build of
+# everything or the targets in the background at CPU priority NICE, its
+# output in build/PRESET.log, while tests run. The tests run at priority 0
+# and take the CPU first; a build at 10 gets about a tenth of a contended
+# core and one at 19 about a seventieth, so of two builds behind the same
+# tests the one at 10 finishes first, and both use every idle cycle: ctest
+# -j keeps both cores busy only at first, then the server tests run one at
+# a time (their lock).
+declare -A background=()
 stop_background() {
-    if [ -n "$background" ]; then
-        kill -- "-$background" 2>/dev/null || kill "$background" 2>/dev/null || true
-    fi
+    local pid
+    for pid in "${background[@]}"; do
+        kill -- "-$pid" 2>/dev/null || kill "$pid" 2>/dev/null || true
+    done
 }
 trap stop_background EXIT
 prebuild() {
-    local preset=$1
-    shift
+    local preset=$1 priority=$2
+    shift 2
     cmake --preset "$preset"
     local log="build/$preset.log"
-    echo "quickstart: building $preset in the background (output in $log)"
+    echo "quickstart: building $preset in the background at nice $priority (output in $log)"
     if [ $# -gt 0 ]; then
-        setsid nice -n 19 cmake --build --preset "$preset" -j "$jobs" --target "$@" >"$log" 2>&1 &
+        setsid nice -n "$priority" cmake --build --preset "$preset" -j "$jobs" --target "$@" \
+            >"$log" 2>&1 &
     else
-        setsid nice -n 19 cmake --build --preset "$preset" -j "$jobs" >"$log" 2>&1 &
+        setsid nice -n "$priority" cmake --build --preset "$preset" -j "$jobs" >"$log" 2>&1 &
     fi
-    background=$!
-    background_preset=$preset
+    background[$preset]=$!
 }
-# prebuilt: waits for the background build; its output follows when it failed.
+# prebuilt PRESET: waits for its background build; its output follows when
+# it failed.
 prebuilt() {
-    local log="build/$background_preset.log"
-    if ! wait "$background"; then
-        background=""
+    local preset=$1 log="build/$1.log"
+    local pid=${background[$preset]}
+    unset "background[$preset]"
+    if ! wait "$pid"; then
         cat "$log"
-        echo "quickstart: the $background_preset build failed (output above, in $log)" >&2
+        echo "quickstart: the $preset build failed (output above, in $log)" >&2
         exit 1
     fi
-    background=""
     tail -n 1 "$log"
-    echo "quickstart: the $background_preset build is done (output in $log)"
+    echo "quickstart: the $preset build is done (output in $log)"
 }
 
 case "${1:-}" in
@@ -89,19 +92,19 @@ run)
 test)
     deploy/install-deps.sh
     build release
-    # Each sanitizer build runs behind the tests before it (prebuild above):
-    # tsan's, the smaller, behind the release tests; asan's behind the tsan
-    # tests, whose server tests leave a core idle longest. The asan tests,
-    # which keep both cores busy to the end, come last.
+    # Both sanitizer builds run behind the release tests: tsan's, the
+    # smaller and needed first, at nice 10; asan's at nice 19, going on
+    # behind the tsan tests. The asan tests, which keep both cores busy to
+    # the end, come last.
     # Races show in the unit tests (thread pools, the dispatcher, the frame
     # cache) and the server tests (every thread of the server at work).
-    prebuild tsan marion-cpu-tests marion-server marion-render marion-scenes \
+    prebuild tsan 10 marion-cpu-tests marion-server marion-render marion-scenes \
         marion-test-plugins
+    prebuild asan 19
     ctest --preset release -j "$jobs"
-    prebuilt
-    prebuild asan
+    prebuilt tsan
     ctest --preset tsan -j "$jobs"
-    prebuilt
+    prebuilt asan
     ctest --preset asan -j "$jobs"
     echo "quickstart: all tests passed (release, asan and tsan)"
     ;;
