@@ -35,43 +35,49 @@ build() {
     fi
 }
 
-# prebuild PRESET NICE [TARGET...]: configure, then start the build of
-# everything or the targets in the background at CPU priority NICE, its
-# output in build/PRESET.log, while tests run. The tests run at priority 0
-# and take the CPU first; a build at 10 gets about a tenth of a contended
-# core and one at 19 about a seventieth, so of two builds behind the same
-# tests the one at 10 finishes first, and both use every idle cycle: ctest
-# -j keeps both cores busy only at first, then the server tests run one at
-# a time (their lock).
-declare -A background=()
+# prebuild "PRESET [TARGET...]"...: configures each preset, then builds
+# them one after another (each everything or its targets) in one background
+# job at the lowest CPU priority, nice 19, each build's output in
+# build/PRESET.log and its exit code in build/PRESET.status, while tests run.
+# ctest -j keeps both cores busy only at first; then the server tests run one
+# at a time (their lock) and the builds take what they leave idle. One build
+# at a time: two at once slowed the release tests from 6 to 10.5 minutes.
+background=""
 stop_background() {
-    local pid
-    for pid in "${background[@]}"; do
-        kill -- "-$pid" 2>/dev/null || kill "$pid" 2>/dev/null || true
-    done
+    if [ -n "$background" ]; then
+        kill -- "-$background" 2>/dev/null || kill "$background" 2>/dev/null || true
+    fi
 }
 trap stop_background EXIT
 prebuild() {
-    local preset=$1 priority=$2
-    shift 2
-    cmake --preset "$preset"
-    local log="build/$preset.log"
-    echo "quickstart: building $preset in the background at nice $priority (output in $log)"
-    if [ $# -gt 0 ]; then
-        setsid nice -n "$priority" cmake --build --preset "$preset" -j "$jobs" --target "$@" \
-            >"$log" 2>&1 &
-    else
-        setsid nice -n "$priority" cmake --build --preset "$preset" -j "$jobs" >"$log" 2>&1 &
-    fi
-    background[$preset]=$!
+    local spec preset script=""
+    for spec in "$@"; do
+        read -r -a words <<<"$spec"
+        preset=${words[0]}
+        cmake --preset "$preset"
+        rm -f "build/$preset.status"
+        script+="cmake --build --preset $preset -j $jobs"
+        if [ ${#words[@]} -gt 1 ]; then
+            script+=" --target ${words[*]:1}"
+        fi
+        script+=" >build/$preset.log 2>&1; echo \$? >build/$preset.status; "
+        echo "quickstart: $preset builds in the background (output in build/$preset.log)"
+    done
+    setsid nice -n 19 bash -c "$script" &
+    background=$!
 }
 # prebuilt PRESET: waits for its background build; its output follows when
 # it failed.
 prebuilt() {
-    local preset=$1 log="build/$1.log"
-    local pid=${background[$preset]}
-    unset "background[$preset]"
-    if ! wait "$pid"; then
+    local preset=$1 log="build/$1.log" status="build/$1.status"
+    while [ ! -s "$status" ]; do
+        if ! kill -0 "$background" 2>/dev/null && [ ! -s "$status" ]; then
+            echo "quickstart: the background builds stopped before $preset's ended" >&2
+            exit 1
+        fi
+        sleep 1
+    done
+    if [ "$(cat "$status")" != 0 ]; then
         cat "$log"
         echo "quickstart: the $preset build failed (output above, in $log)" >&2
         exit 1
@@ -92,15 +98,14 @@ run)
 test)
     deploy/install-deps.sh
     build release
-    # Both sanitizer builds run behind the release tests: tsan's, the
-    # smaller and needed first, at nice 10; asan's at nice 19, going on
+    # The sanitizer builds run behind the tests, one after the other:
+    # tsan's, the smaller and needed first, then asan's, which goes on
     # behind the tsan tests. The asan tests, which keep both cores busy to
     # the end, come last.
     # Races show in the unit tests (thread pools, the dispatcher, the frame
     # cache) and the server tests (every thread of the server at work).
-    prebuild tsan 10 marion-cpu-tests marion-server marion-render marion-scenes \
-        marion-test-plugins
-    prebuild asan 19
+    prebuild "tsan marion-cpu-tests marion-server marion-render marion-scenes marion-test-plugins" \
+        asan
     ctest --preset release -j "$jobs"
     prebuilt tsan
     ctest --preset tsan -j "$jobs"
