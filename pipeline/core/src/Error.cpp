@@ -1,11 +1,21 @@
 #include <marion/core/Assert.h>
 #include <marion/core/Error.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <utility>
 
 namespace marion {
+
+IoError::IoError(const std::string& message, std::error_code code)
+    : Error(message)
+    , mCode(code) {}
+
+bool IoError::outOfSpace() const noexcept {
+    return mCode == std::errc::no_space_on_device || mCode == std::errc::file_too_large ||
+           mCode == std::error_code(EDQUOT, std::generic_category());
+}
 
 ShaderError::ShaderError(const std::string& message, std::string file, int line)
     : Error(message)

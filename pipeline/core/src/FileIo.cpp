@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <fcntl.h>
 #include <fstream>
 #include <system_error>
 #include <unistd.h>
@@ -50,31 +51,61 @@ std::string readFileText(const std::filesystem::path& path) {
 
 void writeFileAtomically(const std::filesystem::path& path, std::span<const std::uint8_t> bytes) {
     // Unique per process and call, so concurrent writers of one path never
-    // share a temporary file; the last rename wins, whole.
+    // share a temporary file; the last rename wins, whole. Its name ends in
+    // neither the path's extension nor a dot-less one a folder reader looks
+    // for ("x.json.partial-12-0").
     static std::atomic<unsigned> counter{0};
     std::filesystem::path temporary = path;
     temporary += ".partial-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
-    {
-        std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-        if (!out) {
-            throw IoError("cannot write " + path.string() + ": " + osReason());
-        }
-        out.write(reinterpret_cast<const char*>(bytes.data()),
-                  static_cast<std::streamsize>(bytes.size()));
-        out.flush();
-        if (!out) {
-            const std::string reason = osReason();
+    const auto fail = [&](const std::error_code& code, bool remove) {
+        if (remove) {
             std::error_code ignored;
             std::filesystem::remove(temporary, ignored);
-            throw IoError("cannot write " + path.string() + ": " + reason);
         }
+        throw IoError("cannot write " + path.string() + ": " + code.message(), code);
+    };
+    const auto lastError = [] {
+        return std::error_code(errno, std::generic_category());
+    };
+    const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        fail(lastError(), false);
+    }
+    std::size_t written = 0;
+    while (written < bytes.size()) {
+        const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+        if (n < 0 && errno == EINTR) {
+            continue;
+        }
+        if (n <= 0) {
+            const std::error_code code =
+                n < 0 ? lastError() : std::make_error_code(std::errc::io_error);
+            ::close(fd);
+            fail(code, true);
+        }
+        written += static_cast<std::size_t>(n);
+    }
+    // On disk before the rename makes it the file: after a crash the path
+    // holds the old bytes or the new, never an empty file (a full disk can
+    // also surface only here, when the file system allocates late).
+    if (::fsync(fd) != 0) {
+        const std::error_code code = lastError();
+        ::close(fd);
+        fail(code, true);
+    }
+    if (::close(fd) != 0) {
+        fail(lastError(), true);
     }
     std::error_code ec;
     std::filesystem::rename(temporary, path, ec);
     if (ec) {
-        std::error_code ignored;
-        std::filesystem::remove(temporary, ignored);
-        throw IoError("cannot write " + path.string() + ": " + ec.message());
+        fail(ec, true);
+    }
+    // The rename itself is durable once its folder is.
+    const std::filesystem::path folder = path.has_parent_path() ? path.parent_path() : ".";
+    if (const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir >= 0) {
+        (void)::fsync(dir);
+        ::close(dir);
     }
 }
 

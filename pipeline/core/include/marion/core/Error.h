@@ -9,6 +9,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 namespace marion {
 
@@ -92,6 +93,15 @@ private:
 class MARION_EXPORT IoError : public Error {
 public:
     using Error::Error;
+    IoError(const std::string& message, std::error_code code);
+    // The operating system's error, when one was the cause; else empty.
+    [[nodiscard]] std::error_code code() const noexcept { return mCode; }
+    // The disk, a quota or the file-size limit was full (ENOSPC, EDQUOT,
+    // EFBIG): the caller may say "no space" rather than "failed".
+    [[nodiscard]] bool outOfSpace() const noexcept;
+
+private:
+    std::error_code mCode;
 };
 
 // An image could not be encoded, decoded, read or written.

@@ -17,8 +17,11 @@ namespace marion {
 readFileBytes(const std::filesystem::path& path);
 // The file's text; throws IoError when it cannot be opened or read.
 [[nodiscard]] MARION_EXPORT std::string readFileText(const std::filesystem::path& path);
-// Writes `bytes` to a temporary file beside `path` and renames it over `path`,
-// so readers never see a partial file; throws IoError naming the path.
+// Writes `bytes` to a temporary file beside `path`, flushes it to disk and
+// renames it over `path`, so readers never see a partial file and a crash
+// leaves the old bytes or the new. Throws IoError naming the path, with the
+// system's error code (IoError::outOfSpace() for a full disk); the file at
+// `path` is then as it was and no temporary file is left.
 MARION_EXPORT void writeFileAtomically(const std::filesystem::path& path,
                                        std::span<const std::uint8_t> bytes);
 
