@@ -2,7 +2,8 @@
 // presets from stories, stories over the presets beside them, and every bad
 // file (not JSON, neither kind, a duplicate name, an unknown view, an
 // unreadable file or folder) named with the reason while the rest loads;
-// with the previous read, a file's last good version serves on.
+// with the previous read, a file's last good version serves on; a preview
+// reads the folder as one write or removal would leave it, touching nothing.
 
 #include "TestSupport.h"
 
@@ -333,6 +334,65 @@ TEST(PresetFolderTest, AFileThatTurnsFromPresetIntoStoryIsReadAsWhatItIsNow) {
     const PresetFolder third = PresetFolder::read(scratch.path(), presetFolderSchema(), &first);
     EXPECT_NE(third.view("thing"), nullptr);
     EXPECT_EQ(third.story("thing"), nullptr);
+}
+
+TEST(PresetFolderTest, EachNameKnowsItsFile) {
+    test::ScratchDir scratch;
+    (void)scratch.write("a-wide.json", presetJson("wide"));
+    (void)scratch.write("tour.json", storyJson("tour", {"wide"}));
+    (void)scratch.write("broken.json", "{");
+    const PresetFolder folder = PresetFolder::read(scratch.path(), presetFolderSchema());
+    EXPECT_EQ(folder.fileOfView("wide"), "a-wide.json");
+    EXPECT_EQ(folder.fileOfStory("tour"), "tour.json");
+    EXPECT_EQ(folder.fileOfView("tour"), "");
+    EXPECT_EQ(folder.fileOfStory("wide"), "");
+    ASSERT_NE(folder.errorOf("broken.json"), nullptr);
+    EXPECT_NE(folder.errorOf("broken.json")->error.find("not valid JSON"), std::string::npos);
+    EXPECT_EQ(folder.errorOf("tour.json"), nullptr);
+}
+
+TEST(PresetFolderTest, APreviewReadsTheFolderAsOneChangeWouldLeaveIt) {
+    test::ScratchDir scratch;
+    (void)scratch.write("a-wide.json", presetJson("wide"));
+    (void)scratch.write("b-close.json", presetJson("close", 0.5));
+    (void)scratch.write("tour.json", storyJson("tour", {"wide", "close"}));
+    const auto schema = presetFolderSchema();
+
+    // A new file is read in its place in file-name order, an existing one
+    // with its new text; nothing is written.
+    const PresetFolder added =
+        PresetFolder::preview(scratch.path(), schema, {"0-near.json", presetJson("near", 0.25)});
+    EXPECT_TRUE(added.errors().empty()) << added.errors().front().error;
+    EXPECT_EQ(viewNamesOf(added), (std::vector<std::string>{"near", "wide", "close"}));
+    EXPECT_FALSE(std::filesystem::exists(scratch.path() / "0-near.json"));
+    const PresetFolder changed =
+        PresetFolder::preview(scratch.path(), schema, {"b-close.json", presetJson("close", 0.75)});
+    EXPECT_DOUBLE_EQ(fogOf(*changed.view("close")), 0.75);
+    EXPECT_DOUBLE_EQ(fogOf(*PresetFolder::read(scratch.path(), schema).view("close")), 0.5);
+
+    // Every rule of the folder holds for the change: the schema, a name
+    // another file holds, the presets a story needs.
+    const PresetFolder outOfRange =
+        PresetFolder::preview(scratch.path(), schema, {"c.json", presetJson("far", 2.0)});
+    ASSERT_NE(outOfRange.errorOf("c.json"), nullptr);
+    EXPECT_NE(outOfRange.errorOf("c.json")->error.find("effects.fog"), std::string::npos);
+    const PresetFolder taken =
+        PresetFolder::preview(scratch.path(), schema, {"c.json", presetJson("wide")});
+    ASSERT_NE(taken.errorOf("c.json"), nullptr);
+    EXPECT_NE(taken.errorOf("c.json")->error.find("a-wide.json already names"), std::string::npos);
+    const PresetFolder missing =
+        PresetFolder::preview(scratch.path(), schema, {"s.json", storyJson("s", {"nowhere"})});
+    ASSERT_NE(missing.errorOf("s.json"), nullptr);
+    EXPECT_NE(missing.errorOf("s.json")->error.find("nowhere"), std::string::npos);
+
+    // Removing a preset a story times breaks that story, and says so.
+    const PresetFolder removed =
+        PresetFolder::preview(scratch.path(), schema, {"b-close.json", std::nullopt});
+    EXPECT_EQ(removed.view("close"), nullptr);
+    EXPECT_EQ(removed.story("tour"), nullptr);
+    ASSERT_NE(removed.errorOf("tour.json"), nullptr);
+    EXPECT_NE(removed.errorOf("tour.json")->error.find("close"), std::string::npos);
+    EXPECT_TRUE(std::filesystem::exists(scratch.path() / "b-close.json"));
 }
 
 } // namespace

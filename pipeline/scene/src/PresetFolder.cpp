@@ -81,14 +81,33 @@ std::vector<std::filesystem::path> presetFilesIn(const std::filesystem::path& fo
 PresetFolder PresetFolder::read(const std::filesystem::path& folder,
                                 const std::shared_ptr<const ParameterSchema>& schema,
                                 const PresetFolder* previous) {
+    return readWith(folder, schema, previous, nullptr);
+}
+
+PresetFolder PresetFolder::preview(const std::filesystem::path& folder,
+                                   const std::shared_ptr<const ParameterSchema>& schema,
+                                   const FileChange& change) {
+    return readWith(folder, schema, nullptr, &change);
+}
+
+PresetFolder PresetFolder::readWith(const std::filesystem::path& folder,
+                                    const std::shared_ptr<const ParameterSchema>& schema,
+                                    const PresetFolder* previous, const FileChange* change) {
     PresetFolder result;
     result.mFolder = folder;
     std::error_code listError;
-    const std::vector<std::filesystem::path> paths = presetFilesIn(folder, listError);
+    std::vector<std::filesystem::path> paths = presetFilesIn(folder, listError);
     if (listError) {
         result.mErrors.push_back(
             {folder.string(), "cannot list the presets folder: " + listError.message()});
         return result;
+    }
+    if (change != nullptr) {
+        const std::filesystem::path changed = folder / change->file;
+        std::erase(paths, changed);
+        if (change->text) {
+            paths.insert(std::upper_bound(paths.begin(), paths.end(), changed), changed);
+        }
     }
 
     std::vector<PendingPresetFile> files;
@@ -97,7 +116,9 @@ PresetFolder PresetFolder::read(const std::filesystem::path& folder,
         PendingPresetFile& file = files.emplace_back();
         file.name = path.filename().string();
         try {
-            file.current = classifyPresetText(file.name, readFileText(path));
+            const bool changed = change != nullptr && change->file == file.name;
+            file.current =
+                classifyPresetText(file.name, changed ? *change->text : readFileText(path));
             file.failed = !file.current->kind;
             file.why = file.current->why;
         } catch (const std::exception& error) {
@@ -124,6 +145,7 @@ PresetFolder PresetFolder::read(const std::filesystem::path& folder,
         }
         viewFiles.emplace(preset.name, file.name);
         result.mViews.push_back(std::move(preset));
+        result.mViewFiles.push_back(file.name);
         result.mLoadedText[file.name] = text;
     };
     const auto addStory = [&](const PendingPresetFile& file, const std::string& text) {
@@ -197,6 +219,24 @@ const Story* PresetFolder::storyOfFile(std::string_view file) const {
     const auto it = std::find(mStoryFiles.begin(), mStoryFiles.end(), file);
     return it == mStoryFiles.end() ? nullptr
                                    : &mStories[static_cast<std::size_t>(it - mStoryFiles.begin())];
+}
+
+std::string PresetFolder::fileOfView(std::string_view name) const {
+    const ViewPreset* preset = view(name);
+    return preset == nullptr ? std::string()
+                             : mViewFiles[static_cast<std::size_t>(preset - mViews.data())];
+}
+
+std::string PresetFolder::fileOfStory(std::string_view name) const {
+    const Story* found = story(name);
+    return found == nullptr ? std::string()
+                            : mStoryFiles[static_cast<std::size_t>(found - mStories.data())];
+}
+
+const PresetFolder::FileError* PresetFolder::errorOf(std::string_view file) const {
+    const auto it = std::find_if(mErrors.begin(), mErrors.end(),
+                                 [&](const FileError& error) { return error.file == file; });
+    return it == mErrors.end() ? nullptr : &*it;
 }
 
 void PresetFolder::throwOnErrors() const {

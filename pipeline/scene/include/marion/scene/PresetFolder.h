@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -37,6 +38,20 @@ public:
                                            const std::shared_ptr<const ParameterSchema>& schema,
                                            const PresetFolder* previous = nullptr);
 
+    // A file written or removed, for preview().
+    struct FileChange {
+        std::string file;                // a file name directly in the folder
+        std::optional<std::string> text; // its new text; empty: it is removed
+    };
+
+    // The folder as read() would read it after `change`, which is not made:
+    // how an editor checks a write against every rule of the folder (the
+    // schema, names taken by other files, presets a story needs) before it
+    // writes. No previous read: a file that fails is an error here.
+    [[nodiscard]] static PresetFolder preview(const std::filesystem::path& folder,
+                                              const std::shared_ptr<const ParameterSchema>& schema,
+                                              const FileChange& change);
+
     // The folder as given to read().
     [[nodiscard]] const std::filesystem::path& folder() const noexcept { return mFolder; }
     // The view presets, in file-name order.
@@ -48,6 +63,12 @@ public:
     [[nodiscard]] const Story* story(std::string_view name) const;
     // The story read from the file of that name in the folder, or null.
     [[nodiscard]] const Story* storyOfFile(std::string_view file) const;
+    // The file the view preset or story of that name loaded from; empty
+    // when none did.
+    [[nodiscard]] std::string fileOfView(std::string_view name) const;
+    [[nodiscard]] std::string fileOfStory(std::string_view name) const;
+    // The error of that file, or null when it loaded.
+    [[nodiscard]] const FileError* errorOf(std::string_view file) const;
     // Every file that did not load as it is now, in file-name order.
     [[nodiscard]] const std::vector<FileError>& errors() const noexcept { return mErrors; }
 
@@ -57,10 +78,15 @@ public:
 
 private:
     PresetFolder() = default;
+    [[nodiscard]] static PresetFolder readWith(const std::filesystem::path& folder,
+                                               const std::shared_ptr<const ParameterSchema>& schema,
+                                               const PresetFolder* previous,
+                                               const FileChange* change);
 
     std::filesystem::path mFolder;
     std::vector<ViewPreset> mViews;
     std::vector<Story> mStories;
+    std::vector<std::string> mViewFiles;  // the file of each view preset
     std::vector<std::string> mStoryFiles; // the file of each story
     std::vector<FileError> mErrors;
     // The text each file loaded from (its last good version, for the next
