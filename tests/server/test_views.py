@@ -102,6 +102,29 @@ class Views(ServerTestCase):
         _, again, _ = await client.frame(self.next_id(), story="tour", t=2.0)
         self.assertEqual(marion_server.pixel_difference(middle, again, tolerance=0), 0)
 
+    async def test_a_draft_story_renders_as_the_saved_one_would(self):
+        # The studio scrubs an unsaved story: the same engine, the same frame.
+        client = await self.connect()
+        draft = {"steps": TOUR["steps"]}
+        for t in (0.0, 2.0, 3.5):
+            _, saved, _ = await client.frame(self.next_id(), story="tour", t=t)
+            _, drafted, _ = await client.frame(self.next_id(), story=draft, t=t)
+            self.assertEqual(marion_server.pixel_difference(saved, drafted, tolerance=0), 0, t)
+        cases = [
+            ({"steps": [{"preset": "overview"}, {"preset": "nowhere"}]}, 0, "unknown_view",
+             'no preset "nowhere"'),
+            ({"steps": [{"preset": "overview", "easing": "bouncy"}]}, 0, "out_of_range",
+             "bouncy"),
+            ({"steps": []}, 0, "out_of_range", "step"),
+            (draft, 9.0, "out_of_range", "0..4"),
+        ]
+        for story, t, code, words in cases:
+            with self.subTest(story=story, t=t):
+                message, _ = await client.render(self.next_id(), story=story, t=t)
+                self.assertEqual(message["type"], "error", message)
+                self.assertEqual(message["code"], code, message)
+                self.assertIn(words, message["message"])
+
     async def test_bad_names_and_times_are_clear_errors(self):
         client = await self.connect()
         cases = [

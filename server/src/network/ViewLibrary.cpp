@@ -1,5 +1,7 @@
 #include "ViewLibrary.h"
 
+#include <marion/core/Error.h>
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -77,11 +79,17 @@ ViewLibrary::load(const std::filesystem::path& folder,
                   const std::shared_ptr<const ParameterSchema>& schema,
                   const ViewLibrary* previous) {
     return std::shared_ptr<const ViewLibrary>(new ViewLibrary(
-        PresetFolder::read(folder, schema, previous != nullptr ? &previous->mFolder : nullptr)));
+        PresetFolder::read(folder, schema, previous != nullptr ? &previous->mFolder : nullptr),
+        schema));
 }
 
-ViewLibrary::ViewLibrary(PresetFolder folder)
-    : mFolder(std::move(folder)) {
+Story ViewLibrary::draft(std::string_view text) const {
+    return Story::parse(text, mFolder.views(), mSchema, "render.story");
+}
+
+ViewLibrary::ViewLibrary(PresetFolder folder, std::shared_ptr<const ParameterSchema> schema)
+    : mFolder(std::move(folder))
+    , mSchema(std::move(schema)) {
     json views = json::array();
     for (const ViewPreset& preset : mFolder.views()) {
         json parameters = json::object();
@@ -128,8 +136,22 @@ std::optional<ProtocolError> ViewLibrary::resolve(RenderMessage& message) const 
                                                                  preset->parameters.end());
         applyOnTop(message, std::move(base), preset->camera);
     }
-    if (message.story) {
-        const Story* found = story(*message.story);
+    std::optional<Story> drafted;
+    if (message.storyDraft) {
+        try {
+            drafted = draft(*message.storyDraft);
+        } catch (const ConfigError& error) {
+            // Which preset is unknown, which field is malformed, in the
+            // words the presets folder uses.
+            const bool unknownPreset =
+                std::string_view(error.what()).find("no preset \"") != std::string_view::npos;
+            return ProtocolError{message.id,
+                                 unknownPreset ? ErrorCode::UnknownView : ErrorCode::OutOfRange,
+                                 error.what()};
+        }
+    }
+    if (message.story || drafted) {
+        const Story* found = drafted ? &*drafted : story(*message.story);
         if (found == nullptr) {
             return ProtocolError{message.id, ErrorCode::UnknownView,
                                  "render.story: no story \"" + *message.story +
@@ -153,7 +175,7 @@ std::optional<ProtocolError> ViewLibrary::resolve(RenderMessage& message) const 
 }
 
 std::optional<ProtocolError> resolveView(RenderMessage& message, const ViewLibrary* library) {
-    if (!message.view && !message.story) {
+    if (!message.view && !message.story && !message.storyDraft) {
         return std::nullopt;
     }
     if (library == nullptr) {

@@ -32,6 +32,9 @@ public:
 
     [[nodiscard]] const ViewPreset* view(std::string_view name) const { return mFolder.view(name); }
     [[nodiscard]] const Story* story(std::string_view name) const { return mFolder.story(name); }
+    // A story that is not in the folder (the studio's draft, JSON text) over
+    // the folder's presets; throws ConfigError naming what is wrong.
+    [[nodiscard]] Story draft(std::string_view text) const;
     [[nodiscard]] const std::vector<FileError>& errors() const noexcept { return mFolder.errors(); }
     [[nodiscard]] std::size_t viewCount() const noexcept { return mFolder.views().size(); }
     [[nodiscard]] std::size_t storyCount() const noexcept { return mFolder.stories().size(); }
@@ -47,10 +50,11 @@ public:
     [[nodiscard]] std::optional<ProtocolError> resolve(RenderMessage& message) const;
 
 private:
-    explicit ViewLibrary(PresetFolder folder);
+    ViewLibrary(PresetFolder folder, std::shared_ptr<const ParameterSchema> schema);
 
     PresetFolder mFolder;
-    std::vector<std::string> mStoryNames; // sorted: the order clients see them in
+    std::shared_ptr<const ParameterSchema> mSchema; // the folder was read against
+    std::vector<std::string> mStoryNames;           // sorted: the order clients see them in
     std::string mJson;
 };
 

@@ -267,18 +267,24 @@ RenderMessage render(const json& message, const std::shared_ptr<const ParameterS
         return it->get<std::string>();
     };
     render.view = name("view");
-    render.story = name("story");
-    if (render.view && render.story) {
+    if (const auto it = message.find("story"); it != message.end() && it->is_object()) {
+        // A draft: checked against the presets when it is resolved.
+        render.storyDraft = it->dump();
+    } else {
+        render.story = name("story");
+    }
+    const bool anyStory = render.story || render.storyDraft;
+    if (render.view && anyStory) {
         throw FieldError{ErrorCode::OutOfRange,
                          "render.view and render.story exclude each other: name one"};
     }
     if (const auto it = message.find("t"); it != message.end()) {
-        if (!render.story) {
+        if (!anyStory) {
             throw FieldError{ErrorCode::MissingField, "render.t is a time in render.story, "
                                                       "which is missing"};
         }
         render.t = number(*it, "render.t");
-    } else if (render.story) {
+    } else if (anyStory) {
         throw FieldError{ErrorCode::MissingField,
                          "render.t (seconds into the story) is required with render.story"};
     }

@@ -70,6 +70,9 @@ struct RenderMessage {
     // parameters, with `camera` and `params` on top (ViewLibary resolves them).
     std::optional<std::string> view;
     std::optional<std::string> story;
+    // An unsaved story, {"steps": [...]} over the presets folder's presets,
+    // as JSON text (the studio's draft); excludes `story` and `view`.
+    std::optional<std::string> storyDraft;
     std::optional<double> t;
 };
 
