@@ -36,6 +36,7 @@ add_library(marion_server STATIC
     src/network/Listener.cpp
     src/network/OriginPolicy.cpp
     src/network/OutgoingQueue.cpp
+    src/network/PresetAuthoring.cpp
     src/network/RenderServer.cpp
     src/network/ServerConfig.cpp
     src/network/ServerState.cpp

@@ -64,31 +64,30 @@ void raiseDescriptorLimit(std::size_t maxConnections) {
     }
 }
 
-// The operator token: from --operator-token-file (one line; trailing white
-// space, such as the newline of `echo` or an editor, is dropped) or from
-// MARION_OPERATOR_TOKEN, never both (which one would serve is a surprise
-// waiting to happen when one is rotated). Empty: operator actions are off.
-// Errors name the file, never its contents.
-std::string operatorToken(const std::string& file) {
-    const char* variable = std::getenv("MARION_OPERATOR_TOKEN");
+// A bearer token (the operator's, the author's): from its --*-token-file
+// (one line; trailing white space, such as the newline of `echo` or an
+// editor, is dropped) or from its environment variable, never both (which
+// one would serve is a surprise waiting to happen when one is rotated).
+// Empty: what it guards is off. Errors name the file, never its contents.
+std::string bearerToken(const char* variableName, const std::string& flag, const std::string& what,
+                        const std::string& file) {
+    const char* variable = std::getenv(variableName);
     const bool fromEnvironment = variable != nullptr && *variable != '\0';
     if (file.empty()) {
         return fromEnvironment ? std::string(variable) : std::string();
     }
     if (fromEnvironment) {
-        throw marion::ConfigError("the operator token is given twice: MARION_OPERATOR_TOKEN is "
-                                  "set and --operator-token-file " +
-                                  file + " is given; unset one");
+        throw marion::ConfigError("the " + what + " token is given twice: " + variableName +
+                                  " is set and " + flag + " " + file + " is given; unset one");
     }
     constexpr std::uintmax_t MAX_TOKEN_BYTES = 4096;
     std::error_code error;
     const std::uintmax_t size = std::filesystem::file_size(file, error);
     if (error) {
-        throw marion::ConfigError("--operator-token-file " + file +
-                                  ": cannot read it: " + error.message());
+        throw marion::ConfigError(flag + " " + file + ": cannot read it: " + error.message());
     }
     if (size > MAX_TOKEN_BYTES) {
-        throw marion::ConfigError("--operator-token-file " + file + ": " + std::to_string(size) +
+        throw marion::ConfigError(flag + " " + file + ": " + std::to_string(size) +
                                   " bytes, not a token (at most " +
                                   std::to_string(MAX_TOKEN_BYTES) + ")");
     }
@@ -97,13 +96,13 @@ std::string operatorToken(const std::string& file) {
         token.pop_back();
     }
     if (token.empty()) {
-        throw marion::ConfigError("--operator-token-file " + file +
+        throw marion::ConfigError(flag + " " + file +
                                   " is empty: write the token into it (openssl rand -hex 32)");
     }
     // It goes into an Authorization header: one word of visible ASCII.
     if (!std::all_of(token.begin(), token.end(),
                      [](unsigned char c) { return c > 32 && c < 127; })) {
-        throw marion::ConfigError("--operator-token-file " + file +
+        throw marion::ConfigError(flag + " " + file +
                                   ": the token must be one line of visible ASCII characters "
                                   "without spaces");
     }
@@ -194,6 +193,7 @@ int main(int argc, char** argv) {
     long idleSeconds = config.idleTimeout.count();
     long headerSeconds = config.headerTimeout.count();
     std::string tokenFile;
+    std::string authorTokenFile;
     long drainSeconds = config.drainTimeout.count();
     double watchData = 0.0;
     std::string balancerName = "cost";
@@ -203,7 +203,8 @@ int main(int argc, char** argv) {
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
         "  marion-server --manifest cell.json --host 0.0.0.0 --gpus all\n\n"
         "Operator actions (POST /api/drain, /api/reload) need a token: MARION_OPERATOR_TOKEN\n"
-        "or --operator-token-file.\n\n"
+        "or --operator-token-file. Authoring (/api/views, /api/stories) needs one of its\n"
+        "own: MARION_AUTHOR_TOKEN or --author-token-file.\n\n"
         "Options");
     // clang-format off
     description.add_options()
@@ -236,6 +237,7 @@ int main(int argc, char** argv) {
         ("drain-timeout", po::value(&drainSeconds)->default_value(drainSeconds), "seconds a graceful stop waits for queued renders")
         ("allowed-origins", po::value(&origins), "comma-separated origins whose pages may open a WebSocket, such as https://cells.example.org; self: the server's own (the page it serves, from Host or X-Forwarded-Host/-Proto/-Port); *: any. Default: self. Clients that send no Origin (not browsers) are let in")
         ("operator-token-file", po::value(&tokenFile), "file holding the operator token (trailing white space dropped), instead of MARION_OPERATOR_TOKEN; giving both is an error")
+        ("author-token-file", po::value(&authorTokenFile), "file holding the author token that lets illustrators save view presets and stories (--presets), instead of MARION_AUTHOR_TOKEN; giving both is an error")
         ("balancer", po::value(&balancerName)->default_value(balancerName), "dispatch policy: cost (start-up timed cost table), least-queue or round-robin")
         ("sample-views", po::value(&config.sampleViews)->default_value(config.sampleViews), "cost table: viewpoints timed per visibility mask")
         ("sample-repeats", po::value(&config.sampleRepeats)->default_value(config.sampleRepeats), "cost table: repetitions per viewpoint")
@@ -313,7 +315,14 @@ int main(int argc, char** argv) {
             config.costCache =
                 costCacheDir.empty() ? config.cache / "costs" : std::filesystem::path(costCacheDir);
         }
-        config.operatorToken = operatorToken(tokenFile);
+        config.operatorToken =
+            bearerToken("MARION_OPERATOR_TOKEN", "--operator-token-file", "operator", tokenFile);
+        config.authorToken =
+            bearerToken("MARION_AUTHOR_TOKEN", "--author-token-file", "author", authorTokenFile);
+        if (!config.authorToken.empty() && config.authorToken == config.operatorToken) {
+            throw marion::ConfigError("the author token is the operator token: give illustrators "
+                                      "a token of their own, which cannot drain the server");
+        }
         const PortFile portFileWriter(portFile);
         marion::server::RenderServer server(config);
         return server.run([&portFileWriter](const std::string& url) {

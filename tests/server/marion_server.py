@@ -190,6 +190,7 @@ class MarionServer:
         self.args += list(extra_args)
         self.env = dict(os.environ)
         self.env.pop("MARION_OPERATOR_TOKEN", None)
+        self.env.pop("MARION_AUTHOR_TOKEN", None)
         self.env.update(env or {})
         self.process = None
         self.host = None

@@ -77,6 +77,7 @@ void RenderServer::State::loadViews(bool announce) {
     if (config.presets.empty()) {
         return;
     }
+    const std::lock_guard lock(viewsMutex);
     const std::shared_ptr<const ViewLibrary> previous = views();
     std::shared_ptr<const ViewLibrary> next =
         ViewLibrary::load(config.presets, dataset()->schema, previous.get());

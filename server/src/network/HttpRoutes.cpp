@@ -95,6 +95,20 @@ HttpResponse originAnswer(const ServerState& state, const HttpRequest& request) 
     return res;
 }
 
+// Whether the request's Authorization header is "Bearer `token`", compared
+// in constant time so that the token cannot be guessed by timing.
+bool bearerMatches(const HttpRequest& request, const std::string& token) {
+    const auto header = request.find(http::field::authorization);
+    const std::string expected = "Bearer " + token;
+    const std::string_view given =
+        header == request.end() ? std::string_view() : toStd(header->value());
+    unsigned char difference = 0;
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+        difference |= static_cast<unsigned char>((i < given.size() ? given[i] : 0) ^ expected[i]);
+    }
+    return given.size() == expected.size() && difference == 0;
+}
+
 // Operator actions: 403 when no token is configured, 401 for a wrong one.
 std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpRequest& request) {
     if (state.config.operatorToken.empty()) {
@@ -103,17 +117,7 @@ std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpR
                             "(MARION_OPERATOR_TOKEN or --operator-token-file)\n");
     }
     const auto header = request.find(http::field::authorization);
-    const std::string expected = "Bearer " + state.config.operatorToken;
-    const std::string_view given =
-        header == request.end() ? std::string_view() : toStd(header->value());
-    // Compared in constant time, so the token cannot be guessed by timing.
-    bool same = given.size() == expected.size();
-    unsigned char difference = 0;
-    for (std::size_t i = 0; i < expected.size(); ++i) {
-        difference |= static_cast<unsigned char>((i < given.size() ? given[i] : 0) ^ expected[i]);
-    }
-    same = same && difference == 0;
-    if (!same) {
+    if (!bearerMatches(request, state.config.operatorToken)) {
         HttpResponse res =
             textResponse(request, http::status::unauthorized,
                          header == request.end() ? "operator actions need an Authorization: "
@@ -123,6 +127,100 @@ std::optional<HttpResponse> refuseOperator(const ServerState& state, const HttpR
         return res;
     }
     return std::nullopt;
+}
+
+HttpResponse authoringError(const HttpRequest& request, http::status status, std::string_view code,
+                            const std::string& message) {
+    return jsonResponse(request, {{"error", code}, {"message", message}}, status);
+}
+
+// Authoring (docs/stories.md): 403 with the reason when it is off (no
+// author token), the request has no bearer token or the wrong one.
+std::optional<HttpResponse> refuseAuthor(const ServerState& state, const HttpRequest& request) {
+    if (state.config.authorToken.empty()) {
+        return authoringError(request, http::status::forbidden, "authoring_off",
+                              "authoring is off: no author token is set (MARION_AUTHOR_TOKEN or "
+                              "--author-token-file; docs/operations.md)");
+    }
+    if (request.find(http::field::authorization) == request.end()) {
+        return authoringError(request, http::status::forbidden, "no_token",
+                              "authoring needs an Authorization: Bearer header with the author "
+                              "token");
+    }
+    if (!bearerMatches(request, state.config.authorToken)) {
+        return authoringError(request, http::status::forbidden, "wrong_token",
+                              "the author token is wrong");
+    }
+    return std::nullopt;
+}
+
+std::optional<std::string> headerOf(const HttpRequest& request, http::field field) {
+    const auto header = request.find(field);
+    if (header == request.end()) {
+        return std::nullopt;
+    }
+    return std::string(toStd(header->value()));
+}
+
+// /api/views[/NAME] and /api/stories[/NAME]: `rest` is what follows the
+// collection's path ("" for the list, "/NAME" for one).
+HttpResponse authoringAnswer(ServerState& state, const HttpRequest& request, AuthoredKind kind,
+                             std::string_view rest) {
+    const http::verb method = request.method();
+    const bool get = method == http::verb::get || method == http::verb::head;
+    const bool one = !rest.empty();
+    if (!(get || (one && (method == http::verb::put || method == http::verb::delete_)))) {
+        HttpResponse res = authoringError(
+            request, http::status::method_not_allowed, "method_not_allowed",
+            one ? "this path takes GET, HEAD, PUT or DELETE" : "this path takes GET or HEAD");
+        res.set(http::field::allow, one ? "GET, HEAD, PUT, DELETE" : "GET, HEAD");
+        return res;
+    }
+    if (auto refusal = refuseAuthor(state, request)) {
+        return std::move(*refusal);
+    }
+    if (!state.authoring) {
+        return authoringError(request, http::status::conflict, "no_presets_folder",
+                              "this server has no presets folder to author in: start it with "
+                              "--presets DIR");
+    }
+    const auto dataset = state.dataset();
+    if (!dataset) {
+        return authoringError(request, http::status::service_unavailable, "not_ready",
+                              "the dataset is still loading; its schema checks what is written");
+    }
+    EditAnswer answer;
+    if (!one) {
+        answer = state.authoring->list(kind, dataset->schema);
+    } else {
+        const std::optional<std::string> name = percentDecode(rest.substr(1));
+        if (!name) {
+            return authoringError(request, http::status::bad_request, "bad_name",
+                                  "the name has a malformed percent-escape");
+        }
+        const EditConditions conditions{headerOf(request, http::field::if_match),
+                                        headerOf(request, http::field::if_none_match)};
+        if (get) {
+            answer = state.authoring->get(kind, *name, dataset->schema);
+        } else if (method == http::verb::put) {
+            answer = state.authoring->put(kind, *name, request.body(), conditions, dataset->schema);
+        } else {
+            answer = state.authoring->remove(kind, *name, conditions, dataset->schema);
+        }
+    }
+    if (answer.changed && state.reloadViews) {
+        state.reloadViews(); // clients see the change before the answer
+    }
+    HttpResponse res = response(request, static_cast<http::status>(answer.status),
+                                std::move(answer.body), "application/json");
+    if (answer.status == 204) {
+        res.body().clear();
+        res.content_length(0);
+    }
+    if (!answer.etag.empty()) {
+        res.set(http::field::etag, answer.etag);
+    }
+    return res;
 }
 
 json cacheStatus(const std::shared_ptr<RenderService>& service) {
@@ -342,6 +440,14 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
             }
             spdlog::info("operator: reload");
             return jsonResponse(request, {{"reloading", true}}, http::status::accepted);
+        }
+        for (const auto& [prefix, kind] :
+             {std::pair{std::string_view("/api/views"), AuthoredKind::ViewPreset},
+              std::pair{std::string_view("/api/stories"), AuthoredKind::Story}}) {
+            if (path.starts_with(prefix) &&
+                (path.size() == prefix.size() || path[prefix.size()] == '/')) {
+                return authoringAnswer(state, request, kind, path.substr(prefix.size()));
+            }
         }
         if (!get) {
             HttpResponse res = textResponse(request, http::status::method_not_allowed,

@@ -1,5 +1,6 @@
 #include "HttpRoutes.h"
 #include "HttpSession.h"
+#include "PresetAuthoring.h"
 #include "WebSocketSession.h"
 
 #include <boost/asio/dispatch.hpp>
@@ -17,7 +18,8 @@ namespace {
 // --header-timeout).
 constexpr auto BODY_TIMEOUT = std::chrono::seconds(30);
 constexpr std::uint32_t MAX_HEADER_BYTES = 16 * 1024;
-constexpr std::uint64_t MAX_BODY_BYTES = 64 * 1024;
+// The largest body any endpoint takes: an authored preset or story.
+constexpr std::uint64_t MAX_BODY_BYTES = PresetAuthoring::MAX_BODY_BYTES;
 } // namespace
 
 HttpSession::HttpSession(net::ip::tcp::socket&& socket, ServerState& state)

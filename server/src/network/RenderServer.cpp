@@ -275,6 +275,9 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     state.reload = [&state] {
         return state.reloadData();
     };
+    state.reloadViews = [&state] {
+        state.loadViews(true);
+    };
 
     state.listener->start();
     onListening(state.url);

@@ -88,7 +88,10 @@ struct RenderServer::State : ServerState {
     void stopWatching();
     // Reads the presets folder against the current schema and tells every
     // open connection what it holds now (`announce`).
+    // One read at a time (the watcher, an edit, a reload), so the last
+    // read made is the one that serves.
     void loadViews(bool announce);
+    std::mutex viewsMutex;
 };
 
 } // namespace marion::server

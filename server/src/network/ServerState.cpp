@@ -50,7 +50,9 @@ ServerState::ServerState(ServerConfig c)
     : config(std::move(c))
     , origins(config.allowedOrigins)
     , staticFiles(config.webRoot)
-    , limits{config.maxWidth, config.maxHeight} {}
+    , limits{config.maxWidth, config.maxHeight}
+    , authoring(config.presets.empty() ? nullptr
+                                       : std::make_unique<PresetAuthoring>(config.presets)) {}
 
 std::shared_ptr<RenderService> ServerState::service() const {
     const std::lock_guard lock(mMutex);

@@ -5,6 +5,7 @@
 
 #include "Metrics.h"
 #include "OriginPolicy.h"
+#include "PresetAuthoring.h"
 #include "Protocol.h"
 #include "ReloadResult.h"
 #include "RenderService.h"
@@ -90,6 +91,9 @@ struct ServerState {
 
     TourRegistry tours;
 
+    // The studio's edits of the presets folder (null without --presets).
+    std::unique_ptr<PresetAuthoring> authoring;
+
     // The welcome message for the current dataset (rebuilt when it or the
     // workers' readiness changes).
     [[nodiscard]] std::string welcomeJson() const;
@@ -134,6 +138,9 @@ struct ServerState {
     // reload starts loading the dataset again and says why it cannot.
     std::function<void()> drain;
     std::function<ReloadResult()> reload;
+    // Reads the presets folder again and tells every open connection what it
+    // holds now: after an edit through the API.
+    std::function<void()> reloadViews;
 
 private:
     mutable std::mutex mMutex;

@@ -44,6 +44,7 @@ struct ServerConfig {
     // WebSocket origins: empty: the server's own; origins, "self" or "*" (OriginPolicy.h)
     std::vector<std::string> allowedOrigins;
     std::string operatorToken; // empty: operator actions disabled
+    std::string authorToken;   // empty: authoring (/api/views, /api/stories) disabled
     balancer::Policy balancer = balancer::Policy::Cost;
     int sampleViews = 2;             // cost-table sampling: viewpoints
     int sampleRepeats = 2;           // and repetitions per mask
