@@ -37,6 +37,7 @@ add_library(marion_server STATIC
     src/network/OriginPolicy.cpp
     src/network/OutgoingQueue.cpp
     src/network/PresetAuthoring.cpp
+    src/network/RenderJobs.cpp
     src/network/RenderServer.cpp
     src/network/ServerConfig.cpp
     src/network/ServerState.cpp

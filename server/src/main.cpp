@@ -162,6 +162,7 @@ int main(int argc, char** argv) {
     std::string manifest;
     std::string dataScene;
     std::string presets;
+    std::string renderJobsDir;
     std::string renderScene;
     std::string webRoot =
         marion::shippedFolder("MARION_WEB_ROOT", "share/marion/web-client", MARION_DEFAULT_WEB_ROOT)
@@ -203,8 +204,8 @@ int main(int argc, char** argv) {
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
         "  marion-server --manifest cell.json --host 0.0.0.0 --gpus all\n\n"
         "Operator actions (POST /api/drain, /api/reload) need a token: MARION_OPERATOR_TOKEN\n"
-        "or --operator-token-file. Authoring (/api/views, /api/stories) needs one of its\n"
-        "own: MARION_AUTHOR_TOKEN or --author-token-file.\n\n"
+        "or --operator-token-file. Authoring (/api/views, /api/stories, /api/render-jobs)\n"
+        "needs one of its own: MARION_AUTHOR_TOKEN or --author-token-file.\n\n"
         "Options");
     // clang-format off
     description.add_options()
@@ -248,6 +249,8 @@ int main(int argc, char** argv) {
         ("watch-shaders", po::value(&config.watchShaders)->default_value(config.watchShaders), "seconds between checks of the shader files; a change recompiles every program between frames, a program that does not build leaves the old ones serving (see /api/status); 0: no hot reload")
         ("presets", po::value(&presets), "folder of view presets and stories (docs/stories.md), listed in the welcome and rendered by name; hot-reloaded")
         ("watch-presets", po::value(&config.watchPresets)->default_value(config.watchPresets), "seconds between checks of the presets folder; 0: read once")
+        ("render-jobs-dir", po::value(&renderJobsDir), "folder for the videos of render jobs (POST /api/render-jobs), emptied at start; default a temporary folder of this process")
+        ("render-job-retention", po::value(&config.renderJobRetention)->default_value(config.renderJobRetention), "seconds a finished render job and its video are kept")
         ("frame-cache-mb", po::value(&config.frameCacheMb)->default_value(config.frameCacheMb), "frame cache in MiB: an exact repeat of a render state is answered without rendering, and renders of one state in flight are shared; 0: off")
         ("watch-data", po::value(&watchData), "seconds between checks of the manifest and every file it names (0.05..3600; needs --manifest); a change that has stayed the same for one check is re-processed through the cache (unchanged layers are read back), off the render threads, and swapped in on every worker between frames; a file that does not process leaves the old data serving (see /api/status dataset.error); default: not watched")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
@@ -302,6 +305,7 @@ int main(int argc, char** argv) {
         config.manifest = manifest;
         config.dataScene = dataScene;
         config.presets = presets;
+        config.renderJobsDir = renderJobsDir;
         config.renderScene = renderScene;
         if (values.count("watch-data") != 0) {
             config.watchData = watchData;

@@ -6,8 +6,10 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <sstream>
+#include <variant>
 
 namespace marion::server {
 
@@ -220,6 +222,90 @@ HttpResponse authoringAnswer(ServerState& state, const HttpRequest& request, Aut
     if (!answer.etag.empty()) {
         res.set(http::field::etag, answer.etag);
     }
+    return res;
+}
+
+// The largest video served (read into memory whole).
+constexpr std::uintmax_t MAX_VIDEO_BYTES = 1024ull * 1024 * 1024;
+
+HttpResponse jobResponse(const HttpRequest& request, JobAnswer answer) {
+    HttpResponse res = response(request, static_cast<http::status>(answer.status),
+                                std::move(answer.body), "application/json");
+    if (answer.status == 204) {
+        res.body().clear();
+        res.content_length(0);
+    }
+    return res;
+}
+
+// /api/render-jobs[/ID[/video]]: `rest` is what follows the collection's path.
+HttpResponse renderJobsAnswer(ServerState& state, const HttpRequest& request,
+                              std::string_view rest) {
+    const http::verb method = request.method();
+    const bool get = method == http::verb::get || method == http::verb::head;
+    std::string_view id = rest.empty() ? rest : rest.substr(1);
+    const bool video = id.ends_with("/video");
+    if (video) {
+        id.remove_suffix(6);
+    }
+    const char* allowed = id.empty() ? "GET, HEAD, POST"
+                          : video    ? "GET, HEAD"
+                                     : "GET, HEAD, DELETE";
+    const bool ok = id.empty() ? get || method == http::verb::post
+                               : get || (!video && method == http::verb::delete_);
+    if (!ok || id.find('/') != std::string_view::npos) {
+        HttpResponse res =
+            authoringError(request, ok ? http::status::not_found : http::status::method_not_allowed,
+                           ok ? "not_found" : "method_not_allowed",
+                           ok ? "no such path" : std::string("this path takes ") + allowed);
+        if (!ok) {
+            res.set(http::field::allow, allowed);
+        }
+        return res;
+    }
+    if (auto refusal = refuseAuthor(state, request)) {
+        return std::move(*refusal);
+    }
+    RenderJobs& jobs = *state.renderJobs;
+    if (id.empty()) {
+        return jobResponse(request, get ? jobs.list() : jobs.submit(request.body()));
+    }
+    if (!video) {
+        return jobResponse(request, get ? jobs.status(id) : jobs.cancel(id));
+    }
+    auto file = jobs.video(id);
+    if (auto* refused = std::get_if<JobAnswer>(&file)) {
+        return jobResponse(request, std::move(*refused));
+    }
+    const std::filesystem::path& path = std::get<std::filesystem::path>(file);
+    std::error_code error;
+    const std::uintmax_t size = std::filesystem::file_size(path, error);
+    if (error || size > MAX_VIDEO_BYTES) {
+        return authoringError(request, http::status::internal_server_error, "video_unreadable",
+                              "the video " + path.filename().string() + " cannot be served" +
+                                  (error ? ": " + error.message() : ": it is over 1 GiB"));
+    }
+    std::string body;
+    if (method != http::verb::head) {
+        body = readFileText(path);
+    }
+    HttpResponse res = response(request, http::status::ok, std::move(body), "video/mp4");
+    if (method == http::verb::head) {
+        res.content_length(size);
+    }
+    // The story's name, as a download's file name (RFC 6266, UTF-8 form).
+    std::string encoded;
+    for (const char byte : path.filename().string()) {
+        const auto c = static_cast<unsigned char>(byte);
+        if (std::isalnum(c) != 0 || c == '.' || c == '-' || c == '_') {
+            encoded += static_cast<char>(c);
+        } else {
+            char hex[4];
+            std::snprintf(hex, sizeof hex, "%%%02X", c);
+            encoded += hex;
+        }
+    }
+    res.set(http::field::content_disposition, "attachment; filename*=UTF-8''" + encoded);
     return res;
 }
 
@@ -448,6 +534,11 @@ HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
                 (path.size() == prefix.size() || path[prefix.size()] == '/')) {
                 return authoringAnswer(state, request, kind, path.substr(prefix.size()));
             }
+        }
+        if (constexpr std::string_view jobs = "/api/render-jobs";
+            state.renderJobs && path.starts_with(jobs) &&
+            (path.size() == jobs.size() || path[jobs.size()] == '/')) {
+            return renderJobsAnswer(state, request, path.substr(jobs.size()));
         }
         if (!get) {
             HttpResponse res = textResponse(request, http::status::method_not_allowed,

@@ -178,6 +178,9 @@ void RenderServer::State::requestStop() {
             live->stopWatching(); // a re-processing under way ends; run() waits for it
         }
         listener->close();
+        if (renderJobs) {
+            renderJobs->stop(); // the running job fails "the server stopped"
+        }
         if (const auto running = service()) {
             running->drain();
         }
@@ -255,6 +258,22 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         state.loadViews(false);
     }
 
+    // Render jobs: their own folder (a temporary one unless given), emptied.
+    const bool ownJobsFolder = config.renderJobsDir.empty();
+    const std::filesystem::path jobsFolder =
+        ownJobsFolder ? std::filesystem::temp_directory_path() /
+                            ("marion-render-jobs-" + std::to_string(::getpid()))
+                      : config.renderJobsDir;
+    {
+        RenderJobLimits limits;
+        limits.maxWidth = config.maxWidth;
+        limits.maxHeight = config.maxHeight;
+        limits.retention = std::chrono::seconds(static_cast<long long>(config.renderJobRetention));
+        state.renderJobs = std::make_unique<RenderJobs>(
+            jobsFolder, limits, [&state] { return state.service(); },
+            [&state] { return state.views(); });
+    }
+
     state.listener = std::make_unique<Listener>(state);
     state.url = state.listener->listen(config.host, config.port);
 
@@ -298,12 +317,16 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
     state.stopWatching();
     state.setLiveCell(nullptr); // joins the data watcher
     state.reloader = {};
+    state.renderJobs->stop();
     if (const auto service = state.service()) {
         service->stop();
     }
     state.setService(nullptr);
     std::error_code ignored;
     std::filesystem::remove_all(state.sceneCopies, ignored);
+    if (ownJobsFolder) {
+        std::filesystem::remove_all(jobsFolder, ignored);
+    }
     spdlog::info("stopped");
     return state.exitCode.load();
 }

@@ -56,6 +56,10 @@ void ServerConfig::validate() const {
         require(!manifest.empty(), "--watch-data needs --manifest: the built-in cell is made in "
                                    "code and has no files to watch");
     }
+    require(std::isfinite(renderJobRetention) && renderJobRetention >= 0.0 &&
+                renderJobRetention <= 30.0 * 24 * 3600,
+            "--render-job-retention must be 0..2592000 seconds, not " +
+                std::to_string(renderJobRetention));
     require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
             "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
     if (!presets.empty()) {

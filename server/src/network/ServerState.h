@@ -8,6 +8,7 @@
 #include "PresetAuthoring.h"
 #include "Protocol.h"
 #include "ReloadResult.h"
+#include "RenderJobs.h"
 #include "RenderService.h"
 #include "StaticFiles.h"
 #include "Tours.h"
@@ -93,6 +94,8 @@ struct ServerState {
 
     // The studio's edits of the presets folder (null without --presets).
     std::unique_ptr<PresetAuthoring> authoring;
+    // Stories rendered to video in the background (set by the server's run()).
+    std::unique_ptr<RenderJobs> renderJobs;
 
     // The welcome message for the current dataset (rebuilt when it or the
     // workers' readiness changes).

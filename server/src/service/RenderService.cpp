@@ -277,7 +277,29 @@ std::string RenderService::sceneVersion() const {
 }
 
 SubmitResult RenderService::submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job) {
+    mLastInteractive.store(std::chrono::steady_clock::now().time_since_epoch().count(),
+                           std::memory_order_relaxed);
     return enqueue(mailbox, std::move(job), std::nullopt);
+}
+
+SubmitResult RenderService::submitBackground(const std::shared_ptr<RenderMailbox>& mailbox,
+                                             RenderJob job) {
+    return enqueue(mailbox, std::move(job), std::nullopt);
+}
+
+std::chrono::steady_clock::time_point RenderService::lastInteractive() const noexcept {
+    return std::chrono::steady_clock::time_point(
+        std::chrono::steady_clock::duration(mLastInteractive.load(std::memory_order_relaxed)));
+}
+
+std::size_t RenderService::idleWorkers() const {
+    std::size_t idle = 0;
+    for (std::size_t i = 0; i < mWorkers.size(); ++i) {
+        if (!mWorkers[i]->failed() && mDispatcher->queued(i) == 0) {
+            ++idle;
+        }
+    }
+    return idle;
 }
 
 SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,

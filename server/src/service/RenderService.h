@@ -18,6 +18,7 @@
 #include <marion/data/CellData.h>
 #include <marion/scene/Scene.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
@@ -106,6 +107,14 @@ public:
 
     // Queues `job` for the connection of `mailbox`, replacing its waiting one.
     SubmitResult submit(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job);
+    // The same for a background render (a render job's frame): it does not
+    // count as interactive traffic, which lastInteractive() reports and
+    // background renders wait for a pause in.
+    SubmitResult submitBackground(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job);
+    // When the last interactive render was submitted (the epoch: never).
+    [[nodiscard]] std::chrono::steady_clock::time_point lastInteractive() const noexcept;
+    // Workers with nothing queued nor rendering, that can take work.
+    [[nodiscard]] std::size_t idleWorkers() const;
 
     // Every worker has rendered its warm-up frame and, with the cost
     // policy, the cost table is built (sampled or read back).
@@ -195,6 +204,7 @@ private:
     std::unique_ptr<CostTableBuilder> mCosts; // after the workers it samples on
     mutable std::mutex mMutex;
     bool mDraining = false;
+    std::atomic<std::chrono::steady_clock::rep> mLastInteractive{0}; // time_since_epoch().count()
     bool mStopped = false;
     // Polls the shader files every shaderPoll; stopped first in stop().
     std::unique_ptr<FileWatcher> mShaderWatcher;

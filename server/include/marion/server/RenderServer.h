@@ -44,7 +44,7 @@ struct ServerConfig {
     // WebSocket origins: empty: the server's own; origins, "self" or "*" (OriginPolicy.h)
     std::vector<std::string> allowedOrigins;
     std::string operatorToken; // empty: operator actions disabled
-    std::string authorToken;   // empty: authoring (/api/views, /api/stories) disabled
+    std::string authorToken;   // empty: authoring (/api/views, /api/stories, jobs) disabled
     balancer::Policy balancer = balancer::Policy::Cost;
     int sampleViews = 2;             // cost-table sampling: viewpoints
     int sampleRepeats = 2;           // and repetitions per mask
@@ -56,6 +56,8 @@ struct ServerConfig {
     std::filesystem::path presets; // view presets and stories; empty: none
     double watchPresets = 1.0;     // seconds between checks of the presets folder; 0: read once
     double frameCacheMb = 256.0;   // frame cache in MiB; 0: off (no sharing either)
+    std::filesystem::path renderJobsDir; // render jobs' videos; empty: a temporary folder
+    double renderJobRetention = 3600.0;  // seconds a finished job and its video are kept
     // Seconds between checks of the manifest and the files it names; a
     // settled change is re-processed and swapped in. Unset: not watched.
     std::optional<double> watchData;

@@ -1,0 +1,172 @@
+#!/usr/bin/python3
+"""Render jobs (docs/stories.md, "Rendering a story to video"): POST
+/api/render-jobs renders a story of the presets folder to an MP4 on the
+server's workers in the background; GET says its state and progress, the
+video is served once done and has the story's frame count and duration
+(ffprobe); DELETE cancels; a job for a missing story, a bad body or no author
+token is refused with the reason.
+
+    /usr/bin/python3 tests/server/test_render_jobs.py --server build/release/server/marion-server
+"""
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+import unittest
+
+import marion_server
+from marion_server import ServerTestCase
+
+TOKEN = "render-jobs-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"}
+
+OVERVIEW = {"name": "overview",
+            "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40},
+            "parameters": {}}
+NUCLEUS = {"name": "nucleus",
+           "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30},
+           "parameters": {"membrane.visible": False}}
+# 1.2 s: at 10 fps, 13 frames.
+SHORT = {"name": "short", "steps": [{"preset": "overview", "hold": 0.2},
+                                    {"preset": "nucleus", "transition": 1.0, "hold": 0.0}]}
+# Long enough to be cancelled while it runs.
+LONG = {"name": "long", "steps": [{"preset": "overview", "hold": 30},
+                                  {"preset": "nucleus", "transition": 30, "hold": 0}]}
+# Over the 36000 frames a job may have, at 120 fps.
+HUGE = {"name": "huge", "steps": [{"preset": "overview", "hold": 400}]}
+
+
+@unittest.skipIf(shutil.which("ffmpeg") is None or shutil.which("ffprobe") is None,
+                 "ffmpeg and ffprobe are needed (deploy/install-deps.sh installs them)")
+class RenderJobs(ServerTestCase):
+    SERVER_ARGS = None
+    SERVER_ENV = {"MARION_AUTHOR_TOKEN": TOKEN}
+
+    @classmethod
+    def setUpClass(cls):
+        cls._folder = tempfile.TemporaryDirectory(prefix="marion-jobs-presets-")
+        for item in (OVERVIEW, NUCLEUS, SHORT, LONG, HUGE):
+            with open(os.path.join(cls._folder.name, f"{item['name']}.json"), "w") as out:
+                json.dump(item, out)
+        cls.SERVER_ARGS = ("--presets", cls._folder.name, "--frame-cache-mb", "0")
+        super().setUpClass()
+
+    @classmethod
+    def tearDownClass(cls):
+        super().tearDownClass()
+        cls._folder.cleanup()
+
+    def call(self, method, path, body=None, headers=AUTH):
+        data = None if body is None else (body if isinstance(body, bytes)
+                                          else json.dumps(body).encode())
+        status, answer_headers, raw = self.server.http(method, path, headers, data)
+        parsed = json.loads(raw) if raw.strip() and "json" in answer_headers.get(
+            "content-type", "") else raw
+        return status, answer_headers, parsed
+
+    def wait_for(self, job, states, timeout=120):
+        deadline = time.monotonic() + marion_server.scaled(timeout)
+        seen = []
+        while True:
+            status, _, state = self.call("GET", f"/api/render-jobs/{job}")
+            self.assertEqual(status, 200, state)
+            seen.append(state)
+            if state["state"] in states:
+                return state, seen
+            if time.monotonic() > deadline:
+                self.fail(f"job {job} is still {state['state']}: {state}")
+            time.sleep(0.1)
+
+    async def test_a_story_becomes_an_mp4_of_its_frames(self):
+        status, _, job = self.call("POST", "/api/render-jobs",
+                                   {"story": "short", "width": 160, "height": 90, "fps": 10})
+        self.assertEqual(status, 202, job)
+        self.assertRegex(job["id"], r"^[0-9a-f]{16}$")
+        self.assertIn(job["state"], ("queued", "running"))
+        self.assertEqual(job["frames"], 13)
+        done, seen = self.wait_for(job["id"], ("done", "failed"))
+        self.assertEqual(done["state"], "done", done)
+        progress = [s["progress"] for s in seen]
+        self.assertEqual(progress, sorted(progress), "progress went back")
+        self.assertEqual(progress[-1], 1.0)
+        self.assertTrue(all(0.0 <= p <= 1.0 for p in progress))
+        self.assertEqual(done["frames_done"], 13)
+        self.assertGreater(done["render_fps"], 0)
+        self.assertEqual(len(done["scenes"]), 1)
+        self.assertIsNone(done["note"])
+        self.assertIsNotNone(done["expires_in_s"])
+        listed = self.call("GET", "/api/render-jobs")[2]["jobs"]
+        self.assertIn(job["id"], [j["id"] for j in listed])
+
+        status, headers, video = self.call("GET", f"/api/render-jobs/{job['id']}/video")
+        self.assertEqual(status, 200)
+        self.assertEqual(headers["content-type"], "video/mp4")
+        self.assertIn("short.mp4", headers["content-disposition"])
+        self.assertEqual(len(video), done["video_bytes"])
+        with tempfile.NamedTemporaryFile(suffix=".mp4") as out:
+            out.write(video)
+            out.flush()
+            probe = json.loads(subprocess.run(
+                ["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0",
+                 "-show_entries", "stream=width,height,nb_read_frames,avg_frame_rate:"
+                 "format=duration", "-of", "json", out.name],
+                capture_output=True, text=True, check=True).stdout)
+        stream = probe["streams"][0]
+        self.assertEqual((stream["width"], stream["height"]), (160, 90))
+        self.assertEqual(int(stream["nb_read_frames"]), 13)
+        self.assertEqual(stream["avg_frame_rate"], "10/1")
+        self.assertAlmostEqual(float(probe["format"]["duration"]), 1.3, delta=0.051)
+
+        # Deleting a finished job deletes its video.
+        self.assertEqual(self.call("DELETE", f"/api/render-jobs/{job['id']}")[0], 204)
+        self.assertEqual(self.call("GET", f"/api/render-jobs/{job['id']}")[0], 404)
+        self.assertEqual(self.call("GET", f"/api/render-jobs/{job['id']}/video")[0], 404)
+
+    async def test_a_running_job_is_cancelled(self):
+        status, _, job = self.call("POST", "/api/render-jobs",
+                                   {"story": "long", "width": 160, "height": 90, "fps": 30})
+        self.assertEqual(status, 202, job)
+        self.wait_for(job["id"], ("running",))
+        self.assertEqual(self.call("GET", f"/api/render-jobs/{job['id']}/video")[0], 409)
+        status, _, cancelled = self.call("DELETE", f"/api/render-jobs/{job['id']}")
+        self.assertEqual(status, 200, cancelled)
+        failed, _ = self.wait_for(job["id"], ("failed",), timeout=30)
+        self.assertEqual(failed["error"], "cancelled")
+        self.assertLess(failed["frames_done"], failed["frames"])
+        # The server renders on.
+        client = await self.connect()
+        await client.frame(self.next_id())
+        self.assertEqual(self.call("DELETE", f"/api/render-jobs/{job['id']}")[0], 204)
+
+    async def test_bad_jobs_are_refused_with_the_reason(self):
+        cases = [
+            ({"story": "nowhere", "width": 160, "height": 90, "fps": 10}, 404, "unknown_story"),
+            ({"width": 160, "height": 90, "fps": 10}, 400, "bad_body"),
+            ({"story": "short", "width": 0, "height": 90, "fps": 10}, 400, "bad_body"),
+            ({"story": "short", "width": 160.5, "height": 90, "fps": 10}, 400, "bad_body"),
+            ({"story": "short", "width": 160, "height": 90, "fps": 0}, 400, "bad_body"),
+            ({"story": "short", "width": 160, "height": 90, "fps": "10"}, 400, "bad_body"),
+            ({"story": "huge", "width": 160, "height": 90, "fps": 120}, 400, "too_long"),
+            (b"{", 400, "bad_body"),
+        ]
+        for body, status, code in cases:
+            with self.subTest(body=body):
+                got, _, answer = self.call("POST", "/api/render-jobs", body)
+                self.assertEqual(got, status, answer)
+                self.assertEqual(answer["error"], code, answer)
+        for method, path in (("GET", "/api/render-jobs"), ("POST", "/api/render-jobs"),
+                             ("GET", "/api/render-jobs/0123456789abcdef")):
+            with self.subTest(method=method, path=path):
+                status, _, answer = self.call(method, path, {"story": "short"}, headers={})
+                self.assertEqual(status, 403)
+                self.assertEqual(answer["error"], "no_token")
+        self.assertEqual(self.call("GET", "/api/render-jobs/0123456789abcdef")[0], 404)
+        status, headers, _ = self.call("PUT", "/api/render-jobs", {})
+        self.assertEqual(status, 405)
+        self.assertEqual(headers["allow"], "GET, HEAD, POST")
+
+
+if __name__ == "__main__":
+    marion_server.main()
