@@ -27,6 +27,7 @@ import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StoryPlayback} from "./playback.js";
 import {QualitySchedule, qualityPreset} from "./quality.js";
 import {StatusBanner} from "./status.js";
+import {StudioPanel} from "./studio.js";
 import {TOUR_ID, TourSession} from "./tour.js";
 import {TourPanel} from "./tourpanel.js";
 import {ViewLibrary} from "./viewlibrary.js";
@@ -96,6 +97,8 @@ function settingsPanel(element) {
  *     parameter the element's background follows (seen while resizing), or null
  * @property {(id: string) => string} [tourLink]  the link a tour's viewers open;
  *     default: this page with ?tour=<id>
+ * @property {boolean} [studio=false]  the studio mode: a "Studio" section to
+ *     save view presets and edit stories on the server (studio.js), above the others
  */
 
 /**
@@ -194,6 +197,8 @@ export class MarionView {
             onLeave: () => this.leaveTour(),
             link: (id) => this._options.tourLink(id),
         });
+        // Prepended: above the views and the tour.
+        this._studio = options.studio && controlsHost ? new StudioPanel(controlsHost, this) : null;
         this._controls = controlsHost ? new ParameterControls(controlsHost, {
             onChange: (name, value, final) => this._controlChanged(name, value, final),
             onRestore: () => this._controlsRestored(),
@@ -379,6 +384,11 @@ export class MarionView {
         return structuredClone(this._library.stories);
     }
 
+    /** The studio's section (studio.js), or null outside the studio mode. */
+    get studio() {
+        return this._studio;
+    }
+
     /** The view preset the view shows as it was chosen, or null once the user moved on. */
     get currentView() {
         return this._currentView;
@@ -437,6 +447,33 @@ export class MarionView {
         this._setCurrentView(null);
         this._quality.cancel();
         this._playback.play(story, options);
+    }
+
+    /**
+     * Plays or scrubs a story that is not saved (the studio's draft,
+     * StoryDraft.info()): renders carry its steps whole and the server
+     * evaluates them over its view presets as it would the saved story.
+     * Calling it again with the draft's new version keeps the time.
+     * @param {import("./story.js").StoryInfo & {draft: true}} draft
+     * @param {{t?: number, final?: boolean, play?: boolean, loop?: boolean}} [options]
+     *     play: play from t (default 0); else show the frame at t, fast
+     *     unless final
+     * @throws {Error} while the view watches a tour
+     */
+    showDraft(draft, options = {}) {
+        if (this._watching) {
+            throw new Error("the view shows a guided tour: leave it to edit a story");
+        }
+        if (!draft || !draft.draft || !(draft.steps || []).length) {
+            throw new TypeError("showDraft needs a draft with steps (StoryDraft.info())");
+        }
+        this._setCurrentView(null);
+        this._quality.cancel();
+        if (options.play) {
+            this._playback.play(draft, {from: options.t || 0, loop: options.loop});
+        } else {
+            this._playback.scrub(draft, Number(options.t) || 0, options.final !== false);
+        }
     }
 
     /** Pauses the story on the frame shown, and renders it at full quality. */
@@ -575,6 +612,9 @@ export class MarionView {
         this._controls.destroy();
         this._views.destroy();
         this._tourPanel.destroy();
+        if (this._studio) {
+            this._studio.destroy();
+        }
         this._display.destroy();
         if (this._settingsPanel) {
             this._settingsPanel.remove();
@@ -652,7 +692,7 @@ export class MarionView {
     // presets may be gone too: back to the view's own state).
     _takeViews(presets, stories) {
         this._library.update(presets, stories);
-        if (this._playback.active) {
+        if (this._playback.active && !this._playback.showingDraft) {
             const story = this._library.story(this._playback.storyName);
             if (story) {
                 this._playback.update(story);

@@ -59,12 +59,22 @@ export class StoryPlayback {
         this._changed();
     }
 
-    /** What a render of the frame at the clock's time names: {story, t}. */
+    /**
+     * What a render of the frame at the clock's time names: {story, t}; a
+     * draft (the studio's, unsaved) goes whole, {steps}, for the server to
+     * evaluate as it would the saved story.
+     */
     renderFields() {
         // Milliseconds are plenty, and never past the end after rounding.
         const t = Math.round(this._player.now() * 1000) / 1000;
-        return {story: this._player.story.name,
+        const story = this._player.story;
+        return {story: story.draft ? {steps: story.steps} : story.name,
             t: Math.min(this._player.duration, Math.max(0, t))};
+    }
+
+    /** Whether the story shown is a draft (StoryDraft.info()). */
+    get showingDraft() {
+        return this._player.active && Boolean(this._player.story.draft);
     }
 
     /**
@@ -127,7 +137,9 @@ export class StoryPlayback {
      * @param {boolean} final
      */
     scrub(story, t, final) {
-        if (this.storyName !== story.name) {
+        if (story.draft && this.showingDraft) {
+            this._player.update(story); // the draft as edited now
+        } else if (this.storyName !== story.name || Boolean(story.draft) !== this.showingDraft) {
             this._player.open(story, {from: t});
         }
         if (this._player.playing && !final) {

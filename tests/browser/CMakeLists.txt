@@ -26,6 +26,10 @@ set_tests_properties(browser.setup PROPERTIES
 add_test(NAME browser.camera
     COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/arcball.test.mjs)
 set_tests_properties(browser.camera PROPERTIES LABELS browser)
+# The studio's story draft and authoring client likewise (storydraft.js, authoring.js).
+add_test(NAME browser.studio_model
+    COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/studio.test.mjs)
+set_tests_properties(browser.studio_model PROPERTIES LABELS browser)
 
 if(MARION_SANITIZE STREQUAL "")
     set(time_scale 1)
@@ -47,6 +51,18 @@ set_tests_properties(browser.web_client PROPERTIES
 add_test(NAME browser.tours
     COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/tours.test.mjs)
 set_tests_properties(browser.tours PROPERTIES
+    LABELS browser
+    # In the chain of the server tests (their lock), started first alike.
+    COST 1000
+    FIXTURES_REQUIRED marion_browser_deps
+    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
+    TIMEOUT 900
+    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn")
+
+# The studio: authoring presets and stories, a server with an author token.
+add_test(NAME browser.studio
+    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/studio_ui.test.mjs)
+set_tests_properties(browser.studio PROPERTIES
     LABELS browser
     # In the chain of the server tests (their lock), started first alike.
     COST 1000
