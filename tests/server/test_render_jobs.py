@@ -1,13 +1,15 @@
 #!/usr/bin/python3
-"""Render jobs (docs/stories.md, "Rendering a story to video"): POST
+"""Render jobs (docs/stories.md, "Rendering a story to video on the server"): POST
 /api/render-jobs renders a story of the presets folder to an MP4 on the
 server's workers in the background; GET says its state and progress, the
 video is served once done and has the story's frame count and duration
 (ffprobe); DELETE cancels; a job for a missing story, a bad body or no author
-token is refused with the reason.
+token is refused with the reason; a job waits while interactive renders come
+in, and a shader reload mid-job goes on with the new code and says so.
 
     /usr/bin/python3 tests/server/test_render_jobs.py --server build/release/server/marion-server
 """
+import asyncio
 import json
 import os
 import shutil
@@ -166,6 +168,89 @@ class RenderJobs(ServerTestCase):
         status, headers, _ = self.call("PUT", "/api/render-jobs", {})
         self.assertEqual(status, 405)
         self.assertEqual(headers["allow"], "GET, HEAD, POST")
+
+
+PROJECT_SHADERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shaders")
+PRESENT = os.path.join("composite", "present.frag")
+
+
+@unittest.skipIf(shutil.which("ffmpeg") is None, "ffmpeg is needed")
+class RenderJobAcrossAReload(ServerTestCase):
+    """A shader folder of its own, watched: a reload while a job waits."""
+    SERVER_ARGS = None
+    SERVER_ENV = {"MARION_AUTHOR_TOKEN": TOKEN}
+
+    @classmethod
+    def setUpClass(cls):
+        cls._root = tempfile.TemporaryDirectory(prefix="marion-jobs-reload-")
+        cls.presets = os.path.join(cls._root.name, "presets")
+        cls.shaders = os.path.join(cls._root.name, "shaders")
+        os.mkdir(cls.presets)
+        shutil.copytree(PROJECT_SHADERS, cls.shaders)
+        for item in (OVERVIEW, NUCLEUS, LONG):
+            with open(os.path.join(cls.presets, f"{item['name']}.json"), "w") as out:
+                json.dump(item, out)
+        cls.SERVER_ARGS = ("--presets", cls.presets, "--shader-dir", cls.shaders,
+                           "--watch-shaders", "0.1", "--frame-cache-mb", "0")
+        super().setUpClass()
+
+    @classmethod
+    def tearDownClass(cls):
+        super().tearDownClass()
+        cls._root.cleanup()
+
+    def job(self, id):
+        status, _, data = self.server.http("GET", f"/api/render-jobs/{id}", AUTH)
+        self.assertEqual(status, 200, data)
+        return json.loads(data)
+
+    async def test_interactive_renders_hold_the_job_and_a_reload_goes_on_with_new_code(self):
+        status, _, data = self.server.http(
+            "POST", "/api/render-jobs", AUTH,
+            json.dumps({"story": "long", "width": 160, "height": 90, "fps": 30}).encode())
+        self.assertEqual(status, 202, data)
+        job = json.loads(data)["id"]
+        self.eventually(lambda: self.assertGreaterEqual(self.job(job)["frames_done"], 3),
+                        timeout=60)
+        # A viewer renders back to back: the job takes no frame meanwhile.
+        client = await self.connect()
+        stop = asyncio.Event()
+
+        async def keep_rendering():
+            while not stop.is_set():
+                await client.frame(self.next_id())
+
+        viewer = asyncio.create_task(keep_rendering())
+        try:
+            await asyncio.sleep(marion_server.scaled(0.5))
+            held = self.job(job)["frames_done"]
+            await asyncio.sleep(marion_server.scaled(1.0))
+            self.assertEqual(self.job(job)["frames_done"], held,
+                             "the job took frames while a viewer rendered")
+            # The shaders change meanwhile (content, not only the stamp).
+            reloads = self.server.get_json("/api/status")["workers"][0]["shader_reloads"]
+            path = os.path.join(self.shaders, PRESENT)
+            with open(path) as source:
+                text = source.read()
+            with open(path + ".tmp", "w") as out:
+                out.write(text + "\n// edited while a render job waits\n")
+            os.replace(path + ".tmp", path)
+            self.eventually(lambda: self.assertGreater(
+                self.server.get_json("/api/status")["workers"][0]["shader_reloads"], reloads),
+                timeout=30)
+        finally:
+            stop.set()
+            await viewer
+        # Left alone again, it goes on with the new build and says from where.
+        self.eventually(lambda: self.assertGreater(self.job(job)["frames_done"], held + 2),
+                        timeout=60)
+        state = self.job(job)
+        self.assertEqual(state["state"], "running", state)
+        self.assertEqual(len(state["scenes"]), 2, state)
+        self.assertEqual(state["scenes"][1]["from_frame"], held)
+        self.assertNotEqual(state["scenes"][0]["version"], state["scenes"][1]["version"])
+        self.assertIn("reloaded", state["note"])
+        self.assertEqual(self.server.http("DELETE", f"/api/render-jobs/{job}", AUTH)[0], 200)
 
 
 if __name__ == "__main__":
