@@ -233,15 +233,26 @@ describe("the studio against marion-server --presets with an author token", () =
             assert.equal(saved.name, story);
             assert.deepEqual(saved.steps, draft.steps);
             assert.match(await page.locator("[data-studio-clock]").textContent(), /\/ 9\.0 s$/);
-            // Played by name now, from the server's copy: the draft's picture at t = 3.
+            // Played by name now, from the server's copy: the draft's picture at
+            // t = 3, each shown the same way (paused there, at full quality).
+            await scrubTo(page, 3);
+            await settle(page);
+            const drafted = await pixels(page);
             await page.evaluate((name) => {
                 window.marion.playStory(name, {from: 3});
                 window.marion.pauseStory();
+                window.marion.seekStory(3);
             }, story);
             await settle(page);
             assert.equal(sent.at(-1).story, story);
-            assert.ok(changed(await pixels(page), middle) < 0.02,
-                "the saved story at t = 3 is not the draft's picture there");
+            assert.equal(sent.at(-1).t, 3);
+            const named = await pixels(page);
+            if (changed(named, drafted) >= 0.02) {
+                await screenshot(page, `studio-${profile.name}-named`);
+            }
+            assert.ok(changed(named, drafted) < 0.02,
+                `the saved story at t = 3 is not the draft's picture there ` +
+                `(${changed(named, drafted).toFixed(3)} of the pixels differ)`);
             if (!profile.touch) {
                 // Exported: a render job of the saved story, 10 fps at 320 x 180.
                 await page.locator("[data-studio-export-width]").fill("320");
