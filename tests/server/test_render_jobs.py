@@ -247,7 +247,8 @@ class RenderJobAcrossAReload(ServerTestCase):
         state = self.job(job)
         self.assertEqual(state["state"], "running", state)
         self.assertEqual(len(state["scenes"]), 2, state)
-        self.assertEqual(state["scenes"][1]["from_frame"], held)
+        # The frame in flight when the viewer came may have been answered after.
+        self.assertIn(state["scenes"][1]["from_frame"], (held, held + 1), state)
         self.assertNotEqual(state["scenes"][0]["version"], state["scenes"][1]["version"])
         self.assertIn("reloaded", state["note"])
         self.assertEqual(self.server.http("DELETE", f"/api/render-jobs/{job}", AUTH)[0], 200)
