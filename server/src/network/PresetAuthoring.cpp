@@ -37,6 +37,17 @@ std::string fileOf(const PresetFolder& folder, AuthoredKind kind, std::string_vi
     return kind == AuthoredKind::ViewPreset ? folder.fileOfView(name) : folder.fileOfStory(name);
 }
 
+// The file of an existing preset or story of `name`: the one it loaded
+// from, else ours when it exists but does not load now (still the one to
+// edit); empty when there is none.
+std::string existingFileOf(const PresetFolder& folder, AuthoredKind kind, std::string_view name) {
+    std::string file = fileOf(folder, kind, name);
+    if (file.empty() && folder.errorOf(newFileFor(kind, name)) != nullptr) {
+        file = newFileFor(kind, name);
+    }
+    return file;
+}
+
 bool validUtf8(std::string_view text) {
     std::size_t i = 0;
     while (i < text.size()) {
@@ -233,15 +244,11 @@ EditAnswer PresetAuthoring::get(AuthoredKind kind, std::string_view name,
     }
     const std::lock_guard lock(mMutex);
     const PresetFolder folder = PresetFolder::read(mFolder, schema);
-    std::string file = fileOf(folder, kind, name);
+    const std::string file = existingFileOf(folder, kind, name);
     if (file.empty()) {
-        file = newFileFor(kind, name);
-        // A file of ours that does not load now still is the one to edit.
-        if (folder.errorOf(file) == nullptr) {
-            return answer(404, "not_found",
-                          "no " + std::string(toString(kind)) + " \"" + std::string(name) +
-                              "\" in the presets folder");
-        }
+        return answer(404, "not_found",
+                      "no " + std::string(toString(kind)) + " \"" + std::string(name) +
+                          "\" in the presets folder");
     }
     const std::optional<std::string> bytes = currentBytes(mFolder / file);
     if (!bytes) {
@@ -357,14 +364,10 @@ EditAnswer PresetAuthoring::remove(AuthoredKind kind, std::string_view name,
     }
     const std::lock_guard lock(mMutex);
     const PresetFolder folder = PresetFolder::read(mFolder, schema);
-    std::string file = fileOf(folder, kind, name);
+    const std::string file = existingFileOf(folder, kind, name);
     if (file.empty()) {
-        file = newFileFor(kind, name);
-        if (folder.errorOf(file) == nullptr) {
-            return answer(404, "not_found",
-                          "no " + kindName + " \"" + std::string(name) +
-                              "\" in the presets folder");
-        }
+        return answer(404, "not_found",
+                      "no " + kindName + " \"" + std::string(name) + "\" in the presets folder");
     }
     const std::string what = kindName + " \"" + std::string(name) + "\" (" + file + ")";
     const std::optional<std::string> current = currentBytes(mFolder / file);
