@@ -16,9 +16,14 @@ metadata:
   namespace: ingress-nginx
 data:
   http-snippet: |
-    # Marion: a guided tour's connections (/ws?tour=ID) by the tour's id,
-    # anything else by a key of its own (deploy/k8s/ingress.yaml).
-    map $arg_tour $marion_route {
+    # Marion: the studio's requests (authoring and render jobs) by one
+    # shared key, a guided tour's connections (/ws?tour=ID) by the tour's
+    # id, anything else by a key of its own (deploy/k8s/ingress.yaml).
+    map $uri $marion_route {
+        ~^/api/(views|stories|render-jobs)(/|$) studio;
+        default                                 $marion_tour_route;
+    }
+    map $arg_tour $marion_tour_route {
         default $arg_tour;
         ''      $request_id;
     }

@@ -15,9 +15,11 @@ metadata:
     nginx.ingress.kubernetes.io/proxy-send-timeout: "3600"
     # A tour lives in its presenter's pod, and the web client names it in
     # the URL of every connection of the tour (/ws?tour=ID): a consistent
-    # hash of the id sends them all to one pod. $marion_route is the id, or
-    # for any other request its random $request_id (which spreads them over
-    # the pods): the map in ingress-nginx-tour-routing.yaml, which must be in
+    # hash of the id sends them all to one pod. $marion_route is the id,
+    # "studio" for the studio's requests (/api/views, /api/stories,
+    # /api/render-jobs: one pod checks the edits' If-Match and renders the
+    # jobs it is asked about), or for any other request its random
+    # $request_id (which spreads them over the pods): the map in ingress-nginx-tour-routing.yaml, which must be in
     # the controller's ConfigMap. Hashing by $arg_tour alone would send
     # every request without a tour (an empty key) to one pod. No cookie
     # affinity: ingress-nginx uses it instead of the hash when both are set.

@@ -235,7 +235,7 @@ test("the Service, the PodDisruptionBudget and the Deployment select the pods", 
     }
 });
 
-test("the ingress holds WebSockets open and sends a tour's connections to one pod", () => {
+test("the ingress holds WebSockets open and sends a tour's connections, and the studio's, to one pod", () => {
     const annotations = ingress.metadata.annotations;
     for (const name of ["proxy-read-timeout", "proxy-send-timeout"]) {
         const seconds = Number(annotations[`nginx.ingress.kubernetes.io/${name}`]);
@@ -245,16 +245,24 @@ test("the ingress holds WebSockets open and sends a tour's connections to one po
     assert.equal(annotations["nginx.ingress.kubernetes.io/affinity"], undefined);
     assert.equal(annotations["nginx.ingress.kubernetes.io/upstream-hash-by-subset"], undefined);
     // The hash key: one variable, which the controller's http-snippet maps
+    // from the path (the studio's requests share one key) and otherwise
     // from the URL's tour, falling back to the request's own random id (an
     // empty key would send every request without a tour to one pod).
+    // tests/server/test_nginx.py runs the snippet in nginx.
     const key = /^\$(\w+)$/.exec(annotations["nginx.ingress.kubernetes.io/upstream-hash-by"] ?? "");
     assert.ok(key, "upstream-hash-by is not one variable");
-    const map = new RegExp(`map\\s+\\$arg_tour\\s+\\$${key[1]}\\s*\\{([^}]*)\\}`)
-        .exec(tourRouting.data["http-snippet"]);
-    assert.ok(map, `the controller's http-snippet maps no $arg_tour to $${key[1]}`);
-    const entries = Object.fromEntries(map[1].split(";").map((e) => e.trim().split(/\s+/))
-        .filter((e) => e.length === 2));
-    assert.deepEqual(entries, { default: "$arg_tour", "''": "$request_id" });
+    const snippet = tourRouting.data["http-snippet"];
+    const mapOf = (source, target) => {
+        const map = new RegExp(`map\\s+\\$${source}\\s+\\$${target}\\s*\\{([^}]*)\\}`).exec(snippet);
+        assert.ok(map, `the controller's http-snippet maps no $${source} to $${target}`);
+        return Object.fromEntries(map[1].split(";").map((e) => e.trim().split(/\s+/))
+            .filter((e) => e.length === 2));
+    };
+    const byPath = mapOf("uri", key[1]);
+    assert.equal(byPath["~^/api/(views|stories|render-jobs)(/|$)"], "studio");
+    const tourKey = /^\$(\w+)$/.exec(byPath.default ?? "");
+    assert.ok(tourKey, `$${key[1]}'s default is not one variable`);
+    assert.deepEqual(mapOf("arg_tour", tourKey[1]), { default: "$arg_tour", "''": "$request_id" });
     assert.equal(tourRouting.metadata.namespace, "ingress-nginx");
     assert.equal(ingress.spec.ingressClassName, "nginx");
     const backends = ingress.spec.rules.flatMap((rule) => rule.http.paths.map((p) => p.backend.service));

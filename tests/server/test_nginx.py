@@ -10,6 +10,8 @@ a guided tour (/ws?tour=ID) all reach one instance while different tours
 spread, a presenter and ten viewers get its frames, and when the tour's
 instance stops they reconnect, as the web client does (web-client/tour.js,
 tests/browser/tours.test.mjs), to one other instance where the tour goes on.
+The studio's requests (authoring, render jobs) all reach one instance, and a
+preset over nginx's general body cap gets through to the server.
 
 The shipped file is an http-level include (Debian's conf.d). The test writes
 what Debian's nginx.conf would supply around it (events, http, logs and
@@ -25,6 +27,7 @@ import asyncio
 import ctypes
 import hashlib
 import http.client
+import json
 import os
 import pathlib
 import re
@@ -32,6 +35,7 @@ import secrets
 import signal
 import socket
 import ssl
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -289,13 +293,18 @@ class NginxTestCase(unittest.IsolatedAsyncioTestCase):
         if not NGINX.exists():
             raise unittest.SkipTest(f"{NGINX} is absent (Debian: apt-get install nginx-light)")
         cls.instances = []
-        for _ in range(cls.INSTANCES):
-            server = MarionServer(cls.SERVER_ARGS, cls.SERVER_ENV)
+        for index in range(cls.INSTANCES):
+            server = MarionServer(cls.instance_args(index), cls.SERVER_ENV)
             cls.addClassCleanup(server.stop)
             cls.instances.append(server.start())
         cls.nginx = Nginx(cls.instances, cls.TLS)
         cls.addClassCleanup(cls.nginx.cleanup)
         cls.nginx.start()
+
+    @classmethod
+    def instance_args(cls, index):
+        """The command line of the index-th instance (SERVER_ARGS for all)."""
+        return cls.SERVER_ARGS
 
     @classmethod
     def tearDownClass(cls):
@@ -408,7 +417,7 @@ class Balancing(NginxTestCase):
         # Both upstreams: the same instances, in the same order.
         self.assertEqual(upstream_servers(used), {
             name: [f"{i.host}:{i.port}" for i in self.instances]
-            for name in ("marion", "marion_tours")})
+            for name in ("marion", "marion_by_key")})
         # Nothing else changed: the lines outside the upstreams, listen and
         # the certificate paths are the shipped ones.
         def rest(text):
@@ -422,12 +431,12 @@ class Balancing(NginxTestCase):
         # and other connections to different sets of instances.
         shipped = SHIPPED.read_text()
         servers = upstream_servers(shipped)
-        self.assertEqual(set(servers), {"marion", "marion_tours"})
-        self.assertEqual(servers["marion"], servers["marion_tours"])
+        self.assertEqual(set(servers), {"marion", "marion_by_key"})
+        self.assertEqual(servers["marion"], servers["marion_by_key"])
         self.assertGreaterEqual(len(servers["marion"]), 2)
         self.assertRegex(shipped, r"(?m)^upstream marion \{\n(?:.*\n)*?\s*least_conn;")
         self.assertRegex(shipped,
-                         r"(?m)^upstream marion_tours \{\n(?:.*\n)*?\s*hash \$arg_tour consistent;")
+                         r"(?m)^upstream marion_by_key \{\n(?:.*\n)*?\s*hash \$marion_key consistent;")
         self.assertRegex(shipped, r"(?m)^\s*listen\s+443\s+ssl;")
         self.assertRegex(shipped, r"(?m)^\s*ssl_protocols\s+TLSv1\.2 TLSv1\.3;")
 
@@ -833,6 +842,102 @@ class ToursAcrossReplicas(NginxTestCase):
                       "nginx did not try the stopped instance (the hash did not pick it)")
 
 
+STUDIO_TOKEN = "nginx-studio-test-token"
+STUDIO_AUTH = {"Authorization": f"Bearer {STUDIO_TOKEN}", "Content-Type": "application/json"}
+STUDIO_VIEWS = [
+    {"name": "overview", "parameters": {},
+     "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40}},
+    {"name": "nucleus", "parameters": {"membrane.visible": False},
+     "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30}}]
+# 0.5 s at 10 frames/s: 6 frames.
+STUDIO_STORY = {"name": "tiny", "steps": [{"preset": "overview", "hold": 0.1},
+                                          {"preset": "nucleus", "transition": 0.4}]}
+
+
+class StudioOnOneInstance(NginxTestCase):
+    """The studio through the shipped proxy: every authoring and render-job
+    request reaches the same instance. Each instance has a presets folder of
+    its own here (where an operator would give them one shared folder), so a
+    request that reached another instance would not find what the first one
+    saved, nor its job."""
+
+    SERVER_ENV = {"MARION_AUTHOR_TOKEN": STUDIO_TOKEN}
+
+    @classmethod
+    def setUpClass(cls):
+        cls._folders = [tempfile.TemporaryDirectory(prefix=f"marion-nginx-presets-{i}-")
+                        for i in range(cls.INSTANCES)]
+        for folder in cls._folders:
+            cls.addClassCleanup(folder.cleanup)
+        super().setUpClass()
+
+    @classmethod
+    def instance_args(cls, index):
+        return ("--presets", cls._folders[index].name, "--watch-presets", "0")
+
+    def call(self, method, path, body=None):
+        data = None if body is None else (body if isinstance(body, bytes)
+                                          else json.dumps(body).encode())
+        status, headers, raw = self.nginx.http(method, path, STUDIO_AUTH, data)
+        if "json" in headers.get("content-type", ""):
+            return status, headers, json.loads(raw)
+        return status, headers, raw
+
+    def holders(self, file_name):
+        return [i for i, folder in enumerate(self._folders)
+                if os.path.exists(os.path.join(folder.name, file_name))]
+
+    async def test_edits_and_render_jobs_meet_on_one_instance(self):
+        for view in STUDIO_VIEWS:
+            status, _, answer = self.call("PUT", f"/api/views/{view['name']}", view)
+            self.assertEqual(status, 201, answer)
+        status, headers, _ = self.call("PUT", "/api/stories/tiny", STUDIO_STORY)
+        self.assertEqual(status, 201)
+        # Saved by one instance, and every later request finds it there with
+        # the same version (least_conn alone would alternate between the two).
+        holder = self.holders("tiny.story.json")
+        self.assertEqual(len(holder), 1, holder)
+        self.assertEqual(self.holders("overview.view.json"), holder)
+        etags = {self.call("GET", "/api/stories/tiny")[1].get("etag") for _ in range(6)}
+        self.assertEqual(etags, {headers["etag"]})
+        listed = {self.call("GET", "/api/views")[0] for _ in range(4)}
+        self.assertEqual(listed, {200})
+
+        if shutil.which("ffmpeg") is None:
+            verbose("ffmpeg is absent: the render job through nginx is not tried")
+            return
+        status, _, job = self.call("POST", "/api/render-jobs",
+                                   {"story": "tiny", "width": 96, "height": 64, "fps": 10})
+        self.assertEqual(status, 202, job)
+        deadline = time.monotonic() + scaled(120)
+        while True:
+            status, _, state = self.call("GET", f"/api/render-jobs/{job['id']}")
+            self.assertEqual(status, 200, state)
+            if state["state"] in ("done", "failed"):
+                break
+            self.assertLess(time.monotonic(), deadline, state)
+            await asyncio.sleep(0.1)
+        self.assertEqual(state["state"], "done", state)
+        status, headers, video = self.call("GET", f"/api/render-jobs/{job['id']}/video")
+        self.assertEqual((status, headers.get("content-type")), (200, "video/mp4"))
+        self.assertEqual(len(video), state["video_bytes"])
+        self.assertEqual(video[4:8], b"ftyp")
+
+    async def test_a_large_preset_reaches_the_server(self):
+        # Over nginx's 16k for other requests, within the server's 64 KiB: the
+        # server's own answer (a schema error for the padding), not nginx's 413.
+        padded = dict(STUDIO_VIEWS[0], padding="x" * 40_000)
+        status, headers, answer = self.call("PUT", "/api/views/padded", padded)
+        self.assertEqual(status, 400, answer)
+        self.assertIn("json", headers.get("content-type", ""))
+        self.assertEqual(answer["error"], "bad_body", answer)
+        # Over the server's cap: its refusal, in its words.
+        status, _, answer = self.call("PUT", "/api/views/padded",
+                                      dict(STUDIO_VIEWS[0], padding="x" * 70_000))
+        self.assertEqual(status, 413)
+        self.assertIn(b"body limit", answer)
+
+
 class RouteKeyNginx(Nginx):
     """nginx with only the ingress controller's tour-routing snippet and a
     server that answers every request with $marion_route."""
@@ -852,8 +957,9 @@ class RouteKeyNginx(Nginx):
 class IngressRouteKey(unittest.TestCase):
     """The key ingress.yaml's upstream-hash-by names, made by the snippet of
     deploy/k8s/ingress-nginx-tour-routing.yaml, in a real nginx: a tour's
-    id for /ws?tour=ID, a key of each request's own otherwise (an empty or
-    shared one would send every such request to one pod)."""
+    id for /ws?tour=ID, one shared key for the studio's requests, a key of
+    each request's own otherwise (an empty or shared one would send every
+    such request to one pod)."""
 
     def test_a_tour_is_its_key_and_any_other_request_has_a_key_of_its_own(self):
         if not NGINX.exists():
@@ -871,6 +977,10 @@ class IngressRouteKey(unittest.TestCase):
         for other in others:
             self.assertRegex(other, "^[0-9a-f]{32}$")  # $request_id
         self.assertEqual(len(set(others)), len(others), others)
+        studio = ("/api/views", "/api/views/overview", "/api/stories/a?x=1",
+                  f"/api/render-jobs/{tour}/video", "/api/render-jobs")
+        self.assertEqual([key(path) for path in studio], ["studio"] * len(studio))
+        self.assertRegex(key("/api/viewsx"), "^[0-9a-f]{32}$")
 
 
 if __name__ == "__main__":
