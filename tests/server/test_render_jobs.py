@@ -107,6 +107,9 @@ class RenderJobs(ServerTestCase):
         self.assertEqual(headers["content-type"], "video/mp4")
         self.assertIn("short.mp4", headers["content-disposition"])
         self.assertEqual(len(video), done["video_bytes"])
+        status, headers, empty = self.call("HEAD", f"/api/render-jobs/{job['id']}/video")
+        self.assertEqual((status, empty), (200, b""))
+        self.assertEqual(int(headers["content-length"]), done["video_bytes"])
         with tempfile.NamedTemporaryFile(suffix=".mp4") as out:
             out.write(video)
             out.flush()

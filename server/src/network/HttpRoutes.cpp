@@ -13,6 +13,7 @@
 
 namespace marion::server {
 
+namespace beast = boost::beast;
 namespace http = boost::beast::http;
 using nlohmann::json;
 
@@ -225,9 +226,6 @@ HttpResponse authoringAnswer(ServerState& state, const HttpRequest& request, Aut
     return res;
 }
 
-// The largest video served (read into memory whole).
-constexpr std::uintmax_t MAX_VIDEO_BYTES = 1024ull * 1024 * 1024;
-
 HttpResponse jobResponse(const HttpRequest& request, JobAnswer answer) {
     HttpResponse res = response(request, static_cast<http::status>(answer.status),
                                 std::move(answer.body), "application/json");
@@ -239,8 +237,7 @@ HttpResponse jobResponse(const HttpRequest& request, JobAnswer answer) {
 }
 
 // /api/render-jobs[/ID[/video]]: `rest` is what follows the collection's path.
-HttpResponse renderJobsAnswer(ServerState& state, const HttpRequest& request,
-                              std::string_view rest) {
+HttpAnswer renderJobsAnswer(ServerState& state, const HttpRequest& request, std::string_view rest) {
     const http::verb method = request.method();
     const bool get = method == http::verb::get || method == http::verb::head;
     std::string_view id = rest.empty() ? rest : rest.substr(1);
@@ -277,21 +274,27 @@ HttpResponse renderJobsAnswer(ServerState& state, const HttpRequest& request,
     if (auto* refused = std::get_if<JobAnswer>(&file)) {
         return jobResponse(request, std::move(*refused));
     }
+    // Streamed from the file, opened now: the retention may delete the
+    // video while it is sent, which the open file outlives.
     const std::filesystem::path& path = std::get<std::filesystem::path>(file);
-    std::error_code error;
-    const std::uintmax_t size = std::filesystem::file_size(path, error);
-    if (error || size > MAX_VIDEO_BYTES) {
+    http::file_body::value_type body;
+    beast::error_code error;
+    body.open(path.c_str(), beast::file_mode::scan, error);
+    if (error) {
         return authoringError(request, http::status::internal_server_error, "video_unreadable",
-                              "the video " + path.filename().string() + " cannot be served" +
-                                  (error ? ": " + error.message() : ": it is over 1 GiB"));
+                              "the video " + path.filename().string() +
+                                  " cannot be served: " + error.message());
     }
-    std::string body;
-    if (method != http::verb::head) {
-        body = readFileText(path);
-    }
-    HttpResponse res = response(request, http::status::ok, std::move(body), "video/mp4");
+    FileResponse res{http::status::ok, request.version()};
+    res.set(http::field::server, "marion");
+    res.set(http::field::content_type, "video/mp4");
+    res.set(http::field::cache_control, "no-store");
+    res.keep_alive(request.keep_alive());
     if (method == http::verb::head) {
-        res.content_length(size);
+        res.content_length(body.size());
+    } else {
+        res.body() = std::move(body);
+        res.prepare_payload();
     }
     // The story's name, as a download's file name (RFC 6266, UTF-8 form).
     std::string encoded;
@@ -499,7 +502,7 @@ HttpResponse textResponse(const HttpRequest& request, http::status status, std::
     return response(request, status, std::move(body), "text/plain; charset=utf-8");
 }
 
-HttpResponse handleHttp(ServerState& state, const HttpRequest& request) {
+HttpAnswer handleHttp(ServerState& state, const HttpRequest& request) {
     try {
         const std::string_view path = pathOf(toStd(request.target()));
         const http::verb method = request.method();

@@ -8,11 +8,16 @@
 
 #include <optional>
 #include <string_view>
+#include <variant>
 
 namespace marion::server {
 
 using HttpRequest = boost::beast::http::request<boost::beast::http::string_body>;
 using HttpResponse = boost::beast::http::response<boost::beast::http::string_body>;
+// A response whose body is a file, read from disk as it is sent.
+using FileResponse = boost::beast::http::response<boost::beast::http::file_body>;
+// What a request gets: a body in memory, or a file (a render job's video).
+using HttpAnswer = std::variant<HttpResponse, FileResponse>;
 
 // Beast's string_view (Boost's in 1.74) as the standard one.
 [[nodiscard]] inline std::string_view toStd(boost::beast::string_view text) noexcept {
@@ -20,7 +25,7 @@ using HttpResponse = boost::beast::http::response<boost::beast::http::string_bod
 }
 
 // The answer to `request` (never throws: failures become 500 with a reason).
-[[nodiscard]] HttpResponse handleHttp(ServerState& state, const HttpRequest& request);
+[[nodiscard]] HttpAnswer handleHttp(ServerState& state, const HttpRequest& request);
 
 // The headers of `request` that say where it was sent (views into it).
 [[nodiscard]] RequestAddress requestAddress(const HttpRequest& request);

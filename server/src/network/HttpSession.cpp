@@ -7,6 +7,8 @@
 #include <boost/beast/websocket.hpp>
 #include <spdlog/spdlog.h>
 
+#include <variant>
+
 namespace marion::server {
 
 namespace beast = boost::beast;
@@ -79,7 +81,7 @@ void HttpSession::onRead(beast::error_code error, std::size_t) {
         upgrade(std::move(request));
         return;
     }
-    send(handleHttp(mState, request));
+    std::visit([this](auto&& response) { send(std::move(response)); }, handleHttp(mState, request));
 }
 
 void HttpSession::upgrade(http::request<http::string_body> request) {
@@ -119,11 +121,12 @@ void HttpSession::upgrade(http::request<http::string_body> request) {
         ->start(std::move(request));
 }
 
-void HttpSession::send(http::response<http::string_body> response) {
-    mResponse = std::make_shared<http::response<http::string_body>>(std::move(response));
-    http::async_write(mStream, *mResponse,
-                      [self = shared_from_this()](beast::error_code error, std::size_t) {
-                          const bool keepAlive = self->mResponse->keep_alive();
+template <class Body> void HttpSession::send(http::response<Body> response) {
+    auto held = std::make_shared<http::response<Body>>(std::move(response));
+    mResponse = held;
+    http::async_write(mStream, *held,
+                      [self = shared_from_this(),
+                       keepAlive = held->keep_alive()](beast::error_code error, std::size_t) {
                           self->mResponse.reset();
                           if (error || !keepAlive || self->mState.draining.load()) {
                               self->close();

@@ -23,14 +23,14 @@ private:
     void onHeader(boost::beast::error_code error, std::size_t bytes);
     void onRead(boost::beast::error_code error, std::size_t bytes);
     void upgrade(boost::beast::http::request<boost::beast::http::string_body> request);
-    void send(boost::beast::http::response<boost::beast::http::string_body> response);
+    template <class Body> void send(boost::beast::http::response<Body> response);
     void close();
 
     boost::beast::tcp_stream mStream;
     ServerState& mState;
     boost::beast::flat_buffer mBuffer;
     std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> mParser;
-    std::shared_ptr<boost::beast::http::response<boost::beast::http::string_body>> mResponse;
+    std::shared_ptr<void> mResponse; // the response being written, kept alive until it is
 };
 
 } // namespace marion::server
