@@ -129,6 +129,55 @@ def pixel_difference(a, b, tolerance=5):
     return float((delta > tolerance).mean())
 
 
+# --- presets of the built-in cell -------------------------------------------------
+
+# Two view presets of the built-in cell and a story timing them, for the
+# tests that author, play or render stories (docs/stories.md); derive
+# variants with dict(OVERVIEW_VIEW, name=...), never edit these.
+OVERVIEW_VIEW = {"name": "overview",
+                 "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1],
+                            "fov_deg": 40},
+                 "parameters": {}}
+NUCLEUS_VIEW = {"name": "nucleus",
+                "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1],
+                           "fov_deg": 30},
+                "parameters": {"membrane.visible": False}}
+# 4 s: overview held 1 s, 2 s to the nucleus, held 1 s.
+TOUR_STORY = {"name": "tour", "steps": [
+    {"preset": "overview", "hold": 1.0},
+    {"preset": "nucleus", "transition": 2.0, "easing": "linear", "hold": 1.0}]}
+
+
+def write_preset(folder, file_name, content):
+    """Writes one file of a presets folder (a dict as JSON, or text as is)
+    whole and renames it into place, as an editor saves."""
+    path = os.path.join(folder, file_name)
+    with open(path + ".tmp", "w") as out:
+        out.write(content if isinstance(content, str) else json.dumps(content))
+    os.replace(path + ".tmp", path)
+
+
+def write_presets(folder, *items):
+    """Writes each preset or story as NAME.json into `folder`."""
+    for item in items:
+        write_preset(folder, f"{item['name']}.json", item)
+
+
+def authored(http, method, path, token, body=None, headers=None):
+    """(status, headers, JSON or raw bytes) of one request with the author
+    token through `http` (MarionServer.http or the like); a dict body goes
+    as JSON."""
+    sent = {"Authorization": f"Bearer {token}"} if token else {}
+    sent.update(headers or {})
+    if body is not None and not isinstance(body, bytes):
+        body = (body if isinstance(body, str) else json.dumps(body)).encode()
+        sent.setdefault("Content-Type", "application/json")
+    status, answer_headers, raw = http(method, path, sent, body)
+    if raw.strip() and "json" in answer_headers.get("content-type", ""):
+        return status, answer_headers, json.loads(raw)
+    return status, answer_headers, raw
+
+
 # --- the server process ----------------------------------------------------------
 
 

@@ -18,27 +18,15 @@ import unittest
 import urllib.parse
 
 import marion_server
-from marion_server import MarionServer, ServerTestCase
+from marion_server import (NUCLEUS_VIEW as NUCLEUS, OVERVIEW_VIEW as OVERVIEW,
+                           TOUR_STORY as TOUR, MarionServer, ServerTestCase, authored)
 
 TOKEN = "studio-token-for-tests"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
-OVERVIEW = {"name": "overview",
-            "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40},
-            "parameters": {}}
-NUCLEUS = {"name": "nucleus",
-           "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30},
-           "parameters": {"membrane.visible": False}}
-TOUR = {"name": "tour", "steps": [
-    {"preset": "overview", "hold": 1.0},
-    {"preset": "nucleus", "transition": 2.0, "easing": "linear", "hold": 1.0}]}
-
 
 def write_folder(folder):
-    for name, content in (("overview.json", OVERVIEW), ("nucleus.json", NUCLEUS),
-                          ("tour.json", TOUR)):
-        with open(os.path.join(folder, name), "w") as out:
-            json.dump(content, out)
+    marion_server.write_presets(folder, OVERVIEW, NUCLEUS, TOUR)
 
 
 def quote(name):
@@ -65,15 +53,8 @@ class Authoring(ServerTestCase):
         cls._root.cleanup()
 
     def call(self, method, path, body=None, headers=None, auth=True):
-        """(status, headers, parsed JSON or None) of one authoring request."""
-        sent = dict(AUTH if auth else {}, **(headers or {}))
-        if body is not None and not isinstance(body, bytes):
-            body = (body if isinstance(body, str) else json.dumps(body)).encode()
-            sent.setdefault("Content-Type", "application/json")
-        status, answer_headers, data = self.server.http(method, path, sent, body)
-        parsed = json.loads(data) if data.strip() and "json" in answer_headers.get(
-            "content-type", "") else None
-        return status, answer_headers, parsed
+        """(status, headers, JSON or raw bytes) of one authoring request."""
+        return authored(self.server.http, method, path, TOKEN if auth else None, body, headers)
 
     def assert_refused(self, answer, status, code, words=()):
         got_status, _, body = answer

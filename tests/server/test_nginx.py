@@ -27,7 +27,6 @@ import asyncio
 import ctypes
 import hashlib
 import http.client
-import json
 import os
 import pathlib
 import re
@@ -843,12 +842,7 @@ class ToursAcrossReplicas(NginxTestCase):
 
 
 STUDIO_TOKEN = "nginx-studio-test-token"
-STUDIO_AUTH = {"Authorization": f"Bearer {STUDIO_TOKEN}", "Content-Type": "application/json"}
-STUDIO_VIEWS = [
-    {"name": "overview", "parameters": {},
-     "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40}},
-    {"name": "nucleus", "parameters": {"membrane.visible": False},
-     "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30}}]
+STUDIO_VIEWS = [marion_server.OVERVIEW_VIEW, marion_server.NUCLEUS_VIEW]
 # 0.5 s at 10 frames/s: 6 frames.
 STUDIO_STORY = {"name": "tiny", "steps": [{"preset": "overview", "hold": 0.1},
                                           {"preset": "nucleus", "transition": 0.4}]}
@@ -876,12 +870,7 @@ class StudioOnOneInstance(NginxTestCase):
         return ("--presets", cls._folders[index].name, "--watch-presets", "0")
 
     def call(self, method, path, body=None):
-        data = None if body is None else (body if isinstance(body, bytes)
-                                          else json.dumps(body).encode())
-        status, headers, raw = self.nginx.http(method, path, STUDIO_AUTH, data)
-        if "json" in headers.get("content-type", ""):
-            return status, headers, json.loads(raw)
-        return status, headers, raw
+        return marion_server.authored(self.nginx.http, method, path, STUDIO_TOKEN, body)
 
     def holders(self, file_name):
         return [i for i, folder in enumerate(self._folders)

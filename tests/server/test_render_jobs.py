@@ -19,17 +19,10 @@ import time
 import unittest
 
 import marion_server
-from marion_server import ServerTestCase
+from marion_server import NUCLEUS_VIEW, OVERVIEW_VIEW, ServerTestCase, authored
 
 TOKEN = "render-jobs-test-token"
-AUTH = {"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"}
 
-OVERVIEW = {"name": "overview",
-            "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40},
-            "parameters": {}}
-NUCLEUS = {"name": "nucleus",
-           "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30},
-           "parameters": {"membrane.visible": False}}
 # 1.2 s: at 10 fps, 13 frames.
 SHORT = {"name": "short", "steps": [{"preset": "overview", "hold": 0.2},
                                     {"preset": "nucleus", "transition": 1.0, "hold": 0.0}]}
@@ -49,9 +42,8 @@ class RenderJobs(ServerTestCase):
     @classmethod
     def setUpClass(cls):
         cls._folder = tempfile.TemporaryDirectory(prefix="marion-jobs-presets-")
-        for item in (OVERVIEW, NUCLEUS, SHORT, LONG, HUGE):
-            with open(os.path.join(cls._folder.name, f"{item['name']}.json"), "w") as out:
-                json.dump(item, out)
+        marion_server.write_presets(cls._folder.name, OVERVIEW_VIEW, NUCLEUS_VIEW,
+                                    SHORT, LONG, HUGE)
         cls.SERVER_ARGS = ("--presets", cls._folder.name, "--frame-cache-mb", "0")
         super().setUpClass()
 
@@ -60,13 +52,8 @@ class RenderJobs(ServerTestCase):
         super().tearDownClass()
         cls._folder.cleanup()
 
-    def call(self, method, path, body=None, headers=AUTH):
-        data = None if body is None else (body if isinstance(body, bytes)
-                                          else json.dumps(body).encode())
-        status, answer_headers, raw = self.server.http(method, path, headers, data)
-        parsed = json.loads(raw) if raw.strip() and "json" in answer_headers.get(
-            "content-type", "") else raw
-        return status, answer_headers, parsed
+    def call(self, method, path, body=None, auth=True):
+        return authored(self.server.http, method, path, TOKEN if auth else None, body)
 
     def wait_for(self, job, states, timeout=120):
         deadline = time.monotonic() + marion_server.scaled(timeout)
@@ -164,7 +151,7 @@ class RenderJobs(ServerTestCase):
         for method, path in (("GET", "/api/render-jobs"), ("POST", "/api/render-jobs"),
                              ("GET", "/api/render-jobs/0123456789abcdef")):
             with self.subTest(method=method, path=path):
-                status, _, answer = self.call(method, path, {"story": "short"}, headers={})
+                status, _, answer = self.call(method, path, {"story": "short"}, auth=False)
                 self.assertEqual(status, 403)
                 self.assertEqual(answer["error"], "no_token")
         self.assertEqual(self.call("GET", "/api/render-jobs/0123456789abcdef")[0], 404)
@@ -190,9 +177,7 @@ class RenderJobAcrossAReload(ServerTestCase):
         cls.shaders = os.path.join(cls._root.name, "shaders")
         os.mkdir(cls.presets)
         shutil.copytree(PROJECT_SHADERS, cls.shaders)
-        for item in (OVERVIEW, NUCLEUS, LONG):
-            with open(os.path.join(cls.presets, f"{item['name']}.json"), "w") as out:
-                json.dump(item, out)
+        marion_server.write_presets(cls.presets, OVERVIEW_VIEW, NUCLEUS_VIEW, LONG)
         cls.SERVER_ARGS = ("--presets", cls.presets, "--shader-dir", cls.shaders,
                            "--watch-shaders", "0.1", "--frame-cache-mb", "0")
         super().setUpClass()
@@ -202,17 +187,19 @@ class RenderJobAcrossAReload(ServerTestCase):
         super().tearDownClass()
         cls._root.cleanup()
 
+    def call(self, method, path, body=None):
+        return authored(self.server.http, method, path, TOKEN, body)
+
     def job(self, id):
-        status, _, data = self.server.http("GET", f"/api/render-jobs/{id}", AUTH)
-        self.assertEqual(status, 200, data)
-        return json.loads(data)
+        status, _, state = self.call("GET", f"/api/render-jobs/{id}")
+        self.assertEqual(status, 200, state)
+        return state
 
     async def test_interactive_renders_hold_the_job_and_a_reload_goes_on_with_new_code(self):
-        status, _, data = self.server.http(
-            "POST", "/api/render-jobs", AUTH,
-            json.dumps({"story": "long", "width": 160, "height": 90, "fps": 30}).encode())
-        self.assertEqual(status, 202, data)
-        job = json.loads(data)["id"]
+        status, _, answer = self.call("POST", "/api/render-jobs",
+                                      {"story": "long", "width": 160, "height": 90, "fps": 30})
+        self.assertEqual(status, 202, answer)
+        job = answer["id"]
         self.eventually(lambda: self.assertGreaterEqual(self.job(job)["frames_done"], 3),
                         timeout=60)
         # A viewer renders back to back: the job takes no frame meanwhile.
@@ -254,7 +241,7 @@ class RenderJobAcrossAReload(ServerTestCase):
         self.assertIn(state["scenes"][1]["from_frame"], (held, held + 1), state)
         self.assertNotEqual(state["scenes"][0]["version"], state["scenes"][1]["version"])
         self.assertIn("reloaded", state["note"])
-        self.assertEqual(self.server.http("DELETE", f"/api/render-jobs/{job}", AUTH)[0], 200)
+        self.assertEqual(self.call("DELETE", f"/api/render-jobs/{job}")[0], 200)
 
 
 if __name__ == "__main__":

@@ -7,31 +7,18 @@ keeps its last good version serving and /api/status says why).
 
     /usr/bin/python3 tests/server/test_views.py --server build/release/server/marion-server
 """
-import json
 import os
 import tempfile
 import time
 
 import marion_server
-from marion_server import ServerTestCase
+from marion_server import OVERVIEW_VIEW as OVERVIEW, TOUR_STORY as TOUR, ServerTestCase
+from marion_server import write_preset as write
 
-OVERVIEW = {"name": "overview",
-            "camera": {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40},
-            "parameters": {}}
-NUCLEUS = {"name": "nucleus",
-           "camera": {"eye": [22, 0, 6], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30},
-           "parameters": {"membrane.visible": False, "effects.background": "#ffffff"}}
-TOUR = {"name": "tour", "steps": [
-    {"preset": "overview", "hold": 1.0},
-    {"preset": "nucleus", "transition": 2.0, "easing": "linear", "hold": 1.0}]}
-
-
-def write(folder, name, content):
-    # Written whole and renamed, as an editor saves.
-    path = os.path.join(folder, name)
-    with open(path + ".tmp", "w") as out:
-        out.write(content if isinstance(content, str) else json.dumps(content))
-    os.replace(path + ".tmp", path)
+# On white, so that the interpolated background tells where the story is.
+NUCLEUS = dict(marion_server.NUCLEUS_VIEW,
+               parameters=dict(marion_server.NUCLEUS_VIEW["parameters"],
+                               **{"effects.background": "#ffffff"}))
 
 
 class Views(ServerTestCase):
