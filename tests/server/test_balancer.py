@@ -49,6 +49,13 @@ class CostBalancer(ServerTestCase):
         cls._partial.cleanup()
 
     async def test_the_table_has_every_visibility_mask(self):
+        # "sampling" describes the latest build, which may still be timing
+        # its settings (after the reload test, say) while the table it will
+        # replace serves: once none is pending, it describes this table.
+        # (Under TSan in CI it read setting_renders 0 of a build in progress.)
+        self.server.wait_until(
+            lambda: not self.server.get_json("/api/costs")["sampling"]["settings_pending"],
+            120, "the cost settings to be timed")
         costs = self.server.get_json("/api/costs")
         self.assertEqual(costs["policy"], "cost")
         self.assertIs(costs["ready"], True)
@@ -129,7 +136,7 @@ class CostBalancer(ServerTestCase):
         await client.frame(self.next_id())  # served by the old table meanwhile
         self.server.wait_until(
             lambda: self.server.get_json("/api/costs")["generation"] == generation + 1,
-            marion_server.scaled(120), "the reloaded data's cost table")
+            120, "the reloaded data's cost table")
         costs = self.server.get_json("/api/costs")
         # A reload samples again, never reads back.
         self.assertIs(costs["sampling"]["from_cache"], False)
