@@ -1,6 +1,7 @@
 // Whole-file writes (pipeline/core/FileIo.h): a write replaces the file
 // whole or leaves it as it was, leaves no temporary file behind, and a
-// failure says why with the system's error, a full disk among them.
+// failure says why with the system's error, a full disk among them; a
+// write to a pipe goes through whole or says the reader has gone.
 
 #include "TestSupport.h"
 
@@ -10,7 +11,10 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <fcntl.h>
 #include <sys/resource.h>
+#include <thread>
+#include <unistd.h>
 
 using namespace marion;
 
@@ -87,6 +91,41 @@ TEST(FileIoTest, OutOfSpaceIsTheFullDiskCodesOnly) {
     EXPECT_TRUE(IoError("x", std::error_code(EDQUOT, std::generic_category())).outOfSpace());
     EXPECT_FALSE(IoError("x", std::make_error_code(std::errc::permission_denied)).outOfSpace());
     EXPECT_FALSE(IoError("x").outOfSpace());
+}
+
+TEST(FileIoTest, AWriteToAPipeGoesThroughWholeInManyShortWrites) {
+    int fds[2];
+    ASSERT_EQ(::pipe2(fds, O_CLOEXEC), 0);
+    // Four times a pipe's default buffer: the writer blocks and resumes.
+    std::vector<std::uint8_t> bytes(256 * 1024);
+    for (std::size_t i = 0; i < bytes.size(); ++i) {
+        bytes[i] = static_cast<std::uint8_t>(i * 7);
+    }
+    std::vector<std::uint8_t> read;
+    std::thread reader([&] {
+        std::uint8_t chunk[1000]; // an odd size, so reads and writes do not line up
+        ssize_t n = 0;
+        while ((n = ::read(fds[0], chunk, sizeof chunk)) > 0) {
+            read.insert(read.end(), chunk, chunk + n);
+        }
+    });
+    const std::error_code error = writeAll(fds[1], bytes);
+    ::close(fds[1]);
+    reader.join();
+    ::close(fds[0]);
+    EXPECT_FALSE(error) << error.message();
+    EXPECT_EQ(read, bytes);
+}
+
+TEST(FileIoTest, AWriteToAPipeWithoutAReaderSaysBrokenPipe) {
+    int fds[2];
+    ASSERT_EQ(::pipe2(fds, O_CLOEXEC), 0);
+    ::close(fds[0]);
+    auto* const previousHandler = std::signal(SIGPIPE, SIG_IGN); // EPIPE instead of a kill
+    const std::error_code error = writeAll(fds[1], bytesOf("a frame nobody reads"));
+    std::signal(SIGPIPE, previousHandler);
+    ::close(fds[1]);
+    EXPECT_EQ(error, std::errc::broken_pipe);
 }
 
 } // namespace

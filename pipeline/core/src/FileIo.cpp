@@ -49,6 +49,22 @@ std::string readFileText(const std::filesystem::path& path) {
     return readWhole<std::string>(path);
 }
 
+std::error_code writeAll(int fd, std::span<const std::uint8_t> bytes) {
+    std::size_t written = 0;
+    while (written < bytes.size()) {
+        const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+        if (n < 0 && errno == EINTR) {
+            continue;
+        }
+        if (n <= 0) {
+            return n < 0 ? std::error_code(errno, std::generic_category())
+                         : std::make_error_code(std::errc::io_error);
+        }
+        written += static_cast<std::size_t>(n);
+    }
+    return {};
+}
+
 void writeFileAtomically(const std::filesystem::path& path, std::span<const std::uint8_t> bytes) {
     // Unique per process and call, so concurrent writers of one path never
     // share a temporary file; the last rename wins, whole. Its name ends in
@@ -71,19 +87,9 @@ void writeFileAtomically(const std::filesystem::path& path, std::span<const std:
     if (fd < 0) {
         fail(lastError(), false);
     }
-    std::size_t written = 0;
-    while (written < bytes.size()) {
-        const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
-        if (n < 0 && errno == EINTR) {
-            continue;
-        }
-        if (n <= 0) {
-            const std::error_code code =
-                n < 0 ? lastError() : std::make_error_code(std::errc::io_error);
-            ::close(fd);
-            fail(code, true);
-        }
-        written += static_cast<std::size_t>(n);
+    if (const std::error_code code = writeAll(fd, bytes)) {
+        ::close(fd);
+        fail(code, true);
     }
     // On disk before the rename makes it the file: after a crash the path
     // holds the old bytes or the new, never an empty file (a full disk can

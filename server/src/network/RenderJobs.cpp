@@ -107,18 +107,7 @@ public:
 
     // False when ffmpeg is gone (it failed; its log says why).
     bool write(const std::vector<std::uint8_t>& bytes) {
-        std::size_t done = 0;
-        while (done < bytes.size()) {
-            const ssize_t n = ::write(mInput, bytes.data() + done, bytes.size() - done);
-            if (n < 0 && errno == EINTR) {
-                continue;
-            }
-            if (n <= 0) {
-                return false; // EPIPE: the job's thread blocks SIGPIPE
-            }
-            done += static_cast<std::size_t>(n);
-        }
-        return true;
+        return !writeAll(mInput, bytes); // EPIPE: the job's thread blocks SIGPIPE
     }
 
     // Ends the input and waits: ffmpeg's exit code (-1: killed by a signal).

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <span>
 #include <string>
+#include <system_error>
 #include <vector>
 
 namespace marion {
@@ -24,6 +25,11 @@ readFileBytes(const std::filesystem::path& path);
 // `path` is then as it was and no temporary file is left.
 MARION_EXPORT void writeFileAtomically(const std::filesystem::path& path,
                                        std::span<const std::uint8_t> bytes);
+
+// Writes all of `bytes` to the open descriptor `fd` (a file or a pipe),
+// through short writes and interrupted calls; the error that stopped it
+// (EPIPE: the reader has gone), or none.
+[[nodiscard]] MARION_EXPORT std::error_code writeAll(int fd, std::span<const std::uint8_t> bytes);
 
 // Where a program finds a folder it ships with (shaders, scene plugins, the
 // web client): the environment variable `env` when set, else
