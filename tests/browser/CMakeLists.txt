@@ -36,37 +36,29 @@ if(MARION_SANITIZE STREQUAL "")
 else()
     set(time_scale 4)
 endif()
-add_test(NAME browser.web_client
-    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/web_client.test.mjs)
-set_tests_properties(browser.web_client PROPERTIES
-    LABELS browser
-    # In the chain of the server tests (their lock), started first alike.
-    COST 1000
-    FIXTURES_REQUIRED marion_browser_deps
-    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
-    TIMEOUT 900
-    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn;MARION_SCENE_DIR=${MARION_SCENE_DIR};MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
+# A page test: Chromium against a marion-server of its own (the file's
+# server), one file at a time, in the chain of the server tests (their lock)
+# and started first alike. Extra arguments are more NAME=VALUE variables.
+function(marion_browser_test name file)
+    set(environment
+        "MARION_SERVER=$<TARGET_FILE:marion-server>" "MARION_CHROMIUM=${MARION_CHROMIUM}"
+        "MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts"
+        "MARION_TEST_TIME_SCALE=${time_scale}" "MARION_LOG_LEVEL=warn"
+        "MARION_SCENE_DIR=${MARION_SCENE_DIR}" ${ARGN})
+    add_test(NAME ${name}
+        COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/${file})
+    set_tests_properties(${name} PROPERTIES
+        LABELS browser
+        COST 1000
+        FIXTURES_REQUIRED marion_browser_deps
+        RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
+        TIMEOUT 900
+        ENVIRONMENT "${environment}")
+endfunction()
 
-# Views, stories and guided tours: a server of its own with a presets folder.
-add_test(NAME browser.tours
-    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/tours.test.mjs)
-set_tests_properties(browser.tours PROPERTIES
-    LABELS browser
-    # In the chain of the server tests (their lock), started first alike.
-    COST 1000
-    FIXTURES_REQUIRED marion_browser_deps
-    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
-    TIMEOUT 900
-    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn")
-
+marion_browser_test(browser.web_client web_client.test.mjs
+    "MARION_TEST_PLUGIN_DIR=${MARION_TEST_PLUGIN_DIR}")
+# Views, stories and guided tours: a server with a presets folder.
+marion_browser_test(browser.tours tours.test.mjs)
 # The studio: authoring presets and stories, a server with an author token.
-add_test(NAME browser.studio
-    COMMAND ${MARION_NODE} --test --test-concurrency=1 ${CMAKE_CURRENT_SOURCE_DIR}/studio_ui.test.mjs)
-set_tests_properties(browser.studio PROPERTIES
-    LABELS browser
-    # In the chain of the server tests (their lock), started first alike.
-    COST 1000
-    FIXTURES_REQUIRED marion_browser_deps
-    RESOURCE_LOCK "marion_server_tests;marion_browser_node_modules"
-    TIMEOUT 900
-    ENVIRONMENT "MARION_SERVER=$<TARGET_FILE:marion-server>;MARION_CHROMIUM=${MARION_CHROMIUM};MARION_BROWSER_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts;MARION_TEST_TIME_SCALE=${time_scale};MARION_LOG_LEVEL=warn")
+marion_browser_test(browser.studio studio_ui.test.mjs)

@@ -102,9 +102,13 @@ export function sleep(ms) {
 export const LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
     "--disable-component-update", "--disable-sync", "--no-first-run"];
 
-export async function openPage(browser, url, options = {}) {
+/** A page at `url` once its first frame is drawn and it has settled, with
+ *  its page and console errors collected in `problems`. `beforeGoto(page)`
+ *  runs before it loads (to listen from its first connection on). */
+export async function openPage(browser, url, options = {}, beforeGoto = null) {
     const context = await browser.newContext(options);
     const page = await context.newPage();
+    await beforeGoto?.(page);
     const problems = [];
     page.on("pageerror", (error) => problems.push(`page error: ${error.message}`));
     page.on("console", (message) => {

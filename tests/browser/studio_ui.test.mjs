@@ -21,7 +21,7 @@ import {after, before, describe, test} from "node:test";
 
 import {chromium, devices} from "playwright-core";
 
-import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, changed, gesture,
+import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, changed, gesture, openPage,
     screenshot, settle, sleep} from "./harness.mjs";
 
 const TOKEN = "studio-browser-test-token";
@@ -72,21 +72,11 @@ function recordRenders(page) {
 
 // A page whose renders are recorded from its first connection on.
 async function openRecorded(browser, url, options) {
-    const context = await browser.newContext(options);
-    const page = await context.newPage();
-    const sent = recordRenders(page);
-    const problems = [];
-    page.on("pageerror", (error) => problems.push(`page error: ${error.message}`));
-    page.on("console", (message) => {
-        if (message.type() === "error") {
-            problems.push(`console error: ${message.text()}`);
-        }
+    let sent = null;
+    const opened = await openPage(browser, url, options, (page) => {
+        sent = recordRenders(page);
     });
-    await page.goto(url);
-    await page.waitForFunction(() => window.marion && window.marion.framesDrawn > 0, null,
-        {timeout: FIRST_FRAME_MS});
-    await settle(page);
-    return {context, page, problems, sent};
+    return {...opened, sent};
 }
 
 async function statusText(page) {
