@@ -57,13 +57,14 @@ ARG DEBIAN_FRONTEND=noninteractive
 # scene plugins link (their own dependencies come with them): glvnd's EGL and
 # OpenGL dispatch, Mesa's EGL vendor and DRI drivers (llvmpipe when there is no
 # GPU), and the libraries of deploy/install-deps.sh. curl is for the health
-# check (deploy/healthcheck.sh).
+# check (deploy/healthcheck.sh), ffmpeg for the render jobs' MP4 encoding
+# (/api/render-jobs pipes JPEG frames into it; docs/stories.md).
 RUN apt-get update -q \
     && apt-get install -y -q --no-install-recommends \
         libegl1 libopengl0 libglvnd0 libegl-mesa0 libgl1-mesa-dri \
         libboost-program-options1.74.0 libfmt9 libspdlog1.10 libturbojpeg0 \
         libtiff6 libpng16-16 libpugixml1v5 libxxhash0 libblosc1 libzstd1 zlib1g \
-        libmeshoptimizer2d libssl3 curl \
+        libmeshoptimizer2d libssl3 curl ffmpeg \
     && rm -rf /var/lib/apt/lists/*
 
 # glvnd loads the EGL vendors named in egl_vendor.d; the NVIDIA container

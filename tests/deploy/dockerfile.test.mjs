@@ -208,6 +208,7 @@ test("the runtime stage has a package for every library the built programs link"
         ["libgl1-mesa-dri", "Mesa's drivers: llvmpipe without a GPU"],
         ["libglvnd0", "glvnd's dispatch (libEGL and libOpenGL link it)"],
         ["curl", "the HEALTHCHECK"],
+        ["ffmpeg", "spawned by the render jobs to encode MP4"],
     ]);
     const installed = aptPackages(instructions, runtime);
     const links = []; // [binary, soname, path]

@@ -20,7 +20,8 @@
 #    passes, the server runs as uid 10001. A second one with `-e
 #    MARION_PORT`: its health check passes too, and fails when pointed at no
 #    port file.
-# 4. `podman stop` with a WebSocket open: closed with 1001, exit code 0, the
+# 4. A story saved through /api/views and /api/stories and rendered to an
+#    MP4 by a render job (the image's ffmpeg); then `podman stop` with a WebSocket open: closed with 1001, exit code 0, the
 #    drain in the log.
 # 5. The containers and the image are removed (also on failure).
 #
@@ -305,7 +306,12 @@ fi
 t0=$(date +%s)
 # podman's stderr to a file: without systemd it logs that it cannot start
 # the health check's timer (podman healthcheck run below does not need one).
-"${run[@]}" --name "$BY_OPTION" "${publish_option[@]}" "$IMAGE" --port "$port_option" \
+# The first one also lets an illustrator author into a presets folder (a
+# tmpfs where an operator would mount a volume) and render a story to MP4.
+AUTHOR_TOKEN=image-check-$$-$RANDOM
+"${run[@]}" --name "$BY_OPTION" "${publish_option[@]}" \
+    -e MARION_AUTHOR_TOKEN="$AUTHOR_TOKEN" --tmpfs /srv/presets:rw,mode=1777 \
+    "$IMAGE" --port "$port_option" --presets /srv/presets \
     >/dev/null 2>"$WORK/run.log" || die "podman run failed: $(cat "$WORK/run.log")"
 "${run[@]}" --name "$BY_ENV" "${publish_env[@]}" -e MARION_PORT="$port_env" "$IMAGE" \
     >/dev/null 2>"$WORK/run.log" || die "podman run failed: $(cat "$WORK/run.log")"
@@ -336,8 +342,9 @@ log "$BY_OPTION: marion-server (PID 1) runs as uid $UID_EXPECTED"
 # --- 4. render, then stop with the WebSocket open -----------------------------
 t0=$(date +%s)
 /usr/bin/python3 "$ROOT/tests/deploy/image_check_client.py" --port "$host_option" \
-    --width 320 --height 180 -- podman stop --time 45 "$BY_OPTION" ||
-    die "the frame over /ws or the close with 1001 failed"
+    --width 320 --height 180 --author-token "$AUTHOR_TOKEN" \
+    -- podman stop --time 45 "$BY_OPTION" ||
+    die "the render job, the frame over /ws or the close with 1001 failed"
 stop_seconds=$(($(date +%s) - t0))
 exit_code=$(podman inspect --format '{{.State.ExitCode}}' "$BY_OPTION")
 [[ $exit_code == 0 ]] || die "$BY_OPTION exited with $exit_code after podman stop, not 0"
