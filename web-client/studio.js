@@ -320,9 +320,14 @@ export class StudioPanel {
         const actions = element("div", "marion-studio-row");
         const save = button("Save story", "save-story");
         save.addEventListener("click", () => this._saveStory());
+        // Back to the story as the server holds it now: after a conflict, the
+        // version another author saved meanwhile. Unsaved edits are lost, so
+        // a second press confirms.
+        this._revertStory = button("Revert", "revert-story", "Revert to the saved story");
+        this._confirming(this._revertStory, "Discard?", () => this._openStory(this._loadedStory));
         this._deleteStory = button("Delete story", "delete-story");
         this._confirming(this._deleteStory, "Delete?", () => this._removeStory());
-        actions.append(save, this._deleteStory);
+        actions.append(save, this._revertStory, this._deleteStory);
 
         section.append(pick, naming, this._steps, adding, timeline, actions);
         return section;
@@ -374,6 +379,7 @@ export class StudioPanel {
         this._play.disabled = this._draft.length === 0;
         this._showClock();
         this._deleteStory.disabled = this._loadedStory === null;
+        this._revertStory.disabled = this._loadedStory === null;
     }
 
     _stepRow(step, i, presets) {
@@ -752,8 +758,8 @@ export class StudioPanel {
             return;
         }
         if (error.conflict && error.kind === KINDS.story) {
-            this._say(`${error.message}. Choose the story above to load the version saved ` +
-                "meanwhile, and redo your change there.", "error");
+            this._say(`${error.message}. Press Revert to load the version saved meanwhile, ` +
+                "then redo your change there.", "error");
             return;
         }
         if (error.conflict) {

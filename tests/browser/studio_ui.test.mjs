@@ -294,4 +294,74 @@ describe("the studio against marion-server --presets with an author token", () =
             await context.close();
         });
     }
+
+    test("two authors editing one story: the later save gets 412, nothing is lost, " +
+         "and Revert loads the other's version to redo the change on", async () => {
+        const headers = {Authorization: `Bearer ${TOKEN}`, "Content-Type": "application/json"};
+        const api = (kind, name) => `${server.url}/api/${kind}/${encodeURIComponent(name)}`;
+        for (const [i, view] of VIEWS.slice(0, 2).entries()) {
+            const response = await fetch(api("views", `shared-${i}`), {method: "PUT", headers,
+                body: JSON.stringify({name: `shared-${i}`, camera: view.camera, parameters: {}})});
+            assert.equal(response.status, 201, await response.text());
+        }
+        const story = "shared story";
+        const created = await fetch(api("stories", story), {method: "PUT", headers,
+            body: JSON.stringify({name: story, steps: [{preset: "shared-0", hold: 1},
+                {preset: "shared-1", transition: 2, hold: 1}]})});
+        assert.equal(created.status, 201, await created.text());
+
+        const desktop = PROFILES[0].options;
+        const authors = [];
+        for (let i = 0; i < 2; ++i) {
+            const author = await openPage(browser, `${server.url}/?studio`, desktop);
+            const page = author.page;
+            await page.locator("[data-studio-token]").fill(TOKEN);
+            await page.locator("[data-studio-use-token]").click();
+            await waitForStatus(page, /Signed in/);
+            await page.locator("[data-studio-story-select]").selectOption(story);
+            await page.locator("[data-studio-step='1']").waitFor();
+            authors.push(author);
+        }
+        const setField = async (page, step, field, value) => {
+            const input = page.locator(`[data-studio-step='${step}'] [data-studio-step-${field}]`);
+            await input.fill(String(value));
+            await input.dispatchEvent("change");
+        };
+        const stored = async () => (await (await fetch(api("stories", story), {headers})).json()).steps;
+
+        // Both read version 1; the first saves a longer transition.
+        const [first, second] = authors.map((a) => a.page);
+        await setField(first, 1, "transition", 3);
+        await first.locator("[data-studio-save-story]").click();
+        await waitForStatus(first, /Saved the story/);
+        // The second saves a longer hold over the version it read: refused,
+        // the first's change stays on the server and the second's in its editor.
+        await setField(second, 1, "hold", 5);
+        await second.locator("[data-studio-save-story]").click();
+        await waitForStatus(second, /Revert/);
+        assert.equal(await second.locator("[data-studio-status]").getAttribute("data-level"),
+            "error");
+        assert.deepEqual((await stored())[1], {preset: "shared-1", transition: 3,
+            easing: "ease-in-out", hold: 1});
+        assert.equal(await second.locator("[data-studio-step='1'] [data-studio-step-hold]")
+            .inputValue(), "5");
+        // Revert (pressed twice: it discards the unsaved edit) loads the
+        // first's version; the change redone on it saves, and both are kept.
+        const revert = second.locator("[data-studio-revert-story]");
+        await revert.click();
+        assert.equal(await revert.textContent(), "Discard?");
+        await revert.click();
+        await second.waitForFunction(() => document.querySelector(
+            "[data-studio-step='1'] [data-studio-step-transition]")?.value === "3");
+        await setField(second, 1, "hold", 5);
+        await second.locator("[data-studio-save-story]").click();
+        await waitForStatus(second, /Saved the story/);
+        assert.deepEqual((await stored())[1], {preset: "shared-1", transition: 3,
+            easing: "ease-in-out", hold: 5});
+        for (const author of authors) {
+            // Chromium logs the refused save's response itself; nothing else.
+            assert.deepEqual(author.problems.filter((p) => !/status of 412/.test(p)), []);
+            await author.context.close();
+        }
+    });
 });
