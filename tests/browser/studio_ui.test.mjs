@@ -243,33 +243,33 @@ describe("the studio against marion-server --presets with an author token", () =
             assert.ok(changed(named, drafted) < 0.02,
                 `the saved story at t = 3 is not the draft's picture there ` +
                 `(${changed(named, drafted).toFixed(3)} of the pixels differ)`);
-            if (!profile.touch) {
-                // Exported: a render job of the saved story, 10 fps at 320 x 180.
-                await page.locator("[data-studio-export-width]").fill("320");
-                await page.locator("[data-studio-export-height]").fill("180");
-                await page.locator("[data-studio-export-fps]").fill("10");
-                await page.locator("[data-studio-export]").click();
-                await page.locator("[data-studio-download]").waitFor({timeout: 300000 * SCALE});
-                const job = await page.evaluate(() => window.marion.studio.job);
-                assert.equal(job.state, "done");
-                assert.equal(job.frames, 91); // floor(9 s x 10) + 1, as marion-render --story
-                const video = Buffer.from(await (await fetch(
-                    `${server.url}/api/render-jobs/${job.id}/video`,
-                    {headers: {Authorization: `Bearer ${TOKEN}`}})).arrayBuffer());
-                assert.equal(String(video.length),
-                    await page.locator("[data-studio-download]").getAttribute("data-bytes"));
-                const file = path.join(folder, "export.mp4.probe");
-                fs.writeFileSync(file, video);
-                const probe = JSON.parse(execFileSync("ffprobe", ["-v", "error", "-count_frames",
-                    "-select_streams", "v:0", "-show_entries",
-                    "stream=width,height,nb_read_frames:format=duration", "-of", "json", file],
-                {encoding: "utf8"}));
-                fs.rmSync(file);
-                assert.equal(Number(probe.streams[0].nb_read_frames), 91);
-                assert.deepEqual([probe.streams[0].width, probe.streams[0].height], [320, 180]);
-                assert.ok(Math.abs(Number(probe.format.duration) - 9.1) < 0.06,
-                    `duration ${probe.format.duration}`);
-            }
+            // Exported: a render job of the saved story, 10 fps at 320 x 180
+            // (tapped on the tablet).
+            await page.locator("[data-studio-export-width]").fill("320");
+            await page.locator("[data-studio-export-height]").fill("180");
+            await page.locator("[data-studio-export-fps]").fill("10");
+            const exportButton = page.locator("[data-studio-export]");
+            await (profile.touch ? exportButton.tap() : exportButton.click());
+            await page.locator("[data-studio-download]").waitFor({timeout: 300000 * SCALE});
+            const job = await page.evaluate(() => window.marion.studio.job);
+            assert.equal(job.state, "done");
+            assert.equal(job.frames, 91); // floor(9 s x 10) + 1, as marion-render --story
+            const video = Buffer.from(await (await fetch(
+                `${server.url}/api/render-jobs/${job.id}/video`,
+                {headers: {Authorization: `Bearer ${TOKEN}`}})).arrayBuffer());
+            assert.equal(String(video.length),
+                await page.locator("[data-studio-download]").getAttribute("data-bytes"));
+            const file = path.join(folder, "export.mp4.probe");
+            fs.writeFileSync(file, video);
+            const probe = JSON.parse(execFileSync("ffprobe", ["-v", "error", "-count_frames",
+                "-select_streams", "v:0", "-show_entries",
+                "stream=width,height,nb_read_frames:format=duration", "-of", "json", file],
+            {encoding: "utf8"}));
+            fs.rmSync(file);
+            assert.equal(Number(probe.streams[0].nb_read_frames), 91);
+            assert.deepEqual([probe.streams[0].width, probe.streams[0].height], [320, 180]);
+            assert.ok(Math.abs(Number(probe.format.duration) - 9.1) < 0.06,
+                `duration ${probe.format.duration}`);
             assert.deepEqual(problems, []);
 
             // Elsewhere, with no studio: the story is listed and plays by name.
