@@ -236,6 +236,22 @@ HttpResponse jobResponse(const HttpRequest& request, JobAnswer answer) {
     return res;
 }
 
+// A file's name as a download's (RFC 6266's UTF-8 form, percent-encoded).
+std::string downloadName(const std::filesystem::path& path) {
+    std::string encoded;
+    for (const char byte : path.filename().string()) {
+        const auto c = static_cast<unsigned char>(byte);
+        if (std::isalnum(c) != 0 || c == '.' || c == '-' || c == '_') {
+            encoded += static_cast<char>(c);
+        } else {
+            char hex[4];
+            std::snprintf(hex, sizeof hex, "%%%02X", c);
+            encoded += hex;
+        }
+    }
+    return encoded;
+}
+
 // /api/render-jobs[/ID[/video]]: `rest` is what follows the collection's path.
 HttpAnswer renderJobsAnswer(ServerState& state, const HttpRequest& request, std::string_view rest) {
     const http::verb method = request.method();
@@ -285,30 +301,22 @@ HttpAnswer renderJobsAnswer(ServerState& state, const HttpRequest& request, std:
                               "the video " + path.filename().string() +
                                   " cannot be served: " + error.message());
     }
+    const std::string disposition = "attachment; filename*=UTF-8''" + downloadName(path);
+    if (method == http::verb::head) {
+        // The headers alone: a file body is always written whole.
+        HttpResponse res = response(request, http::status::ok, {}, "video/mp4");
+        res.content_length(body.size());
+        res.set(http::field::content_disposition, disposition);
+        return res;
+    }
     FileResponse res{http::status::ok, request.version()};
     res.set(http::field::server, "marion");
     res.set(http::field::content_type, "video/mp4");
     res.set(http::field::cache_control, "no-store");
+    res.set(http::field::content_disposition, disposition);
     res.keep_alive(request.keep_alive());
-    if (method == http::verb::head) {
-        res.content_length(body.size());
-    } else {
-        res.body() = std::move(body);
-        res.prepare_payload();
-    }
-    // The story's name, as a download's file name (RFC 6266, UTF-8 form).
-    std::string encoded;
-    for (const char byte : path.filename().string()) {
-        const auto c = static_cast<unsigned char>(byte);
-        if (std::isalnum(c) != 0 || c == '.' || c == '-' || c == '_') {
-            encoded += static_cast<char>(c);
-        } else {
-            char hex[4];
-            std::snprintf(hex, sizeof hex, "%%%02X", c);
-            encoded += hex;
-        }
-    }
-    res.set(http::field::content_disposition, "attachment; filename*=UTF-8''" + encoded);
+    res.body() = std::move(body);
+    res.prepare_payload();
     return res;
 }
 
