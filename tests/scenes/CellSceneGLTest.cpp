@@ -5,8 +5,10 @@
 
 #include <marion/core/Error.h>
 #include <marion/data/Mesh.h>
+#include <marion/gl/OpenGL.h>
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
+#include <marion/render/LayerPasses.h>
 #include <marion/scenes/CellScene.h>
 
 #include <glm/geometric.hpp>
@@ -173,6 +175,45 @@ TEST_F(CellSceneGLTest, CameraInsideTheCellRendersFinitely) {
     const Image image = render(scene, scene.defaults(), {64, 64}, nullptr, inside);
     const std::uint8_t* centre = image.view().pixel(32, 32);
     EXPECT_GT(centre[2], 80) << "the nucleus ahead is seen from inside the membrane";
+}
+
+// The linear depth of attachment 1 of a frame rendered with depth, as a
+// vector with row 0 at the bottom.
+std::vector<float> depthOf(const RenderTarget& target) {
+    const Extent size = target.size();
+    std::vector<float> depth(static_cast<std::size_t>(size.width) *
+                             static_cast<std::size_t>(size.height));
+    glGetTextureImage(target.colour(1).id(), 0, GL_RED, GL_FLOAT,
+                      static_cast<GLsizei>(depth.size() * sizeof(float)), depth.data());
+    return depth;
+}
+
+TEST_F(CellSceneGLTest, ADepthRequestAddsTheCompositeDepthAndChangesNoPixel) {
+    CellScene scene(resources, cell());
+    const Extent size{96, 64};
+    const Camera camera = scene.framingCamera(40.0f, 1.5f);
+    FrameReport plain;
+    const Image without = readColour(scene.render({size, camera}, scene.defaults(), &plain));
+    FrameReport deep;
+    const RenderTarget& target =
+        scene.render({size, camera, std::nullopt, true}, scene.defaults(), &deep);
+    EXPECT_EQ(test::differingPixels(without, readColour(target)), 0u);
+    // Only the frame that asks for it copies its depth out.
+    const auto has = [](const FrameReport& report) {
+        return std::any_of(report.passes.begin(), report.passes.end(),
+                           [](const FrameReport::Pass& p) { return p.name == "depth-out"; });
+    };
+    EXPECT_FALSE(has(plain));
+    EXPECT_TRUE(has(deep));
+    // The membrane ball (radius 5 about the origin) in the middle; nothing
+    // in the corner, also outside the frame's render area.
+    const std::vector<float> depth = depthOf(target);
+    const float distance = glm::length(camera.eye - camera.target);
+    const float middle = depth[static_cast<std::size_t>(32 * 96 + 48)];
+    EXPECT_GT(middle, distance - 5.1f);
+    EXPECT_LT(middle, distance + 5.1f);
+    EXPECT_EQ(depth[0], EMPTY_DEPTH);
+    EXPECT_EQ(depth.back(), EMPTY_DEPTH);
 }
 
 TEST_F(CellSceneGLTest, ExtremeAspectRatiosRender) {

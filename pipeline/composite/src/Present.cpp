@@ -1,6 +1,7 @@
 #include <marion/composite/Present.h>
 #include <marion/gl/Fullscreen.h>
 #include <marion/gl/OpenGL.h>
+#include <marion/render/LayerPasses.h>
 
 #include <glm/gtc/type_ptr.hpp>
 
@@ -8,6 +9,7 @@ namespace marion {
 namespace {
 const ProgramDesc PRESENT{
     "common/fullscreen.vert", "composite/present.frag", "", {{"PRESENT", "1"}}};
+const ProgramDesc DEPTH_OUT{"common/fullscreen.vert", "composite/depth_out.frag", "", {}};
 // layout(location) of uBackground in shaders/composite/finish.glsl.
 constexpr GLint BACKGROUND = 15;
 } // namespace
@@ -40,6 +42,33 @@ void addPresentPass(FrameGraph& graph, ResourceManager& resources, FrameResource
             glDisable(GL_BLEND);
             glDisable(GL_CULL_FACE);
             glBindTextureUnit(0, r.texture(colour));
+            glUseProgram(program.id());
+            drawFullscreenTriangle(resources);
+            glUseProgram(0);
+        };
+    });
+}
+
+void addDepthOutputPass(FrameGraph& graph, ResourceManager& resources, FrameResource depth,
+                        FrameResource output) {
+    graph.addPass({"depth-out", "", ""}, [&resources, depth, output](FrameGraph::Builder& builder) {
+        builder.read(depth);
+        builder.write(output);
+        return [&resources, depth, output](const FrameGraph::Resources& r) {
+            const gl::Program& program = resources.program("composite/depth_out", DEPTH_OUT);
+            r.bindTargets({output});
+            const Extent size = r.desc(output).size;
+            if (r.renderArea(size) != PixelRect::of(size)) {
+                // Nothing shows outside the render area.
+                const GLfloat empty[4] = {EMPTY_DEPTH, 0.0f, 0.0f, 0.0f};
+                glDisable(GL_SCISSOR_TEST);
+                glClearBufferfv(GL_COLOR, 0, empty);
+                glEnable(GL_SCISSOR_TEST);
+            }
+            glDisable(GL_DEPTH_TEST);
+            glDisable(GL_BLEND);
+            glDisable(GL_CULL_FACE);
+            glBindTextureUnit(0, r.texture(depth));
             glUseProgram(program.id());
             drawFullscreenTriangle(resources);
             glUseProgram(0);

@@ -56,7 +56,11 @@ RenderedFrame FrameRenderer::render(const HostFrameRequest& request, ParameterSe
     // The framing camera is the requested frame's, not the reduced one's:
     // rounding may shift the aspect by a pixel's worth.
     const Camera camera = request.camera ? *request.camera : framingCamera(request.size);
-    frame.target = &mRenderer.render({frame.renderedSize, camera}, parameters, report);
+    frame.target = &mRenderer.render({frame.renderedSize, camera, std::nullopt, request.depth},
+                                     parameters, report);
+    if (request.depth) {
+        frame.depth = &frame.target->colour(1);
+    }
     if (frame.renderedSize == request.size) {
         return frame;
     }

@@ -404,7 +404,11 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
 
     mResources.setOutputSize(size);
     const RenderTarget& output =
-        mResources.renderTarget("cell/output", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
+        request.depth
+            ? mResources.renderTarget(
+                  "cell/output+depth",
+                  {{TextureFormat::RGBA8, TextureFormat::R32F}, std::nullopt, 1.0f})
+            : mResources.renderTarget("cell/output", {{TextureFormat::RGBA8}, std::nullopt, 1.0f});
     const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
     const Bounds bounds = mCell->bounds();
     const FrameView view = request.depthRange
@@ -470,6 +474,11 @@ const RenderTarget& CellScene::render(const CellFrameRequest& request,
         parameters.colour("effects.background")};
     addEffectsAndPresent(graph, {view, size, mResources, request.camera.target}, composite,
                          parameters, target);
+    if (request.depth) {
+        addDepthOutputPass(graph, mResources, composite.depth,
+                           graph.importTexture("output-depth", {size, TextureFormat::R32F},
+                                               output.colour(1).id()));
+    }
 
     graph.compile();
     {

@@ -23,6 +23,13 @@ struct PresentTarget {
 MARION_EXPORT void addPresentPass(FrameGraph& graph, ResourceManager& resources,
                                   FrameResource colour, const PresentTarget& target);
 
+// Adds the pass "depth-out": copies the composite's linear depth `depth`
+// (R32F) into the imported R32F `output`, EMPTY_DEPTH outside the frame's
+// render area, so the host can re-project the frame. Added only for a frame
+// whose depth is asked for.
+MARION_EXPORT void addDepthOutputPass(FrameGraph& graph, ResourceManager& resources,
+                                      FrameResource depth, FrameResource output);
+
 // For a pass that presents: binds the output as its only draw target and
 // sets the background of shaders/composite/finish.glsl in `program` (built
 // with PRESENT defined). When the frame has a render area, the output

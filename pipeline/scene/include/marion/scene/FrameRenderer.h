@@ -27,12 +27,17 @@ struct HostFrameRequest {
     Extent size{640, 360};
     std::optional<Camera> camera;        // default: FrameRenderer::framingCamera(size)
     std::optional<QualityPreset> preset; // default: full size, the parameters as given
+    bool depth = false;                  // the frame's depth too (RenderedFrame::depth)
 };
 
 struct RenderedFrame {
     const RenderTarget* target = nullptr; // exactly the requested size; valid until the next render
     Extent renderedSize;                  // what the scene rendered before scaling up
     std::optional<int> jpegQuality;       // the preset's; empty without one
+    // With HostFrameRequest::depth: the composite's linear depth (R32F, µm
+    // along the view axis, EMPTY_DEPTH where empty) at renderedSize, which a
+    // preset may make smaller than the colour; valid until the next render.
+    const gl::Texture* depth = nullptr;
 };
 
 // Lives on the GL thread of the SceneRenderer it renders with; keeps a

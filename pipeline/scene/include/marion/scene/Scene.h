@@ -24,11 +24,13 @@
 namespace marion {
 
 // One frame to render: its size, the camera and, when given, the near and
-// far planes (otherwise the scene fits them to the data).
+// far planes (otherwise the scene fits them to the data). With `depth`, the
+// frame's depth as well (what image-space reprojection of it needs).
 struct SceneFrameRequest {
     Extent size{640, 360};
     Camera camera;
     std::optional<DepthRange> depthRange;
+    bool depth = false;
 };
 
 // What a frame executed, pass by pass (marion-render --report).
@@ -73,8 +75,11 @@ public:
     [[nodiscard]] ParameterSet defaults() const { return ParameterSet(schema()); }
 
     // Renders one frame and returns the target holding it (RGBA8, sRGB
-    // values, bottom-up rows). Throws ConfigError, before any GL call, for a
-    // request or parameters the scene cannot render (saying which and why).
+    // values, bottom-up rows); with request.depth, its colour attachment 1
+    // holds the depth of the composited frame (R32F, linear µm along the
+    // view axis, EMPTY_DEPTH of LayerPasses.h where nothing shows). Throws
+    // ConfigError, before any GL call, for a request or parameters the scene
+    // cannot render (saying which and why).
     virtual const RenderTarget& render(const SceneFrameRequest& request,
                                        const ParameterSet& parameters,
                                        FrameReport* report = nullptr) = 0;
