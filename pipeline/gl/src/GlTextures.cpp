@@ -18,6 +18,8 @@ GLenum internalFormat(TextureFormat format) noexcept {
         return GL_RG32F;
     case TextureFormat::R32F:
         return GL_R32F;
+    case TextureFormat::R16:
+        return GL_R16;
     case TextureFormat::R32UI:
         return GL_R32UI;
     case TextureFormat::RGBA32UI:
@@ -34,8 +36,8 @@ gl::Texture makeTexture2D(TextureFormat format, Extent size, const std::string& 
     gl::Texture texture{GL_TEXTURE_2D};
     const GLuint id = texture.id();
     glTextureStorage2D(id, 1, internalFormat(format), size.width, size.height);
-    const bool exact = isDepthFormat(format) || format == TextureFormat::R32UI ||
-                       format == TextureFormat::RGBA32UI;
+    const bool exact = isDepthFormat(format) || format == TextureFormat::R16 ||
+                       format == TextureFormat::R32UI || format == TextureFormat::RGBA32UI;
     const GLint filter = exact ? GL_NEAREST : GL_LINEAR;
     glTextureParameteri(id, GL_TEXTURE_MIN_FILTER, filter);
     glTextureParameteri(id, GL_TEXTURE_MAG_FILTER, filter);

@@ -51,6 +51,7 @@ enum class TextureFormat : std::uint8_t {
     RG16F,
     RG32F,
     R32F,
+    R16, // unsigned normalised: 16-bit codes (DepthCode of Reprojection.h)
     R32UI,
     RGBA32UI,
     Depth24,
