@@ -55,3 +55,11 @@ target_link_libraries(marion-mesh-study PRIVATE
 target_compile_definitions(marion-mesh-study PRIVATE
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-mesh-study)
+
+# Image-space reprojection (the smart cache): PSNR and SSIM of warped frames
+# against exact renders per orbit and dolly offset, warp against render time.
+add_executable(marion-reprojection-study reprojection/ReprojectionStudy.cpp)
+target_link_libraries(marion-reprojection-study PRIVATE marion::pipeline marion_cell_render)
+target_compile_definitions(marion-reprojection-study PRIVATE
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-reprojection-study)

@@ -12,16 +12,15 @@
 //                        [--width 1280 --height 720] [--repeats 5] [--views 3]
 //                        [--only KNOB]
 
+#include "../support/StudyCell.h"
+
 #include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FileIo.h>
 #include <marion/core/Image.h>
-#include <marion/data/BuiltinCell.h>
-#include <marion/data/ProcessedCache.h>
 #include <marion/gl/Context.h>
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
-#include <marion/processing/CellProcessing.h>
 #include <marion/scene/QualityPreset.h>
 #include <marion/scenes/CellScene.h>
 
@@ -229,23 +228,6 @@ private:
     std::vector<marion::Image> mReference;
 };
 
-std::shared_ptr<const marion::CellData> loadCell(const std::string& which) {
-    marion::ProcessedCache cache(marion::ProcessedCache::defaultDirectory());
-    if (which == "builtin") {
-        return marion::processCell(marion::makeBuiltinCell().manifest, &cache);
-    }
-    std::filesystem::path manifest = which;
-    if (which == "cell06") {
-        manifest = std::filesystem::path(MARION_SHARED_DATA_DIR) /
-                   "allen-hipsc-cell06/cell06.manifest.json";
-        if (!std::filesystem::exists(manifest)) {
-            throw marion::ConfigError(manifest.string() +
-                                      " is absent; pass --cell builtin or a manifest");
-        }
-    }
-    return marion::processCell(marion::readManifest(manifest), &cache);
-}
-
 Options parseOptions(int argc, char** argv) {
     Options options;
     for (int i = 1; i < argc; ++i) {
@@ -290,7 +272,7 @@ Options parseOptions(int argc, char** argv) {
 int run(const Options& options) {
     marion::Context context;
     std::cerr << "quality study on " << context.device().renderer << "\n";
-    const auto cell = loadCell(options.cell);
+    const auto cell = marion::bench::loadStudyCell(options.cell);
     Study study(options, cell);
 
     // The layers the knobs act on, by kind.
