@@ -196,6 +196,34 @@ TEST(DepthCodeTest, WhatIsNotAPositiveFiniteDepthIsEmpty) {
     EXPECT_TRUE(std::isinf(DepthCode::decode(DepthCode::EMPTY, 10.0f)));
 }
 
+TEST(CameraOffsetTest, OrbitsPansRollsAndDolliesAreMeasuredApart) {
+    const Camera from = front();
+    const CameraOffset same = cameraOffset(from, from);
+    EXPECT_EQ(same.degrees, 0.0);
+    EXPECT_EQ(same.dolly, 0.0);
+    EXPECT_TRUE(same.within(0.0, 0.0));
+    EXPECT_NEAR(cameraOffset(from, orbit(from, 2.0f)).degrees, 2.0, 1e-3);
+    EXPECT_NEAR(cameraOffset(from, orbit(from, 2.0f)).dolly, 0.0, 1e-6);
+    const CameraOffset dollied = cameraOffset(from, front(110.0f));
+    EXPECT_NEAR(dollied.degrees, 0.0, 1e-3);
+    EXPECT_NEAR(dollied.dolly, std::log(1.1), 1e-5);
+    Camera pan = from;
+    pan.target = {100.0f * std::tan(glm::radians(3.0f)), 0.0f, 0.0f};
+    EXPECT_NEAR(cameraOffset(from, pan).degrees, 3.0, 1e-2);
+    Camera roll = from;
+    roll.up = {std::sin(glm::radians(5.0f)), std::cos(glm::radians(5.0f)), 0.0f};
+    EXPECT_NEAR(cameraOffset(from, roll).degrees, 5.0, 1e-3);
+    Camera wider = from;
+    wider.fovDeg = 45.0f;
+    EXPECT_FALSE(cameraOffset(from, wider).within(180.0, 10.0));
+    // Degenerate cameras are far, not NaN.
+    Camera broken = from;
+    broken.eye = broken.target;
+    const CameraOffset far = cameraOffset(from, broken);
+    EXPECT_FALSE(far.within(10.0, 10.0));
+    EXPECT_FALSE(std::isnan(far.degrees));
+}
+
 TEST_F(ReprojectionGLTest, TheGpuEncodesDepthAsTheCpuDoes) {
     const Extent size{8, 4};
     std::vector<float> depth(32);

@@ -235,5 +235,106 @@ TEST(FrameCacheTest, CapacityZeroKeepsNothingButStillShares) {
     EXPECT_EQ(cache.stats().entries, 0u);
 }
 
+// A frame that may be re-projected: rendered with `camera`.
+CachedFrame warpable(const Camera& camera, std::size_t bytes = 100) {
+    CachedFrame f = frame(bytes);
+    auto warp = std::make_shared<WarpSource>();
+    warp->camera = camera;
+    warp->depthSize = {4, 2};
+    warp->depth.assign(8, 1);
+    f.warp = std::move(warp);
+    return f;
+}
+
+// The message's camera orbited by `degrees` about z through its target.
+RenderMessage orbited(float degrees) {
+    RenderMessage m = message();
+    const float a = degrees * 3.14159265f / 180.0f;
+    const glm::vec3 offset = m.camera->eye - m.camera->target;
+    m.camera->eye =
+        m.camera->target + glm::vec3(std::cos(a) * offset.x - std::sin(a) * offset.y,
+                                     std::sin(a) * offset.x + std::cos(a) * offset.y, offset.z);
+    return m;
+}
+
+// Leads and completes `m`'s render with `f`, kept.
+void keep(FrameCache& cache, const RenderMessage& m, CachedFrame f) {
+    ASSERT_EQ(cache.lookup(key(m), {}).outcome, FrameCache::Outcome::Lead);
+    (void)cache.complete(key(m), std::move(f), true);
+}
+
+TEST(FrameKeyTest, TheViewKeyIsTheStateWithoutTheCamera) {
+    const RenderMessage base = message();
+    EXPECT_EQ(viewKeyOf(key(orbited(3.0f))), viewKeyOf(key(base)));
+    EXPECT_NE(key(orbited(3.0f)), key(base));
+    RenderMessage framing = base;
+    framing.camera.reset(); // the framing camera: a camera like any other here
+    EXPECT_EQ(viewKeyOf(key(framing)), viewKeyOf(key(base)));
+    RenderMessage other = base;
+    other.params = {{"membrane.visible", false}};
+    EXPECT_NE(viewKeyOf(key(other)), viewKeyOf(key(base)));
+    other = base;
+    other.width = 320;
+    EXPECT_NE(viewKeyOf(key(other)), viewKeyOf(key(base)));
+    EXPECT_EQ(viewKeyOf(""), "");
+}
+
+// An orbit about z moves the message's eye, 21.8 degrees above the target's
+// plane, through this angle per degree of azimuth.
+const double ELEVATED = std::cos(std::atan(12.0 / 30.0));
+
+TEST(FrameCacheTest, TheNearestFrameOfTheSameStateWithinTheToleranceIsFound) {
+    FrameCache cache(1 << 20);
+    keep(cache, message(), warpable(*message().camera));
+    keep(cache, orbited(4.0f), warpable(*orbited(4.0f).camera));
+    // A frame without depth is never a source.
+    keep(cache, orbited(1.5f), frame(100));
+
+    const auto near = cache.nearest(key(orbited(1.0f)), *orbited(1.0f).camera, 3.0, 0.1);
+    ASSERT_TRUE(near.has_value());
+    EXPECT_NEAR(near->offset.degrees, 1.0 * ELEVATED, 1e-3);
+    EXPECT_NEAR(near->frame.warp->camera.eye.x, message().camera->eye.x, 1e-6);
+    const auto nearer = cache.nearest(key(orbited(3.0f)), *orbited(3.0f).camera, 3.0, 0.1);
+    ASSERT_TRUE(nearer.has_value());
+    EXPECT_NEAR(nearer->offset.degrees, 1.0 * ELEVATED, 1e-3); // the 4-degree one
+    // Beyond the tolerance, or another state: nothing.
+    EXPECT_FALSE(cache.nearest(key(orbited(9.0f)), *orbited(9.0f).camera, 3.0, 0.1));
+    RenderMessage other = orbited(1.0f);
+    other.params = {{"membrane.visible", false}};
+    EXPECT_FALSE(cache.nearest(key(other), *other.camera, 3.0, 0.1));
+    // Another field of view is never re-projected.
+    RenderMessage wider = orbited(1.0f);
+    wider.camera->fovDeg = 50.0f;
+    EXPECT_FALSE(cache.nearest(key(wider), *wider.camera, 3.0, 0.1));
+}
+
+TEST(FrameCacheTest, ANearDuplicateOfAKeptFrameIsNotKept) {
+    FrameCache cache(1 << 20, {0.25, 0.01});
+    keep(cache, message(), warpable(*message().camera));
+    keep(cache, orbited(0.1f), warpable(*orbited(0.1f).camera));
+    keep(cache, orbited(1.0f), warpable(*orbited(1.0f).camera));
+    const FrameCacheStats stats = cache.stats();
+    EXPECT_EQ(stats.entries, 2u);
+    EXPECT_EQ(stats.nearDuplicates, 1u);
+    // The duplicate's own key then misses, and is served from its neighbour.
+    EXPECT_EQ(cache.lookup(key(orbited(0.1f)), {}).outcome, FrameCache::Outcome::Lead);
+    EXPECT_TRUE(cache.nearest(key(orbited(0.1f)), *orbited(0.1f).camera, 0.5, 0.01));
+}
+
+TEST(FrameCacheTest, EvictedAndInvalidatedFramesAreNoSourceAnyMore) {
+    // Room for two frames of 100 bytes with their depth and keys.
+    const std::size_t one = 100 + key(message()).size() + 8 * 2 + sizeof(WarpSource);
+    FrameCache cache(2 * one + one / 2);
+    keep(cache, message(), warpable(*message().camera));
+    keep(cache, orbited(2.0f), warpable(*orbited(2.0f).camera));
+    keep(cache, orbited(4.0f), warpable(*orbited(4.0f).camera)); // evicts the first
+    EXPECT_EQ(cache.stats().evictions, 1u);
+    const auto near = cache.nearest(key(orbited(0.5f)), *orbited(0.5f).camera, 3.0, 0.1);
+    ASSERT_TRUE(near.has_value());
+    EXPECT_NEAR(near->offset.degrees, 1.5 * ELEVATED, 1e-3); // the 2-degree one, not the evicted
+    cache.invalidate();
+    EXPECT_FALSE(cache.nearest(key(orbited(2.0f), 2), *orbited(2.0f).camera, 3.0, 0.1));
+}
+
 } // namespace
 } // namespace marion::server

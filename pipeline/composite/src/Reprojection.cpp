@@ -109,6 +109,33 @@ float DepthCode::distanceOf(const Camera& camera) noexcept {
     return glm::length(camera.eye - camera.target);
 }
 
+CameraOffset cameraOffset(const Camera& from, const Camera& to) noexcept {
+    const auto angle = [](glm::vec3 a, glm::vec3 b) {
+        const float la = glm::length(a);
+        const float lb = glm::length(b);
+        if (!(la > 0.0f) || !(lb > 0.0f)) {
+            return 180.0;
+        }
+        const float c = std::clamp(glm::dot(a, b) / (la * lb), -1.0f, 1.0f);
+        return static_cast<double>(glm::degrees(std::acos(c)));
+    };
+    CameraOffset offset;
+    offset.degrees =
+        std::max({angle(from.target - from.eye, to.target - to.eye),
+                  angle(from.eye - from.target, to.eye - from.target), angle(from.up, to.up)});
+    const float before = glm::length(from.eye - from.target);
+    const float after = glm::length(to.eye - from.target);
+    offset.dolly =
+        before > 0.0f && after > 0.0f
+            ? std::abs(std::log(static_cast<double>(after) / static_cast<double>(before)))
+            : std::numeric_limits<double>::infinity();
+    offset.sameFov = std::abs(from.fovDeg - to.fovDeg) <= 1e-3f;
+    if (!std::isfinite(offset.degrees)) {
+        offset.degrees = 180.0;
+    }
+    return offset;
+}
+
 FrameReprojector::FrameReprojector(ResourceManager& resources)
     : mResources(resources) {}
 
@@ -224,8 +251,10 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
             mMesh = gl::VertexArray();
         }
         glBindVertexArray(mMesh.id());
-        glUseProgram(pointsProgram.id());
-        glDrawArrays(GL_POINTS, 0, colourSize.width * colourSize.height);
+        if (options.pixelPoints) {
+            glUseProgram(pointsProgram.id());
+            glDrawArrays(GL_POINTS, 0, colourSize.width * colourSize.height);
+        }
         glUseProgram(mesh.id());
         glDrawArrays(GL_TRIANGLES, 0, 6 * (grid.x - 1) * (grid.y - 1));
         glUseProgram(0);

@@ -7,8 +7,9 @@
 
 namespace marion::server {
 
-FrameCache::FrameCache(std::size_t capacityBytes)
-    : mCapacity(capacityBytes) {}
+FrameCache::FrameCache(std::size_t capacityBytes, NearDuplicate duplicate)
+    : mCapacity(capacityBytes)
+    , mDuplicate(duplicate) {}
 
 FrameCache::Lookup FrameCache::lookup(const std::string& key, FrameWaiter waiter) {
     const std::lock_guard lock(mMutex);
@@ -27,6 +28,33 @@ FrameCache::Lookup FrameCache::lookup(const std::string& key, FrameWaiter waiter
     return {Outcome::Lead, {}};
 }
 
+std::optional<NearFrame> FrameCache::nearest(const std::string& key, const Camera& camera,
+                                             double maxDegrees, double maxDolly) {
+    const std::lock_guard lock(mMutex);
+    const auto views = mViews.find(viewKeyOf(key));
+    if (views == mViews.end()) {
+        return std::nullopt;
+    }
+    std::optional<std::list<Entry>::iterator> best;
+    CameraOffset bestOffset;
+    for (const auto& entry : views->second) {
+        const CameraOffset offset = cameraOffset(entry->frame.warp->camera, camera);
+        if (!offset.within(maxDegrees, maxDolly)) {
+            continue;
+        }
+        if (!best || offset.degrees < bestOffset.degrees ||
+            (offset.degrees == bestOffset.degrees && offset.dolly < bestOffset.dolly)) {
+            best = entry;
+            bestOffset = offset;
+        }
+    }
+    if (!best) {
+        return std::nullopt;
+    }
+    mLru.splice(mLru.begin(), mLru, *best);
+    return NearFrame{(*best)->frame, bestOffset};
+}
+
 std::vector<FrameWaiter> FrameCache::complete(const std::string& key, CachedFrame frame,
                                               bool keep) {
     const std::lock_guard lock(mMutex);
@@ -37,13 +65,31 @@ std::vector<FrameWaiter> FrameCache::complete(const std::string& key, CachedFram
     }
     // A key of an older generation can never be asked for again.
     const bool current = key.starts_with("g" + std::to_string(mGeneration) + "|");
-    const std::size_t bytes = frame.jpeg ? frame.jpeg->size() + key.size() : 0;
-    if (keep && current && frame.jpeg && bytes <= mCapacity && !mIndex.contains(key)) {
-        evictToFit(bytes);
-        mLru.push_front({key, std::move(frame), bytes});
-        mIndex.emplace(key, mLru.begin());
-        mBytes += bytes;
+    const std::size_t depthBytes =
+        frame.warp ? frame.warp->depth.size() * sizeof(std::uint16_t) + sizeof(WarpSource) : 0;
+    const std::size_t bytes = frame.jpeg ? frame.jpeg->size() + key.size() + depthBytes : 0;
+    if (!keep || !current || !frame.jpeg || bytes > mCapacity || mIndex.contains(key)) {
+        return waiters;
     }
+    std::string viewKey = frame.warp ? viewKeyOf(key) : std::string();
+    if (!viewKey.empty() && (mDuplicate.degrees > 0.0 || mDuplicate.dolly > 0.0)) {
+        if (const auto views = mViews.find(viewKey); views != mViews.end()) {
+            for (const auto& entry : views->second) {
+                if (cameraOffset(entry->frame.warp->camera, frame.warp->camera)
+                        .within(mDuplicate.degrees, mDuplicate.dolly)) {
+                    ++mNearDuplicates;
+                    return waiters;
+                }
+            }
+        }
+    }
+    evictToFit(bytes);
+    mLru.push_front({key, viewKey, std::move(frame), bytes});
+    mIndex.emplace(key, mLru.begin());
+    if (!viewKey.empty()) {
+        mViews[viewKey].push_back(mLru.begin());
+    }
+    mBytes += bytes;
     return waiters;
 }
 
@@ -79,6 +125,7 @@ void FrameCache::invalidate() {
     const std::lock_guard lock(mMutex);
     mLru.clear();
     mIndex.clear();
+    mViews.clear();
     mBytes = 0;
     ++mGeneration;
 }
@@ -91,16 +138,30 @@ std::uint64_t FrameCache::generation() const {
 FrameCacheStats FrameCache::stats() const {
     const std::lock_guard lock(mMutex);
     return {mCapacity, mBytes,  mIndex.size(), mInFlight.size(), mHits,
-            mShared,   mMisses, mEvictions,    mGeneration};
+            mShared,   mMisses, mEvictions,    mGeneration,      mNearDuplicates};
 }
 
 void FrameCache::evictToFit(std::size_t incoming) {
     while (!mLru.empty() && mBytes + incoming > mCapacity) {
-        const Entry& last = mLru.back();
-        mBytes -= last.bytes;
-        mIndex.erase(last.key);
+        forget(mLru.back());
         mLru.pop_back();
         ++mEvictions;
+    }
+}
+
+void FrameCache::forget(const Entry& entry) {
+    mBytes -= entry.bytes;
+    mIndex.erase(entry.key);
+    if (entry.viewKey.empty()) {
+        return;
+    }
+    const auto views = mViews.find(entry.viewKey);
+    if (views == mViews.end()) {
+        return;
+    }
+    std::erase_if(views->second, [&](const auto& it) { return &*it == &entry; });
+    if (views->second.empty()) {
+        mViews.erase(views);
     }
 }
 
@@ -115,6 +176,17 @@ void appendQuantised(std::string& key, double value, double step) {
 }
 
 } // namespace
+
+std::string viewKeyOf(const std::string& key) {
+    // The camera is the section after "|c", before the next "|": the
+    // sections before it (generation, size, quality, preset) hold no "|c".
+    const std::size_t camera = key.find("|c");
+    if (camera == std::string::npos) {
+        return {};
+    }
+    const std::size_t end = key.find('|', camera + 2);
+    return key.substr(0, camera) + "|c*" + (end == std::string::npos ? "" : key.substr(end));
+}
 
 std::string frameKey(const RenderMessage& message,
                      const std::shared_ptr<const ParameterSchema>& schema, float cellSize,

@@ -10,8 +10,17 @@
 // by every data, scene or shader change), the size, the quality preset and
 // JPEG quality, the camera quantised to 1e-5 of the cell's size, and every
 // parameter after defaults (ParameterSet::canonical()). Thread-safe.
+//
+// For reprojection (paper §7: "whenever a similar image is requested, the
+// respective image is taken from the cache, transformed in image-space so
+// that it fits the request"), a frame may carry its depth and camera
+// (WarpSource); the cache then finds, for a state it lacks, the frame of
+// the same state but for the camera (its view key) whose camera is nearest,
+// and does not keep a frame that is a near duplicate of one it holds.
 
 #include "Protocol.h"
+
+#include <marion/composite/Reprojection.h>
 
 #include <chrono>
 #include <cstddef>
@@ -31,9 +40,30 @@ class RenderMailbox;
 // A JPEG shared by the cache, the connections it goes to and tour viewers.
 using SharedJpeg = std::shared_ptr<const std::vector<std::uint8_t>>;
 
+// What re-projecting a cached frame takes besides its JPEG.
+struct WarpSource {
+    Camera camera;                    // the frame was rendered with (the framing one too)
+    Extent depthSize;                 // a preset's frames have smaller depth
+    std::vector<std::uint16_t> depth; // DepthCode per pixel, bottom-up rows
+};
+
 struct CachedFrame {
     FrameInfo info; // of the render that made it
     SharedJpeg jpeg;
+    std::shared_ptr<const WarpSource> warp; // null: the frame cannot be re-projected
+};
+
+// A cached frame of the same state but for the camera, and how far its
+// camera is from the one asked for.
+struct NearFrame {
+    CachedFrame frame;
+    CameraOffset offset;
+};
+
+// Frames that cameras this close share: the cache keeps the first of them.
+struct NearDuplicate {
+    double degrees = 0.0; // 0 and 0: every frame is kept
+    double dolly = 0.0;
 };
 
 // A render that waits for the same state rendered for another connection.
@@ -54,13 +84,15 @@ struct FrameCacheStats {
     std::uint64_t misses = 0;
     std::uint64_t evictions = 0;
     std::uint64_t generation = 0;
+    std::uint64_t nearDuplicates = 0; // frames not kept: one of nearly the same camera was
 };
 
 class FrameCache {
 public:
     // `capacityBytes` 0: nothing is kept, but renders in flight are still
-    // shared.
-    explicit FrameCache(std::size_t capacityBytes);
+    // shared. A frame (with a WarpSource) within `duplicate` of one of the
+    // same view key is not kept.
+    explicit FrameCache(std::size_t capacityBytes, NearDuplicate duplicate = {});
 
     enum class Outcome : std::uint8_t {
         Hit,    // `frame` is the answer
@@ -74,6 +106,11 @@ public:
     // Under one lock: the cached frame of `key`, or the waiter joins the
     // render of `key` in flight, or the caller leads it.
     [[nodiscard]] Lookup lookup(const std::string& key, FrameWaiter waiter);
+    // Of the frames kept with a WarpSource under the view key of `key`, the
+    // one whose camera is nearest `camera` (in degrees, then dolly) within
+    // `maxDegrees` and `maxDolly`; marks it recently used.
+    [[nodiscard]] std::optional<NearFrame> nearest(const std::string& key, const Camera& camera,
+                                                   double maxDegrees, double maxDolly);
     // The leader's frame: kept when `keep` (the worker rendered exactly the
     // state of the key's generation) and the waiters returned to answer.
     [[nodiscard]] std::vector<FrameWaiter> complete(const std::string& key, CachedFrame frame,
@@ -95,10 +132,12 @@ public:
 private:
     struct Entry {
         std::string key;
+        std::string viewKey; // empty: no WarpSource
         CachedFrame frame;
         std::size_t bytes = 0;
     };
     void evictToFit(std::size_t incoming);
+    void forget(const Entry& entry);
 
     mutable std::mutex mMutex;
     std::size_t mCapacity;
@@ -106,12 +145,20 @@ private:
     std::list<Entry> mLru; // most recently used first
     std::unordered_map<std::string, std::list<Entry>::iterator> mIndex;
     std::unordered_map<std::string, std::vector<FrameWaiter>> mInFlight;
+    // The entries with a WarpSource, by view key.
+    std::unordered_map<std::string, std::vector<std::list<Entry>::iterator>> mViews;
+    NearDuplicate mDuplicate;
+    std::uint64_t mNearDuplicates = 0;
     std::uint64_t mGeneration = 1;
     std::uint64_t mHits = 0;
     std::uint64_t mShared = 0;
     std::uint64_t mMisses = 0;
     std::uint64_t mEvictions = 0;
 };
+
+// A key's state without its camera: what frames that may be re-projected
+// into one another share. Empty for an empty key.
+[[nodiscard]] std::string viewKeyOf(const std::string& key);
 
 // The key of a render's full state (see above), or empty when the message
 // cannot be resolved against `schema` (the render fails the same way).

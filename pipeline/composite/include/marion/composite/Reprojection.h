@@ -45,6 +45,24 @@ struct DepthCode {
     [[nodiscard]] MARION_EXPORT static float distanceOf(const Camera& camera) noexcept;
 };
 
+// How far apart two cameras are, as reprojection cares: `degrees`, the
+// largest of the angle between their view directions, the angle at the
+// first's target between their eyes, and the angle between their up
+// vectors (a pan, an orbit, a roll); `dolly`, |ln| of the ratio of their
+// distances to the first's target; and whether their fields of view differ
+// (a reprojection keeps the field of view).
+struct CameraOffset {
+    double degrees = 0.0;
+    double dolly = 0.0;
+    bool sameFov = true;
+    // Within `maxDegrees` and `maxDolly`, with the same field of view.
+    [[nodiscard]] bool within(double maxDegrees, double maxDolly) const noexcept {
+        return sameFov && degrees <= maxDegrees && dolly <= maxDolly;
+    }
+};
+[[nodiscard]] MARION_EXPORT CameraOffset cameraOffset(const Camera& from,
+                                                      const Camera& to) noexcept;
+
 // A rendered frame as the cache keeps it.
 struct ReprojectionSource {
     ImageView colour;                     // RGBA8, either row order: the frame as sent
@@ -55,10 +73,12 @@ struct ReprojectionSource {
 
 // The warp's accuracy against its cost (bench/composite measures them).
 struct ReprojectionOptions {
-    int gridStepPx = 1;   // a mesh vertex every this many source pixels (1..16)
-    float tear = 0.05f;   // a triangle whose depths differ by more than this
-                          // fraction of the nearest is torn
-    int fillRadiusPx = 8; // the fill steps pixel by pixel this far, then doubles
+    int gridStepPx = 1;      // a mesh vertex every this many source pixels (1..16)
+    float tear = 0.05f;      // a triangle whose depths differ by more than this
+                             // fraction of the nearest is torn
+    int fillRadiusPx = 8;    // the fill steps pixel by pixel this far, then doubles
+    bool pixelPoints = true; // a point at every source pixel under the mesh: the pixels
+                             // along torn edges keep their own colour
 };
 
 struct Reprojected {
