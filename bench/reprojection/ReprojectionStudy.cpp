@@ -9,8 +9,10 @@
 // step and tear threshold vary at 2 degrees. Times are medians of
 // --repeats: the warp (upload, warp, fill, read-back) against the render
 // (render, read-back) of the same frame. One CSV row per measurement:
-//   cell,view,motion,offset,colour,grid_step,tear,psnr_db,ssim,
-//   still_psnr_db,still_ssim,holes,invented,warp_ms,render_ms
+//   cell,view,motion,offset,variant,colour,grid_step,tear,points,psnr_db,
+//   ssim,still_psnr_db,still_ssim,holes,invented,warp_ms,render_ms
+// (variant "default": ReprojectionOptions' defaults, at every offset; else
+// the option varied at 2 degrees).
 // bench/reprojection/plot_reprojection.py draws the front.
 //
 //   marion-reprojection-study --out FILE.csv [--cell builtin|cell06|MANIFEST]
@@ -116,7 +118,7 @@ public:
                 marion::Camera camera;
             };
             std::vector<Offset> offsets;
-            for (const float degrees : {0.5f, 1.0f, 2.0f, 3.0f, 5.0f, 10.0f}) {
+            for (const float degrees : {0.0f, 0.25f, 0.5f, 1.0f, 2.0f, 3.0f, 5.0f, 10.0f}) {
                 offsets.push_back({"orbit", degrees, orbit(from, degrees)});
             }
             for (const float factor : {0.9f, 0.95f, 0.98f, 1.02f, 1.05f, 1.1f}) {
@@ -128,7 +130,8 @@ public:
                     medianMs(mOptions.repeats, [&] { (void)render(offset.camera); });
                 const double stillPsnr = marion::peakSignalToNoise(exact.view(), decoded.view());
                 const double stillSsim = marion::structuralSimilarity(exact.view(), decoded.view());
-                const auto measure = [&](const char* colourName, const marion::Image& colour,
+                const auto measure = [&](const char* variant, const char* colourName,
+                                         const marion::Image& colour,
                                          const marion::ReprojectionOptions& warpOptions) {
                     const marion::ReprojectionSource source{colour.view(), codes, mOptions.size,
                                                             from};
@@ -140,18 +143,18 @@ public:
                         picture = marion::readColour(*warped.target);
                     });
                     char row[512];
-                    std::snprintf(row, sizeof row,
-                                  "%s,%d,%s,%g,%s,%d,%g,%.3f,%.5f,%.3f,%.5f,%.5f,%.5f,%.2f,%.2f\n",
-                                  mOptions.cell.c_str(), view, offset.motion, double(offset.amount),
-                                  colourName, warpOptions.gridStepPx, double(warpOptions.tear),
-                                  marion::peakSignalToNoise(exact.view(), picture.view()),
-                                  marion::structuralSimilarity(exact.view(), picture.view()),
-                                  stillPsnr, stillSsim, warped.holeFraction,
-                                  warped.inventedFraction, warpMs, renderMs);
+                    std::snprintf(
+                        row, sizeof row,
+                        "%s,%d,%s,%g,%s,%s,%d,%g,%d,%.3f,%.5f,%.3f,%.5f,%.5f,%.5f,%.2f,%.2f\n",
+                        mOptions.cell.c_str(), view, offset.motion, double(offset.amount), variant,
+                        colourName, warpOptions.gridStepPx, double(warpOptions.tear),
+                        warpOptions.pixelPoints ? 1 : 0,
+                        marion::peakSignalToNoise(exact.view(), picture.view()),
+                        marion::structuralSimilarity(exact.view(), picture.view()), stillPsnr,
+                        stillSsim, warped.holeFraction, warped.inventedFraction, warpMs, renderMs);
                     csv << row << std::flush;
                     if (!mOptions.dump.empty() && std::string(offset.motion) == "orbit" &&
-                        offset.amount == 2.0f && warpOptions.gridStepPx == 1 &&
-                        warpOptions.tear == marion::ReprojectionOptions{}.tear) {
+                        offset.amount == 2.0f && std::string(variant) == "default") {
                         const std::string stem = mOptions.dump.string() + "/" + mOptions.cell +
                                                  "-view" + std::to_string(view) + "-" + colourName;
                         marion::writeImageFile(stem + "-warp.png", picture.view());
@@ -161,18 +164,20 @@ public:
                     std::cerr << row;
                 };
                 const marion::ReprojectionOptions defaults;
-                measure("jpeg", decoded, defaults);
-                measure("raw", raw, defaults);
+                measure("default", "jpeg", decoded, defaults);
+                measure("default", "raw", raw, defaults);
                 if (std::string(offset.motion) == "orbit" && offset.amount == 2.0f) {
-                    for (const int step : {2, 4}) {
+                    for (const int step : {1, 2, 4, 8}) {
                         marion::ReprojectionOptions o;
                         o.gridStepPx = step;
-                        measure("jpeg", decoded, o);
+                        measure("grid_step", "jpeg", decoded, o);
+                        o.pixelPoints = false;
+                        measure("points", "jpeg", decoded, o);
                     }
-                    for (const float tear : {0.01f, 0.02f, 0.1f, 0.2f}) {
+                    for (const float tear : {0.02f, 0.05f, 0.1f, 0.5f}) {
                         marion::ReprojectionOptions o;
                         o.tear = tear;
-                        measure("jpeg", decoded, o);
+                        measure("tear", "jpeg", decoded, o);
                     }
                 }
             }
@@ -247,8 +252,8 @@ int main(int argc, char** argv) {
         std::cerr << "reprojection study on " << context.device().renderer << "\n";
         Study study(options, marion::bench::loadStudyCell(options.cell));
         std::ofstream csv(options.out);
-        csv << "cell,view,motion,offset,colour,grid_step,tear,psnr_db,ssim,still_psnr_db,"
-               "still_ssim,holes,invented,warp_ms,render_ms\n";
+        csv << "cell,view,motion,offset,variant,colour,grid_step,tear,points,psnr_db,ssim,"
+               "still_psnr_db,still_ssim,holes,invented,warp_ms,render_ms\n";
         study.run(csv);
         return 0;
     } catch (const std::exception& e) {

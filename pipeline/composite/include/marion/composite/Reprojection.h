@@ -71,10 +71,13 @@ struct ReprojectionSource {
     Camera camera;                        // the frame was rendered with
 };
 
-// The warp's accuracy against its cost (bench/composite measures them).
+// The warp's accuracy against its cost; the defaults are chosen from
+// bench/reprojection's study (bench/README.md, "Reprojection"): a grid step
+// of 2 halves the warp's time for 0.1 dB, a tear of 0.2 gains 0.4 dB and
+// invents half as much as 0.05, and the pixel points are worth 2 to 7 dB.
 struct ReprojectionOptions {
-    int gridStepPx = 1;      // a mesh vertex every this many source pixels (1..16)
-    float tear = 0.05f;      // a triangle whose depths differ by more than this
+    int gridStepPx = 2;      // a mesh vertex every this many source pixels (1..16)
+    float tear = 0.2f;       // a triangle whose depths differ by more than this
                              // fraction of the nearest is torn
     int fillRadiusPx = 8;    // the fill steps pixel by pixel this far, then doubles
     bool pixelPoints = true; // a point at every source pixel under the mesh: the pixels
