@@ -372,8 +372,13 @@ class OpenOriginsAndTokenFile(ServerTestCase):
         self.assertIs(self.server.get_json("/api/status")["draining"], True)
         for page in pages + [self.server.http("GET", "/api/status")[2]]:
             self.assertNotIn(TOKEN.encode(), page)
-        log = "".join(self.server._stdout + self.server._stderr)
-        self.assertIn("operator: drain", log)  # the log is the server's, at trace level
+        # The log is the server's, at trace level, read by the harness's
+        # threads: the line may reach them a moment after the answer.
+        def logged():
+            return "".join(self.server._stdout + self.server._stderr)
+        self.server.wait_until(lambda: "operator: drain" in logged(), 10,
+                               "the drain in the server's log")
+        log = logged()
         self.assertNotIn(TOKEN, log)
         self.assertNotIn(TOKEN[len("marion-file-token-"):], log)
 
