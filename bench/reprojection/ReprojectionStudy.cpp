@@ -4,15 +4,17 @@
 // would keep it), re-projects it to cameras offset by an orbit about the up
 // axis through the target (0.5 to 10 degrees) and by a dolly (the distance
 // x 0.9 to 1.1), renders those cameras exactly, and compares (PSNR, SSIM),
-// beside the frame not warped at all. The source colour is the frame's JPEG
-// (quality 85, what the cache holds) or its raw pixels; the mesh's grid
-// step and tear threshold vary at 2 degrees. Times are medians of
+// beside the frame not warped at all, with both warp methods (mesh and
+// compute splat). The source colour is the frame's JPEG (quality 85, what
+// the cache holds) or its raw pixels; the mesh's grid step, pixel points
+// and tear threshold vary at 2 degrees. Times are medians of
 // --repeats: the warp (upload, warp, fill, read-back) against the render
 // (render, read-back) of the same frame. One CSV row per measurement:
 //   cell,view,motion,offset,variant,colour,grid_step,tear,points,psnr_db,
 //   ssim,still_psnr_db,still_ssim,holes,invented,warp_ms,render_ms
-// (variant "default": ReprojectionOptions' defaults, at every offset; else
-// the option varied at 2 degrees).
+// (variants "mesh" and "splat": the two WarpMethods with the defaults, at
+// every offset; grid_step, points, tear: the mesh's option varied at 2
+// degrees).
 // bench/reprojection/plot_reprojection.py draws the front.
 //
 //   marion-reprojection-study --out FILE.csv [--cell builtin|cell06|MANIFEST]
@@ -154,7 +156,7 @@ public:
                         stillSsim, warped.holeFraction, warped.inventedFraction, warpMs, renderMs);
                     csv << row << std::flush;
                     if (!mOptions.dump.empty() && std::string(offset.motion) == "orbit" &&
-                        offset.amount == 2.0f && std::string(variant) == "default") {
+                        offset.amount == 2.0f && std::string(variant) == "splat") {
                         const std::string stem = mOptions.dump.string() + "/" + mOptions.cell +
                                                  "-view" + std::to_string(view) + "-" + colourName;
                         marion::writeImageFile(stem + "-warp.png", picture.view());
@@ -163,19 +165,24 @@ public:
                     }
                     std::cerr << row;
                 };
-                const marion::ReprojectionOptions defaults;
-                measure("default", "jpeg", decoded, defaults);
-                measure("default", "raw", raw, defaults);
+                marion::ReprojectionOptions mesh;
+                mesh.method = marion::WarpMethod::Mesh;
+                marion::ReprojectionOptions splat;
+                splat.method = marion::WarpMethod::Splat;
+                measure("mesh", "jpeg", decoded, mesh);
+                measure("mesh", "raw", raw, mesh);
+                measure("splat", "jpeg", decoded, splat);
+                measure("splat", "raw", raw, splat);
                 if (std::string(offset.motion) == "orbit" && offset.amount == 2.0f) {
                     for (const int step : {1, 2, 4, 8}) {
-                        marion::ReprojectionOptions o;
+                        marion::ReprojectionOptions o = mesh;
                         o.gridStepPx = step;
                         measure("grid_step", "jpeg", decoded, o);
                         o.pixelPoints = false;
                         measure("points", "jpeg", decoded, o);
                     }
                     for (const float tear : {0.02f, 0.05f, 0.1f, 0.5f}) {
-                        marion::ReprojectionOptions o;
+                        marion::ReprojectionOptions o = mesh;
                         o.tear = tear;
                         measure("tear", "jpeg", decoded, o);
                     }

@@ -13,22 +13,14 @@
 // first, so that the pixels along an occluding edge (whose triangles tear)
 // keep their own colour: the same camera gives the frame back exactly.
 
-layout(binding = 1) uniform sampler2D uDepthCode; // R16, bottom-up
+#include "reproject.glsl"
 
-layout(location = 0) uniform ivec2 uColourSize;
-layout(location = 1) uniform ivec2 uDepthSize;
 layout(location = 2) uniform int uGridStep;
-layout(location = 3) uniform mat4 uEyeToWorld; // the source camera's
-layout(location = 7) uniform vec2 uSourceTan;  // tan(fov / 2) x aspect, tan(fov / 2)
-layout(location = 8) uniform float uSourceDistance;
-layout(location = 9) uniform mat4 uViewProjection; // the new camera's
 layout(location = 13) uniform float uTear;
 layout(location = 14) uniform ivec2 uGrid; // vertices across and up
 
 out vec2 vUv; // in the source frame, bottom-up
 
-const float MIN_RATIO = 1.0e-3;
-const float MAX_RATIO = 1.0e3;
 const ivec2 CORNERS[6] = ivec2[6](ivec2(0, 0), ivec2(1, 0), ivec2(1, 1),
                                   ivec2(0, 0), ivec2(1, 1), ivec2(0, 1));
 
@@ -41,31 +33,11 @@ vec2 positionOf(ivec2 v) {
     return min(p, vec2(uColourSize));
 }
 
-// The linear depth at source position `p` (pixels); 0: background.
-float depthAt(vec2 p) {
-    vec2 uv = p / vec2(uColourSize);
-    ivec2 at = clamp(ivec2(uv * vec2(uDepthSize)), ivec2(0), uDepthSize - 1);
-    uint code = uint(texelFetch(uDepthCode, at, 0).r * 65535.0 + 0.5);
-    if (code == 0u) {
-        return 0.0;
-    }
-    float t = float(code - 1u) / 65534.0;
-    return uSourceDistance * MIN_RATIO * exp(t * log(MAX_RATIO / MIN_RATIO));
-}
-
 void main() {
 #ifdef POINTS
-    ivec2 pixel = ivec2(gl_VertexID % uColourSize.x, gl_VertexID / uColourSize.x);
-    vec2 here = vec2(pixel) + 0.5;
+    vec2 here = vec2(gl_VertexID % uColourSize.x, gl_VertexID / uColourSize.x) + 0.5;
     vUv = here / vec2(uColourSize);
-    float pointDepth = depthAt(here);
-    vec3 ray = vec3((vUv * 2.0 - 1.0) * uSourceTan, -1.0);
-    if (pointDepth == 0.0) {
-        vec4 clip = uViewProjection * vec4(mat3(uEyeToWorld) * ray, 0.0);
-        gl_Position = vec4(clip.xy, 0.0, clip.w);
-    } else {
-        gl_Position = uViewProjection * (uEyeToWorld * vec4(ray * pointDepth, 1.0));
-    }
+    gl_Position = clipOf(here, depthAt(here));
     gl_PointSize = 1.0;
     return;
 #endif
@@ -88,12 +60,5 @@ void main() {
         gl_Position = vec4(0.0); // every corner alike: the triangle is dropped
         return;
     }
-    vec3 direction = vec3((vUv * 2.0 - 1.0) * uSourceTan, -1.0);
-    float depth = depths[corner - first];
-    if (background) {
-        vec4 clip = uViewProjection * vec4(mat3(uEyeToWorld) * direction, 0.0);
-        gl_Position = vec4(clip.xy, 0.0, clip.w); // w <= 0 (behind the eye) is clipped
-        return;
-    }
-    gl_Position = uViewProjection * (uEyeToWorld * vec4(direction * depth, 1.0));
+    gl_Position = clipOf(p, depths[corner - first]);
 }

@@ -9,7 +9,19 @@
 // a hole is most likely right (a flat background shows round an edge).
 
 layout(binding = 0) uniform sampler2D uSplat;      // RGBA8, alpha 1 where covered
+#ifdef NEAREST_KEYS
+// The splat's keys: reversed-Z bits, 1 for background (Reprojection.h).
+layout(binding = 1) uniform usampler2D uSplatKeys;
+float splatDepth(ivec2 at) {
+    uint key = texelFetch(uSplatKeys, at, 0).r;
+    return key <= 1u ? 0.0 : uintBitsToFloat(key);
+}
+#else
 layout(binding = 1) uniform sampler2D uSplatDepth; // reversed Z: 0 farthest
+float splatDepth(ivec2 at) {
+    return texelFetch(uSplatDepth, at, 0).r;
+}
+#endif
 layout(binding = 0, offset = 0) uniform atomic_uint uHoles;
 layout(binding = 0, offset = 4) uniform atomic_uint uInvented; // filled from geometry
 layout(location = 0) uniform int uRadius;
@@ -38,7 +50,7 @@ void main() {
             }
             vec4 there = texelFetch(uSplat, at, 0);
             if (there.a > 0.5) {
-                float depth = texelFetch(uSplatDepth, at, 0).r;
+                float depth = splatDepth(at);
                 if (depth < bestDepth) {
                     bestDepth = depth;
                     best = there.rgb;

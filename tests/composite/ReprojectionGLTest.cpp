@@ -27,7 +27,15 @@
 namespace marion {
 namespace {
 
-using ReprojectionGLTest = test::GLTest;
+// Every warp test runs for both ways of moving pixels (WarpMethod).
+class ReprojectionGLTest : public test::GLTest, public ::testing::WithParamInterface<WarpMethod> {
+protected:
+    [[nodiscard]] static ReprojectionOptions options() {
+        ReprojectionOptions o;
+        o.method = GetParam();
+        return o;
+    }
+};
 
 constexpr Extent FRAME{320, 180};
 const glm::vec3 BACKGROUND_SRGB{0.1f, 0.12f, 0.15f};
@@ -149,11 +157,11 @@ struct Warp {
 };
 
 Warp reproject(FrameReprojector& reprojector, const Scene::Frame& source, const Camera& from,
-               const Camera& to, Extent size = FRAME) {
+               const Camera& to, const ReprojectionOptions& options, Extent size = FRAME) {
     const std::vector<std::uint16_t> codes = codesOf(source.depth, from);
     const Reprojected warped = reprojector.reproject(
         {source.colour.view(), codes, {source.colour.width(), source.colour.height()}, from}, to,
-        size);
+        size, options);
     return {readColour(*warped.target), warped.holeFraction, warped.inventedFraction};
 }
 
@@ -224,7 +232,7 @@ TEST(CameraOffsetTest, OrbitsPansRollsAndDolliesAreMeasuredApart) {
     EXPECT_FALSE(std::isnan(far.degrees));
 }
 
-TEST_F(ReprojectionGLTest, TheGpuEncodesDepthAsTheCpuDoes) {
+TEST_P(ReprojectionGLTest, TheGpuEncodesDepthAsTheCpuDoes) {
     const Extent size{8, 4};
     std::vector<float> depth(32);
     for (std::size_t i = 0; i < depth.size(); ++i) {
@@ -250,18 +258,18 @@ TEST_F(ReprojectionGLTest, TheGpuEncodesDepthAsTheCpuDoes) {
     }
 }
 
-TEST_F(ReprojectionGLTest, TheSameCameraGivesTheFrameBack) {
+TEST_P(ReprojectionGLTest, TheSameCameraGivesTheFrameBack) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene scene = stage();
     const Camera camera = front();
     const Scene::Frame frame = scene.render(camera, FRAME);
-    const Warp warp = reproject(reprojector, frame, camera, camera);
+    const Warp warp = reproject(reprojector, frame, camera, camera, options());
     EXPECT_EQ(warp.holes, 0.0);
     EXPECT_GT(peakSignalToNoise(frame.colour.view(), warp.image.view()), 60.0);
 }
 
-TEST_F(ReprojectionGLTest, ATwoDegreeOrbitMatchesTheFrameRenderedThere) {
+TEST_P(ReprojectionGLTest, ATwoDegreeOrbitMatchesTheFrameRenderedThere) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene scene = stage();
@@ -269,13 +277,15 @@ TEST_F(ReprojectionGLTest, ATwoDegreeOrbitMatchesTheFrameRenderedThere) {
     const Camera to = orbit(from, 2.0f);
     const Scene::Frame source = scene.render(from, FRAME);
     const Scene::Frame exact = scene.render(to, FRAME);
-    const Warp warp = reproject(reprojector, source, from, to);
+    const Warp warp = reproject(reprojector, source, from, to, options());
     const double psnr = peakSignalToNoise(exact.colour.view(), warp.image.view());
     // Not warping at all is much worse: the test measures the warp. What
     // is left are the panels' aliased edges, a pixel off here and there.
     const double still = peakSignalToNoise(exact.colour.view(), source.colour.view());
-    EXPECT_GT(psnr, 32.0) << "still frame: " << still << " dB";
-    EXPECT_GT(psnr, still + 4.0);
+    // The splat moves whole pixels (no resampling between them): less exact.
+    const bool mesh = GetParam() == WarpMethod::Mesh;
+    EXPECT_GT(psnr, mesh ? 32.0 : 28.5) << "still frame: " << still << " dB";
+    EXPECT_GT(psnr, still + (mesh ? 4.0 : 1.0));
     // The panel in front uncovers a strip of the wall, the wall a strip of
     // the background, and a strip of the frame's edge comes into view; only
     // the first is invented from geometry.
@@ -285,25 +295,25 @@ TEST_F(ReprojectionGLTest, ATwoDegreeOrbitMatchesTheFrameRenderedThere) {
     EXPECT_LT(warp.invented, 0.01);
 }
 
-TEST_F(ReprojectionGLTest, AMagnifyingDollyLeavesNoCracks) {
+TEST_P(ReprojectionGLTest, AMagnifyingDollyLeavesNoCracks) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene scene{{{0.0f, {-80.0f, -50.0f}, {80.0f, 50.0f}, 0.2f}}}; // the wall fills the view
     const Camera from = front(100.0f);
     const Camera to = front(80.0f); // a fifth nearer: each source pixel spans 1.25
     const Scene::Frame source = scene.render(from, FRAME);
-    const Warp warp = reproject(reprojector, source, from, to);
+    const Warp warp = reproject(reprojector, source, from, to, options());
     EXPECT_EQ(warp.holes, 0.0);
     EXPECT_GT(peakSignalToNoise(scene.render(to, FRAME).colour.view(), warp.image.view()), 30.0);
 }
 
-TEST_F(ReprojectionGLTest, AnEmptyViewStaysTheBackground) {
+TEST_P(ReprojectionGLTest, AnEmptyViewStaysTheBackground) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene nothing;
     const Camera from = front();
     const Scene::Frame source = nothing.render(from, FRAME);
-    const Warp warp = reproject(reprojector, source, from, orbit(from, 5.0f));
+    const Warp warp = reproject(reprojector, source, from, orbit(from, 5.0f), options());
     const std::uint8_t background[3] = {source.colour.view().pixel(0, 0)[0],
                                         source.colour.view().pixel(0, 0)[1],
                                         source.colour.view().pixel(0, 0)[2]};
@@ -313,7 +323,7 @@ TEST_F(ReprojectionGLTest, AnEmptyViewStaysTheBackground) {
     EXPECT_TRUE(everyPixelIs(warp.image, background, 0));
 }
 
-TEST_F(ReprojectionGLTest, ACameraInsideTheGeometryWarpsWhatSurroundsIt) {
+TEST_P(ReprojectionGLTest, ACameraInsideTheGeometryWarpsWhatSurroundsIt) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     // The eye between two walls, looking at the far one: everything in view
@@ -326,19 +336,19 @@ TEST_F(ReprojectionGLTest, ACameraInsideTheGeometryWarpsWhatSurroundsIt) {
     Camera to = from;
     to.target = {std::sin(glm::radians(1.0f)), 0.0f, 12.0f - std::cos(glm::radians(1.0f))};
     const Scene::Frame source = box.render(from, FRAME);
-    const Warp warp = reproject(reprojector, source, from, to);
+    const Warp warp = reproject(reprojector, source, from, to, options());
     EXPECT_GT(peakSignalToNoise(box.render(to, FRAME).colour.view(), warp.image.view()), 30.0);
     EXPECT_LT(warp.holes, 0.03);
 }
 
-TEST_F(ReprojectionGLTest, GeometryTheDollyPassesIsDroppedNotSmeared) {
+TEST_P(ReprojectionGLTest, GeometryTheDollyPassesIsDroppedNotSmeared) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene scene = stage();
     const Camera from = front(100.0f);
     const Camera to = front(15.0f); // past the front panel at z = 20
     const Scene::Frame source = scene.render(from, FRAME);
-    const Warp warp = reproject(reprojector, source, from, to);
+    const Warp warp = reproject(reprojector, source, from, to, options());
     // No pixel of the front panel (blue 0.9) is left in the frame: it is
     // behind the eye now.
     int front = 0;
@@ -353,7 +363,7 @@ TEST_F(ReprojectionGLTest, GeometryTheDollyPassesIsDroppedNotSmeared) {
     EXPECT_GT(warp.holes, 0.3);
 }
 
-TEST_F(ReprojectionGLTest, NonFiniteDepthsWarpAsBackground) {
+TEST_P(ReprojectionGLTest, NonFiniteDepthsWarpAsBackground) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene scene = stage();
@@ -366,16 +376,18 @@ TEST_F(ReprojectionGLTest, NonFiniteDepthsWarpAsBackground) {
                           : i % 3 == 1 ? std::numeric_limits<float>::infinity()
                                        : EMPTY_DEPTH;
     }
-    const Warp same = reproject(reprojector, source, from, from);
+    const Warp same = reproject(reprojector, source, from, from, options());
     EXPECT_EQ(same.holes, 0.0);
     EXPECT_GT(peakSignalToNoise(source.colour.view(), same.image.view()), 60.0);
-    // Turned by a degree, only the strip at the edge is new.
-    const Warp turned = reproject(reprojector, source, from, orbit(from, 1.0f));
+    // Turned by a degree, only the strip at the edge is new (and, splatted,
+    // a few cracks between pixels that spread apart).
+    const Warp turned = reproject(reprojector, source, from, orbit(from, 1.0f), options());
     EXPECT_GT(turned.holes, 0.0);
-    EXPECT_LT(turned.holes, 0.03);
+    EXPECT_LT(turned.holes, GetParam() == WarpMethod::Mesh ? 0.03 : 0.04);
+    EXPECT_EQ(turned.invented, 0.0);
 }
 
-TEST_F(ReprojectionGLTest, AMismatchedSourceIsRefused) {
+TEST_P(ReprojectionGLTest, AMismatchedSourceIsRefused) {
     ResourceManager resources(projectShaders());
     FrameReprojector reprojector(resources);
     const Scene::Frame source = stage().render(front(), FRAME);
@@ -391,6 +403,12 @@ TEST_F(ReprojectionGLTest, AMismatchedSourceIsRefused) {
         (void)reprojector.reproject({source.colour.view(), all, FRAME, front()}, broken, FRAME),
         ConfigError);
 }
+
+INSTANTIATE_TEST_SUITE_P(Methods, ReprojectionGLTest,
+                         ::testing::Values(WarpMethod::Mesh, WarpMethod::Splat),
+                         [](const ::testing::TestParamInfo<WarpMethod>& method) {
+                             return method.param == WarpMethod::Mesh ? "Mesh" : "Splat";
+                         });
 
 } // namespace
 } // namespace marion

@@ -24,6 +24,10 @@ const ProgramDesc WARP{"composite/reproject.vert", "composite/reproject.frag", "
 const ProgramDesc WARP_POINTS{
     "composite/reproject.vert", "composite/reproject.frag", "", {{"POINTS", "1"}}};
 const ProgramDesc FILL{"common/fullscreen.vert", "composite/reproject_fill.frag", "", {}};
+const ProgramDesc SPLAT_NEAREST{"", "", "composite/reproject_splat.comp", {{"SPLAT_PASS", "1"}}};
+const ProgramDesc SPLAT_COLOUR{"", "", "composite/reproject_splat.comp", {{"SPLAT_PASS", "2"}}};
+const ProgramDesc FILL_KEYS{
+    "common/fullscreen.vert", "composite/reproject_fill.frag", "", {{"NEAREST_KEYS", "1"}}};
 
 // layout(location) of the uniforms in shaders/composite/.
 constexpr GLint ENCODE_DISTANCE = 0;
@@ -37,6 +41,8 @@ constexpr GLint WARP_VIEW_PROJECTION = 9;
 constexpr GLint WARP_TEAR = 13;
 constexpr GLint WARP_GRID = 14;
 constexpr GLint WARP_COLOUR_TOP_DOWN = 15;
+constexpr GLint SPLAT_POINT_SCALE = 16;
+constexpr GLint SPLAT_VIEW = 17;
 constexpr GLint FILL_RADIUS = 0;
 
 constexpr float CODE_STEPS = 65534.0f;
@@ -203,22 +209,14 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
                         GL_RED, GL_UNSIGNED_SHORT, source.depth.data());
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
 
-    // Warp: the source as a mesh, nearest in front (reversed Z).
-    const RenderTarget& splat = targetOf(
-        mSplat, {{TextureFormat::RGBA8}, TextureFormat::Depth32F, 1.0f}, size, "reproject/warp");
-    const gl::Program& mesh = mResources.program("composite/reproject", WARP);
-    const gl::Program& pointsProgram =
-        mResources.program("composite/reproject_points", WARP_POINTS);
     const float aspect = static_cast<float>(size.width) / static_cast<float>(size.height);
     const glm::mat4 viewProjection =
         infiniteReversedZ(glm::radians(camera.fovDeg), aspect,
                           DepthCode::MIN_RATIO * std::max(DepthCode::distanceOf(camera), 1e-6f)) *
         camera.view();
     const glm::mat4 eyeToWorld = glm::inverse(source.camera.view());
-    const int step = options.gridStepPx;
-    // Vertices on the edges and every `step` pixel centres between them.
-    const glm::ivec2 grid{(colourSize.width - 1) / step + 2, (colourSize.height - 1) / step + 2};
-    for (const GLuint p : {mesh.id(), pointsProgram.id()}) {
+    // What every program of the warp reads (shaders/composite/reproject.glsl).
+    const auto common = [&](GLuint p) {
         glProgramUniform2i(p, WARP_COLOUR_SIZE, colourSize.width, colourSize.height);
         glProgramUniform2i(p, WARP_DEPTH_SIZE, source.depthSize.width, source.depthSize.height);
         glProgramUniformMatrix4fv(p, WARP_EYE_TO_WORLD, 1, GL_FALSE, glm::value_ptr(eyeToWorld));
@@ -228,13 +226,30 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
         glProgramUniformMatrix4fv(p, WARP_VIEW_PROJECTION, 1, GL_FALSE,
                                   glm::value_ptr(viewProjection));
         glProgramUniform1i(p, WARP_COLOUR_TOP_DOWN, source.colour.rowOrder == RowOrder::TopDown);
-    }
-    glProgramUniform1i(mesh.id(), WARP_GRID_STEP, step);
-    glProgramUniform1f(mesh.id(), WARP_TEAR, options.tear);
-    glProgramUniform2i(mesh.id(), WARP_GRID, grid.x, grid.y);
-    {
+    };
+    glBindTextureUnit(0, mColour.id());
+    glBindTextureUnit(1, mDepth.id());
+    GLuint covered = 0; // RGBA8, alpha 1 where a source pixel landed
+    GLuint nearest = 0; // what the fill reads as depth
+    const bool splatting = options.method == WarpMethod::Splat;
+    if (!splatting) {
+        // The source as a mesh, nearest in front (reversed Z).
+        const RenderTarget& warp =
+            targetOf(mSplat, {{TextureFormat::RGBA8}, TextureFormat::Depth32F, 1.0f}, size,
+                     "reproject/warp");
+        const gl::Program& mesh = mResources.program("composite/reproject", WARP);
+        const gl::Program& points = mResources.program("composite/reproject_points", WARP_POINTS);
+        const int step = options.gridStepPx;
+        // Vertices on the edges and every `step` pixel centres between them.
+        const glm::ivec2 grid{(colourSize.width - 1) / step + 2,
+                              (colourSize.height - 1) / step + 2};
+        common(mesh.id());
+        common(points.id());
+        glProgramUniform1i(mesh.id(), WARP_GRID_STEP, step);
+        glProgramUniform1f(mesh.id(), WARP_TEAR, options.tear);
+        glProgramUniform2i(mesh.id(), WARP_GRID, grid.x, grid.y);
         const ReversedZScope reversed;
-        splat.bindForDrawing();
+        warp.bindForDrawing();
         glDisable(GL_SCISSOR_TEST);
         glDisable(GL_BLEND);
         glDisable(GL_CULL_FACE);
@@ -245,14 +260,12 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
         glEnable(GL_DEPTH_TEST);
         glDepthFunc(GL_GEQUAL); // the background lies at 0, the cleared value
         glDepthMask(GL_TRUE);
-        glBindTextureUnit(0, mColour.id());
-        glBindTextureUnit(1, mDepth.id());
         if (!mMesh) {
             mMesh = gl::VertexArray();
         }
         glBindVertexArray(mMesh.id());
         if (options.pixelPoints) {
-            glUseProgram(pointsProgram.id());
+            glUseProgram(points.id());
             glDrawArrays(GL_POINTS, 0, colourSize.width * colourSize.height);
         }
         glUseProgram(mesh.id());
@@ -261,13 +274,50 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
         glBindVertexArray(0);
         glDisable(GL_DEPTH_TEST);
         glDepthFunc(GL_LESS);
+        covered = warp.colour(0).id();
+        nearest = warp.depth().id();
+    } else {
+        // One compute invocation per source pixel: the nearest key per
+        // target pixel first, then the colour of the point that won it.
+        textureOf(mKeys, mKeysSize, GL_R32UI, size, GL_NEAREST);
+        textureOf(mSplatColour, mSplatColourSize, GL_RGBA8, size, GL_NEAREST);
+        const GLuint clear[4] = {0, 0, 0, 0};
+        glClearTexImage(mKeys.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, clear);
+        glClearTexImage(mSplatColour.id(), 0, GL_RGBA, GL_UNSIGNED_BYTE, clear);
+        const float focal = static_cast<float>(size.height) / (2.0f * tangents(camera, size).y);
+        const float sourceFocal =
+            static_cast<float>(colourSize.height) / (2.0f * tangents(source.camera, colourSize).y);
+        const glm::mat4 view = camera.view();
+        const GLuint groups[2] = {static_cast<GLuint>((colourSize.width + 7) / 8),
+                                  static_cast<GLuint>((colourSize.height + 7) / 8)};
+        glBindImageTexture(0, mKeys.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+        glBindImageTexture(1, mSplatColour.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+        for (const ProgramDesc* pass : {&SPLAT_NEAREST, &SPLAT_COLOUR}) {
+            const gl::Program& program =
+                mResources.program(pass == &SPLAT_NEAREST ? "composite/reproject_splat/nearest"
+                                                          : "composite/reproject_splat/colour",
+                                   *pass);
+            common(program.id());
+            glProgramUniform1f(program.id(), SPLAT_POINT_SCALE, focal / sourceFocal);
+            glProgramUniformMatrix4fv(program.id(), SPLAT_VIEW, 1, GL_FALSE, glm::value_ptr(view));
+            glUseProgram(program.id());
+            glDispatchCompute(groups[0], groups[1], 1);
+            glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT);
+        }
+        glUseProgram(0);
+        glBindImageTexture(0, 0, 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+        glBindImageTexture(1, 0, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+        covered = mSplatColour.id();
+        nearest = mKeys.id();
     }
 
     // Fill: each uncovered pixel takes its farthest covered neighbour, and
     // is counted.
     const RenderTarget& out =
         targetOf(mOut, {{TextureFormat::RGBA8}, std::nullopt, 1.0f}, size, "reproject/out");
-    const gl::Program& fill = mResources.program("composite/reproject_fill", FILL);
+    const gl::Program& fill = splatting
+                                  ? mResources.program("composite/reproject_fill/keys", FILL_KEYS)
+                                  : mResources.program("composite/reproject_fill", FILL);
     if (!mHoles) {
         mHoles = gl::Buffer();
         glNamedBufferStorage(mHoles.id(), 2 * sizeof(GLuint), nullptr,
@@ -278,8 +328,8 @@ Reprojected FrameReprojector::reproject(const ReprojectionSource& source, const 
     glBindBufferBase(GL_ATOMIC_COUNTER_BUFFER, 0, mHoles.id());
     out.bindForDrawing();
     glProgramUniform1i(fill.id(), FILL_RADIUS, options.fillRadiusPx);
-    glBindTextureUnit(0, splat.colour(0).id());
-    glBindTextureUnit(1, splat.depth().id());
+    glBindTextureUnit(0, covered);
+    glBindTextureUnit(1, nearest);
     glUseProgram(fill.id());
     drawFullscreenTriangle(mResources);
     glUseProgram(0);

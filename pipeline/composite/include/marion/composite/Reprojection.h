@@ -1,13 +1,13 @@
 #pragma once
 // Image-space reprojection (paper §7, the smart cache): a frame rendered
 // from one camera, with its depth, warped to fit a nearby camera, far more
-// cheaply than rendering it. The frame becomes a mesh over its pixels, each
-// vertex back-projected through its depth and drawn in the new view,
-// nearest in front, its colour resampled from the frame; background (no
-// depth) travels as directions. A mesh triangle across an occluding edge is
-// torn rather than stretched, so what the edge uncovers is a hole; holes
-// (those disocclusions, the edge that came into view) are filled from
-// their farthest covered neighbour, the side a disocclusion uncovers, and
+// cheaply than rendering it. Each source pixel is back-projected through its
+// depth into the new view, nearest in front (splatted by a compute shader,
+// or drawn as a mesh over the pixels: WarpMethod); background (no depth)
+// travels as directions. Occluding edges tear rather than stretch, so what
+// they uncover is a hole; holes (those disocclusions, the edge that came
+// into view) are filled from their farthest covered neighbour, the side a
+// disocclusion uncovers, and
 // counted (those filled from geometry apart: from the background, a hole is
 // most likely right), so a host can refuse a warp that invents too much.
 //
@@ -71,11 +71,21 @@ struct ReprojectionSource {
     Camera camera;                        // the frame was rendered with
 };
 
+// How source pixels reach the new view: as a mesh (points and triangles
+// through the rasteriser, colour resampled between them; about 1 dB more
+// exact), or splatted by a compute shader, each pixel to the nearest target
+// pixel or a block of them when it came nearer (on llvmpipe a quarter of
+// the mesh's time, where vertex work runs on the CPU).
+enum class WarpMethod : std::uint8_t { Mesh, Splat };
+
 // The warp's accuracy against its cost; the defaults are chosen from
-// bench/reprojection's study (bench/README.md, "Reprojection"): a grid step
-// of 2 halves the warp's time for 0.1 dB, a tear of 0.2 gains 0.4 dB and
-// invents half as much as 0.05, and the pixel points are worth 2 to 7 dB.
+// bench/reprojection's study (bench/README.md, "Reprojection"): the splat,
+// since the warp must cost far less than the frame everywhere; for the
+// mesh, a grid step of 2 halves its time for 0.1 dB, a tear of 0.2 gains
+// 0.4 dB and invents half as much as 0.05, and the pixel points are worth
+// 1 to 4 dB.
 struct ReprojectionOptions {
+    WarpMethod method = WarpMethod::Splat;
     int gridStepPx = 2;      // a mesh vertex every this many source pixels (1..16)
     float tear = 0.2f;       // a triangle whose depths differ by more than this
                              // fraction of the nearest is torn
@@ -124,6 +134,10 @@ private:
     Extent mColourSize;
     gl::Texture mDepth{gl::NoCreate};
     Extent mDepthSize;
+    gl::Texture mKeys{gl::NoCreate}; // the splat's nearest key per target pixel (R32UI)
+    Extent mKeysSize;
+    gl::Texture mSplatColour{gl::NoCreate};
+    Extent mSplatColourSize;
     gl::Buffer mHoles{gl::NoCreate};     // an atomic counter of unfilled pixels
     gl::VertexArray mMesh{gl::NoCreate}; // no attributes: the mesh is made from gl_VertexID
 };
