@@ -13,6 +13,7 @@
 //                        [--only KNOB]
 
 #include "../support/StudyCell.h"
+#include "../support/StudyOptions.h"
 
 #include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
@@ -43,12 +44,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct Options {
-    std::filesystem::path out;
-    std::string cell = "cell06";
-    marion::Extent size{1280, 720};
-    int repeats = 5;
-    int views = 3;
+struct Options : marion::bench::StudyOptions {
     std::string only; // measure only this knob ("preset", "jpeg_quality", ...)
 };
 
@@ -230,42 +226,19 @@ private:
 
 Options parseOptions(int argc, char** argv) {
     Options options;
-    for (int i = 1; i < argc; ++i) {
-        const std::string arg = argv[i];
-        const auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                throw marion::ConfigError(arg + " needs a value");
+    options.cell = "cell06";
+    options.repeats = 5;
+    marion::bench::parseStudyOptions(
+        argc, argv, options,
+        [&](const std::string& arg, const std::function<std::string()>& value) {
+            if (arg != "--only") {
+                return false;
             }
-            return argv[++i];
-        };
-        if (arg == "--out") {
-            options.out = value();
-        } else if (arg == "--cell") {
-            options.cell = value();
-        } else if (arg == "--width") {
-            options.size.width = std::stoi(value());
-        } else if (arg == "--height") {
-            options.size.height = std::stoi(value());
-        } else if (arg == "--repeats") {
-            options.repeats = std::stoi(value());
-        } else if (arg == "--views") {
-            options.views = std::stoi(value());
-        } else if (arg == "--only") {
             options.only = value();
-        } else {
-            throw marion::ConfigError(
-                "unknown option " + arg +
-                "; use --out DIR [--cell builtin|cell06|MANIFEST] "
-                "[--width W --height H] [--repeats N] [--views N] [--only KNOB]");
-        }
-    }
-    if (options.out.empty()) {
-        throw marion::ConfigError("--out DIR is required");
-    }
-    if (options.repeats < 1 || options.views < 1 || options.size.width < 16 ||
-        options.size.height < 16) {
-        throw marion::ConfigError("--repeats and --views must be >= 1, the size at least 16x16");
-    }
+            return true;
+        },
+        "--out DIR [--cell builtin|cell06|MANIFEST] [--width W --height H] [--repeats N] "
+        "[--views N] [--only KNOB]");
     return options;
 }
 

@@ -22,6 +22,7 @@
 //                             [--dump DIR]   (PNGs of the 2-degree orbit)
 
 #include "../support/StudyCell.h"
+#include "../support/StudyOptions.h"
 
 #include <marion/codec/ImageCodec.h>
 #include <marion/composite/Reprojection.h>
@@ -49,12 +50,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct Options {
-    std::filesystem::path out;
-    std::string cell = "builtin";
-    marion::Extent size{1280, 720};
-    int repeats = 3;
-    int views = 3;
+struct Options : marion::bench::StudyOptions {
     std::filesystem::path dump; // PNGs of the 2-degree orbit: source, exact, warp
 };
 
@@ -212,41 +208,18 @@ private:
 
 Options parseOptions(int argc, char** argv) {
     Options options;
-    for (int i = 1; i < argc; ++i) {
-        const std::string arg = argv[i];
-        const auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                throw marion::ConfigError(arg + " needs a value");
+    options.cell = "builtin";
+    marion::bench::parseStudyOptions(
+        argc, argv, options,
+        [&](const std::string& arg, const std::function<std::string()>& value) {
+            if (arg != "--dump") {
+                return false;
             }
-            return argv[++i];
-        };
-        if (arg == "--out") {
-            options.out = value();
-        } else if (arg == "--cell") {
-            options.cell = value();
-        } else if (arg == "--width") {
-            options.size.width = std::stoi(value());
-        } else if (arg == "--height") {
-            options.size.height = std::stoi(value());
-        } else if (arg == "--repeats") {
-            options.repeats = std::stoi(value());
-        } else if (arg == "--views") {
-            options.views = std::stoi(value());
-        } else if (arg == "--dump") {
             options.dump = value();
-        } else {
-            throw marion::ConfigError("unknown argument " + arg +
-                                      "; use --out FILE.csv [--cell builtin|cell06|MANIFEST] "
-                                      "[--width W --height H] [--repeats N] [--views N]");
-        }
-    }
-    if (options.out.empty()) {
-        throw marion::ConfigError("--out FILE.csv is required");
-    }
-    if (options.repeats < 1 || options.views < 1 || options.size.width < 16 ||
-        options.size.height < 16) {
-        throw marion::ConfigError("--repeats and --views must be >= 1, the size at least 16x16");
-    }
+            return true;
+        },
+        "--out FILE.csv [--cell builtin|cell06|MANIFEST] [--width W --height H] [--repeats N] "
+        "[--views N] [--dump DIR]");
     return options;
 }
 
