@@ -40,6 +40,13 @@ std::string fileOf(const PresetFolder& folder, AuthoredKind kind, std::string_vi
 // The file of an existing preset or story of `name`: the one it loaded
 // from, else ours when it exists but does not load now (still the one to
 // edit); empty when there is none.
+// The answer for a `kind` named `name` the folder does not hold.
+EditAnswer notFound(AuthoredKind kind, std::string_view name) {
+    return answer(404, "not_found",
+                  "no " + std::string(toString(kind)) + " \"" + std::string(name) +
+                      "\" in the presets folder");
+}
+
 std::string existingFileOf(const PresetFolder& folder, AuthoredKind kind, std::string_view name) {
     std::string file = fileOf(folder, kind, name);
     if (file.empty() && folder.errorOf(newFileFor(kind, name)) != nullptr) {
@@ -246,9 +253,7 @@ EditAnswer PresetAuthoring::get(AuthoredKind kind, std::string_view name,
     const PresetFolder folder = PresetFolder::read(mFolder, schema);
     const std::string file = existingFileOf(folder, kind, name);
     if (file.empty()) {
-        return answer(404, "not_found",
-                      "no " + std::string(toString(kind)) + " \"" + std::string(name) +
-                          "\" in the presets folder");
+        return notFound(kind, name);
     }
     const std::optional<std::string> bytes = currentBytes(mFolder / file);
     if (!bytes) {
@@ -366,8 +371,7 @@ EditAnswer PresetAuthoring::remove(AuthoredKind kind, std::string_view name,
     const PresetFolder folder = PresetFolder::read(mFolder, schema);
     const std::string file = existingFileOf(folder, kind, name);
     if (file.empty()) {
-        return answer(404, "not_found",
-                      "no " + kindName + " \"" + std::string(name) + "\" in the presets folder");
+        return notFound(kind, name);
     }
     const std::string what = kindName + " \"" + std::string(name) + "\" (" + file + ")";
     const std::optional<std::string> current = currentBytes(mFolder / file);
