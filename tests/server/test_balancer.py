@@ -144,6 +144,12 @@ class CostBalancer(ServerTestCase):
         self.assertEqual(self.server.http("GET", "/readyz")[0], 200)
 
     async def test_a_restart_reads_the_table_back(self):
+        # The reload test before this one starts a build whose masks are
+        # saved at once and whose settings follow: a restart in between
+        # reads the masks only (seen under TSan in CI).
+        self.server.wait_until(
+            lambda: not self.server.get_json("/api/costs")["sampling"]["settings_pending"],
+            120, "the cost settings to be timed")
         second = MarionServer(sampled_args(self._cache.name)).start()
         try:
             costs = second.get_json("/api/costs")
