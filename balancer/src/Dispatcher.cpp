@@ -84,9 +84,9 @@ double Dispatcher::loadLocked(std::size_t worker, double now) const {
     return load;
 }
 
-std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request,
-                                                     std::size_t maxQueued) {
-    const std::lock_guard lock(mMutex);
+std::optional<std::size_t> Dispatcher::chooseLocked(const RequestShape& request,
+                                                    std::size_t maxQueued,
+                                                    std::size_t roundRobin) const {
     const bool allExcluded =
         std::all_of(mWorkers.begin(), mWorkers.end(), [](const Worker& w) { return w.excluded; });
     const auto eligible = [&](std::size_t i) {
@@ -95,40 +95,78 @@ std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request
     std::optional<std::size_t> chosen;
     if (mPolicy == Policy::RoundRobin) {
         for (std::size_t step = 0; step < mWorkers.size() && !chosen; ++step) {
-            const std::size_t i = (mNextRoundRobin + step) % mWorkers.size();
+            const std::size_t i = (roundRobin + step) % mWorkers.size();
             if (eligible(i)) {
                 chosen = i;
-                mNextRoundRobin = i + 1;
             }
         }
-    } else {
-        const double now = mClock();
-        double best = 0.0;
-        for (std::size_t i = 0; i < mWorkers.size(); ++i) {
-            if (!eligible(i)) {
-                continue;
-            }
-            // With the cost policy, the load once this request is added:
-            // devices of different speeds estimate it differently.
-            double load = loadLocked(i, now);
-            if (mPolicy == Policy::Cost && mTable) {
-                load += estimateLocked(i, request);
-            }
-            // Equal loads (all estimates 0, say) go to the shorter queue,
-            // then to the lower index.
-            if (!chosen || load < best ||
-                (load == best && mWorkers[i].open < mWorkers[*chosen].open)) {
-                chosen = i;
-                best = load;
-            }
+        return chosen;
+    }
+    const double now = mClock();
+    double best = 0.0;
+    for (std::size_t i = 0; i < mWorkers.size(); ++i) {
+        if (!eligible(i)) {
+            continue;
+        }
+        // With the cost policy, the load once this request is added:
+        // devices of different speeds estimate it differently.
+        double load = loadLocked(i, now);
+        if (mPolicy == Policy::Cost && mTable) {
+            load += estimateLocked(i, request);
+        }
+        // Equal loads (all estimates 0, say) go to the shorter queue,
+        // then to the lower index.
+        if (!chosen || load < best || (load == best && mWorkers[i].open < mWorkers[*chosen].open)) {
+            chosen = i;
+            best = load;
         }
     }
+    return chosen;
+}
+
+void Dispatcher::aheadLocked(Ticket& ticket, double now) const {
+    ticket.ahead = 0;
+    ticket.waitMs = 0.0;
+    const bool timed = mPolicy == Policy::Cost && mTable;
+    for (const auto& [serial, open] : mOpen) {
+        if (open.worker != ticket.worker || (ticket.serial != 0 && serial >= ticket.serial)) {
+            continue;
+        }
+        ++ticket.ahead;
+        if (timed) {
+            ticket.waitMs += open.running ? std::clamp(open.estimateMs - (now - open.startedMs),
+                                                       0.0, open.estimateMs)
+                                          : open.estimateMs;
+        }
+    }
+}
+
+std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request,
+                                                     std::size_t maxQueued) {
+    const std::lock_guard lock(mMutex);
+    const std::optional<std::size_t> chosen = chooseLocked(request, maxQueued, mNextRoundRobin);
     if (!chosen) {
         return std::nullopt;
     }
-    const Ticket ticket{mNextSerial++, *chosen, estimateLocked(*chosen, request)};
+    if (mPolicy == Policy::RoundRobin) {
+        mNextRoundRobin = *chosen + 1;
+    }
+    Ticket ticket{mNextSerial++, *chosen, estimateLocked(*chosen, request)};
+    aheadLocked(ticket, mClock());
     mOpen[ticket.serial] = {ticket.worker, ticket.estimateMs, false, 0.0};
     ++mWorkers[ticket.worker].open;
+    return ticket;
+}
+
+std::optional<Dispatcher::Ticket> Dispatcher::forecast(const RequestShape& request,
+                                                       std::size_t maxQueued) const {
+    const std::lock_guard lock(mMutex);
+    const std::optional<std::size_t> chosen = chooseLocked(request, maxQueued, mNextRoundRobin);
+    if (!chosen) {
+        return std::nullopt;
+    }
+    Ticket ticket{0, *chosen, estimateLocked(*chosen, request)};
+    aheadLocked(ticket, mClock());
     return ticket;
 }
 
@@ -137,7 +175,9 @@ Dispatcher::Ticket Dispatcher::replace(const Ticket& ticket, const RequestShape&
     const auto it = mOpen.find(ticket.serial);
     MARION_ASSERT(it != mOpen.end(), "Dispatcher::replace(): unknown ticket");
     it->second.estimateMs = estimateLocked(ticket.worker, request);
-    return {ticket.serial, ticket.worker, it->second.estimateMs};
+    Ticket replaced{ticket.serial, ticket.worker, it->second.estimateMs};
+    aheadLocked(replaced, mClock());
+    return replaced;
 }
 
 void Dispatcher::started(const Ticket& ticket) {
@@ -167,7 +207,7 @@ std::vector<Dispatcher::Ticket> Dispatcher::exclude(std::size_t worker) {
     std::vector<Ticket> orphans;
     for (auto it = mOpen.begin(); it != mOpen.end();) {
         if (it->second.worker == worker) {
-            orphans.push_back({it->first, worker, it->second.estimateMs});
+            orphans.push_back({it->first, worker, it->second.estimateMs, 0, 0.0});
             it = mOpen.erase(it);
         } else {
             ++it;

@@ -199,6 +199,7 @@ int main(int argc, char** argv) {
     double watchData = 0.0;
     std::string balancerName = "cost";
     std::string costSettings = "on";
+    double deadline = 0.0;
     po::options_description description(
         "marion-server: remote rendering of illustrated cells over WebSocket\n\n"
         "  marion-server                               the built-in cell on 127.0.0.1:8080\n"
@@ -252,6 +253,11 @@ int main(int argc, char** argv) {
         ("render-jobs-dir", po::value(&renderJobsDir), "folder for the videos of render jobs (POST /api/render-jobs), emptied at start; default a temporary folder of this process")
         ("render-job-retention", po::value(&config.renderJobRetention)->default_value(config.renderJobRetention), "seconds a finished render job and its video are kept")
         ("frame-cache-mb", po::value(&config.frameCacheMb)->default_value(config.frameCacheMb), "frame cache in MiB: an exact repeat of a render state is answered without rendering, and renders of one state in flight are shared; 0: off")
+        ("reproject", po::value(&config.reproject)->default_value(config.reproject), "answer a render first with a cached frame of the same state from a nearby camera, warped to its camera on a worker's GPU, the exact frame following unless a newer render replaces it: off; busy, when the cost table says the render would wait longer than --reproject-wait-ms; always. Needs the frame cache")
+        ("reproject-wait-ms", po::value(&config.reprojectWaitMs)->default_value(config.reprojectWaitMs), "--reproject busy: the predicted wait in ms before a render that warrants a warp")
+        ("reproject-max-deg", po::value(&config.reprojectMaxDeg)->default_value(config.reprojectMaxDeg), "how far in degrees a cached frame's camera may be from the one asked for to be warped to it")
+        ("reproject-max-dolly", po::value(&config.reprojectMaxDolly)->default_value(config.reprojectMaxDolly), "and how far in distance to the target, as |ln| of the ratio (0.1: about 10 %)")
+        ("deadline-ms", po::value(&deadline), "a render the cost table predicts would take longer (queue wait plus its estimate) is rendered at the best quality preset that fits, warped from a cached frame when even the lowest misses, and answered overloaded only when nothing fits; default: no deadline")
         ("watch-data", po::value(&watchData), "seconds between checks of the manifest and every file it names (0.05..3600; needs --manifest); a change that has stayed the same for one check is re-processed through the cache (unchanged layers are read back), off the render threads, and swapped in on every worker between frames; a file that does not process leaves the old data serving (see /api/status dataset.error); default: not watched")
         ("log-level", po::value(&logLevel), "trace, debug, info, warn, error or off");
     // clang-format on
@@ -309,6 +315,9 @@ int main(int argc, char** argv) {
         config.renderScene = renderScene;
         if (values.count("watch-data") != 0) {
             config.watchData = watchData;
+        }
+        if (values.count("deadline-ms") != 0) {
+            config.deadlineMs = deadline;
         }
         config.webRoot = webRoot;
         config.shaders = shaderDir;

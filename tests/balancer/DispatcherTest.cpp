@@ -195,6 +195,41 @@ TEST(DispatcherTest, ReplacingAQueuedRequestChangesItsEstimateNotItsWorker) {
     EXPECT_DOUBLE_EQ(dispatcher.load(ticket->worker), 40.0);
 }
 
+TEST(DispatcherTest, ATicketSaysWhatWaitsAheadOfIt) {
+    FakeClock clock;
+    Dispatcher dispatcher(Policy::Cost, 1, clock.clock());
+    dispatcher.setTable(table({1.0}));
+    const auto first = dispatcher.assign({3, 100.0}); // 40 ms
+    EXPECT_EQ(first->ahead, 0u);
+    EXPECT_DOUBLE_EQ(first->waitMs, 0.0);
+    const auto second = dispatcher.assign({0, 100.0}); // 10 ms
+    EXPECT_EQ(second->ahead, 1u);
+    EXPECT_DOUBLE_EQ(second->waitMs, 40.0);
+    // The forecast counts nothing: asking twice gives the same.
+    for (int i = 0; i < 2; ++i) {
+        const auto forecast = dispatcher.forecast({1, 100.0});
+        EXPECT_EQ(forecast->serial, 0u);
+        EXPECT_EQ(forecast->ahead, 2u);
+        EXPECT_DOUBLE_EQ(forecast->waitMs, 50.0);
+        EXPECT_DOUBLE_EQ(forecast->estimateMs, 20.0);
+    }
+    // 30 ms into the first, the second's replacement waits for what remains
+    // of it only: it keeps its place, before anything assigned later.
+    const auto third = dispatcher.assign({0, 100.0});
+    dispatcher.started(*first);
+    clock.now += 30.0;
+    const auto replaced = dispatcher.replace(*second, {3, 100.0});
+    EXPECT_EQ(replaced.ahead, 1u);
+    EXPECT_DOUBLE_EQ(replaced.waitMs, 10.0);
+    EXPECT_DOUBLE_EQ(dispatcher.replace(*third, {0, 100.0}).waitMs, 50.0);
+    // Without a table the wait is unknown; the requests ahead still count.
+    Dispatcher untimed(Policy::LeastQueue, 1);
+    (void)untimed.assign({0, 100.0});
+    const auto queued = untimed.assign({0, 100.0});
+    EXPECT_EQ(queued->ahead, 1u);
+    EXPECT_DOUBLE_EQ(queued->waitMs, 0.0);
+}
+
 TEST(DispatcherTest, CompletedWorkRefinesTheTable) {
     Dispatcher dispatcher(Policy::Cost, 1);
     const auto costs = table({1.0});

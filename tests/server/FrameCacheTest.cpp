@@ -308,17 +308,36 @@ TEST(FrameCacheTest, TheNearestFrameOfTheSameStateWithinTheToleranceIsFound) {
     EXPECT_FALSE(cache.nearest(key(wider), *wider.camera, 3.0, 0.1));
 }
 
-TEST(FrameCacheTest, ANearDuplicateOfAKeptFrameIsNotKept) {
+TEST(FrameCacheTest, ANearDuplicateOfAKeptSourceIsKeptWithoutItsDepth) {
     FrameCache cache(1 << 20, {0.25, 0.01});
     keep(cache, message(), warpable(*message().camera));
     keep(cache, orbited(0.1f), warpable(*orbited(0.1f).camera));
     keep(cache, orbited(1.0f), warpable(*orbited(1.0f).camera));
     const FrameCacheStats stats = cache.stats();
-    EXPECT_EQ(stats.entries, 2u);
+    EXPECT_EQ(stats.entries, 3u);
     EXPECT_EQ(stats.nearDuplicates, 1u);
-    // The duplicate's own key then misses, and is served from its neighbour.
-    EXPECT_EQ(cache.lookup(key(orbited(0.1f)), {}).outcome, FrameCache::Outcome::Lead);
-    EXPECT_TRUE(cache.nearest(key(orbited(0.1f)), *orbited(0.1f).camera, 0.5, 0.01));
+    // Its JPEG and key only, without the depth.
+    const std::size_t depth = 8 * 2 + sizeof(WarpSource);
+    EXPECT_EQ(stats.bytes, 3 * 100 + key(message()).size() + key(orbited(0.1f)).size() +
+                               key(orbited(1.0f)).size() + 2 * depth);
+    // An exact repeat of the duplicate is a hit; as a source for a camera
+    // nearer it than the first, the first serves.
+    const FrameCache::Lookup again = cache.lookup(key(orbited(0.1f)), {});
+    EXPECT_EQ(again.outcome, FrameCache::Outcome::Hit);
+    EXPECT_EQ(again.frame.warp, nullptr);
+    const auto near = cache.nearest(key(orbited(0.12f)), *orbited(0.12f).camera, 0.5, 0.01);
+    ASSERT_TRUE(near.has_value());
+    EXPECT_NEAR(near->offset.degrees, 0.12 * ELEVATED, 2e-3); // float eyes
+}
+
+TEST(FrameCacheTest, AFrameThatFitsOnlyWithoutItsDepthIsKeptWithout) {
+    const std::size_t jpegOnly = 100 + key(message()).size();
+    FrameCache cache(jpegOnly + 4); // the depth's 16 bytes do not fit
+    keep(cache, message(), warpable(*message().camera));
+    const FrameCache::Lookup found = cache.lookup(key(message()), {});
+    EXPECT_EQ(found.outcome, FrameCache::Outcome::Hit);
+    EXPECT_EQ(found.frame.warp, nullptr);
+    EXPECT_FALSE(cache.nearest(key(orbited(0.5f)), *orbited(0.5f).camera, 3.0, 0.1));
 }
 
 TEST(FrameCacheTest, EvictedAndInvalidatedFramesAreNoSourceAnyMore) {

@@ -77,12 +77,13 @@ public:
             return std::nullopt;
         }
         pushed.push_back(std::move(mailbox));
-        return balancer::Dispatcher::Ticket{++serial, 0, 0.0};
+        return balancer::Dispatcher::Ticket{++serial, 0, 0.0, 0, 0.0};
     }
     balancer::Dispatcher::Ticket replace(const balancer::Dispatcher::Ticket&,
-                                         const balancer::RequestShape&) override {
+                                         const balancer::RequestShape&,
+                                         const std::shared_ptr<RenderMailbox>&) override {
         ++replaced;
-        return {++serial, 0, 0.0};
+        return {++serial, 0, 0.0, 0, 0.0};
     }
     [[nodiscard]] std::string whyFull() const override { return "the test's worker is full"; }
 
@@ -121,7 +122,7 @@ protected:
         info.id = taken.job->message.id;
         info.renderMs = 12.0;
         info.cache = FrameSource::Miss;
-        flight.complete(taken.job->cacheKey, info, jpeg, true);
+        flight.complete(taken.job->cacheKey, info, jpeg, nullptr, true);
     }
 
     // Render 1 leads state 0 on a; b and c join it with renders 2 and 3.

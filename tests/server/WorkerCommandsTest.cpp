@@ -47,6 +47,36 @@ TEST(WorkerCommandsTest, SwapsComeFirstThenSamplesThenRendersEachInOrder) {
     EXPECT_EQ(std::get<command::Render>(next()).mailbox, second);
 }
 
+TEST(WorkerCommandsTest, WarpsGoBeforeRendersButNeverStarveThem) {
+    CommandQueue queue;
+    const auto mailbox = std::make_shared<RenderMailbox>(std::weak_ptr<FrameSink>());
+    const auto warp = [](std::uint64_t id) {
+        command::Warp command;
+        command.frame.id = id;
+        return command;
+    };
+    ASSERT_TRUE(queue.push(renderOf(mailbox)));
+    ASSERT_TRUE(queue.push(renderOf(mailbox)));
+    for (std::uint64_t id = 1; id <= 5; ++id) {
+        ASSERT_TRUE(queue.push(warp(id)));
+    }
+    const std::stop_source stop;
+    std::string order;
+    for (int i = 0; i < 7; ++i) {
+        std::optional<Command> command = queue.pop(stop.get_token());
+        ASSERT_TRUE(command.has_value());
+        if (const auto* w = std::get_if<command::Warp>(&*command)) {
+            order += std::to_string(w->frame.id);
+        } else {
+            order += 'R';
+        }
+    }
+    // WARPS_PER_RENDER (2) warps, then a render; with no render waiting any
+    // more, the rest of the warps.
+    static_assert(CommandQueue::WARPS_PER_RENDER == 2);
+    EXPECT_EQ(order, "12R34R5");
+}
+
 TEST(WorkerCommandsTest, TheNewestCellSwapReplacesAWaitingOneAndTheShaderReload) {
     CommandQueue queue;
     ASSERT_TRUE(queue.push(command::ReloadShaders{}));

@@ -450,6 +450,8 @@ class Client:
         # or hello() waited for their answer (a reload may push them at any
         # time, docs/protocol.md), oldest first; take_pushed() hands them out.
         self.pushed = []
+        # Reprojected frames recv_answer() passed over: (message, jpeg).
+        self.provisional = []
 
     @classmethod
     async def connect(cls, url, origin=None, max_size=2 ** 26, **kwargs):
@@ -505,10 +507,17 @@ class Client:
             raise AssertionError(f"render {id}: frame is {message['width']}x{message['height']}")
         return message, decode_jpeg(jpeg, width, height), jpeg
 
-    async def recv_answer(self, timeout=ANSWER_TIMEOUT_S):
-        """recv_message(), keeping unasked schema and views messages aside."""
+    async def recv_answer(self, timeout=ANSWER_TIMEOUT_S, provisional=False):
+        """recv_message(), keeping unasked schema and views messages aside,
+        and reprojected frames too unless `provisional` (each is followed by
+        the exact frame of its id, or by "dropped"): they go to
+        self.provisional, oldest first."""
         while True:
             message, jpeg = await self.recv_message(timeout)
+            if message["type"] == "frame" and message.get("cache") == "reprojected" \
+                    and not provisional:
+                self.provisional.append((message, jpeg))
+                continue
             if message["type"] not in UNASKED_MESSAGE_TYPES:
                 return message, jpeg
             self.pushed.append(message)

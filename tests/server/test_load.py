@@ -257,12 +257,14 @@ class ThousandConnections(LoadTestCase):
 
 
 class Answers:
-    """The answers of one connection's renders, by id: each must come exactly once."""
+    """The answers of one connection's renders, by id: each must come exactly
+    once, after at most one provisional (reprojected) frame."""
 
     def __init__(self, test, name):
         self.test, self.name = test, name
         self.sent = {}      # id -> (width, height)
         self.answers = {}   # id -> answer kind
+        self.provisional = set()  # ids answered first by a reprojected frame
         self.order = []     # ids in sending order
 
     def send(self, id, width, height):
@@ -275,6 +277,14 @@ class Answers:
         self.test.assertNotIn(id, self.answers,
                               f"{self.name}: second answer for {id}: {message} after "
                               f"{self.answers.get(id)}")
+        if message["type"] == "frame" and message.get("cache") == "reprojected":
+            # Provisional: the exact frame or "dropped" must follow.
+            self.test.assertNotIn(id, self.provisional, f"{self.name}: two warps for {id}")
+            width, height = self.sent[id]
+            self.test.assertEqual((message["width"], message["height"]), (width, height))
+            decode_jpeg(jpeg, width, height)
+            self.provisional.add(id)
+            return "frame:reprojected"
         if message["type"] == "frame":
             width, height = self.sent[id]
             self.test.assertEqual((message["width"], message["height"]), (width, height))
@@ -292,6 +302,7 @@ class Answers:
                                f"{self.name}: {message}")
             kind = message["code"]
         self.answers[id] = kind
+        return kind
 
     @property
     def unanswered(self):
@@ -328,8 +339,7 @@ class Soak(LoadTestCase):
         async def read():
             while True:
                 message, jpeg = await client.recv_message(timeout=120)
-                answers.answer(message, jpeg)
-                self.counts[answers.answers[message["id"]]] += 1
+                self.counts[answers.answer(message, jpeg)] += 1
 
         reader = asyncio.create_task(read())
         try:

@@ -229,6 +229,11 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         static_cast<std::int64_t>(std::lround(config.watchShaders * 1000.0)));
     serviceConfig.costCache = config.costCache;
     serviceConfig.frameCacheBytes = static_cast<std::size_t>(config.frameCacheMb * 1024.0 * 1024.0);
+    serviceConfig.reprojection.policy = *parseReprojectPolicy(config.reproject); // validated
+    serviceConfig.reprojection.waitMs = config.reprojectWaitMs;
+    serviceConfig.reprojection.maxDegrees = config.reprojectMaxDeg;
+    serviceConfig.reprojection.maxDolly = config.reprojectMaxDolly;
+    serviceConfig.deadlineMs = config.deadlineMs;
     // The scenes: loaded (from private copies, so the files can be rebuilt
     // while they serve) and checked before the port is taken.
     state.dataSceneFile =

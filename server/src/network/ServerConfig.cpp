@@ -1,6 +1,7 @@
 // The server's configuration checked whole before anything starts: every
 // flag a typo can break says which flag and what it must be.
 #include "OriginPolicy.h"
+#include "RenderService.h"
 
 #include <marion/core/Error.h>
 #include <marion/server/RenderServer.h>
@@ -62,6 +63,22 @@ void ServerConfig::validate() const {
                 std::to_string(renderJobRetention));
     require(std::isfinite(frameCacheMb) && frameCacheMb >= 0.0 && frameCacheMb <= 1024.0 * 1024.0,
             "--frame-cache-mb must be 0..1048576, not " + std::to_string(frameCacheMb));
+    require(parseReprojectPolicy(reproject).has_value(),
+            "--reproject must be off, busy or always, not \"" + reproject + "\"");
+    require(std::isfinite(reprojectWaitMs) && reprojectWaitMs >= 0.0 && reprojectWaitMs <= 60000.0,
+            "--reproject-wait-ms must be 0..60000, not " + std::to_string(reprojectWaitMs));
+    require(std::isfinite(reprojectMaxDeg) && reprojectMaxDeg > 0.0 && reprojectMaxDeg <= 45.0,
+            "--reproject-max-deg must be in (0, 45], not " + std::to_string(reprojectMaxDeg));
+    require(std::isfinite(reprojectMaxDolly) && reprojectMaxDolly >= 0.0 &&
+                reprojectMaxDolly <= 1.0,
+            "--reproject-max-dolly must be 0..1 (|ln| of the distance ratio), not " +
+                std::to_string(reprojectMaxDolly));
+    if (deadlineMs) {
+        require(std::isfinite(*deadlineMs) && *deadlineMs >= 1.0 && *deadlineMs <= 60000.0,
+                "--deadline-ms must be 1..60000, not " + std::to_string(*deadlineMs));
+        require(balancer == balancer::Policy::Cost,
+                "--deadline-ms needs --balancer cost: the cost table predicts what fits");
+    }
     if (!presets.empty()) {
         std::error_code error;
         require(std::filesystem::is_directory(presets, error),

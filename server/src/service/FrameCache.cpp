@@ -65,11 +65,17 @@ std::vector<FrameWaiter> FrameCache::complete(const std::string& key, CachedFram
     }
     // A key of an older generation can never be asked for again.
     const bool current = key.starts_with("g" + std::to_string(mGeneration) + "|");
-    const std::size_t depthBytes =
-        frame.warp ? frame.warp->depth.size() * sizeof(std::uint16_t) + sizeof(WarpSource) : 0;
-    const std::size_t bytes = frame.jpeg ? frame.jpeg->size() + key.size() + depthBytes : 0;
-    if (!keep || !current || !frame.jpeg || bytes > mCapacity || mIndex.contains(key)) {
+    if (!keep || !current || !frame.jpeg || mIndex.contains(key)) {
         return waiters;
+    }
+    const auto bytesOf = [&](const CachedFrame& f) {
+        return f.jpeg->size() + key.size() +
+               (f.warp ? f.warp->depth.size() * sizeof(std::uint16_t) + sizeof(WarpSource) : 0);
+    };
+    // The depth is most of a warpable frame's bytes: a frame too large with
+    // it is kept without it.
+    if (frame.warp && bytesOf(frame) > mCapacity) {
+        frame.warp.reset();
     }
     std::string viewKey = frame.warp ? viewKeyOf(key) : std::string();
     if (!viewKey.empty() && (mDuplicate.degrees > 0.0 || mDuplicate.dolly > 0.0)) {
@@ -77,11 +83,19 @@ std::vector<FrameWaiter> FrameCache::complete(const std::string& key, CachedFram
             for (const auto& entry : views->second) {
                 if (cameraOffset(entry->frame.warp->camera, frame.warp->camera)
                         .within(mDuplicate.degrees, mDuplicate.dolly)) {
+                    // Its JPEG still answers an exact repeat; as a source,
+                    // the one kept serves its neighbourhood.
                     ++mNearDuplicates;
-                    return waiters;
+                    frame.warp.reset();
+                    viewKey.clear();
+                    break;
                 }
             }
         }
+    }
+    const std::size_t bytes = bytesOf(frame);
+    if (bytes > mCapacity) {
+        return waiters;
     }
     evictToFit(bytes);
     mLru.push_front({key, viewKey, std::move(frame), bytes});

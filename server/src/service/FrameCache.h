@@ -15,8 +15,9 @@
 // respective image is taken from the cache, transformed in image-space so
 // that it fits the request"), a frame may carry its depth and camera
 // (WarpSource); the cache then finds, for a state it lacks, the frame of
-// the same state but for the camera (its view key) whose camera is nearest,
-// and does not keep a frame that is a near duplicate of one it holds.
+// the same state but for the camera (its view key) whose camera is nearest.
+// A frame that is a near duplicate of a source it holds is kept without its
+// depth: an exact repeat is still a hit, but only the first is a source.
 
 #include "Protocol.h"
 
@@ -84,14 +85,14 @@ struct FrameCacheStats {
     std::uint64_t misses = 0;
     std::uint64_t evictions = 0;
     std::uint64_t generation = 0;
-    std::uint64_t nearDuplicates = 0; // frames not kept: one of nearly the same camera was
+    std::uint64_t nearDuplicates = 0; // frames kept without depth: a source that near was
 };
 
 class FrameCache {
 public:
     // `capacityBytes` 0: nothing is kept, but renders in flight are still
     // shared. A frame (with a WarpSource) within `duplicate` of one of the
-    // same view key is not kept.
+    // same view key is kept without it, as is one that would not fit with it.
     explicit FrameCache(std::size_t capacityBytes, NearDuplicate duplicate = {});
 
     enum class Outcome : std::uint8_t {

@@ -4,6 +4,7 @@
 // while the GL thread renders the next frame. Large frames are cut into
 // strips encoded at once (JpegEncoder).
 
+#include "FrameCache.h"
 #include "Protocol.h"
 
 #include <marion/balancer/Dispatcher.h>
@@ -35,8 +36,10 @@ struct EncodeJob {
     std::weak_ptr<FrameSink> sink; // expired: the client has gone
     FrameInfo frame;
     int quality = 85;
-    std::string cacheKey; // others wait for this frame (the frame cache)
-    bool keep = false;    // rendered with the state its key names: may be cached
+    std::string cacheKey;                   // others wait for this frame (the frame cache)
+    bool keep = false;                      // rendered with the state its key names: may be cached
+    std::shared_ptr<const WarpSource> warp; // kept with it, for reprojection
+    std::optional<double> deadlineMs;       // the render was placed under
 };
 
 class FrameEncoder {

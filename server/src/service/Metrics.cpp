@@ -150,6 +150,29 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
     sample(out, "marion_frame_cache_bytes", "", static_cast<std::uint64_t>(cache.bytes));
     header(out, "marion_frame_cache_entries", "gauge", "Frames held by the frame cache.");
     sample(out, "marion_frame_cache_entries", "", static_cast<std::uint64_t>(cache.entries));
+    header(out, "marion_reprojected_total", "counter",
+           "Provisional frames answered by warping a cached frame of a nearby camera.");
+    sample(out, "marion_reprojected_total", "", reprojected.load(std::memory_order_relaxed));
+    header(out, "marion_reproject_refused_total", "counter",
+           "Warps not sent: they would have invented too much of the frame.");
+    sample(out, "marion_reproject_refused_total", "",
+           reprojectRefused.load(std::memory_order_relaxed));
+    header(out, "marion_reproject_skipped_total", "counter",
+           "Warps not made or not sent: the exact render began, or a newer render replaced it.");
+    sample(out, "marion_reproject_skipped_total", "",
+           reprojectSkipped.load(std::memory_order_relaxed));
+    reprojectSeconds.write(out, "marion_reproject_seconds",
+                           "GPU time of a warp: decoding, warping, filling, read-back.");
+    header(out, "marion_deadline_degraded_total", "counter",
+           "Renders queued at a lower quality preset than asked to meet --deadline-ms.");
+    sample(out, "marion_deadline_degraded_total", "",
+           deadlineDegraded.load(std::memory_order_relaxed));
+    header(out, "marion_deadline_frames_total", "counter",
+           "Frames rendered under --deadline-ms, by whether queue, render and encode met it.");
+    sample(out, "marion_deadline_frames_total", "{outcome=\"met\"}",
+           deadlineMet.load(std::memory_order_relaxed));
+    sample(out, "marion_deadline_frames_total", "{outcome=\"missed\"}",
+           deadlineMissed.load(std::memory_order_relaxed));
     header(out, "marion_tours", "gauge", "Guided tours being presented.");
     sample(out, "marion_tours", "", static_cast<std::uint64_t>(tours.tours));
     header(out, "marion_tour_viewers", "gauge", "Connections watching a tour.");

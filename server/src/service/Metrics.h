@@ -58,6 +58,18 @@ public:
     std::atomic<std::int64_t> connections{0};
     // Tour frames a slow viewer skipped (a newer one replaced it unsent).
     std::atomic<std::uint64_t> tourFramesSkipped{0};
+    // Reprojection: provisional frames sent; warps not sent because they
+    // would invent too much, or because the exact frame's render began (or
+    // a newer render replaced it) first.
+    std::atomic<std::uint64_t> reprojected{0};
+    std::atomic<std::uint64_t> reprojectRefused{0};
+    std::atomic<std::uint64_t> reprojectSkipped{0};
+    // --deadline-ms: renders queued at a lower preset than asked; rendered
+    // frames that met the deadline (queue, render and encode) or missed it.
+    std::atomic<std::uint64_t> deadlineDegraded{0};
+    std::atomic<std::uint64_t> deadlineMet{0};
+    std::atomic<std::uint64_t> deadlineMissed{0};
+    Histogram reprojectSeconds;
     Histogram renderSeconds;
     Histogram encodeSeconds;
     Histogram queueSeconds;

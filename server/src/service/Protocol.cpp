@@ -481,6 +481,8 @@ const char* frameSourceName(FrameSource source) noexcept {
         return "hit";
     case FrameSource::Shared:
         return "shared";
+    case FrameSource::Reprojected:
+        return "reprojected";
     }
     return nullptr;
 }
@@ -505,6 +507,15 @@ std::string frameJson(const FrameInfo& frame) {
     }
     if (const char* source = frameSourceName(frame.cache)) {
         out["cache"] = source;
+    }
+    if (frame.preset) {
+        out["quality"] = qualityPresetName(*frame.preset);
+    }
+    if (frame.reprojectDegrees) {
+        out["reproject_deg"] = ms(*frame.reprojectDegrees);
+    }
+    if (frame.reprojectDolly) {
+        out["reproject_dolly"] = ms(*frame.reprojectDolly);
     }
     if (!frame.tour.empty()) {
         out["tour"] = frame.tour;

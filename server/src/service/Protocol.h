@@ -98,9 +98,13 @@ using ClientMessage = std::variant<HelloMessage, RenderMessage, TourMessage, Pro
 // {"type":"dropped","id":...,"replaced_by":...}
 [[nodiscard]] std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy);
 
-// Where a frame came from, with the frame cache on (Uncached: the cache is off).
-enum class FrameSource : std::uint8_t { Uncached, Miss, Hit, Shared };
-// "miss", "hit", "shared"; nullptr for Uncached (no "cache" field).
+// Where a frame came from, with the frame cache on (Uncached: the cache is
+// off). Reprojected: a cached frame of a nearby camera warped to this one,
+// a provisional answer the exact frame follows unless a newer render
+// replaces it.
+enum class FrameSource : std::uint8_t { Uncached, Miss, Hit, Shared, Reprojected };
+// "miss", "hit", "shared", "reprojected"; nullptr for Uncached (no "cache"
+// field).
 [[nodiscard]] const char* frameSourceName(FrameSource source) noexcept;
 
 struct FrameInfo {
@@ -120,6 +124,14 @@ struct FrameInfo {
     // or another connection's render of the same state, in flight when this
     // one came ("miss", "hit", "shared" on the wire).
     FrameSource cache = FrameSource::Uncached;
+    // The quality preset it was rendered at: the request's, or the one the
+    // deadline chose ("quality" on the wire); none: the request's own
+    // parameters at full size.
+    std::optional<QualityPreset> preset;
+    // A reprojected frame's distance from the cached frame it was warped
+    // from: the angle (degrees) and the dolly (|ln| of the distance ratio).
+    std::optional<double> reprojectDegrees;
+    std::optional<double> reprojectDolly;
     // The tour this frame was presented in, for its viewers; else empty.
     std::string tour;
 };

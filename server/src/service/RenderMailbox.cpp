@@ -47,9 +47,11 @@ SubmitResult RenderMailbox::submit(RenderJob job, const Route& route,
             // a cached one): the new render takes its place and ticket.
             dropWaiting(replaced, abandoned);
             mWaiting = std::move(job);
-            mTicket = route.queues.replace(mTicket, route.shape);
+            mTicket = route.queues.replace(mTicket, route.shape, shared_from_this());
             mShape = route.shape;
-            return {true, replaced, std::nullopt, std::nullopt};
+            SubmitResult queued{true, replaced, std::nullopt, std::nullopt};
+            queued.queued = mTicket;
+            return queued;
         }
         const std::optional<balancer::Dispatcher::Ticket> ticket =
             route.queues.push(shared_from_this(), route.shape);
@@ -62,7 +64,9 @@ SubmitResult RenderMailbox::submit(RenderJob job, const Route& route,
         mQueued = true;
         mTicket = *ticket;
         mShape = route.shape;
-        return {true, replaced, std::nullopt, std::nullopt};
+        SubmitResult queued{true, replaced, std::nullopt, std::nullopt};
+        queued.queued = mTicket;
+        return queued;
     }();
     if (!abandoned.empty()) {
         route.flight->abandon(abandoned, result.error);
@@ -97,6 +101,26 @@ RenderMailbox::Released RenderMailbox::release(const std::string& key, std::uint
         released.supersededBy = mLatestId;
     }
     return released;
+}
+
+bool RenderMailbox::sendProvisional(std::uint64_t id, std::string header, SharedJpeg jpeg) {
+    const std::lock_guard lock(mMutex);
+    if (!mWaiting || mWaiting->message.id != id) {
+        return false;
+    }
+    const std::shared_ptr<FrameSink> sink = mSink.lock();
+    if (!sink) {
+        return false;
+    }
+    // FrameSink::sendFrame hands the messages to the connection's executor
+    // and takes no lock of ours: safe under this one.
+    sink->sendFrame(std::move(header), std::move(jpeg));
+    return true;
+}
+
+bool RenderMailbox::waiting(std::uint64_t id) {
+    const std::lock_guard lock(mMutex);
+    return mWaiting && mWaiting->message.id == id;
 }
 
 } // namespace marion::server

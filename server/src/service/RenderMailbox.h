@@ -37,6 +37,9 @@ struct RenderJob {
     // With the frame cache: the render state's key, when this job leads its
     // render (others with the same state wait for it).
     std::string cacheKey;
+    // The deadline it was placed under (--deadline-ms), to count whether
+    // its frame met it.
+    std::optional<double> deadlineMs;
 };
 
 struct SubmitResult {
@@ -49,6 +52,9 @@ struct SubmitResult {
     // A waiter not queued again because its connection sent a newer render
     // meanwhile: that render's id (this one is answered "dropped").
     std::optional<std::uint64_t> supersededBy;
+    // Queued in a worker's queue (not joined to another's render): its
+    // ticket, which says what waits ahead of it.
+    std::optional<balancer::Dispatcher::Ticket> queued;
 };
 
 // The workers' queues as a mailbox uses them (RenderService: the dispatcher
@@ -61,9 +67,11 @@ public:
     // `shape`: its ticket, or nothing when every worker is full.
     virtual std::optional<balancer::Dispatcher::Ticket>
     push(std::shared_ptr<RenderMailbox> mailbox, const balancer::RequestShape& shape) = 0;
-    // The ticket of a render still queued, for a newer one of `shape`.
+    // The ticket of `mailbox`'s render still queued, for a newer one of
+    // `shape`.
     virtual balancer::Dispatcher::Ticket replace(const balancer::Dispatcher::Ticket& ticket,
-                                                 const balancer::RequestShape& shape) = 0;
+                                                 const balancer::RequestShape& shape,
+                                                 const std::shared_ptr<RenderMailbox>& mailbox) = 0;
     // Why push() found no room, for the "overloaded" answer.
     [[nodiscard]] virtual std::string whyFull() const = 0;
 };
@@ -111,6 +119,15 @@ public:
         std::optional<std::uint64_t> supersededBy;
     };
     [[nodiscard]] Released release(const std::string& key, std::uint64_t id);
+
+    // A provisional answer to render `id` (a reprojected frame), sent only
+    // while that render still waits in a worker's queue, under the lock a
+    // worker takes it with: so its exact frame, which can only be rendered
+    // once taken, is sent after it. False, and nothing sent, when it was
+    // taken or replaced meanwhile, or the client has gone.
+    bool sendProvisional(std::uint64_t id, std::string header, SharedJpeg jpeg);
+    // Whether render `id` still waits in a worker's queue.
+    [[nodiscard]] bool waiting(std::uint64_t id);
 
 private:
     // Drops the render waiting in a worker's queue, if any, into `replaced`;

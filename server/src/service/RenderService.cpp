@@ -11,6 +11,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <functional>
 
 namespace marion::server {
 
@@ -19,35 +20,80 @@ namespace {
 // The workers' queues as a mailbox places renders on them.
 class WorkerQueues final : public RenderQueues {
 public:
+    // A warp to queue ahead of the render when `warrants` says its ticket
+    // calls for one (reprojection), on the worker of the render.
+    using Warrants = std::function<bool(const balancer::Dispatcher::Ticket&)>;
+
     WorkerQueues(balancer::Dispatcher& dispatcher,
-                 const std::vector<std::unique_ptr<RenderWorker>>& workers, std::size_t maxLoad)
+                 const std::vector<std::unique_ptr<RenderWorker>>& workers, std::size_t maxLoad,
+                 std::optional<command::Warp> warp = std::nullopt, Warrants warrants = {})
         : mDispatcher(dispatcher)
         , mWorkers(workers)
-        , mMaxLoad(maxLoad) {}
+        , mMaxLoad(maxLoad)
+        , mWarp(std::move(warp))
+        , mWarrants(std::move(warrants)) {}
 
     std::optional<balancer::Dispatcher::Ticket> push(std::shared_ptr<RenderMailbox> mailbox,
                                                      const balancer::RequestShape& shape) override {
         std::optional<balancer::Dispatcher::Ticket> ticket = mDispatcher.assign(shape, mMaxLoad);
         if (ticket) {
+            // The warp first: an idle worker would take the render before it.
+            warpFor(*ticket, mailbox);
             mWorkers[ticket->worker]->push(std::move(mailbox));
         }
         return ticket;
     }
     balancer::Dispatcher::Ticket replace(const balancer::Dispatcher::Ticket& ticket,
-                                         const balancer::RequestShape& shape) override {
-        return mDispatcher.replace(ticket, shape);
+                                         const balancer::RequestShape& shape,
+                                         const std::shared_ptr<RenderMailbox>& mailbox) override {
+        const balancer::Dispatcher::Ticket replaced = mDispatcher.replace(ticket, shape);
+        warpFor(replaced, mailbox); // its render is still queued
+        return replaced;
     }
     [[nodiscard]] std::string whyFull() const override {
         return "every worker has " + std::to_string(mMaxLoad) + " renders queued; try again later";
     }
 
 private:
+    void warpFor(const balancer::Dispatcher::Ticket& ticket,
+                 const std::shared_ptr<RenderMailbox>& mailbox) {
+        if (mWarp && mWarrants(ticket)) {
+            mWarp->mailbox = mailbox;
+            mWorkers[ticket.worker]->warp(std::move(*mWarp));
+        }
+        mWarp.reset();
+    }
+
     balancer::Dispatcher& mDispatcher;
     const std::vector<std::unique_ptr<RenderWorker>>& mWorkers;
     std::size_t mMaxLoad;
+    std::optional<command::Warp> mWarp;
+    Warrants mWarrants;
 };
 
 } // namespace
+
+const char* reprojectPolicyName(ReprojectPolicy policy) noexcept {
+    switch (policy) {
+    case ReprojectPolicy::Off:
+        return "off";
+    case ReprojectPolicy::Busy:
+        return "busy";
+    case ReprojectPolicy::Always:
+        break;
+    }
+    return "always";
+}
+
+std::optional<ReprojectPolicy> parseReprojectPolicy(std::string_view name) noexcept {
+    for (const ReprojectPolicy policy :
+         {ReprojectPolicy::Off, ReprojectPolicy::Busy, ReprojectPolicy::Always}) {
+        if (name == reprojectPolicyName(policy)) {
+            return policy;
+        }
+    }
+    return std::nullopt;
+}
 
 RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
                              std::shared_ptr<const CellData> cell, Metrics& metrics)
@@ -71,7 +117,8 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
             [this](const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
                    std::uint64_t submission) {
                 return enqueue(mailbox, std::move(job), submission);
-            });
+            },
+            mConfig.reprojects() ? mConfig.reprojection.duplicate : NearDuplicate{});
     }
     RenderWorker::Hooks hooks;
     hooks.started = [this](const balancer::Dispatcher::Ticket& ticket) {
@@ -82,9 +129,9 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
         mDispatcher->completed(ticket, shape, ms);
     };
     hooks.shared = [this](const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
-                          bool keep) {
+                          std::shared_ptr<const WarpSource> warp, bool keep) {
         if (mFlight) {
-            mFlight->complete(key, frame, jpeg, keep);
+            mFlight->complete(key, frame, jpeg, std::move(warp), keep);
         }
     };
     hooks.unshared = [this](const std::string& key, const std::optional<ProtocolError>& error) {
@@ -321,8 +368,13 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
             (void)mDispatcher->exclude(i);
         }
     }
-    WorkerQueues queues(*mDispatcher, mWorkers, mConfig.maxLoadPerWorker);
-    RenderMailbox::Route route{queues, shapeOf(job.message), mFlight.get(), {}};
+    // Under a deadline, the best preset predicted to meet it; when none
+    // does, the lowest, answered first by a warp if one can be made.
+    const Deadline deadline = fitDeadline(job);
+    if (deadline.degraded) {
+        mMetrics.deadlineDegraded.fetch_add(1);
+    }
+    std::string key;
     if (mFlight) {
         std::shared_ptr<const ParameterSchema> schema;
         float cellSize = 1.0f;
@@ -331,14 +383,97 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
             schema = mSchema;
             cellSize = mCellSize;
         }
-        route.key = mFlight->keyOf(job.message, schema, cellSize);
+        key = mFlight->keyOf(job.message, schema, cellSize);
     }
+    // A cached frame near enough to warp to the render's camera, if the
+    // policy may call for one.
+    std::optional<NearFrame> near;
+    if (mConfig.reprojects() && !key.empty() && job.message.camera) {
+        near = mFlight->nearest(key, *job.message.camera, mConfig.reprojection.maxDegrees,
+                                mConfig.reprojection.maxDolly);
+    }
+    if (deadline.late && !near) {
+        return {false, std::nullopt,
+                ProtocolError{id, ErrorCode::Overloaded,
+                              "no quality preset renders in time for the " +
+                                  std::to_string(std::lround(*mConfig.deadlineMs)) +
+                                  " ms deadline now, and no cached frame is near enough to "
+                                  "warp; try again later"}};
+    }
+    std::optional<command::Warp> warp;
+    if (near) {
+        warp.emplace();
+        warp->source = *near;
+        warp->camera = *job.message.camera;
+        warp->frame.id = id;
+        warp->frame.width = job.message.width;
+        warp->frame.height = job.message.height;
+        warp->frame.cache = FrameSource::Reprojected;
+        warp->frame.preset = job.message.preset;
+        warp->frame.reprojectDegrees = near->offset.degrees;
+        warp->frame.reprojectDolly = near->offset.dolly;
+        warp->quality = job.message.quality.value_or(
+            job.message.preset ? qualitySettings(*job.message.preset).jpegQuality
+                               : mConfig.defaultQuality);
+        warp->received = job.received;
+    }
+    WorkerQueues queues(*mDispatcher, mWorkers, mConfig.maxLoadPerWorker, std::move(warp),
+                        [this, late = deadline.late](const balancer::Dispatcher::Ticket& ticket) {
+                            return late || warrantsWarp(ticket);
+                        });
+    const RenderMailbox::Route route{queues, shapeOf(job.message), mFlight.get(), std::move(key)};
     SubmitResult result = mailbox->submit(std::move(job), route, rejoining);
     if (result.replaced) {
         // Answered "dropped" by whoever submitted this one, on every path.
         mMetrics.dropped.fetch_add(1);
     }
     return result;
+}
+
+bool RenderService::warrantsWarp(const balancer::Dispatcher::Ticket& ticket) const {
+    switch (mConfig.reprojection.policy) {
+    case ReprojectPolicy::Off:
+        return false;
+    case ReprojectPolicy::Always:
+        return true;
+    case ReprojectPolicy::Busy:
+        break;
+    }
+    // Without a cost table the dispatcher knows only what is ahead.
+    return mConfig.policy == balancer::Policy::Cost && mDispatcher->table()
+               ? ticket.waitMs > mConfig.reprojection.waitMs
+               : ticket.ahead > 0;
+}
+
+RenderService::Deadline RenderService::fitDeadline(RenderJob& job) const {
+    Deadline deadline;
+    if (!mConfig.deadlineMs || mConfig.policy != balancer::Policy::Cost || !mDispatcher->table()) {
+        return deadline; // no deadline, or nothing to predict with yet
+    }
+    job.deadlineMs = mConfig.deadlineMs;
+    // The render as asked, then each lower preset (High renders at full
+    // size too: below no preset comes Medium).
+    std::vector<std::optional<QualityPreset>> choices{job.message.preset};
+    for (const QualityPreset lower : {QualityPreset::Medium, QualityPreset::Low}) {
+        if (!job.message.preset || *job.message.preset > lower) {
+            choices.emplace_back(lower);
+        }
+    }
+    RenderMessage trial = job.message;
+    for (const std::optional<QualityPreset>& choice : choices) {
+        trial.preset = choice;
+        const std::optional<balancer::Dispatcher::Ticket> forecast =
+            mDispatcher->forecast(shapeOf(trial), mConfig.maxLoadPerWorker);
+        if (forecast && forecast->waitMs + forecast->estimateMs <= *mConfig.deadlineMs) {
+            deadline.degraded = choice != job.message.preset;
+            job.message.preset = choice;
+            return deadline;
+        }
+    }
+    deadline.degraded = choices.back() != job.message.preset;
+    deadline.late = true;
+    job.message.preset = choices.back();
+    return deadline;
 }
 
 void RenderService::invalidateCache() {

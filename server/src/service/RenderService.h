@@ -26,6 +26,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace marion::server {
@@ -34,6 +35,28 @@ class CostTableBuilder;
 class Metrics;
 class RenderWorker;
 class SingleFlight;
+
+// When a render may first be answered by a cached frame of a nearby camera,
+// warped to its own (paper §7): never; when the balancer's estimate says the
+// render would wait longer than ReprojectionConfig::waitMs (or, without a
+// cost table, behind another); or whenever such a frame is cached. The
+// exact frame follows unless a newer render replaces it.
+enum class ReprojectPolicy : std::uint8_t { Off, Busy, Always };
+// "off", "busy", "always"; parseReprojectPolicy returns empty otherwise.
+[[nodiscard]] const char* reprojectPolicyName(ReprojectPolicy policy) noexcept;
+[[nodiscard]] std::optional<ReprojectPolicy> parseReprojectPolicy(std::string_view name) noexcept;
+
+// The defaults come from bench/reprojection's study (bench/README.md,
+// "Reprojection"): within 2 degrees and a tenth of the distance the splat
+// keeps 23 to 29 dB against the exact frame and invents under 2.5 % of it.
+struct ReprojectionConfig {
+    ReprojectPolicy policy = ReprojectPolicy::Busy;
+    double waitMs = 50.0;                // busy: the wait before a render that warrants a warp
+    double maxDegrees = 2.0;             // CameraOffset::degrees a source frame may be away
+    double maxDolly = 0.1;               // and CameraOffset::dolly
+    double maxInvented = 0.05;           // share of the frame filled from geometry: more is refused
+    NearDuplicate duplicate{0.25, 0.01}; // frames this near a kept one are not kept
+};
 
 struct RenderServiceConfig {
     std::vector<int> devices;      // EGL device index per worker
@@ -61,6 +84,18 @@ struct RenderServiceConfig {
     // The frame cache's bound in bytes; 0: no cache, and renders of the
     // same state are not shared either.
     std::size_t frameCacheBytes = 0;
+    // Cached frames re-projected to nearby cameras; needs the frame cache.
+    ReprojectionConfig reprojection;
+    // A render predicted (queue wait plus estimate) to take longer is
+    // rendered at the best quality preset predicted to fit, warped from a
+    // nearby cached frame when none does, refused as overloaded when
+    // neither; empty: no deadline.
+    std::optional<double> deadlineMs;
+
+    // Whether frames keep their depth for re-projection.
+    [[nodiscard]] bool reprojects() const noexcept {
+        return frameCacheBytes > 0 && reprojection.policy != ReprojectPolicy::Off;
+    }
 };
 
 struct WorkerStatus {
@@ -177,6 +212,16 @@ private:
     // still its connection's latest (`rejoining`: the waiter's submission).
     SubmitResult enqueue(const std::shared_ptr<RenderMailbox>& mailbox, RenderJob job,
                          std::optional<std::uint64_t> rejoining);
+    // Whether a render queued with `ticket` is answered by a warp first
+    // (--reproject): busy when what waits ahead is over the threshold.
+    [[nodiscard]] bool warrantsWarp(const balancer::Dispatcher::Ticket& ticket) const;
+    // Under --deadline-ms, sets `job`'s preset to the best predicted to meet
+    // it: degraded when lower than asked, late when even the lowest misses.
+    struct Deadline {
+        bool degraded = false;
+        bool late = false;
+    };
+    [[nodiscard]] Deadline fitDeadline(RenderJob& job) const;
     // Drops every cached frame: the data, scene or shaders changed. After the
     // workers were told, so no frame rendered before the change is kept.
     void invalidateCache();

@@ -2,6 +2,7 @@
 #include "RenderWorker.h"
 #include "RenderWorkerGl.h"
 
+#include <marion/codec/ImageCodec.h>
 #include <marion/core/Error.h>
 #include <marion/core/FaultInjection.h>
 #include <marion/gl/RenderTarget.h>
@@ -47,6 +48,10 @@ RenderWorker::~RenderWorker() {
 void RenderWorker::push(std::shared_ptr<RenderMailbox> mailbox) {
     // Refused only after stop(), when the service takes no more renders.
     (void)mCommands.push(command::Render{std::move(mailbox)});
+}
+
+void RenderWorker::warp(command::Warp warp) {
+    (void)mCommands.push(std::move(warp));
 }
 
 void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
@@ -271,6 +276,65 @@ void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Sample& job) {
     }
 }
 
+void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Warp& warp) {
+    // Worth the work only while the render still waits: once a worker has
+    // taken it, its exact frame is on the way.
+    if (!gl || !gl->current.reprojector || !warp.mailbox->waiting(warp.frame.id)) {
+        mMetrics.reprojectSkipped.fetch_add(1);
+        return;
+    }
+    const auto start = WorkerClock::now();
+    try {
+        const WarpSource& source = *warp.source.frame.warp;
+        const Image colour = decodeJpeg(*warp.source.frame.jpeg);
+        const Extent size{warp.frame.width, warp.frame.height};
+        const Reprojected warped = gl->current.reprojector->reproject(
+            {colour.view(), source.depth, source.depthSize, source.camera}, warp.camera, size);
+        if (warped.inventedFraction > mConfig.reprojection.maxInvented) {
+            spdlog::debug("worker {}: warp for render {} refused: it invents {:.1f} % of the frame",
+                          mIndex, warp.frame.id, warped.inventedFraction * 100.0);
+            mMetrics.reprojectRefused.fetch_add(1);
+            return;
+        }
+        // Encoded and sent here, not by the encoder thread: this thread has
+        // not taken the render yet, so the provisional frame goes before the
+        // exact one, which cannot be rendered until the render is taken.
+        waitForFreeSlot(*gl);
+        const PixelReadback::Ticket ticket = gl->readback.start(*warped.target);
+        const ImageView pixels = gl->readback.wait(ticket);
+        FrameInfo frame = std::move(warp.frame);
+        frame.worker = mIndex;
+        frame.device = gl->context.device().renderer;
+        frame.queueMs = millisecondsSince(warp.received, start);
+        const auto encodeStart = WorkerClock::now();
+        frame.renderMs = millisecondsSince(start, encodeStart);
+        std::vector<std::uint8_t> jpeg;
+        try {
+            gl->warpEncoder.encode(pixels, {.quality = warp.quality}, jpeg);
+        } catch (...) {
+            gl->readback.release(ticket);
+            throw;
+        }
+        gl->readback.release(ticket);
+        frame.encodeMs = millisecondsSince(encodeStart);
+        frame.bytes = jpeg.size();
+        mMetrics.reprojectSeconds.observe(frame.renderMs * 1e-3);
+        if (warp.mailbox->sendProvisional(
+                frame.id, frameJson(frame),
+                std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg)))) {
+            mMetrics.reprojected.fetch_add(1);
+            mMetrics.frameBytes.fetch_add(frame.bytes);
+        } else {
+            mMetrics.reprojectSkipped.fetch_add(1);
+        }
+    } catch (const std::exception& error) {
+        // The exact frame still comes: a warp that fails costs only itself.
+        spdlog::warn("worker {}: the warp for render {} failed: {}", mIndex, warp.frame.id,
+                     error.what());
+        mMetrics.reprojectRefused.fetch_add(1);
+    }
+}
+
 RenderWorker::Taken RenderWorker::take(RenderMailbox& mailbox) {
     return mailbox.take();
 }
@@ -287,6 +351,7 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
     frame.worker = mIndex;
     frame.device = gl.context.device().renderer;
     frame.queueMs = millisecondsSince(job.received, start);
+    frame.preset = message.preset;
     mMetrics.queueSeconds.observe(frame.queueMs * 1e-3);
     int quality = message.quality.value_or(mConfig.defaultQuality);
     bool keep = false;
@@ -311,9 +376,21 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         for (const auto& [name, value] : message.params) {
             parameters.set(name, value);
         }
+        // Only a frame the cache keeps is a source for warps: its depth is
+        // rendered and read back for nothing otherwise.
+        const bool warpable = keep && gl.current.reprojector != nullptr;
+        const Extent size{message.width, message.height};
         const RenderedFrame rendered = gl.frameRenderer().render(
-            {{message.width, message.height}, message.camera, message.preset},
-            std::move(parameters));
+            {size, message.camera, message.preset, warpable}, std::move(parameters));
+        std::shared_ptr<WarpSource> warp;
+        if (warpable && rendered.depth != nullptr) {
+            warp = std::make_shared<WarpSource>();
+            warp->camera =
+                message.camera ? *message.camera : gl.frameRenderer().framingCamera(size);
+            warp->depthSize = rendered.renderedSize;
+            warp->depth = gl.current.reprojector->encodeDepth(*rendered.depth,
+                                                              rendered.renderedSize, warp->camera);
+        }
         if (!message.quality && rendered.jpegQuality) {
             quality = *rendered.jpegQuality;
         }
@@ -340,6 +417,8 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->quality = quality;
         encode->cacheKey = job.cacheKey;
         encode->keep = keep;
+        encode->warp = std::move(warp);
+        encode->deadlineMs = job.deadlineMs;
         mEncoder.push(std::move(encode));
     } catch (const ConfigError& error) {
         failed({message.id, ErrorCode::OutOfRange, error.what()});
@@ -377,7 +456,11 @@ void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sin
         // for the same state again, which must then be a hit, not a join of
         // a render that is over.
         if (shared) {
-            mHooks.shared(job.cacheKey, job.frame, bytes, job.keep);
+            mHooks.shared(job.cacheKey, job.frame, bytes, std::move(job.warp), job.keep);
+        }
+        if (job.deadlineMs) {
+            const double ms = job.frame.queueMs + job.frame.renderMs + job.frame.encodeMs;
+            (ms <= *job.deadlineMs ? mMetrics.deadlineMet : mMetrics.deadlineMissed).fetch_add(1);
         }
         if (sink) {
             mMetrics.frameBytes.fetch_add(bytes->size());

@@ -41,7 +41,9 @@ public:
         // With the frame cache, for a render others wait for (its key): its
         // frame, and whether it may be kept; or why it will not come (no
         // error: it was not rendered, the waiters are queued again).
-        std::function<void(const std::string&, const FrameInfo&, const SharedJpeg&, bool)> shared;
+        std::function<void(const std::string&, const FrameInfo&, const SharedJpeg&,
+                           std::shared_ptr<const WarpSource>, bool)>
+            shared;
         std::function<void(const std::string&, const std::optional<ProtocolError>&)> unshared;
     };
 
@@ -53,6 +55,9 @@ public:
     RenderWorker& operator=(const RenderWorker&) = delete;
 
     void push(std::shared_ptr<RenderMailbox> mailbox);
+    // Queues a warp of a cached frame as a provisional answer to a render
+    // waiting in its mailbox (reprojection), ahead of the renders.
+    void warp(command::Warp warp);
     // Renders the cell with the layers of `mask` (bit i: layer i) visible,
     // from viewpoint `viewpoint` of `viewpoints` around the framing camera,
     // at width x height, and returns the time to pixels in memory in ms
@@ -104,6 +109,7 @@ private:
     // of service, and a render that lost the context rebuilds it.
     void execute(std::unique_ptr<GlState>& gl, command::Render& render);
     void execute(std::unique_ptr<GlState>& gl, command::Sample& job);
+    void execute(std::unique_ptr<GlState>& gl, command::Warp& warp);
     void execute(std::unique_ptr<GlState>& gl, command::SwapCell& swap);
     void execute(std::unique_ptr<GlState>& gl, command::ReloadShaders& reload);
     void execute(std::unique_ptr<GlState>& gl, command::PrepareScene& request);

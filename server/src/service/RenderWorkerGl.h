@@ -5,6 +5,8 @@
 
 #include "RenderWorker.h"
 
+#include <marion/codec/ImageCodec.h>
+#include <marion/composite/Reprojection.h>
 #include <marion/gl/Context.h>
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
@@ -34,11 +36,13 @@ struct RenderWorker::Prepared {
     std::shared_ptr<const CellData> cell;
     std::unique_ptr<ResourceManager> resources;
     std::unique_ptr<SceneRenderer> renderer;
-    std::unique_ptr<FrameRenderer> frameRenderer; // presets, scaling, framing cameras
+    std::unique_ptr<FrameRenderer> frameRenderer;  // presets, scaling, framing cameras
+    std::unique_ptr<FrameReprojector> reprojector; // with reprojection on only
 
     Prepared() = default;
     Prepared(Prepared&&) noexcept = default;
     Prepared& operator=(Prepared&& other) noexcept {
+        reprojector = std::move(other.reprojector);
         frameRenderer = std::move(other.frameRenderer);
         renderer = std::move(other.renderer);
         resources = std::move(other.resources);
@@ -61,6 +65,7 @@ struct RenderWorker::GlState {
     Prepared current;             // the renderer serving
     std::optional<Prepared> next; // a render-scene swap's, until decided
     PixelReadback readback{READBACK_SLOTS};
+    JpegEncoder warpEncoder; // warps are encoded on the GL thread (execute(Warp))
 
     explicit GlState(int device)
         : context(ContextOptions{.device = device, .debug = {}}) {}

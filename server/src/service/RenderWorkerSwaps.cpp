@@ -171,8 +171,20 @@ RenderWorker::Prepared RenderWorker::prepare(GlState& gl, std::shared_ptr<const 
     prepared.frameRenderer = std::make_unique<FrameRenderer>(*prepared.renderer, *prepared.cell);
     // One small 16:9 frame compiles the programs and uploads the data, so
     // neither the first client nor the first cost sample pays for it.
+    const bool reprojects = mConfig.reprojects();
+    const Extent warmUp{64, 36};
     const RenderedFrame frame = prepared.frameRenderer->render(
-        {{64, 36}, std::nullopt, std::nullopt}, prepared.renderer->defaults());
+        {warmUp, std::nullopt, std::nullopt, reprojects}, prepared.renderer->defaults());
+    if (reprojects) {
+        // The warp's programs too, on this frame warped to its own camera.
+        prepared.reprojector = std::make_unique<FrameReprojector>(*prepared.resources);
+        const Camera& camera = prepared.frameRenderer->framingCamera(warmUp);
+        const std::vector<std::uint16_t> depth =
+            prepared.reprojector->encodeDepth(*frame.depth, frame.renderedSize, camera);
+        const Image colour(warmUp.width, warmUp.height, PixelFormat::RGBA8);
+        (void)prepared.reprojector->reproject({colour.view(), depth, frame.renderedSize, camera},
+                                              camera, warmUp);
+    }
     waitForFreeSlot(gl); // the encoder may still hold every slot
     const PixelReadback::Ticket ticket = gl.readback.start(*frame.target);
     (void)gl.readback.wait(ticket);

@@ -4,8 +4,8 @@
 namespace marion::server {
 
 SingleFlight::SingleFlight(std::size_t capacityBytes, int defaultQuality, Metrics& metrics,
-                           Resubmit resubmit)
-    : mCache(capacityBytes)
+                           Resubmit resubmit, NearDuplicate duplicate)
+    : mCache(capacityBytes, duplicate)
     , mDefaultQuality(defaultQuality)
     , mMetrics(metrics)
     , mResubmit(std::move(resubmit)) {}
@@ -36,10 +36,15 @@ std::optional<std::uint64_t> SingleFlight::leave(const std::string& key,
     return mCache.leave(key, mailbox);
 }
 
+std::optional<NearFrame> SingleFlight::nearest(const std::string& key, const Camera& camera,
+                                               double maxDegrees, double maxDolly) {
+    return mCache.nearest(key, camera, maxDegrees, maxDolly);
+}
+
 void SingleFlight::complete(const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
-                            bool keep) {
+                            std::shared_ptr<const WarpSource> warp, bool keep) {
     const auto now = std::chrono::steady_clock::now();
-    CachedFrame cached{frame, jpeg};
+    CachedFrame cached{frame, jpeg, std::move(warp)};
     cached.info.cache = FrameSource::Uncached;
     for (const FrameWaiter& waiter : mCache.complete(key, cached, keep)) {
         // A newer render of the connection that came meanwhile found nothing

@@ -30,8 +30,9 @@ public:
 
     // `capacityBytes` as FrameCache's; `defaultQuality`: the JPEG quality of
     // a render that names none (part of the key).
-    SingleFlight(std::size_t capacityBytes, int defaultQuality, Metrics& metrics,
-                 Resubmit resubmit);
+    // `duplicate`: frames with a WarpSource this near one kept are not kept.
+    SingleFlight(std::size_t capacityBytes, int defaultQuality, Metrics& metrics, Resubmit resubmit,
+                 NearDuplicate duplicate = {});
 
     // The key of `message`'s full state in the current generation, or empty
     // when it cannot be resolved against `schema` (frameKey).
@@ -46,9 +47,14 @@ public:
     [[nodiscard]] std::optional<std::uint64_t> leave(const std::string& key,
                                                      const RenderMailbox* mailbox);
     // The leader of `key` rendered `frame`: every waiter gets it under its
-    // own id ("cache":"shared"); kept when `keep` (no swap was pending).
+    // own id ("cache":"shared"); kept when `keep` (no swap was pending),
+    // with what re-projecting it takes when `warp` is not null.
     void complete(const std::string& key, const FrameInfo& frame, const SharedJpeg& jpeg,
-                  bool keep);
+                  std::shared_ptr<const WarpSource> warp, bool keep);
+    // The cached frame of `key`'s state but for the camera nearest `camera`,
+    // within `maxDegrees` and `maxDolly` (FrameCache::nearest).
+    [[nodiscard]] std::optional<NearFrame> nearest(const std::string& key, const Camera& camera,
+                                                   double maxDegrees, double maxDolly);
     // The leader of `key` will not answer its waiters: each gets `error`
     // under its own id, or without one is placed again (Resubmit).
     void abandon(const std::string& key, const std::optional<ProtocolError>& error);

@@ -25,6 +25,9 @@ std::deque<Command>& CommandQueue::laneOf(const Command& command) {
     if (holds<command::Sample>(command)) {
         return mSamples;
     }
+    if (holds<command::Warp>(command)) {
+        return mWarps;
+    }
     return mBoundaries;
 }
 
@@ -57,17 +60,25 @@ bool CommandQueue::push(Command command) {
 
 std::optional<Command> CommandQueue::pop(const std::stop_token& stop) {
     std::unique_lock lock(mMutex);
-    const bool any = mWake.wait(
-        lock, stop, [&] { return !mBoundaries.empty() || !mSamples.empty() || !mRenders.empty(); });
+    const bool any = mWake.wait(lock, stop, [&] {
+        return !mBoundaries.empty() || !mWarps.empty() || !mSamples.empty() || !mRenders.empty();
+    });
     if (!any || stop.stop_requested()) {
         return std::nullopt;
     }
-    for (std::deque<Command>* lane : {&mBoundaries, &mSamples, &mRenders}) {
-        if (!lane->empty()) {
-            Command command = std::move(lane->front());
-            lane->pop_front();
-            return command;
+    const bool warpsMayGo = mRenders.empty() || mWarpsInARow < WARPS_PER_RENDER;
+    for (std::deque<Command>* lane : {&mBoundaries, &mWarps, &mSamples, &mRenders}) {
+        if (lane->empty() || (lane == &mWarps && !warpsMayGo)) {
+            continue;
         }
+        if (lane == &mWarps) {
+            ++mWarpsInARow;
+        } else if (lane == &mRenders) {
+            mWarpsInARow = 0;
+        }
+        Command command = std::move(lane->front());
+        lane->pop_front();
+        return command;
     }
     return std::nullopt; // not reached: a lane was not empty
 }
@@ -86,7 +97,7 @@ std::vector<Command> CommandQueue::close() {
     const std::lock_guard lock(mMutex);
     mClosed = true;
     std::vector<Command> rest;
-    for (std::deque<Command>* lane : {&mBoundaries, &mSamples, &mRenders}) {
+    for (std::deque<Command>* lane : {&mBoundaries, &mWarps, &mSamples, &mRenders}) {
         std::ranges::move(*lane, std::back_inserter(rest));
         lane->clear();
     }

@@ -3,11 +3,14 @@
 // thread, as commands the GL thread pops and carries out one at a time, and
 // the read-back slots its encoder has finished with.
 //
-// Commands wait in three lanes and the most urgent comes first:
+// Commands wait in four lanes and the most urgent comes first:
 //   1. frame boundaries: swap the cell, reload the shaders, prepare or
 //      finish a render-scene swap, in the order they came;
-//   2. cost samples;
-//   3. renders, one per connection's mailbox, in the order they came.
+//   2. warps of cached frames, provisional answers to renders that wait,
+//      but at most WARPS_PER_RENDER in a row while a render waits, so the
+//      exact frames still come under a stream of warps;
+//   3. cost samples;
+//   4. renders, one per connection's mailbox, in the order they came.
 // So a swap asked for while renders wait is made before the next frame, and
 // the samples a reload asks for next time the new state.
 
@@ -16,6 +19,7 @@
 
 #include <marion/gl/PixelReadback.h>
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -46,6 +50,17 @@ struct Sample {
     std::promise<double> result; // ms to pixels in memory, or -1
 };
 
+// Answer the render `id` waiting in `mailbox` with `source` warped to the
+// render's camera, while it waits for its exact frame (reprojection).
+struct Warp {
+    std::shared_ptr<RenderMailbox> mailbox;
+    NearFrame source;
+    Camera camera;
+    FrameInfo frame; // the answer's header so far: id, size, cache, distance
+    int quality = 85;
+    std::chrono::steady_clock::time_point received;
+};
+
 // Render `cell` from now on (RenderWorker::reload).
 struct SwapCell {
     std::shared_ptr<const CellData> cell;
@@ -68,10 +83,14 @@ struct FinishScene {
 } // namespace command
 
 using Command = std::variant<command::SwapCell, command::ReloadShaders, command::PrepareScene,
-                             command::FinishScene, command::Sample, command::Render>;
+                             command::FinishScene, command::Warp, command::Sample, command::Render>;
 
 class CommandQueue {
 public:
+    // Warps popped in a row, at most, while a render waits: with a warp a
+    // third of a render's time, renders keep half the worker.
+    static constexpr int WARPS_PER_RENDER = 2;
+
     // Queues `command` in its lane; false, and `command` dropped, once the
     // queue is closed. A cell swap replaces one still queued (only the
     // newest data are worth a swap); a shader reload is left out while a
@@ -102,6 +121,8 @@ private:
     // Only the GL thread waits, for a command or a released slot.
     std::condition_variable_any mWake;
     std::deque<Command> mBoundaries;
+    std::deque<Command> mWarps;
+    int mWarpsInARow = 0;
     std::deque<Command> mSamples;
     std::deque<Command> mRenders;
     std::vector<PixelReadback::Ticket> mReleased;

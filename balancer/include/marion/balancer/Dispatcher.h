@@ -38,6 +38,12 @@ public:
         std::uint64_t serial = 0;
         std::size_t worker = 0;
         double estimateMs = 0.0;
+        // What was ahead of it on its worker when it was assigned (or
+        // replaced): requests, and with the cost policy their estimated
+        // work in ms (what remains of the one in flight), i.e. how long it
+        // should wait before it starts.
+        std::size_t ahead = 0;
+        double waitMs = 0.0;
     };
 
     // The cost policy needs a table with `workers` workers before it can
@@ -60,6 +66,10 @@ public:
     // already has `maxQueued` requests or more (then empty: "overloaded").
     [[nodiscard]] std::optional<Ticket> assign(const RequestShape& request,
                                                std::size_t maxQueued = SIZE_MAX);
+    // The ticket assign() would give now (serial 0), counting nothing: a
+    // forecast of the wait and the estimate, to choose what to render.
+    [[nodiscard]] std::optional<Ticket> forecast(const RequestShape& request,
+                                                 std::size_t maxQueued = SIZE_MAX) const;
     // The request of `ticket` was replaced by `request` before it started:
     // its estimate changes, its worker stays.
     Ticket replace(const Ticket& ticket, const RequestShape& request);
@@ -91,6 +101,12 @@ private:
     };
     [[nodiscard]] double loadLocked(std::size_t worker, double now) const;
     [[nodiscard]] double estimateLocked(std::size_t worker, const RequestShape& request) const;
+    // The worker assign() picks for `request`, or none when all are full.
+    [[nodiscard]] std::optional<std::size_t>
+    chooseLocked(const RequestShape& request, std::size_t maxQueued, std::size_t roundRobin) const;
+    // What is ahead of request `serial` on `worker`: the open requests of
+    // smaller serial, into ticket.ahead and ticket.waitMs.
+    void aheadLocked(Ticket& ticket, double now) const;
 
     const Policy mPolicy;
     Clock mClock;

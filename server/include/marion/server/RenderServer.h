@@ -56,6 +56,14 @@ struct ServerConfig {
     std::filesystem::path presets; // view presets and stories; empty: none
     double watchPresets = 1.0;     // seconds between checks of the presets folder; 0: read once
     double frameCacheMb = 256.0;   // frame cache in MiB; 0: off (no sharing either)
+    // Cached frames warped to nearby cameras: "off", "busy" (when a render
+    // would wait over reprojectWaitMs) or "always"; within these distances.
+    std::string reproject = "busy";
+    double reprojectWaitMs = 50.0;
+    double reprojectMaxDeg = 2.0;
+    double reprojectMaxDolly = 0.1; // |ln| of the distance ratio
+    // Renders predicted to miss it are degraded, warped or refused; unset: none.
+    std::optional<double> deadlineMs;
     std::filesystem::path renderJobsDir; // render jobs' videos; empty: a temporary folder
     double renderJobRetention = 3600.0;  // seconds a finished job and its video are kept
     // Seconds between checks of the manifest and the files it names; a
