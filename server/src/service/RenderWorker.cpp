@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 #include <utility>
 
 namespace marion::server {
@@ -371,6 +372,9 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
     try {
         if (faults::fire("render-throw", mIndex)) {
             throw std::runtime_error("injected fault render-throw");
+        }
+        if (faults::fire("render-stall", mIndex)) {
+            std::this_thread::sleep_for(std::chrono::seconds(1));
         }
         ParameterSet parameters = gl.renderer().defaults();
         for (const auto& [name, value] : message.params) {
