@@ -27,8 +27,11 @@ const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
  * @property {(message: object) => void} [schema]
  * @property {(message: object) => void} [views]  the presets folder's lists changed
  * @property {(message: object) => void} [tour]   a guided tour's message (docs/protocol.md)
- * @property {(frame: object, jpeg: ArrayBuffer, timing: {latencyMs: number|null}) => void} [frame]
- *     latencyMs: null for a tour's frame (no render of ours asked for it)
+ * @property {(frame: object, jpeg: ArrayBuffer,
+ *     timing: {latencyMs: number|null, provisional: boolean}) => void} [frame]
+ *     latencyMs: null for a tour's frame (no render of ours asked for it);
+ *     provisional: a reprojected frame, which its exact frame replaces soon
+ *     unless a newer render does
  * @property {(message: object) => void} [dropped]
  * @property {(message: object, request: object|null) => void} [error]
  *     request: the render the error answers, when it is one of ours
@@ -60,6 +63,7 @@ export class Connection {
         this._pending = null;         // {body, options}
         this._inFlight = null;        // {id, body, sentAt, timer}
         this._sentAt = new Map();     // id -> performance.now() at sending
+        this._shownId = 0;            // the newest render whose frame was handed on
         this._expectBinary = null;    // the frame whose JPEG comes next
         this._lastSendAt = -Infinity;
         this._minIntervalMs = 0;
@@ -484,12 +488,25 @@ export class Connection {
             this._emit("frame", frame, buffer, {latencyMs: null});
             return;
         }
+        // A reprojected frame is provisional (a cached frame warped to this
+        // view): it answers the render, so the next may go, and the exact
+        // frame of the same id follows unless a newer render replaced it.
+        // A frame older than one already shown (the exact frame of a render
+        // whose successor was warped first) would step the view back.
+        if (frame.id < this._shownId) {
+            this._sentAt.delete(frame.id);
+            return;
+        }
+        this._shownId = frame.id;
+        const provisional = frame.cache === "reprojected";
         const sentAt = this._sentAt.get(frame.id);
-        this._sentAt.delete(frame.id);
+        if (!provisional) {
+            this._sentAt.delete(frame.id);
+        }
         const latencyMs = sentAt === undefined ? null : performance.now() - sentAt;
         this._retries = 0;
         this._answered(frame.id);
-        this._emit("frame", frame, buffer, {latencyMs});
+        this._emit("frame", frame, buffer, {latencyMs, provisional});
     }
 
     _onError(message) {

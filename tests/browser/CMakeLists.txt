@@ -26,6 +26,11 @@ set_tests_properties(browser.setup PROPERTIES
 add_test(NAME browser.camera
     COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/arcball.test.mjs)
 set_tests_properties(browser.camera PROPERTIES LABELS browser)
+# The connection's answers (reprojected frames, stale exact ones) against a
+# fake WebSocket.
+add_test(NAME browser.connection
+    COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/connection.test.mjs)
+set_tests_properties(browser.connection PROPERTIES LABELS browser)
 # The studio's story draft and authoring client likewise (storydraft.js, authoring.js).
 add_test(NAME browser.studio_model
     COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/studio.test.mjs)
