@@ -153,7 +153,7 @@ std::optional<Dispatcher::Ticket> Dispatcher::assign(const RequestShape& request
     }
     Ticket ticket{mNextSerial++, *chosen, estimateLocked(*chosen, request)};
     aheadLocked(ticket, mClock());
-    mOpen[ticket.serial] = {ticket.worker, ticket.estimateMs, false, 0.0};
+    mOpen[ticket.serial] = {ticket.worker, ticket.estimateMs, false, 0.0, false};
     ++mWorkers[ticket.worker].open;
     return ticket;
 }
@@ -167,6 +167,17 @@ std::optional<Dispatcher::Ticket> Dispatcher::forecast(const RequestShape& reque
     }
     Ticket ticket{0, *chosen, estimateLocked(*chosen, request)};
     aheadLocked(ticket, mClock());
+    return ticket;
+}
+
+Dispatcher::Ticket Dispatcher::hold(std::size_t worker, double estimateMs) {
+    const std::lock_guard lock(mMutex);
+    MARION_ASSERT(worker < mWorkers.size(), "Dispatcher::hold(): no such worker");
+    Ticket ticket{mNextSerial++, worker,
+                  std::isfinite(estimateMs) ? std::max(0.0, estimateMs) : 0.0};
+    aheadLocked(ticket, mClock());
+    mOpen[ticket.serial] = {worker, ticket.estimateMs, false, 0.0, true};
+    ++mWorkers[worker].open;
     return ticket;
 }
 
@@ -194,8 +205,9 @@ void Dispatcher::completed(const Ticket& ticket, const RequestShape& request, do
     MARION_ASSERT(it != mOpen.end(), "Dispatcher::completed(): unknown or finished ticket");
     MARION_ASSERT(mWorkers[it->second.worker].open > 0, "Dispatcher::completed(): worker had none");
     --mWorkers[it->second.worker].open;
+    const bool held = it->second.held;
     mOpen.erase(it);
-    if (mPolicy == Policy::Cost && mTable && measuredMs >= 0.0) {
+    if (mPolicy == Policy::Cost && mTable && measuredMs >= 0.0 && !held) {
         mTable->refine(ticket.worker, request, measuredMs);
     }
 }

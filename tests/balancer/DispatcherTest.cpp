@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <random>
 
@@ -228,6 +229,23 @@ TEST(DispatcherTest, ATicketSaysWhatWaitsAheadOfIt) {
     const auto queued = untimed.assign({0, 100.0});
     EXPECT_EQ(queued->ahead, 1u);
     EXPECT_DOUBLE_EQ(queued->waitMs, 0.0);
+}
+
+TEST(DispatcherTest, HeldWorkCountsInTheWaitButTeachesTheTableNothing) {
+    FakeClock clock;
+    Dispatcher dispatcher(Policy::Cost, 1, clock.clock());
+    dispatcher.setTable(table({1.0}));
+    const Dispatcher::Ticket warp = dispatcher.hold(0, 15.0);
+    EXPECT_DOUBLE_EQ(dispatcher.load(0), 15.0);
+    const auto render = dispatcher.assign({0, 100.0});
+    EXPECT_EQ(render->ahead, 1u);
+    EXPECT_DOUBLE_EQ(render->waitMs, 15.0);
+    const double before = dispatcher.tableSnapshot()->estimateMs(0, {0, 100.0});
+    dispatcher.started(warp);
+    dispatcher.completed(warp, {0, 100.0}, 500.0);
+    EXPECT_DOUBLE_EQ(dispatcher.tableSnapshot()->estimateMs(0, {0, 100.0}), before);
+    EXPECT_DOUBLE_EQ(dispatcher.load(0), 10.0);
+    EXPECT_DOUBLE_EQ(dispatcher.hold(0, std::nan("")).estimateMs, 0.0);
 }
 
 TEST(DispatcherTest, CompletedWorkRefinesTheTable) {

@@ -58,8 +58,15 @@ private:
     void warpFor(const balancer::Dispatcher::Ticket& ticket,
                  const std::shared_ptr<RenderMailbox>& mailbox) {
         if (mWarp && mWarrants(ticket)) {
+            // Its time counts on the worker, before the renders it goes ahead
+            // of: what it measured so far, else a third of this render (the
+            // splat's share in bench/README.md, "Reprojection").
+            RenderWorker& worker = *mWorkers[ticket.worker];
+            const double warpMs = worker.warpMs();
             mWarp->mailbox = mailbox;
-            mWorkers[ticket.worker]->warp(std::move(*mWarp));
+            mWarp->ticket =
+                mDispatcher.hold(ticket.worker, warpMs > 0.0 ? warpMs : ticket.estimateMs / 3.0);
+            worker.warp(std::move(*mWarp));
         }
         mWarp.reset();
     }
@@ -392,6 +399,16 @@ SubmitResult RenderService::enqueue(const std::shared_ptr<RenderMailbox>& mailbo
         near = mFlight->nearest(key, *job.message.camera, mConfig.reprojection.maxDegrees,
                                 mConfig.reprojection.maxDolly);
     }
+    if (deadline.late && near) {
+        // A warp waits for the warps queued before it (they go before every
+        // render): past the deadline it is no answer either.
+        const RenderWorker& worker = *mWorkers[deadline.forecast.worker];
+        const double warpMs =
+            worker.warpMs() > 0.0 ? worker.warpMs() : deadline.forecast.estimateMs / 3.0;
+        if (static_cast<double>(worker.warpsQueued() + 1) * warpMs > *mConfig.deadlineMs) {
+            near.reset();
+        }
+    }
     if (deadline.late && !near) {
         return {false, std::nullopt,
                 ProtocolError{id, ErrorCode::Overloaded,
@@ -464,6 +481,9 @@ RenderService::Deadline RenderService::fitDeadline(RenderJob& job) const {
         trial.preset = choice;
         const std::optional<balancer::Dispatcher::Ticket> forecast =
             mDispatcher->forecast(shapeOf(trial), mConfig.maxLoadPerWorker);
+        if (forecast) {
+            deadline.forecast = *forecast;
+        }
         if (forecast && forecast->waitMs + forecast->estimateMs <= *mConfig.deadlineMs) {
             deadline.degraded = choice != job.message.preset;
             job.message.preset = choice;

@@ -220,6 +220,7 @@ private:
     struct Deadline {
         bool degraded = false;
         bool late = false;
+        balancer::Dispatcher::Ticket forecast; // of the preset chosen
     };
     [[nodiscard]] Deadline fitDeadline(RenderJob& job) const;
     // Drops every cached frame: the data, scene or shaders changed. After the

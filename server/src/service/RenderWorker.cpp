@@ -52,7 +52,10 @@ void RenderWorker::push(std::shared_ptr<RenderMailbox> mailbox) {
 }
 
 void RenderWorker::warp(command::Warp warp) {
-    (void)mCommands.push(std::move(warp));
+    mWarpsQueued.fetch_add(1);
+    if (!mCommands.push(std::move(warp))) {
+        mWarpsQueued.fetch_sub(1);
+    }
 }
 
 void RenderWorker::reload(std::shared_ptr<const CellData> cell) {
@@ -195,6 +198,9 @@ void RenderWorker::refuse(Command& command) {
             }
         }
         mHooks.done(taken.ticket, taken.shape, -1.0);
+    } else if (auto* warp = std::get_if<command::Warp>(&command)) {
+        mWarpsQueued.fetch_sub(1);
+        mHooks.done(warp->ticket, {}, -1.0);
     } else if (auto* timing = std::get_if<command::Sample>(&command)) {
         timing->result.set_value(-1.0);
     } else if (auto* scene = std::get_if<command::PrepareScene>(&command)) {
@@ -278,12 +284,20 @@ void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Sample& job) {
 }
 
 void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Warp& warp) {
+    // Its ticket closes whichever way the warp ends (nothing to learn).
+    mWarpsQueued.fetch_sub(1);
+    struct Done {
+        const Hooks& hooks;
+        const balancer::Dispatcher::Ticket& ticket;
+        ~Done() { hooks.done(ticket, {}, -1.0); }
+    } done{mHooks, warp.ticket};
     // Worth the work only while the render still waits: once a worker has
     // taken it, its exact frame is on the way.
     if (!gl || !gl->current.reprojector || !warp.mailbox->waiting(warp.frame.id)) {
         mMetrics.reprojectSkipped.fetch_add(1);
         return;
     }
+    mHooks.started(warp.ticket);
     const auto start = WorkerClock::now();
     try {
         const WarpSource& source = *warp.source.frame.warp;
@@ -320,6 +334,8 @@ void RenderWorker::execute(std::unique_ptr<GlState>& gl, command::Warp& warp) {
         frame.encodeMs = millisecondsSince(encodeStart);
         frame.bytes = jpeg.size();
         mMetrics.reprojectSeconds.observe(frame.renderMs * 1e-3);
+        const double average = mWarpMs.load();
+        mWarpMs.store(average > 0.0 ? 0.8 * average + 0.2 * frame.renderMs : frame.renderMs);
         if (warp.mailbox->sendProvisional(
                 frame.id, frameJson(frame),
                 std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg)))) {

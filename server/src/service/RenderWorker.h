@@ -84,6 +84,10 @@ public:
     // shutting_down, and joins both threads.
     void stop();
 
+    // The warps' GL time so far, a moving average in ms (0: none yet), and
+    // how many wait in the warp lane (each goes before every render).
+    [[nodiscard]] double warpMs() const noexcept { return mWarpMs.load(); }
+    [[nodiscard]] std::size_t warpsQueued() const noexcept { return mWarpsQueued.load(); }
     [[nodiscard]] bool ready() const noexcept { return mReady.load(); }
     [[nodiscard]] bool failed() const noexcept { return mFailed.load(); }
     // Blocks until the worker's start-up ended, ready or failed.
@@ -165,6 +169,8 @@ private:
     std::atomic<std::uint64_t> mFrames{0};
     std::atomic<std::uint64_t> mErrors{0};
     std::atomic<std::uint64_t> mRebuilds{0};
+    std::atomic<double> mWarpMs{0.0};
+    std::atomic<std::size_t> mWarpsQueued{0};
     std::atomic<bool> mResetNotification{false};
 
     // The GL thread's inbox, then its encoder, then the thread itself: each

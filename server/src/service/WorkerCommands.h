@@ -59,6 +59,7 @@ struct Warp {
     FrameInfo frame; // the answer's header so far: id, size, cache, distance
     int quality = 85;
     std::chrono::steady_clock::time_point received;
+    balancer::Dispatcher::Ticket ticket; // its time on the worker (Dispatcher::hold)
 };
 
 // Render `cell` from now on (RenderWorker::reload).

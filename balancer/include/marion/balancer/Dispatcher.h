@@ -70,6 +70,11 @@ public:
     // forecast of the wait and the estimate, to choose what to render.
     [[nodiscard]] std::optional<Ticket> forecast(const RequestShape& request,
                                                  std::size_t maxQueued = SIZE_MAX) const;
+    // Counts work on `worker` that is not a render the table estimates (a
+    // warp of a cached frame, reprojection) at `estimateMs`, so the waits
+    // of what comes after it include it; started() and completed() as for
+    // a render (completed() learns nothing from it).
+    [[nodiscard]] Ticket hold(std::size_t worker, double estimateMs);
     // The request of `ticket` was replaced by `request` before it started:
     // its estimate changes, its worker stays.
     Ticket replace(const Ticket& ticket, const RequestShape& request);
@@ -94,6 +99,7 @@ private:
         double estimateMs = 0.0;
         bool running = false;
         double startedMs = 0.0;
+        bool held = false; // hold(): nothing for the table to learn
     };
     struct Worker {
         std::size_t open = 0;
