@@ -176,8 +176,9 @@ Dispatcher::Ticket Dispatcher::hold(std::size_t worker, double estimateMs) {
     Ticket ticket{mNextSerial++, worker,
                   std::isfinite(estimateMs) ? std::max(0.0, estimateMs) : 0.0};
     aheadLocked(ticket, mClock());
+    // Counted in the load and the waits only: not a request, so neither in
+    // queued() nor against maxQueued.
     mOpen[ticket.serial] = {worker, ticket.estimateMs, false, 0.0, true};
-    ++mWorkers[worker].open;
     return ticket;
 }
 
@@ -203,9 +204,12 @@ void Dispatcher::completed(const Ticket& ticket, const RequestShape& request, do
     const std::lock_guard lock(mMutex);
     const auto it = mOpen.find(ticket.serial);
     MARION_ASSERT(it != mOpen.end(), "Dispatcher::completed(): unknown or finished ticket");
-    MARION_ASSERT(mWorkers[it->second.worker].open > 0, "Dispatcher::completed(): worker had none");
-    --mWorkers[it->second.worker].open;
     const bool held = it->second.held;
+    if (!held) {
+        MARION_ASSERT(mWorkers[it->second.worker].open > 0,
+                      "Dispatcher::completed(): worker had none");
+        --mWorkers[it->second.worker].open;
+    }
     mOpen.erase(it);
     if (mPolicy == Policy::Cost && mTable && measuredMs >= 0.0 && !held) {
         mTable->refine(ticket.worker, request, measuredMs);

@@ -237,7 +237,9 @@ TEST(DispatcherTest, HeldWorkCountsInTheWaitButTeachesTheTableNothing) {
     dispatcher.setTable(table({1.0}));
     const Dispatcher::Ticket warp = dispatcher.hold(0, 15.0);
     EXPECT_DOUBLE_EQ(dispatcher.load(0), 15.0);
-    const auto render = dispatcher.assign({0, 100.0});
+    EXPECT_EQ(dispatcher.queued(0), 0u);
+    const auto render = dispatcher.assign({0, 100.0}, 1); // room for one request
+    ASSERT_TRUE(render.has_value());
     EXPECT_EQ(render->ahead, 1u);
     EXPECT_DOUBLE_EQ(render->waitMs, 15.0);
     const double before = dispatcher.tableSnapshot()->estimateMs(0, {0, 100.0});

@@ -73,7 +73,8 @@ public:
     // Counts work on `worker` that is not a render the table estimates (a
     // warp of a cached frame, reprojection) at `estimateMs`, so the waits
     // of what comes after it include it; started() and completed() as for
-    // a render (completed() learns nothing from it).
+    // a render (completed() learns nothing from it). Not a request: it is
+    // not in queued() and does not count against assign()'s maxQueued.
     [[nodiscard]] Ticket hold(std::size_t worker, double estimateMs);
     // The request of `ticket` was replaced by `request` before it started:
     // its estimate changes, its worker stays.
