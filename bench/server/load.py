@@ -205,7 +205,12 @@ async def client_loop(ws, index, clients, point, welcome, quality, measure_from,
                    "quality": quality, "camera": orbit_camera(welcome, angle), "params": PARAMS}
         started = time.monotonic()
         await ws.send(json.dumps(request))
-        message, _ = await receive_answer(ws)
+        while True:
+            message, _ = await receive_answer(ws)
+            # A reprojected frame (--reproject with the frame cache on) is
+            # provisional: this loop measures the exact one that follows.
+            if message.get("id") == request["id"] and message.get("cache") != "reprojected":
+                break
         finished = time.monotonic()
         sent += 1
         # A frame counts when it arrives inside the window, wherever it was

@@ -80,16 +80,30 @@ class BusyIdle(ServerTestCase):
             self.assertEqual(message["cache"], "miss", message)
         self.assertEqual(client.provisional, [])
         self.assertEqual(reprojected_total(self.server), 0)
+        # Idle, no frame keeps its depth (2 bytes a pixel): only the JPEGs.
+        cache = self.server.get_json("/api/status")["frame_cache"]
+        self.assertEqual(cache["entries"], 5)
+        self.assertLess(cache["bytes"], 5 * WIDTH * HEIGHT * 2)
 
 
 class BusySaturated(InOrder, ServerTestCase):
     SERVER_ARGS = CACHED
     SERVER_ENV = STALLED
 
+    async def source(self, first, second):
+        """The frame of CAMERA cached with its depth: busy keeps depth only
+        while renders wait, so it is rendered behind another one."""
+        far, source = self.next_id(), self.next_id()
+        await self.send_in_order(first, far, camera=orbited(40))
+        await self.send_in_order(second, source, camera=CAMERA)
+        await answers_of(first, far, 1)
+        (message, _), = await answers_of(second, source, 1)
+        self.assertIn(message["cache"], ("miss", "hit"))  # hit: kept by a test before
+
     async def test_a_waiting_render_is_warped_then_rendered_exactly(self):
         first = await self.connect()
         second = await self.connect()
-        await first.frame(self.next_id(), WIDTH, HEIGHT, camera=CAMERA)  # the source
+        await self.source(first, second)
         # The first connection's render holds the worker; the second's waits
         # behind it, so it is warped from the source first.
         busy = self.next_id()
@@ -114,7 +128,7 @@ class BusySaturated(InOrder, ServerTestCase):
 
     async def test_a_warp_is_followed_by_the_exact_frame_or_by_dropped(self):
         first, second, third = [await self.connect() for _ in range(3)]
-        await first.frame(self.next_id(), WIDTH, HEIGHT, camera=CAMERA)
+        await self.source(first, second)
         # The worker renders the first's; the third's and then the second's
         # wait, each warped when the worker is between frames.
         busy, filler, replaced = self.next_id(), self.next_id(), self.next_id()
@@ -235,13 +249,15 @@ def slow_down(folder):
 
 
 class Deadline(InOrder, ServerTestCase):
+    # --reproject always: every frame kept is a source, the first one too
+    # (busy keeps depth only while renders wait, which here means late).
     SERVER_ARGS = None  # started in setUpClass on the slowed table
     SERVER_ENV = STALLED
 
     @classmethod
     def setUpClass(cls):
         cls._costs = tempfile.TemporaryDirectory(prefix="marion-deadline-costs-")
-        args = SAMPLED + CACHED + ("--cost-cache-dir", cls._costs.name)
+        args = SAMPLED + CACHED + ("--cost-cache-dir", cls._costs.name, "--reproject", "always")
         MarionServer(args).start().assert_stops_cleanly()  # times the table
         slow_down(cls._costs.name)
         cls.SERVER_ARGS = args + ("--deadline-ms", str(DEADLINE_MS))
@@ -261,7 +277,7 @@ class Deadline(InOrder, ServerTestCase):
                                           camera=CAMERA)
         self.assertEqual(message["quality"], "low", message)
         self.assertEqual(message["cache"], "miss")
-        # Asked for low already: nothing lower, and it says so too.
+        # Nearby and idle: low again, warped first (always).
         busy = self.next_id()
         await self.send_in_order(first, busy, DEADLINE_WIDTH, DEADLINE_HEIGHT, camera=orbited(0.6))
         # Behind it even the lowest misses: the cached frame is warped and
@@ -279,8 +295,8 @@ class Deadline(InOrder, ServerTestCase):
         self.assertEqual(warped["cache"], "reprojected", warped)
         self.assertEqual(warped["quality"], "low")
         self.assertEqual((exact["cache"], exact["quality"]), ("miss", "low"))
-        (busy_answer, _), = await answers_of(first, busy, 1)
-        self.assertEqual(busy_answer["quality"], "low")
+        self.assertEqual([(m["cache"], m["quality"]) for m, _ in await answers_of(first, busy, 2)],
+                         [("reprojected", "low"), ("miss", "low")])
         metrics = self.server.metrics()[0]
         self.assertGreaterEqual(metrics["marion_deadline_degraded_total"].total(), 3)
         frames = metrics["marion_deadline_frames_total"]

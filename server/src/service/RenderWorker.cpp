@@ -396,9 +396,17 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         for (const auto& [name, value] : message.params) {
             parameters.set(name, value);
         }
-        // Only a frame the cache keeps is a source for warps: its depth is
-        // rendered and read back for nothing otherwise.
-        const bool warpable = keep && gl.current.reprojector != nullptr;
+        // Only a frame the cache keeps is a source for warps, and with
+        // --reproject busy only while the worker is busy (a render had to
+        // wait for it in the last BUSY_WINDOW): warps are made only then,
+        // and an idle server pays nothing for the depth (up to a sixth of a
+        // 1280x720 frame on llvmpipe, bench/README.md "Dragging peak").
+        if (taken.ticket.ahead > 0) {
+            mBusyUntil = start + BUSY_WINDOW;
+        }
+        const bool warpable =
+            keep && gl.current.reprojector != nullptr &&
+            (mConfig.reprojection.policy == ReprojectPolicy::Always || start < mBusyUntil);
         const Extent size{message.width, message.height};
         const RenderedFrame rendered = gl.frameRenderer().render(
             {size, message.camera, message.preset, warpable}, std::move(parameters));
@@ -461,6 +469,11 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
 void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
                            std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
     mCommands.release(job.ticket);
+    // The ticket closes before the answer goes: the client's next render,
+    // sent the moment this frame arrives, must not find it still ahead (an
+    // idle server would look busy and warp it). The table learns GL time to
+    // pixels in memory, what it sampled.
+    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
     const bool shared = !job.cacheKey.empty();
     if (error) {
         fail(sink, *error);
@@ -487,8 +500,6 @@ void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sin
             sink->sendFrame(frameJson(job.frame), bytes);
         }
     }
-    // The table learns GL time to pixels in memory, what it sampled.
-    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
 }
 
 void RenderWorker::waitForSlots(GlState& gl, bool all) {

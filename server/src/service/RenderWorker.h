@@ -15,6 +15,7 @@
 #include <marion/scene/Scene.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <future>
@@ -170,6 +171,9 @@ private:
     std::atomic<std::uint64_t> mErrors{0};
     std::atomic<std::uint64_t> mRebuilds{0};
     std::atomic<double> mWarpMs{0.0};
+    // GL thread only: frames keep their depth until then (renderOne).
+    static constexpr std::chrono::seconds BUSY_WINDOW{10};
+    std::chrono::steady_clock::time_point mBusyUntil;
     std::atomic<std::size_t> mWarpsQueued{0};
     std::atomic<bool> mResetNotification{false};
 
