@@ -14,7 +14,7 @@ namespace marion::faults {
 namespace {
 
 constexpr std::array<std::string_view, 6> POINTS{"render-throw", "context-lost", "encode-throw",
-                                                 "cache-write", "cache-read", "render-stall"};
+                                                 "cache-write",  "cache-read",   "render-stall"};
 
 struct Fault {
     std::string point;

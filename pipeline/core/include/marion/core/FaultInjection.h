@@ -2,8 +2,8 @@
 // Faults injected on purpose, to test that the server survives them: a render
 // that throws, a context lost to a GPU reset, an encoder failure, a disk error
 // in the processed-data cache, a render that stalls its worker for a second
-// (a GPU shared with another tenant; the saturated server of a test). Off unless configured (marion-server reads
-// MARION_FAULTS at start-up); when off, a check is one relaxed atomic load.
+// (a GPU shared with another tenant; the saturated server of a test). Off unless configured
+// (marion-server reads MARION_FAULTS at start-up); when off, a check is one relaxed atomic load.
 //
 // A specification is a comma-separated list of faults, each a point and
 // optional settings:  point[:worker=N][:after=K][:times=T]
