@@ -29,6 +29,10 @@ pkg_check_modules(Zstd REQUIRED IMPORTED_TARGET libzstd>=1.4)
 find_package(ZLIB REQUIRED)
 # SHA-256 of a guided tour's key (its id), from OpenSSL's libcrypto.
 find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)
+# H.264 frames (pipeline/codec/src/VideoCodec.cpp): libavcodec's libx264 and
+# h264_nvenc encoders and its decoder (RGB to YUV is Marion's own:
+# pipeline/codec/src/YuvConversion.h says why not libswscale).
+pkg_check_modules(LibAV REQUIRED IMPORTED_TARGET libavcodec>=59 libavutil>=57)
 # The GPU order of processed surfaces (vertex cache, vertex fetch).
 find_package(meshoptimizer 0.18 REQUIRED)
 

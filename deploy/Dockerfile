@@ -26,6 +26,7 @@ RUN apt-get update -q \
         libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev \
         nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev \
         libblosc-dev libzstd-dev zlib1g-dev libmeshoptimizer-dev libssl-dev \
+        libavcodec-dev \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /src
@@ -64,7 +65,7 @@ RUN apt-get update -q \
         libegl1 libopengl0 libglvnd0 libegl-mesa0 libgl1-mesa-dri \
         libboost-program-options1.74.0 libfmt9 libspdlog1.10 libturbojpeg0 \
         libtiff6 libpng16-16 libpugixml1v5 libxxhash0 libblosc1 libzstd1 zlib1g \
-        libmeshoptimizer2d libssl3 curl ffmpeg \
+        libmeshoptimizer2d libssl3 libavcodec59 libavutil57 curl ffmpeg \
     && rm -rf /var/lib/apt/lists/*
 
 # glvnd loads the EGL vendors named in egl_vendor.d; the NVIDIA container

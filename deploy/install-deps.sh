@@ -11,6 +11,8 @@ packages=(
     # libraries
     libglm-dev libboost-dev libboost-program-options-dev libturbojpeg0-dev
     nlohmann-json3-dev libspdlog-dev libtiff-dev libpng-dev libpugixml-dev libxxhash-dev
+    # H.264 frames: libavcodec (libx264, h264_nvenc)
+    libavcodec-dev
     # OME-Zarr chunks: blosc, zstd, zlib/gzip (no C++ Zarr library is packaged)
     libblosc-dev libzstd-dev zlib1g-dev
     # the GPU order of processed surfaces (vertex cache, vertex fetch)
@@ -25,6 +27,8 @@ packages=(
     # Debian's python3 cross-checks the manifest's JSON Schema and drives the
     # server tests (a real WebSocket client; JPEGs decoded with Pillow)
     python3 python3-jsonschema python3-websockets python3-pil python3-numpy
+    # the H.264 frames decoded in the server tests (PyAV, on Debian's FFmpeg)
+    python3-av
     # Zarr v2 test images (zarr 2.13) and the codecs of tests/data/zarr/write_zarr.py
     python3-zarr python3-numcodecs
     # the web client's tests: Debian's Chromium, driven by npm's playwright-core

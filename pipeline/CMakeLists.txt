@@ -10,7 +10,7 @@
 #               CPU images (libmarion-core, which the balancer links too)
 #   gl          EGL devices and contexts, GL objects, render targets, frame
 #               graph, shaders, resource manager, PBO read-back       (core)
-#   codec       JPEG and PNG encoding, JPEG strips                    (core)
+#   codec       JPEG and PNG encoding, JPEG strips, H.264              (core)
 #   data        readers and writers of cell data                      (core)
 #   processing  filters, segmentation, meshes from volumes            (data)
 #   render      the layers' renderers                (gl, data, processing)
@@ -79,7 +79,7 @@ marion_stage(gl
 target_compile_definitions(marion_gl PRIVATE MARION_SOURCE_SHADER_DIR="${MARION_SOURCE_SHADER_DIR}")
 
 marion_stage(codec
-    PRIVATE PkgConfig::TurboJPEG PNG::PNG)
+    PRIVATE PkgConfig::TurboJPEG PNG::PNG PkgConfig::LibAV spdlog::spdlog)
 
 marion_stage(data
     PUBLIC glm::glm

@@ -13,29 +13,8 @@
 namespace marion {
 namespace {
 
-// A smooth, rendering-like picture: a shaded disc on a gradient.
 Image testPicture(int width, int height) {
-    Image image(width, height, PixelFormat::RGBA8);
-    for (int y = 0; y < height; ++y) {
-        for (int x = 0; x < width; ++x) {
-            const double u = (x - width * 0.5) / (height * 0.35);
-            const double v = (y - height * 0.5) / (height * 0.35);
-            const double r2 = u * u + v * v;
-            std::uint8_t* p = image.pixel(x, y);
-            if (r2 < 1.0) {
-                const double shade = 0.3 + 0.7 * std::sqrt(1.0 - r2) * (0.6 - 0.4 * v);
-                p[0] = static_cast<std::uint8_t>(std::clamp(shade * 230.0, 0.0, 255.0));
-                p[1] = static_cast<std::uint8_t>(std::clamp(shade * 120.0, 0.0, 255.0));
-                p[2] = static_cast<std::uint8_t>(std::clamp(shade * 90.0, 0.0, 255.0));
-            } else {
-                p[0] = 27;
-                p[1] = 30;
-                p[2] = static_cast<std::uint8_t>(38 + y * 20 / height);
-            }
-            p[3] = 255;
-        }
-    }
-    return image;
+    return test::shadedDisc(width, height);
 }
 
 TEST(ImageCodecTest, JpegRoundTripStaysWithinTolerance) {

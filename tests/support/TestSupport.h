@@ -36,6 +36,10 @@ struct ProcessResult {
     std::string output; // stdout and stderr together
 };
 
+// A smooth, rendering-like RGBA8 picture: a shaded disc on a gradient, its
+// centre `shift` pixels right of the middle (a camera that moved a little).
+[[nodiscard]] Image shadedDisc(int width, int height, int shift = 0);
+
 // Runs `arguments` (the first is the program) and waits for it.
 [[nodiscard]] ProcessResult runProcess(const std::vector<std::string>& arguments);
 
