@@ -63,3 +63,11 @@ target_link_libraries(marion-reprojection-study PRIVATE marion::pipeline marion_
 target_compile_definitions(marion-reprojection-study PRIVATE
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion-reprojection-study)
+
+# H.264 against JPEG on the frames of a drag: bytes, encode time and PSNR per
+# quality, rate factor and libx264 preset (bench/README.md, "H.264 beside JPEG").
+add_executable(marion-codec-study codec/CodecStudy.cpp)
+target_link_libraries(marion-codec-study PRIVATE marion::pipeline marion_cell_render)
+target_compile_definitions(marion-codec-study PRIVATE
+    MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+marion_target_settings(marion-codec-study)

@@ -21,6 +21,7 @@
 //                             [--width 1280 --height 720] [--repeats 3] [--views 3]
 //                             [--dump DIR]   (PNGs of the 2-degree orbit)
 
+#include "../support/StudyCamera.h"
 #include "../support/StudyCell.h"
 #include "../support/StudyOptions.h"
 
@@ -32,9 +33,6 @@
 #include <marion/gl/PixelReadback.h>
 #include <marion/gl/ResourceManager.h>
 #include <marion/scenes/CellScene.h>
-
-#include <glm/geometric.hpp>
-#include <glm/trigonometric.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -54,23 +52,8 @@ struct Options : marion::bench::StudyOptions {
     std::filesystem::path dump; // PNGs of the 2-degree orbit: source, exact, warp
 };
 
-// `camera` orbited by `degrees` about its up axis through the target.
-marion::Camera orbit(marion::Camera camera, float degrees) {
-    const glm::vec3 axis = glm::normalize(camera.up);
-    const glm::vec3 offset = camera.eye - camera.target;
-    const float a = glm::radians(degrees);
-    // Rodrigues' rotation of the offset about the axis.
-    const glm::vec3 rotated = offset * std::cos(a) + glm::cross(axis, offset) * std::sin(a) +
-                              axis * glm::dot(axis, offset) * (1.0f - std::cos(a));
-    camera.eye = camera.target + rotated;
-    return camera;
-}
-
-// `camera` at `factor` times its distance to the target.
-marion::Camera dolly(marion::Camera camera, float factor) {
-    camera.eye = camera.target + (camera.eye - camera.target) * factor;
-    return camera;
-}
+using marion::bench::dolly;
+using marion::bench::orbit;
 
 double medianMs(int repeats, const std::function<void()>& work) {
     std::vector<double> times;
