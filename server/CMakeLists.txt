@@ -22,6 +22,7 @@ add_library(marion_render_service STATIC
     src/service/RenderWorkerSwaps.cpp
     src/service/SceneVersion.cpp
     src/service/SingleFlight.cpp
+    src/service/VideoStream.cpp
     src/service/WorkerCommands.cpp)
 target_link_libraries(marion_render_service
     PUBLIC marion::pipeline marion::balancer Threads::Threads

@@ -31,7 +31,7 @@ if(MARION_SANITIZE STREQUAL "thread")
         ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
 endif()
 foreach(module protocol http limits shutdown balancer shader_reload scene_reload watch_data views
-        authoring render_jobs frame_cache reprojection tours conformance faults load)
+        authoring render_jobs frame_cache reprojection h264 tours conformance faults load)
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)

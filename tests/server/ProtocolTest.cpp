@@ -227,13 +227,73 @@ TEST(ProtocolTest, AnswersAreJsonWithTheDocumentedFields) {
     EXPECT_EQ(dropped["replaced_by"], 5);
     const json frame = json::parse(frameJson({9, 64, 32, 1, "gpu", 0.5, 12.25, 1.5, 1234}));
     for (const char* key : {"type", "id", "width", "height", "worker", "device", "queue_ms",
-                            "render_ms", "encode_ms", "bytes"}) {
+                            "render_ms", "encode_ms", "bytes", "codec", "keyframe"}) {
         EXPECT_TRUE(frame.contains(key)) << key;
     }
     EXPECT_EQ(frame["bytes"], 1234);
+    EXPECT_EQ(frame["codec"], "jpeg");
+    EXPECT_EQ(frame["keyframe"], true);
+    FrameInfo predicted;
+    predicted.codec = FrameCodec::H264;
+    predicted.keyframe = false;
+    const json unit = json::parse(frameJson(predicted));
+    EXPECT_EQ(unit["codec"], "h264");
+    EXPECT_EQ(unit["keyframe"], false);
     // Invalid UTF-8 in a message (from a client's bytes) never breaks the JSON.
     const std::string withBadByte = errorJson({1, ErrorCode::BadType, "bad \xff byte"});
     EXPECT_TRUE(json::accept(withBadByte)) << withBadByte;
+}
+
+TEST(ProtocolTest, TheHelloChoosesTheFirstCodecThisServerSends) {
+    const auto hello = [](const std::string& codecs) {
+        ClientMessage message = parse(R"({"type":"hello","codecs":)" + codecs + "}");
+        EXPECT_TRUE(std::holds_alternative<HelloMessage>(message)) << codecs;
+        return std::get<HelloMessage>(message);
+    };
+    EXPECT_FALSE(std::get<HelloMessage>(parse(R"({"type":"hello"})")).codecs);
+    CodecChoice choice = chooseCodec(hello(R"(["h264","jpeg"])"), true);
+    EXPECT_EQ(choice.codec, FrameCodec::H264);
+    EXPECT_TRUE(choice.warnings.empty());
+    EXPECT_EQ(chooseCodec(hello(R"(["jpeg","h264"])"), true).codec, FrameCodec::Jpeg);
+    // Off here: JPEG, saying so.
+    choice = chooseCodec(hello(R"(["h264","jpeg"])"), false);
+    EXPECT_EQ(choice.codec, FrameCodec::Jpeg);
+    ASSERT_EQ(choice.warnings.size(), 1U);
+    EXPECT_NE(choice.warnings[0].find("off"), std::string::npos);
+    // Unknown names are warned about, and skipped in order.
+    choice = chooseCodec(hello(R"(["vp9","h264"])"), true);
+    EXPECT_EQ(choice.codec, FrameCodec::H264);
+    ASSERT_EQ(choice.warnings.size(), 1U);
+    EXPECT_NE(choice.warnings[0].find("vp9"), std::string::npos);
+    // Nothing usable (or nothing at all): JPEG and a warning.
+    EXPECT_EQ(chooseCodec(hello(R"(["av1"])"), true).warnings.size(), 2U);
+    EXPECT_EQ(chooseCodec(hello("[]"), true).codec, FrameCodec::Jpeg);
+    EXPECT_EQ(chooseCodec(hello("[]"), true).warnings.size(), 1U);
+    // Malformed lists are errors that name the field.
+    for (const char* bad :
+         {R"("h264")", "[1]", R"([""])",
+          R"(["jpeg","jpeg","jpeg","jpeg","jpeg","jpeg","jpeg","jpeg","jpeg"])"}) {
+        const ProtocolError e = error(std::string(R"({"type":"hello","codecs":)") + bad + "}");
+        EXPECT_EQ(e.code, ErrorCode::BadType) << bad;
+        EXPECT_NE(e.message.find("hello.codecs"), std::string::npos) << e.message;
+    }
+}
+
+TEST(ProtocolTest, ARenderMayNameItsCodecAndAskForAKeyframe) {
+    const auto r = std::get<RenderMessage>(parse(render(R"(,"codec":"jpeg","keyframe":true)")));
+    EXPECT_EQ(r.codec, FrameCodec::Jpeg);
+    EXPECT_TRUE(r.keyframe);
+    EXPECT_FALSE(std::get<RenderMessage>(parse(render(""))).codec);
+    EXPECT_EQ(error(render(R"(,"codec":"png")")).code, ErrorCode::OutOfRange);
+    EXPECT_EQ(error(render(R"(,"codec":1)")).code, ErrorCode::BadType);
+    EXPECT_EQ(error(render(R"(,"keyframe":"yes")")).code, ErrorCode::BadType);
+    // The pixel cap: 4096 x 2048 sides, but not both at once past max_pixels.
+    const ClientMessage big =
+        parseClientMessage(R"({"type":"render","id":1,"width":4000,"height":2000})", schema(),
+                           ProtocolLimits{4096, 2048, 1920 * 1080});
+    ASSERT_TRUE(std::holds_alternative<ProtocolError>(big));
+    EXPECT_EQ(std::get<ProtocolError>(big).code, ErrorCode::TooLarge);
+    EXPECT_NE(std::get<ProtocolError>(big).message.find("max_pixels"), std::string::npos);
 }
 
 TEST(ProtocolTest, EveryErrorCodeHasASnakeCaseName) {

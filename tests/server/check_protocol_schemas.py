@@ -15,7 +15,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from marion_server import ROOT, schema_errors  # noqa: E402  (loads and checks the schemas)
 
 FRAME = {"type": "frame", "id": 7, "width": 640, "height": 360, "worker": 0, "device": "gpu",
-         "queue_ms": 0.4, "render_ms": 41.2, "encode_ms": 2.1, "bytes": 31337}
+         "queue_ms": 0.4, "render_ms": 41.2, "encode_ms": 2.1, "bytes": 31337, "codec": "jpeg",
+         "keyframe": True}
 RENDER = {"type": "render", "id": 7, "width": 640, "height": 360}
 
 
@@ -50,6 +51,12 @@ INVALID = [
     ("render with params not an object", "render", with_(RENDER, params=[1])),
     ("hello of another type", "hello", {"type": "helo"}),
     ("frame with an unknown cache answer", "frame", with_(FRAME, cache="maybe")),
+    ("frame of an unknown codec", "frame", with_(FRAME, codec="vp9")),
+    ("frame without its codec", "frame", with_(FRAME, codec=...)),
+    ("frame with a keyframe that is not a boolean", "frame", with_(FRAME, keyframe=1)),
+    ("render of an unknown codec", "render", with_(RENDER, codec="png")),
+    ("hello with codecs not a list", "hello", {"type": "hello", "codecs": "h264"}),
+    ("hello with an empty codec name", "hello", {"type": "hello", "codecs": [""]}),
     ("render of a story without t", "render", with_(RENDER, story="tour")),
     ("render of t without a story", "render", with_(RENDER, t=1.0)),
     ("render of a view and a story", "render", with_(RENDER, view="a", story="b", t=0)),
@@ -80,6 +87,10 @@ VALID = [
                                     {"preset": "b", "transition": 2, "easing": "linear"}]},
            t=1.5)),
     ("frame of a tour, from the cache", "frame", with_(FRAME, cache="hit", tour="0123456789abcdef")),
+    ("an H.264 frame, predicted", "frame", with_(FRAME, codec="h264", keyframe=False)),
+    ("hello naming codecs unknown here", "hello", {"type": "hello", "codecs": ["av1", "h264"]}),
+    ("render as a JPEG asking for a keyframe", "render",
+     with_(RENDER, codec="jpeg", keyframe=True)),
     ("tour left when watching none", "tour", {"type": "tour", "action": "left", "tour": None}),
     ("a start refused for an id in use", "error",
      {"type": "error", "id": None, "code": "tour_taken", "message": "presented elsewhere"}),

@@ -114,6 +114,20 @@ def decode_jpeg(data, width=None, height=None):
     return numpy.asarray(image.convert("RGB"))
 
 
+def psnr(a, b):
+    """Peak signal-to-noise ratio of two uint8 images of one shape, in dB."""
+    error = numpy.mean((a.astype(numpy.float64) - b.astype(numpy.float64)) ** 2)
+    return 10 * math.log10(255 ** 2 / max(error, 1e-12))
+
+
+def orbited(camera, degrees):
+    """`camera` (a protocol camera, z up) orbited about z by `degrees`."""
+    a = math.radians(degrees)
+    x, y, z = camera["eye"]
+    return dict(camera, eye=[x * math.cos(a) - y * math.sin(a),
+                             x * math.sin(a) + y * math.cos(a), z])
+
+
 def verbose(text):
     """Prints a measured value even when its check passes (MARION_TEST_VERBOSE=1),
     so that thresholds can be seen not to be too loose."""

@@ -14,10 +14,8 @@ import math
 import pathlib
 import tempfile
 
-import numpy
-
 import marion_server
-from marion_server import MarionServer, ServerTestCase, decode_jpeg
+from marion_server import MarionServer, ServerTestCase, decode_jpeg, psnr
 
 CAMERA = {"eye": [0, -30, 12], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 40}
 # An orbit about z moves this eye, 21.8 degrees above the target's plane,
@@ -30,15 +28,7 @@ STALLED = {"MARION_FAULTS": "render-stall:times=0"}
 
 
 def orbited(degrees, camera=CAMERA):
-    a = math.radians(degrees)
-    x, y, z = camera["eye"]
-    return dict(camera, eye=[x * math.cos(a) - y * math.sin(a),
-                             x * math.sin(a) + y * math.cos(a), z])
-
-
-def psnr(a, b):
-    error = numpy.mean((a.astype(numpy.float64) - b.astype(numpy.float64)) ** 2)
-    return 10 * math.log10(255 ** 2 / max(error, 1e-12))
+    return marion_server.orbited(camera, degrees)
 
 
 def reprojected_total(server):

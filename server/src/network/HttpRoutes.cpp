@@ -455,6 +455,12 @@ json statusJson(const ServerState& state) {
         {"reloading", state.reloading.load() || state.dataUpdating.load()},
         {"connections", state.sessionCount()},
         {"frame_cache", cacheStatus(service)},
+        // H.264 frames: the encoder "auto" found (or the one named), or off.
+        {"h264", state.h264 ? json{{"encoder", state.h264->encoder == "auto"
+                                                   ? H264Encoder::available().front()
+                                                   : state.h264->encoder},
+                                   {"preset", state.h264->preset}}
+                            : json(nullptr)},
         {"views", viewsStatus(state)},
         {"tours",
          {{"tours", tours.tours}, {"viewers", tours.viewers}, {"frames", tours.framesPresented}}},

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 #include <unistd.h>
@@ -69,6 +70,35 @@ void warnWhenNoGpu(const std::vector<DeviceInfo>& devices, const std::vector<int
                      "rendering on the CPU (run the container with --gpus all for the GPU)",
                      visible);
     }
+}
+
+// The H.264 encoder --h264-encoder asks for, found on this machine: empty
+// when off; "auto" without any encoder serves JPEG only, with a warning;
+// a named encoder that does not open here stops the start, saying why.
+std::optional<H264Options> h264Options(const ServerConfig& config) {
+    if (config.h264Encoder == "off") {
+        spdlog::info("H.264: off (--h264-encoder off); frames are JPEG");
+        return std::nullopt;
+    }
+    const std::vector<std::string> available = H264Encoder::available();
+    if (config.h264Encoder == "auto") {
+        if (available.empty()) {
+            spdlog::warn("H.264: no encoder opens here (neither h264_nvenc nor libx264); frames "
+                         "are JPEG");
+            return std::nullopt;
+        }
+        spdlog::info("H.264: {} (--h264-encoder auto, preset {})", available.front(),
+                     config.h264Preset);
+    } else if (std::find(available.begin(), available.end(), config.h264Encoder) ==
+               available.end()) {
+        throw ConfigError("--h264-encoder " + config.h264Encoder +
+                          ": that encoder does not open on this machine (" +
+                          (config.h264Encoder == "h264_nvenc"
+                               ? std::string("no NVIDIA encoder or driver")
+                               : std::string("libavcodec lacks it")) +
+                          "); use auto, another encoder, or off");
+    }
+    return H264Options{.encoder = config.h264Encoder, .preset = config.h264Preset};
 }
 
 } // namespace
@@ -211,6 +241,7 @@ int RenderServer::run(const std::function<void(const std::string&)>& onListening
         state.devicesJson = list.dump();
     }
     warnWhenNoGpu(devices, selected);
+    state.h264 = h264Options(config);
     const int workerCount = config.workers > 0 ? config.workers : static_cast<int>(selected.size());
     RenderServiceConfig serviceConfig;
     for (int i = 0; i < workerCount; ++i) {

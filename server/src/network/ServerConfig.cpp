@@ -6,9 +6,12 @@
 #include <marion/core/Error.h>
 #include <marion/server/RenderServer.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 namespace marion::server {
 
@@ -31,6 +34,19 @@ void ServerConfig::validate() const {
             "--max-width must be 16..16384, not " + std::to_string(maxWidth));
     require(maxHeight >= 16 && maxHeight <= 16384,
             "--max-height must be 16..16384, not " + std::to_string(maxHeight));
+    require(maxPixels >= 256 && maxPixels <= 16384LL * 16384,
+            "--max-pixels must be 256..268435456, not " + std::to_string(maxPixels));
+    require(h264Encoder == "auto" || h264Encoder == "libx264" || h264Encoder == "h264_nvenc" ||
+                h264Encoder == "off",
+            "--h264-encoder must be auto, libx264, h264_nvenc or off, not \"" + h264Encoder + "\"");
+    {
+        static constexpr std::array<std::string_view, 6> PRESETS{
+            "ultrafast", "superfast", "veryfast", "faster", "fast", "medium"};
+        require(std::find(PRESETS.begin(), PRESETS.end(), h264Preset) != PRESETS.end(),
+                "--h264-preset must be one of ultrafast, superfast, veryfast, faster, fast, "
+                "medium, not \"" +
+                    h264Preset + "\"");
+    }
     require(maxMessageBytes >= 1024 && maxMessageBytes <= 16u * 1024u * 1024u,
             "--max-message-bytes must be 1024..16777216, not " + std::to_string(maxMessageBytes));
     require(maxRenderRate > 0.0 && maxRenderRate <= 10000.0,

@@ -50,7 +50,7 @@ ServerState::ServerState(ServerConfig c)
     : config(std::move(c))
     , origins(config.allowedOrigins)
     , staticFiles(config.webRoot)
-    , limits{config.maxWidth, config.maxHeight}
+    , limits{config.maxWidth, config.maxHeight, config.maxPixels}
     , authoring(config.presets.empty() ? nullptr
                                        : std::make_unique<PresetAuthoring>(config.presets)) {}
 
@@ -84,7 +84,7 @@ void ServerState::setViews(std::shared_ptr<const ViewLibrary> views) {
     mViews = std::move(views);
 }
 
-std::string ServerState::welcomeJson() const {
+std::string ServerState::welcomeJson(const CodecChoice& codec) const {
     const auto set = dataset();
     json presets = json::array();
     for (const QualityPreset preset :
@@ -109,9 +109,15 @@ std::string ServerState::welcomeJson() const {
                     {"limits",
                      {{"max_width", config.maxWidth},
                       {"max_height", config.maxHeight},
+                      {"max_pixels", config.maxPixels},
                       {"max_message_bytes", config.maxMessageBytes},
                       {"max_renders_per_second", config.maxRenderRate},
-                      {"idle_timeout_s", config.idleTimeout.count()}}}};
+                      {"idle_timeout_s", config.idleTimeout.count()}}},
+                    {"codecs", h264 ? json::array({"jpeg", "h264"}) : json::array({"jpeg"})},
+                    {"codec", frameCodecName(codec.codec)}};
+    if (!codec.warnings.empty()) {
+        welcome["warnings"] = codec.warnings;
+    }
     if (const auto library = views()) {
         const json listed = json::parse(library->listJson());
         welcome["view_presets"] = listed["view_presets"];

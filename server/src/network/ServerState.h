@@ -14,6 +14,7 @@
 #include "Tours.h"
 #include "ViewLibrary.h"
 
+#include <marion/codec/VideoCodec.h>
 #include <marion/processing/LiveCell.h>
 #include <marion/scene/ScenePlugin.h>
 #include <marion/server/RenderServer.h>
@@ -98,8 +99,12 @@ struct ServerState {
     std::unique_ptr<RenderJobs> renderJobs;
 
     // The welcome message for the current dataset (rebuilt when it or the
-    // workers' readiness changes).
-    [[nodiscard]] std::string welcomeJson() const;
+    // workers' readiness changes), with a connection's codec and the
+    // warnings its hello earned.
+    [[nodiscard]] std::string welcomeJson(const CodecChoice& codec = {}) const;
+    // H.264 frames: the encoder's options, or empty when it is off or no
+    // encoder opens here (set before the port is taken).
+    std::optional<H264Options> h264;
 
     // /readyz: empty when ready, else why not.
     [[nodiscard]] std::string notReadyReason() const;

@@ -14,6 +14,7 @@
 #include "RenderService.h"
 #include "ServerState.h"
 #include "Tours.h"
+#include "VideoStream.h"
 
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
@@ -23,6 +24,7 @@
 #include <atomic>
 #include <chrono>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -60,6 +62,7 @@ public:
     // FrameSink, from any thread.
     void sendFrame(std::string header, SharedJpeg jpeg) override;
     void sendText(std::string message) override;
+    [[nodiscard]] std::shared_ptr<VideoStream> videoStream() override;
     // TourViewer, from any thread.
     void showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) override;
     void sendTourText(std::string message) override;
@@ -71,6 +74,7 @@ private:
     void read();
     void onRead(boost::beast::error_code error, std::size_t bytes);
     void handleText(std::string_view text);
+    void handleHello(const HelloMessage& message);
     void handleRender(RenderMessage message);
     void handleTour(const TourMessage& message);
     // Leaves the tour this connection watches, or ends the one it presents
@@ -116,6 +120,11 @@ private:
     std::optional<ProtocolError> mUrlTourError; // a bad ?tour=: said, then closed with 1008
     std::atomic<bool> mPresenting{false};       // read by workers' threads
     RenderRateLimit mRateLimit;
+    // The codec the hello chose, and with H.264 the connection's stream
+    // (read by workers' threads, under mVideoMutex).
+    FrameCodec mCodec = FrameCodec::Jpeg;
+    std::mutex mVideoMutex;
+    std::shared_ptr<VideoStream> mVideo;
 };
 
 // The server's session, over TCP.

@@ -147,13 +147,41 @@ void BasicWebSocketSession<NextLayer>::handleText(std::string_view text) {
     if (auto* error = std::get_if<ProtocolError>(&message)) {
         mState.metrics.countError(error->code);
         reply(errorJson(*error));
-    } else if (std::holds_alternative<HelloMessage>(message)) {
-        reply(mState.welcomeJson());
+    } else if (const auto* hello = std::get_if<HelloMessage>(&message)) {
+        handleHello(*hello);
     } else if (const auto* tour = std::get_if<TourMessage>(&message)) {
         handleTour(*tour);
     } else {
         handleRender(std::move(std::get<RenderMessage>(message)));
     }
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::handleHello(const HelloMessage& message) {
+    CodecChoice choice = chooseCodec(message, mState.h264.has_value());
+    std::shared_ptr<VideoStream> video;
+    if (choice.codec == FrameCodec::H264) {
+        // A new stream for every hello: a client says hello again when it
+        // starts a new decoder, which needs an IDR first.
+        try {
+            video = std::make_shared<VideoStream>(*mState.h264);
+        } catch (const std::exception& error) {
+            choice.codec = FrameCodec::Jpeg;
+            choice.warnings.push_back(std::string("h264 could not start: ") + error.what());
+        }
+    }
+    mCodec = choice.codec;
+    {
+        const std::lock_guard lock(mVideoMutex);
+        mVideo = std::move(video);
+    }
+    reply(mState.welcomeJson(choice));
+}
+
+template <class NextLayer>
+std::shared_ptr<VideoStream> BasicWebSocketSession<NextLayer>::videoStream() {
+    const std::lock_guard lock(mVideoMutex);
+    return mVideo;
 }
 
 template <class NextLayer>
@@ -297,9 +325,22 @@ void BasicWebSocketSession<NextLayer>::handleRender(RenderMessage message) {
     } else if (mState.draining.load()) {
         error = ProtocolError{id, ErrorCode::ShuttingDown,
                               "the server is shutting down and takes no more renders"};
+    } else if (message.codec == FrameCodec::H264 && mCodec != FrameCodec::H264) {
+        error = ProtocolError{id, ErrorCode::OutOfRange,
+                              "render.codec \"h264\" needs a hello whose codecs name h264 "
+                              "first, on a server that sends it (the welcome's codecs)"};
     } else if (auto unresolved = resolveView(message, mState.views().get())) {
         error = std::move(unresolved);
     } else if (const auto service = mState.service()) {
+        // A tour's viewers take the presenter's frames as they are: JPEG,
+        // which each decodes on its own, however late it joined.
+        message.codec =
+            mTourRole == TourRole::Presenting ? FrameCodec::Jpeg : message.codec.value_or(mCodec);
+        if (message.keyframe && message.codec == FrameCodec::H264) {
+            if (const auto video = videoStream()) {
+                video->requestKeyframe();
+            }
+        }
         SubmitResult result =
             service->submit(mMailbox, {std::move(message), std::chrono::steady_clock::now(), {}});
         if (result.replaced) {

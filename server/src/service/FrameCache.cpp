@@ -107,6 +107,12 @@ std::vector<FrameWaiter> FrameCache::complete(const std::string& key, CachedFram
     return waiters;
 }
 
+bool FrameCache::waited(const std::string& key) const {
+    const std::lock_guard lock(mMutex);
+    const auto it = mInFlight.find(key);
+    return it != mInFlight.end() && !it->second.empty();
+}
+
 std::vector<FrameWaiter> FrameCache::abandon(const std::string& key) {
     const std::lock_guard lock(mMutex);
     std::vector<FrameWaiter> waiters;

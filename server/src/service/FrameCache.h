@@ -116,6 +116,8 @@ public:
     // state of the key's generation) and the waiters returned to answer.
     [[nodiscard]] std::vector<FrameWaiter> complete(const std::string& key, CachedFrame frame,
                                                     bool keep);
+    // Whether a waiter has joined the render of `key` in flight.
+    [[nodiscard]] bool waited(const std::string& key) const;
     // The leader's render will not come (replaced, failed, client gone): its
     // waiters, to answer or re-submit.
     [[nodiscard]] std::vector<FrameWaiter> abandon(const std::string& key);

@@ -9,10 +9,11 @@
 
 namespace marion::server {
 
-FrameEncoder::FrameEncoder(int threads, int worker, Done done)
+FrameEncoder::FrameEncoder(int threads, int worker, Done done, Waited waited)
     : mThreads(threads)
     , mWorker(worker)
     , mDone(std::move(done))
+    , mWaited(std::move(waited))
     , mThread([this](const std::stop_token& stop) { run(stop); }) {}
 
 FrameEncoder::~FrameEncoder() {
@@ -48,26 +49,41 @@ void FrameEncoder::run(const std::stop_token& stop) {
             mJobs.pop_front();
         }
         const std::shared_ptr<FrameSink> sink = job->sink.lock();
-        std::vector<std::uint8_t> jpeg;
-        std::optional<ProtocolError> error;
+        EncodedFrame encoded;
         if (sink || !job->cacheKey.empty()) {
             const auto start = std::chrono::steady_clock::now();
+            const bool video = sink && job->video;
+            // An H.264 frame is a JPEG as well only for those who take one:
+            // connections waiting for this render, and the cache when it
+            // keeps the frame as a source of warps (docs/protocol.md,
+            // "Codecs"). Other H.264 frames are not cached.
+            const bool jpeg =
+                !video || (!job->cacheKey.empty() &&
+                           (job->warp != nullptr || (mWaited && mWaited(job->cacheKey))));
             try {
                 if (faults::fire("encode-throw", mWorker)) {
                     throw std::runtime_error("injected fault encode-throw");
                 }
-                // Straight from the mapped pixel-buffer object, bottom-up rows
-                // read upright by the encoder: no copy of the frame.
-                encoder.encode(job->pixels, {.quality = job->quality}, jpeg);
+                if (jpeg) {
+                    // Straight from the mapped pixel-buffer object, bottom-up
+                    // rows read upright by the encoder: no copy of the frame.
+                    encoder.encode(job->pixels, {.quality = job->quality}, encoded.jpeg);
+                }
+                if (video) {
+                    encoded.video = job->video->encode(job->pixels, job->quality, encoded.order);
+                }
             } catch (const std::exception& e) {
-                error = ProtocolError{job->frame.id, ErrorCode::Internal,
-                                      std::string("JPEG encoding failed: ") + e.what()};
+                encoded.jpeg.clear();
+                encoded.video.reset();
+                encoded.error = ProtocolError{
+                    job->frame.id, ErrorCode::Internal,
+                    std::string(video ? "encoding failed: " : "JPEG encoding failed: ") + e.what()};
             }
             job->frame.encodeMs =
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
                     .count();
         }
-        mDone(*job, sink, std::move(jpeg), std::move(error));
+        mDone(*job, sink, std::move(encoded));
     }
 }
 

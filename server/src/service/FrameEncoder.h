@@ -1,11 +1,13 @@
 #pragma once
-// A render worker's JPEG stage (RenderWorker): a thread that encodes frames
-// straight from the mapped pixel-buffer objects they were read back into,
-// while the GL thread renders the next frame. Large frames are cut into
-// strips encoded at once (JpegEncoder).
+// A render worker's encoding stage (RenderWorker): a thread that encodes
+// frames straight from the mapped pixel-buffer objects they were read back
+// into, while the GL thread renders the next frame: as a JPEG (large frames
+// cut into strips encoded at once, JpegEncoder), and for a connection that
+// takes H.264 as the next access unit of its stream (VideoStream).
 
 #include "FrameCache.h"
 #include "Protocol.h"
+#include "VideoStream.h"
 
 #include <marion/balancer/Dispatcher.h>
 #include <marion/core/Image.h>
@@ -40,20 +42,33 @@ struct EncodeJob {
     bool keep = false;                      // rendered with the state its key names: may be cached
     std::shared_ptr<const WarpSource> warp; // kept with it, for reprojection
     std::optional<double> deadlineMs;       // the render was placed under
+    // The connection's H.264 stream when this frame goes to it as H.264.
+    std::shared_ptr<VideoStream> video;
+};
+
+// What a job was encoded into. With a video unit, `order` holds its
+// stream's lock until the unit has been handed to the sink.
+struct EncodedFrame {
+    std::vector<std::uint8_t> jpeg; // empty: not wanted (or an error)
+    std::optional<VideoStream::Unit> video;
+    std::unique_lock<std::mutex> order;
+    std::optional<ProtocolError> error;
 };
 
 class FrameEncoder {
 public:
     // What becomes of a job, called on the encoder thread once its pixels
     // are no longer read: the sink it goes to (null: the client has gone),
-    // and its JPEG or why it has none. Not encoded (no JPEG, no error) when
-    // nobody wants it: no sink and no key.
-    using Done = std::function<void(EncodeJob&, const std::shared_ptr<FrameSink>&,
-                                    std::vector<std::uint8_t>, std::optional<ProtocolError>)>;
+    // and what it was encoded into or why not. Not encoded (nothing, no
+    // error) when nobody wants it: no sink and no key.
+    using Done = std::function<void(EncodeJob&, const std::shared_ptr<FrameSink>&, EncodedFrame)>;
+    // Whether another connection waits for the render of a key (the frame
+    // cache's single flight): an H.264 frame is then encoded as a JPEG too.
+    using Waited = std::function<bool(const std::string&)>;
 
-    // Starts the thread, which encodes each frame on `threads` threads;
+    // Starts the thread, which encodes each JPEG on `threads` threads;
     // `worker` is the worker's index, for fault injection.
-    FrameEncoder(int threads, int worker, Done done);
+    FrameEncoder(int threads, int worker, Done done, Waited waited);
     // finish()
     ~FrameEncoder();
     FrameEncoder(const FrameEncoder&) = delete;
@@ -69,6 +84,7 @@ private:
     const int mThreads;
     const int mWorker;
     Done mDone;
+    Waited mWaited;
     std::mutex mMutex;
     std::condition_variable_any mWake;
     std::deque<std::unique_ptr<EncodeJob>> mJobs;

@@ -108,11 +108,22 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
     sample(out, "marion_dropped_total", "", dropped.load(std::memory_order_relaxed));
     renderSeconds.write(out, "marion_render_seconds",
                         "GL time of a frame on its worker, read-back included.");
-    encodeSeconds.write(out, "marion_encode_seconds", "JPEG encoding time of a frame.");
+    encodeSeconds.write(out, "marion_encode_seconds",
+                        "Encoding time of a frame (its JPEG, its H.264 unit, or both).");
+    h264EncodeSeconds.write(out, "marion_h264_encode_seconds",
+                            "H.264 conversion and encoding time of a frame.");
     queueSeconds.write(out, "marion_queue_seconds",
                        "Time from reading a render request to a worker taking it.");
-    header(out, "marion_frame_bytes_total", "counter", "JPEG bytes sent.");
+    header(out, "marion_frame_bytes_total", "counter",
+           "Picture bytes sent to clients (JPEG and H.264).");
     sample(out, "marion_frame_bytes_total", "", frameBytes.load(std::memory_order_relaxed));
+    header(out, "marion_h264_frames_total", "counter", "Frames sent as H.264 access units.");
+    sample(out, "marion_h264_frames_total", "", h264Frames.load(std::memory_order_relaxed));
+    header(out, "marion_h264_keyframes_total", "counter",
+           "H.264 frames that were IDRs (first frames, size changes, requests, lost units).");
+    sample(out, "marion_h264_keyframes_total", "", h264Keyframes.load(std::memory_order_relaxed));
+    header(out, "marion_h264_bytes_total", "counter", "Bytes of the H.264 frames sent.");
+    sample(out, "marion_h264_bytes_total", "", h264Bytes.load(std::memory_order_relaxed));
     header(out, "marion_frame_host_copies_total", "counter",
            "Full-frame pixel copies on the host between GPU and socket (0 on the normal path).");
     sample(out, "marion_frame_host_copies_total", "",

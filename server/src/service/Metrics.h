@@ -69,6 +69,11 @@ public:
     std::atomic<std::uint64_t> deadlineDegraded{0};
     std::atomic<std::uint64_t> deadlineMet{0};
     std::atomic<std::uint64_t> deadlineMissed{0};
+    // H.264 frames sent, their IDRs and bytes (also in frameBytes).
+    std::atomic<std::uint64_t> h264Frames{0};
+    std::atomic<std::uint64_t> h264Keyframes{0};
+    std::atomic<std::uint64_t> h264Bytes{0};
+    Histogram h264EncodeSeconds;
     Histogram reprojectSeconds;
     Histogram renderSeconds;
     Histogram encodeSeconds;

@@ -20,6 +20,7 @@ namespace {
 constexpr int MAX_JSON_DEPTH = 32;
 // Ids are echoed back to JavaScript clients: integers a double holds exactly.
 constexpr std::uint64_t MAX_ID = (std::uint64_t{1} << 53) - 1;
+constexpr std::size_t MAX_CODECS = 8;
 
 struct TooDeep {};
 
@@ -228,6 +229,13 @@ RenderMessage render(const json& message, const std::shared_ptr<const ParameterS
     RenderMessage render;
     render.width = size(message, "width", limits.maxWidth);
     render.height = size(message, "height", limits.maxHeight);
+    if (std::int64_t{render.width} * render.height > limits.maxPixels) {
+        throw FieldError{ErrorCode::TooLarge,
+                         "render.width x render.height is " +
+                             std::to_string(std::int64_t{render.width} * render.height) +
+                             " pixels, over this server's " + std::to_string(limits.maxPixels) +
+                             " (the welcome's limits.max_pixels)"};
+    }
     if (const auto it = message.find("quality"); it != message.end()) {
         const std::int64_t quality = integral(*it, "render.quality");
         if (quality < 1 || quality > 100) {
@@ -273,6 +281,26 @@ RenderMessage render(const json& message, const std::shared_ptr<const ParameterS
     } else {
         render.story = name("story");
     }
+    if (const auto it = message.find("codec"); it != message.end()) {
+        if (!it->is_string()) {
+            throw FieldError{ErrorCode::BadType,
+                             std::string("render.codec must be a string, not ") +
+                                 jsonTypeName(*it)};
+        }
+        render.codec = parseFrameCodec(it->get_ref<const std::string&>());
+        if (!render.codec) {
+            throw FieldError{ErrorCode::OutOfRange,
+                             "render.codec must be \"jpeg\" or \"h264\", not " + shortDump(*it)};
+        }
+    }
+    if (const auto it = message.find("keyframe"); it != message.end()) {
+        if (!it->is_boolean()) {
+            throw FieldError{ErrorCode::BadType,
+                             std::string("render.keyframe must be true or false, not ") +
+                                 jsonTypeName(*it)};
+        }
+        render.keyframe = it->get<bool>();
+    }
     const bool anyStory = render.story || render.storyDraft;
     if (render.view && anyStory) {
         throw FieldError{ErrorCode::OutOfRange,
@@ -289,6 +317,33 @@ RenderMessage render(const json& message, const std::shared_ptr<const ParameterS
                          "render.t (seconds into the story) is required with render.story"};
     }
     return render;
+}
+
+ClientMessage hello(const json& message) {
+    HelloMessage hello;
+    const auto codecs = message.find("codecs");
+    if (codecs == message.end()) {
+        return hello;
+    }
+    if (!codecs->is_array() || codecs->size() > MAX_CODECS) {
+        return ProtocolError{std::nullopt, ErrorCode::BadType,
+                             "hello.codecs must be an array of at most " +
+                                 std::to_string(MAX_CODECS) +
+                                 " codec names in order of preference, such as [\"h264\", "
+                                 "\"jpeg\"], not " +
+                                 shortDump(*codecs)};
+    }
+    hello.codecs.emplace();
+    for (const json& codec : *codecs) {
+        if (!codec.is_string() || codec.get_ref<const std::string&>().empty() ||
+            codec.get_ref<const std::string&>().size() > 32) {
+            return ProtocolError{std::nullopt, ErrorCode::BadType,
+                                 "hello.codecs holds names (strings of 1 to 32 characters), not " +
+                                     shortDump(codec)};
+        }
+        hello.codecs->push_back(codec.get<std::string>());
+    }
+    return hello;
 }
 
 ClientMessage tour(const json& message) {
@@ -425,7 +480,7 @@ ClientMessage parseClientMessage(std::string_view text,
     }
     const std::string& name = type->get_ref<const std::string&>();
     if (name == "hello") {
-        return HelloMessage{};
+        return hello(message);
     }
     if (name == "tour") {
         return tour(message);
@@ -471,6 +526,50 @@ std::string droppedJson(std::uint64_t id, std::uint64_t replacedBy) {
     return json{{"type", "dropped"}, {"id", id}, {"replaced_by", replacedBy}}.dump();
 }
 
+const char* frameCodecName(FrameCodec codec) noexcept {
+    return codec == FrameCodec::H264 ? "h264" : "jpeg";
+}
+
+std::optional<FrameCodec> parseFrameCodec(std::string_view name) noexcept {
+    if (name == "jpeg") {
+        return FrameCodec::Jpeg;
+    }
+    if (name == "h264") {
+        return FrameCodec::H264;
+    }
+    return std::nullopt;
+}
+
+CodecChoice chooseCodec(const HelloMessage& hello, bool h264) {
+    CodecChoice choice;
+    if (!hello.codecs) {
+        return choice;
+    }
+    const std::string sent = h264 ? "jpeg, h264" : "jpeg";
+    bool chosen = false;
+    for (const std::string& name : *hello.codecs) {
+        const std::optional<FrameCodec> codec = parseFrameCodec(name);
+        if (!codec) {
+            choice.warnings.push_back("codec \"" + quote(name) +
+                                      "\" is not one this server sends (it sends " + sent + ")");
+            continue;
+        }
+        if (*codec == FrameCodec::H264 && !h264) {
+            choice.warnings.push_back(
+                "h264 is off on this server (--h264-encoder off, or no H.264 encoder opened)");
+            continue;
+        }
+        if (!chosen) {
+            choice.codec = *codec;
+            chosen = true;
+        }
+    }
+    if (!chosen) {
+        choice.warnings.push_back("none of hello.codecs is sent here: frames come as jpeg");
+    }
+    return choice;
+}
+
 const char* frameSourceName(FrameSource source) noexcept {
     switch (source) {
     case FrameSource::Uncached:
@@ -501,7 +600,9 @@ std::string frameJson(const FrameInfo& frame) {
                 {"queue_ms", ms(frame.queueMs)},
                 {"render_ms", ms(frame.renderMs)},
                 {"encode_ms", ms(frame.encodeMs)},
-                {"bytes", frame.bytes}};
+                {"bytes", frame.bytes},
+                {"codec", frameCodecName(frame.codec)},
+                {"keyframe", frame.keyframe}};
     if (frame.estimateMs && std::isfinite(*frame.estimateMs)) {
         out["estimate_ms"] = ms(std::max(0.0, *frame.estimateMs));
     }

@@ -52,9 +52,31 @@ struct ProtocolError {
 struct ProtocolLimits {
     int maxWidth = 4096;
     int maxHeight = 4096;
+    std::int64_t maxPixels = 4096LL * 4096; // width x height of one frame
 };
 
-struct HelloMessage {};
+// How a frame's picture is coded (docs/protocol.md, "Codecs"): a JPEG, or
+// one H.264 access unit of the connection's stream.
+enum class FrameCodec : std::uint8_t { Jpeg, H264 };
+// "jpeg", "h264".
+[[nodiscard]] const char* frameCodecName(FrameCodec codec) noexcept;
+[[nodiscard]] std::optional<FrameCodec> parseFrameCodec(std::string_view name) noexcept;
+
+// {"type":"hello","codecs":[...]}: the codecs the client decodes, in its
+// order of preference (absent: JPEG). Names are kept as sent, known or not:
+// the welcome says which were not.
+struct HelloMessage {
+    std::optional<std::vector<std::string>> codecs;
+};
+
+// The codec a connection's frames come in: the first of the hello's codecs
+// this server sends (`h264`: whether it sends H.264), JPEG when none is,
+// and a warning for each name it does not send, for the welcome.
+struct CodecChoice {
+    FrameCodec codec = FrameCodec::Jpeg;
+    std::vector<std::string> warnings;
+};
+[[nodiscard]] CodecChoice chooseCodec(const HelloMessage& hello, bool h264);
 
 struct RenderMessage {
     std::uint64_t id = 0;
@@ -74,6 +96,12 @@ struct RenderMessage {
     // as JSON text (the studio's draft); excludes `story` and `view`.
     std::optional<std::string> storyDraft;
     std::optional<double> t;
+    // This frame's codec instead of the connection's ("codec"), e.g. a JPEG
+    // for the resting frame of an H.264 connection.
+    std::optional<FrameCodec> codec;
+    // An H.264 connection's stream restarts with an IDR at this frame
+    // ("keyframe": true), as its decoder asks after an error.
+    bool keyframe = false;
 };
 
 // {"type":"tour","action":"start"|"join"|"leave","tour":id,"key":secret}:
@@ -134,8 +162,13 @@ struct FrameInfo {
     std::optional<double> reprojectDolly;
     // The tour this frame was presented in, for its viewers; else empty.
     std::string tour;
+    // The picture that follows: a JPEG, or an H.264 access unit, which is
+    // a keyframe when it decodes on its own (an IDR; every JPEG is one).
+    FrameCodec codec = FrameCodec::Jpeg;
+    bool keyframe = true;
 };
-// {"type":"frame",...}; the JPEG of `bytes` bytes follows as a binary message.
+// {"type":"frame",...}; the picture of `bytes` bytes follows as a binary
+// message.
 [[nodiscard]] std::string frameJson(const FrameInfo& frame);
 
 // The camera as JSON {"eye","target","up","fov_deg"}.

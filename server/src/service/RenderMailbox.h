@@ -19,16 +19,21 @@
 namespace marion::server {
 
 class SingleFlight;
+class VideoStream;
 
 // Where a worker's answers go (a WebSocket session). Called from worker
 // threads; implementations hand the messages to their own executor.
 class FrameSink {
 public:
     virtual ~FrameSink() = default;
-    // A "frame" text message and the JPEG that must follow it at once.
-    virtual void sendFrame(std::string header, SharedJpeg jpeg) = 0;
+    // A "frame" text message and the picture (a JPEG or an H.264 unit) that
+    // must follow it at once.
+    virtual void sendFrame(std::string header, SharedJpeg picture) = 0;
     // An "error" (or other text) answer.
     virtual void sendText(std::string message) = 0;
+    // The connection's H.264 stream, for frames whose codec is H.264; null
+    // when it takes JPEG only. From any thread.
+    [[nodiscard]] virtual std::shared_ptr<VideoStream> videoStream() { return nullptr; }
 };
 
 struct RenderJob {

@@ -146,6 +146,9 @@ RenderService::RenderService(RenderServiceConfig config, ServiceScene scene,
             mFlight->abandon(key, error);
         }
     };
+    hooks.waited = [this](const std::string& key) {
+        return mFlight != nullptr && mFlight->waited(key);
+    };
     for (std::size_t i = 0; i < mConfig.devices.size(); ++i) {
         mWorkers.push_back(std::make_unique<RenderWorker>(
             static_cast<int>(i), mConfig.devices[i], mConfig, scene.scene, cell, mMetrics, hooks));

@@ -35,11 +35,12 @@ RenderWorker::RenderWorker(int index, int device, const RenderServiceConfig& con
     , mHooks(std::move(hooks))
     , mScene(std::move(scene))
     , mCell(std::move(cell))
-    , mEncoder(config.encodeThreads, index,
-               [this](EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
-                      std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
-                   deliver(job, sink, std::move(jpeg), std::move(error));
-               })
+    , mEncoder(
+          config.encodeThreads, index,
+          [this](EncodeJob& job, const std::shared_ptr<FrameSink>& sink, EncodedFrame encoded) {
+              deliver(job, sink, std::move(encoded));
+          },
+          mHooks.waited)
     , mGlThread([this](const std::stop_token& stop) { glMain(stop); }) {}
 
 RenderWorker::~RenderWorker() {
@@ -447,6 +448,9 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->keep = keep;
         encode->warp = std::move(warp);
         encode->deadlineMs = job.deadlineMs;
+        if (sink && message.codec == FrameCodec::H264) {
+            encode->video = sink->videoStream();
+        }
         mEncoder.push(std::move(encode));
     } catch (const ConfigError& error) {
         failed({message.id, ErrorCode::OutOfRange, error.what()});
@@ -467,38 +471,69 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
 }
 
 void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
-                           std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error) {
+                           EncodedFrame encoded) {
     mCommands.release(job.ticket);
     // The ticket closes before the answer goes: the client's next render,
     // sent the moment this frame arrives, must not find it still ahead (an
     // idle server would look busy and warp it). The table learns GL time to
     // pixels in memory, what it sampled.
-    mHooks.done(job.dispatch, job.shape, error ? -1.0 : job.frame.renderMs);
+    mHooks.done(job.dispatch, job.shape, encoded.error ? -1.0 : job.frame.renderMs);
     const bool shared = !job.cacheKey.empty();
-    if (error) {
-        fail(sink, *error);
+    if (encoded.error) {
+        fail(sink, *encoded.error);
         if (shared) {
-            mHooks.unshared(job.cacheKey, *error);
+            mHooks.unshared(job.cacheKey, *encoded.error);
         }
-    } else if (sink || shared) {
-        mMetrics.encodeSeconds.observe(job.frame.encodeMs * 1e-3);
-        job.frame.bytes = jpeg.size();
-        mFrames.fetch_add(1);
-        const SharedJpeg bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(jpeg));
-        // Into the cache first: once the frame is sent, its client may ask
-        // for the same state again, which must then be a hit, not a join of
-        // a render that is over.
-        if (shared) {
-            mHooks.shared(job.cacheKey, job.frame, bytes, std::move(job.warp), job.keep);
+        return;
+    }
+    if (!sink && !shared) {
+        return;
+    }
+    mMetrics.encodeSeconds.observe(job.frame.encodeMs * 1e-3);
+    mFrames.fetch_add(1);
+    SharedJpeg jpeg;
+    if (!encoded.jpeg.empty()) {
+        job.frame.bytes = encoded.jpeg.size();
+        jpeg = std::make_shared<const std::vector<std::uint8_t>>(std::move(encoded.jpeg));
+    }
+    // Into the cache first: once the frame is sent, its client may ask for
+    // the same state again, which must then be a hit, not a join of a
+    // render that is over.
+    if (shared) {
+        if (jpeg) {
+            mHooks.shared(job.cacheKey, job.frame, jpeg, std::move(job.warp), job.keep);
+        } else {
+            // An H.264 frame nobody waited for is not kept; a connection
+            // that joined since renders for itself.
+            mHooks.unshared(job.cacheKey, std::nullopt);
         }
-        if (job.deadlineMs) {
-            const double ms = job.frame.queueMs + job.frame.renderMs + job.frame.encodeMs;
-            (ms <= *job.deadlineMs ? mMetrics.deadlineMet : mMetrics.deadlineMissed).fetch_add(1);
+    }
+    if (job.deadlineMs) {
+        const double ms = job.frame.queueMs + job.frame.renderMs + job.frame.encodeMs;
+        (ms <= *job.deadlineMs ? mMetrics.deadlineMet : mMetrics.deadlineMissed).fetch_add(1);
+    }
+    if (!sink) {
+        return;
+    }
+    if (encoded.video) {
+        FrameInfo frame = job.frame;
+        frame.codec = FrameCodec::H264;
+        frame.keyframe = encoded.video->keyframe;
+        frame.bytes = encoded.video->bytes.size();
+        mMetrics.frameBytes.fetch_add(frame.bytes);
+        mMetrics.h264Frames.fetch_add(1);
+        mMetrics.h264Bytes.fetch_add(frame.bytes);
+        if (frame.keyframe) {
+            mMetrics.h264Keyframes.fetch_add(1);
         }
-        if (sink) {
-            mMetrics.frameBytes.fetch_add(bytes->size());
-            sink->sendFrame(frameJson(job.frame), bytes);
-        }
+        mMetrics.h264EncodeSeconds.observe(encoded.video->ms * 1e-3);
+        // Under the stream's lock (encoded.order): units leave in the order
+        // they were coded.
+        sink->sendFrame(frameJson(frame), std::make_shared<const std::vector<std::uint8_t>>(
+                                              std::move(encoded.video->bytes)));
+    } else {
+        mMetrics.frameBytes.fetch_add(jpeg->size());
+        sink->sendFrame(frameJson(job.frame), jpeg);
     }
 }
 

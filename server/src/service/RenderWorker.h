@@ -1,8 +1,8 @@
 #pragma once
 // One render worker: a GL thread that owns an EGL context on one device, its
 // own GPU copy of the cell and a ring of pixel-buffer objects, and an encoder
-// thread (FrameEncoder) that turns read-back frames into JPEG straight from
-// the mapped buffers, so the GL thread renders the next frame while the last
+// thread (FrameEncoder) that turns read-back frames into JPEG or H.264
+// straight from the mapped buffers, so the GL thread renders the next frame while the last
 // one is encoded. The GL thread serves a queue of commands (WorkerCommands.h):
 // renders, cost samples, and swaps made at a frame boundary.
 
@@ -46,6 +46,8 @@ public:
                            std::shared_ptr<const WarpSource>, bool)>
             shared;
         std::function<void(const std::string&, const std::optional<ProtocolError>&)> unshared;
+        // Whether another connection waits for the render of a key.
+        std::function<bool(const std::string&)> waited;
     };
 
     RenderWorker(int index, int device, const RenderServiceConfig& config,
@@ -138,8 +140,7 @@ private:
                      std::shared_ptr<const CellData> cell);
     // The encoder is done with `job`: its slot goes back to the ring, its
     // JPEG to the client and the frame cache, or its error.
-    void deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink,
-                 std::vector<std::uint8_t> jpeg, std::optional<ProtocolError> error);
+    void deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink, EncodedFrame encoded);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
 
     const int mIndex;

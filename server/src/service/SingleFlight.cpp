@@ -61,6 +61,10 @@ void SingleFlight::complete(const std::string& key, const FrameInfo& frame, cons
     }
 }
 
+bool SingleFlight::waited(const std::string& key) const {
+    return mCache.waited(key);
+}
+
 void SingleFlight::abandon(const std::string& key, const std::optional<ProtocolError>& error) {
     for (const FrameWaiter& waiter : mCache.abandon(key)) {
         const RenderMailbox::Released released = waiter.mailbox->release(key, waiter.message.id);

@@ -55,6 +55,8 @@ public:
     // within `maxDegrees` and `maxDolly` (FrameCache::nearest).
     [[nodiscard]] std::optional<NearFrame> nearest(const std::string& key, const Camera& camera,
                                                    double maxDegrees, double maxDolly);
+    // Whether a connection waits for the render of `key` in flight.
+    [[nodiscard]] bool waited(const std::string& key) const;
     // The leader of `key` will not answer its waiters: each gets `error`
     // under its own id, or without one is placed again (Resubmit).
     void abandon(const std::string& key, const std::optional<ProtocolError>& error);

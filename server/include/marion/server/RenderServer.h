@@ -32,6 +32,11 @@ struct ServerConfig {
     int encodeThreads = 0; // threads encoding one frame per worker; 0: 2 x cores / workers, 1..4
     int maxWidth = 4096;
     int maxHeight = 4096;
+    std::int64_t maxPixels = 3840LL * 2160; // width x height of one frame (4K UHD)
+    // H.264 frames: "auto" (h264_nvenc when it opens, else libx264),
+    // "libx264", "h264_nvenc" or "off" (JPEG only); libx264's preset.
+    std::string h264Encoder = "auto";
+    std::string h264Preset = "veryfast";
     std::size_t maxMessageBytes = 64 * 1024;
     double maxRenderRate = 30.0; // renders per second per connection (burst: one second's worth)
     std::size_t maxConnections = 256;
