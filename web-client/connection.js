@@ -1,6 +1,6 @@
 // connection.js: the WebSocket to marion-server and the scheduling of render
 // requests on it (docs/protocol.md). It says hello on every (re)connection,
-// pairs each `frame` with the binary JPEG that must follow it, keeps at most
+// pairs each `frame` with the binary picture that must follow it, keeps at most
 // one render in flight plus the newest pending one (a request superseded
 // before it was sent is never sent), paces renders under the server's
 // max_renders_per_second, retries a render the server was too busy for, and
@@ -9,8 +9,10 @@
 // next connection another). setUrl() moves it to a guided tour's URL.
 // A guided tour's frames (a `frame` with `tour`, the presenter's render id)
 // are passed on too, but they answer none of this connection's renders.
+// The hello names the codecs the view decodes (setCodecs()); an H.264 frame
+// is always passed on, even one too old to show, as its decoder needs every
+// unit.
 
-const HELLO = JSON.stringify({type: "hello"});
 const MIN_BACKOFF_MS = 500;
 const MAX_BACKOFF_MS = 5000;
 const IN_FLIGHT_TIMEOUT_MS = 20000;  // an answer this late is given up on
@@ -28,10 +30,11 @@ const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
  * @property {(message: object) => void} [views]  the presets folder's lists changed
  * @property {(message: object) => void} [tour]   a guided tour's message (docs/protocol.md)
  * @property {(frame: object, jpeg: ArrayBuffer,
- *     timing: {latencyMs: number|null, provisional: boolean}) => void} [frame]
+ *     timing: {latencyMs: number|null, provisional: boolean, stale: boolean}) => void} [frame]
  *     latencyMs: null for a tour's frame (no render of ours asked for it);
  *     provisional: a reprojected frame, which its exact frame replaces soon
- *     unless a newer render does
+ *     unless a newer render does; stale: an H.264 frame older than one
+ *     shown, to decode but not to show
  * @property {(message: object) => void} [dropped]
  * @property {(message: object, request: object|null) => void} [error]
  *     request: the render the error answers, when it is one of ours
@@ -64,12 +67,13 @@ export class Connection {
         this._inFlight = null;        // {id, body, sentAt, timer}
         this._sentAt = new Map();     // id -> performance.now() at sending
         this._shownId = 0;            // the newest render whose frame was handed on
-        this._expectBinary = null;    // the frame whose JPEG comes next
+        this._expectBinary = null;    // the frame whose picture comes next
         this._lastSendAt = -Infinity;
         this._minIntervalMs = 0;
         this._paceTimer = 0;
         this._retryTimer = 0;
         this._retries = 0;
+        this._codecs = null;          // the hello's codecs; null: none named (JPEG)
         this._onOnline = () => this.reconnectNow();
         if (typeof window !== "undefined") {
             window.addEventListener("online", this._onOnline);
@@ -104,7 +108,7 @@ export class Connection {
             }
             this._wasOpen = true;
             this._setState("open", {});
-            ws.send(HELLO);
+            ws.send(this._hello());
             this._pump();
         });
         ws.onmessage = (event) => this._guard(() => {
@@ -165,6 +169,19 @@ export class Connection {
         }
         this.connect();
         return false;
+    }
+
+    /**
+     * The codecs the view decodes, in its order of preference (["h264",
+     * "jpeg"]), said in every hello from now on; null: none named (JPEG).
+     * An open connection says hello again with them (a new H.264 stream).
+     * @param {string[]|null} codecs
+     */
+    setCodecs(codecs) {
+        this._codecs = codecs ? [...codecs] : null;
+        if (this.state === "open" && this._ws && this._ws.readyState === WebSocket.OPEN) {
+            this._ws.send(this._hello());
+        }
     }
 
     /** Reconnects at once when closed (a "Retry now" button, the network coming back). */
@@ -339,6 +356,11 @@ export class Connection {
         this._setState("closed", {code, reason, retryAt: this._retryAt, wasOpen: this._wasOpen});
     }
 
+    _hello() {
+        return JSON.stringify(this._codecs ? {type: "hello", codecs: this._codecs}
+            : {type: "hello"});
+    }
+
     _send(message) {
         try {
             this._ws.send(JSON.stringify(message));
@@ -411,7 +433,7 @@ export class Connection {
         }
         if (this._expectBinary) {
             const frame = this._expectBinary;
-            console.warn(`marion: frame ${frame.id} came without its JPEG`);
+            console.warn(`marion: frame ${frame.id} came without its picture`);
             this._expectBinary = null;
             if (!isTourFrame(frame)) {
                 this._answered(frame.id);
@@ -485,7 +507,8 @@ export class Connection {
         if (tour) {
             // The presenter's frame: its id is the presenter's render, which
             // may well equal one of ours; it settles nothing here.
-            this._emit("frame", frame, buffer, {latencyMs: null});
+            this._emit("frame", frame, buffer, {latencyMs: null, provisional: false,
+                stale: false});
             return;
         }
         // A reprojected frame is provisional (a cached frame warped to this
@@ -495,6 +518,10 @@ export class Connection {
         // whose successor was warped first) would step the view back.
         if (frame.id < this._shownId) {
             this._sentAt.delete(frame.id);
+            if (frame.codec === "h264") {
+                this._emit("frame", frame, buffer, {latencyMs: null, provisional: false,
+                    stale: true});
+            }
             return;
         }
         this._shownId = frame.id;
@@ -506,7 +533,7 @@ export class Connection {
         const latencyMs = sentAt === undefined ? null : performance.now() - sentAt;
         this._retries = 0;
         this._answered(frame.id);
-        this._emit("frame", frame, buffer, {latencyMs, provisional});
+        this._emit("frame", frame, buffer, {latencyMs, provisional, stale: false});
     }
 
     _onError(message) {

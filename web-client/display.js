@@ -1,9 +1,12 @@
 // display.js: the canvas the frames are drawn on. It decodes each frame's
-// JPEG (createImageBitmap, else an <img>) and draws it at its own size, so
-// that the canvas's pixels are the server's; a frame older than the one on
-// screen, or one the owner no longer wants once decoded, is not drawn. The
-// canvas is transparent (the element's background shows) until the first
-// frame, focusable, and described for screen readers.
+// JPEG (createImageBitmap, else an <img>) or H.264 unit (video.js: every
+// unit, in order, shown or not) and draws it at its own size, so that the
+// canvas's pixels are the server's; a frame older than the one on screen,
+// or one the owner no longer wants once decoded, is not drawn. The canvas
+// is transparent (the element's background shows) until the first frame,
+// focusable, and described for screen readers.
+
+import {VideoFrames} from "./video.js";
 
 const HELP = "Drag to rotate, right-drag, shift-drag or two fingers to pan, " +
     "scroll or pinch to zoom, double-tap to reset. Keys: arrows rotate, " +
@@ -14,6 +17,7 @@ const HELP = "Drag to rotate, right-drag, shift-drag or two fingers to pan, " +
  * @property {(frame: object) => boolean} wanted  whether a frame is for the
  *     screen (asked again once it is decoded)
  * @property {(frame: object) => void} onDrawn    a frame is on screen
+ * @property {() => void} [needKeyframe]   the H.264 decoder lost its place
  */
 
 export class FrameDisplay {
@@ -48,6 +52,8 @@ export class FrameDisplay {
         this.canvas.setAttribute("aria-describedby", this._help.id);
         this._context = this.canvas.getContext("2d", {alpha: false});
         parent.append(this.canvas, this._help);
+        /** The H.264 decoder, made at the first H.264 frame. */
+        this.video = null;
     }
 
     /** Whether a frame is being decoded. */
@@ -67,6 +73,10 @@ export class FrameDisplay {
      * @param {ArrayBuffer} jpeg
      */
     show(frame, jpeg) {
+        if (frame.codec === "h264") {
+            this._showVideo(frame, jpeg);
+            return;
+        }
         if (!this._callbacks.wanted(frame) || frame.id <= this._lastDrawnId) {
             return;
         }
@@ -85,22 +95,57 @@ export class FrameDisplay {
         });
     }
 
+    // Every unit is decoded, in order; only a wanted picture newer than the
+    // one on screen is drawn.
+    _showVideo(frame, buffer) {
+        if (!this.video) {
+            this.video = new VideoFrames({
+                output: (message, picture) => {
+                    this._decoding -= 1;
+                    if (this._destroyed || message.id <= this._lastDrawnId ||
+                        !this._callbacks.wanted(message)) {
+                        picture.close();
+                        return;
+                    }
+                    this._draw(message, picture);
+                },
+                dropped: () => {
+                    this._decoding -= 1;
+                },
+                needKeyframe: () => {
+                    if (this._callbacks.needKeyframe) {
+                        this._callbacks.needKeyframe();
+                    }
+                },
+            });
+        }
+        this._decoding += 1;
+        this.video.decode(frame, buffer);
+    }
+
     /** Draws nothing more and removes the canvas and its description. */
     destroy() {
         this._destroyed = true;
+        if (this.video) {
+            this.video.close();
+        }
         this.canvas.remove();
         this._help.remove();
     }
 
     _draw(frame, image) {
         try {
-            const width = image.naturalWidth || image.width || frame.width;
-            const height = image.naturalHeight || image.height || frame.height;
+            // A decoded H.264 picture is coded at even sizes: the frame is its
+            // top-left width x height.
+            const video = frame.codec === "h264";
+            const width = video ? frame.width : image.naturalWidth || image.width || frame.width;
+            const height = video ? frame.height
+                : image.naturalHeight || image.height || frame.height;
             if (this.canvas.width !== width || this.canvas.height !== height) {
                 this.canvas.width = width;
                 this.canvas.height = height;
             }
-            this._context.drawImage(image, 0, 0, width, height);
+            this._context.drawImage(image, 0, 0, width, height, 0, 0, width, height);
         } catch (error) {
             console.warn(`marion: frame ${frame.id} could not be drawn:`, error);
             return;

@@ -32,6 +32,7 @@ import {TOUR_ID, TourSession} from "./tour.js";
 import {TourPanel} from "./tourpanel.js";
 import {ViewLibrary} from "./viewlibrary.js";
 import {Viewport} from "./viewport.js";
+import {probeH264} from "./video.js";
 import {ViewsPanel} from "./views.js";
 
 const SETTLE_MS = 300;
@@ -99,6 +100,9 @@ function settingsPanel(element) {
  *     default: this page with ?tour=<id>
  * @property {boolean} [studio=false]  the studio mode: a "Studio" section to
  *     save view presets and edit stories on the server (studio.js), above the others
+ * @property {"auto"|"h264"|"jpeg"} [codec="auto"]  how frames come: H.264
+ *     where this browser's WebCodecs decodes it (auto; h264 asks for it
+ *     first even so), else JPEG
  */
 
 /**
@@ -134,7 +138,10 @@ export class MarionView {
             backgroundParameter: options.backgroundParameter === undefined
                 ? "effects.background" : options.backgroundParameter,
             tourLink: typeof options.tourLink === "function" ? options.tourLink : defaultTourLink,
+            codec: ["auto", "h264", "jpeg"].includes(options.codec) ? options.codec : "auto",
         };
+        this._keyframeWanted = false; // the H.264 decoder lost its place
+        this._codecNote = "";         // why not H.264, when not
         this._destroyed = false;
         this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
         this._library = new ViewLibrary();
@@ -166,6 +173,7 @@ export class MarionView {
         this._display = new FrameDisplay(element, {
             wanted: (frame) => this._wanted(frame),
             onDrawn: (frame) => this._onDrawn(frame),
+            needKeyframe: () => this._needKeyframe(),
         });
         this._stats = new FrameStats();
         this._overlay = new StatsOverlay(element, this._stats, {visible: options.stats !== false});
@@ -267,10 +275,11 @@ export class MarionView {
         });
         // This page presented a tour before it was reloaded: again.
         this._tour.resume();
-        // Connect once the caller has had the chance to add its listeners.
+        // Connect once the caller has had the chance to add its listeners,
+        // and once it is known whether this browser decodes H.264.
         this.connectionState = "connecting";
         this._status.connection("connecting");
-        queueMicrotask(() => {
+        this._chooseCodecs().then(() => {
             if (!this._destroyed) {
                 this._connection.connect();
             }
@@ -662,6 +671,11 @@ export class MarionView {
             console.warn(`marion: the server speaks protocol ${welcome.protocol}; this client 1`);
         }
         this.welcome = welcome;
+        this._stats.decoder = welcome.codec === "h264" ? "h264 (WebCodecs)"
+            : `jpeg${this._codecNote ? ` (${this._codecNote})`
+                : welcome.warnings ? ` (${welcome.warnings.join("; ")})` : ""}`;
+        // A new hello is a new H.264 stream: its first frame is an IDR.
+        this._keyframeWanted = false;
         this._connection.setRateLimit(Number(welcome.limits && welcome.limits.max_renders_per_second));
         const first = this._arcball.home === null;
         const wasHome = this._arcball.atHome;
@@ -797,7 +811,33 @@ export class MarionView {
         return typeof frame.tour !== "string";
     }
 
+    // The hello's codecs: H.264 first where WebCodecs decodes it.
+    async _chooseCodecs() {
+        const wanted = this._options.codec;
+        const probe = wanted === "jpeg" ? {supported: false, reason: "the page asked for JPEG"}
+            : await probeH264();
+        if (probe.supported || wanted === "h264") {
+            this._connection.setCodecs(["h264", "jpeg"]);
+        }
+        this._codecNote = probe.supported ? "" : probe.reason;
+        this._stats.decoder = probe.supported ? "h264 (WebCodecs)" : `jpeg (${probe.reason})`;
+    }
+
+    _needKeyframe() {
+        if (this._keyframeWanted || this._destroyed) {
+            return;
+        }
+        this._keyframeWanted = true;
+        // The view as it is, again: its frame opens a new H.264 chain.
+        this._quality.final(true);
+    }
+
     _onFrame(frame, jpeg, timing) {
+        if (timing.stale) {
+            // Too old to show, but its successors are predicted from it.
+            this._display.show(frame, jpeg);
+            return;
+        }
         this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
         // A playing story asks for its next frame as soon as this one is in.
         this._playback.tick();
@@ -853,6 +893,10 @@ export class MarionView {
         } else {
             body.camera = this._arcball.camera;
             body.params = this._controls.values;
+        }
+        if (this._keyframeWanted && this.welcome.codec === "h264") {
+            body.keyframe = true;
+            this._keyframeWanted = false;
         }
         this._connection.request(body, {force});
     }

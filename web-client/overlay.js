@@ -1,8 +1,8 @@
 // overlay.js: the frame statistics and their small corner overlay. FrameStats
 // counts what arrives (frames per second and kB/s over the last second, the
-// median latency from sending a render to receiving its JPEG over the last
-// ten, the worker and device of the last frame, and whether the server's
-// frame cache answered it); StatsOverlay shows them.
+// median latency from sending a render to receiving its picture over the
+// last ten, the worker and device of the last frame, its codec, and whether
+// the server's frame cache answered it); StatsOverlay shows them.
 
 const WINDOW_MS = 1000;
 const LATENCY_SAMPLES = 10;
@@ -20,18 +20,22 @@ function median(values) {
  * A snapshot of the statistics.
  * @typedef {object} Stats
  * @property {number} fps            frames drawn in the last second
- * @property {number|null} latencyMs median send-to-JPEG time of the last 10 frames
- * @property {number} kBps           kilobytes (1000 B) of JPEG received in the last second
+ * @property {number|null} latencyMs median send-to-picture time of the last 10 frames
+ * @property {number} kBps           kilobytes (1000 B) of pictures received in the last second
  * @property {number|null} worker    the last frame's worker
  * @property {string|null} device    the last frame's device
  * @property {number|null} renderMs  the last frame's render_ms
  * @property {string|null} cache     the last frame's `cache`: "miss", "hit" or
  *     "shared" (null when the server's frame cache is off)
  * @property {number} cacheHits      frames received that the cache answered ("hit" or "shared")
+ * @property {string|null} codec     the last frame's codec, "jpeg" or "h264"
+ * @property {string} decoder        how frames are decoded and, for JPEG, why
+ *     not H.264 ("h264 (WebCodecs)", "jpeg (this browser has no WebCodecs ...)")
+ * @property {number} keyframes      H.264 keyframes received
  * @property {number} tourFrames     frames received as a tour's viewer
  * @property {number} framesReceived frames received since the view started
  * @property {number} framesDrawn    frames drawn since the view started
- * @property {number} bytesReceived  JPEG bytes received since the view started
+ * @property {number} bytesReceived  picture bytes received since the view started
  * @property {number} dropped        `dropped` answers received
  * @property {number} errors         `error` messages received
  */
@@ -46,6 +50,9 @@ export class FrameStats {
         this.renderMs = null;
         this.cache = null;
         this.cacheHits = 0;
+        this.codec = null;
+        this.decoder = "";
+        this.keyframes = 0;
         this.tourFrames = 0;
         this.framesReceived = 0;
         this.framesDrawn = 0;
@@ -54,7 +61,7 @@ export class FrameStats {
         this.errors = 0;
     }
 
-    /** Counts a frame and its JPEG as received. */
+    /** Counts a frame and its picture as received. */
     frameReceived(frame, bytes, latencyMs, now = performance.now()) {
         this.framesReceived += 1;
         this.bytesReceived += bytes;
@@ -71,6 +78,10 @@ export class FrameStats {
         this.cache = typeof frame.cache === "string" ? frame.cache : null;
         if (this.cache === "hit" || this.cache === "shared") {
             this.cacheHits += 1;
+        }
+        this.codec = typeof frame.codec === "string" ? frame.codec : "jpeg";
+        if (this.codec === "h264" && frame.keyframe === true) {
+            this.keyframes += 1;
         }
         if (typeof frame.tour === "string") {
             this.tourFrames += 1;
@@ -111,6 +122,9 @@ export class FrameStats {
             renderMs: this.renderMs,
             cache: this.cache,
             cacheHits: this.cacheHits,
+            codec: this.codec,
+            decoder: this.decoder,
+            keyframes: this.keyframes,
             tourFrames: this.tourFrames,
             framesReceived: this.framesReceived,
             framesDrawn: this.framesDrawn,
@@ -163,7 +177,7 @@ export class StatsOverlay {
             // The cache on the short line: the device's name can fill a phone's width.
             this._line1.textContent =
                 `${s.fps} fps · ${latency} · ${s.kBps.toFixed(s.kBps < 100 ? 1 : 0)} kB/s` +
-                (s.cache ? ` · cache ${s.cache}` : "");
+                (s.codec ? ` · ${s.codec}` : "") + (s.cache ? ` · cache ${s.cache}` : "");
             this._line2.textContent = s.device === null
                 ? "waiting for frames"
                 : `worker ${s.worker} · ${s.device}`;

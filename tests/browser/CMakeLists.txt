@@ -67,3 +67,5 @@ marion_browser_test(browser.web_client web_client.test.mjs
 marion_browser_test(browser.tours tours.test.mjs)
 # The studio: authoring presets and stories, a server with an author token.
 marion_browser_test(browser.studio studio_ui.test.mjs)
+# H.264 through WebCodecs against JPEG, keyframes, the fallback.
+marion_browser_test(browser.video video.test.mjs)
