@@ -144,6 +144,7 @@ export class ArcBall {
         // home camera itself (its own up vector, no rounding).
         this._atHome = false;
         this._homeScale = 1;
+        this._homeUp = null; // the home camera's up as reset() turned it
         /** Increases at every change, for callers that compare. */
         this.version = 0;
     }
@@ -171,14 +172,25 @@ export class ArcBall {
 
     /**
      * Back to the home camera. `distanceScale` moves the eye away from the
-     * target along the home view direction (to fit a narrower frame).
+     * target along the home view direction (to fit a narrower frame);
+     * `turn` turns it a quarter about the view direction (the image's old
+     * horizontal is its vertical: a portrait frame's long side).
      * @param {number} [distanceScale=1]
+     * @param {boolean} [turn=false]
      */
-    reset(distanceScale = 1) {
+    reset(distanceScale = 1, turn = false) {
         if (!this._home) {
             return;
         }
-        this.setCamera(this._home);
+        this._homeUp = this._home.up.slice();
+        if (turn) {
+            const back = normalize(sub(this._home.eye, this._home.target));
+            const turned = cross(this._home.up, back); // the home image's right
+            if (length(turned) > 1e-6) {
+                this._homeUp = normalize(turned);
+            }
+        }
+        this.setCamera({...this._home, up: this._homeUp});
         const wanted = Number.isFinite(distanceScale) && distanceScale > 0 ? distanceScale : 1;
         this._distance = this._clampDistance(this._distance * wanted);
         this._homeScale = this._distance / this._homeDistance;
@@ -229,7 +241,7 @@ export class ArcBall {
             const h = this._home;
             const eye = add(h.target, scale(sub(h.eye, h.target), this._homeScale));
             return {eye: this._homeScale === 1 ? h.eye.slice() : eye, target: h.target.slice(),
-                up: h.up.slice(), fov_deg: h.fov_deg};
+                up: (this._homeUp || h.up).slice(), fov_deg: h.fov_deg};
         }
         const q = this._orientation;
         const eye = add(this._target, quatRotate(q, [0, 0, this._distance]));

@@ -35,6 +35,8 @@ const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
  *     provisional: a reprojected frame, which its exact frame replaces soon
  *     unless a newer render does; stale: an H.264 frame older than one
  *     shown, to decode but not to show
+ * @property {(id: number, stamp: any) => void} [sent]  render `id` went out;
+ *     stamp: what request() was given with it (the view's input time)
  * @property {(message: object) => void} [dropped]
  * @property {(message: object, request: object|null) => void} [error]
  *     request: the render the error answers, when it is one of ours
@@ -211,9 +213,10 @@ export class Connection {
      * Asks for a render: `body` is a render message without `type` and `id`.
      * It replaces a pending one not sent yet; it is sent when nothing is in
      * flight. A body equal to the pending one, or, with nothing pending, to
-     * the one in flight, is skipped unless `force`.
+     * the one in flight, is skipped unless `force`. `stamp` comes back with
+     * the "sent" handler when it goes.
      * @param {object} body
-     * @param {{force?: boolean}} [options]
+     * @param {{force?: boolean, stamp?: any}} [options]
      * @returns {boolean} whether it was queued
      */
     request(body, options = {}) {
@@ -229,7 +232,7 @@ export class Connection {
         }
         clearTimeout(this._retryTimer);
         this._retryTimer = 0;
-        this._pending = {body, key};
+        this._pending = {body, key, stamp: options.stamp};
         if (this._idleClosed) {
             this.reconnectNow();
         }
@@ -388,13 +391,14 @@ export class Connection {
             }
             return;
         }
-        const {body, key} = this._pending;
+        const {body, key, stamp} = this._pending;
         this._pending = null;
         const id = this._nextId;
         this._nextId += 1;
         if (!this._send({type: "render", id, ...body})) {
             return;
         }
+        this._emit("sent", id, stamp);
         const sentAt = performance.now();
         this._lastSendAt = sentAt;
         this._sentAt.set(id, sentAt);

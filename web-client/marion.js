@@ -18,11 +18,13 @@
 //     await view.ready;
 
 import {ArcBall} from "./arcball.js";
+import {FrameBudget} from "./budget.js";
 import {Connection} from "./connection.js";
 import {ParameterControls} from "./controls.js";
 import {FrameDisplay} from "./display.js";
 import {CameraInput} from "./input.js";
 import {originRefusal} from "./origin.js";
+import {InputLatency} from "./latency.js";
 import {FrameStats, StatsOverlay} from "./overlay.js";
 import {StoryPlayback} from "./playback.js";
 import {QualitySchedule, qualityPreset} from "./quality.js";
@@ -100,6 +102,9 @@ function settingsPanel(element) {
  *     default: this page with ?tour=<id>
  * @property {boolean} [studio=false]  the studio mode: a "Studio" section to
  *     save view presets and edit stories on the server (studio.js), above the others
+ * @property {number} [budgetMs=50]  the round trip an interactive frame may
+ *     take: frames are as sharp as that allows (budget.js), device pixels
+ *     when it can, and at rest always
  * @property {"auto"|"h264"|"jpeg"} [codec="auto"]  how frames come: H.264
  *     where this browser's WebCodecs decodes it (auto; h264 asks for it
  *     first even so), else JPEG
@@ -141,6 +146,8 @@ export class MarionView {
             codec: ["auto", "h264", "jpeg"].includes(options.codec) ? options.codec : "auto",
         };
         this._keyframeWanted = false; // the H.264 decoder lost its place
+        this._budget = new FrameBudget({budgetMs: options.budgetMs});
+        this._latency = new InputLatency();
         this._codecNote = "";         // why not H.264, when not
         this._destroyed = false;
         this._schemaFloorId = 0;  // renders below this id were sent before the schema in force
@@ -217,6 +224,7 @@ export class MarionView {
         this._arcball = new ArcBall();
         this._input = new CameraInput(this.canvas, this._arcball, {
             onChange: () => {
+                this._latency.input();
                 this._setCurrentView(null);
                 this._interacted();
             },
@@ -268,6 +276,7 @@ export class MarionView {
             views: (message) => this._onViews(message),
             tour: (message) => this._tour.onMessage(message),
             frame: (frame, jpeg, timing) => this._onFrame(frame, jpeg, timing),
+            sent: (id, stamp) => this._latency.sent(id, stamp),
             dropped: () => {
                 this._stats.dropped += 1;
             },
@@ -567,12 +576,13 @@ export class MarionView {
     }
 
     /**
-     * Frame statistics: {fps, latencyMs, kBps, worker, device, renderMs,
-     * framesReceived, framesDrawn, bytesReceived, dropped, errors}.
+     * Frame statistics (overlay.js's Stats), and the frame budget's `scale`
+     * of interactive frames and `budgetMs`.
      * @returns {import("./overlay.js").Stats}
      */
     get stats() {
-        return this._stats.snapshot();
+        return {...this._stats.snapshot(), scale: this._budget.scale,
+            budgetMs: this._budget.budgetMs};
     }
 
     /**
@@ -584,6 +594,15 @@ export class MarionView {
         return !this._destroyed && this.connectionState === "open" &&
             (this._quality.settling || this._connection.busy || this._display.decoding ||
              this._playback.playing);
+    }
+
+    /**
+     * Input to picture: each camera input's time to the first frame drawn
+     * that reflects it (latency.js); `summary()` and `samples`, `clear()`.
+     * @returns {InputLatency}
+     */
+    get inputLatency() {
+        return this._latency;
     }
 
     /** Whether the statistics overlay shows. */
@@ -839,6 +858,17 @@ export class MarionView {
             return;
         }
         this._stats.frameReceived(frame, jpeg.byteLength, timing.latencyMs);
+        // An interactive frame rendered for this view teaches the budget.
+        if (frame.quality === "low" && typeof frame.tour !== "string" &&
+            (frame.cache === undefined || frame.cache === "miss") &&
+            Number.isFinite(timing.latencyMs)) {
+            this._budget.observe({
+                pixels: frame.width * frame.height,
+                serverMs: frame.queue_ms + frame.render_ms + frame.encode_ms,
+                bytes: frame.bytes,
+                roundTripMs: timing.latencyMs,
+            });
+        }
         // A playing story asks for its next frame as soon as this one is in.
         this._playback.tick();
         this._display.show(frame, jpeg);
@@ -846,6 +876,9 @@ export class MarionView {
 
     _onDrawn(frame) {
         this._stats.frameDrawn();
+        if (typeof frame.tour !== "string") {
+            this._latency.drawn(frame.id);
+        }
         this._resolveReady(frame);
         this._dispatch("marion-frame", frame);
     }
@@ -879,11 +912,18 @@ export class MarionView {
         if (this._destroyed || !this.welcome || this._arcball.home === null || this._watching) {
             return;
         }
-        const size = this._viewport.requestSize(this.welcome.limits || {});
+        const scale = interactive ? this._budget.scale : 1;
+        const size = this._viewport.requestSize(this.welcome.limits || {}, scale);
         if (!size) {
             return;
         }
         const body = {width: size.width, height: size.height};
+        // At rest the frame has device pixels; where the interactive ones are
+        // smaller it comes as one JPEG, which leaves the H.264 stream at their
+        // size (the next drag goes on predicting, no IDR either way).
+        if (!interactive && this._budget.scale < 1 && this.welcome.codec === "h264") {
+            body.codec = "jpeg";
+        }
         const preset = qualityPreset(this.welcome, interactive);
         if (preset) {
             body.preset = preset;
@@ -898,7 +938,7 @@ export class MarionView {
             body.keyframe = true;
             this._keyframeWanted = false;
         }
-        this._connection.request(body, {force});
+        this._connection.request(body, {force, stamp: this._latency.stamp()});
     }
 
     // --- the user's state, views and stories --------------------------------
@@ -1025,7 +1065,9 @@ export class MarionView {
     // --- the canvas's size --------------------------------------------------
 
     _resetCamera() {
-        this._arcball.reset(this._options.fitAspect ? this._viewport.framingScale() : 1);
+        const framing = this._options.fitAspect ? this._viewport.framing()
+            : {scale: 1, turn: false};
+        this._arcball.reset(framing.scale, framing.turn);
     }
 
     _resized() {

@@ -4,9 +4,12 @@
 // size times devicePixelRatio, whose changes (zoom, a window moved to
 // another screen) are watched too, as they come with no resize there
 // (Safari). A render asks for that size, at most maxPixelRatio device pixels
-// per CSS pixel and within the server's limits, the aspect kept. The
-// welcome's camera frames a 16:9 image; in a narrower view it moves back so
-// that the cell still fits (framingScale).
+// per CSS pixel, scaled by the frame budget's factor while the user
+// interacts (budget.js), within the server's limits (max_width, max_height,
+// max_pixels), the aspect kept. The welcome's camera frames a 16:9 image; in
+// a narrower view it moves back so that the cell still fits, and in a
+// portrait one it turns a quarter about the view axis first, so that the
+// image's long side holds the cell's (framing).
 
 const MIN_SIZE = 16;
 const DEFAULT_MAX_SIZE = 4096;    // where the welcome gives no limits
@@ -42,24 +45,44 @@ export class Viewport {
         return width > 0 && height > 0 ? width / height : FRAMING_ASPECT;
     }
 
-    /** How far the welcome's camera moves back so that its 16:9 framing fits this aspect. */
-    framingScale() {
+    /**
+     * How the welcome's 16:9 framing fits this aspect: how far its camera
+     * moves back, and whether it turns a quarter about the view axis. What
+     * fit 16:9 fits a portrait view turned, at a distance of max(16/9,
+     * 1/aspect), against 16/9 / aspect unturned (2.8 times the distance on a
+     * 390x608 phone, 1.8 turned).
+     * @returns {{scale: number, turn: boolean}}
+     */
+    framing() {
         const aspect = this.aspect;
-        return aspect < FRAMING_ASPECT ? FRAMING_ASPECT / aspect : 1;
+        if (aspect < 1) {
+            return {scale: Math.max(FRAMING_ASPECT, 1 / aspect), turn: true};
+        }
+        return {scale: aspect < FRAMING_ASPECT ? FRAMING_ASPECT / aspect : 1, turn: false};
     }
 
     /**
-     * The size a render asks for: the canvas's in device pixels, within the
-     * server's limits (both sides shrunk alike), at least 16 each way.
-     * @param {{max_width?: number, max_height?: number}} [limits]  the welcome's
+     * The size a render asks for: the canvas's in device pixels times
+     * `scale`, within the server's limits (both sides shrunk alike), at
+     * least 16 each way; scaled sizes are even (H.264 codes 2x2 blocks).
+     * @param {{max_width?: number, max_height?: number, max_pixels?: number}} [limits]
+     *     the welcome's
+     * @param {number} [scale=1]  the frame budget's factor on each side
      * @returns {{width: number, height: number}|null} null while the canvas has no size (hidden)
      */
-    requestSize(limits = {}) {
+    requestSize(limits = {}, scale = 1) {
         let width;
         let height;
         const dpr = window.devicePixelRatio || 1;
         const cap = this._maxPixelRatio;
-        if (this._pixelSize && dpr <= cap) {
+        // devicePixelContentBoxSize is exact where it agrees with the CSS
+        // size times the ratio (to the pixel snapping); where it does not
+        // (Chromium's device emulation reports CSS pixels there) the product
+        // is the better measure.
+        const exact = this._pixelSize &&
+            Math.abs(this._pixelSize.width - this._cssSize.width * dpr) <= 1.5 &&
+            Math.abs(this._pixelSize.height - this._cssSize.height * dpr) <= 1.5;
+        if (exact && dpr <= cap) {
             ({width, height} = this._pixelSize);
         } else {
             const ratio = Math.min(dpr, cap);
@@ -71,10 +94,13 @@ export class Viewport {
         }
         const maxWidth = Number.isFinite(limits.max_width) ? limits.max_width : DEFAULT_MAX_SIZE;
         const maxHeight = Number.isFinite(limits.max_height) ? limits.max_height : DEFAULT_MAX_SIZE;
+        const maxPixels = Number.isFinite(limits.max_pixels) ? limits.max_pixels : Infinity;
         // Shrink both sides alike so that the aspect stays.
-        const s = Math.min(1, maxWidth / width, maxHeight / height);
-        width = Math.min(maxWidth, Math.max(MIN_SIZE, Math.round(width * s)));
-        height = Math.min(maxHeight, Math.max(MIN_SIZE, Math.round(height * s)));
+        const s = Math.min(1, maxWidth / width, maxHeight / height,
+            Math.sqrt(maxPixels / (width * height))) * (scale > 0 ? Math.min(scale, 1) : 1);
+        const round = s < 1 ? (v) => 2 * Math.floor(v / 2) : Math.round;
+        width = Math.min(maxWidth, Math.max(MIN_SIZE, round(width * s)));
+        height = Math.min(maxHeight, Math.max(MIN_SIZE, round(height * s)));
         return {width, height};
     }
 

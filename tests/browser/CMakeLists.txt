@@ -31,6 +31,10 @@ set_tests_properties(browser.camera PROPERTIES LABELS browser)
 add_test(NAME browser.connection
     COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/connection.test.mjs)
 set_tests_properties(browser.connection PROPERTIES LABELS browser)
+# The frame budget and input-to-picture latency likewise (budget.js, latency.js).
+add_test(NAME browser.budget
+    COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/budget.test.mjs)
+set_tests_properties(browser.budget PROPERTIES LABELS browser)
 # The studio's story draft and authoring client likewise (storydraft.js, authoring.js).
 add_test(NAME browser.studio_model
     COMMAND ${MARION_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/studio.test.mjs)

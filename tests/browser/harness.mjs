@@ -171,6 +171,30 @@ export function changed(a, b) {
     return count / (a.data.length / 4);
 }
 
+/** The box of the pixels that differ from the top-left one (the background)
+ *  by more than `tolerance` in a channel: {x0, y0, x1, y1} (exclusive), or
+ *  null when none does. */
+export function contentBox(image, tolerance = 24) {
+    const [r, g, b] = image.data.slice(0, 3);
+    let x0 = Infinity;
+    let y0 = Infinity;
+    let x1 = -1;
+    let y1 = -1;
+    for (let y = 0; y < image.height; ++y) {
+        for (let x = 0; x < image.width; ++x) {
+            const i = (y * image.width + x) * 4;
+            if (Math.abs(image.data[i] - r) > tolerance || Math.abs(image.data[i + 1] - g) > tolerance ||
+                Math.abs(image.data[i + 2] - b) > tolerance) {
+                x0 = Math.min(x0, x);
+                y0 = Math.min(y0, y);
+                x1 = Math.max(x1, x + 1);
+                y1 = Math.max(y1, y + 1);
+            }
+        }
+    }
+    return x1 < 0 ? null : {x0, y0, x1, y1};
+}
+
 export function luminanceSpread(image) {
     let sum = 0;
     let squares = 0;

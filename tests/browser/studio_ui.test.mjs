@@ -280,6 +280,11 @@ describe("the studio against marion-server --presets with an author token", () =
             assert.ok(entry, `the story is not listed: ${JSON.stringify(listed)}`);
             assert.equal(entry.duration, 9);
             const still = await pixels(other.page);
+            // A portrait tablet folds the controls away too: open them.
+            const otherDrawer = other.page.locator("#toggle-panel");
+            if (await otherDrawer.isVisible()) {
+                await otherDrawer.click();
+            }
             await other.page.locator("[data-story-select]").selectOption(story);
             await other.page.locator("[data-story-play]").click();
             await other.page.waitForFunction((n) => window.marion.framesDrawn > n + 2,

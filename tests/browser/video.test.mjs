@@ -112,7 +112,9 @@ describe("H.264 through WebCodecs", () => {
     });
 
     test("a drag is one chain; a decoder that lost its place asks for a keyframe", async () => {
-        const {context, page, problems} = await openPage(browser, server.url, {viewport: VIEWPORT});
+        // A budget no frame misses: one size throughout.
+        const {context, page, problems} = await openPage(browser, `${server.url}/?budget=100000`,
+            {viewport: VIEWPORT});
         const first = await stats(page);
         assert.equal(first.keyframes, 1, "one IDR to start");
         await drag(page);
@@ -142,6 +144,44 @@ describe("H.264 through WebCodecs", () => {
         assert.deepEqual(problems, []);
         await context.close();
     });
+
+    test("over budget the drag's frames shrink, and the resting one is a full-size JPEG",
+        async () => {
+            // llvmpipe renders none of these frames in 20 ms.
+            const {context, page, problems} = await openPage(browser, `${server.url}/?budget=20`,
+                {viewport: VIEWPORT});
+            const rest = await stats(page);
+            const full = [rest.last.width, rest.last.height];
+            const sizes = [];
+            await page.evaluate(() => {
+                window.__sizes = [];
+                window.marion.element.addEventListener("marion-frame", (event) => {
+                    window.__sizes.push([event.detail.width, event.detail.height,
+                        event.detail.codec, event.detail.quality]);
+                });
+            });
+            await drag(page, 30);
+            await settle(page);
+            sizes.push(...await page.evaluate(() => window.__sizes));
+            const after = await stats(page);
+            assert.ok(after.scale < 1, `scale ${after.scale}`);
+            const dragged = sizes.filter(([, , , quality]) => quality === "low");
+            assert.ok(dragged.some(([w, h]) => w * h < 0.8 * full[0] * full[1]),
+                `the drag's frames: ${JSON.stringify(dragged)}`);
+            assert.ok(dragged.every(([w, h]) => w % 2 === 0 && h % 2 === 0), "even sizes");
+            // At rest: device pixels again, as one JPEG (the stream stays at
+            // the drag's size), at high quality.
+            assert.deepEqual([after.last.width, after.last.height], full);
+            assert.equal(after.last.codec, "jpeg");
+            assert.equal(after.last.quality, "high");
+            // Each size the drag took began with an IDR, and nothing else did
+            // (the stream began at the full size, where the drag starts).
+            const distinct = new Set(dragged.filter(([w, h]) => w !== full[0] || h !== full[1])
+                .map(([w, h]) => `${w}x${h}`)).size;
+            assert.equal(after.keyframes - rest.keyframes, distinct);
+            assert.deepEqual(problems, []);
+            await context.close();
+        });
 
     test("without WebCodecs the page asks for JPEG and says why", async () => {
         const {context, page, problems} = await openPage(browser, server.url,

@@ -17,8 +17,9 @@ import {after, before, describe, test} from "node:test";
 
 import {chromium, devices} from "playwright-core";
 
-import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, canvasBox, changed, distance,
-    gesture, luminanceSpread, openPage, pixels, screenshot, settle, sleep} from "./harness.mjs";
+import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, canvasBox, changed, contentBox,
+    distance, gesture, luminanceSpread, openPage, pixels, screenshot, settle, sleep}
+    from "./harness.mjs";
 
 // --- the tests -------------------------------------------------------------
 
@@ -113,6 +114,27 @@ describe("the web client against marion-server", () => {
             const before = await pixels(page);
             const camera0 = await page.evaluate(() => window.marion.camera);
 
+            // Sharp: at rest the frame has the screen's device pixels (the
+            // view fills the width: the controls fold away on a portrait
+            // tablet as on a phone).
+            const ratio = devices[profile].deviceScaleFactor;
+            const {width: screenWidth} = devices[profile].viewport;
+            assert.ok(ratio >= 2, profile);
+            assert.equal(box.width, screenWidth, "the view takes the whole width");
+            assert.ok(Math.abs(before.width - box.width * ratio) <= 2 &&
+                Math.abs(before.height - box.height * ratio) <= 2,
+                `a ${before.width}x${before.height} frame on ${box.width}x${box.height} CSS px ` +
+                `at ${ratio} device px each`);
+            // The home view fills the tall screen: the cell, turned a quarter,
+            // spans most of its long side, not a band across the middle.
+            const cell = contentBox(before);
+            assert.ok(cell, "the home view shows nothing");
+            const tall = (cell.y1 - cell.y0) / before.height;
+            const wide = (cell.x1 - cell.x0) / before.width;
+            console.log(`# ${profile}: ${before.width}x${before.height}, the cell spans ` +
+                `${(wide * 100).toFixed(0)} % of the width, ${(tall * 100).toFixed(0)} % of the height`);
+            assert.ok(tall > 0.55 && wide > 0.5, `the cell spans ${wide} x ${tall} of the view`);
+
             await gesture(page, [[cx - 40, cy]], [[cx + 60, cy + 30]]);
             await settle(page);
             const rotated = await pixels(page);
@@ -144,7 +166,9 @@ describe("the web client against marion-server", () => {
             assert.deepEqual(await small(), []);
             // On a phone the controls sit in a drawer, closed at first.
             const toggle = page.locator("#toggle-panel");
-            const narrow = await page.evaluate(() => window.matchMedia("(max-width: 719.98px)").matches);
+            const narrow = await page.evaluate(() => window.matchMedia(
+                "(max-width: 719.98px), (orientation: portrait) and (max-width: 1199.98px)").matches);
+            assert.equal(narrow, true, "a phone and a portrait tablet fold the controls away");
             if (narrow) {
                 assert.equal(await toggle.getAttribute("aria-expanded"), "false");
                 assert.equal(await page.locator("[data-layer=nucleus]").isVisible(), false);

@@ -1,0 +1,145 @@
+// budget.js: how sharp the frames can be while the user interacts. The view
+// renders at device pixels when the frame budget allows and scales down only
+// as much as it must: from each interactive frame's own figures (queue_ms,
+// render_ms, encode_ms, bytes) and its measured round trip it learns the
+// link (a fixed round trip and a transfer rate, fitted over the last frames)
+// and how the server's time grows with pixels, and picks the largest step
+// of a ladder of scales whose predicted round trip stays within the budget
+// (default 50 ms; on a link whose own round trip is longer, 1.5 times that,
+// so that pixels are judged by what they add). It steps down at once when over, up only when the next
+// step would stay under 85 % of the budget and no sooner than a second after
+// the last change: each change of size costs an H.264 stream an IDR.
+
+export const DEFAULT_BUDGET_MS = 50;
+// The factor on each side of the device-pixel size, largest first.
+export const LADDER = [1, 0.85, 0.71, 0.6, 0.5, 0.42, 0.35, 0.3, 0.25];
+const SAMPLES = 8;
+const UP_HEADROOM = 0.85;
+const HOLD_MS = 1000;
+
+/**
+ * @typedef {object} BudgetSample
+ * @property {number} pixels    width x height of the frame
+ * @property {number} serverMs  queue_ms + render_ms + encode_ms
+ * @property {number} bytes
+ * @property {number} roundTripMs  request sent to picture received
+ */
+
+export class FrameBudget {
+    /** @param {{budgetMs?: number}} [options] */
+    constructor(options = {}) {
+        this.budgetMs = options.budgetMs > 0 ? options.budgetMs : DEFAULT_BUDGET_MS;
+        /** The ladder step in force (LADDER[step] is the scale). */
+        this.step = 0;
+        this._samples = [];
+        this._changedAt = -Infinity;
+    }
+
+    /** The factor on each side of the device-pixel size for interactive frames. */
+    get scale() {
+        return LADDER[this.step];
+    }
+
+    /**
+     * Learns from an interactive frame's answer; may change the scale.
+     * @param {BudgetSample} sample
+     * @param {number} [now]
+     * @returns {boolean} whether the scale changed
+     */
+    observe(sample, now = performance.now()) {
+        if (!(sample.pixels > 0) || !Number.isFinite(sample.roundTripMs) ||
+            !Number.isFinite(sample.serverMs) || !(sample.bytes > 0)) {
+            return false;
+        }
+        this._samples.push({...sample, scale: this.scale});
+        if (this._samples.length > SAMPLES) {
+            this._samples.shift();
+        }
+        if (this._samples.length < 3) {
+            return false;
+        }
+        const budget = Math.max(this.budgetMs, 1.5 * this.model().rttMs);
+        const current = this.predict(this.scale);
+        let step = this.step;
+        if (current > budget) {
+            // Down at once, as far as it takes.
+            while (step < LADDER.length - 1 && this.predict(LADDER[step]) > budget) {
+                step += 1;
+            }
+        } else if (step > 0 && now - this._changedAt >= HOLD_MS &&
+                   this.predict(LADDER[step - 1]) <= UP_HEADROOM * budget) {
+            step -= 1;
+        }
+        if (step === this.step) {
+            return false;
+        }
+        this.step = step;
+        this._changedAt = now;
+        return true;
+    }
+
+    /**
+     * The round trip predicted at `scale` (ms): the link's fixed round trip,
+     * the server's time and the transfer, both in proportion to the pixels.
+     * @param {number} scale
+     * @returns {number}
+     */
+    predict(scale) {
+        const model = this.model();
+        if (!model) {
+            return 0;
+        }
+        const pixels = model.devicePixels * scale * scale;
+        return model.rttMs + pixels * (model.serverMsPerPixel + model.bytesPerPixel * model.msPerByte);
+    }
+
+    /**
+     * What the budget has learnt, or null before three frames:
+     * {rttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels}.
+     */
+    model() {
+        const n = this._samples.length;
+        if (n < 3) {
+            return null;
+        }
+        // The network's share, net = round trip - server time = rtt + bytes x
+        // msPerByte, fitted by least squares over the frames (their bytes
+        // differ: keyframes, detail); a slope the frames cannot tell (all of
+        // one size) is taken as the steepest the fastest frame allows.
+        let sumB = 0;
+        let sumN = 0;
+        for (const s of this._samples) {
+            sumB += s.bytes;
+            sumN += Math.max(0, s.roundTripMs - s.serverMs);
+        }
+        const meanB = sumB / n;
+        const meanN = sumN / n;
+        let sxx = 0;
+        let sxy = 0;
+        let fastest = Infinity;
+        for (const s of this._samples) {
+            const net = Math.max(0, s.roundTripMs - s.serverMs);
+            sxx += (s.bytes - meanB) ** 2;
+            sxy += (s.bytes - meanB) * (net - meanN);
+            fastest = Math.min(fastest, net);
+        }
+        let msPerByte = sxx > 0.05 * meanB * meanB ? sxy / sxx : 0;
+        if (!(msPerByte > 0)) {
+            // One size and one kind of frame: split the fastest frame's
+            // network time evenly between latency and transfer.
+            msPerByte = 0.5 * fastest / meanB;
+        }
+        const rttMs = Math.max(0, meanN - msPerByte * meanB);
+        // Per pixel, from the latest frames (the scene may have changed).
+        const recent = this._samples.slice(-4);
+        let serverMsPerPixel = 0;
+        let bytesPerPixel = 0;
+        for (const s of recent) {
+            serverMsPerPixel += s.serverMs / s.pixels / recent.length;
+            bytesPerPixel += s.bytes / s.pixels / recent.length;
+        }
+        const last = this._samples[n - 1];
+        const devicePixels = last.pixels / (last.scale * last.scale);
+        return {rttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels};
+    }
+}
