@@ -95,7 +95,7 @@ export class FrameBudget {
 
     /**
      * What the budget has learnt, or null before three frames:
-     * {rttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels}.
+     * {rttMs, minRttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels}.
      */
     model() {
         const n = this._samples.length;
@@ -130,6 +130,13 @@ export class FrameBudget {
             msPerByte = 0.5 * fastest / meanB;
         }
         const rttMs = Math.max(0, meanN - msPerByte * meanB);
+        // The link's own round trip, without the queues frames waited in:
+        // the least network time left once a frame's transfer is taken off.
+        let minRttMs = Infinity;
+        for (const s of this._samples) {
+            minRttMs = Math.min(minRttMs,
+                Math.max(0, s.roundTripMs - s.serverMs - s.bytes * msPerByte));
+        }
         // Per pixel, from the latest frames (the scene may have changed).
         const recent = this._samples.slice(-4);
         let serverMsPerPixel = 0;
@@ -140,6 +147,25 @@ export class FrameBudget {
         }
         const last = this._samples[n - 1];
         const devicePixels = last.pixels / (last.scale * last.scale);
-        return {rttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels};
+        return {rttMs, minRttMs, msPerByte, serverMsPerPixel, bytesPerPixel, devicePixels};
+    }
+
+    /**
+     * How many renders to keep in flight: one, plus as many as the slower of
+     * the server and the link turns out while a frame crosses the link's own
+     * round trip (its bandwidth-delay product in frames), at most 3; more
+     * would wait in the link's queue and add their wait to every frame.
+     * @returns {number}
+     */
+    pipelineDepth() {
+        const model = this.model();
+        if (!model) {
+            return 1;
+        }
+        const pixels = model.devicePixels * this.scale * this.scale;
+        const serverMs = pixels * model.serverMsPerPixel;
+        const transferMs = pixels * model.bytesPerPixel * model.msPerByte;
+        const slowest = Math.max(serverMs, transferMs, 1);
+        return Math.max(1, Math.min(3, 1 + Math.floor(model.minRttMs / slowest)));
     }
 }

@@ -1,7 +1,8 @@
 // connection.js: the WebSocket to marion-server and the scheduling of render
 // requests on it (docs/protocol.md). It says hello on every (re)connection,
 // pairs each `frame` with the binary picture that must follow it, keeps at most
-// one render in flight plus the newest pending one (a request superseded
+// one render in flight (setPipeline()'s depth on a long link) plus the
+// newest pending one (a request superseded
 // before it was sent is never sent), paces renders under the server's
 // max_renders_per_second, retries a render the server was too busy for, and
 // reconnects after a lost connection with exponential backoff capped at 5 s
@@ -66,7 +67,8 @@ export class Connection {
         this._wsUrl = null;           // the URL the open or opening socket went to
         this._nextId = 1;
         this._pending = null;         // {body, options}
-        this._inFlight = null;        // {id, body, sentAt, timer}
+        this._flights = [];           // renders sent and not answered: {id, body, key, sentAt, timer}
+        this._maxInFlight = 1;        // setPipeline()
         this._sentAt = new Map();     // id -> performance.now() at sending
         this._shownId = 0;            // the newest render whose frame was handed on
         this._expectBinary = null;    // the frame whose picture comes next
@@ -162,11 +164,12 @@ export class Connection {
             clearTimeout(this._paceTimer);
             clearTimeout(this._retryTimer);
             this._paceTimer = this._retryTimer = 0;
-            if (this._inFlight) {
+            const latest = this._flights.at(-1);
+            if (latest) {
                 if (!this._pending) {
-                    this._pending = {body: this._inFlight.body, key: this._inFlight.key};
+                    this._pending = {body: latest.body, key: latest.key};
                 }
-                this._settleInFlight();
+                this._settleAll();
             }
         }
         this.connect();
@@ -186,6 +189,11 @@ export class Connection {
         }
     }
 
+    /** The hello's codecs, or null (none named: JPEG). */
+    get codecs() {
+        return this._codecs ? [...this._codecs] : null;
+    }
+
     /** Reconnects at once when closed (a "Retry now" button, the network coming back). */
     reconnectNow() {
         if (!this._destroyed && !this._ws) {
@@ -199,6 +207,24 @@ export class Connection {
         if (this._idleClosed) {
             this.reconnectNow();
         }
+    }
+
+    /**
+     * How many renders may be in flight at once (1: the next goes when the
+     * last is answered). On a long link more than one keeps the link busy
+     * while the first frame travels (budget.js's pipelineDepth()); the
+     * server keeps one waiting per connection and answers the one it
+     * replaces "dropped".
+     * @param {number} depth  1..4
+     */
+    setPipeline(depth) {
+        this._maxInFlight = Math.max(1, Math.min(4, Math.floor(depth) || 1));
+        this._pump();
+    }
+
+    /** The renders that may be in flight at once (setPipeline()). */
+    get pipeline() {
+        return this._maxInFlight;
     }
 
     /**
@@ -225,7 +251,8 @@ export class Connection {
         }
         const key = JSON.stringify(body);
         if (!options.force) {
-            const same = this._pending ? this._pending.key : this._inFlight && this._inFlight.key;
+            const latest = this._flights.at(-1);
+            const same = this._pending ? this._pending.key : latest && latest.key;
             if (same === key) {
                 return false;
             }
@@ -272,7 +299,7 @@ export class Connection {
 
     /** True while a render waits for its answer, or one waits to be sent or retried. */
     get busy() {
-        return this._inFlight !== null || this._pending !== null || this._retryTimer !== 0;
+        return this._flights.length > 0 || this._pending !== null || this._retryTimer !== 0;
     }
 
     /** Closes for good: no reconnection, every timer stopped. */
@@ -283,7 +310,7 @@ export class Connection {
         this._destroyed = true;
         this._stopTimers();
         this._pending = null;
-        this._settleInFlight();
+        this._settleAll();
         if (typeof window !== "undefined") {
             window.removeEventListener("online", this._onOnline);
         }
@@ -333,7 +360,7 @@ export class Connection {
     _closed({code, reason}) {
         this._ws = null;
         this._expectBinary = null;
-        this._settleInFlight();
+        this._settleAll();
         this._pending = null;
         this._sentAt.clear();
         clearTimeout(this._paceTimer);
@@ -377,7 +404,8 @@ export class Connection {
     // Sends the pending render when nothing is in flight, the socket is open
     // and the pacing interval has passed.
     _pump() {
-        if (this._destroyed || !this._pending || this._inFlight || this.state !== "open" ||
+        if (this._destroyed || !this._pending || this._flights.length >= this._maxInFlight ||
+            this.state !== "open" ||
             !this._ws || this._ws.readyState !== WebSocket.OPEN) {
             return;
         }
@@ -406,27 +434,35 @@ export class Connection {
             this._sentAt.delete(this._sentAt.keys().next().value);
         }
         const timer = setTimeout(() => this._guard(() => {
-            if (this._inFlight && this._inFlight.id === id) {
+            if (this._settle(id)) {
                 console.warn(`marion: no answer to render ${id} in ${IN_FLIGHT_TIMEOUT_MS} ms`);
-                this._settleInFlight();
                 this._pump();
             }
         }), IN_FLIGHT_TIMEOUT_MS);
-        this._inFlight = {id, body, key, sentAt, timer};
+        this._flights.push({id, body, key, sentAt, timer});
     }
 
-    _settleInFlight() {
-        if (this._inFlight) {
-            clearTimeout(this._inFlight.timer);
-            this._inFlight = null;
+    // Render `id` is answered (or given up on): whether it was in flight.
+    _settle(id) {
+        const index = this._flights.findIndex((f) => f.id === id);
+        if (index < 0) {
+            return false;
         }
+        clearTimeout(this._flights[index].timer);
+        this._flights.splice(index, 1);
+        return true;
+    }
+
+    _settleAll() {
+        for (const flight of this._flights) {
+            clearTimeout(flight.timer);
+        }
+        this._flights = [];
     }
 
     // The answer to render `id` arrived: the next one may go.
     _answered(id) {
-        if (this._inFlight && this._inFlight.id === id) {
-            this._settleInFlight();
-        }
+        this._settle(id);
         this._pump();
     }
 
@@ -542,8 +578,9 @@ export class Connection {
 
     _onError(message) {
         const id = Number.isSafeInteger(message.id) ? message.id : null;
-        const ours = id !== null && this._inFlight && this._inFlight.id === id;
-        const request = ours ? this._inFlight.body : null;
+        const flight = id === null ? undefined : this._flights.find((f) => f.id === id);
+        const ours = flight !== undefined;
+        const request = ours ? flight.body : null;
         if (id !== null) {
             this._sentAt.delete(id);
         }
@@ -551,7 +588,7 @@ export class Connection {
         if (!ours) {
             return;
         }
-        this._settleInFlight();
+        this._settle(id);
         // The server could not take the render now: ask again a little later
         // unless the user has asked for something newer meanwhile.
         if (RETRYABLE.has(message.code) && !this._pending) {

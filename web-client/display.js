@@ -18,6 +18,7 @@ const HELP = "Drag to rotate, right-drag, shift-drag or two fingers to pan, " +
  *     screen (asked again once it is decoded)
  * @property {(frame: object) => void} onDrawn    a frame is on screen
  * @property {() => void} [needKeyframe]   the H.264 decoder lost its place
+ * @property {() => void} [noVideo]   H.264 came but this page cannot decode it
  */
 
 export class FrameDisplay {
@@ -115,6 +116,11 @@ export class FrameDisplay {
                 needKeyframe: () => {
                     if (this._callbacks.needKeyframe) {
                         this._callbacks.needKeyframe();
+                    }
+                },
+                unsupported: () => {
+                    if (this._callbacks.noVideo) {
+                        this._callbacks.noVideo();
                     }
                 },
             });

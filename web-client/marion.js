@@ -106,8 +106,8 @@ function settingsPanel(element) {
  *     take: frames are as sharp as that allows (budget.js), device pixels
  *     when it can, and at rest always
  * @property {"auto"|"h264"|"jpeg"} [codec="auto"]  how frames come: H.264
- *     where this browser's WebCodecs decodes it (auto; h264 asks for it
- *     first even so), else JPEG
+ *     where this browser's WebCodecs decodes it (auto; h264: wherever it has
+ *     a VideoDecoder, whatever isConfigSupported says), else JPEG
  */
 
 /**
@@ -181,6 +181,7 @@ export class MarionView {
             wanted: (frame) => this._wanted(frame),
             onDrawn: (frame) => this._onDrawn(frame),
             needKeyframe: () => this._needKeyframe(),
+            noVideo: () => this._noVideo(),
         });
         this._stats = new FrameStats();
         this._overlay = new StatsOverlay(element, this._stats, {visible: options.stats !== false});
@@ -582,7 +583,7 @@ export class MarionView {
      */
     get stats() {
         return {...this._stats.snapshot(), scale: this._budget.scale,
-            budgetMs: this._budget.budgetMs};
+            budgetMs: this._budget.budgetMs, pipeline: this._connection.pipeline};
     }
 
     /**
@@ -835,11 +836,21 @@ export class MarionView {
         const wanted = this._options.codec;
         const probe = wanted === "jpeg" ? {supported: false, reason: "the page asked for JPEG"}
             : await probeH264();
-        if (probe.supported || wanted === "h264") {
+        if (probe.supported || (wanted === "h264" && typeof VideoDecoder === "function")) {
             this._connection.setCodecs(["h264", "jpeg"]);
         }
         this._codecNote = probe.supported ? "" : probe.reason;
         this._stats.decoder = probe.supported ? "h264 (WebCodecs)" : `jpeg (${probe.reason})`;
+    }
+
+    // H.264 came to a page without a decoder: JPEG from now on (a new hello).
+    _noVideo() {
+        if (this._connection.codecs === null || this._destroyed) {
+            return;
+        }
+        this._codecNote = "no VideoDecoder here (WebCodecs needs a secure context)";
+        this._connection.setCodecs(null);
+        this._quality.final(true);
     }
 
     _needKeyframe() {
@@ -868,6 +879,7 @@ export class MarionView {
                 bytes: frame.bytes,
                 roundTripMs: timing.latencyMs,
             });
+            this._connection.setPipeline(this._budget.pipelineDepth());
         }
         // A playing story asks for its next frame as soon as this one is in.
         this._playback.tick();

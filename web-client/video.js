@@ -15,7 +15,8 @@ export const H264_PROBE = "avc1.640028";
  */
 export async function probeH264() {
     if (typeof VideoDecoder !== "function" || typeof EncodedVideoChunk !== "function") {
-        return {supported: false, reason: "this browser has no WebCodecs VideoDecoder"};
+        return {supported: false,
+            reason: "no WebCodecs VideoDecoder here (an old browser, or not a secure context)"};
     }
     try {
         const result = await VideoDecoder.isConfigSupported(
@@ -52,6 +53,8 @@ export function codecStringOf(bytes) {
  * @property {(frame: object) => void} dropped  a frame that gives no picture
  *     (not decodable: its reference is missing, or the decoder failed)
  * @property {() => void} needKeyframe  the next H.264 frame should be an IDR
+ * @property {() => void} unsupported  this page cannot decode H.264 at all
+ *     (no VideoDecoder: WebCodecs needs a secure context)
  */
 
 export class VideoFrames {
@@ -82,6 +85,11 @@ export class VideoFrames {
      */
     decode(frame, buffer) {
         const bytes = new Uint8Array(buffer);
+        if (typeof VideoDecoder !== "function" || typeof EncodedVideoChunk !== "function") {
+            this._callbacks.dropped(frame);
+            this._callbacks.unsupported();
+            return;
+        }
         if (frame.keyframe) {
             const codec = codecStringOf(bytes);
             if (!codec) {

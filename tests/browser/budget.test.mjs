@@ -99,3 +99,16 @@ test("every input is timed by the first frame drawn that reflects it", () => {
     latency.clear();
     assert.equal(latency.summary().medianMs, null);
 });
+
+test("a long link keeps more renders in flight; a short one keeps one", () => {
+    const lan = new FrameBudget();
+    const far = new FrameBudget();
+    for (let i = 0; i < 10; ++i) {
+        lan.observe(frame(lan, {serverPerMp: 5, rtt: 1, mbit: 500}), i * 100);
+        far.observe(frame(far, {serverPerMp: 5, rtt: 150, mbit: 20}), i * 100);
+    }
+    assert.equal(lan.pipelineDepth(), 1);
+    assert.ok(far.pipelineDepth() >= 2, `depth ${far.pipelineDepth()}`);
+    assert.ok(far.pipelineDepth() <= 3);
+    assert.equal(new FrameBudget().pipelineDepth(), 1, "nothing learnt: one");
+});

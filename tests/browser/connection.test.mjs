@@ -91,3 +91,26 @@ test("an H.264 frame older than one shown is passed on, stale, to be decoded", (
     assert.deepEqual(ws.sent.at(-1), {type: "hello"});
     connection.destroy();
 });
+
+test("with a pipeline of two, a second render goes before the first is answered", () => {
+    const connection = new Connection("ws://fake/ws", {});
+    connection.connect();
+    const ws = FakeSocket.last;
+    ws.open();
+    connection.setPipeline(2);
+    const view = (x) => ({width: 4, height: 4, camera: {eye: [x, -30, 12], target: [0, 0, 0]}});
+    connection.request(view(0));
+    connection.request(view(1));
+    assert.equal(ws.renders().length, 2, "two in flight");
+    connection.request(view(2));
+    assert.equal(ws.renders().length, 2, "the third waits");
+    ws.frame(1, "miss");
+    assert.equal(ws.renders().length, 3, "an answer lets it go");
+    assert.equal(connection.busy, true);
+    ws.frame(2, "miss");
+    ws.frame(3, "miss");
+    assert.equal(connection.busy, false);
+    connection.setPipeline(99);
+    assert.equal(connection.pipeline, 4);
+    connection.destroy();
+});
