@@ -119,7 +119,7 @@ public:
             write(csv, "jpeg", "-", quality, "rest_jpeg", resting);
         }
         for (const std::string& preset : mOptions.presets) {
-            for (const int crf : {10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30, 33}) {
+            for (const int crf : {6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30, 33}) {
                 marion::H264Encoder encoder(
                     {.encoder = "libx264", .preset = preset, .rateFactor = crf});
                 marion::H264Decoder decoder;
