@@ -4,7 +4,7 @@
 // orbiting --step degrees a frame about the up axis from the framing
 // camera, as a finger moves it at 60 Hz), then the resting frame at the
 // high preset, and codes them as JPEG at qualities 40..95 and as one H.264
-// stream (an IDR, then predicted frames) at rate factors 10..33 for each
+// stream (an IDR, then predicted frames) at rate factors 6..33 for each
 // libx264 preset asked for, decoding each to compare with the raw render
 // (PSNR, SSIM). One CSV row per codec setting and kind of frame:
 //   cell,width,height,codec,preset,setting,kind,frames,bytes,encode_ms,psnr_db,ssim
