@@ -101,8 +101,11 @@ describe("the web client against marion-server", () => {
 
     for (const profile of ["iPhone 13", "iPad Pro 11"]) {
         test(`${profile}: one finger rotates, two fingers pinch to zoom`, async () => {
+            // One device pixel per CSS pixel: the same page, layout and touch,
+            // a fourth to a ninth of the pixels for llvmpipe to render at every
+            // rest (the device pixels are the next test's).
             const {context, page, problems} = await openPage(browser, server.url,
-                {...devices[profile]});
+                {...devices[profile], deviceScaleFactor: 1});
             await screenshot(page, `${profile.replaceAll(" ", "-")}`);
             // Nothing wider than the screen: no sideways scrolling or zooming out.
             const [scrollWidth, clientWidth] = await page.evaluate(() => [
@@ -113,27 +116,6 @@ describe("the web client against marion-server", () => {
             const cy = box.y + box.height / 2;
             const before = await pixels(page);
             const camera0 = await page.evaluate(() => window.marion.camera);
-
-            // Sharp: at rest the frame has the screen's device pixels (the
-            // view fills the width: the controls fold away on a portrait
-            // tablet as on a phone).
-            const ratio = devices[profile].deviceScaleFactor;
-            const {width: screenWidth} = devices[profile].viewport;
-            assert.ok(ratio >= 2, profile);
-            assert.equal(box.width, screenWidth, "the view takes the whole width");
-            assert.ok(Math.abs(before.width - box.width * ratio) <= 2 &&
-                Math.abs(before.height - box.height * ratio) <= 2,
-                `a ${before.width}x${before.height} frame on ${box.width}x${box.height} CSS px ` +
-                `at ${ratio} device px each`);
-            // The home view fills the tall screen: the cell, turned a quarter,
-            // spans most of its long side, not a band across the middle.
-            const cell = contentBox(before);
-            assert.ok(cell, "the home view shows nothing");
-            const tall = (cell.y1 - cell.y0) / before.height;
-            const wide = (cell.x1 - cell.x0) / before.width;
-            console.log(`# ${profile}: ${before.width}x${before.height}, the cell spans ` +
-                `${(wide * 100).toFixed(0)} % of the width, ${(tall * 100).toFixed(0)} % of the height`);
-            assert.ok(tall > 0.55 && wide > 0.5, `the cell spans ${wide} x ${tall} of the view`);
 
             await gesture(page, [[cx - 40, cy]], [[cx + 60, cy + 30]]);
             await settle(page);
@@ -184,6 +166,61 @@ describe("the web client against marion-server", () => {
             await context.close();
         });
     }
+
+    test("a phone's frames have its device pixels, and its home view fills the screen",
+        async () => {
+            const profile = "iPhone 13";
+            const {context, page, problems} = await openPage(browser, server.url,
+                {...devices[profile]});
+            await screenshot(page, "iPhone-13-device-pixels");
+            const box = await canvasBox(page);
+            const before = await pixels(page);
+            // Sharp: at rest the frame has the screen's device pixels.
+            const ratio = devices[profile].deviceScaleFactor;
+            assert.equal(ratio, 3);
+            assert.equal(box.width, devices[profile].viewport.width, "the view takes the width");
+            assert.ok(Math.abs(before.width - box.width * ratio) <= 2 &&
+                Math.abs(before.height - box.height * ratio) <= 2,
+                `a ${before.width}x${before.height} frame on ${box.width}x${box.height} CSS px ` +
+                `at ${ratio} device px each`);
+            // The home view fills the tall screen: the cell, turned a quarter,
+            // spans most of its long side, not a band across the middle.
+            const cell = contentBox(before);
+            assert.ok(cell, "the home view shows nothing");
+            const tall = (cell.y1 - cell.y0) / before.height;
+            const wide = (cell.x1 - cell.x0) / before.width;
+            console.log(`# ${profile}: ${before.width}x${before.height}, the cell spans ` +
+                `${(wide * 100).toFixed(0)} % of the width, ${(tall * 100).toFixed(0)} % of the height`);
+            assert.ok(tall > 0.55 && wide > 0.5, `the cell spans ${wide} x ${tall} of the view`);
+            assert.deepEqual(problems, []);
+            await context.close();
+        });
+
+    test("a portrait tablet gives the view its whole width and asks for its device pixels",
+        async () => {
+            // The first render's size is enough: llvmpipe takes half a minute
+            // to render 1668 x 2276 at the high preset.
+            const context = await browser.newContext({...devices["iPad Pro 11"]});
+            const page = await context.newPage();
+            const first = new Promise((resolve) => page.on("websocket", (ws) => ws.on(
+                "framesent", ({payload}) => {
+                    const message = JSON.parse(payload);
+                    if (message.type === "render") {
+                        resolve(message);
+                    }
+                })));
+            await page.goto(server.url);
+            const render = await first;
+            const box = await canvasBox(page);
+            assert.equal(box.width, devices["iPad Pro 11"].viewport.width, "the view takes the width");
+            assert.deepEqual([render.width, render.height],
+                [Math.round(box.width * 2), Math.round(box.height * 2)]);
+            // The home view turned a quarter: its up is across the welcome's.
+            const welcomeUp = await page.evaluate(() => window.marion.welcome.camera.up);
+            const dot = render.camera.up.reduce((sum, v, i) => sum + v * welcomeUp[i], 0);
+            assert.ok(Math.abs(dot) < 1e-6, `up ${render.camera.up} against ${welcomeUp}`);
+            await context.close();
+        });
 
     test("while dragging: one render in flight, the low preset, then one at high", async () => {
         const context = await browser.newContext({viewport: {width: 960, height: 600}});
