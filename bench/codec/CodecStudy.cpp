@@ -126,29 +126,28 @@ public:
                 Tally idr;
                 Tally predicted;
                 marion::AccessUnit unit;
-                for (const marion::Image& raw : frames) {
+                // Codes `raw` into the stream and tallies its decoded picture
+                // (the top-left raw size of it) in `keyed` or `other`.
+                const auto code = [&](const marion::Image& raw, bool key, Tally& keyed,
+                                      Tally& other) {
                     const Clock::time_point start = Clock::now();
-                    encoder.encode(raw.view(), 85, false, unit);
+                    encoder.encode(raw.view(), 85, key, unit);
                     const double ms = msSince(start);
                     const marion::Image decoded = decoder.decode(unit.bytes);
                     marion::ImageView picture = decoded.view();
                     picture.width = raw.width();
                     picture.height = raw.height();
-                    (unit.keyframe ? idr : predicted).add(unit.bytes.size(), ms, raw, picture);
+                    (unit.keyframe ? keyed : other).add(unit.bytes.size(), ms, raw, picture);
+                };
+                for (const marion::Image& raw : frames) {
+                    code(raw, false, idr, predicted);
                 }
                 write(csv, "h264", preset, crf, "idr", idr);
                 write(csv, "h264", preset, crf, "p", predicted);
                 // The resting frame: predicted from the drag's last, or an IDR.
                 for (const bool key : {false, true}) {
                     Tally resting;
-                    const Clock::time_point start = Clock::now();
-                    encoder.encode(rest.view(), 85, key, unit);
-                    const double ms = msSince(start);
-                    const marion::Image decoded = decoder.decode(unit.bytes);
-                    marion::ImageView picture = decoded.view();
-                    picture.width = rest.width();
-                    picture.height = rest.height();
-                    resting.add(unit.bytes.size(), ms, rest, picture);
+                    code(rest, key, resting, resting);
                     write(csv, "h264", preset, crf, key ? "rest_idr" : "rest_p", resting);
                 }
             }
