@@ -6,12 +6,11 @@
 #         SIGTERM; extra arguments go to marion-server (--help lists them)
 #   test  run the whole test suite: the g++ release build with every ctest
 #         label; the clang++ ThreadSanitizer build of what the unit and
-#         server tests need, running those; then the clang++ AddressSanitizer
-#         + UBSan build with all but the browser and deploy tests (they
-#         check the web client, which is the same JavaScript either way, and
-#         the proxy's configuration; the server under the sanitizers is
-#         checked by the server tests) and with the fuzz
-#         targets' bounded runs
+#         server tests need, running the unit tests and the server tests
+#         where threads meet (label races); then the clang++
+#         AddressSanitizer + UBSan build with the unit, GL and golden tests,
+#         the server tests where outside bytes are parsed (label memory) and
+#         the fuzz targets' bounded runs (README.md, "Building by hand")
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)

@@ -158,7 +158,7 @@ target_compile_definitions(marion-render-cli-tests PRIVATE
     MARION_RENDER_EXE="$<TARGET_FILE:marion-render>"
     MARION_DATA_EXE="$<TARGET_FILE:marion-data>")
 
-marion_test(marion-server-cli-tests LABELS server
+marion_test(marion-server-cli-tests LABELS "server;memory"
     SOURCES cli/ServerCliTest.cpp)
 target_compile_definitions(marion-server-cli-tests PRIVATE
     MARION_SERVER_EXE="$<TARGET_FILE:marion-server>")

@@ -38,11 +38,14 @@ const VIEWS = [
 
 const PROFILES = [
     {name: "desktop", options: {viewport: {width: 1280, height: 800}}, touch: false},
-    {name: "ipad", options: {...devices["iPad (gen 7)"]}, touch: true},
+    // The tablet's layout and touch at one device pixel per CSS pixel: its
+    // device pixels (1620 x 2160, four times the renders' cost) are
+    // web_client.test.mjs's.
+    {name: "ipad", options: {...devices["iPad (gen 7)"], deviceScaleFactor: 1}, touch: true},
 ];
 
-/** The canvas scaled down to 240 pixels wide, {width, height, data} (RGBA): an
- *  iPad's frames are 1620 x 2160, too many numbers to copy out at every look. */
+/** The canvas scaled down to 240 pixels wide, {width, height, data} (RGBA): a
+ *  frame's million numbers and more are too many to copy out at every look. */
 async function pixels(page) {
     return page.evaluate(() => {
         const canvas = window.marion.canvas;

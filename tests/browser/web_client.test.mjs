@@ -99,8 +99,13 @@ describe("the web client against marion-server", () => {
         await context.close();
     });
 
-    for (const profile of ["iPhone 13", "iPad Pro 11"]) {
-        test(`${profile}: one finger rotates, two fingers pinch to zoom`, async () => {
+    // The gestures on the phone; the tablet (the same touch code, four times
+    // the pixels at every rest) for its layout: the screen's width, 44 px
+    // targets, the controls in a drawer.
+    for (const [profile, gestures] of [["iPhone 13", true], ["iPad Pro 11", false]]) {
+        const what = gestures ? "one finger rotates, two fingers pinch to zoom"
+            : "fits the screen, with 44 px targets and the controls in a drawer";
+        test(`${profile}: ${what}`, async () => {
             // One device pixel per CSS pixel: the same page, layout and touch,
             // a fourth to a ninth of the pixels for llvmpipe to render at every
             // rest (the device pixels are the next test's).
@@ -111,30 +116,32 @@ describe("the web client against marion-server", () => {
             const [scrollWidth, clientWidth] = await page.evaluate(() => [
                 document.documentElement.scrollWidth, document.documentElement.clientWidth]);
             assert.ok(scrollWidth <= clientWidth, `the page is ${scrollWidth} px wide on ${clientWidth}`);
-            const box = await canvasBox(page);
-            const cx = box.x + box.width / 2;
-            const cy = box.y + box.height / 2;
-            const before = await pixels(page);
-            const camera0 = await page.evaluate(() => window.marion.camera);
+            if (gestures) {
+                const box = await canvasBox(page);
+                const cx = box.x + box.width / 2;
+                const cy = box.y + box.height / 2;
+                const before = await pixels(page);
+                const camera0 = await page.evaluate(() => window.marion.camera);
 
-            await gesture(page, [[cx - 40, cy]], [[cx + 60, cy + 30]]);
-            await settle(page);
-            const rotated = await pixels(page);
-            const camera1 = await page.evaluate(() => window.marion.camera);
-            assert.ok(changed(before, rotated) > 0.02, "a one-finger drag did not rotate");
-            assert.notDeepEqual(camera1.eye, camera0.eye);
+                await gesture(page, [[cx - 40, cy]], [[cx + 60, cy + 30]]);
+                await settle(page);
+                const rotated = await pixels(page);
+                const camera1 = await page.evaluate(() => window.marion.camera);
+                assert.ok(changed(before, rotated) > 0.02, "a one-finger drag did not rotate");
+                assert.notDeepEqual(camera1.eye, camera0.eye);
 
-            // Fingers apart: closer to the cell.
-            const spread = Math.min(box.width, box.height) / 6;
-            await gesture(page, [[cx - spread / 2, cy], [cx + spread / 2, cy]],
-                [[cx - spread * 1.5, cy], [cx + spread * 1.5, cy]]);
-            await settle(page);
-            const zoomed = await pixels(page);
-            await screenshot(page, `${profile.replaceAll(" ", "-")}-pinched`);
-            const camera2 = await page.evaluate(() => window.marion.camera);
-            assert.ok(distance(camera2) < 0.8 * distance(camera1),
-                `pinch did not zoom in: ${distance(camera1)} -> ${distance(camera2)}`);
-            assert.ok(changed(rotated, zoomed) > 0.02, "the pinch did not change the image");
+                // Fingers apart: closer to the cell.
+                const spread = Math.min(box.width, box.height) / 6;
+                await gesture(page, [[cx - spread / 2, cy], [cx + spread / 2, cy]],
+                    [[cx - spread * 1.5, cy], [cx + spread * 1.5, cy]]);
+                await settle(page);
+                const zoomed = await pixels(page);
+                await screenshot(page, `${profile.replaceAll(" ", "-")}-pinched`);
+                const camera2 = await page.evaluate(() => window.marion.camera);
+                assert.ok(distance(camera2) < 0.8 * distance(camera1),
+                    `pinch did not zoom in: ${distance(camera1)} -> ${distance(camera2)}`);
+                assert.ok(changed(rotated, zoomed) > 0.02, "the pinch did not change the image");
+            }
 
             // Touch targets: every visible button and control is 44 px or more
             // each way (WCAG 2.5.5), here and in the drawer once it is open.

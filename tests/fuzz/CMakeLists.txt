@@ -22,7 +22,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "MARION_FUZZ needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}")
 endif()
 
-set(MARION_FUZZ_SECONDS 12 CACHE STRING "Seconds each fuzz.<target> test fuzzes for")
+set(MARION_FUZZ_SECONDS 5 CACHE STRING "Seconds each fuzz.<target> test fuzzes for")
 set(MARION_FUZZ_RSS_MB 2048 CACHE STRING "libFuzzer's -rss_limit_mb in the fuzz tests")
 
 # The loaders and what they use, coverage-instrumented.

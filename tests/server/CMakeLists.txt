@@ -30,8 +30,27 @@ if(MARION_SANITIZE STREQUAL "thread")
     set(marion_server_test_sanitizer_env
         ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
 endif()
+# Every module runs in the release tier; each sanitizer tier runs the
+# modules where what it finds lives (labels `races` and `memory`, taken by the
+# tsan and asan test presets). ThreadSanitizer: where threads meet, as
+# sessions, render workers, encoders, the cost sampler, reloads, watchers and
+# shutdown do; not the single-connection checks of HTTP, limits and framing.
+# AddressSanitizer: where outside bytes are parsed and buffers change hands;
+# not the cost sampler (its table's files are CostTableStoreTest's, in the
+# asan unit tests) or the reload watchers (scene_reload unloads the code).
+set(marion_server_modules_races protocol shutdown balancer shader_reload scene_reload watch_data
+    views authoring render_jobs frame_cache reprojection h264 tours faults load)
+set(marion_server_modules_memory protocol http limits shutdown scene_reload views authoring
+    render_jobs frame_cache reprojection h264 tours conformance faults load)
 foreach(module protocol http limits shutdown balancer shader_reload scene_reload watch_data views
         authoring render_jobs frame_cache reprojection h264 tours conformance faults load)
+    set(labels server)
+    if(module IN_LIST marion_server_modules_races)
+        list(APPEND labels races)
+    endif()
+    if(module IN_LIST marion_server_modules_memory)
+        list(APPEND labels memory)
+    endif()
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
                 --server $<TARGET_FILE:marion-server>)
@@ -42,7 +61,7 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
     # Testing/Temporary/CTestCostData.txt yet; ctest -j fills the other slots
     # with everything else meanwhile.
     set_tests_properties(server.${module} PROPERTIES
-        LABELS server
+        LABELS "${labels}"
         COST 1000
         TIMEOUT ${marion_server_test_timeout}
         RESOURCE_LOCK marion_server_tests

@@ -126,7 +126,10 @@ class CostBalancer(ServerTestCase):
         self.server.wait_until(lambda: samples_of(1) == before + 3, 10,
                                "three frames to refine mask 1")
 
-    async def test_a_reload_times_the_new_data_while_the_old_table_serves(self):
+    async def test_while_the_old_table_serves_a_reload_times_the_new_data(self):
+        # unittest takes the methods in name order: this one comes after the
+        # others on this server, so none waits for the settings it starts
+        # timing (12 s a tier); the server stops with them half timed.
         costs = self.server.get_json("/api/costs")
         generation = costs["generation"]
         auth = {"Authorization": f"Bearer {TOKEN}"}
@@ -144,9 +147,9 @@ class CostBalancer(ServerTestCase):
         self.assertEqual(self.server.http("GET", "/readyz")[0], 200)
 
     async def test_a_restart_reads_the_table_back(self):
-        # The reload test before this one starts a build whose masks are
-        # saved at once and whose settings follow: a restart in between
-        # reads the masks only (seen under TSan in CI).
+        # A reload before this one (run alone, or reordered) starts a build
+        # whose masks are saved at once and whose settings follow: a restart
+        # in between reads the masks only (seen under TSan in CI).
         self.server.wait_until(
             lambda: not self.server.get_json("/api/costs")["sampling"]["settings_pending"],
             120, "the cost settings to be timed")

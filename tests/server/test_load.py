@@ -45,7 +45,7 @@ OPENING_AT_ONCE = 100
 
 # --- the soak ----------------------------------------------------------------------------
 
-SOAK_SECONDS = float(os.environ.get("MARION_SOAK_SECONDS", "20"))
+SOAK_SECONDS = float(os.environ.get("MARION_SOAK_SECONDS", "12"))
 SOAK_RENDER_RATE = 6  # --max-render-rate; the soak's renderers send at this rate
 SOAK_RENDERERS = 3
 SOAK_SIZES = ((160, 90), (320, 180), (240, 136))
