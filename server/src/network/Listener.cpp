@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include <memory>
+#include <netinet/tcp.h>
 
 namespace marion::server {
 
@@ -83,6 +84,17 @@ void Listener::accept() {
                 // once instead of waiting for the client's ACK (Nagle).
                 boost::beast::error_code ignored;
                 socket.set_option(tcp::no_delay(true), ignored);
+#ifdef TCP_NOTSENT_LOWAT
+                // A slow client's backlog stays in the server's queue, where
+                // newer frames replace stale ones, not in the kernel's send
+                // buffer, which would hold megabytes of them.
+                if (mState.config.tcpUnsentBytes > 0) {
+                    socket.set_option(
+                        net::detail::socket_option::integer<IPPROTO_TCP, TCP_NOTSENT_LOWAT>(
+                            static_cast<int>(mState.config.tcpUnsentBytes)),
+                        ignored);
+                }
+#endif
                 std::make_shared<HttpSession>(std::move(socket), mState)->start();
             }
             accept();

@@ -54,6 +54,10 @@ void ServerConfig::validate() const {
     require(maxConnections >= 1, "--max-connections must be at least 1");
     require(idleTimeout.count() >= 1, "--idle-timeout must be at least 1 second");
     require(maxPendingBytes >= 1024 * 1024, "--max-pending-bytes must be at least 1 MiB");
+    require(tcpUnsentBytes == 0 ||
+                (tcpUnsentBytes >= 4096 && tcpUnsentBytes <= 64u * 1024u * 1024u),
+            "--tcp-unsent-bytes must be 0 (the kernel's default) or 4096..67108864, not " +
+                std::to_string(tcpUnsentBytes));
     require(maxQueuePerWorker >= 1, "--max-queue must be at least 1");
     require(sampleViews >= 1 && sampleViews <= 64,
             "--sample-views must be 1..64, not " + std::to_string(sampleViews));

@@ -44,6 +44,10 @@ struct ServerConfig {
     double tourGrace = 30.0; // seconds a keyed tour waits for its presenter to come back; 0: none
     std::chrono::seconds headerTimeout{10};         // a request's whole header, from its first wait
     std::size_t maxPendingBytes = 32 * 1024 * 1024; // unsent bytes per connection
+    // Unsent bytes the kernel holds per connection (TCP_NOTSENT_LOWAT); the
+    // rest waits in the server's own queue, where newer frames replace
+    // stale ones. 0: the kernel's own limit (its send buffer, megabytes).
+    std::size_t tcpUnsentBytes = 128 * 1024;
     std::size_t maxQueuePerWorker = 64;
     std::chrono::seconds drainTimeout{30};
     // WebSocket origins: empty: the server's own; origins, "self" or "*" (OriginPolicy.h)
