@@ -858,11 +858,20 @@ export class MarionView {
             return;
         }
         this._keyframeWanted = true;
+        if (this._watching) {
+            // A viewer renders nothing: it joins its tour again, which sends
+            // the last picture and makes the tour's next frame an IDR.
+            this._tour.refresh();
+            return;
+        }
         // The view as it is, again: its frame opens a new H.264 chain.
         this._quality.final(true);
     }
 
     _onFrame(frame, jpeg, timing) {
+        if (this._watching && frame.codec === "h264" && frame.keyframe) {
+            this._keyframeWanted = false;
+        }
         if (timing.stale) {
             // Too old to show, but its successors are predicted from it.
             this._display.show(frame, jpeg);

@@ -505,6 +505,17 @@ export class TourSession {
             this._send({type: "tour", action: "start", key: this._key});
     }
 
+    /**
+     * A viewer asks for the tour's picture afresh (its H.264 decoder lost its
+     * place): the server sends the last frame again and makes one of the
+     * tour's next frames a keyframe. Nothing while not viewing.
+     */
+    refresh() {
+        if (this._state === "viewing" && this._sentHere) {
+            this._send({type: "tour", action: "join", tour: this._tour, keyframe: true});
+        }
+    }
+
     _sendJoin() {
         this._sentHere = this._route(this._tour, true) &&
             this._send({type: "tour", action: "join", tour: this._tour});

@@ -158,6 +158,22 @@ export async function pixels(page) {
 }
 
 /** The fraction of pixels whose colour differs by more than 12 in a channel. */
+/** PSNR in dB of two same-sized RGBA images, over their RGB. */
+export function psnr(a, b) {
+    assert.equal(a.width, b.width);
+    assert.equal(a.height, b.height);
+    let sum = 0;
+    let count = 0;
+    for (let i = 0; i < a.data.length; i += 4) {
+        for (let c = 0; c < 3; ++c) {
+            const d = a.data[i + c] - b.data[i + c];
+            sum += d * d;
+            count += 1;
+        }
+    }
+    return 10 * Math.log10(255 * 255 / Math.max(sum / count, 1e-12));
+}
+
 export function changed(a, b) {
     assert.equal(a.width, b.width);
     assert.equal(a.height, b.height);

@@ -25,7 +25,7 @@ import {chromium, devices} from "playwright-core";
 
 import {sha256Hex, tourIdOfKey} from "../../web-client/tour.js";
 import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, canvasBox, changed, openPage,
-    pixels, screenshot, settle, sleep} from "./harness.mjs";
+    pixels, psnr, screenshot, settle, sleep} from "./harness.mjs";
 
 // The server's own framing camera, and a view of the nucleus from the side
 // with the membrane hidden on white (tests/server/test_views.py has the same).
@@ -307,8 +307,10 @@ describe("views, stories and tours against marion-server --presets", () => {
                 window.marion.framesDrawn > 0, null, {timeout: FIRST_FRAME_MS});
             assert.equal((await viewer.evaluate(() => window.marion.lastFrame)).tour, tour);
 
-            // Another joins by the field, after a wrong id.
-            const second = await openPage(browser, server.url, {viewport: {width: 800, height: 500}});
+            // Another joins by the field, after a wrong id; it takes JPEG
+            // (?codec=jpeg), the first H.264 (this Chromium decodes it).
+            const second = await openPage(browser, new URL("?codec=jpeg", server.url).href,
+                {viewport: {width: 800, height: 500}});
             await second.page.locator("[data-tour-input]").fill("0123456789abcdef");
             await second.page.locator("[data-tour-join]").click();
             await second.page.waitForFunction(() => /unknown_tour/.test(window.marion.statusText),
@@ -359,12 +361,36 @@ describe("views, stories and tours against marion-server --presets", () => {
             await screenshot(presenter.page, "tour-presenter");
             await screenshot(viewer, "tour-viewer");
             const shown = await pixels(presenter.page);
-            for (const page of [viewer, second.page]) {
+            for (const [page, codec] of [[viewer, "h264"], [second.page, "jpeg"]]) {
                 const seen = await pixels(page);
-                assert.ok(changed(shown, seen) < 0.01, "a viewer does not show the presenter's frame");
                 const frame = await page.evaluate(() => window.marion.lastFrame);
                 assert.equal(frame.tour, tour);
+                assert.equal(frame.codec, codec);
+                if (codec === "jpeg") {
+                    assert.ok(changed(shown, seen) < 0.01, "a viewer does not show the presenter's JPEG");
+                } else {
+                    // The tour's stream: the presenter's frame coded again
+                    // (video.test.mjs's floor for two codings of one render).
+                    const db = psnr(shown, seen);
+                    assert.ok(db >= 32, `the H.264 viewer's picture is ${db.toFixed(1)} dB from the presenter's`);
+                }
             }
+            // The H.264 viewer's decoder loses its place (a frame predicted
+            // from nothing it has): it asks its tour for a keyframe, a join
+            // with "keyframe", and shows on from the tour's next IDR.
+            const keyframes = await viewer.evaluate(() => window.marion.stats.keyframes);
+            await viewer.evaluate(() => {
+                const display = window.marion._display;
+                display.video.close();
+                display.show({id: Number.MAX_SAFE_INTEGER - 1, codec: "h264", keyframe: false,
+                    width: 8, height: 8, bytes: 8}, new ArrayBuffer(8));
+            });
+            await presenter.page.evaluate(() => window.marion.canvas.focus());
+            await presenter.page.keyboard.press("ArrowRight");
+            await viewer.waitForFunction((n) => window.marion.stats.keyframes > n, keyframes,
+                {timeout: 30000 * SCALE});
+            assert.ok(viewerLog.some(({sent}) => sent && sent.type === "tour" &&
+                sent.action === "join" && sent.keyframe === true), "no join asked for a keyframe");
             assert.equal(renders(viewerLog.slice(joinedAt)).length, 0, "a viewer sent a render");
 
             // The presenter ends it: the viewers are told and get their view back.

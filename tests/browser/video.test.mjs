@@ -13,28 +13,13 @@ import {after, before, describe, test} from "node:test";
 
 import {chromium} from "playwright-core";
 
-import {CHROMIUM, LAUNCH_ARGS, Server, canvasBox, luminanceSpread, openPage, pixels,
+import {CHROMIUM, LAUNCH_ARGS, Server, canvasBox, luminanceSpread, openPage, pixels, psnr,
     screenshot, settle, sleep} from "./harness.mjs";
 
 const VIEWPORT = {width: 800, height: 500};
 // The H.264 and JPEG pages' resting frames, two lossy codings of one render
 // at quality 90 (the high preset's): 36 to 38 dB here.
 const FLOOR_DB = 32;
-
-function psnr(a, b) {
-    assert.equal(a.width, b.width);
-    assert.equal(a.height, b.height);
-    let sum = 0;
-    let count = 0;
-    for (let i = 0; i < a.data.length; i += 4) {
-        for (let c = 0; c < 3; ++c) {
-            const d = a.data[i + c] - b.data[i + c];
-            sum += d * d;
-            count += 1;
-        }
-    }
-    return 10 * Math.log10(255 * 255 / Math.max(sum / count, 1e-12));
-}
 
 const stats = (page) => page.evaluate(() => ({
     ...window.marion.stats,

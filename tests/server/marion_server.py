@@ -625,6 +625,31 @@ def raw_ws_connect(host, port, path="/ws", receive_buffer=4096, timeout=20):
     return sock, rest
 
 
+def raw_ws_take_frames(buffer):
+    """Takes every complete server frame off the front of `buffer` (a
+    bytearray): a list of (opcode, payload)."""
+    frames = []
+    while len(buffer) >= 2:
+        opcode = buffer[0] & 0x0F
+        length = buffer[1] & 0x7F
+        offset = 2
+        if length == 126:
+            if len(buffer) < 4:
+                break
+            length = struct.unpack("!H", buffer[2:4])[0]
+            offset = 4
+        elif length == 127:
+            if len(buffer) < 10:
+                break
+            length = struct.unpack("!Q", buffer[2:10])[0]
+            offset = 10
+        if len(buffer) < offset + length:
+            break
+        frames.append((opcode, bytes(buffer[offset:offset + length])))
+        del buffer[:offset + length]
+    return frames
+
+
 def raw_ws_read_close(sock, pending=b"", timeout=30):
     """Reads server frames until a close frame; returns (close code, reason,
     number of data frames skipped). None for the code if the connection ended
@@ -633,25 +658,7 @@ def raw_ws_read_close(sock, pending=b"", timeout=30):
     frames = 0
     deadline = time.monotonic() + scaled(timeout)
     while True:
-        # Parse every complete frame in the buffer.
-        while len(buffer) >= 2:
-            opcode = buffer[0] & 0x0F
-            length = buffer[1] & 0x7F
-            offset = 2
-            if length == 126:
-                if len(buffer) < 4:
-                    break
-                length = struct.unpack("!H", buffer[2:4])[0]
-                offset = 4
-            elif length == 127:
-                if len(buffer) < 10:
-                    break
-                length = struct.unpack("!Q", buffer[2:10])[0]
-                offset = 10
-            if len(buffer) < offset + length:
-                break
-            payload = bytes(buffer[offset:offset + length])
-            del buffer[:offset + length]
+        for opcode, payload in raw_ws_take_frames(buffer):
             if opcode == 0x8:
                 code = struct.unpack("!H", payload[:2])[0] if len(payload) >= 2 else None
                 return code, payload[2:].decode(errors="replace"), frames
@@ -669,6 +676,27 @@ def raw_ws_read_close(sock, pending=b"", timeout=30):
             return None, "connection reset", frames
         if not chunk:
             return None, "connection ended without a close frame", frames
+        buffer += chunk
+
+
+def raw_ws_read_messages(sock, pending=b"", quiet_s=1.0):
+    """Reads server frames until none has come for `quiet_s`: the messages,
+    text ones parsed as JSON and binary ones as bytes, in order."""
+    buffer = bytearray(pending)
+    messages = []
+    sock.settimeout(scaled(quiet_s))
+    while True:
+        for opcode, payload in raw_ws_take_frames(buffer):
+            if opcode == 0x1:
+                messages.append(strict_json(payload.decode()))
+            elif opcode == 0x2:
+                messages.append(payload)
+        try:
+            chunk = sock.recv(1 << 20)
+        except socket.timeout:
+            return messages
+        if not chunk:
+            return messages
         buffer += chunk
 
 

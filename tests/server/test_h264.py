@@ -5,7 +5,9 @@ stream, which decodes (PyAV, on Debian's FFmpeg) to the picture the JPEG of
 the same render shows; keyframes come on the first frame, a new size, a new
 hello, a new connection and on request, and nowhere else; replaced renders
 never break the chain; a client that asks for a codec the server does not
-send gets JPEG and a warning in its welcome.
+send gets JPEG and a warning in its welcome. A tour's H.264 viewers share
+one stream beside the presenter's JPEGs, each joining on a keyframe and
+shown JPEG whenever it cannot take the next unit.
 
 The floor: an H.264 frame and the JPEG of the same render, both at the
 default quality 85, agree within 32 dB PSNR (they measure 36 to 40 dB on the
@@ -14,6 +16,8 @@ original).
 
     /usr/bin/python3 tests/server/test_h264.py --server build/release/server/marion-server
 """
+import asyncio
+import json
 import math
 
 import av
@@ -288,34 +292,187 @@ class Off(ServerTestCase):
         self.assertIsNone(status["h264"])
 
 
+async def next_frame(client):
+    """The next frame message and its picture, past tour and schema messages."""
+    while True:
+        message, picture = await client.recv_message()
+        if message["type"] == "frame":
+            return message, picture
+
+
+async def tour_start(presenter):
+    await presenter.send_json({"type": "tour", "action": "start"})
+    while True:
+        message, _ = await presenter.recv_message()
+        if message["type"] == "tour" and message["action"] == "started":
+            return message["tour"]
+
+
+async def tour_join(viewer, tour, **fields):
+    await viewer.send_json({"type": "tour", "action": "join", "tour": tour, **fields})
+    while True:
+        message, _ = await viewer.recv_message()
+        if message["type"] == "tour" and message["action"] == "joined":
+            return message
+
+
+def metric(server, name):
+    return server.metrics()[0][name].total()
+
+
 class Tour(ServerTestCase):
+    """A tour's H.264 viewers share one stream, encoded once per presented
+    frame beside the JPEG its presenter and JPEG viewers get."""
     SERVER_ARGS = UNCACHED
 
-    async def test_a_presenter_on_h264_presents_jpeg(self):
+    async def present(self, presenter, step, width=WIDTH, height=HEIGHT, **fields):
+        """The presenter renders (its frames are JPEG): (id, JPEG)."""
+        id = self.next_id()
+        await presenter.send_json({"type": "render", "id": id, "width": width,
+                                   "height": height, "camera": orbited(3 * step), **fields})
+        while True:
+            message, jpeg = await next_frame(presenter)
+            if message["id"] == id:
+                self.assertEqual(message["codec"], "jpeg")
+                return id, jpeg
+
+    def check_unit(self, decoder, message, unit, jpeg, width=WIDTH, height=HEIGHT):
+        """An H.264 tour frame decodes, in order, to the picture of the
+        presenter's JPEG of the same render."""
+        picture = decoder.decode(unit, width, height)
+        db = psnr(picture, decode_jpeg(jpeg, width, height))
+        verbose(f"tour frame {message['id']} ({'IDR' if message['keyframe'] else 'P'}, "
+                f"{len(unit)} bytes): {db:.1f} dB")
+        self.assertGreaterEqual(db, FLOOR_DB, message)
+
+    async def test_h264_viewers_share_one_stream_and_join_on_a_keyframe(self):
         presenter = await self.connect()
         await hello(presenter, ["h264"])
-        await presenter.send_json({"type": "tour", "action": "start"})
-        started, _ = await presenter.recv_message()
-        viewer = await self.connect()
-        await hello(viewer, ["h264"])
-        await viewer.send_json({"type": "tour", "action": "join", "tour": started["tour"]})
-        joined, _ = await viewer.recv_message()
-        self.assertEqual(joined["action"], "joined")
-        id = self.next_id()
-        await presenter.send_json({"type": "render", "id": id, "width": WIDTH,
-                                   "height": HEIGHT})
-        while True:
-            message, jpeg = await presenter.recv_message()
-            if message["type"] == "frame":
+        tour = await tour_start(presenter)
+        first, first_jpeg = await self.present(presenter, 0)
+        jpeg_viewer = await self.connect()
+        video = await self.connect()
+        await hello(video, ["h264", "jpeg"])
+        await tour_join(jpeg_viewer, tour)
+        await tour_join(video, tour)
+        # Joining, each is shown the last frame as it is: its JPEG.
+        for viewer in (jpeg_viewer, video):
+            message, picture = await next_frame(viewer)
+            self.assertEqual((message["id"], message["codec"], message["tour"], picture),
+                             (first, "jpeg", tour, first_jpeg))
+        units_before = metric(self.server, "marion_h264_frames_total")
+
+        decoder = Decoder()
+        presented = [await self.present(presenter, step) for step in range(1, 5)]
+        for index, (id, jpeg) in enumerate(presented):
+            message, picture = await next_frame(jpeg_viewer)
+            self.assertEqual((message["id"], message["codec"], picture), (id, "jpeg", jpeg))
+            message, unit = await next_frame(video)
+            self.assertEqual((message["id"], message["codec"], message["tour"]),
+                             (id, "h264", tour))
+            # The first after the join is an IDR, the others predicted.
+            self.assertEqual(message["keyframe"], index == 0, message)
+            self.assertEqual(5 in nal_types(unit), index == 0)
+            self.assertEqual(message["bytes"], len(unit))
+            self.check_unit(decoder, message, unit, jpeg)
+        # One encode per frame for the tour, whatever its number of viewers.
+        self.assertEqual(metric(self.server, "marion_h264_frames_total"),
+                         units_before + len(presented))
+
+        # A second H.264 viewer: the next frame is an IDR, for both.
+        late = await self.connect()
+        await hello(late, ["h264"])
+        await tour_join(late, tour)
+        message, picture = await next_frame(late)
+        self.assertEqual((message["codec"], picture), ("jpeg", presented[-1][1]))
+        late_decoder = Decoder()
+        id, jpeg = await self.present(presenter, 5)
+        for viewer, viewer_decoder in ((video, decoder), (late, late_decoder)):
+            message, unit = await next_frame(viewer)
+            self.assertEqual((message["id"], message["codec"], message["keyframe"]),
+                             (id, "h264", True))
+            self.check_unit(viewer_decoder, message, unit, jpeg)
+        message, picture = await next_frame(jpeg_viewer)
+        self.assertEqual((message["codec"], picture), ("jpeg", jpeg))
+
+        # Staying (a join again, as the web client does against the idle
+        # timeout) costs nobody an IDR; one whose decoder lost its place
+        # asks with "keyframe", at most once a second for the whole tour.
+        await tour_join(video, tour)
+        id, jpeg = await self.present(presenter, 6)
+        message, unit = await next_frame(video)
+        self.assertEqual((message["codec"], message["keyframe"]), ("h264", False))
+        self.check_unit(decoder, message, unit, jpeg)
+        await next_frame(late)
+        await asyncio.sleep(1.1)  # past the last request's second (the late join)
+        await tour_join(late, tour, keyframe=True)
+        id, jpeg = await self.present(presenter, 7)
+        message, picture = await next_frame(late)
+        # Until the IDR the viewer is shown JPEG: this frame was on its way
+        # or is the IDR itself.
+        if message["codec"] == "jpeg":
+            self.assertEqual(picture, jpeg)
+            id, jpeg = await self.present(presenter, 8)
+            message, picture = await next_frame(late)
+        self.assertEqual((message["id"], message["codec"], message["keyframe"]),
+                         (id, "h264", True))
+        self.assertEqual(message["keyframe"], True)
+        self.check_unit(Decoder(), message, picture, jpeg)
+
+    async def test_a_viewer_that_falls_behind_is_shown_jpeg_until_a_keyframe(self):
+        presenter = await self.connect()
+        tour = await tour_start(presenter)
+        # An H.264 viewer with a tiny receive window that reads nothing
+        # while the tour goes on.
+        slow, pending = marion_server.raw_ws_connect(self.server.host, self.server.port,
+                                                     receive_buffer=4096)
+        for message in ({"type": "hello", "codecs": ["h264"]},
+                        {"type": "tour", "action": "join", "tour": tour}):
+            slow.sendall(marion_server.raw_ws_frame(0x1, json.dumps(message).encode()))
+        self.server.wait_until(lambda: metric(self.server, "marion_tour_viewers") == 1, 10,
+                               "the slow viewer to join")
+        width, height = 1280, 720
+        jpegs = {}
+        for step in range(14):
+            id, jpeg = await self.present(presenter, step, width, height, quality=100)
+            jpegs[id] = jpeg
+        verbose(f"{metric(self.server, 'marion_h264_bytes_total')} bytes of H.264 sent")
+        self.assertGreater(metric(self.server, "marion_tour_frames_skipped_total"), 0)
+        self.assertGreater(metric(self.server, "marion_tour_keyframe_requests_total"), 0)
+
+        # What it got, read at last: every unit decodes in order to its
+        # frame's picture (no unit a predicted one needs was skipped), and
+        # what it could not take as H.264 it got as JPEG.
+        received = marion_server.raw_ws_read_messages(slow, pending)
+        frames = [(received[i], received[i + 1]) for i in range(len(received) - 1)
+                  if isinstance(received[i], dict) and received[i]["type"] == "frame"]
+        self.assertGreater(len(frames), 1)
+        decoder = Decoder()
+        codecs = []
+        for message, picture in frames:
+            if message["codec"] == "h264":
+                self.check_unit(decoder, message, picture, jpegs[message["id"]], width, height)
+            else:
+                self.assertEqual(picture, jpegs[message["id"]])
+            codecs.append(message["codec"])
+        self.assertEqual(codecs[0], "h264")  # the IDR of its join
+        verbose(f"the slow viewer got {' '.join(codecs)} of {len(jpegs)} frames")
+
+        # Reading again, it is back on H.264 within a second's frames (the
+        # same size: a new one would be an IDR anyway).
+        for step in range(14, 40):
+            id, jpegs[id] = await self.present(presenter, step, width, height, quality=100)
+            received = marion_server.raw_ws_read_messages(slow, quiet_s=0.2)
+            got = [(received[i], received[i + 1]) for i in range(len(received) - 1)
+                   if isinstance(received[i], dict) and received[i]["type"] == "frame"]
+            keyframes = [(m, u) for m, u in got if m["codec"] == "h264" and m["keyframe"]]
+            if keyframes:
+                message, unit = keyframes[0]
+                self.check_unit(Decoder(), message, unit, jpegs[message["id"]], width, height)
                 break
-        self.assertEqual(message["codec"], "jpeg")
-        while True:
-            message, got = await viewer.recv_message()
-            if message["type"] == "frame":
-                break
-        self.assertEqual((message["id"], message["codec"], got), (id, "jpeg", jpeg))
-        status = self.server.get_json("/api/status")
-        self.assertEqual(status["h264"]["encoder"], "libx264")
+        else:
+            self.fail("no keyframe came back to the viewer that fell behind")
+        slow.close()
 
 
 if __name__ == "__main__":

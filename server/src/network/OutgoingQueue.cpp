@@ -41,6 +41,15 @@ OutgoingQueue::TourPush OutgoingQueue::pushTourFrame(std::string header, SharedJ
     return TourPush::Queued;
 }
 
+bool OutgoingQueue::hasUnsentTourFrame(std::size_t inFlight) const {
+    for (std::size_t i = inFlight; i + 1 < mMessages.size(); ++i) {
+        if (mMessages[i].tourFrame) {
+            return true;
+        }
+    }
+    return false;
+}
+
 void OutgoingQueue::pop() {
     mBytes -= mMessages.front().size();
     mMessages.pop_front();

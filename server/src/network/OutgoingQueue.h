@@ -39,6 +39,9 @@ public:
     // written), so a slow viewer skips frames instead of queueing them;
     // else queues both. Within the budget like push().
     [[nodiscard]] TourPush pushTourFrame(std::string header, SharedJpeg jpeg, std::size_t inFlight);
+    // Whether a tour frame waits unsent behind the first `inFlight`
+    // messages: the one pushTourFrame() would replace.
+    [[nodiscard]] bool hasUnsentTourFrame(std::size_t inFlight) const;
 
     [[nodiscard]] bool empty() const noexcept { return mMessages.empty(); }
     [[nodiscard]] std::size_t size() const noexcept { return mMessages.size(); }

@@ -1,6 +1,9 @@
 #include "Tours.h"
 
+#include <marion/core/Error.h>
+
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <array>
@@ -83,7 +86,7 @@ TourStart TourRegistry::start(const std::shared_ptr<TourViewer>& presenter,
         result.id = id;
         const auto found = mTours.find(id);
         if (found == mTours.end()) {
-            mTours.emplace(id, Tour{id, presenter, {}, nullptr, nullptr, keyed, nullptr, 0});
+            mTours.emplace(id, Tour{.id = id, .presenter = presenter, .keyed = keyed});
             mByPresenter.emplace(presenter.get(), id);
             return result;
         }
@@ -102,11 +105,7 @@ TourStart TourRegistry::start(const std::shared_ptr<TourViewer>& presenter,
                 tour.graceTimer->cancel();
                 tour.graceTimer.reset();
             }
-            for (const std::weak_ptr<TourViewer>& weak : tour.viewers) {
-                if (auto viewer = weak.lock()) {
-                    viewers.push_back(std::move(viewer));
-                }
-            }
+            viewers = alive(tour);
         }
         tour.presenter = presenter;
         mByPresenter.emplace(presenter.get(), id);
@@ -119,11 +118,32 @@ TourStart TourRegistry::start(const std::shared_ptr<TourViewer>& presenter,
     return result;
 }
 
-std::optional<std::size_t> TourRegistry::join(const std::string& id,
-                                              const std::shared_ptr<TourViewer>& viewer) {
-    std::shared_ptr<const std::string> header;
-    SharedJpeg jpeg;
-    std::size_t count = 0;
+TourChain::Choice TourChain::take(const TourFrame& frame, bool unsent) noexcept {
+    Choice choice;
+    if (!mVideo) {
+        return choice;
+    }
+    // A keyframe starts a chain whatever waits; a predicted unit continues
+    // one only right behind what was queued before it.
+    choice.unit = frame.unit && (frame.keyframe || (!mNeedsKey && !unsent));
+    const bool replacesUnit = unsent && mUnsentIsUnit;
+    if ((frame.unit && !choice.unit) || (replacesUnit && !(choice.unit && frame.keyframe))) {
+        // A unit the decoder will never get: the next must be a keyframe.
+        mNeedsKey = true;
+    }
+    if (choice.unit && frame.keyframe) {
+        mNeedsKey = false;
+    }
+    mUnsentIsUnit = choice.unit;
+    choice.requestKeyframe = mNeedsKey && frame.unit;
+    return choice;
+}
+
+std::optional<TourRegistry::Joined> TourRegistry::join(const std::string& id,
+                                                       const std::shared_ptr<TourViewer>& viewer,
+                                                       const VideoFactory& video) {
+    TourFrame last;
+    Joined joined;
     bool waiting = false;
     {
         const std::lock_guard lock(mMutex);
@@ -132,24 +152,38 @@ std::optional<std::size_t> TourRegistry::join(const std::string& id,
             return std::nullopt;
         }
         Tour& tour = it->second;
-        std::erase_if(tour.viewers, [&](const std::weak_ptr<TourViewer>& v) {
-            const auto alive = v.lock();
-            return !alive || alive == viewer;
-        });
-        tour.viewers.push_back(viewer);
-        count = tour.viewers.size();
-        header = tour.lastHeader;
-        jpeg = tour.lastJpeg;
+        forget(tour, viewer.get());
+        Member member{viewer, false};
+        if (video) {
+            try {
+                if (!tour.video) {
+                    tour.video = video();
+                }
+                // Its chain starts at the next frame (which counts as the
+                // second's request: the frames already on their way ask too).
+                tour.video->requestKeyframe();
+                tour.lastKeyRequest = std::chrono::steady_clock::now();
+                member.video = true;
+            } catch (const ImageError& error) {
+                spdlog::warn("tour {}: no H.264 stream for its viewers ({}); they get JPEG", id,
+                             error.what());
+            }
+        }
+        joined.video = member.video;
+        tour.viewers.push_back(std::move(member));
+        joined.viewers = tour.viewers.size();
+        last.header = tour.lastHeader;
+        last.jpeg = tour.lastJpeg;
         waiting = tour.graceTimer != nullptr;
         tellPresenter(tour);
     }
-    if (header && jpeg) {
-        viewer->showTourFrame(header, jpeg);
+    if (last.header && last.jpeg) {
+        viewer->showTourFrame(last);
     }
     if (waiting) {
-        viewer->sendTourText(message("waiting", id, count));
+        viewer->sendTourText(message("waiting", id, joined.viewers));
     }
-    return count;
+    return joined;
 }
 
 void TourRegistry::leave(const std::string& id, const TourViewer* viewer) {
@@ -160,10 +194,7 @@ void TourRegistry::leave(const std::string& id, const TourViewer* viewer) {
     }
     Tour& tour = it->second;
     const std::size_t before = tour.viewers.size();
-    std::erase_if(tour.viewers, [&](const std::weak_ptr<TourViewer>& v) {
-        const auto alive = v.lock();
-        return !alive || alive.get() == viewer;
-    });
+    forget(tour, viewer);
     if (tour.viewers.size() != before) {
         tellPresenter(tour);
     }
@@ -217,11 +248,7 @@ bool TourRegistry::suspend(const TourViewer* presenter, std::chrono::duration<do
         json out = json::parse(message("waiting", tour.id, tour.viewers.size()));
         out["grace_s"] = grace.count();
         text = out.dump();
-        for (const std::weak_ptr<TourViewer>& weak : tour.viewers) {
-            if (auto viewer = weak.lock()) {
-                viewers.push_back(std::move(viewer));
-            }
-        }
+        viewers = alive(tour);
     }
     for (const std::shared_ptr<TourViewer>& viewer : viewers) {
         viewer->sendTourText(text);
@@ -249,17 +276,59 @@ void TourRegistry::expire(const std::string& id, std::uint64_t suspension, doubl
 }
 
 void TourRegistry::tellViewers(const Tour& tour, const std::string& text) {
-    for (const std::weak_ptr<TourViewer>& weak : tour.viewers) {
-        if (const auto viewer = weak.lock()) {
-            viewer->sendTourText(text);
+    for (const std::shared_ptr<TourViewer>& viewer : alive(tour)) {
+        viewer->sendTourText(text);
+    }
+}
+
+void TourRegistry::forget(Tour& tour, const TourViewer* viewer) {
+    std::erase_if(tour.viewers, [&](const Member& member) {
+        const auto alive = member.viewer.lock();
+        return !alive || alive.get() == viewer;
+    });
+    if (std::none_of(tour.viewers.begin(), tour.viewers.end(),
+                     [](const Member& member) { return member.video; })) {
+        tour.video.reset();
+    }
+}
+
+std::vector<std::shared_ptr<TourViewer>> TourRegistry::alive(const Tour& tour) {
+    std::vector<std::shared_ptr<TourViewer>> viewers;
+    for (const Member& member : tour.viewers) {
+        if (auto viewer = member.viewer.lock()) {
+            viewers.push_back(std::move(viewer));
         }
+    }
+    return viewers;
+}
+
+std::shared_ptr<VideoStream> TourRegistry::videoOf(const TourViewer* presenter) const {
+    const std::lock_guard lock(mMutex);
+    const auto it = mByPresenter.find(presenter);
+    return it == mByPresenter.end() ? nullptr : mTours.at(it->second).video;
+}
+
+void TourRegistry::requestKeyframe(const std::string& id) {
+    // A viewer that keeps falling behind would otherwise make every frame an
+    // IDR for all: it gets JPEGs in between.
+    constexpr auto interval = std::chrono::seconds(1);
+    const std::lock_guard lock(mMutex);
+    const auto it = mTours.find(id);
+    if (it == mTours.end() || !it->second.video) {
+        return;
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (now - it->second.lastKeyRequest >= interval) {
+        it->second.lastKeyRequest = now;
+        it->second.video->requestKeyframe();
+        ++mKeyframeRequests;
     }
 }
 
 void TourRegistry::present(const TourViewer* presenter, const std::string& header,
-                           const SharedJpeg& jpeg) {
+                           const SharedJpeg& jpeg, const Unit* unit) {
     std::vector<std::shared_ptr<TourViewer>> viewers;
-    std::shared_ptr<const std::string> tourHeader;
+    TourFrame frame;
     {
         const std::lock_guard lock(mMutex);
         const auto it = mByPresenter.find(presenter);
@@ -267,23 +336,28 @@ void TourRegistry::present(const TourViewer* presenter, const std::string& heade
             return;
         }
         Tour& tour = mTours.at(it->second);
-        json frame = json::parse(header);
-        frame["tour"] = tour.id;
-        tourHeader = std::make_shared<const std::string>(
-            frame.dump(-1, ' ', false, json::error_handler_t::replace));
-        tour.lastHeader = tourHeader;
-        tour.lastJpeg = jpeg;
-        for (const std::weak_ptr<TourViewer>& weak : tour.viewers) {
-            if (auto viewer = weak.lock()) {
-                viewers.push_back(std::move(viewer));
-            }
+        const auto withTour = [&](const std::string& text) {
+            json message = json::parse(text);
+            message["tour"] = tour.id;
+            return std::make_shared<const std::string>(
+                message.dump(-1, ' ', false, json::error_handler_t::replace));
+        };
+        frame.header = withTour(header);
+        frame.jpeg = jpeg;
+        if (unit) {
+            frame.unitHeader = withTour(unit->header);
+            frame.unit = unit->bytes;
+            frame.keyframe = unit->keyframe;
         }
+        tour.lastHeader = frame.header;
+        tour.lastJpeg = jpeg;
+        viewers = alive(tour);
         ++mFramesPresented;
         mFramesSent += viewers.size();
     }
     // Outside the lock: each viewer only posts to its own connection.
     for (const std::shared_ptr<TourViewer>& viewer : viewers) {
-        viewer->showTourFrame(tourHeader, jpeg);
+        viewer->showTourFrame(frame);
     }
 }
 
@@ -296,6 +370,7 @@ TourStats TourRegistry::stats() const {
     }
     stats.framesPresented = mFramesPresented;
     stats.framesSent = mFramesSent;
+    stats.keyframeRequests = mKeyframeRequests;
     return stats;
 }
 

@@ -61,10 +61,13 @@ public:
 
     // FrameSink, from any thread.
     void sendFrame(std::string header, SharedJpeg jpeg) override;
+    void sendVideoFrame(std::string header, SharedJpeg unit) override;
+    void sendPresentedFrame(std::string header, SharedJpeg jpeg, TourUnit unit) override;
     void sendText(std::string message) override;
     [[nodiscard]] std::shared_ptr<VideoStream> videoStream() override;
+    [[nodiscard]] std::shared_ptr<VideoStream> tourVideoStream() override;
     // TourViewer, from any thread.
-    void showTourFrame(std::shared_ptr<const std::string> header, SharedJpeg jpeg) override;
+    void showTourFrame(const TourFrame& frame) override;
     void sendTourText(std::string message) override;
 
     void shutdown() override;
@@ -81,9 +84,14 @@ private:
     // (`lost`: the connection closed without a leave, so a keyed tour waits
     // for its presenter for --tour-grace instead).
     void leaveTour(const std::string& reason, bool lost);
-    // A frame for this connection (rendered or cached): queued, and shown to
-    // the viewers of the tour it presents. On the strand.
-    void deliverFrame(std::string header, SharedJpeg jpeg);
+    // A frame for this connection (rendered or cached): queued, and a JPEG
+    // one (`presentable`) shown to the viewers of the tour it presents, with
+    // `unit` for its H.264 viewers. On the strand.
+    void deliverFrame(std::string header, SharedJpeg picture, bool presentable = true,
+                      const TourRegistry::Unit* unit = nullptr);
+    // H.264 for the tour's viewers: a stream made for them on this server's
+    // settings.
+    [[nodiscard]] TourRegistry::VideoFactory tourVideoFactory() const;
     void reply(std::string text); // on the strand
     void enqueue(OutgoingQueue::Message message);
     void writeIfIdle();
@@ -119,6 +127,7 @@ private:
     std::string mUrlTour;                       // the URL's ?tour=, the id a start presents
     std::optional<ProtocolError> mUrlTourError; // a bad ?tour=: said, then closed with 1008
     std::atomic<bool> mPresenting{false};       // read by workers' threads
+    TourChain mTourChain;                       // while viewing: what it takes of each frame
     RenderRateLimit mRateLimit;
     // The codec the hello chose, and with H.264 the connection's stream
     // (read by workers' threads, under mVideoMutex).

@@ -254,14 +254,22 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
         }
         if (mTourRole == TourRole::Viewing) {
             if (mTour == message.tour) {
+                // Again: a keep-alive, or a decoder that lost its place.
+                if (message.keyframe && mTourChain.video()) {
+                    mTourChain.restart();
+                    mState.tours.requestKeyframe(mTour);
+                }
                 reply(TourRegistry::message("joined", mTour));
                 return;
             }
             leaveTour({}, false);
         }
         // The answer first: the tour's last frame may follow at once.
-        const std::optional<std::size_t> viewers = mState.tours.join(message.tour, sharedThis());
-        if (!viewers) {
+        mTourChain = TourChain();
+        const auto joined = mState.tours.join(
+            message.tour, sharedThis(),
+            mCodec == FrameCodec::H264 ? tourVideoFactory() : TourRegistry::VideoFactory{});
+        if (!joined) {
             refuse(ErrorCode::UnknownTour,
                    "no tour \"" + message.tour.substr(0, 64) +
                        "\" is being presented (it ended, or the id is wrong)");
@@ -269,7 +277,8 @@ void BasicWebSocketSession<NextLayer>::handleTour(const TourMessage& message) {
         }
         mTour = message.tour;
         mTourRole = TourRole::Viewing;
-        reply(TourRegistry::message("joined", mTour, *viewers));
+        mTourChain = TourChain(joined->video);
+        reply(TourRegistry::message("joined", mTour, joined->viewers));
         return;
     }
     case TourMessage::Action::Leave:
@@ -370,26 +379,67 @@ void BasicWebSocketSession<NextLayer>::sendFrame(std::string header, SharedJpeg 
 }
 
 template <class NextLayer>
-void BasicWebSocketSession<NextLayer>::deliverFrame(std::string header, SharedJpeg jpeg) {
-    if (mPresenting.load()) {
-        mState.tours.present(this, header, jpeg);
-    }
-    // Both in one step on the strand: nothing can come between them.
-    enqueue({false, std::move(header), {}});
-    enqueue({true, {}, std::move(jpeg)});
+void BasicWebSocketSession<NextLayer>::sendVideoFrame(std::string header, SharedJpeg unit) {
+    // The connection's own stream: never a tour's (a presenter's renders
+    // are JPEG; this one was asked for before the tour started).
+    net::post(mSocket.get_executor(),
+              [self = sharedThis(), header = std::move(header), unit = std::move(unit)]() mutable {
+                  self->deliverFrame(std::move(header), std::move(unit), false);
+              });
 }
 
 template <class NextLayer>
-void BasicWebSocketSession<NextLayer>::showTourFrame(std::shared_ptr<const std::string> header,
-                                                     SharedJpeg jpeg) {
+void BasicWebSocketSession<NextLayer>::sendPresentedFrame(std::string header, SharedJpeg jpeg,
+                                                          TourUnit unit) {
     net::post(mSocket.get_executor(), [self = sharedThis(), header = std::move(header),
-                                       jpeg = std::move(jpeg)]() mutable {
+                                       jpeg = std::move(jpeg), unit = std::move(unit)]() mutable {
+        const TourRegistry::Unit tourUnit{std::move(unit.header), std::move(unit.bytes),
+                                          unit.keyframe};
+        self->deliverFrame(std::move(header), std::move(jpeg), true, &tourUnit);
+    });
+}
+
+template <class NextLayer>
+std::shared_ptr<VideoStream> BasicWebSocketSession<NextLayer>::tourVideoStream() {
+    return mPresenting.load() ? mState.tours.videoOf(this) : nullptr;
+}
+
+template <class NextLayer>
+TourRegistry::VideoFactory BasicWebSocketSession<NextLayer>::tourVideoFactory() const {
+    return [&state = mState] {
+        return std::make_shared<VideoStream>(*state.h264);
+    };
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::deliverFrame(std::string header, SharedJpeg picture,
+                                                    bool presentable,
+                                                    const TourRegistry::Unit* unit) {
+    if (presentable && mPresenting.load()) {
+        mState.tours.present(this, header, picture, unit);
+    }
+    // Both in one step on the strand: nothing can come between them.
+    enqueue({false, std::move(header), {}});
+    enqueue({true, {}, std::move(picture)});
+}
+
+template <class NextLayer>
+void BasicWebSocketSession<NextLayer>::showTourFrame(const TourFrame& frame) {
+    net::post(mSocket.get_executor(), [self = sharedThis(), frame]() mutable {
         if (self->mTourRole != TourRole::Viewing || self->mClosing || self->mFinished) {
             return;
         }
         // The unsent tour frame, if one waits behind what is being written,
         // is replaced: a slow viewer skips frames, it never queues them.
-        switch (self->mOutgoing.pushTourFrame(*header, std::move(jpeg), self->mWriting ? 1 : 0)) {
+        const std::size_t inFlight = self->mWriting ? 1 : 0;
+        const TourChain::Choice choice =
+            self->mTourChain.take(frame, self->mOutgoing.hasUnsentTourFrame(inFlight));
+        if (choice.requestKeyframe) {
+            self->mState.tours.requestKeyframe(self->mTour);
+        }
+        std::string header = choice.unit ? *frame.unitHeader : *frame.header;
+        SharedJpeg picture = choice.unit ? std::move(frame.unit) : std::move(frame.jpeg);
+        switch (self->mOutgoing.pushTourFrame(std::move(header), std::move(picture), inFlight)) {
         case OutgoingQueue::TourPush::Replaced:
             self->mState.metrics.tourFramesSkipped.fetch_add(1);
             break;

@@ -3,6 +3,8 @@
 #include <marion/codec/ImageCodec.h>
 #include <marion/core/FaultInjection.h>
 
+#include <spdlog/spdlog.h>
+
 #include <chrono>
 #include <stdexcept>
 #include <utility>
@@ -82,6 +84,19 @@ void FrameEncoder::run(const std::stop_token& stop) {
             job->frame.encodeMs =
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
                     .count();
+            if (sink && job->tourVideo && !encoded.jpeg.empty()) {
+                // After the presenter's own frame is timed: its encode_ms is
+                // its JPEG's; the unit says its own.
+                try {
+                    encoded.tourVideo =
+                        job->tourVideo->encode(job->pixels, job->quality, encoded.tourOrder);
+                } catch (const std::exception& e) {
+                    // The stream's next frame is an IDR; its viewers get this
+                    // one's JPEG.
+                    spdlog::warn("worker {}: H.264 encoding of a tour frame failed: {}", mWorker,
+                                 e.what());
+                }
+            }
         }
         mDone(*job, sink, std::move(encoded));
     }

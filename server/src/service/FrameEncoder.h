@@ -44,6 +44,9 @@ struct EncodeJob {
     std::optional<double> deadlineMs;       // the render was placed under
     // The connection's H.264 stream when this frame goes to it as H.264.
     std::shared_ptr<VideoStream> video;
+    // The stream of the tour the connection presents, when this JPEG frame
+    // goes to the tour's H.264 viewers too.
+    std::shared_ptr<VideoStream> tourVideo;
 };
 
 // What a job was encoded into. With a video unit, `order` holds its
@@ -52,6 +55,10 @@ struct EncodedFrame {
     std::vector<std::uint8_t> jpeg; // empty: not wanted (or an error)
     std::optional<VideoStream::Unit> video;
     std::unique_lock<std::mutex> order;
+    // The tour's unit (a failure leaves it out: the JPEG still goes), and
+    // its stream's lock, held alike.
+    std::optional<VideoStream::Unit> tourVideo;
+    std::unique_lock<std::mutex> tourOrder;
     std::optional<ProtocolError> error;
 };
 

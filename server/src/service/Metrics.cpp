@@ -195,6 +195,9 @@ std::string Metrics::prometheusText(const std::vector<WorkerSample>& workers,
            "Tour frames a slow viewer skipped (replaced unsent by a newer one).");
     sample(out, "marion_tour_frames_skipped_total", "",
            tourFramesSkipped.load(std::memory_order_relaxed));
+    header(out, "marion_tour_keyframe_requests_total", "counter",
+           "IDRs of a tour's H.264 stream asked for by viewers that fell behind.");
+    sample(out, "marion_tour_keyframe_requests_total", "", tours.keyframeRequests);
     return out;
 }
 

@@ -40,8 +40,9 @@ struct WorkerSample {
 struct TourStats {
     std::size_t tours = 0;
     std::size_t viewers = 0;
-    std::uint64_t framesPresented = 0; // frames of presenters, each sent to all its viewers
-    std::uint64_t framesSent = 0;      // copies handed to viewers (before any skipping)
+    std::uint64_t framesPresented = 0;  // frames of presenters, each sent to all its viewers
+    std::uint64_t framesSent = 0;       // copies handed to viewers (before any skipping)
+    std::uint64_t keyframeRequests = 0; // IDRs asked for by H.264 viewers that fell behind
 };
 
 class Metrics {

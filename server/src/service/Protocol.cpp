@@ -394,6 +394,14 @@ ClientMessage tour(const json& message) {
                                      jsonTypeName(*id)};
         }
         tour.tour = id->get<std::string>();
+        if (const auto keyframe = message.find("keyframe"); keyframe != message.end()) {
+            if (!keyframe->is_boolean()) {
+                return ProtocolError{std::nullopt, ErrorCode::BadType,
+                                     std::string("tour.keyframe must be a boolean, not ") +
+                                         jsonTypeName(*keyframe)};
+            }
+            tour.keyframe = keyframe->get<bool>();
+        }
     } else {
         return ProtocolError{std::nullopt, ErrorCode::OutOfRange,
                              "tour.action must be \"start\", \"join\" or \"leave\", not \"" +

@@ -111,6 +111,9 @@ struct TourMessage {
     Action action = Action::Start;
     std::string tour; // the id, for join
     std::string key;  // the presenter's secret, for start (empty: none)
+    // For join: the viewer's H.264 decoder lost its place, the tour's next
+    // frame should be an IDR.
+    bool keyframe = false;
 };
 
 using ClientMessage = std::variant<HelloMessage, RenderMessage, TourMessage, ProtocolError>;

@@ -26,14 +26,31 @@ class VideoStream;
 class FrameSink {
 public:
     virtual ~FrameSink() = default;
-    // A "frame" text message and the picture (a JPEG or an H.264 unit) that
-    // must follow it at once.
-    virtual void sendFrame(std::string header, SharedJpeg picture) = 0;
+    // A "frame" text message and the JPEG that must follow it at once.
+    virtual void sendFrame(std::string header, SharedJpeg jpeg) = 0;
+    // The same for the next access unit of the connection's H.264 stream.
+    virtual void sendVideoFrame(std::string header, SharedJpeg unit) {
+        sendFrame(std::move(header), std::move(unit));
+    }
+    // A JPEG frame of a connection that presents a guided tour, with the
+    // same frame as the next unit of its tour's H.264 stream
+    // (tourVideoStream()), for the tour's H.264 viewers.
+    struct TourUnit {
+        std::string header; // the unit's "frame" message
+        SharedJpeg bytes;
+        bool keyframe = false;
+    };
+    virtual void sendPresentedFrame(std::string header, SharedJpeg jpeg, TourUnit /*unit*/) {
+        sendFrame(std::move(header), std::move(jpeg));
+    }
     // An "error" (or other text) answer.
     virtual void sendText(std::string message) = 0;
     // The connection's H.264 stream, for frames whose codec is H.264; null
     // when it takes JPEG only. From any thread.
     [[nodiscard]] virtual std::shared_ptr<VideoStream> videoStream() { return nullptr; }
+    // The H.264 stream of the tour this connection presents, when the tour
+    // has H.264 viewers; null otherwise. From any thread.
+    [[nodiscard]] virtual std::shared_ptr<VideoStream> tourVideoStream() { return nullptr; }
 };
 
 struct RenderJob {

@@ -450,6 +450,8 @@ bool RenderWorker::renderOne(GlState& gl, Taken taken) {
         encode->deadlineMs = job.deadlineMs;
         if (sink && message.codec == FrameCodec::H264) {
             encode->video = sink->videoStream();
+        } else if (sink) {
+            encode->tourVideo = sink->tourVideoStream();
         }
         mEncoder.push(std::move(encode));
     } catch (const ConfigError& error) {
@@ -516,25 +518,40 @@ void RenderWorker::deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sin
         return;
     }
     if (encoded.video) {
-        FrameInfo frame = job.frame;
-        frame.codec = FrameCodec::H264;
-        frame.keyframe = encoded.video->keyframe;
-        frame.bytes = encoded.video->bytes.size();
+        FrameInfo frame = videoFrame(job.frame, *encoded.video);
         mMetrics.frameBytes.fetch_add(frame.bytes);
-        mMetrics.h264Frames.fetch_add(1);
-        mMetrics.h264Bytes.fetch_add(frame.bytes);
-        if (frame.keyframe) {
-            mMetrics.h264Keyframes.fetch_add(1);
-        }
-        mMetrics.h264EncodeSeconds.observe(encoded.video->ms * 1e-3);
         // Under the stream's lock (encoded.order): units leave in the order
         // they were coded.
-        sink->sendFrame(frameJson(frame), std::make_shared<const std::vector<std::uint8_t>>(
-                                              std::move(encoded.video->bytes)));
+        sink->sendVideoFrame(frameJson(frame), std::make_shared<const std::vector<std::uint8_t>>(
+                                                   std::move(encoded.video->bytes)));
+    } else if (encoded.tourVideo) {
+        mMetrics.frameBytes.fetch_add(jpeg->size());
+        FrameInfo unit = videoFrame(job.frame, *encoded.tourVideo);
+        unit.encodeMs = encoded.tourVideo->ms; // the JPEG's is the presenter's
+        // Under the tour stream's lock (encoded.tourOrder), alike.
+        sink->sendPresentedFrame(
+            frameJson(job.frame), jpeg,
+            {frameJson(unit),
+             std::make_shared<const std::vector<std::uint8_t>>(std::move(encoded.tourVideo->bytes)),
+             unit.keyframe});
     } else {
         mMetrics.frameBytes.fetch_add(jpeg->size());
         sink->sendFrame(frameJson(job.frame), jpeg);
     }
+}
+
+FrameInfo RenderWorker::videoFrame(const FrameInfo& frame, const VideoStream::Unit& unit) {
+    FrameInfo video = frame;
+    video.codec = FrameCodec::H264;
+    video.keyframe = unit.keyframe;
+    video.bytes = unit.bytes.size();
+    mMetrics.h264Frames.fetch_add(1);
+    mMetrics.h264Bytes.fetch_add(video.bytes);
+    if (video.keyframe) {
+        mMetrics.h264Keyframes.fetch_add(1);
+    }
+    mMetrics.h264EncodeSeconds.observe(unit.ms * 1e-3);
+    return video;
 }
 
 void RenderWorker::waitForSlots(GlState& gl, bool all) {

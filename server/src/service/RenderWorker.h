@@ -142,6 +142,8 @@ private:
     // JPEG to the client and the frame cache, or its error.
     void deliver(EncodeJob& job, const std::shared_ptr<FrameSink>& sink, EncodedFrame encoded);
     void fail(const std::shared_ptr<FrameSink>& sink, const ProtocolError& error);
+    // `frame` as an H.264 `unit`, counted in the H.264 metrics.
+    [[nodiscard]] FrameInfo videoFrame(const FrameInfo& frame, const VideoStream::Unit& unit);
 
     const int mIndex;
     const int mDevice;
