@@ -18,7 +18,6 @@ import argparse
 import asyncio
 import csv
 import json
-import math
 import os
 import statistics
 import sys
