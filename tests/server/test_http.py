@@ -10,6 +10,7 @@ one from --operator-token-file, which is never logged or shown.
 """
 import os
 import pathlib
+import socket
 import subprocess
 import tempfile
 import unittest
@@ -311,6 +312,30 @@ class Http(ServerTestCase):
         self.assertEqual(status, 400)
 
     # --- operator actions without a token --------------------------------------
+
+    async def test_a_body_refused_unread_still_gets_its_answer(self):
+        # The answer (413) comes as soon as the header says too much; the
+        # client, a proxy say, is still sending the body. The server reads
+        # and drops the rest before it closes: closing with it unread would
+        # reset the connection under the answer (nginx then says 502).
+        sock = socket.create_connection((self.server.host, self.server.port), timeout=10)
+        body = b"x" * (600 * 1024)  # over the 64 KiB a body may have, within the 1 MiB dropped
+        sock.sendall(b"PUT /api/views/big HTTP/1.1\r\nHost: x\r\nContent-Type: "
+                     b"application/json\r\nContent-Length: %d\r\n\r\n" % len(body))
+        sent = 0
+        try:
+            while sent < len(body):
+                sent += sock.send(body[sent:sent + 65536])
+        except (BrokenPipeError, ConnectionResetError) as error:
+            self.fail(f"the server reset the connection after {sent} bytes of the body: {error}")
+        answer = b""
+        while True:
+            chunk = sock.recv(65536)
+            if not chunk:
+                break
+            answer += chunk
+        sock.close()
+        self.assertTrue(answer.startswith(b"HTTP/1.1 413"), answer[:200])
 
     async def test_operator_actions_are_disabled_without_a_token(self):
         for path in ("/api/drain", "/api/reload"):

@@ -22,6 +22,9 @@ constexpr auto BODY_TIMEOUT = std::chrono::seconds(30);
 constexpr std::uint32_t MAX_HEADER_BYTES = 16 * 1024;
 // The largest body any endpoint takes: an authored preset or story.
 constexpr std::uint64_t MAX_BODY_BYTES = PresetAuthoring::MAX_BODY_BYTES;
+// What a closing connection still reads and drops (close()).
+constexpr auto LINGER_TIMEOUT = std::chrono::seconds(1);
+constexpr std::size_t LINGER_BYTES = 1024 * 1024;
 } // namespace
 
 HttpSession::HttpSession(net::ip::tcp::socket&& socket, ServerState& state)
@@ -139,6 +142,20 @@ template <class Body> void HttpSession::send(http::response<Body> response) {
 void HttpSession::close() {
     beast::error_code ignored;
     mStream.socket().shutdown(net::ip::tcp::socket::shutdown_send, ignored);
+    mStream.expires_after(LINGER_TIMEOUT);
+    drain();
+}
+
+void HttpSession::drain() {
+    mStream.async_read_some(net::buffer(mDiscard), [self = shared_from_this()](
+                                                       beast::error_code error, std::size_t bytes) {
+        self->mDrained += bytes;
+        // The end of its stream, the deadline or enough: the session ends and
+        // the socket closes.
+        if (!error && self->mDrained < LINGER_BYTES) {
+            self->drain();
+        }
+    });
 }
 
 } // namespace marion::server
