@@ -142,12 +142,17 @@ add_dependencies(marion-server-tests marion-scenes)
 # cell06 and the 30-cell label field through processCell, OME-Zarr copies of
 # cell06. Minutes under the sanitizers' Debug builds (cell06's mitochondria
 # alone take 130 s under ASan), so the sanitizer presets leave the label
-# out; the synthetic unit tests run the same code there.
-file(GLOB marion_realdata_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/realdata/*.cpp)
-# Three files with helpers of the same names: no unity batch to gain.
-set_source_files_properties(${marion_realdata_sources} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-marion_test(marion-realdata-tests LABELS realdata GL_LABELS realdata SOURCES ${marion_realdata_sources} LIBRARIES marion_cell_render)
-add_dependencies(marion-realdata-tests marion-scenes)
+# out, and do not build it (MARION_REALDATA_TESTS OFF); the synthetic unit
+# tests run the same code there.
+option(MARION_REALDATA_TESTS "Build marion-realdata-tests (tests/realdata)" ON)
+if(MARION_REALDATA_TESTS)
+    file(GLOB marion_realdata_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/realdata/*.cpp)
+    # Three files with helpers of the same names: no unity batch to gain.
+    set_source_files_properties(${marion_realdata_sources} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+    marion_test(marion-realdata-tests LABELS realdata GL_LABELS realdata
+        SOURCES ${marion_realdata_sources} LIBRARIES marion_cell_render)
+    add_dependencies(marion-realdata-tests marion-scenes)
+endif()
 
 file(GLOB marion_golden_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/golden/*.cpp)
 marion_test(marion-golden-tests GL_LABELS "gl;golden" SOURCES ${marion_golden_sources} LIBRARIES marion_cell_render)
