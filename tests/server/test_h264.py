@@ -433,7 +433,9 @@ class Tour(ServerTestCase):
                                "the slow viewer to join")
         width, height = 1280, 720
         jpegs = {}
-        for step in range(14):
+        # Some 60 KB a unit: eight are more than the kernel holds unsent
+        # (--tcp-unsent-bytes) with a window of 4 KiB.
+        for step in range(8):
             id, jpeg = await self.present(presenter, step, width, height, quality=100)
             jpegs[id] = jpeg
         verbose(f"{metric(self.server, 'marion_h264_bytes_total')} bytes of H.264 sent")
@@ -460,7 +462,7 @@ class Tour(ServerTestCase):
 
         # Reading again, it is back on H.264 within a second's frames (the
         # same size: a new one would be an IDR anyway).
-        for step in range(14, 40):
+        for step in range(8, 40):
             id, jpegs[id] = await self.present(presenter, step, width, height, quality=100)
             received = marion_server.raw_ws_read_messages(slow, quiet_s=0.2)
             got = [(received[i], received[i + 1]) for i in range(len(received) - 1)
