@@ -19,6 +19,8 @@ original).
 import asyncio
 import json
 import math
+import socket
+import threading
 
 import av
 
@@ -316,6 +318,48 @@ async def tour_join(viewer, tour, **fields):
             return message
 
 
+class ViewerReader(threading.Thread):
+    """Reads a raw WebSocket's messages as they come, on a thread of its own."""
+
+    def __init__(self, sock):
+        super().__init__(daemon=True)
+        self.sock = sock
+        self.messages = []
+        self.lock = threading.Lock()
+        self.stopping = threading.Event()
+        self.start()
+
+    def run(self):
+        buffer = bytearray()
+        self.sock.settimeout(0.1)
+        while not self.stopping.is_set():
+            try:
+                chunk = self.sock.recv(1 << 20)
+            except socket.timeout:
+                continue
+            if not chunk:
+                return
+            buffer += chunk
+            for opcode, payload in marion_server.raw_ws_take_frames(buffer):
+                with self.lock:
+                    self.messages.append(json.loads(payload) if opcode == 0x1 else payload)
+
+    def read(self):
+        """The messages read so far."""
+        with self.lock:
+            return list(self.messages)
+
+    def stop(self):
+        self.stopping.set()
+        self.join(timeout=5)
+
+
+def frames_of(messages):
+    """The (frame message, picture) pairs among raw messages."""
+    return [(m, messages[i + 1]) for i, m in enumerate(messages[:-1])
+            if isinstance(m, dict) and m.get("type") == "frame"]
+
+
 def metric(server, name):
     return server.metrics()[0][name].total()
 
@@ -442,38 +486,36 @@ class Tour(ServerTestCase):
         self.assertGreater(metric(self.server, "marion_tour_frames_skipped_total"), 0)
         self.assertGreater(metric(self.server, "marion_tour_keyframe_requests_total"), 0)
 
-        # What it got, read at last: every unit decodes in order to its
-        # frame's picture (no unit a predicted one needs was skipped), and
-        # what it could not take as H.264 it got as JPEG.
+        # What it got, read at last: what it could not take as H.264 it got
+        # as JPEG, and it started on the IDR of its join.
         received = marion_server.raw_ws_read_messages(slow, pending)
-        frames = [(received[i], received[i + 1]) for i in range(len(received) - 1)
-                  if isinstance(received[i], dict) and received[i]["type"] == "frame"]
+        frames = frames_of(received)
         self.assertGreater(len(frames), 1)
+        codecs = [message["codec"] for message, _ in frames]
+        self.assertEqual(codecs[0], "h264")
+        verbose(f"the slow viewer got {' '.join(codecs)} of {len(jpegs)} frames")
+
+        # Reading again (all the time now, as a client does), it is back on
+        # H.264 within a second's frames (the same size: a new one would be
+        # an IDR anyway).
+        reader = ViewerReader(slow)
+        try:
+            for step in range(8, 40):
+                id, jpegs[id] = await self.present(presenter, step, width, height, quality=100)
+                if any(m["codec"] == "h264" for m, _ in frames_of(reader.read())):
+                    break
+            else:
+                self.fail("the viewer that fell behind did not get H.264 again")
+        finally:
+            reader.stop()
+        # Every unit it got, from first to last, decodes in order to its
+        # frame's picture: no unit a predicted one needs was skipped.
         decoder = Decoder()
-        codecs = []
-        for message, picture in frames:
+        for message, picture in frames + frames_of(reader.read()):
             if message["codec"] == "h264":
                 self.check_unit(decoder, message, picture, jpegs[message["id"]], width, height)
             else:
                 self.assertEqual(picture, jpegs[message["id"]])
-            codecs.append(message["codec"])
-        self.assertEqual(codecs[0], "h264")  # the IDR of its join
-        verbose(f"the slow viewer got {' '.join(codecs)} of {len(jpegs)} frames")
-
-        # Reading again, it is back on H.264 within a second's frames (the
-        # same size: a new one would be an IDR anyway).
-        for step in range(8, 40):
-            id, jpegs[id] = await self.present(presenter, step, width, height, quality=100)
-            received = marion_server.raw_ws_read_messages(slow, quiet_s=0.2)
-            got = [(received[i], received[i + 1]) for i in range(len(received) - 1)
-                   if isinstance(received[i], dict) and received[i]["type"] == "frame"]
-            keyframes = [(m, u) for m, u in got if m["codec"] == "h264" and m["keyframe"]]
-            if keyframes:
-                message, unit = keyframes[0]
-                self.check_unit(Decoder(), message, unit, jpegs[message["id"]], width, height)
-                break
-        else:
-            self.fail("no keyframe came back to the viewer that fell behind")
         slow.close()
 
 
