@@ -30,14 +30,20 @@ if(MARION_SANITIZE STREQUAL "thread")
     set(marion_server_test_sanitizer_env
         ";TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:detect_deadlocks=0")
 endif()
-# Every module runs in the release tier; each sanitizer tier runs the
-# modules where what it finds lives (labels `races` and `memory`, taken by the
-# tsan and asan test presets). ThreadSanitizer: where threads meet, as
-# sessions, render workers, encoders, the cost sampler, reloads, watchers and
-# shutdown do; not the single-connection checks of HTTP, limits and framing.
-# AddressSanitizer: where outside bytes are parsed and buffers change hands;
-# not the cost sampler (its table's files are CostTableStoreTest's, in the
-# asan unit tests) or the reload watchers (scene_reload unloads the code).
+# Each sanitizer tier runs the modules where what it finds lives (labels
+# `races` and `memory`, taken by the tsan and asan test presets).
+# ThreadSanitizer: where threads meet, as sessions, render workers, encoders,
+# the cost sampler, reloads, watchers and shutdown do; not the
+# single-connection checks of HTTP, limits and framing. AddressSanitizer:
+# where outside bytes are parsed and buffers change hands; not the cost
+# sampler (its table's files are CostTableStoreTest's, in the asan unit
+# tests) or the reload watchers (scene_reload unloads the code). Every module
+# runs twice: the release tier runs those that one sanitizer tier leaves out
+# (a module both run is labelled `sanitized`, which the release test preset
+# leaves out); the release server itself is what the browser and deploy
+# tests drive through every feature. The test run is CPU-bound from end to
+# end (README.md, "Building by hand"), so a third run of a module is time
+# every other test waits for.
 set(marion_server_modules_races protocol shutdown balancer shader_reload scene_reload watch_data
     views authoring render_jobs frame_cache reprojection h264 tours faults load)
 set(marion_server_modules_memory protocol http limits shutdown scene_reload views authoring
@@ -50,6 +56,9 @@ foreach(module protocol http limits shutdown balancer shader_reload scene_reload
     endif()
     if(module IN_LIST marion_server_modules_memory)
         list(APPEND labels memory)
+    endif()
+    if(module IN_LIST marion_server_modules_races AND module IN_LIST marion_server_modules_memory)
+        list(APPEND labels sanitized)
     endif()
     add_test(NAME server.${module}
         COMMAND ${MARION_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_${module}.py
