@@ -70,6 +70,7 @@ function(marion_stage name)
         CXX_VISIBILITY_PRESET hidden
         VISIBILITY_INLINES_HIDDEN ON)
     marion_target_settings(${target})
+    marion_unity_build(${target})
     set(MARION_PIPELINE_STAGES ${MARION_PIPELINE_STAGES} ${name} PARENT_SCOPE)
 endfunction()
 
@@ -108,6 +109,16 @@ target_compile_definitions(marion_scene
         # The cell's plugins, named once: by their targets in scenes/.
         MARION_DATA_SCENE_FILE="$<TARGET_FILE_NAME:marion-cell-data>"
         MARION_RENDER_SCENE_FILE="$<TARGET_FILE_NAME:marion-cell-render>")
+
+# Under MARION_UNITY_BUILD these compile on their own: each has a file-local
+# helper another file of its stage names too (Reader, mapForWriting,
+# COLOUR/OPACITY), or a pimpl holding file-local types, which GCC refuses
+# inside a batch (-Wsubobject-linkage).
+set_source_files_properties(
+    codec/src/ImageCodec.cpp codec/src/VideoCodec.cpp data/src/Manifest.cpp
+    render/src/GpuMesh.cpp render/src/SurfaceRenderer.cpp render/src/VolumeRenderer.cpp
+    TARGET_DIRECTORY marion_codec marion_data marion_render
+    PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 # marion::pipeline — every stage but core as one shared library that host
 # applications (marion-server, the programs in tools/, the scenes) link. The
