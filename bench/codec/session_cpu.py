@@ -32,15 +32,6 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) * TICK_S
 
 
-def metric(http, name):
-    total = 0.0
-    with load.urllib.request.urlopen(http + "/metrics", timeout=30) as answer:
-        for line in answer.read().decode().splitlines():
-            if line.startswith((name + " ", name + "{")):
-                total += float(line.rsplit(None, 1)[1])
-    return total
-
-
 async def drag(url, http, pid, welcome, codec, width, height, seconds):
     ws = await load.connect(url)
     await ws.send(json.dumps({"type": "hello", "codecs": [codec]}))
@@ -69,7 +60,7 @@ async def drag(url, http, pid, welcome, codec, width, height, seconds):
     for _ in range(3):  # warm-up: the first H.264 frame is an IDR
         await one()
     frames = received = 0
-    encode_before = metric(http, "marion_encode_seconds_sum")
+    encode_before = load.metric(http, "marion_encode_seconds_sum")
     cpu_before = cpu_seconds(pid)
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -90,7 +81,7 @@ def settled_growth(http, name, before):
     """The metric's growth over the run (the last frame's sample lands just
     after its answer is sent)."""
     time.sleep(0.2)
-    return metric(http, name) - before
+    return load.metric(http, name) - before
 
 
 async def run(url, args, pid):

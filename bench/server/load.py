@@ -146,6 +146,16 @@ def start_server(binary, extra):
     raise SystemExit(f"{binary}: not ready (with its cost table) within 600 s")
 
 
+def metric(http, name):
+    """The sum of a metric's samples over its labels (workers)."""
+    total = 0.0
+    with urllib.request.urlopen(http + "/metrics", timeout=30) as answer:
+        for line in answer.read().decode().splitlines():
+            if line.startswith((name + " ", name + "{")):
+                total += float(line.rsplit(None, 1)[1])
+    return total
+
+
 def get_json(url):
     """The JSON body of GET url."""
     with urllib.request.urlopen(url, timeout=30) as answer:

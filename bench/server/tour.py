@@ -39,16 +39,6 @@ def parse_args():
     return parser.parse_args()
 
 
-def metric(http, name):
-    """The sum of a metric's samples over its labels (workers)."""
-    total = 0.0
-    with load.urllib.request.urlopen(http + "/metrics", timeout=30) as answer:
-        for line in answer.read().decode().splitlines():
-            if line.startswith((name + " ", name + "{")):
-                total += float(line.rsplit(None, 1)[1])
-    return total
-
-
 async def viewer(url, tour, codec, counts, received, index, stop):
     ws = await load.connect(url)
     await ws.send(json.dumps({"type": "hello", "codecs": [codec]}))
@@ -81,7 +71,7 @@ async def run_point(url, http, welcome, viewers, codec, args):
     round_trips = []
     tasks = [asyncio.create_task(viewer(url, tour, codec, counts, received, i, stop))
              for i in range(viewers)]
-    while metric(http, "marion_tour_viewers") < viewers:
+    while load.metric(http, "marion_tour_viewers") < viewers:
         await asyncio.sleep(0.05)
     renders_before = skipped_before = 0.0
     presented = 0
@@ -92,8 +82,8 @@ async def run_point(url, http, welcome, viewers, codec, args):
         now = time.perf_counter() - start
         if now >= warmup and not stop.counting:
             stop.counting = True
-            renders_before = metric(http, "marion_frames_total")
-            skipped_before = metric(http, "marion_tour_frames_skipped_total")
+            renders_before = load.metric(http, "marion_frames_total")
+            skipped_before = load.metric(http, "marion_tour_frames_skipped_total")
             counted_from = time.perf_counter()
         if now >= warmup + args.seconds:
             break
@@ -111,8 +101,8 @@ async def run_point(url, http, welcome, viewers, codec, args):
             round_trips.append((time.perf_counter() - sent) * 1000)
     seconds = time.perf_counter() - counted_from
     stop.counting = False
-    renders = metric(http, "marion_frames_total") - renders_before
-    skipped = metric(http, "marion_tour_frames_skipped_total") - skipped_before
+    renders = load.metric(http, "marion_frames_total") - renders_before
+    skipped = load.metric(http, "marion_tour_frames_skipped_total") - skipped_before
     stop.set()
     await asyncio.gather(*tasks)
     await presenter.close()
