@@ -15,6 +15,12 @@ option(MARION_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
 option(MARION_UNITY_BUILD "Unity-build the test programs and the server library" OFF)
 set(MARION_SANITIZE "" CACHE STRING "Sanitizers for Marion's targets: '', 'address', 'thread'")
 set_property(CACHE MARION_SANITIZE PROPERTY STRINGS "" address thread)
+# The test programs' optimisation level (-O0, -O1...; empty: the build
+# type's). They drive the libraries, which keep theirs; most of their own
+# code is GoogleTest's and Boost.Beast's templates, quick to run and slow to
+# optimise (a server-test batch under ASan: 74 s to compile at -O1, 25 s at
+# -O0). The presets set it; it never touches what ships.
+set(MARION_TEST_OPTIMIZATION "" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -22,6 +22,7 @@ target_compile_definitions(marion_test_support PUBLIC
     MARION_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     MARION_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 marion_target_settings(marion_test_support)
+target_compile_options(marion_test_support PRIVATE ${MARION_TEST_OPTIMIZATION})
 
 # marion_test(NAME [LABELS <labels>] [GL_LABELS <labels>] SOURCES <files>
 #             [LIBRARIES <targets>] [SLOW <regex>])
@@ -45,6 +46,7 @@ function(marion_test name)
     add_executable(${name} ${ARG_SOURCES})
     target_link_libraries(${name} PRIVATE marion_test_support GTest::gtest_main ${ARG_LIBRARIES})
     marion_target_settings(${name})
+    target_compile_options(${name} PRIVATE ${MARION_TEST_OPTIMIZATION})
     marion_unity_build(${name})
     gtest_discover_tests(${name}
         DISCOVERY_MODE PRE_TEST
