@@ -2,13 +2,21 @@
 // renders at device pixels when the frame budget allows and scales down only
 // as much as it must: from each interactive frame's own figures (queue_ms,
 // render_ms, encode_ms, bytes) and its measured round trip it learns the
-// link (a fixed round trip and a transfer rate, fitted over the last frames)
+// link (a fixed round trip and a transfer rate: the picture's bytes come
+// after its frame message, so the time between the two is their transfer)
 // and how the server's time grows with pixels, and picks the largest step
 // of a ladder of scales whose predicted round trip stays within the budget
 // (default 50 ms; on a link whose own round trip is longer, 1.5 times that,
 // so that pixels are judged by what they add). It steps down at once when over, up only when the next
 // step would stay under 85 % of the budget and no sooner than a second after
 // the last change: each change of size costs an H.264 stream an IDR.
+//
+// It also says how many renders to keep in flight (pipelineDepth()): at
+// least the link's bandwidth-delay product in frames, and more while more
+// pay: a pipeline one deeper is tried for a few frames and kept only if it
+// brings 15 % more frames a second (a lossy link's TCP carries a lone frame
+// slower than the link's rate, so the product alone underestimates it); one
+// that did not pay is tried again after a hold that doubles each time.
 
 export const DEFAULT_BUDGET_MS = 50;
 // The factor on each side of the device-pixel size, largest first.
@@ -16,6 +24,16 @@ export const LADDER = [1, 0.85, 0.71, 0.6, 0.5, 0.42, 0.35, 0.3, 0.25];
 const SAMPLES = 8;
 const UP_HEADROOM = 0.85;
 const HOLD_MS = 1000;
+// The most renders pipelineDepth() keeps in flight.
+export const MAX_DEPTH = 6;
+// A deeper pipeline is kept when it brings this many times the frames/s.
+const PROBE_GAIN = 1.15;
+// Frames a depth is measured over (at least twice the depth).
+const EPOCH_FRAMES = 8;
+// A pause in the interaction longer than this restarts the measurement.
+const EPOCH_GAP_MS = 500;
+const PROBE_HOLD_MS = 4000;
+const PROBE_HOLD_MAX_MS = 64000;
 
 /**
  * @typedef {object} BudgetSample
@@ -23,16 +41,23 @@ const HOLD_MS = 1000;
  * @property {number} serverMs  queue_ms + render_ms + encode_ms
  * @property {number} bytes
  * @property {number} roundTripMs  request sent to picture received
+ * @property {number} [headerMs]  request sent to the frame message received
  */
 
 export class FrameBudget {
-    /** @param {{budgetMs?: number}} [options] */
+    /** @param {{budgetMs?: number, maxDepth?: number}} [options] */
     constructor(options = {}) {
         this.budgetMs = options.budgetMs > 0 ? options.budgetMs : DEFAULT_BUDGET_MS;
+        this.maxDepth = options.maxDepth >= 1 ? Math.floor(options.maxDepth) : MAX_DEPTH;
         /** The ladder step in force (LADDER[step] is the scale). */
         this.step = 0;
         this._samples = [];
         this._changedAt = -Infinity;
+        this._depth = 1;
+        this._epoch = null;       // {depth, frames, firstAt, lastAt}
+        this._probe = null;       // {from, fps}: the depth tried from, and its frames/s
+        this._probeAt = 0;        // no probe before this time
+        this._probeHoldMs = PROBE_HOLD_MS;
     }
 
     /** The factor on each side of the device-pixel size for interactive frames. */
@@ -58,6 +83,7 @@ export class FrameBudget {
         if (this._samples.length < 3) {
             return false;
         }
+        this._steerDepth(now);
         const budget = Math.max(this.budgetMs, 1.5 * this.model().rttMs);
         const current = this.predict(this.scale);
         let step = this.step;
@@ -75,6 +101,10 @@ export class FrameBudget {
         }
         this.step = step;
         this._changedAt = now;
+        // Frames of another size fill the link otherwise: measure anew.
+        this._depth = this.bandwidthDelayDepth();
+        this._epoch = null;
+        this._probe = null;
         return true;
     }
 
@@ -103,9 +133,12 @@ export class FrameBudget {
             return null;
         }
         // The network's share, net = round trip - server time = rtt + bytes x
-        // msPerByte, fitted by least squares over the frames (their bytes
-        // differ: keyframes, detail); a slope the frames cannot tell (all of
-        // one size) is taken as the steepest the fastest frame allows.
+        // msPerByte. The rate is the frames' bytes over the time they took
+        // after their frame messages, where each says so (that also counts
+        // the stalls of a lossy link); otherwise it is fitted by least
+        // squares over the frames (their bytes differ: keyframes, detail),
+        // and a slope the frames cannot tell (all of one size) is taken as
+        // half the fastest frame's network time.
         let sumB = 0;
         let sumN = 0;
         for (const s of this._samples) {
@@ -123,8 +156,9 @@ export class FrameBudget {
             sxy += (s.bytes - meanB) * (net - meanN);
             fastest = Math.min(fastest, net);
         }
-        let msPerByte = sxx > 0.05 * meanB * meanB ? sxy / sxx : 0;
-        if (!(msPerByte > 0)) {
+        const measured = transferMsPerByte(this._samples);
+        let msPerByte = measured ?? (sxx > 0.05 * meanB * meanB ? sxy / sxx : 0);
+        if (measured === null && !(msPerByte > 0)) {
             // One size and one kind of frame: split the fastest frame's
             // network time evenly between latency and transfer.
             msPerByte = 0.5 * fastest / meanB;
@@ -151,13 +185,22 @@ export class FrameBudget {
     }
 
     /**
-     * How many renders to keep in flight: one, plus as many as the slower of
-     * the server and the link turns out while a frame crosses the link's own
-     * round trip (its bandwidth-delay product in frames), at most 3; more
-     * would wait in the link's queue and add their wait to every frame.
+     * How many renders to keep in flight (at most maxDepth): the
+     * bandwidth-delay product, or more where a deeper pipeline was tried and
+     * brought more frames a second.
      * @returns {number}
      */
     pipelineDepth() {
+        return Math.max(this._depth, this.bandwidthDelayDepth());
+    }
+
+    /**
+     * One, plus as many frames as the slower of the server and the link
+     * turns out while a frame crosses the link's own round trip (its
+     * bandwidth-delay product in frames), at most maxDepth.
+     * @returns {number}
+     */
+    bandwidthDelayDepth() {
         const model = this.model();
         if (!model) {
             return 1;
@@ -166,6 +209,56 @@ export class FrameBudget {
         const serverMs = pixels * model.serverMsPerPixel;
         const transferMs = pixels * model.bytesPerPixel * model.msPerByte;
         const slowest = Math.max(serverMs, transferMs, 1);
-        return Math.max(1, Math.min(3, 1 + Math.floor(model.minRttMs / slowest)));
+        return Math.max(1, Math.min(this.maxDepth, 1 + Math.floor(model.minRttMs / slowest)));
     }
+
+    // Measures frames/s at the depth in force over an epoch of frames; at
+    // its end keeps or undoes a probe, or starts one a step deeper.
+    _steerDepth(now) {
+        const depth = this.pipelineDepth();
+        const epoch = this._epoch;
+        if (!epoch || epoch.depth !== depth || now - epoch.lastAt > EPOCH_GAP_MS) {
+            // A new depth, or the user paused: frames/s from here.
+            this._epoch = {depth, frames: 1, firstAt: now, lastAt: now};
+            return;
+        }
+        epoch.frames += 1;
+        epoch.lastAt = now;
+        if (epoch.frames < Math.max(EPOCH_FRAMES, 2 * depth)) {
+            return;
+        }
+        const fps = (epoch.frames - 1) * 1000 / Math.max(now - epoch.firstAt, 1);
+        this._epoch = null;
+        const probe = this._probe;
+        this._probe = null;
+        if (probe) {
+            if (fps < PROBE_GAIN * probe.fps) {
+                this._depth = probe.from;
+                this._probeAt = now + this._probeHoldMs;
+                this._probeHoldMs = Math.min(2 * this._probeHoldMs, PROBE_HOLD_MAX_MS);
+                return;
+            }
+            this._probeHoldMs = PROBE_HOLD_MS;
+        }
+        if (depth < this.maxDepth && now >= this._probeAt) {
+            this._probe = {from: depth, fps};
+            this._depth = depth + 1;
+        }
+    }
+}
+
+// The link's ms a byte from the pictures' transfers after their frame
+// messages (0 on a link that brings both at once), or null where a frame
+// does not say when its message came.
+function transferMsPerByte(samples) {
+    let bytes = 0;
+    let ms = 0;
+    for (const s of samples) {
+        if (!(s.headerMs >= 0) || !(s.headerMs <= s.roundTripMs)) {
+            return null;
+        }
+        bytes += s.bytes;
+        ms += s.roundTripMs - s.headerMs;
+    }
+    return ms / bytes;
 }

@@ -31,8 +31,11 @@ const RETRYABLE = new Set(["not_ready", "overloaded", "rate_limited"]);
  * @property {(message: object) => void} [views]  the presets folder's lists changed
  * @property {(message: object) => void} [tour]   a guided tour's message (docs/protocol.md)
  * @property {(frame: object, jpeg: ArrayBuffer,
- *     timing: {latencyMs: number|null, provisional: boolean, stale: boolean}) => void} [frame]
- *     latencyMs: null for a tour's frame (no render of ours asked for it);
+ *     timing: {latencyMs: number|null, headerMs: number|null, provisional: boolean,
+ *     stale: boolean}) => void} [frame]
+ *     latencyMs: request sent to picture in, null for a tour's frame (no
+ *     render of ours asked for it); headerMs: request sent to the frame
+ *     message in (the picture's bytes follow it: their transfer is the rest);
  *     provisional: a reprojected frame, which its exact frame replaces soon
  *     unless a newer render does; stale: an H.264 frame older than one
  *     shown, to decode but not to show
@@ -72,6 +75,7 @@ export class Connection {
         this._sentAt = new Map();     // id -> performance.now() at sending
         this._shownId = 0;            // the newest render whose frame was handed on
         this._expectBinary = null;    // the frame whose picture comes next
+        this._headerAt = 0;           // performance.now() when it came
         this._lastSendAt = -Infinity;
         this._minIntervalMs = 0;
         this._paceTimer = 0;
@@ -215,10 +219,10 @@ export class Connection {
      * while the first frame travels (budget.js's pipelineDepth()); the
      * server keeps one waiting per connection and answers the one it
      * replaces "dropped".
-     * @param {number} depth  1..4
+     * @param {number} depth  1..8
      */
     setPipeline(depth) {
-        this._maxInFlight = Math.max(1, Math.min(4, Math.floor(depth) || 1));
+        this._maxInFlight = Math.max(1, Math.min(8, Math.floor(depth) || 1));
         this._pump();
     }
 
@@ -513,6 +517,7 @@ export class Connection {
                 return;
             }
             this._expectBinary = message;
+            this._headerAt = performance.now();
             break;
         case "dropped":
             this._emit("dropped", message);
@@ -547,8 +552,8 @@ export class Connection {
         if (tour) {
             // The presenter's frame: its id is the presenter's render, which
             // may well equal one of ours; it settles nothing here.
-            this._emit("frame", frame, buffer, {latencyMs: null, provisional: false,
-                stale: false});
+            this._emit("frame", frame, buffer, {latencyMs: null, headerMs: null,
+                provisional: false, stale: false});
             return;
         }
         // A reprojected frame is provisional (a cached frame warped to this
@@ -559,8 +564,8 @@ export class Connection {
         if (frame.id < this._shownId) {
             this._sentAt.delete(frame.id);
             if (frame.codec === "h264") {
-                this._emit("frame", frame, buffer, {latencyMs: null, provisional: false,
-                    stale: true});
+                this._emit("frame", frame, buffer, {latencyMs: null, headerMs: null,
+                    provisional: false, stale: true});
             }
             return;
         }
@@ -571,9 +576,10 @@ export class Connection {
             this._sentAt.delete(frame.id);
         }
         const latencyMs = sentAt === undefined ? null : performance.now() - sentAt;
+        const headerMs = sentAt === undefined ? null : this._headerAt - sentAt;
         this._retries = 0;
         this._answered(frame.id);
-        this._emit("frame", frame, buffer, {latencyMs, provisional, stale: false});
+        this._emit("frame", frame, buffer, {latencyMs, headerMs, provisional, stale: false});
     }
 
     _onError(message) {

@@ -887,6 +887,7 @@ export class MarionView {
                 serverMs: frame.queue_ms + frame.render_ms + frame.encode_ms,
                 bytes: frame.bytes,
                 roundTripMs: timing.latencyMs,
+                headerMs: timing.headerMs,
             });
             this._connection.setPipeline(this._budget.pipelineDepth());
         }

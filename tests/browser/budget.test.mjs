@@ -17,11 +17,17 @@ const DEVICE = 1170 * 1824; // an iPhone 13's device pixels
 // A frame at the budget's scale on a server taking `serverPerMp` ms per
 // megapixel, over a link of `rtt` ms and `mbit` Mbit/s, `bytesPerPixel` of
 // picture: what the view would measure.
-function frame(budget, {serverPerMp, rtt, mbit, bytesPerPixel = 0.05}) {
+// With `headers`, it also says when the frame message came (the picture's
+// bytes follow it).
+function frame(budget, {serverPerMp, rtt, mbit, bytesPerPixel = 0.05, headers = false}) {
     const pixels = Math.round(DEVICE * budget.scale * budget.scale);
     const serverMs = serverPerMp * pixels / 1e6;
     const bytes = Math.round(pixels * bytesPerPixel);
-    return {pixels, serverMs, bytes, roundTripMs: rtt + serverMs + bytes * 8 / (mbit * 1000)};
+    const sample = {pixels, serverMs, bytes, roundTripMs: rtt + serverMs + bytes * 8 / (mbit * 1000)};
+    if (headers) {
+        sample.headerMs = rtt + serverMs;
+    }
+    return sample;
 }
 
 test("a fast server on a fast link keeps device pixels", () => {
@@ -100,15 +106,102 @@ test("every input is timed by the first frame drawn that reflects it", () => {
     assert.equal(latency.summary().medianMs, null);
 });
 
-test("a long link keeps more renders in flight; a short one keeps one", () => {
-    const lan = new FrameBudget();
-    const far = new FrameBudget();
-    for (let i = 0; i < 10; ++i) {
-        lan.observe(frame(lan, {serverPerMp: 5, rtt: 1, mbit: 500}), i * 100);
-        far.observe(frame(far, {serverPerMp: 5, rtt: 150, mbit: 20}), i * 100);
+// Drives `budget` for `frames` frames of `bytes` through a pipe: a link of
+// `rtt` ms and `mbit` Mbit/s behind a server taking `serverMs` a frame,
+// with as many renders in flight as the budget says. Frames leave at the
+// pace of the slower of the two, or of the round trip when too few are in
+// flight; a lone frame's transfer takes `lonePenalty` times as long, less so
+// the more follow it (TCP on a lossy link). Returns the depths chosen, one
+// a frame.
+function pipe(budget, {frames, rtt, mbit, serverMs, bytes, lonePenalty = 1}) {
+    const depths = [];
+    let now = 0;
+    for (let i = 0; i < frames; ++i) {
+        const depth = budget.pipelineDepth();
+        const transferMs = bytes * 8 / (mbit * 1000) * (1 + (lonePenalty - 1) / depth);
+        const alone = rtt + serverMs + transferMs;
+        const interval = Math.max(alone / depth, serverMs, transferMs);
+        const roundTripMs = Math.max(alone, depth * interval);
+        now += interval;
+        budget.observe({pixels: DEVICE, serverMs, bytes, roundTripMs,
+            headerMs: roundTripMs - transferMs}, now);
+        depths.push(budget.pipelineDepth());
     }
+    return depths;
+}
+
+test("a long link keeps more renders in flight; a short one keeps one", () => {
+    // A server-bound LAN: one more in flight brings too little to keep.
+    const lan = new FrameBudget({budgetMs: 1e9});
+    const lanDepths = pipe(lan, {frames: 400, rtt: 1, mbit: 500, serverMs: 20, bytes: 30000});
     assert.equal(lan.pipelineDepth(), 1);
-    assert.ok(far.pipelineDepth() >= 2, `depth ${far.pipelineDepth()}`);
-    assert.ok(far.pipelineDepth() <= 3);
+    const deeper = lanDepths.filter((d) => d > 1).length;
+    assert.ok(deeper < 0.1 * lanDepths.length, `${deeper} of ${lanDepths.length} frames deeper`);
+    // Poor 4G with H.264-sized frames: 22 KB cross in 35 ms of an 80 ms
+    // round trip, and a lone frame twice as slowly: three or four in flight.
+    const poor4g = new FrameBudget({budgetMs: 1e9});
+    const depths = pipe(poor4g, {frames: 400, rtt: 80, mbit: 5, serverMs: 5, bytes: 22000,
+        lonePenalty: 2});
+    const settled = depths.slice(200);
+    assert.ok(settled.every((d) => d >= 3 && d <= 4), `depths ${[...new Set(settled)]}`);
     assert.equal(new FrameBudget().pipelineDepth(), 1, "nothing learnt: one");
+});
+
+test("a deeper pipeline that does not pay is undone and tried again later", () => {
+    // One in flight already fills this link (its frame takes longer than
+    // the round trip): each probe of two is undone, at longer and longer
+    // intervals.
+    const budget = new FrameBudget({budgetMs: 1e9});
+    const depths = pipe(budget, {frames: 600, rtt: 20, mbit: 5, serverMs: 1, bytes: 100000});
+    assert.equal(depths.at(-1) === 1 || depths.at(-1) === 2, true);
+    let probes = 0;
+    const starts = [];
+    for (let i = 1; i < depths.length; ++i) {
+        if (depths[i] > depths[i - 1]) {
+            probes += 1;
+            starts.push(i);
+        }
+    }
+    assert.ok(probes >= 2, `${probes} probes`);
+    for (let i = 2; i < starts.length; ++i) {
+        assert.ok(starts[i] - starts[i - 1] >= starts[i - 1] - starts[i - 2],
+            `probes at frames ${starts}`);
+    }
+});
+
+test("the frame message's arrival tells a link's round trip from its transfer", () => {
+    // Frames of one size over poor 4G (80 ms, 5 Mbit/s): from the round
+    // trips alone the two cannot be told apart.
+    const poor4g = {serverPerMp: 0, rtt: 80, mbit: 5, bytesPerPixel: 0.01};
+    const told = new FrameBudget({budgetMs: 1e9});
+    const guessed = new FrameBudget({budgetMs: 1e9});
+    for (let i = 0; i < 8; ++i) {
+        told.observe(frame(told, {...poor4g, headers: true}), i * 100);
+        guessed.observe(frame(guessed, poor4g), i * 100);
+    }
+    const model = told.model();
+    assert.ok(Math.abs(model.minRttMs - 80) < 1, `rtt ${model.minRttMs}`);
+    assert.ok(Math.abs(model.msPerByte - 8 / 5000) < 1e-6, `ms a byte ${model.msPerByte}`);
+    // 21 KB a frame cross in 34 ms: three fill the 80 ms round trip.
+    assert.equal(told.pipelineDepth(), 3);
+    assert.ok(Math.abs(guessed.model().minRttMs - 80) > 10, "a guess, not a measurement");
+    // A link that brings message and picture at once costs no transfer.
+    const lan = new FrameBudget();
+    for (let i = 0; i < 8; ++i) {
+        const sample = frame(lan, {serverPerMp: 5, rtt: 1, mbit: 500});
+        lan.observe({...sample, headerMs: sample.roundTripMs}, i * 100);
+    }
+    assert.equal(lan.model().msPerByte, 0);
+    assert.equal(lan.pipelineDepth(), 1);
+});
+
+test("the renders in flight stay within the cap", () => {
+    const far = {serverPerMp: 0, rtt: 300, mbit: 50, bytesPerPixel: 0.005, headers: true};
+    for (const maxDepth of [1, 2, 5]) {
+        const budget = new FrameBudget({budgetMs: 1e9, maxDepth});
+        for (let i = 0; i < 8; ++i) {
+            budget.observe(frame(budget, far), i * 100);
+        }
+        assert.equal(budget.pipelineDepth(), maxDepth);
+    }
 });

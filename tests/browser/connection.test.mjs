@@ -111,6 +111,6 @@ test("with a pipeline of two, a second render goes before the first is answered"
     ws.frame(3, "miss");
     assert.equal(connection.busy, false);
     connection.setPipeline(99);
-    assert.equal(connection.pipeline, 4);
+    assert.equal(connection.pipeline, 8);
     connection.destroy();
 });
