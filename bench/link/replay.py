@@ -8,17 +8,21 @@ First marion-server renders a drag (the web client's "low" preset, a small
 orbit step per frame) at each size, once as JPEG and once as one H.264
 stream, and each frame again at JPEG quality 100 (the same preset) as the
 reference the two are measured against (PSNR; a JPEG itself, so it
-favours JPEG by about a dB: the codec study's PSNR is against raw pixels). Then, for each link profile (shaped_link.py), a
-replay server on the link's host end answers each render at once with the
-next recorded frame, and a client on the phone's end keeps --depths renders
-in flight (the web client's pipeline: 1 to 3) for --seconds: frames/s,
-bytes/s and the round trip of each render, through the same packets, tbf
-queue, delay and loss the browser runs in links.py. Only the renderer is
-taken out; the bytes are marion-server's.
+favours JPEG by about a dB: the codec study's PSNR is against raw
+pixels). Then, for each link profile (shaped_link.py), a replay server on
+the link's host end answers each render at once with the next recorded
+frame (its queue, render and encode times 0), and a client on the phone's
+end keeps --depths renders in flight for --seconds: a fixed number, or
+`auto`, as many as the web client would (its own FrameBudget, run in node
+by budget_depth.mjs, fed each frame's figures): frames/s, bytes/s and the
+round trip of each render, through the same packets, tbf queue, delay and
+loss the browser runs in links.py. Only the renderer is taken out; the
+bytes are marion-server's.
 
     sudo /usr/bin/python3 bench/link/replay.py --server build/release/server/marion-server \\
         --out bench/link/replay-llvmpipe.csv [--profiles poor-4g,good-4g,3g] \\
-        [--sizes 640x360,1280x720,1920x1080] [--depths 1,3] [--seconds 10]
+        [--sizes 640x360,1280x720,1920x1080] [--depths 1,3,auto] [--max-depth N] \\
+        [--seconds 10] [--recording frames.pickle]
 """
 import argparse
 import asyncio
@@ -54,7 +58,7 @@ TCP_NOTSENT_LOWAT = 25  # linux/tcp.h
 STEP_DEG = 0.5  # a finger's move between two drag frames
 FIELDS = ["profile", "rtt_ms", "mbit", "loss", "size", "codec", "depth", "seconds", "frames",
           "fps", "kbytes_per_s", "bytes_per_frame", "psnr_db", "rtt_p50_ms", "rtt_p95_ms",
-          "keyframes"]
+          "keyframes", "depth_median"]
 
 
 # --- recording ---------------------------------------------------------------------------------
@@ -146,7 +150,10 @@ def serve(recording, host, port):
             request = json.loads(text)
             header, data = frames[index % len(frames)]
             index += 1
-            await ws.send(json.dumps(dict(header, id=request["id"])))
+            # Answered at once, as by a renderer that costs nothing: the
+            # frame says so (the client's budget reads these).
+            await ws.send(json.dumps(dict(header, id=request["id"], queue_ms=0.0, render_ms=0.0,
+                                          encode_ms=0.0)))
             await ws.send(data)
 
     async def main():
@@ -157,9 +164,38 @@ def serve(recording, host, port):
     asyncio.run(main())
 
 
-async def drive(url, depth, seconds):
-    """Keeps `depth` renders in flight for `seconds`: (frames, bytes, round
-    trips in ms, keyframes)."""
+class WebClientDepth:
+    """The web client's renders in flight (`--depths auto`): its own
+    FrameBudget, in node (budget_depth.mjs), fed each frame's figures."""
+
+    def __init__(self, max_depth=None):
+        command = ["node", str(HERE / "budget_depth.mjs")]
+        if max_depth:
+            command += ["--max-depth", str(max_depth)]
+        self._node = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      text=True, bufsize=1)
+        self.depth = 1
+        self.chosen = []
+
+    def observe(self, header, data, rtt_ms, header_ms):
+        server_ms = header["queue_ms"] + header["render_ms"] + header["encode_ms"]
+        self._node.stdin.write(json.dumps({"pixels": header["width"] * header["height"],
+                                           "serverMs": server_ms, "bytes": len(data),
+                                           "roundTripMs": rtt_ms, "headerMs": header_ms}) + "\n")
+        self.depth = json.loads(self._node.stdout.readline())["depth"]
+        self.chosen.append(self.depth)
+        return self.depth
+
+    def close(self):
+        self._node.stdin.close()
+        self._node.wait()
+
+
+async def drive(url, depth, seconds, max_depth=None):
+    """Keeps `depth` renders in flight for `seconds` ("auto": as many as the
+    web client would): (frames, bytes, round trips in ms, keyframes,
+    elapsed, the depths chosen)."""
+    chooser = WebClientDepth(max_depth) if depth == "auto" else None
     async with websockets.connect(url, max_size=None, compression=None) as ws:
         sent = {}
         next_id = 1
@@ -167,32 +203,47 @@ async def drive(url, depth, seconds):
         received = 0
         keyframes = 0
         rtts = []
+        chosen = []
         start = time.monotonic()
-        while next_id <= depth:
-            sent[next_id] = time.monotonic()
-            await ws.send(json.dumps({"type": "render", "id": next_id}))
-            next_id += 1
+        wanted = chooser.depth if chooser else int(depth)
+
+        async def top_up():
+            nonlocal next_id
+            while len(sent) < wanted:
+                sent[next_id] = time.monotonic()
+                await ws.send(json.dumps({"type": "render", "id": next_id}))
+                next_id += 1
+
+        await top_up()
         while time.monotonic() - start < seconds:
             header = json.loads(await ws.recv())
+            header_at = time.monotonic()
             data = await ws.recv()
-            rtts.append((time.monotonic() - sent.pop(header["id"])) * 1000)
+            sent_at = sent.pop(header["id"])
+            rtt_ms = (time.monotonic() - sent_at) * 1000
+            rtts.append(rtt_ms)
             frames += 1
             received += len(data)
             keyframes += bool(header.get("keyframe"))
-            sent[next_id] = time.monotonic()
-            await ws.send(json.dumps({"type": "render", "id": next_id}))
-            next_id += 1
+            if chooser:
+                wanted = chooser.observe(header, data, rtt_ms, (header_at - sent_at) * 1000)
+                chosen.append(wanted)
+            await top_up()
         elapsed = time.monotonic() - start
-        return frames, received, rtts, keyframes, elapsed
+    if chooser:
+        chooser.close()
+    return frames, received, rtts, keyframes, elapsed, chosen
 
 
-def client(url, depth, seconds):
-    frames, received, rtts, keyframes, elapsed = asyncio.run(drive(url, depth, seconds))
+def client(url, depth, seconds, max_depth=None):
+    frames, received, rtts, keyframes, elapsed, chosen = asyncio.run(
+        drive(url, depth, seconds, max_depth))
     rtts.sort()
     print(json.dumps({"frames": frames, "bytes": received, "seconds": elapsed,
                       "rtt_p50_ms": rtts[len(rtts) // 2] if rtts else None,
                       "rtt_p95_ms": rtts[int(len(rtts) * 0.95)] if rtts else None,
-                      "keyframes": keyframes}))
+                      "keyframes": keyframes,
+                      "depth_median": statistics.median(chosen) if chosen else None}))
 
 
 # --- the run -------------------------------------------------------------------------------------
@@ -203,20 +254,22 @@ def main():
     parser.add_argument("--out", type=pathlib.Path)
     parser.add_argument("--profiles", default="poor-4g,good-4g,3g")
     parser.add_argument("--sizes", default="640x360,1280x720,1920x1080")
-    parser.add_argument("--depths", default="1,3")
+    parser.add_argument("--depths", default="1,3,auto",
+                        help="renders in flight; auto: as many as the web client's budget keeps")
+    parser.add_argument("--max-depth", type=int, help="the web client's cap, for auto")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--frames", type=int, default=40, help="recorded per size and codec")
     parser.add_argument("--recording", type=pathlib.Path, help="reuse (or keep) the frames")
     # Internal: the two ends of a replay.
     parser.add_argument("--serve", type=pathlib.Path, help=argparse.SUPPRESS)
     parser.add_argument("--client", help=argparse.SUPPRESS)
-    parser.add_argument("--depth", type=int, default=1, help=argparse.SUPPRESS)
+    parser.add_argument("--depth", default="1", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
         serve(args.serve, shaped_link.HOST_IP, PORT)
         return
     if args.client:
-        client(args.client, args.depth, args.seconds)
+        client(args.client, args.depth, args.seconds, args.max_depth)
         return
     profiles = [p for p in args.profiles.split(",") if p]
     if profiles and os.geteuid() != 0:
@@ -243,9 +296,10 @@ def main():
                 for width, height in sizes:
                     size = f"{width}x{height}"
                     for codec in ("jpeg", "h264"):
-                        for depth in (int(d) for d in args.depths.split(",")):
+                        for depth in args.depths.split(","):
                             rows.append(run_client(link, size, codec, depth, args.seconds,
-                                                   recorded[size]["psnr"][codec]))
+                                                   recorded[size]["psnr"][codec],
+                                                   args.max_depth))
                             print(format_row(rows[-1]), file=sys.stderr)
             finally:
                 server.terminate()
@@ -281,11 +335,13 @@ def record_with_server(server_path, sizes, frames):
         server.wait()
 
 
-def run_client(link, size, codec, depth, seconds, psnr_db):
+def run_client(link, size, codec, depth, seconds, psnr_db, max_depth=None):
     url = f"ws://{shaped_link.HOST_IP}:{PORT}/{size}/{codec}"
-    out = subprocess.run(["ip", "netns", "exec", link["namespace"], sys.executable, __file__,
-                          "--client", url, "--depth", str(depth), "--seconds", str(seconds)],
-                         check=True, capture_output=True, text=True)
+    command = ["ip", "netns", "exec", link["namespace"], sys.executable, __file__,
+               "--client", url, "--depth", str(depth), "--seconds", str(seconds)]
+    if max_depth:
+        command += ["--max-depth", str(max_depth)]
+    out = subprocess.run(command, check=True, capture_output=True, text=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     elapsed = result["seconds"]
     return {"profile": link["profile"], "rtt_ms": link["rtt_ms"], "mbit": link["mbit"],
@@ -297,11 +353,13 @@ def run_client(link, size, codec, depth, seconds, psnr_db):
             "psnr_db": round(psnr_db, 1),
             "rtt_p50_ms": round(result["rtt_p50_ms"], 1) if result["rtt_p50_ms"] else "",
             "rtt_p95_ms": round(result["rtt_p95_ms"], 1) if result["rtt_p95_ms"] else "",
-            "keyframes": result["keyframes"]}
+            "keyframes": result["keyframes"],
+            "depth_median": result["depth_median"] if result["depth_median"] else ""}
 
 
 def format_row(row):
-    return (f"{row['profile']} {row['size']} {row['codec']} depth {row['depth']}: "
+    chosen = f" (median {row['depth_median']})" if row["depth_median"] else ""
+    return (f"{row['profile']} {row['size']} {row['codec']} depth {row['depth']}{chosen}: "
             f"{row['fps']} frames/s, {row['kbytes_per_s']} KiB/s, "
             f"round trip p50 {row['rtt_p50_ms']} ms")
 
