@@ -59,6 +59,11 @@ target_link_libraries(marion_fuzz_loaders
             PkgConfig::Blosc PkgConfig::Zstd ZLIB::ZLIB Threads::Threads)
 marion_target_settings(marion_fuzz_loaders)
 target_compile_options(marion_fuzz_loaders PRIVATE -fsanitize=fuzzer-no-link)
+# In batches as in pipeline/ (the same file compiles on its own there, for
+# the same reason): 19 files' shared headers parsed a few times, not 19.
+marion_unity_build(marion_fuzz_loaders)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/pipeline/data/src/Manifest.cpp
+    TARGET_DIRECTORY marion_fuzz_loaders PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 # marion_fuzzer(NAME SOURCES <files> LIBRARIES <targets> [DICT <file>])
 # Builds marion-fuzz-NAME and registers fuzz.NAME and fuzz.NAME.corpus.
