@@ -1,13 +1,14 @@
 # Tests mirror the modules: tests/<module>/ holds the tests of one module
 # (pipeline/<stage>, scenes, balancer, server) and builds one binary,
-# marion-<module>-tests. The tiers are ctest labels, set per test:
+# marion-<module>-tests, which ctest runs a GoogleTest suite at a time (one
+# ctest test per suite, cmake/MarionGTestSuites.cmake; `ctest -R FooTest`
+# runs one). The tiers are ctest labels:
 #   unit    CPU only (FooTest)
 #   gl      needs an EGL context (FooGLTest)
 #   golden  compares rendered images with reviewed baselines (tests/golden)
 #   realdata  the real cells of ../shared/data (tests/realdata)
 #   server  runs the server programs (tests/server/*.py, tests/cli)
 #   browser drives the web client in headless Chromium (with the web client)
-include(GoogleTest)
 
 add_library(marion_test_support STATIC
     support/GoldenImage.cpp support/LayerTestHarness.cpp support/TestSupport.cpp)
@@ -34,7 +35,9 @@ target_compile_options(marion_test_support PRIVATE ${MARION_TEST_OPTIMIZATION})
 # first on a fresh build tree, so none is left running alone at the end.
 # REAL_DATA names the tests that read whole files of ../shared/data: they get
 # the label realdata as well (the sanitizer presets leave it out; the fuzz
-# targets and the synthetic files run the same readers there).
+# targets and the synthetic files run the same readers there). The tests
+# SLOW and REAL_DATA name run alone (ctest test Suite.Test), the rest of
+# their suites together.
 function(marion_test name)
     cmake_parse_arguments(ARG "" "SLOW;REAL_DATA" "LABELS;GL_LABELS;SOURCES;LIBRARIES" ${ARGN})
     if(NOT ARG_LABELS)
@@ -48,36 +51,19 @@ function(marion_test name)
     marion_target_settings(${name})
     target_compile_options(${name} PRIVATE ${MARION_TEST_OPTIMIZATION})
     marion_unity_build(${name})
-    gtest_discover_tests(${name}
-        DISCOVERY_MODE PRE_TEST
-        TEST_LIST ${name}_TESTS
-        PROPERTIES ENVIRONMENT "MARION_LOG_LEVEL=warn")
-    # Labels are set after discovery: a list passed through PROPERTIES above
-    # loses its semicolons in GoogleTestAddTests.
-    set(label_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
-    file(WRITE "${label_file}"
-        "foreach(test IN LISTS ${name}_TESTS)\n"
-        "    if(test MATCHES [=[GL[A-Za-z]*Test\\.]=])\n"
-        "        set(labels \"${ARG_GL_LABELS}\")\n"
-        "    else()\n"
-        "        set(labels \"${ARG_LABELS}\")\n"
-        "    endif()\n")
-    if(ARG_SLOW)
-        file(APPEND "${label_file}"
-            "    if(test MATCHES [=[${ARG_SLOW}]=])\n"
-            "        list(APPEND labels full-scale)\n"
-            "        set_tests_properties(\${test} PROPERTIES COST 500)\n"
-            "    endif()\n")
-    endif()
-    if(ARG_REAL_DATA)
-        file(APPEND "${label_file}"
-            "    if(test MATCHES [=[${ARG_REAL_DATA}]=])\n"
-            "        list(APPEND labels realdata)\n"
-            "    endif()\n")
-    endif()
-    file(APPEND "${label_file}" "    set_tests_properties(\${test} PROPERTIES LABELS \"\${labels}\")\n")
-    file(APPEND "${label_file}" "endforeach()\n")
-    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${label_file}")
+    # One ctest test per GoogleTest suite, found when ctest runs
+    # (cmake/MarionGTestSuites.cmake).
+    set(discovery "${CMAKE_CURRENT_BINARY_DIR}/${name}_suites.cmake")
+    file(GENERATE OUTPUT "${discovery}" CONTENT
+        "set(marion_exe [==[$<TARGET_FILE:${name}>]==])
+set(marion_dir [==[${CMAKE_CURRENT_BINARY_DIR}]==])
+set(marion_labels [==[${ARG_LABELS}]==])
+set(marion_gl_labels [==[${ARG_GL_LABELS}]==])
+set(marion_slow [==[${ARG_SLOW}]==])
+set(marion_real_data [==[${ARG_REAL_DATA}]==])
+include([==[${PROJECT_SOURCE_DIR}/cmake/MarionGTestSuites.cmake]==])
+")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${discovery}")
     # marion-cpu-tests builds every binary with unit or server tests on the
     # CPU: what the ThreadSanitizer tier runs (deploy/quickstart.sh).
     if(ARG_LABELS MATCHES "^(unit|server)$")
