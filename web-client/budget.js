@@ -147,22 +147,8 @@ export class FrameBudget {
         }
         const meanB = sumB / n;
         const meanN = sumN / n;
-        let sxx = 0;
-        let sxy = 0;
-        let fastest = Infinity;
-        for (const s of this._samples) {
-            const net = Math.max(0, s.roundTripMs - s.serverMs);
-            sxx += (s.bytes - meanB) ** 2;
-            sxy += (s.bytes - meanB) * (net - meanN);
-            fastest = Math.min(fastest, net);
-        }
-        const measured = transferMsPerByte(this._samples);
-        let msPerByte = measured ?? (sxx > 0.05 * meanB * meanB ? sxy / sxx : 0);
-        if (measured === null && !(msPerByte > 0)) {
-            // One size and one kind of frame: split the fastest frame's
-            // network time evenly between latency and transfer.
-            msPerByte = 0.5 * fastest / meanB;
-        }
+        const msPerByte = transferMsPerByte(this._samples) ??
+            fittedMsPerByte(this._samples, meanB, meanN);
         const rttMs = Math.max(0, meanN - msPerByte * meanB);
         // The link's own round trip, without the queues frames waited in:
         // the least network time left once a frame's transfer is taken off.
@@ -245,6 +231,24 @@ export class FrameBudget {
             this._depth = depth + 1;
         }
     }
+}
+
+// The link's ms a byte fitted to the frames' network times (mean bytes
+// meanB, mean network time meanN) by least squares; one size and one kind
+// of frame cannot tell the slope: then the fastest frame's network time is
+// split evenly between latency and transfer.
+function fittedMsPerByte(samples, meanB, meanN) {
+    let sxx = 0;
+    let sxy = 0;
+    let fastest = Infinity;
+    for (const s of samples) {
+        const net = Math.max(0, s.roundTripMs - s.serverMs);
+        sxx += (s.bytes - meanB) ** 2;
+        sxy += (s.bytes - meanB) * (net - meanN);
+        fastest = Math.min(fastest, net);
+    }
+    const slope = sxx > 0.05 * meanB * meanB ? sxy / sxx : 0;
+    return slope > 0 ? slope : 0.5 * fastest / meanB;
 }
 
 // The link's ms a byte from the pictures' transfers after their frame

@@ -86,10 +86,7 @@ def settled_growth(http, name, before):
 
 async def run(url, args, pid):
     http = url.replace("ws://", "http://").removesuffix("/ws")
-    ws = await load.connect(url)
-    await ws.send(json.dumps({"type": "hello"}))
-    welcome = json.loads(await ws.recv())
-    await ws.close()
+    welcome = await load.welcome(url)
     rows = []
     for width, height in args.sizes:
         for codec in ("jpeg", "h264"):

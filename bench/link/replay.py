@@ -175,7 +175,6 @@ class WebClientDepth:
         self._node = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       text=True, bufsize=1)
         self.depth = 1
-        self.chosen = []
 
     def observe(self, header, data, rtt_ms, header_ms):
         server_ms = header["queue_ms"] + header["render_ms"] + header["encode_ms"]
@@ -183,7 +182,6 @@ class WebClientDepth:
                                            "serverMs": server_ms, "bytes": len(data),
                                            "roundTripMs": rtt_ms, "headerMs": header_ms}) + "\n")
         self.depth = json.loads(self._node.stdout.readline())["depth"]
-        self.chosen.append(self.depth)
         return self.depth
 
     def close(self):

@@ -170,6 +170,16 @@ async def connect(url):
                                     ping_interval=None, open_timeout=60)
 
 
+async def welcome(url):
+    """The welcome of a connection that says hello and closes."""
+    ws = await connect(url)
+    try:
+        await ws.send(json.dumps({"type": "hello"}))
+        return json.loads(await ws.recv())
+    finally:
+        await ws.close()
+
+
 async def receive_answer(ws):
     """(message, jpeg bytes or None) of the next answer."""
     message = json.loads(await ws.recv())

@@ -120,10 +120,7 @@ async def run_point(url, http, welcome, viewers, codec, args):
 
 async def run(url, args):
     http = url.replace("ws://", "http://").removesuffix("/ws")
-    ws = await load.connect(url)
-    await ws.send(json.dumps({"type": "hello"}))
-    welcome = json.loads(await ws.recv())
-    await ws.close()
+    welcome = await load.welcome(url)
     rows = []
     for viewers in (int(v) for v in args.viewers.split(",")):
         for codec in args.viewer_codecs.split(",") if viewers else ["jpeg"]:
