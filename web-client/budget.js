@@ -15,8 +15,12 @@
 // least the link's bandwidth-delay product in frames, and more while more
 // pay: a pipeline one deeper is tried for a few frames and kept only if it
 // brings 15 % more frames a second (a lossy link's TCP carries a lone frame
-// slower than the link's rate, so the product alone underestimates it); one
-// that did not pay is tried again after a hold that doubles each time.
+// slower than the link's rate, so the product alone underestimates it)
+// without the picture lagging more than 10 % further behind the input (half
+// a frame interval plus the median round trip): a render-bound server or a
+// full link only queues the extra request, which the frames/s alone would
+// reward. One that did not pay is tried again after a hold that doubles
+// each time.
 
 export const DEFAULT_BUDGET_MS = 50;
 // The factor on each side of the device-pixel size, largest first.
@@ -26,8 +30,10 @@ const UP_HEADROOM = 0.85;
 const HOLD_MS = 1000;
 // The most renders pipelineDepth() keeps in flight.
 export const MAX_DEPTH = 6;
-// A deeper pipeline is kept when it brings this many times the frames/s.
+// A deeper pipeline is kept when it brings this many times the frames/s,
+// and the input's lag grows by at most LAG_TOLERANCE times.
 const PROBE_GAIN = 1.15;
+const LAG_TOLERANCE = 1.1;
 // Frames a depth is measured over (at least twice the depth).
 const EPOCH_FRAMES = 8;
 // A pause in the interaction longer than this restarts the measurement.
@@ -54,8 +60,8 @@ export class FrameBudget {
         this._samples = [];
         this._changedAt = -Infinity;
         this._depth = 1;
-        this._epoch = null;       // {depth, frames, firstAt, lastAt}
-        this._probe = null;       // {from, fps}: the depth tried from, and its frames/s
+        this._epoch = null;       // {depth, frames, firstAt, lastAt, roundTrips}
+        this._probe = null;       // {from, fps, lagMs}: the depth tried from, as measured
         this._probeAt = 0;        // no probe before this time
         this._probeHoldMs = PROBE_HOLD_MS;
     }
@@ -83,7 +89,7 @@ export class FrameBudget {
         if (this._samples.length < 3) {
             return false;
         }
-        this._steerDepth(now);
+        this._steerDepth(sample.roundTripMs, now);
         const budget = Math.max(this.budgetMs, 1.5 * this.model().rttMs);
         const current = this.predict(this.scale);
         let step = this.step;
@@ -198,27 +204,33 @@ export class FrameBudget {
         return Math.max(1, Math.min(this.maxDepth, 1 + Math.floor(model.minRttMs / slowest)));
     }
 
-    // Measures frames/s at the depth in force over an epoch of frames; at
-    // its end keeps or undoes a probe, or starts one a step deeper.
-    _steerDepth(now) {
+    // Measures frames/s and the input's lag at the depth in force over an
+    // epoch of frames; at its end keeps or undoes a probe, or starts one a
+    // step deeper.
+    _steerDepth(roundTripMs, now) {
         const depth = this.pipelineDepth();
         const epoch = this._epoch;
         if (!epoch || epoch.depth !== depth || now - epoch.lastAt > EPOCH_GAP_MS) {
             // A new depth, or the user paused: frames/s from here.
-            this._epoch = {depth, frames: 1, firstAt: now, lastAt: now};
+            this._epoch = {depth, frames: 1, firstAt: now, lastAt: now, roundTrips: [roundTripMs]};
             return;
         }
         epoch.frames += 1;
         epoch.lastAt = now;
+        epoch.roundTrips.push(roundTripMs);
         if (epoch.frames < Math.max(EPOCH_FRAMES, 2 * depth)) {
             return;
         }
-        const fps = (epoch.frames - 1) * 1000 / Math.max(now - epoch.firstAt, 1);
+        const intervalMs = Math.max(now - epoch.firstAt, 1) / (epoch.frames - 1);
+        const fps = 1000 / intervalMs;
+        // An input waits half an interval on average for its render, then
+        // a round trip for its picture.
+        const lagMs = intervalMs / 2 + median(epoch.roundTrips);
         this._epoch = null;
         const probe = this._probe;
         this._probe = null;
         if (probe) {
-            if (fps < PROBE_GAIN * probe.fps) {
+            if (fps < PROBE_GAIN * probe.fps || lagMs > LAG_TOLERANCE * probe.lagMs) {
                 this._depth = probe.from;
                 this._probeAt = now + this._probeHoldMs;
                 this._probeHoldMs = Math.min(2 * this._probeHoldMs, PROBE_HOLD_MAX_MS);
@@ -227,7 +239,7 @@ export class FrameBudget {
             this._probeHoldMs = PROBE_HOLD_MS;
         }
         if (depth < this.maxDepth && now >= this._probeAt) {
-            this._probe = {from: depth, fps};
+            this._probe = {from: depth, fps, lagMs};
             this._depth = depth + 1;
         }
     }
@@ -265,4 +277,10 @@ function transferMsPerByte(samples) {
         ms += s.roundTripMs - s.headerMs;
     }
     return ms / bytes;
+}
+
+function median(values) {
+    const sorted = [...values].sort((a, b) => a - b);
+    const mid = sorted.length >> 1;
+    return sorted.length % 2 ? sorted[mid] : (sorted[mid - 1] + sorted[mid]) / 2;
 }

@@ -137,6 +137,14 @@ test("a long link keeps more renders in flight; a short one keeps one", () => {
     assert.equal(lan.pipelineDepth(), 1);
     const deeper = lanDepths.filter((d) => d > 1).length;
     assert.ok(deeper < 0.1 * lanDepths.length, `${deeper} of ${lanDepths.length} frames deeper`);
+    // A render-bound server behind a client that takes 8 ms a frame: a
+    // second render in flight brings 27 % more frames, but only by waiting
+    // at the server for the first, and the picture lags 57 -> 75 ms behind.
+    const bound = new FrameBudget({budgetMs: 1e9});
+    const boundDepths = pipe(bound, {frames: 400, rtt: 8, mbit: 1000, serverMs: 30, bytes: 30000});
+    assert.equal(bound.pipelineDepth(), 1);
+    const queued = boundDepths.filter((d) => d > 1).length;
+    assert.ok(queued < 0.1 * boundDepths.length, `${queued} of ${boundDepths.length} frames deeper`);
     // Poor 4G with H.264-sized frames: 22 KB cross in 35 ms of an 80 ms
     // round trip, and a lone frame twice as slowly: three or four in flight.
     const poor4g = new FrameBudget({budgetMs: 1e9});

@@ -20,6 +20,7 @@ import {chromium, devices} from "playwright-core";
 import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, canvasBox, changed, contentBox,
     distance, gesture, luminanceSpread, openPage, pixels, screenshot, settle, sleep}
     from "./harness.mjs";
+import {MAX_DEPTH} from "../../web-client/budget.js";
 
 // --- the tests -------------------------------------------------------------
 
@@ -229,7 +230,7 @@ describe("the web client against marion-server", () => {
             await context.close();
         });
 
-    test("while dragging: one render in flight, the low preset, then one at high", async () => {
+    test("while dragging: renders in flight within the pipeline, low, then one at high", async () => {
         const context = await browser.newContext({viewport: {width: 960, height: 600}});
         const page = await context.newPage();
         // Every render the page sends and every answer, in order, from the
@@ -256,6 +257,15 @@ describe("the web client against marion-server", () => {
         await page.waitForFunction(() => window.marion && window.marion.framesDrawn > 0, null,
             {timeout: FIRST_FRAME_MS});
         await settle(page);
+        // The deepest pipeline the view allows during the drag (budget.js
+        // probes one deeper now and then): polled far faster than frames.
+        await page.evaluate(() => {
+            window.deepestPipeline = window.marion.stats.pipeline;
+            window.pipelinePoll = setInterval(() => {
+                window.deepestPipeline = Math.max(window.deepestPipeline,
+                    window.marion.stats.pipeline);
+            }, 1);
+        });
         const box = await canvasBox(page);
         const start = log.length;
         const x = box.x + box.width / 2;
@@ -271,11 +281,20 @@ describe("the web client against marion-server", () => {
         const events = log.slice(start);
         const renders = events.filter((e) => e.sent).map((e) => e.sent);
         assert.ok(renders.length >= 2, `${renders.length} renders for a drag`);
-        // Never two unanswered renders, and every render answered.
+        const deepest = await page.evaluate(() => {
+            clearInterval(window.pipelinePoll);
+            return window.deepestPipeline;
+        });
+        assert.ok(deepest >= 1 && deepest <= MAX_DEPTH, `pipeline ${deepest}`);
+        // Never more unanswered renders than the pipeline, and every
+        // render answered.
         let open = 0;
+        let mostOpen = 0;
         for (const event of events) {
             open += event.sent ? 1 : -1;
-            assert.ok(open <= 1 && open >= 0, "more than one render in flight");
+            mostOpen = Math.max(mostOpen, open);
+            assert.ok(open <= deepest && open >= 0,
+                `${open} renders in flight, the pipeline ${deepest}`);
         }
         assert.equal(open, 0);
         assert.equal(events.filter((e) => e.answer && e.answer.type !== "frame").length, 0);
@@ -287,7 +306,8 @@ describe("the web client against marion-server", () => {
         assert.notEqual(renders.at(-1).preset, "low");
         const dpr = await page.evaluate(() => window.devicePixelRatio);
         assert.equal(renders.at(-1).width, Math.round(box.width * dpr));
-        console.log(`# drag: ${renders.length} renders for 40 moves`);
+        console.log(`# drag: ${renders.length} renders for 40 moves, ` +
+            `at most ${mostOpen} in flight, the pipeline at most ${deepest}`);
         await context.close();
     });
 
