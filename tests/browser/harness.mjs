@@ -143,18 +143,27 @@ export async function settle(page, quietMs = 800) {
     throw new Error("the view never settled");
 }
 
-/** The canvas's pixels as {width, height, data: number[]} (RGBA). */
-export async function pixels(page) {
-    return page.evaluate(() => {
+/** The canvas's pixels as {width, height, data: Uint8Array} (RGBA), scaled
+ *  to `width` pixels across when given. They cross from the page as base64:
+ *  as a JSON array of numbers a phone's 1170 x 1824 frame took 21 s of CPU
+ *  to copy out, as base64 0.5 s. */
+export async function pixels(page, width = 0) {
+    const {w, h, base64} = await page.evaluate((width) => {
         const canvas = window.marion.canvas;
         const copy = document.createElement("canvas");
-        copy.width = canvas.width;
-        copy.height = canvas.height;
+        copy.width = width || canvas.width;
+        copy.height = width ? Math.max(1, Math.round(width * canvas.height / canvas.width))
+            : canvas.height;
         const context = copy.getContext("2d");
-        context.drawImage(canvas, 0, 0);
-        const image = context.getImageData(0, 0, copy.width, copy.height);
-        return {width: image.width, height: image.height, data: Array.from(image.data)};
-    });
+        context.drawImage(canvas, 0, 0, copy.width, copy.height);
+        const bytes = context.getImageData(0, 0, copy.width, copy.height).data;
+        let binary = "";
+        for (let i = 0; i < bytes.length; i += 0x8000) {
+            binary += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+        }
+        return {w: copy.width, h: copy.height, base64: btoa(binary)};
+    }, width);
+    return {width: w, height: h, data: new Uint8Array(Buffer.from(base64, "base64"))};
 }
 
 /** The fraction of pixels whose colour differs by more than 12 in a channel. */

@@ -22,7 +22,7 @@ import {after, before, describe, test} from "node:test";
 import {chromium, devices} from "playwright-core";
 
 import {CHROMIUM, FIRST_FRAME_MS, LAUNCH_ARGS, SCALE, Server, changed, gesture, openPage,
-    screenshot, settle, sleep} from "./harness.mjs";
+    pixels, screenshot, settle, sleep} from "./harness.mjs";
 
 const TOKEN = "studio-browser-test-token";
 
@@ -44,19 +44,10 @@ const PROFILES = [
     {name: "ipad", options: {...devices["iPad (gen 7)"], deviceScaleFactor: 1}, touch: true},
 ];
 
-/** The canvas scaled down to 240 pixels wide, {width, height, data} (RGBA): a
- *  frame's million numbers and more are too many to copy out at every look. */
-async function pixels(page) {
-    return page.evaluate(() => {
-        const canvas = window.marion.canvas;
-        const copy = document.createElement("canvas");
-        copy.width = 240;
-        copy.height = Math.max(1, Math.round(240 * canvas.height / canvas.width));
-        const context = copy.getContext("2d");
-        context.drawImage(canvas, 0, 0, copy.width, copy.height);
-        const image = context.getImageData(0, 0, copy.width, copy.height);
-        return {width: image.width, height: image.height, data: Array.from(image.data)};
-    });
+/** The canvas scaled down to 240 pixels wide: a frame's million numbers and
+ *  more are too many to compare at every look. */
+function smallPixels(page) {
+    return pixels(page, 240);
 }
 
 /** Every render a page sends, from its own WebSocket. */
@@ -153,7 +144,7 @@ describe("the studio against marion-server --presets with an author token", () =
                     window.marion.setParameter(name, value);
                 }, [view.camera, view.parameter]);
                 await settle(page);
-                images.push(await pixels(page));
+                images.push(await smallPixels(page));
                 await page.locator("[data-studio-preset-name]").fill(names[i]);
                 await page.locator("[data-studio-save-view]").click();
                 await page.locator(`[data-studio-preset="${names[i]}"]`).waitFor({timeout: 30000});
@@ -203,7 +194,7 @@ describe("the studio against marion-server --presets with an author token", () =
             // the server renders the draft, and the picture is neither end's.
             await scrubTo(page, 3);
             await settle(page);
-            const middle = await pixels(page);
+            const middle = await smallPixels(page);
             const last = sent.at(-1);
             assert.equal(typeof last.story, "object", JSON.stringify(last));
             assert.equal(last.story.steps.length, 3);
@@ -214,7 +205,7 @@ describe("the studio against marion-server --presets with an author token", () =
             // At the start of the transition: the first view's picture.
             await scrubTo(page, 1);
             await settle(page);
-            assert.ok(changed(await pixels(page), images[0]) < 0.02,
+            assert.ok(changed(await smallPixels(page), images[0]) < 0.02,
                 "t = 1 is not the first view");
 
             // Saved: the server holds exactly the draft.
@@ -230,7 +221,7 @@ describe("the studio against marion-server --presets with an author token", () =
             // t = 3, each shown the same way (paused there, at full quality).
             await scrubTo(page, 3);
             await settle(page);
-            const drafted = await pixels(page);
+            const drafted = await smallPixels(page);
             await page.evaluate((name) => {
                 window.marion.playStory(name, {from: 3});
                 window.marion.pauseStory();
@@ -239,7 +230,7 @@ describe("the studio against marion-server --presets with an author token", () =
             await settle(page);
             assert.equal(sent.at(-1).story, story);
             assert.equal(sent.at(-1).t, 3);
-            const named = await pixels(page);
+            const named = await smallPixels(page);
             if (changed(named, drafted) >= 0.02) {
                 await screenshot(page, `studio-${profile.name}-named`);
             }
@@ -282,7 +273,7 @@ describe("the studio against marion-server --presets with an author token", () =
             const entry = listed.find((s) => s.name === story);
             assert.ok(entry, `the story is not listed: ${JSON.stringify(listed)}`);
             assert.equal(entry.duration, 9);
-            const still = await pixels(other.page);
+            const still = await smallPixels(other.page);
             // A portrait tablet folds the controls away too: open them.
             const otherDrawer = other.page.locator("#toggle-panel");
             if (await otherDrawer.isVisible()) {
@@ -296,7 +287,7 @@ describe("the studio against marion-server --presets with an author token", () =
             await other.page.evaluate(() => window.marion.pauseStory());
             await settle(other.page);
             assert.ok(otherSent.some((r) => r.story === story), "no render named the story");
-            assert.ok(changed(await pixels(other.page), still) > 0.02, "playing changed nothing");
+            assert.ok(changed(await smallPixels(other.page), still) > 0.02, "playing changed nothing");
             assert.deepEqual(other.problems, []);
             await other.context.close();
             await context.close();
