@@ -68,7 +68,7 @@ prebuild() {
 # prebuilt PRESET: waits for its background build; its output follows when
 # it failed.
 prebuilt() {
-    local preset=$1 log="build/$1.log" status="build/$1.status"
+    local preset=$1 log="build/$1.log" status="build/$1.status" since=$SECONDS
     while [ ! -s "$status" ]; do
         if ! kill -0 "$background" 2>/dev/null && [ ! -s "$status" ]; then
             echo "quickstart: the background builds stopped before $preset's ended" >&2
@@ -82,7 +82,8 @@ prebuilt() {
         exit 1
     fi
     tail -n 1 "$log"
-    echo "quickstart: the $preset build is done (output in $log)"
+    echo "quickstart: the $preset build is done (output in $log), waited for" \
+        "$((SECONDS - since)) s, $SECONDS s into the run"
 }
 
 case "${1:-}" in
@@ -105,12 +106,13 @@ test)
     # cache) and the server tests (every thread of the server at work).
     prebuild "tsan marion-cpu-tests marion-server marion-render marion-scenes marion-test-plugins" \
         asan
+    echo "quickstart: the release build is done, $SECONDS s into the run"
     ctest --preset release -j "$jobs"
     prebuilt tsan
     ctest --preset tsan -j "$jobs"
     prebuilt asan
     ctest --preset asan -j "$jobs"
-    echo "quickstart: all tests passed (release, asan and tsan)"
+    echo "quickstart: all tests passed (release, asan and tsan) in $SECONDS s"
     ;;
 *)
     usage
