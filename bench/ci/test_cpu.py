@@ -7,12 +7,14 @@ busy CPU over it (/proc/stat: counts what a test leaves behind too, such
 as Chromium's helpers), its wall time and exit code. Run it with nothing
 else busy; the preset's tree must be built.
 
-    /usr/bin/python3 bench/ci/test_cpu.py --preset release --out /tmp/release-cpu.csv
+    /usr/bin/python3 bench/ci/test_cpu.py --preset release --out /tmp/release-cpu.csv \
+        [--regex 'server\\.']
 """
 import argparse
 import csv
 import json
 import os
+import re
 import pathlib
 import resource
 import subprocess
@@ -42,9 +44,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--preset", required=True)
     parser.add_argument("--out", type=pathlib.Path, required=True)
+    parser.add_argument("--regex", default="", help="only the tests whose names match (ctest -R)")
     args = parser.parse_args()
     rows = []
     for name, command, env, folder in tests_of(args.preset):
+        if not re.search(args.regex, name):
+            continue
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         busy = machine_busy_s()
         start = time.monotonic()
