@@ -21,6 +21,17 @@ set_property(CACHE MARION_SANITIZE PROPERTY STRINGS "" address thread)
 # optimise (a server-test batch under ASan: 74 s to compile at -O1, 25 s at
 # -O0). The presets set it; it never touches what ships.
 set(MARION_TEST_OPTIMIZATION "" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
+# The same for the server's libraries and programs and the command-line
+# tools: code that drives the pipeline and waits on sockets, the GPU and the
+# codecs, with no loop over pixels or voxels of its own, and most of it
+# Boost.Beast's and Asio's templates (the server library under ASan: 143 s
+# to compile at -O1, 52 s at -O0). The asan preset sets -O0: its build is
+# what the CI run's last tier waits for, and it saves 130 s of CPU there
+# where its server tests take 61 s more (179 -> 240 s). The tsan preset keeps
+# -O1: its build is done before its tests start, and those tests are the
+# run's longest chain.
+set(MARION_SERVICE_OPTIMIZATION "" CACHE STRING
+    "Optimisation flag of the server's libraries and the command-line tools (empty: the build type's)")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -28,6 +28,7 @@ target_link_libraries(marion_render_service
     PUBLIC marion::pipeline marion::balancer Threads::Threads
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
 marion_target_settings(marion_render_service)
+target_compile_options(marion_render_service PRIVATE ${MARION_SERVICE_OPTIMIZATION})
 marion_unity_build(marion_render_service)
 
 add_library(marion_server STATIC
@@ -57,6 +58,7 @@ target_link_libraries(marion_server
     PUBLIC marion_render_service Boost::headers Threads::Threads
     PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog OpenSSL::Crypto)
 marion_target_settings(marion_server)
+target_compile_options(marion_server PRIVATE ${MARION_SERVICE_OPTIMIZATION})
 marion_unity_build(marion_server)
 
 add_executable(marion-server src/main.cpp)
@@ -65,6 +67,7 @@ target_link_libraries(marion-server PRIVATE
 target_compile_definitions(marion-server PRIVATE
     MARION_DEFAULT_WEB_ROOT="${PROJECT_SOURCE_DIR}/web-client")
 marion_target_settings(marion-server)
+target_compile_options(marion-server PRIVATE ${MARION_SERVICE_OPTIMIZATION})
 # It loads the scenes at run time; building it builds them.
 add_dependencies(marion-server marion-scenes)
 
