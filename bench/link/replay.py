@@ -12,9 +12,10 @@ favours JPEG by about a dB: the codec study's PSNR is against raw
 pixels). Then, for each link profile (shaped_link.py), a replay server on
 the link's host end answers each render at once with the next recorded
 frame (its queue, render and encode times 0), and a client on the phone's
-end keeps --depths renders in flight for --seconds: a fixed number, or
-`auto`, as many as the web client would (its own FrameBudget, run in node
-by budget_depth.mjs, fed each frame's figures): frames/s, bytes/s and the
+end keeps --depths renders in flight for --warm-up and then --seconds,
+measured: a fixed number, or `auto`, as many as the web client would (its
+own FrameBudget, run in node by budget_depth.mjs, fed each frame's
+figures): frames/s, bytes/s and the
 round trip of each render, through the same packets, tbf queue, delay and
 loss the browser runs in links.py. Only the renderer is taken out; the
 bytes are marion-server's.
@@ -22,7 +23,7 @@ bytes are marion-server's.
     sudo /usr/bin/python3 bench/link/replay.py --server build/release/server/marion-server \\
         --out bench/link/replay-llvmpipe.csv [--profiles poor-4g,good-4g,3g] \\
         [--sizes 640x360,1280x720,1920x1080] [--depths 1,3,auto] [--max-depth N] \\
-        [--seconds 10] [--recording frames.pickle]
+        [--seconds 10] [--warm-up 2] [--recording frames.pickle]
 """
 import argparse
 import asyncio
@@ -189,10 +190,11 @@ class WebClientDepth:
         self._node.wait()
 
 
-async def drive(url, depth, seconds, max_depth=None):
-    """Keeps `depth` renders in flight for `seconds` ("auto": as many as the
-    web client would): (frames, bytes, round trips in ms, keyframes,
-    elapsed, the depths chosen)."""
+async def drive(url, depth, seconds, max_depth=None, warm_up=0.0):
+    """Keeps `depth` renders in flight for `warm_up` and then `seconds`
+    ("auto": as many as the web client would), measuring the `seconds`:
+    (frames, bytes, round trips in ms, keyframes, elapsed, the depths
+    chosen)."""
     chooser = WebClientDepth(max_depth) if depth == "auto" else None
     async with websockets.connect(url, max_size=None, compression=None) as ws:
         sent = {}
@@ -202,7 +204,7 @@ async def drive(url, depth, seconds, max_depth=None):
         keyframes = 0
         rtts = []
         chosen = []
-        start = time.monotonic()
+        start = time.monotonic() + warm_up  # of the measured window
         wanted = chooser.depth if chooser else int(depth)
 
         async def top_up():
@@ -219,13 +221,16 @@ async def drive(url, depth, seconds, max_depth=None):
             data = await ws.recv()
             sent_at = sent.pop(header["id"])
             rtt_ms = (time.monotonic() - sent_at) * 1000
-            rtts.append(rtt_ms)
-            frames += 1
-            received += len(data)
-            keyframes += bool(header.get("keyframe"))
+            measured = sent_at >= start  # asked for in the measured window
+            if measured:
+                rtts.append(rtt_ms)
+                frames += 1
+                received += len(data)
+                keyframes += bool(header.get("keyframe"))
             if chooser:
                 wanted = chooser.observe(header, data, rtt_ms, (header_at - sent_at) * 1000)
-                chosen.append(wanted)
+                if measured:
+                    chosen.append(wanted)
             await top_up()
         elapsed = time.monotonic() - start
     if chooser:
@@ -233,9 +238,9 @@ async def drive(url, depth, seconds, max_depth=None):
     return frames, received, rtts, keyframes, elapsed, chosen
 
 
-def client(url, depth, seconds, max_depth=None):
+def client(url, depth, seconds, max_depth=None, warm_up=0.0):
     frames, received, rtts, keyframes, elapsed, chosen = asyncio.run(
-        drive(url, depth, seconds, max_depth))
+        drive(url, depth, seconds, max_depth, warm_up))
     rtts.sort()
     print(json.dumps({"frames": frames, "bytes": received, "seconds": elapsed,
                       "rtt_p50_ms": rtts[len(rtts) // 2] if rtts else None,
@@ -256,6 +261,9 @@ def main():
                         help="renders in flight; auto: as many as the web client's budget keeps")
     parser.add_argument("--max-depth", type=int, help="the web client's cap, for auto")
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--warm-up", type=float, default=2.0,
+                        help="seconds driven before the measured ones (TCP's window and the "
+                             "web client's budget learn the link, as in a session's earlier drags)")
     parser.add_argument("--frames", type=int, default=40, help="recorded per size and codec")
     parser.add_argument("--recording", type=pathlib.Path, help="reuse (or keep) the frames")
     # Internal: the two ends of a replay.
@@ -267,7 +275,7 @@ def main():
         serve(args.serve, shaped_link.HOST_IP, PORT)
         return
     if args.client:
-        client(args.client, args.depth, args.seconds, args.max_depth)
+        client(args.client, args.depth, args.seconds, args.max_depth, args.warm_up)
         return
     profiles = [p for p in args.profiles.split(",") if p]
     if profiles and os.geteuid() != 0:
@@ -297,7 +305,7 @@ def main():
                         for depth in args.depths.split(","):
                             rows.append(run_client(link, size, codec, depth, args.seconds,
                                                    recorded[size]["psnr"][codec],
-                                                   args.max_depth))
+                                                   args.max_depth, args.warm_up))
                             print(format_row(rows[-1]), file=sys.stderr)
             finally:
                 server.terminate()
@@ -333,10 +341,11 @@ def record_with_server(server_path, sizes, frames):
         server.wait()
 
 
-def run_client(link, size, codec, depth, seconds, psnr_db, max_depth=None):
+def run_client(link, size, codec, depth, seconds, psnr_db, max_depth=None, warm_up=0.0):
     url = f"ws://{shaped_link.HOST_IP}:{PORT}/{size}/{codec}"
     command = ["ip", "netns", "exec", link["namespace"], sys.executable, __file__,
-               "--client", url, "--depth", str(depth), "--seconds", str(seconds)]
+               "--client", url, "--depth", str(depth), "--seconds", str(seconds),
+               "--warm-up", str(warm_up)]
     if max_depth:
         command += ["--max-depth", str(max_depth)]
     out = subprocess.run(command, check=True, capture_output=True, text=True)
